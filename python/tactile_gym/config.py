@@ -1,0 +1,164 @@
+"""The Rust env's config as a Python dict: defaults, checked overrides, and domain randomisation.
+
+The config is one JSON object: the scene's sections (``plate``, ``nuts``, ``trajectory``,
+``tactip``, ``robot``, ``ft``, ``camera``, ``rates``) and ``task``; every value is in SI units
+unless its name says otherwise (``speed_mm_s``, ``*_hz``, ``*_px``). ``default_config()`` lists
+every key with the paper's defaults; the Rust side validates ranges and names the bad field.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from functools import cache
+from typing import Any
+
+import numpy as np
+
+from tactile_gym import _core
+from tactile_gym.errors import config_error
+
+__all__ = [
+    "ROBOT_MAX_SPEED_MM_S",
+    "DomainRandomization",
+    "default_config",
+    "merge_config",
+    "randomized_config",
+    "speed_mm_s_from",
+]
+
+#: The robot's top tangential speed, to which ``speed_pct`` refers.
+ROBOT_MAX_SPEED_MM_S: float = float(_core.ROBOT_MAX_SPEED_MM_S)
+SPEED_PCT_RANGE = (0.1, 30.0)
+SPEED_MM_S_RANGE = (1.0, 300.0)
+
+
+@cache
+def _default_config_json() -> str:
+    return _core.Env.default_config_json()
+
+
+def default_config() -> dict[str, Any]:
+    """A fresh copy of the full default config (every key)."""
+    return json.loads(_default_config_json())
+
+
+def merge_config(base: dict[str, Any], overrides: Mapping[str, Any], _path: str = "") -> dict[str, Any]:
+    """``base`` with ``overrides`` merged in, section by section (lists are replaced whole).
+
+    A key that ``base`` does not have raises ``ConfigError`` naming its dotted path; the values
+    themselves are checked by the Rust side when the env is built.
+    """
+    if not isinstance(overrides, Mapping):
+        raise config_error(_path.rstrip(".") or "config", f"expected a dict, got {type(overrides).__name__}")
+    out = copy.deepcopy(base)
+    for key, value in overrides.items():
+        path = f"{_path}{key}"
+        if not isinstance(key, str) or key not in out:
+            known = ", ".join(sorted(out)) if out else "none"
+            raise config_error(path, f"unknown config key (known keys here: {known})")
+        if isinstance(out[key], dict) and isinstance(value, Mapping):
+            out[key] = merge_config(out[key], value, f"{path}.")
+        elif isinstance(out[key], dict):
+            raise config_error(path, f"is a section; expected a dict, got {type(value).__name__}")
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def _finite(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise config_error(name, f"expected a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise config_error(name, f"{v} is not finite")
+    return v
+
+
+def speed_mm_s_from(speed_pct: float | None, speed_mm_s: float | None) -> float:
+    """The tangential speed in mm/s from at most one of the two spellings (default: 2 %)."""
+    if speed_pct is not None and speed_mm_s is not None:
+        raise config_error("speed_pct", "give speed_pct or speed_mm_s, not both")
+    if speed_mm_s is not None:
+        v = _finite("speed_mm_s", speed_mm_s)
+        lo, hi = SPEED_MM_S_RANGE
+        if not lo <= v <= hi:
+            raise config_error("speed_mm_s", f"{v} is outside the allowed range [{lo}, {hi}] mm/s")
+        return v
+    pct = 2.0 if speed_pct is None else _finite("speed_pct", speed_pct)
+    lo, hi = SPEED_PCT_RANGE
+    if not lo <= pct <= hi:
+        raise config_error("speed_pct", f"{pct} is outside the allowed range [{lo}, {hi}] % of {ROBOT_MAX_SPEED_MM_S:g} mm/s")
+    return pct * ROBOT_MAX_SPEED_MM_S / 100.0
+
+
+@dataclass(frozen=True)
+class DomainRandomization:
+    """What changes per reset when domain randomisation is on; each is a uniform range.
+
+    All draws come from the env's ``np_random``, so a reset seed fixes them. A ``None`` range
+    leaves that quantity at its configured value.
+    """
+
+    #: Tangential speed, mm/s (the paper's 20-150 mm/s).
+    speed_mm_s: tuple[float, float] | None = (20.0, 150.0)
+    #: Offset of each nut from its configured centre along the track (x) and across it (y), m.
+    nut_jitter_m: tuple[float, float] | None = (0.01, 0.002)
+    #: Nut rotation about the plate normal, rad.
+    nut_yaw_rad: tuple[float, float] | None = (0.0, math.pi / 3.0)
+    #: RMS roughness of the plate, m.
+    roughness_rms_m: tuple[float, float] | None = (0.5e-4, 2.0e-4)
+    #: Gaussian noise of the F/T sensor, N.
+    ft_noise_std_n: tuple[float, float] | None = (0.01, 0.04)
+    #: A new plate surface every reset (else the configured ``plate.surface_seed``).
+    new_surface: bool = True
+
+    def check(self) -> None:
+        for name in ("speed_mm_s", "nut_yaw_rad", "roughness_rms_m", "ft_noise_std_n"):
+            r = getattr(self, name)
+            if r is not None:
+                lo, hi = (_finite(f"randomization.{name}", v) for v in r)
+                if lo > hi:
+                    raise config_error(f"randomization.{name}", f"range ({lo}, {hi}) has low > high")
+        if self.nut_jitter_m is not None:
+            for v in self.nut_jitter_m:
+                if _finite("randomization.nut_jitter_m", v) < 0:
+                    raise config_error("randomization.nut_jitter_m", "jitter must be >= 0")
+
+
+def randomized_config(base: dict[str, Any], dr: DomainRandomization, rng: np.random.Generator) -> dict[str, Any]:
+    """One draw of ``dr`` applied to ``base``; always draws the same numbers in the same order."""
+    cfg = copy.deepcopy(base)
+
+    def draw(r: tuple[float, float] | None, current: float) -> float:
+        u = float(rng.uniform(0.0, 1.0))  # drawn even when unused, so the stream never shifts
+        return current if r is None else r[0] + u * (r[1] - r[0])
+
+    cfg["trajectory"]["speed_mm_s"] = draw(dr.speed_mm_s, cfg["trajectory"]["speed_mm_s"])
+    cfg["plate"]["roughness_rms_m"] = draw(dr.roughness_rms_m, cfg["plate"]["roughness_rms_m"])
+    cfg["ft"]["noise_std_n"] = draw(dr.ft_noise_std_n, cfg["ft"]["noise_std_n"])
+    surface_seed = int(rng.integers(0, 2**62))
+    if dr.new_surface:
+        cfg["plate"]["surface_seed"] = surface_seed
+    jx, jy = dr.nut_jitter_m if dr.nut_jitter_m is not None else (0.0, 0.0)
+    half_len = cfg["plate"]["length_m"] / 2.0 - 0.02
+    half_wid = cfg["plate"]["width_m"] / 2.0 - 0.02
+    for nut in cfg["nuts"]["nuts"]:
+        dx, dy = rng.uniform(-1.0, 1.0, size=2)
+        x, y = nut["position_m"]
+        nut["position_m"] = [float(np.clip(x + dx * jx, -half_len, half_len)), float(np.clip(y + dy * jy, -half_wid, half_wid))]
+        nut["yaw_rad"] = draw(dr.nut_yaw_rad, nut["yaw_rad"])
+    return cfg
+
+
+def nuts_at(positions_m: Sequence[Sequence[float]]) -> list[dict[str, Any]]:
+    """The ``nuts.nuts`` list for nuts centred at ``positions_m`` [(x, y), ...]."""
+    out = []
+    for i, p in enumerate(positions_m):
+        if len(p) != 2:
+            raise config_error(f"nut_positions_m[{i}]", f"expected (x, y), got {p!r}")
+        out.append({"position_m": [_finite(f"nut_positions_m[{i}][0]", p[0]), _finite(f"nut_positions_m[{i}][1]", p[1])], "yaw_rad": 0.0})
+    return out

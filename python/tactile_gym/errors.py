@@ -1,0 +1,26 @@
+"""The project's exception tree (defined in the Rust bindings, re-exported here).
+
+::
+
+    TactileGymError(Exception)          every error tactile_gym raises on purpose
+    ├── ConfigError(ValueError)         a bad, unknown or inconsistent setting; ``.field`` names it
+    ├── ActionError(ValueError)         an action that cannot be used (NaN, wrong shape); nothing changed
+    ├── ModelError                      a learned force model (FFPM) cannot be loaded or run
+    └── StateError(RuntimeError)        a call in the wrong state, e.g. ``step()`` before ``reset()``
+
+A Rust panic inside the bindings surfaces as a plain ``TactileGymError`` (and the object that
+panicked refuses further use), never as an interpreter abort.
+"""
+
+from __future__ import annotations
+
+from tactile_gym._core import ActionError, ConfigError, ModelError, StateError, TactileGymError
+
+__all__ = ["ActionError", "ConfigError", "ModelError", "StateError", "TactileGymError"]
+
+
+def config_error(field: str, message: str) -> ConfigError:
+    """A ``ConfigError`` for ``field`` whose message names it, like the Rust side's."""
+    err = ConfigError(f"invalid config field `{field}`: {message}")
+    err.field = field  # type: ignore[attr-defined]
+    return err

@@ -1,0 +1,23 @@
+"""FFPM: the Frame-stack Force Prediction Method (paper Sec. III-A to III-D) and its data.
+
+This package imports nothing heavy: the environment runs without torch, so only the training
+modules import it, and only when they are imported themselves.
+
+Modules, by what they need:
+
+- ``dataset``    numpy (+ Pillow for ``import_recording``): the on-disk dataset format, splits,
+                 T-frame windows, and the importer for real TacTip recordings.
+- ``metrics``    numpy: MAE, MSE, MAPE, R², per axis and per speed.
+- ``evaluate``   numpy + onnxruntime: scores an exported ONNX model on a dataset split.
+- ``synthetic``  numpy: a tiny dataset whose frames encode a known force (tests, smoke runs).
+- ``model``      torch (training only): FFPM, its streaming encoder/head, and the baselines.
+- ``losses``     torch (training only): Eq. 9–12.
+- ``export``     torch + onnx + onnxruntime (training only): ONNX export with parity checks.
+- ``train``      torch (imported lazily inside ``train_ffpm``): the training loop and its CLI.
+
+CLI mounting (the ``tactile-gym`` entry point lives elsewhere): each of ``dataset``, ``train`` and
+``evaluate`` has ``add_parser(subparsers)``, which adds one sub-command whose ``func`` default is
+that module's ``run(args) -> int``; building the parsers imports no torch.
+"""
+
+__all__ = ["dataset", "evaluate", "export", "losses", "metrics", "model", "synthetic", "train"]

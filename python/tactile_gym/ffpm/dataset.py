@@ -1,0 +1,896 @@
+"""The FFPM dataset on disk: tactile frames with their true and measured forces, by episode.
+
+Layout (``format_version`` 1)
+=============================
+
+A dataset is one directory::
+
+    DIR/manifest.json
+    DIR/shard_00000.npz
+    DIR/shard_00001.npz
+    ...
+
+``manifest.json`` is written last (by :meth:`DatasetWriter.close`), so a directory without it is an
+unfinished dataset and :func:`load_dataset` refuses it. Its keys:
+
+==================  ========================================================================
+``format``          ``"tactile_gym.ffpm.dataset"``
+``format_version``  ``1``
+``created_utc``     ISO-8601 time the manifest was written
+``source``          ``"simulator"`` or ``"recording"``
+``command``         the command line that made the dataset
+``seed``            the dataset's master seed (the recorder's ``--seed``)
+``config``          the full simulator config dict (for a recording: the import options)
+``resolution``      ``[H, W]`` of every frame, px
+``fps``             camera frames per second
+``n_samples``       total frames in the dataset
+``shards``          list of ``{"file", "episode_ids", "n_samples", "sha256"}``
+``episodes``        list of per-episode metadata, see below
+``split``           the default split: ``{"method", "seed", "val_frac", "test_frac",
+                    "train": [ids], "val": [ids], "test": [ids]}``
+==================  ========================================================================
+
+Each entry of ``episodes``: ``episode_id`` (int, unique), ``seed`` (the episode's own seed;
+``null`` if not known), ``speed_mm_s`` (sliding speed, mm/s; ``null`` if not known),
+``trajectory`` (``"line"``, ``"circle"`` or ``null``), ``split`` (``"train"``, ``"val"`` or
+``"test"``), ``n_samples``, ``duration_s``, ``shard`` (file name) and ``extra`` (a free dict).
+
+Each shard is an ``np.savez_compressed`` file (no pickled objects) holding one or a few
+episodes, concatenated in episode order; per sample:
+
+================  ==================  =====================================================
+``frames``        uint8 [N, 3, H, W]  the RGB tactile frame, channel-first (as the env gives)
+``force_true``    float32 [N, 3]      the true contact force at the frame's time, N
+``ft_measured``   float32 [N, 6]      the F/T sensor's wrench (delayed, filtered, noisy),
+                                      N and N·m
+``time_s``        float64 [N]         the frame's time since the episode's start, s
+``episode_id``    int64 [N]           the episode each sample belongs to
+================  ==================  =====================================================
+
+and per episode (length E, in the same order as the samples): ``episodes_id`` int64,
+``episodes_speed_mm_s`` float64 (NaN: unknown), ``episodes_trajectory`` unicode (``""``:
+unknown), ``episodes_offset`` int64 [E + 1] (episode k is samples
+``offset[k]:offset[k+1]``).
+
+Splits
+======
+
+Splits are by episode, never by sample: consecutive frames of one episode are nearly
+identical, so a sample-level split would leak training frames into the test set. Episodes that
+share a seed always land in the same split, so the train, val and test episodes come from
+disjoint seeds. :func:`split_episodes` is deterministic in its seed and spreads every
+(trajectory, speed) condition over the splits where there are enough episodes.
+
+Windows
+=======
+
+:class:`SequenceIndex` enumerates windows of T consecutive frames that lie inside one episode
+(never across two). A window ``w`` covers global samples ``global_start[w] + arange(T)`` of
+the split's concatenated arrays (see :meth:`TactileDataset.load_split`); its last frame is the
+"current" frame.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import datetime as _dt
+import hashlib
+import json
+import os
+import re
+import shlex
+import sys
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+FORMAT_NAME = "tactile_gym.ffpm.dataset"
+FORMAT_VERSION = 1
+MANIFEST = "manifest.json"
+TRAJECTORIES = ("line", "circle")
+SPLITS = ("train", "val", "test")
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+
+
+class DatasetError(ValueError):
+    """A dataset directory, shard or recording is missing, malformed or inconsistent."""
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One episode's samples and metadata (arrays as stored, see the module docstring)."""
+
+    episode_id: int
+    seed: int | None
+    speed_mm_s: float | None
+    trajectory: str | None
+    split: str
+    frames: np.ndarray
+    force_true: np.ndarray
+    ft_measured: np.ndarray
+    time_s: np.ndarray
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.frames.shape[0])
+
+
+@dataclass(frozen=True)
+class SplitArrays:
+    """The episodes of one split, concatenated; ``offsets[k]:offsets[k+1]`` is episode k."""
+
+    split: str
+    episode_ids: np.ndarray  # int64 [E]
+    offsets: np.ndarray  # int64 [E + 1]
+    speed_mm_s: np.ndarray  # float64 [E], NaN = unknown
+    trajectory: np.ndarray  # unicode [E], "" = unknown
+    frames: np.ndarray  # uint8 [N, 3, H, W]
+    force_true: np.ndarray  # float32 [N, 3]
+    ft_measured: np.ndarray  # float32 [N, 6]
+    time_s: np.ndarray  # float64 [N]
+
+    def __len__(self) -> int:
+        return int(self.frames.shape[0])
+
+    def index(self, frames: int, stride: int = 1) -> SequenceIndex:
+        """The T-frame windows of these episodes, addressing these concatenated arrays."""
+        lengths = np.diff(self.offsets)
+        return SequenceIndex(list(zip(self.episode_ids.tolist(), lengths.tolist())), frames, stride)
+
+
+# ----------------------------------------------------------------------------------------------
+# Validation helpers
+
+
+def _check_episode_arrays(
+    frames: np.ndarray, force_true: np.ndarray, ft_measured: np.ndarray, time_s: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    frames = np.asarray(frames)
+    if frames.dtype != np.uint8 or frames.ndim != 4 or frames.shape[1] != 3:
+        raise DatasetError(f"frames must be uint8 [N, 3, H, W]; got {frames.dtype} {frames.shape}")
+    n = frames.shape[0]
+    if n == 0:
+        raise DatasetError("an episode needs at least one frame")
+    force_true = np.asarray(force_true, dtype=np.float32)
+    ft_measured = np.asarray(ft_measured, dtype=np.float32)
+    time_s = np.asarray(time_s, dtype=np.float64)
+    if force_true.shape != (n, 3):
+        raise DatasetError(f"force_true must be [N, 3] = [{n}, 3]; got {force_true.shape}")
+    if ft_measured.shape != (n, 6):
+        raise DatasetError(f"ft_measured must be [N, 6] = [{n}, 6]; got {ft_measured.shape}")
+    if time_s.shape != (n,):
+        raise DatasetError(f"time_s must be [N] = [{n}]; got {time_s.shape}")
+    for name, arr in (("force_true", force_true), ("ft_measured", ft_measured), ("time_s", time_s)):
+        if not np.all(np.isfinite(arr)):
+            raise DatasetError(f"{name} has non-finite values")
+    if n > 1 and np.any(np.diff(time_s) <= 0):
+        raise DatasetError("time_s must be strictly increasing within an episode")
+    return np.ascontiguousarray(frames), force_true, ft_measured, time_s
+
+
+def _sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def manifest_sha256(data_dir: str | os.PathLike[str]) -> str:
+    """sha256 of ``manifest.json``'s bytes; the manifest holds every shard's sha256 in turn."""
+    return _sha256_file(Path(data_dir) / MANIFEST)
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, np.integer):
+        return int(o)
+    if isinstance(o, np.floating):
+        return float(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"{type(o).__name__} is not JSON serialisable")
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+# ----------------------------------------------------------------------------------------------
+# Splits
+
+
+def split_episodes(
+    manifest: Mapping[str, Any], val_frac: float = 0.15, test_frac: float = 0.15, seed: int = 0
+) -> dict[str, list[int]]:
+    """Splits a manifest's episodes into disjoint ``{"train", "val", "test"}`` id lists.
+
+    The unit is the episode *seed* (episodes without one are their own unit), so two splits never
+    share a seed. Units are shuffled with ``seed`` inside each (trajectory, speed) condition and
+    the conditions are interleaved round-robin before the test and val quotas are cut from the
+    front, so a split of enough episodes covers every condition. Quotas are
+    ``round(n_units * frac)``, at least 1 whenever ``frac > 0`` and at least 3 units exist,
+    leaving train at least one unit.
+    """
+    if not (0.0 <= val_frac < 1.0 and 0.0 <= test_frac < 1.0 and val_frac + test_frac < 1.0):
+        raise DatasetError(f"val_frac={val_frac}, test_frac={test_frac}: each in [0, 1), sum < 1")
+    episodes = list(manifest["episodes"])
+    units: dict[tuple[str, Any], list[int]] = {}
+    cond_of: dict[tuple[str, Any], tuple[str, str]] = {}
+    for ep in episodes:
+        key = ("seed", ep["seed"]) if ep.get("seed") is not None else ("episode", ep["episode_id"])
+        units.setdefault(key, []).append(int(ep["episode_id"]))
+        speed = ep.get("speed_mm_s")
+        cond_of.setdefault(key, (str(ep.get("trajectory")), "nan" if speed is None else f"{speed:.6g}"))
+    rng = np.random.default_rng(seed)
+    by_cond: dict[tuple[str, str], list[tuple[str, Any]]] = {}
+    for key in sorted(units, key=lambda k: (k[0], str(k[1]))):
+        by_cond.setdefault(cond_of[key], []).append(key)
+    queues = []
+    for cond in sorted(by_cond):
+        keys = by_cond[cond]
+        order = rng.permutation(len(keys))
+        queues.append([keys[i] for i in order])
+    # Round-robin over conditions, starting at a seeded offset so that small datasets do not
+    # always put the same condition in the test split.
+    start = int(rng.integers(len(queues))) if queues else 0
+    queues = queues[start:] + queues[:start]
+    interleaved: list[tuple[str, Any]] = []
+    while any(queues):
+        for q in queues:
+            if q:
+                interleaved.append(q.pop(0))
+    n = len(interleaved)
+
+    def quota(frac: float) -> int:
+        if frac <= 0.0 or n == 0:
+            return 0
+        return max(1, int(round(n * frac))) if n >= 3 else int(round(n * frac))
+
+    n_test, n_val = quota(test_frac), quota(val_frac)
+    while n_test + n_val > n - 1 and (n_test + n_val) > 0:
+        if n_val >= n_test and n_val > 0:
+            n_val -= 1
+        else:
+            n_test -= 1
+    parts = {
+        "test": interleaved[:n_test],
+        "val": interleaved[n_test : n_test + n_val],
+        "train": interleaved[n_test + n_val :],
+    }
+    return {s: sorted(eid for key in parts[s] for eid in units[key]) for s in SPLITS}
+
+
+# ----------------------------------------------------------------------------------------------
+# Writer
+
+
+class DatasetWriter:
+    """Writes episodes as shards, then the manifest on :meth:`close`.
+
+    ``config`` is the full simulator config dict, ``seed`` the dataset's master seed and
+    ``command`` the command line that made it; all three go into the manifest verbatim. ``fps``
+    defaults to ``config["rates"]["camera_hz"]`` when present, else to 1 / median frame interval
+    of the first episode. Episodes without an explicit ``split`` are assigned by
+    :func:`split_episodes` (with ``val_frac``, ``test_frac``, ``split_seed`` or else ``seed``)
+    when the writer closes. Progress display is the caller's.
+
+    Use as a context manager: on an exception the manifest is not written, so the half-written
+    directory cannot be loaded by mistake.
+    """
+
+    def __init__(
+        self,
+        out_dir: str | os.PathLike[str],
+        config: Mapping[str, Any],
+        seed: int,
+        command: str,
+        *,
+        fps: float | None = None,
+        episodes_per_shard: int = 1,
+        val_frac: float = 0.15,
+        test_frac: float = 0.15,
+        split_seed: int | None = None,
+        source: str = "simulator",
+        overwrite: bool = False,
+    ) -> None:
+        if episodes_per_shard < 1:
+            raise DatasetError(f"episodes_per_shard={episodes_per_shard}: must be >= 1")
+        if source not in ("simulator", "recording"):
+            raise DatasetError(f"source={source!r}: must be 'simulator' or 'recording'")
+        self.out_dir = Path(out_dir)
+        if (self.out_dir / MANIFEST).exists() and not overwrite:
+            raise DatasetError(f"{self.out_dir} already holds a dataset (pass overwrite=True)")
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        if overwrite:
+            for old in list(self.out_dir.glob("shard_*.npz")) + [self.out_dir / MANIFEST]:
+                old.unlink(missing_ok=True)
+        self.config = json.loads(json.dumps(dict(config), default=_json_default))
+        self.seed = int(seed)
+        self.command = str(command)
+        self.fps = None if fps is None else float(fps)
+        if self.fps is None:
+            camera_hz = self.config.get("rates", {}).get("camera_hz") if isinstance(self.config.get("rates"), dict) else None
+            if camera_hz is not None:
+                self.fps = float(camera_hz)
+        self.episodes_per_shard = int(episodes_per_shard)
+        self.val_frac, self.test_frac = float(val_frac), float(test_frac)
+        self.split_seed = self.seed if split_seed is None else int(split_seed)
+        self.source = source
+        self.resolution: tuple[int, int] | None = None
+        self._pending: list[Episode] = []
+        self._episodes: list[dict[str, Any]] = []
+        self._shards: list[dict[str, Any]] = []
+        self._next_id = 0
+        self._closed = False
+
+    def __enter__(self) -> DatasetWriter:
+        return self
+
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
+        if exc_type is None:
+            self.close()
+
+    @property
+    def n_episodes(self) -> int:
+        return len(self._episodes)
+
+    def add_episode(
+        self,
+        frames: np.ndarray,
+        force_true: np.ndarray,
+        ft_measured: np.ndarray,
+        time_s: np.ndarray,
+        *,
+        speed_mm_s: float | None,
+        trajectory: str | None,
+        seed: int | None,
+        split: str | None = None,
+        episode_id: int | None = None,
+        extra: Mapping[str, Any] | None = None,
+    ) -> int:
+        """Adds one episode (arrays as in the module docstring); returns its episode id."""
+        if self._closed:
+            raise DatasetError("the writer is closed")
+        frames, force_true, ft_measured, time_s = _check_episode_arrays(frames, force_true, ft_measured, time_s)
+        res = (int(frames.shape[2]), int(frames.shape[3]))
+        if self.resolution is None:
+            self.resolution = res
+        elif res != self.resolution:
+            raise DatasetError(f"frames are {res[0]}x{res[1]}; this dataset is {self.resolution[0]}x{self.resolution[1]}")
+        if trajectory is not None and trajectory not in TRAJECTORIES:
+            raise DatasetError(f"trajectory={trajectory!r}: must be one of {TRAJECTORIES} or None")
+        if split is not None and split not in SPLITS:
+            raise DatasetError(f"split={split!r}: must be one of {SPLITS} or None")
+        if speed_mm_s is not None and not (np.isfinite(speed_mm_s) and speed_mm_s >= 0):
+            raise DatasetError(f"speed_mm_s={speed_mm_s}: must be finite and >= 0, or None")
+        eid = self._next_id if episode_id is None else int(episode_id)
+        if any(e["episode_id"] == eid for e in self._episodes):
+            raise DatasetError(f"episode_id {eid} was already added")
+        self._next_id = max(self._next_id, eid + 1)
+        if self.fps is None and len(time_s) > 1:
+            self.fps = float(1.0 / np.median(np.diff(time_s)))
+        meta = {
+            "episode_id": eid,
+            "seed": None if seed is None else int(seed),
+            "speed_mm_s": None if speed_mm_s is None else float(speed_mm_s),
+            "trajectory": trajectory,
+            "split": split,
+            "n_samples": int(frames.shape[0]),
+            "duration_s": float(time_s[-1] - time_s[0]),
+            "shard": None,
+            "extra": json.loads(json.dumps(dict(extra or {}), default=_json_default)),
+        }
+        self._episodes.append(meta)
+        self._pending.append(
+            Episode(eid, meta["seed"], meta["speed_mm_s"], trajectory, split or "", frames, force_true, ft_measured, time_s)
+        )
+        if len(self._pending) >= self.episodes_per_shard:
+            self._flush()
+        return eid
+
+    def _flush(self) -> None:
+        if not self._pending:
+            return
+        name = f"shard_{len(self._shards):05d}.npz"
+        eps = self._pending
+        offsets = np.concatenate([[0], np.cumsum([len(e) for e in eps])]).astype(np.int64)
+        arrays = {
+            "frames": np.concatenate([e.frames for e in eps]),
+            "force_true": np.concatenate([e.force_true for e in eps]),
+            "ft_measured": np.concatenate([e.ft_measured for e in eps]),
+            "time_s": np.concatenate([e.time_s for e in eps]),
+            "episode_id": np.concatenate([np.full(len(e), e.episode_id, np.int64) for e in eps]),
+            "episodes_id": np.array([e.episode_id for e in eps], np.int64),
+            "episodes_speed_mm_s": np.array([np.nan if e.speed_mm_s is None else e.speed_mm_s for e in eps], np.float64),
+            "episodes_trajectory": np.array([e.trajectory or "" for e in eps], dtype="<U16"),
+            "episodes_offset": offsets,
+        }
+        path = self.out_dir / name
+        tmp = self.out_dir / (name + ".tmp.npz")
+        np.savez_compressed(tmp, **arrays)  # type: ignore[arg-type]
+        os.replace(tmp, path)
+        ids = [e.episode_id for e in eps]
+        self._shards.append({"file": name, "episode_ids": ids, "n_samples": int(offsets[-1]), "sha256": _sha256_file(path)})
+        for meta in self._episodes:
+            if meta["episode_id"] in ids:
+                meta["shard"] = name
+        self._pending = []
+
+    def close(self) -> Path:
+        """Writes pending shards and the manifest (with the default split); returns its path."""
+        if self._closed:
+            return self.out_dir / MANIFEST
+        self._flush()
+        if not self._episodes:
+            raise DatasetError("no episodes were added")
+        free = [e for e in self._episodes if e["split"] is None]
+        if free:
+            parts = split_episodes({"episodes": free}, self.val_frac, self.test_frac, self.split_seed)
+            for s, ids in parts.items():
+                for e in free:
+                    if e["episode_id"] in ids:
+                        e["split"] = s
+        fixed = len(self._episodes) - len(free)
+        split = {
+            "method": "split_episodes" if not fixed else f"split_episodes ({fixed} episodes fixed by the caller)",
+            "seed": self.split_seed,
+            "val_frac": self.val_frac,
+            "test_frac": self.test_frac,
+            **{s: sorted(e["episode_id"] for e in self._episodes if e["split"] == s) for s in SPLITS},
+        }
+        _check_seed_disjoint(self._episodes)
+        assert self.resolution is not None
+        manifest = {
+            "format": FORMAT_NAME,
+            "format_version": FORMAT_VERSION,
+            "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+            "source": self.source,
+            "command": self.command,
+            "seed": self.seed,
+            "config": self.config,
+            "resolution": list(self.resolution),
+            "fps": self.fps,
+            "n_samples": int(sum(e["n_samples"] for e in self._episodes)),
+            "shards": self._shards,
+            "episodes": sorted(self._episodes, key=lambda e: e["episode_id"]),
+            "split": split,
+        }
+        path = self.out_dir / MANIFEST
+        _atomic_write_text(path, json.dumps(manifest, indent=1, default=_json_default) + "\n")
+        self._closed = True
+        return path
+
+
+def _check_seed_disjoint(episodes: Sequence[Mapping[str, Any]]) -> None:
+    split_of_seed: dict[int, str] = {}
+    for e in episodes:
+        if e.get("seed") is None:
+            continue
+        prev = split_of_seed.setdefault(e["seed"], e["split"])
+        if prev != e["split"]:
+            raise DatasetError(f"seed {e['seed']} appears in both the {prev!r} and {e['split']!r} splits")
+
+
+# ----------------------------------------------------------------------------------------------
+# Reader
+
+
+class TactileDataset:
+    """A loaded dataset: the manifest, plus lazy access to its episodes (one shard cached)."""
+
+    def __init__(self, root: Path, manifest: dict[str, Any]) -> None:
+        self.root = root
+        self.manifest = manifest
+        self._meta = {int(e["episode_id"]): e for e in manifest["episodes"]}
+        self._cached: tuple[str, dict[str, np.ndarray]] | None = None
+
+    @property
+    def resolution(self) -> tuple[int, int]:
+        h, w = self.manifest["resolution"]
+        return int(h), int(w)
+
+    @property
+    def fps(self) -> float | None:
+        return self.manifest.get("fps")
+
+    def episode_ids(self, split: str | None = None) -> list[int]:
+        """Episode ids, all or those of ``split`` (the manifest's default split)."""
+        if split is not None and split not in SPLITS:
+            raise DatasetError(f"split={split!r}: must be one of {SPLITS}")
+        return sorted(eid for eid, e in self._meta.items() if split is None or e["split"] == split)
+
+    def _shard(self, name: str) -> dict[str, np.ndarray]:
+        if self._cached is None or self._cached[0] != name:
+            path = self.root / name
+            if not path.exists():
+                raise DatasetError(f"shard {path} is missing")
+            with np.load(path, allow_pickle=False) as z:
+                self._cached = (name, {k: z[k] for k in z.files})
+        return self._cached[1]
+
+    def episode(self, episode_id: int) -> Episode:
+        meta = self._meta.get(int(episode_id))
+        if meta is None:
+            raise DatasetError(f"no episode {episode_id} in {self.root}")
+        z = self._shard(meta["shard"])
+        k = int(np.flatnonzero(z["episodes_id"] == int(episode_id))[0])
+        a, b = int(z["episodes_offset"][k]), int(z["episodes_offset"][k + 1])
+        return Episode(
+            episode_id=int(episode_id),
+            seed=meta["seed"],
+            speed_mm_s=meta["speed_mm_s"],
+            trajectory=meta["trajectory"],
+            split=meta["split"],
+            frames=z["frames"][a:b],
+            force_true=z["force_true"][a:b],
+            ft_measured=z["ft_measured"][a:b],
+            time_s=z["time_s"][a:b],
+            extra=dict(meta.get("extra") or {}),
+        )
+
+    def episodes(self, split: str | None = None) -> Iterator[Episode]:
+        # Shard order keeps the one-shard cache effective.
+        ids = self.episode_ids(split)
+        ids.sort(key=lambda i: (self._meta[i]["shard"], i))
+        for eid in ids:
+            yield self.episode(eid)
+
+    def load_split(self, split: str | None, episode_ids: Sequence[int] | None = None) -> SplitArrays:
+        """Concatenates the episodes of ``split`` (or the given ids) into memory, in id order.
+
+        Memory: N × 3 × H × W bytes of frames (12 KiB a frame at 64 × 64).
+        """
+        ids = sorted(int(i) for i in episode_ids) if episode_ids is not None else self.episode_ids(split)
+        eps = sorted((self.episode(i) for i in sorted(ids, key=lambda i: (self._meta[i]["shard"], i))), key=lambda e: e.episode_id)
+        h, w = self.resolution
+        if not eps:
+            z3 = np.zeros((0, 3), np.float32)
+            return SplitArrays(split or "all", np.zeros(0, np.int64), np.zeros(1, np.int64), np.zeros(0), np.zeros(0, "<U16"),
+                               np.zeros((0, 3, h, w), np.uint8), z3, np.zeros((0, 6), np.float32), np.zeros(0))
+        return SplitArrays(
+            split=split or "all",
+            episode_ids=np.array([e.episode_id for e in eps], np.int64),
+            offsets=np.concatenate([[0], np.cumsum([len(e) for e in eps])]).astype(np.int64),
+            speed_mm_s=np.array([np.nan if e.speed_mm_s is None else e.speed_mm_s for e in eps], np.float64),
+            trajectory=np.array([e.trajectory or "" for e in eps], dtype="<U16"),
+            frames=np.concatenate([e.frames for e in eps]),
+            force_true=np.concatenate([e.force_true for e in eps]),
+            ft_measured=np.concatenate([e.ft_measured for e in eps]),
+            time_s=np.concatenate([e.time_s for e in eps]),
+        )
+
+
+def load_dataset(data_dir: str | os.PathLike[str], verify: bool = False) -> TactileDataset:
+    """Opens a dataset directory; ``verify`` also checks every shard's sha256."""
+    root = Path(data_dir)
+    path = root / MANIFEST
+    if not path.exists():
+        raise DatasetError(f"{path} does not exist (not a dataset, or its writer never closed)")
+    try:
+        manifest = json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise DatasetError(f"{path} is not valid JSON: {e}") from e
+    if manifest.get("format") != FORMAT_NAME:
+        raise DatasetError(f"{path}: format {manifest.get('format')!r}, expected {FORMAT_NAME!r}")
+    if manifest.get("format_version") != FORMAT_VERSION:
+        raise DatasetError(f"{path}: format_version {manifest.get('format_version')}, this code reads {FORMAT_VERSION}")
+    for key in ("resolution", "shards", "episodes", "split"):
+        if key not in manifest:
+            raise DatasetError(f"{path}: missing key {key!r}")
+    if verify:
+        for shard in manifest["shards"]:
+            digest = _sha256_file(root / shard["file"])
+            if digest != shard["sha256"]:
+                raise DatasetError(f"shard {shard['file']}: sha256 {digest} != manifest's {shard['sha256']}")
+    return TactileDataset(root, manifest)
+
+
+# ----------------------------------------------------------------------------------------------
+# Windows
+
+
+class SequenceIndex:
+    """All windows of ``frames`` consecutive samples inside single episodes.
+
+    ``episodes`` is a sequence of ``(episode_id, n_samples)`` in the order the episodes are
+    concatenated (or a mapping id -> n_samples, taken in its iteration order). Window ``w``
+    starts at sample ``starts[w]`` of episode ``episode_id[w]``, which is global sample
+    ``global_starts[w]`` of the concatenation. Episodes shorter than ``frames`` contribute none,
+    and the first ``frames - 1`` samples of each episode are never a window's last frame.
+    """
+
+    def __init__(self, episodes: Sequence[tuple[int, int]] | Mapping[int, int], frames: int, stride: int = 1) -> None:
+        if frames < 1 or stride < 1:
+            raise DatasetError(f"frames={frames}, stride={stride}: both must be >= 1")
+        items = list(episodes.items()) if isinstance(episodes, Mapping) else [tuple(x) for x in episodes]
+        self.frames = int(frames)
+        self.stride = int(stride)
+        ep_ids, starts, gstarts = [], [], []
+        offset = 0
+        for eid, n in items:
+            s = np.arange(0, max(0, int(n) - self.frames + 1), self.stride, dtype=np.int64)
+            ep_ids.append(np.full(len(s), int(eid), np.int64))
+            starts.append(s)
+            gstarts.append(s + offset)
+            offset += int(n)
+        self.n_total_samples = offset
+        self.episode_id = np.concatenate(ep_ids) if ep_ids else np.zeros(0, np.int64)
+        self.starts = np.concatenate(starts) if starts else np.zeros(0, np.int64)
+        self.global_starts = np.concatenate(gstarts) if gstarts else np.zeros(0, np.int64)
+
+    def __len__(self) -> int:
+        return int(self.global_starts.shape[0])
+
+    def frame_indices(self, windows: np.ndarray | Sequence[int]) -> np.ndarray:
+        """Global sample indices [len(windows), T] of the given windows, oldest first."""
+        w = np.asarray(windows, dtype=np.int64)
+        return self.global_starts[w][:, None] + np.arange(self.frames, dtype=np.int64)[None, :]
+
+    def last_indices(self, windows: np.ndarray | Sequence[int] | None = None) -> np.ndarray:
+        """Global index of each window's last (current) frame."""
+        g = self.global_starts if windows is None else self.global_starts[np.asarray(windows, np.int64)]
+        return g + self.frames - 1
+
+    def batches(
+        self, batch_size: int, shuffle: bool = False, seed: int | np.random.Generator | None = None, drop_last: bool = False
+    ) -> Iterator[np.ndarray]:
+        """Yields arrays of window numbers; shuffled with ``seed`` (an int or a Generator)."""
+        if batch_size < 1:
+            raise DatasetError(f"batch_size={batch_size}: must be >= 1")
+        order = np.arange(len(self), dtype=np.int64)
+        if shuffle:
+            rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+            order = rng.permutation(order)
+        stop = len(order) - (len(order) % batch_size if drop_last else 0)
+        for i in range(0, stop, batch_size):
+            yield order[i : i + batch_size]
+
+    def n_batches(self, batch_size: int, drop_last: bool = False) -> int:
+        return len(self) // batch_size if drop_last else -(-len(self) // batch_size)
+
+
+# ----------------------------------------------------------------------------------------------
+# Real recordings
+
+
+_NUMBER = re.compile(r"\d+(?:\.\d+)?")
+_TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+
+
+def _frame_number(name: str) -> float:
+    nums = _NUMBER.findall(Path(name).stem)
+    if not nums:
+        raise DatasetError(f"frame file {name!r} has no number (timestamp or index) in its name")
+    return float(nums[-1])
+
+
+def read_ft_csv(csv_path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
+    """Reads a CSV with a header holding (any order, any case) t, fx, fy, fz, tx, ty, tz.
+
+    Returns (t [M] float64, wrench [M, 6] float32) sorted by t; duplicate times are an error.
+    """
+    want = ("t", "fx", "fy", "fz", "tx", "ty", "tz")
+    with open(csv_path, newline="") as f:
+        reader = csv.reader(f)
+        try:
+            header = [h.strip().lower() for h in next(reader)]
+        except StopIteration:
+            raise DatasetError(f"{csv_path} is empty") from None
+        missing = [c for c in want if c not in header]
+        if missing:
+            raise DatasetError(f"{csv_path}: missing columns {missing}; header is {header}")
+        cols = [header.index(c) for c in want]
+        rows = []
+        for line_no, row in enumerate(reader, start=2):
+            if not row or all(not c.strip() for c in row):
+                continue
+            try:
+                rows.append([float(row[c]) for c in cols])
+            except (ValueError, IndexError) as e:
+                raise DatasetError(f"{csv_path}:{line_no}: {e}") from e
+    if len(rows) < 2:
+        raise DatasetError(f"{csv_path}: needs at least two F/T readings")
+    data = np.array(rows, dtype=np.float64)
+    data = data[np.argsort(data[:, 0], kind="stable")]
+    if np.any(np.diff(data[:, 0]) <= 0):
+        raise DatasetError(f"{csv_path}: duplicate timestamps")
+    return data[:, 0], data[:, 1:].astype(np.float32)
+
+
+def _load_frame(path: Path, resolution: int) -> np.ndarray:
+    from PIL import Image  # Pillow ships with matplotlib; only the importer needs it.
+
+    with Image.open(path) as f:
+        im = f.convert("RGB")
+    w, h = im.size
+    side = min(w, h)
+    left, top = (w - side) // 2, (h - side) // 2
+    im = im.crop((left, top, left + side, top + side))
+    if side != resolution:
+        im = im.resize((resolution, resolution), Image.Resampling.BILINEAR)
+    return np.asarray(im, dtype=np.uint8).transpose(2, 0, 1).copy()
+
+
+def import_recording(
+    frames_dir: str | os.PathLike[str],
+    csv_path: str | os.PathLike[str],
+    out_dir: str | os.PathLike[str],
+    *,
+    resolution: int = 64,
+    names: str = "auto",
+    fps: float | None = None,
+    time_unit: str = "s",
+    time_offset_s: float = 0.0,
+    speed_mm_s: float | None = None,
+    trajectory: str | None = None,
+    split: str = "test",
+    chunk_s: float | None = None,
+    seed: int = 0,
+    command: str | None = None,
+    overwrite: bool = False,
+) -> Path:
+    """Converts a real TacTip recording into a dataset; returns the manifest's path.
+
+    ``frames_dir`` holds image files (png/jpg/bmp/tif) whose names end in a number: a timestamp
+    (``names="time"``, in ``time_unit``) or a frame index (``names="index"``, at ``fps`` frames
+    per second, index 0 at t = 0). ``names="auto"`` means index if ``fps`` is given, else time.
+    ``csv_path`` has columns t, fx, fy, fz, tx, ty, tz (t in seconds, on the frames' clock
+    after adding ``time_offset_s`` to each frame time, e.g. to undo a known F/T latency).
+
+    Each frame gets the F/T reading linearly interpolated at its time: the force as
+    ``force_true`` (on a real bench the F/T sensor is the reference) and the whole wrench as
+    ``ft_measured``. Frames outside the CSV's time span are dropped, never extrapolated.
+    Frames are centre-cropped to a square and resized to ``resolution`` px (bilinear).
+
+    The recording is one episode in ``split``, or, with ``chunk_s``, consecutive episodes of
+    ``chunk_s`` seconds (each its own seed unit) that ``split="auto"`` spreads over train / val /
+    test with :func:`split_episodes`.
+    """
+    frames_dir, out_dir = Path(frames_dir), Path(out_dir)
+    if not frames_dir.is_dir():
+        raise DatasetError(f"{frames_dir} is not a directory")
+    if not 8 <= resolution <= 1024:
+        raise DatasetError(f"resolution={resolution}: must be in [8, 1024]")
+    if time_unit not in _TIME_UNITS:
+        raise DatasetError(f"time_unit={time_unit!r}: must be one of {sorted(_TIME_UNITS)}")
+    if names not in ("auto", "time", "index"):
+        raise DatasetError(f"names={names!r}: must be 'auto', 'time' or 'index'")
+    if split not in (*SPLITS, "auto"):
+        raise DatasetError(f"split={split!r}: must be one of {SPLITS} or 'auto'")
+    if split == "auto" and chunk_s is None:
+        raise DatasetError("split='auto' needs chunk_s (a single episode cannot be split)")
+    if names == "auto":
+        names = "index" if fps is not None else "time"
+    if names == "index" and (fps is None or fps <= 0):
+        raise DatasetError("frames named by index need fps > 0")
+    files = [p for p in frames_dir.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file()]
+    if not files:
+        raise DatasetError(f"{frames_dir} has no image files ({', '.join(IMAGE_SUFFIXES)})")
+    numbers = np.array([_frame_number(p.name) for p in files])
+    order = np.argsort(numbers, kind="stable")
+    files = [files[i] for i in order]
+    numbers = numbers[order]
+    if np.any(np.diff(numbers) <= 0):
+        raise DatasetError(f"{frames_dir}: two frames share the number in their names")
+    t_frames = numbers / fps if names == "index" else numbers * _TIME_UNITS[time_unit]
+    t_frames = t_frames + float(time_offset_s)
+    t_ft, wrench = read_ft_csv(csv_path)
+    keep = (t_frames >= t_ft[0]) & (t_frames <= t_ft[-1])
+    n_dropped = int((~keep).sum())
+    if not keep.any():
+        raise DatasetError(
+            f"no frame time falls inside the CSV's span [{t_ft[0]:.6g}, {t_ft[-1]:.6g}] s "
+            f"(frames span [{t_frames[0]:.6g}, {t_frames[-1]:.6g}] s); check names/time_unit/time_offset_s"
+        )
+    files = [f for f, k in zip(files, keep) if k]
+    t_frames = t_frames[keep]
+    ft = np.stack([np.interp(t_frames, t_ft, wrench[:, j].astype(np.float64)) for j in range(6)], axis=1).astype(np.float32)
+    frames = np.stack([_load_frame(p, resolution) for p in files])
+    if fps is None:
+        fps = float(1.0 / np.median(np.diff(t_frames))) if len(t_frames) > 1 else None
+    options = {
+        "source": "recording",
+        "frames_dir": str(frames_dir),
+        "csv": str(csv_path),
+        "resolution": resolution,
+        "names": names,
+        "time_unit": time_unit,
+        "time_offset_s": time_offset_s,
+        "chunk_s": chunk_s,
+        "crop": "centre square",
+        "resize": "bilinear",
+        "frames_found": len(numbers),
+        "frames_dropped_outside_csv": n_dropped,
+    }
+    if command is None:
+        command = shlex.join(sys.argv)
+    if chunk_s is None:
+        bounds = [(0, len(t_frames))]
+    else:
+        if chunk_s <= 0:
+            raise DatasetError(f"chunk_s={chunk_s}: must be > 0")
+        k = np.floor((t_frames - t_frames[0]) / chunk_s).astype(np.int64)
+        edges = np.flatnonzero(np.diff(k)) + 1
+        cuts = [0, *edges.tolist(), len(t_frames)]
+        bounds = list(zip(cuts[:-1], cuts[1:]))
+    writer = DatasetWriter(
+        out_dir, options, seed, command, fps=fps, source="recording", overwrite=overwrite, split_seed=seed
+    )
+    for i, (a, b) in enumerate(bounds):
+        writer.add_episode(
+            frames[a:b],
+            ft[a:b, :3],
+            ft[a:b],
+            t_frames[a:b] - t_frames[a],
+            speed_mm_s=speed_mm_s,
+            trajectory=trajectory,
+            seed=seed * 1_000_003 + i,
+            split=None if split == "auto" else split,
+            extra={"time_origin_s": float(t_frames[a]), "files": [files[a].name, files[b - 1].name]},
+        )
+    return writer.close()
+
+
+# ----------------------------------------------------------------------------------------------
+# CLI: `tactile-gym dataset import-recording ...`
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
+    """Adds ``import-recording`` to the ``tactile-gym dataset`` group's sub-parsers."""
+    p = subparsers.add_parser(
+        "import-recording",
+        help="convert a real TacTip recording (image frames + F/T CSV) into an FFPM dataset",
+        description=import_recording.__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--frames", required=True, type=Path, help="folder of frames named by timestamp or index")
+    p.add_argument("--csv", required=True, type=Path, help="CSV with columns t,fx,fy,fz,tx,ty,tz")
+    p.add_argument("--out", required=True, type=Path, help="output dataset folder")
+    p.add_argument("--resolution", type=int, default=64, help="square frame size, px (default 64)")
+    p.add_argument("--names", choices=("auto", "time", "index"), default="auto",
+                   help="what the number in a frame's name is (auto: index if --fps, else time)")
+    p.add_argument("--fps", type=float, default=None, help="frame rate, for frames named by index")
+    p.add_argument("--time-unit", choices=sorted(_TIME_UNITS), default="s", help="unit of timestamps in names")
+    p.add_argument("--time-offset-s", type=float, default=0.0, help="added to frame times before matching the CSV")
+    p.add_argument("--speed-mm-s", type=float, default=None, help="the sliding speed, if known")
+    p.add_argument("--trajectory", choices=TRAJECTORIES, default=None, help="the path, if known")
+    p.add_argument("--split", choices=(*SPLITS, "auto"), default="test",
+                   help="split of the episode(s); auto needs --chunk-s (default test)")
+    p.add_argument("--chunk-s", type=float, default=None, help="cut the recording into episodes this long")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--overwrite", action="store_true", help="replace an existing dataset in --out")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    path = import_recording(
+        args.frames, args.csv, args.out,
+        resolution=args.resolution, names=args.names, fps=args.fps, time_unit=args.time_unit,
+        time_offset_s=args.time_offset_s, speed_mm_s=args.speed_mm_s, trajectory=args.trajectory,
+        split=args.split, chunk_s=args.chunk_s, seed=args.seed, overwrite=args.overwrite,
+    )
+    m = json.loads(path.read_text())
+    print(f"wrote {path}: {len(m['episodes'])} episode(s), {m['n_samples']} frames at "
+          f"{m['resolution'][0]}x{m['resolution'][1]}, {m['config']['frames_dropped_outside_csv']} dropped")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m tactile_gym.ffpm.dataset")
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_parser(sub)
+    args = parser.parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

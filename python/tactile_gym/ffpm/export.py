@@ -1,0 +1,181 @@
+"""ONNX export of a trained force model, checked against PyTorch (training only: imports torch).
+
+Files and their I/O (names are the Rust loader's contract; do not rename):
+
+===========================  ===============================================  =========================================
+file                         input                                            output
+===========================  ===============================================  =========================================
+``NAME.onnx``                ``frames``     uint8   [batch, T, 3, H, W]       ``force_n``  float32 [batch, T, 3] (N)
+``NAME.encoder.onnx`` (ffpm) ``frame_pair`` uint8   [batch, 2, 3, H, W]       ``features`` float32 [batch, D]
+``NAME.head.onnx``    (ffpm) ``features``   float32 [batch, T, D]             ``force_n``  float32 [batch, T, 3] (N)
+===========================  ===============================================  =========================================
+
+Frames are oldest first; ``frame_pair`` is (previous, current). Only the batch axis is
+dynamic; T, H, W and D are fixed and also stored as metadata properties
+(``tactile_gym.frames``, ``.height``, ``.width``, ``.feature_dim``, ``.arch``, ``.role``,
+``.model_config``). Export uses the legacy TorchScript exporter (``dynamo=False``, opset 17).
+
+After export every file is run through onnxruntime and compared with PyTorch on the sample
+input (and at batch 1, to exercise the dynamic axis); for FFPM the ONNX head fed with the ONNX
+encoder's outputs is compared with the full ONNX model too. Any difference above ``atol_n``
+(default 1e-4 N) raises :class:`ExportParityError`.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import onnx
+import onnxruntime as ort
+import torch
+
+from .model import FFPM, ForceEstimator
+
+OPSET = 17
+ATOL_N = 1e-4
+
+
+class ExportParityError(RuntimeError):
+    """onnxruntime's output differs from PyTorch's by more than the tolerance."""
+
+
+def streaming_paths(out_onnx: str | os.PathLike[str]) -> tuple[Path, Path]:
+    """``models/NAME.onnx`` → (``models/NAME.encoder.onnx``, ``models/NAME.head.onnx``)."""
+    p = Path(out_onnx)
+    stem = p.name[: -len(".onnx")] if p.name.endswith(".onnx") else p.name
+    return p.with_name(stem + ".encoder.onnx"), p.with_name(stem + ".head.onnx")
+
+
+def _export(module: torch.nn.Module, args: tuple[torch.Tensor, ...], path: Path, input_name: str, output_name: str) -> None:
+    with warnings.catch_warnings():
+        # The legacy exporter warns about itself and about LSTM/GRU batch sizes; neither applies.
+        warnings.simplefilter("ignore")
+        torch.onnx.export(
+            module,
+            args,
+            str(path),
+            input_names=[input_name],
+            output_names=[output_name],
+            dynamic_axes={input_name: {0: "batch"}, output_name: {0: "batch"}},
+            opset_version=OPSET,
+            do_constant_folding=True,
+            dynamo=False,
+        )
+
+
+def _add_metadata(path: Path, props: dict[str, Any]) -> None:
+    m = onnx.load(str(path))
+    del m.metadata_props[:]
+    for k, v in props.items():
+        entry = m.metadata_props.add()
+        entry.key = k
+        entry.value = v if isinstance(v, str) else json.dumps(v)
+    onnx.checker.check_model(m)
+    onnx.save(m, str(path))
+
+
+def _session(path: Path) -> ort.InferenceSession:
+    so = ort.SessionOptions()
+    so.log_severity_level = 3
+    so.intra_op_num_threads = 1  # the checks are small; one thread avoids stalls on a busy machine
+    return ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
+
+
+def _max_diff(a: np.ndarray, b: np.ndarray) -> float:
+    if a.shape != b.shape:
+        raise ExportParityError(f"onnxruntime output shape {a.shape} != PyTorch's {b.shape}")
+    return float(np.max(np.abs(a.astype(np.float64) - b.astype(np.float64)))) if a.size else 0.0
+
+
+def export_onnx(
+    model: ForceEstimator,
+    out_onnx: str | os.PathLike[str],
+    sample_frames: np.ndarray | torch.Tensor | None = None,
+    *,
+    atol_n: float = ATOL_N,
+    metadata: dict[str, Any] | None = None,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """Exports ``model`` (and, for FFPM, its streaming encoder and head) and verifies parity.
+
+    ``sample_frames`` (uint8 [B, T, 3, H, W]; real dataset windows are best) is the tracing
+    and checking input; random frames if None. Returns a report of files and max differences.
+    """
+    cfg = model.config
+    m = copy.deepcopy(model).cpu().eval()
+    if sample_frames is None:
+        g = np.random.default_rng(seed)
+        sample_frames = g.integers(0, 256, size=(4, cfg.frames, 3, cfg.height, cfg.width), dtype=np.uint8)
+    x = torch.as_tensor(np.asarray(sample_frames)).to(torch.uint8).cpu()
+    if x.dim() != 5 or tuple(x.shape[1:]) != (cfg.frames, 3, cfg.height, cfg.width):
+        raise ValueError(f"sample_frames must be uint8 [B, {cfg.frames}, 3, {cfg.height}, {cfg.width}]; got {tuple(x.shape)}")
+    out = Path(out_onnx)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    base_meta = {
+        "tactile_gym.arch": cfg.arch,
+        "tactile_gym.frames": str(cfg.frames),
+        "tactile_gym.height": str(cfg.height),
+        "tactile_gym.width": str(cfg.width),
+        "tactile_gym.model_config": json.dumps(cfg.to_dict()),
+        "tactile_gym.input_order": "oldest_first",
+        "tactile_gym.units": "newtons",
+        **{k: (v if isinstance(v, str) else json.dumps(v)) for k, v in (metadata or {}).items()},
+    }
+    if isinstance(m, FFPM):
+        base_meta["tactile_gym.feature_dim"] = str(m.feature_dim)
+
+    with torch.no_grad():
+        ref_full = m(x).numpy()
+    _export(m, (x,), out, "frames", "force_n")
+    _add_metadata(out, {**base_meta, "tactile_gym.role": "full"})
+    report: dict[str, Any] = {"opset": OPSET, "atol_n": atol_n, "files": {"full": str(out)}, "max_abs_diff": {}}
+    full = _session(out)
+    report["max_abs_diff"]["full"] = _max_diff(full.run(["force_n"], {"frames": x.numpy()})[0], ref_full)
+    report["max_abs_diff"]["full_batch1"] = _max_diff(full.run(["force_n"], {"frames": x[:1].numpy()})[0], ref_full[:1])
+
+    if isinstance(m, FFPM):
+        enc_path, head_path = streaming_paths(out)
+        # Pairs for every window position; position 0 has no previous frame in the window, so
+        # it is paired with itself (the head discards its flow part: Eq. 1's t = 0 case).
+        prev = torch.cat([x[:, :1], x[:, :-1]], dim=1)
+        pairs = torch.stack([prev, x], dim=2)  # [B, T, 2, 3, H, W]
+        b, t = x.shape[0], x.shape[1]
+        flat_pairs = pairs.flatten(0, 1).contiguous()
+        with torch.no_grad():
+            ref_feat = m.encoder(flat_pairs)
+            ref_head = m.head(ref_feat.view(b, t, -1)).numpy()
+        _export(m.encoder, (flat_pairs,), enc_path, "frame_pair", "features")
+        _add_metadata(enc_path, {**base_meta, "tactile_gym.role": "encoder"})
+        _export(m.head, (ref_feat.view(b, t, -1),), head_path, "features", "force_n")
+        _add_metadata(head_path, {**base_meta, "tactile_gym.role": "head"})
+        report["files"].update({"encoder": str(enc_path), "head": str(head_path)})
+        enc, head = _session(enc_path), _session(head_path)
+        feat_ort = enc.run(["features"], {"frame_pair": flat_pairs.numpy()})[0]
+        d = report["max_abs_diff"]
+        d["encoder"] = _max_diff(feat_ort, ref_feat.numpy())
+        d["head"] = _max_diff(head.run(["force_n"], {"features": ref_feat.view(b, t, -1).numpy()})[0], ref_head)
+        stream = head.run(["force_n"], {"features": feat_ort.reshape(b, t, -1)})[0]
+        d["streaming_vs_full_torch"] = _max_diff(ref_head, ref_full)
+        d["streaming_vs_full_onnx"] = _max_diff(stream, full.run(["force_n"], {"frames": x.numpy()})[0])
+        d["head_batch1"] = _max_diff(head.run(["force_n"], {"features": feat_ort.reshape(b, t, -1)[:1]})[0], stream[:1])
+
+    bad = {k: v for k, v in report["max_abs_diff"].items() if not v <= atol_n}
+    if bad:
+        raise ExportParityError(f"ONNX export of {out} differs from PyTorch by more than {atol_n}: {bad}")
+    return report
+
+
+def onnx_io(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Names, element types and shapes of a model's inputs and outputs (for reports and tests)."""
+    s = _session(Path(path))
+    return {
+        "inputs": [{"name": i.name, "type": i.type, "shape": list(i.shape)} for i in s.get_inputs()],
+        "outputs": [{"name": o.name, "type": o.type, "shape": list(o.shape)} for o in s.get_outputs()],
+        "metadata": dict(s.get_modelmeta().custom_metadata_map),
+    }

@@ -1,0 +1,391 @@
+"""Training of FFPM and the baselines (paper Sec. IV-A), ONNX export, and a JSON run record.
+
+torch is imported inside :func:`train_ffpm`, so building the CLI parser costs nothing and works
+without torch.
+
+Recipe (Sec. IV-A): AdamW, lr 1e-3, weight decay 0.01, cosine decay to 1e-7 over the run (per
+step; with ``max_minutes`` the schedule follows whichever of steps or wall time is further
+along, so a time-capped run still ends at the low rate), loss Eq. 12 on forces normalised by
+the training set's per-axis mean/std. The training split's windows (T consecutive frames
+within one episode, stride 1) are shuffled each epoch. After each epoch the model is scored on
+the validation split by the MAE of each window's last frame (the deployable estimate), and the
+best epoch's weights are kept (also saved as ``NAME.pt``). The best model is exported as ONNX
+(:mod:`tactile_gym.ffpm.export`, parity-checked on real dataset windows), and the test split
+is scored by running that ONNX file through onnxruntime (:func:`evaluate.eval_ffpm`), so the
+reported numbers are those of the deployed artefact, on episodes never trained on.
+
+``NAME.json`` beside ``NAME.onnx`` records the arguments, model config, dataset manifest
+sha256 and split, epochs run, per-epoch history, wall time, machine, export parity and the
+val / test metrics.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import math
+import os
+import platform
+import random
+import shlex
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .dataset import DatasetError, SplitArrays, load_dataset, manifest_sha256
+from .metrics import json_safe
+
+ARCH_CHOICES = ("ffpm", "cnn", "cnn-gru", "cnn-vit")
+LR_MIN = 1e-7
+
+
+def _cosine_lr(lr0: float, lr_min: float, progress: float) -> float:
+    p = min(max(progress, 0.0), 1.0)
+    return lr_min + (lr0 - lr_min) * 0.5 * (1.0 + math.cos(math.pi * p))
+
+
+def _pixel_stats(frames: np.ndarray, max_frames: int = 2000) -> tuple[np.ndarray, np.ndarray]:
+    step = max(1, len(frames) // max_frames)
+    x = frames[::step].astype(np.float32) / 255.0
+    return x.mean(axis=(0, 2, 3)), x.std(axis=(0, 2, 3))
+
+
+def _machine(device: str) -> dict[str, Any]:
+    import onnxruntime
+    import torch
+
+    info = {
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "python": platform.python_version(),
+        "cpu_count": os.cpu_count(),
+        "torch": torch.__version__,
+        "torch_threads": torch.get_num_threads(),
+        "onnxruntime": onnxruntime.__version__,
+        "device": device,
+    }
+    if device.startswith("cuda") and torch.cuda.is_available():
+        info["gpu"] = torch.cuda.get_device_name(torch.device(device))
+    return info
+
+
+def _predict_last(model: Any, arrays: SplitArrays, frames: int, batch_size: int, device: Any) -> tuple[np.ndarray, np.ndarray, float]:
+    """(pred N [W, 3], true N [W, 3], mean normalised L_force over all frames) for every window."""
+    import torch
+
+    from .losses import force_loss
+
+    index = arrays.index(frames)
+    preds, losses, weights = [], [], []
+    model.eval()
+    with torch.no_grad():
+        for w in index.batches(batch_size):
+            idx = index.frame_indices(w)
+            x = torch.from_numpy(arrays.frames[idx]).to(device)
+            y = torch.from_numpy(arrays.force_true[idx]).to(device)
+            z, _ = model.forward_train(x)
+            losses.append(float(force_loss(z, model.force_norm.normalise(y))))
+            weights.append(len(w))
+            preds.append(model.force_norm.to_newtons(z)[:, -1].cpu().numpy())
+    if not preds:
+        return np.zeros((0, 3), np.float32), np.zeros((0, 3), np.float32), float("nan")
+    return np.concatenate(preds), arrays.force_true[index.last_indices()], float(np.average(losses, weights=weights))
+
+
+def train_ffpm(
+    data_dir: str | os.PathLike[str],
+    out_onnx: str | os.PathLike[str],
+    frames: int = 4,
+    epochs: int = 200,
+    arch: str = "ffpm",
+    use_extractor: bool = True,
+    use_attention: bool = True,
+    seed: int = 0,
+    batch_size: int = 32,
+    max_minutes: float | None = None,
+    device: str = "cpu",
+    tensorboard_dir: str | os.PathLike[str] | None = None,
+    *,
+    lr: float = 1e-3,
+    lr_min: float = LR_MIN,
+    weight_decay: float = 0.01,
+    threads: int | None = None,
+    progress: bool = True,
+    command: str | None = None,
+    model_flags: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Trains ``arch`` on the dataset's train split, exports ``out_onnx`` (+ streaming parts
+    for ffpm) and ``NAME.json``; returns the JSON record as a dict."""
+    import torch
+    from tqdm.auto import tqdm
+
+    from .evaluate import eval_ffpm
+    from .export import export_onnx
+    from .losses import total_loss
+    from .model import build_model, count_parameters
+
+    t_start = time.perf_counter()
+    args = {
+        "data_dir": str(data_dir), "out_onnx": str(out_onnx), "frames": frames, "epochs": epochs, "arch": arch,
+        "use_extractor": use_extractor, "use_attention": use_attention, "seed": seed, "batch_size": batch_size,
+        "max_minutes": max_minutes, "device": device, "tensorboard_dir": None if tensorboard_dir is None else str(tensorboard_dir),
+        "lr": lr, "lr_min": lr_min, "weight_decay": weight_decay, "threads": threads, "model_flags": model_flags or {},
+    }
+    if arch not in ARCH_CHOICES:
+        raise ValueError(f"arch={arch!r}: must be one of {ARCH_CHOICES}")
+    if epochs < 1 or batch_size < 1:
+        raise ValueError(f"epochs={epochs}, batch_size={batch_size}: both must be >= 1")
+    out_onnx = Path(out_onnx)
+    if out_onnx.suffix != ".onnx":
+        raise ValueError(f"--out {out_onnx}: must end in .onnx")
+    if threads:
+        torch.set_num_threads(int(threads))
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+    dev = torch.device(device)
+    if dev.type == "cuda":
+        if not torch.cuda.is_available():
+            raise RuntimeError("device='cuda' but torch sees no GPU")
+        torch.backends.cudnn.deterministic = True
+        torch.backends.cudnn.benchmark = False
+
+    ds = load_dataset(data_dir)
+    h, w = ds.resolution
+    train = ds.load_split("train")
+    val = ds.load_split("val")
+    train_index = train.index(frames)
+    if len(train_index) == 0:
+        raise DatasetError(f"the train split of {data_dir} has no window of {frames} frames")
+    val_windows = len(val.index(frames))
+
+    model = build_model(arch, frames, h, w, use_extractor=use_extractor, use_attention=use_attention, **(model_flags or {}))
+    pix_mean, pix_std = _pixel_stats(train.frames)
+    f_off = train.force_true.mean(axis=0)
+    f_scale = np.maximum(train.force_true.std(axis=0), 0.01)
+    model.set_normalisation(pix_mean, pix_std, f_off, f_scale)
+    model.to(dev)
+    opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=weight_decay)
+
+    writer = None
+    if tensorboard_dir is not None:
+        from torch.utils.tensorboard import SummaryWriter
+
+        writer = SummaryWriter(str(tensorboard_dir))
+
+    rng = np.random.default_rng(seed)
+    steps_per_epoch = sum(1 for b in train_index.batches(batch_size) if len(b) * frames >= 2)
+    total_steps = steps_per_epoch * epochs
+    time_limit_s = None if max_minutes is None else max_minutes * 60.0
+    best_state: dict[str, Any] | None = None
+    best = {"epoch": None, "val_mae_n": float("inf")}
+    history: list[dict[str, Any]] = []
+    step = 0
+    windows_seen = 0
+    step_time_s = 0.0  # time in optimisation steps only (no validation), for sizing runs
+    cur_lr = lr
+    stopped_early = False
+    t_train = time.perf_counter()
+    ckpt_path = out_onnx.with_suffix(".pt")
+    ckpt_path.parent.mkdir(parents=True, exist_ok=True)
+
+    for epoch in range(epochs):
+        model.train()
+        sums = {"total": 0.0, "force": 0.0, "temporal": 0.0, "flow": 0.0}
+        n_batches = 0
+        bar = tqdm(total=steps_per_epoch, desc=f"epoch {epoch + 1}/{epochs}", disable=not progress, leave=False, file=sys.stderr)
+        for wins in train_index.batches(batch_size, shuffle=True, seed=rng):
+            if len(wins) * frames < 2:
+                continue  # BatchNorm needs two values per channel
+            t_step = time.perf_counter()
+            elapsed = t_step - t_train
+            prog = step / max(total_steps, 1)
+            if time_limit_s:
+                prog = max(prog, elapsed / time_limit_s)
+            cur_lr = _cosine_lr(lr, lr_min, prog)
+            for g in opt.param_groups:
+                g["lr"] = cur_lr
+            idx = train_index.frame_indices(wins)
+            x = torch.from_numpy(train.frames[idx]).to(dev, non_blocking=True)
+            y = model.force_norm.normalise(torch.from_numpy(train.force_true[idx]).to(dev, non_blocking=True))
+            z, flow = model.forward_train(x)
+            loss, parts = total_loss(z, y, flow)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            for k in sums:
+                sums[k] += parts[k]
+            n_batches += 1
+            step += 1
+            windows_seen += len(wins)
+            step_time_s += time.perf_counter() - t_step
+            if writer is not None:
+                for k, v in parts.items():
+                    writer.add_scalar(f"train/loss_{k}", v, step)
+                writer.add_scalar("train/lr", cur_lr, step)
+            bar.update(1)
+            bar.set_postfix(loss=f"{parts['total']:.4f}", lr=f"{cur_lr:.2e}")
+            if time_limit_s and time.perf_counter() - t_train >= time_limit_s:
+                stopped_early = True
+                break
+        bar.close()
+        row: dict[str, Any] = {"epoch": epoch + 1, "steps": n_batches, "lr": cur_lr, "partial": stopped_early}
+        row.update({f"train_loss_{k}": v / max(n_batches, 1) for k, v in sums.items()})
+        if val_windows:
+            vp, vt, vloss = _predict_last(model, val, frames, 2 * batch_size, dev)
+            row["val_loss_force"] = vloss
+            row["val_mae_n"] = float(np.mean(np.abs(vp - vt)))
+            is_best = row["val_mae_n"] < best["val_mae_n"]
+        else:
+            is_best = True  # no validation split: keep the latest weights
+        row["elapsed_s"] = time.perf_counter() - t_train
+        history.append(row)
+        if writer is not None:
+            for k in ("val_loss_force", "val_mae_n"):
+                if k in row:
+                    writer.add_scalar(f"val/{k[4:]}", row[k], epoch + 1)
+        if is_best:
+            best = {"epoch": epoch + 1, "val_mae_n": row.get("val_mae_n", float("nan"))}
+            best_state = {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}
+            torch.save({"model_config": model.config.to_dict(), "state_dict": best_state, "epoch": epoch + 1, "val_mae_n": best["val_mae_n"]}, ckpt_path)
+        if progress:
+            msg = f"epoch {epoch + 1}: loss {row['train_loss_total']:.4f}"
+            if "val_mae_n" in row:
+                msg += f", val MAE {row['val_mae_n']:.4f} N" + (" (best)" if is_best else "")
+            print(msg, file=sys.stderr)
+        if stopped_early:
+            break
+    train_time_s = time.perf_counter() - t_train
+    if writer is not None:
+        writer.close()
+
+    assert best_state is not None
+    model.load_state_dict(best_state)
+    model.eval()
+    # Parity is checked on real windows: from the test split if it has any, else val, else train.
+    sample_src = next((a for a in (ds.load_split("test"), val, train) if len(a.index(frames))), train)
+    sample_index = sample_src.index(frames)
+    pick = np.linspace(0, len(sample_index) - 1, num=min(8, len(sample_index))).round().astype(np.int64)
+    sample = sample_src.frames[sample_index.frame_indices(np.unique(pick))]
+    export_report = export_onnx(
+        copy.deepcopy(model).cpu(), out_onnx, sample,
+        metadata={"tactile_gym.dataset_manifest_sha256": manifest_sha256(data_dir)},
+    )
+
+    split_metrics: dict[str, Any] = {}
+    for split in ("val", "test"):
+        try:
+            split_metrics[split] = eval_ffpm(data_dir, out_onnx, split, threads=threads)
+        except DatasetError as e:
+            split_metrics[split] = {"error": str(e)}
+    record = {
+        "format_version": 1,
+        "kind": "tactile_gym.ffpm.train",
+        "command": command if command is not None else f"train_ffpm({', '.join(f'{k}={v!r}' for k, v in args.items())})",
+        "args": args,
+        "model_config": model.config.to_dict(),
+        "parameters": count_parameters(model),
+        "normalisation": {"pixel_mean": pix_mean, "pixel_std": pix_std, "force_offset_n": f_off, "force_scale_n": f_scale},
+        "dataset": {
+            "path": str(data_dir),
+            "manifest_sha256": manifest_sha256(data_dir),
+            "resolution": [h, w],
+            "split": {s: ds.episode_ids(s) for s in ("train", "val", "test")},
+            "train_samples": len(train),
+            "train_windows": len(train_index),
+            "val_windows": val_windows,
+        },
+        "epochs_requested": epochs,
+        "epochs_run": len(history),
+        "stopped_by_time_limit": stopped_early,
+        "steps": step,
+        "best_epoch": best["epoch"],
+        "best_by": "val last-frame MAE (N)" if val_windows else "latest epoch (no val windows)",
+        "history": history,
+        "train_time_s": train_time_s,
+        "windows_seen": windows_seen,
+        "step_time_s": step_time_s,
+        "seconds_per_1000_train_windows": step_time_s / windows_seen * 1000.0 if windows_seen else None,
+        "wall_time_s": time.perf_counter() - t_start,
+        "machine": _machine(str(dev)),
+        "files": {**export_report["files"], "checkpoint": str(ckpt_path)},
+        "export": export_report,
+        "val_metrics": split_metrics["val"],
+        "test_metrics": split_metrics["test"],
+    }
+    record["wall_time_s"] = time.perf_counter() - t_start
+    json_path = out_onnx.with_suffix(".json")
+    json_path.write_text(json.dumps(json_safe(record), indent=1, allow_nan=False) + "\n")
+    return record
+
+
+# ----------------------------------------------------------------------------------------------
+# CLI: `tactile-gym train-ffpm ...`
+
+
+def _add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--data", required=True, type=Path, help="dataset folder (with manifest.json)")
+    p.add_argument("--out", required=True, type=Path, help="output models/NAME.onnx (NAME.json etc. beside it)")
+    p.add_argument("--frames", type=int, default=4, help="T, frames per window (default 4, Table II)")
+    p.add_argument("--epochs", type=int, default=200, help="epochs (default 200, Sec. IV-A)")
+    p.add_argument("--arch", choices=ARCH_CHOICES, default="ffpm")
+    p.add_argument("--no-extractor", action="store_true", help="ablation: flow branch sees raw frames, not Eq. 1 differences")
+    p.add_argument("--no-attention", action="store_true", help="ablation: no temporal attention (Eq. 5–6)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--batch-size", type=int, default=32)
+    p.add_argument("--max-minutes", type=float, default=None, help="stop training after this wall time")
+    p.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N")
+    p.add_argument("--tensorboard", type=Path, default=None, help="TensorBoard log folder")
+    p.add_argument("--lr", type=float, default=1e-3)
+    p.add_argument("--crop-px", type=int, default=0, help="pixels trimmed from each border inside the model (Sec. III-A's I -> I')")
+    p.add_argument("--threads", type=int, default=None,
+                   help="torch CPU threads (on a shared machine 1 can be many times faster than the default)")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=run)
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
+    """Adds ``train-ffpm`` to ``subparsers`` (imports no torch)."""
+    p = subparsers.add_parser(
+        "train-ffpm",
+        help="train FFPM (or a baseline) on a dataset and export ONNX + a JSON record",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    _add_arguments(p)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    record = train_ffpm(
+        args.data, args.out, frames=args.frames, epochs=args.epochs, arch=args.arch,
+        use_extractor=not args.no_extractor, use_attention=not args.no_attention, seed=args.seed,
+        batch_size=args.batch_size, max_minutes=args.max_minutes, device=args.device,
+        tensorboard_dir=args.tensorboard, lr=args.lr, threads=args.threads, progress=not args.quiet,
+        command=shlex.join(sys.argv), model_flags={"crop_px": args.crop_px} if args.crop_px else None,
+    )
+    t = record["test_metrics"]
+    print(f"wrote {record['files']['full']} and {Path(record['files']['full']).with_suffix('.json')}; "
+          f"{record['epochs_run']} epochs in {record['train_time_s']:.0f} s, best epoch {record['best_epoch']}")
+    if "mae_n" in t:
+        print(f"test (ONNX, last frame): MAE {t['mae_n']:.4f} N  MSE {t['mse_n2']:.4f}  MAPE {t['mape_pct']}%  R2 {t['r2']}")
+    else:
+        print(f"test: {t.get('error')}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m tactile_gym.ffpm.train --data DIR --out models/NAME.onnx ...``."""
+    parser = argparse.ArgumentParser(prog="python -m tactile_gym.ffpm.train", description=__doc__)
+    _add_arguments(parser)
+    args = parser.parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

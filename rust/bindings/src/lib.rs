@@ -1,0 +1,30 @@
+//! `tactile_gym._core`: the Python bindings of `env_core`, thin wrappers with numpy buffers and
+//! the project's exception tree. Everything that simulates lives in `env_core`.
+
+mod config;
+mod env;
+mod error;
+mod info;
+mod rollout;
+mod vec_env;
+
+use pyo3::prelude::*;
+use pyo3::types::PyTuple;
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    error::register(m)?;
+    m.add_class::<env::Env>()?;
+    m.add_class::<vec_env::VecEnv>()?;
+    m.add_class::<rollout::Controller>()?;
+    m.add_function(wrap_pyfunction!(rollout::rollout_controller, m)?)?;
+    m.add_function(wrap_pyfunction!(rollout::_test_panic, m)?)?;
+    m.add("OBS_NAMES", PyTuple::new(py, env_core::OBS_NAMES)?)?;
+    m.add("OBS_DIM", env_core::OBS_DIM)?;
+    m.add("INFO_KEYS", PyTuple::new(py, info::INFO_KEYS)?)?;
+    m.add("CONTROLLER_NAMES", PyTuple::new(py, rollout::CONTROLLER_NAMES)?)?;
+    m.add("ROBOT_MAX_SPEED_MM_S", env_core::config::ROBOT_MAX_SPEED_MM_S)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

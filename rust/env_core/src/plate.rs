@@ -1,0 +1,167 @@
+//! The rough, porous plate: seeded heights, the rapier heightfield collider built from them, and
+//! fast exact surface queries on that collider's own triangles.
+//!
+//! World frame: z up, the plate's mean top surface at z = 0. Parry's heightfields are y-up, so
+//! the collider is rotated +90° about x: local (x, y, z) = world (x, z, −y). The surface query
+//! below reads the collider's heights and triangulation directly (the same piecewise-linear
+//! surface a parry ray cast hits, tested against `cast_ray`), because a parry ray cast per
+//! contact point per physics tick costs ~90 ns and a triangle lookup ~10 ns.
+
+use rand::Rng;
+use rand_distr::{Distribution, StandardNormal};
+use rapier3d_f64::parry::shape::HeightField;
+use rapier3d_f64::parry::utils::Array2;
+use rapier3d_f64::prelude::*;
+
+use crate::config::PlateConfig;
+
+/// Height and upward unit normal of the plate's surface at a point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SurfaceSample {
+    pub height_m: f64,
+    pub normal: [f64; 3],
+}
+
+/// The plate's geometry: its heightfield collider shape plus the pose mapping world to local.
+#[derive(Debug, Clone)]
+pub struct Plate {
+    field: HeightField,
+    /// Largest height anywhere on the plate, m: contact points above it cannot touch it.
+    max_height_m: f64,
+    /// Cells per metre along x and y, and cell counts: parry's own quantisation, precomputed.
+    cells_per_m: [f64; 2],
+    cells: [usize; 2],
+}
+
+/// The rotation that turns the y-up heightfield into the z-up world (+90° about x).
+pub fn plate_rotation() -> Vector {
+    Vector::new(std::f64::consts::FRAC_PI_2, 0.0, 0.0)
+}
+
+impl Plate {
+    /// Builds the heights (roughness + pores) from `rng` and the heightfield from them.
+    pub fn generate<R: Rng>(cfg: &PlateConfig, rng: &mut R) -> Self {
+        let ncols = (cfg.length_m / cfg.cell_m).round() as usize + 1; // vertices along x
+        let nrows = (cfg.width_m / cfg.cell_m).round() as usize + 1; // vertices along local z = −y
+        let mut heights = roughness(nrows, ncols, cfg, rng);
+        add_pores(&mut heights, nrows, ncols, cfg, rng);
+        let max_height_m = heights.iter().copied().fold(f64::MIN, f64::max);
+        // Array2 is column-major: index i + j * nrows.
+        let field = HeightField::new(
+            Array2::new(nrows, ncols, heights),
+            Vector::new(cfg.length_m, 1.0, cfg.width_m),
+        );
+        let cells = [ncols - 1, nrows - 1];
+        let cells_per_m = [cells[0] as f64 / cfg.length_m, cells[1] as f64 / cfg.width_m];
+        Self { field, max_height_m, cells_per_m, cells }
+    }
+
+    pub fn shape(&self) -> &HeightField {
+        &self.field
+    }
+
+    /// A collider for the plate body, in the world's z-up frame.
+    pub fn collider(&self) -> Collider {
+        ColliderBuilder::new(SharedShape::new(self.field.clone())).rotation(plate_rotation()).build()
+    }
+
+    pub fn max_height_m(&self) -> f64 {
+        self.max_height_m
+    }
+
+    /// Surface height and normal below world point (x, y); `None` off the plate.
+    #[inline]
+    pub fn surface_at(&self, x: f64, y: f64) -> Option<SurfaceSample> {
+        // Cell (i, j) as parry's `cell_at_point` finds it, with the divisions precomputed.
+        let gx = (x + 0.5 * self.field.scale().x) * self.cells_per_m[0];
+        let gz = (-y + 0.5 * self.field.scale().z) * self.cells_per_m[1];
+        if !(gx >= 0.0 && gz >= 0.0 && gx <= self.cells[0] as f64 && gz <= self.cells[1] as f64) {
+            return None;
+        }
+        let j = (gx.floor() as usize).min(self.cells[0] - 1);
+        let i = (gz.floor() as usize).min(self.cells[1] - 1);
+        let h = self.field.heights();
+        let (w, d) = (1.0 / self.cells_per_m[0], 1.0 / self.cells_per_m[1]);
+        let u = (gx - j as f64).clamp(0.0, 1.0);
+        let v = (gz - i as f64).clamp(0.0, 1.0);
+        let (y00, y10, y01, y11) = (h[(i, j)], h[(i + 1, j)], h[(i, j + 1)], h[(i + 1, j + 1)]);
+        // Parry's default split: triangles (p00, p10, p01) and (p10, p11, p01).
+        let (height, dydx, dydz) = if u + v <= 1.0 {
+            let (gx, gz) = ((y01 - y00) / w, (y10 - y00) / d);
+            (y00 + u * (y01 - y00) + v * (y10 - y00), gx, gz)
+        } else {
+            let (gx, gz) = ((y11 - y10) / w, (y11 - y01) / d);
+            (y11 + (1.0 - u) * (y10 - y11) + (1.0 - v) * (y01 - y11), gx, gz)
+        };
+        // Local normal (−dy/dx, 1, −dy/dz); world = (lx, lz_up → world z, −lz → world y).
+        let (nx, ny_local, nz_local) = (-dydx, 1.0, -dydz);
+        let inv = 1.0 / (nx * nx + ny_local * ny_local + nz_local * nz_local).sqrt();
+        Some(SurfaceSample { height_m: height, normal: [nx * inv, -nz_local * inv, ny_local * inv] })
+    }
+}
+
+/// Gaussian-filtered white noise scaled to the configured RMS.
+fn roughness<R: Rng>(nrows: usize, ncols: usize, cfg: &PlateConfig, rng: &mut R) -> Vec<f64> {
+    let n = nrows * ncols;
+    if cfg.roughness_rms_m == 0.0 {
+        return vec![0.0; n];
+    }
+    let mut a: Vec<f64> = (0..n).map(|_| StandardNormal.sample(rng)).collect();
+    let sigma = (cfg.roughness_correlation_m / cfg.cell_m).max(0.3);
+    let radius = (3.0 * sigma).ceil() as isize;
+    let kernel: Vec<f64> = (-radius..=radius).map(|k| (-(k * k) as f64 / (2.0 * sigma * sigma)).exp()).collect();
+    let mut b = vec![0.0; n];
+    // Along rows (i, column-major: stride 1), then along columns (stride nrows); clamped edges.
+    blur(&a, &mut b, nrows, ncols, &kernel, radius, true);
+    blur(&b, &mut a, nrows, ncols, &kernel, radius, false);
+    let mean = a.iter().sum::<f64>() / n as f64;
+    let rms = (a.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n as f64).sqrt();
+    let s = if rms > 0.0 { cfg.roughness_rms_m / rms } else { 0.0 };
+    a.iter_mut().for_each(|v| *v = (*v - mean) * s);
+    a
+}
+
+fn blur(src: &[f64], dst: &mut [f64], nrows: usize, ncols: usize, kernel: &[f64], radius: isize, along_i: bool) {
+    for j in 0..ncols {
+        for i in 0..nrows {
+            let (mut acc, mut wsum) = (0.0, 0.0);
+            for (k, w) in (-radius..=radius).zip(kernel) {
+                let (ii, jj) = if along_i { (i as isize + k, j as isize) } else { (i as isize, j as isize + k) };
+                if ii < 0 || jj < 0 || ii >= nrows as isize || jj >= ncols as isize {
+                    continue;
+                }
+                acc += w * src[ii as usize + jj as usize * nrows];
+                wsum += w;
+            }
+            dst[i + j * nrows] = acc / wsum;
+        }
+    }
+}
+
+/// Shallow round pits (a paraboloid profile) at Poisson-distributed places.
+fn add_pores<R: Rng>(heights: &mut [f64], nrows: usize, ncols: usize, cfg: &PlateConfig, rng: &mut R) {
+    if cfg.pore_radius_m <= 0.0 || cfg.pore_depth_m <= 0.0 || cfg.pore_density_per_m2 <= 0.0 {
+        return;
+    }
+    let count = (cfg.pore_density_per_m2 * cfg.length_m * cfg.width_m).round() as usize;
+    let r_cells = (cfg.pore_radius_m / cfg.cell_m).ceil() as isize;
+    for _ in 0..count {
+        let ci = rng.random_range(0.0..(nrows - 1) as f64);
+        let cj = rng.random_range(0.0..(ncols - 1) as f64);
+        let radius = cfg.pore_radius_m * rng.random_range(0.6..1.4);
+        let depth = cfg.pore_depth_m * rng.random_range(0.5..1.5);
+        for di in -r_cells..=r_cells + 1 {
+            for dj in -r_cells..=r_cells + 1 {
+                let (i, j) = (ci.floor() as isize + di, cj.floor() as isize + dj);
+                if i < 0 || j < 0 || i >= nrows as isize || j >= ncols as isize {
+                    continue;
+                }
+                let dist = ((i as f64 - ci).powi(2) + (j as f64 - cj).powi(2)).sqrt() * cfg.cell_m;
+                if dist < radius {
+                    let q = dist / radius;
+                    heights[i as usize + j as usize * nrows] -= depth * (1.0 - q * q);
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,417 @@
+//! The TacTip's soft contact: per-point penetration of the dome into the plate and the nuts, a
+//! viscoelastic (standard linear solid) pressure law per point, a LuGre skin patch for friction
+//! with stick-slip and a Stribeck drop, and the lagged skin deformation that moves the pins.
+//!
+//! Sensor frame: the dome's apex at the origin, its centre at (0, 0, R), z up. The dome never
+//! rotates, so sensor-frame offsets add to the apex's world position directly.
+
+use crate::camera::pin_rest_positions;
+use crate::config::TactipConfig;
+use crate::nuts::Nut;
+use crate::plate::Plate;
+
+/// Substeps of the skin patch's tangential dynamics per physics tick (its bristles are stiff).
+const PATCH_SUBSTEPS: usize = 20;
+/// Height of the F/T mount above the dome's centre, m (torques are taken about it).
+const MOUNT_ABOVE_CENTRE_M: f64 = 0.03;
+/// Smoothing length of the skin's deformation field as the pins see it, m.
+const SKIN_SMOOTHING_M: f64 = 2.5e-3;
+/// Inner pins follow this share of the outer skin's local indentation.
+const PIN_INDENT_GAIN: f64 = 0.75;
+/// Lateral spread of the pins away from deeply indented skin, relative to the depth gradient.
+const PIN_SPREAD_GAIN: f64 = 0.6;
+/// Skin states below this are treated as zero, m or N.
+const TINY: f64 = 1.0e-9;
+
+/// One contact sample point on the dome's outer surface.
+#[derive(Debug, Clone, Copy)]
+struct DomePoint {
+    offset: [f64; 3],
+    /// Outward unit normal of the dome at the point.
+    dir: [f64; 3],
+    area_m2: f64,
+}
+
+/// A pin's neighbourhood of contact points, with Gaussian weights (precomputed once).
+#[derive(Debug, Clone)]
+struct PinStencil {
+    rest: [f64; 3],
+    dir: [f64; 3],
+    /// (point index, weight / total weight, (point dir − pin dir) · R)
+    taps: Vec<(u32, f64, [f64; 3])>,
+    /// The pin's share of the global shear drift: the skin is anchored at the rim.
+    shear_share: f64,
+}
+
+/// What the contact did during the last physics tick.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ContactState {
+    /// Wrench of the environment on the sensor at the F/T mount: force (N), torque (N·m).
+    pub wrench: [f64; 6],
+    /// Sum of contact pressures × areas, N.
+    pub normal_load_n: f64,
+    /// Dome points in contact.
+    pub points_in_contact: u32,
+    /// Share of the normal load carried by nuts, 0–1.
+    pub nut_share: f64,
+    /// Slip velocity of the skin patch over the surface, m/s.
+    pub slip_speed_m_s: f64,
+}
+
+/// The soft dome with its per-point and patch state.
+#[derive(Debug, Clone)]
+pub struct Tactip {
+    cfg: TactipConfig,
+    points: Vec<DomePoint>,
+    /// Index of each ring's first point, plus a final end index.
+    ring_start: Vec<usize>,
+    /// Height of each ring above the apex, m.
+    ring_height: Vec<f64>,
+    /// Elastic pressure law p = stiffness · √δ (1 + (δ/δ_s)²) (Pa), calibrated to the static press.
+    stiffness: f64,
+    relax_decay: f64,
+    relax_gain: f64,
+    skin_blend: f64,
+    // Per point state.
+    elastic_prev: Vec<f64>,
+    maxwell: Vec<f64>,
+    visible_depth: Vec<f64>,
+    /// Rings that hold any non-zero state, so they keep being updated after contact ends.
+    live_rings: usize,
+    // Skin patch (world xy): shear offset base − patch, patch velocity, LuGre bristle.
+    shear_m: [f64; 2],
+    patch_vel: [f64; 2],
+    bristle_m: [f64; 2],
+    visible_shear_m: [f64; 2],
+    pins: Vec<PinStencil>,
+    last: ContactState,
+    dt: f64,
+}
+
+impl Tactip {
+    pub fn new(cfg: &TactipConfig, physics_dt: f64) -> Self {
+        let (points, ring_start, ring_height) = sample_dome(cfg);
+        let mut t = Self {
+            cfg: cfg.clone(),
+            stiffness: 1.0,
+            relax_decay: (-physics_dt / cfg.relax_time_s).exp(),
+            relax_gain: 0.0,
+            skin_blend: if cfg.skin_lag_s > 0.0 { 1.0 - (-physics_dt / cfg.skin_lag_s).exp() } else { 1.0 },
+            elastic_prev: vec![0.0; points.len()],
+            maxwell: vec![0.0; points.len()],
+            visible_depth: vec![0.0; points.len()],
+            live_rings: 0,
+            shear_m: [0.0; 2],
+            patch_vel: [0.0; 2],
+            bristle_m: [0.0; 2],
+            visible_shear_m: [0.0; 2],
+            pins: Vec::new(),
+            last: ContactState::default(),
+            dt: physics_dt,
+            points,
+            ring_start,
+            ring_height,
+        };
+        // Exact relaxation of the Maxwell branch for a linear ramp of the elastic law over a tick.
+        let tau = cfg.relax_time_s;
+        t.relax_gain = cfg.relax_share * (1.0 - t.relax_decay) * tau / physics_dt;
+        t.stiffness = cfg.calib_force_n / t.relaxed_flat_force(cfg.calib_depth_m, 1.0);
+        t.pins = build_pin_stencils(cfg, &t.points);
+        t
+    }
+
+    /// The elastic pressure law without its stiffness: √δ (1 + (δ / δ_s)²).
+    #[inline]
+    fn shape_law(&self, depth: f64) -> f64 {
+        let q = depth / self.cfg.stiffening_depth_m;
+        depth.sqrt() * (1.0 + q * q)
+    }
+
+    /// Relaxed normal force of a press `depth` into a flat plane with stiffness `k`.
+    fn relaxed_flat_force(&self, depth: f64, k: f64) -> f64 {
+        let f: f64 = self.points.iter().map(|p| self.shape_law((depth - p.offset[2]).max(0.0)) * p.area_m2 * (-p.dir[2])).sum();
+        (1.0 - self.cfg.relax_share) * k * f
+    }
+
+    /// The configured static law: relaxed normal force of a press to `depth` on a flat plane, N.
+    pub fn static_flat_force(&self, depth_m: f64) -> f64 {
+        self.relaxed_flat_force(depth_m, self.stiffness)
+    }
+
+    /// Indentation depth that gives `force_n` on a flat plane at rest (bisection on the law).
+    pub fn static_flat_depth(&self, force_n: f64) -> f64 {
+        let (mut lo, mut hi) = (0.0, self.cfg.dome_radius_m * 0.5);
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if self.static_flat_force(mid) < force_n {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        0.5 * (lo + hi)
+    }
+
+    pub fn num_points(&self) -> usize {
+        self.points.len()
+    }
+
+    pub fn num_pins(&self) -> usize {
+        self.pins.len()
+    }
+
+    pub fn last(&self) -> &ContactState {
+        &self.last
+    }
+
+    /// Shear offset of the skin patch behind the sensor base, m (what the pins drift by).
+    pub fn shear_m(&self) -> [f64; 2] {
+        self.shear_m
+    }
+
+    /// Clears all skin state; `settled_on_plate`: start relaxed at the current geometry.
+    pub fn reset(&mut self, apex: [f64; 3], plate: &Plate, nuts: &[Nut]) {
+        self.maxwell.iter_mut().for_each(|v| *v = 0.0);
+        self.shear_m = [0.0; 2];
+        self.patch_vel = [0.0; 2];
+        self.bristle_m = [0.0; 2];
+        self.visible_shear_m = [0.0; 2];
+        self.live_rings = self.ring_height.len();
+        for i in 0..self.points.len() {
+            let d = self.penetration(i, apex, plate, nuts).map_or(0.0, |(d, _)| d);
+            self.elastic_prev[i] = self.stiffness * self.shape_law(d);
+            self.visible_depth[i] = d;
+        }
+        self.update_live_rings();
+        self.last = ContactState::default();
+    }
+
+    /// Depth and obstacle normal of dome point `i` with the apex at `apex`: vertical against the
+    /// plate's heightfield, radial from the dome's centre against the nuts.
+    #[inline]
+    fn penetration(&self, i: usize, apex: [f64; 3], plate: &Plate, nuts: &[Nut]) -> Option<(f64, [f64; 3])> {
+        let pt = &self.points[i];
+        let o = pt.offset;
+        let p = [apex[0] + o[0], apex[1] + o[1], apex[2] + o[2]];
+        let mut best: Option<(f64, [f64; 3])> = None;
+        if p[2] < plate.max_height_m() {
+            if let Some(s) = plate.surface_at(p[0], p[1]) {
+                if s.height_m > p[2] {
+                    best = Some(((s.height_m - p[2]) * s.normal[2], s.normal));
+                }
+            }
+        }
+        if !nuts.is_empty() {
+            let r = self.cfg.dome_radius_m;
+            let c = [apex[0], apex[1], apex[2] + r];
+            for nut in nuts {
+                if !nut.segment_near(c, p) {
+                    continue;
+                }
+                if let Some(pen) = nut.radial_penetration(c, pt.dir, r) {
+                    if best.is_none_or(|(d, _)| pen.depth_m > d) {
+                        best = Some((pen.depth_m, pen.normal));
+                    }
+                }
+            }
+        }
+        best
+    }
+
+    /// The last ring that any obstacle can reach with the apex at `apex`.
+    fn reach_rings(&self, apex: [f64; 3], plate: &Plate, nuts: &[Nut]) -> usize {
+        let mut top = plate.max_height_m();
+        for nut in nuts {
+            if nut.near_xy(apex[0], apex[1], self.cfg.dome_radius_m) {
+                top = top.max(nut.top_m());
+            }
+        }
+        let reach = top - apex[2];
+        self.ring_height.partition_point(|&h| h < reach)
+    }
+
+    fn update_live_rings(&mut self) {
+        let mut live = 0;
+        for r in 0..self.ring_height.len() {
+            let range = self.ring_start[r]..self.ring_start[r + 1];
+            let any = range.into_iter().any(|i| self.elastic_prev[i] > TINY || self.maxwell[i].abs() > TINY || self.visible_depth[i] > TINY);
+            if any {
+                live = r + 1;
+            }
+        }
+        self.live_rings = live;
+    }
+
+    /// Advances the contact by one physics tick with the apex at `apex` moving at `base_vel`.
+    pub fn tick(&mut self, apex: [f64; 3], base_vel: [f64; 3], plate: &Plate, nuts: &[Nut]) -> ContactState {
+        let rings = self.reach_rings(apex, plate, nuts).max(self.live_rings);
+        let end = self.ring_start[rings];
+        let (mut force, mut moment) = ([0.0f64; 3], [0.0f64; 3]);
+        let (mut load, mut nut_load, mut count) = (0.0, 0.0, 0u32);
+        let (mut cx, mut cy, mut cz) = (0.0, 0.0, 0.0);
+        let mount_z = self.cfg.dome_radius_m + MOUNT_ABOVE_CENTRE_M;
+        let s = self.cfg.relax_share;
+        let mut live = 0;
+        for i in 0..end {
+            let hit = self.penetration(i, apex, plate, nuts);
+            let depth = hit.map_or(0.0, |(d, _)| d);
+            let elastic = self.stiffness * self.shape_law(depth);
+            let q = self.maxwell[i] * self.relax_decay + self.relax_gain * (elastic - self.elastic_prev[i]);
+            self.maxwell[i] = q;
+            self.elastic_prev[i] = elastic;
+            self.visible_depth[i] += self.skin_blend * (depth - self.visible_depth[i]);
+            if let Some((_, n)) = hit {
+                let pressure = ((1.0 - s) * elastic + q).max(0.0);
+                let f = pressure * self.points[i].area_m2;
+                let fv = [f * n[0], f * n[1], f * n[2]];
+                let o = self.points[i].offset;
+                let r = [o[0], o[1], o[2] - mount_z];
+                force = [force[0] + fv[0], force[1] + fv[1], force[2] + fv[2]];
+                moment[0] += r[1] * fv[2] - r[2] * fv[1];
+                moment[1] += r[2] * fv[0] - r[0] * fv[2];
+                moment[2] += r[0] * fv[1] - r[1] * fv[0];
+                load += f;
+                if n[2] < 0.9 || o[2] + apex[2] > plate.max_height_m() {
+                    nut_load += f;
+                }
+                cx += f * o[0];
+                cy += f * o[1];
+                cz += f * o[2];
+                count += 1;
+            }
+            if elastic > TINY || q.abs() > TINY || self.visible_depth[i] > TINY {
+                live = i;
+            }
+        }
+        self.live_rings = self.ring_start.partition_point(|&st| st <= live).min(self.ring_height.len());
+
+        let friction = self.tick_patch(load, [base_vel[0], base_vel[1]]);
+        // The skin pulls the base back with the patch's shear force, applied at the load centroid.
+        let (fx, fy) = (-friction[0], -friction[1]);
+        if load > 0.0 {
+            let r = [cx / load, cy / load, cz / load - mount_z];
+            moment[0] += -r[2] * fy;
+            moment[1] += r[2] * fx;
+            moment[2] += r[0] * fy - r[1] * fx;
+        }
+        force[0] += fx;
+        force[1] += fy;
+        self.last = ContactState {
+            wrench: [force[0], force[1], force[2], moment[0], moment[1], moment[2]],
+            normal_load_n: load,
+            points_in_contact: count,
+            nut_share: if load > 0.0 { nut_load / load } else { 0.0 },
+            slip_speed_m_s: (self.patch_vel[0].powi(2) + self.patch_vel[1].powi(2)).sqrt(),
+        };
+        self.last
+    }
+
+    /// The skin patch between the rigid base and the surface, integrated in substeps:
+    /// m v̇ = F_skin − F_friction, F_skin = k_s u + c_s u̇, LuGre friction with normal load N.
+    /// Returns the skin's shear force on the patch (= minus its force on the base), N.
+    fn tick_patch(&mut self, load: f64, base_vel: [f64; 2]) -> [f64; 2] {
+        let fr = &self.cfg.friction;
+        let ks = self.cfg.shear_stiffness_n_m * (load / self.cfg.calib_force_n).cbrt().max(0.25);
+        let cs = self.cfg.shear_damping_n_s_m;
+        let m = self.cfg.patch_mass_kg;
+        let h = self.dt / PATCH_SUBSTEPS as f64;
+        let mut skin = [0.0; 2];
+        for _ in 0..PATCH_SUBSTEPS {
+            let v = self.patch_vel;
+            let speed = (v[0] * v[0] + v[1] * v[1]).sqrt();
+            let g = fr.mu_kinetic + (fr.mu_static - fr.mu_kinetic) * (-speed / fr.stribeck_speed_m_s).exp();
+            let sigma0 = fr.bristle_stiffness_per_m;
+            let mut friction = [0.0; 2];
+            for k in 0..2 {
+                // Implicit in z: unconditionally stable for stiff bristles.
+                let z_new = (self.bristle_m[k] + v[k] * h) / (1.0 + sigma0 * speed * h / g);
+                let z_dot = (z_new - self.bristle_m[k]) / h;
+                self.bristle_m[k] = z_new;
+                friction[k] = load * (sigma0 * z_new + fr.bristle_damping_s_per_m * z_dot + fr.viscous_s_per_m * v[k]);
+                let rel = base_vel[k] - v[k];
+                skin[k] = ks * self.shear_m[k] + cs * rel;
+                self.patch_vel[k] = v[k] + h * (skin[k] - friction[k]) / m;
+                self.shear_m[k] += h * (base_vel[k] - self.patch_vel[k]);
+            }
+        }
+        for k in 0..2 {
+            self.visible_shear_m[k] += self.skin_blend * (self.shear_m[k] - self.visible_shear_m[k]);
+        }
+        skin
+    }
+
+    /// Pin positions in the sensor frame, displaced by the (lagged) skin deformation:
+    /// pushed inward where the skin is indented, spread away from deep indentation, drifted by
+    /// shear. `out.len()` must equal `num_pins()`.
+    pub fn pin_positions(&self, out: &mut [[f64; 3]]) {
+        for (pin, o) in self.pins.iter().zip(out.iter_mut()) {
+            let (mut depth, mut grad) = (0.0, [0.0f64; 3]);
+            for &(i, w, d) in &pin.taps {
+                let v = self.visible_depth[i as usize];
+                if v > 0.0 {
+                    depth += w * v;
+                    grad = [grad[0] + w * v * d[0], grad[1] + w * v * d[1], grad[2] + w * v * d[2]];
+                }
+            }
+            let inward = PIN_INDENT_GAIN * depth;
+            let spread = PIN_SPREAD_GAIN / SKIN_SMOOTHING_M;
+            let sh = pin.shear_share;
+            o[0] = pin.rest[0] - inward * pin.dir[0] - spread * grad[0] - sh * self.visible_shear_m[0];
+            o[1] = pin.rest[1] - inward * pin.dir[1] - spread * grad[1] - sh * self.visible_shear_m[1];
+            o[2] = pin.rest[2] - inward * pin.dir[2] - spread * grad[2];
+        }
+    }
+}
+
+/// Rings of points over the dome, from the apex up to the configured polar angle.
+fn sample_dome(cfg: &TactipConfig) -> (Vec<DomePoint>, Vec<usize>, Vec<f64>) {
+    let r = cfg.dome_radius_m;
+    let dtheta = cfg.contact_spacing_m / r;
+    let rings = (cfg.contact_max_polar_rad / dtheta).floor() as usize + 1;
+    let (mut points, mut starts, mut heights) = (Vec::new(), Vec::new(), Vec::new());
+    for k in 0..rings {
+        let theta = k as f64 * dtheta;
+        let (lo, hi) = ((theta - 0.5 * dtheta).max(0.0), theta + 0.5 * dtheta);
+        let band = 2.0 * std::f64::consts::PI * r * r * (lo.cos() - hi.cos());
+        let n = if k == 0 { 1 } else { ((2.0 * std::f64::consts::PI * theta.sin() / dtheta).round() as usize).max(6) };
+        starts.push(points.len());
+        heights.push(r * (1.0 - theta.cos()));
+        // Stagger alternate rings by half a spacing so points do not line up radially.
+        let phase = if k % 2 == 0 { 0.0 } else { std::f64::consts::PI / n as f64 };
+        for m in 0..n {
+            let phi = phase + 2.0 * std::f64::consts::PI * m as f64 / n as f64;
+            let dir = [theta.sin() * phi.cos(), theta.sin() * phi.sin(), -theta.cos()];
+            points.push(DomePoint { offset: [r * dir[0], r * dir[1], r + r * dir[2]], dir, area_m2: band / n as f64 });
+        }
+    }
+    starts.push(points.len());
+    (points, starts, heights)
+}
+
+fn build_pin_stencils(cfg: &TactipConfig, points: &[DomePoint]) -> Vec<PinStencil> {
+    let r = cfg.dome_radius_m;
+    let l = SKIN_SMOOTHING_M;
+    pin_rest_positions(cfg.pins, r)
+        .into_iter()
+        .map(|rest| {
+            let c = [rest[0], rest[1], rest[2] - r];
+            let norm = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt().max(1e-12);
+            let dir = [c[0] / norm, c[1] / norm, c[2] / norm];
+            let mut taps = Vec::new();
+            for (i, p) in points.iter().enumerate() {
+                let d = [(p.dir[0] - dir[0]) * r, (p.dir[1] - dir[1]) * r, (p.dir[2] - dir[2]) * r];
+                let d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                if d2 < 9.0 * l * l {
+                    taps.push((i as u32, (-d2 / (2.0 * l * l)).exp() * p.area_m2, d));
+                }
+            }
+            let total: f64 = taps.iter().map(|t| t.1).sum();
+            if total > 0.0 {
+                taps.iter_mut().for_each(|t| t.1 /= total);
+            }
+            // cos of the pin's polar angle: rim pins are held by the skin's clamp.
+            let shear_share = (-dir[2]).clamp(0.0, 1.0);
+            PinStencil { rest, dir, taps, shear_share }
+        })
+        .collect()
+}

@@ -1,0 +1,141 @@
+//! N episodes stepped in parallel with rayon, writing into caller-provided buffers.
+//!
+//! The thread pool is owned by the `VecEnv` and rebuilt when the process id changes: a pool's
+//! worker threads do not survive `fork` (SB3's SubprocVecEnv forks), and using a dead pool
+//! would hang the child.
+
+use rayon::prelude::*;
+
+use crate::config::SceneConfig;
+use crate::episode::{ActionMode, Episode, ForceSource, TaskConfig, Transition, OBS_DIM};
+use crate::error::{EnvError, Result};
+
+/// Output buffers of one vector step, row-major per env. Lengths: obs N·OBS_DIM, forces N·3,
+/// the rest N.
+#[derive(Debug)]
+pub struct StepBuffers<'a> {
+    pub obs: &'a mut [f64],
+    pub reward: &'a mut [f64],
+    pub terminated: &'a mut [bool],
+    pub truncated: &'a mut [bool],
+    pub force_true: &'a mut [f64],
+    pub force_estimate: &'a mut [f64],
+    pub progress: &'a mut [f64],
+    pub camera_ticked: &'a mut [bool],
+}
+
+#[derive(Debug)]
+pub struct VecEnv {
+    envs: Vec<Episode>,
+    threads: usize,
+    pool: Option<(u32, rayon::ThreadPool)>,
+}
+
+fn check_len(name: &'static str, got: usize, expected: usize) -> Result<()> {
+    if got == expected {
+        Ok(())
+    } else {
+        Err(EnvError::BufferShape { name, got, expected })
+    }
+}
+
+impl VecEnv {
+    /// `threads`: worker threads (0: one per core).
+    pub fn new(n: usize, scene: SceneConfig, task: TaskConfig, source: ForceSource, mode: ActionMode, threads: usize) -> Result<Self> {
+        if n == 0 || n > 4096 {
+            return Err(crate::error::ConfigError::new("num_envs", format!("{n} is outside [1, 4096]")).into());
+        }
+        let envs = (0..n).map(|_| Episode::new(scene.clone(), task.clone(), source, mode)).collect::<Result<Vec<_>>>()?;
+        Ok(Self { envs, threads, pool: None })
+    }
+
+    pub fn len(&self) -> usize {
+        self.envs.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.envs.is_empty()
+    }
+
+    pub fn envs(&self) -> &[Episode] {
+        &self.envs
+    }
+
+    pub fn envs_mut(&mut self) -> &mut [Episode] {
+        &mut self.envs
+    }
+
+    fn pool(&mut self) -> Option<&rayon::ThreadPool> {
+        let pid = std::process::id();
+        if self.pool.as_ref().is_none_or(|(p, _)| *p != pid) {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(self.threads).build().ok();
+            self.pool = pool.map(|p| (pid, p));
+        }
+        self.pool.as_ref().map(|(_, p)| p)
+    }
+
+    pub fn reset_one(&mut self, i: usize, seed: u64) -> Result<Transition> {
+        let n = self.envs.len();
+        self.envs.get_mut(i).ok_or(EnvError::BufferShape { name: "env index", got: i, expected: n })?.reset(seed)
+    }
+
+    /// Steps every env with its action; an env whose action is not finite leaves all untouched.
+    pub fn step(&mut self, actions: &[f64], buf: StepBuffers<'_>) -> Result<()> {
+        let n = self.envs.len();
+        check_len("actions", actions.len(), n)?;
+        check_len("obs", buf.obs.len(), n * OBS_DIM)?;
+        check_len("reward", buf.reward.len(), n)?;
+        check_len("terminated", buf.terminated.len(), n)?;
+        check_len("truncated", buf.truncated.len(), n)?;
+        check_len("force_true", buf.force_true.len(), n * 3)?;
+        check_len("force_estimate", buf.force_estimate.len(), n * 3)?;
+        check_len("progress", buf.progress.len(), n)?;
+        check_len("camera_ticked", buf.camera_ticked.len(), n)?;
+        if let Some((i, a)) = actions.iter().enumerate().find(|(_, a)| !a.is_finite()) {
+            return Err(EnvError::InvalidAction(format!("action of env {i} is {a}")));
+        }
+        let work = |(((((((((env, &a), obs), r), te), tr), ft), fe), pr), ct): (((((((((&mut Episode, &f64), &mut [f64]), &mut f64), &mut bool), &mut bool), &mut [f64]), &mut [f64]), &mut f64), &mut bool)| -> Result<()> {
+            let t = env.step(a)?;
+            env.observation(obs)?;
+            *r = t.reward;
+            *te = t.terminated;
+            *tr = t.truncated;
+            ft.copy_from_slice(&t.force_true);
+            fe.copy_from_slice(&t.force_estimate);
+            *pr = t.scene.progress;
+            *ct = t.scene.camera_ticked;
+            Ok(())
+        };
+        let StepBuffers { obs, reward, terminated, truncated, force_true, force_estimate, progress, camera_ticked } = buf;
+        let mut envs = std::mem::take(&mut self.envs);
+        let result = {
+            let iter = envs
+                .par_iter_mut()
+                .zip(actions.par_iter())
+                .zip(obs.par_chunks_mut(OBS_DIM))
+                .zip(reward.par_iter_mut())
+                .zip(terminated.par_iter_mut())
+                .zip(truncated.par_iter_mut())
+                .zip(force_true.par_chunks_mut(3))
+                .zip(force_estimate.par_chunks_mut(3))
+                .zip(progress.par_iter_mut())
+                .zip(camera_ticked.par_iter_mut());
+            match self.pool() {
+                Some(pool) => pool.install(|| iter.map(work).collect::<Result<()>>()),
+                None => iter.map(work).collect::<Result<()>>(),
+            }
+        };
+        self.envs = envs;
+        result
+    }
+
+    /// Copies every env's latest camera frame into `out` (N × 3 × H × W).
+    pub fn images(&self, out: &mut [u8]) -> Result<()> {
+        let frame = self.envs.first().map_or(0, |e| e.scene().image().len());
+        check_len("images", out.len(), frame * self.envs.len())?;
+        for (env, chunk) in self.envs.iter().zip(out.chunks_mut(frame.max(1))) {
+            chunk.copy_from_slice(env.scene().image());
+        }
+        Ok(())
+    }
+}

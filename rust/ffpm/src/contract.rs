@@ -1,0 +1,275 @@
+//! Opens ONNX sessions and checks at load time that their inputs and outputs fit the FFPM
+//! I/O contract, with messages that say what was expected and what the file holds.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use ort::session::Session;
+use ort::value::{Outlet, PrimitiveTensorElementType, TensorElementType, TensorRef, ValueType};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{FfpmError, Result};
+use crate::runtime;
+
+/// Session settings shared by every model this crate loads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ModelOptions {
+    /// Threads ONNX Runtime uses inside one operator. `1` (the default) runs on the calling
+    /// thread, which suits many envs stepping in parallel; `0` lets ONNX Runtime pick (one per
+    /// core).
+    pub intra_threads: usize,
+}
+
+impl Default for ModelOptions {
+    fn default() -> Self {
+        Self { intra_threads: 1 }
+    }
+}
+
+/// One dimension of an expected tensor.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Dim {
+    /// The batch dimension: must be dynamic in the file.
+    Batch,
+    /// A dimension that must have exactly this size (an output may leave it dynamic; it is
+    /// then checked at run time).
+    Fixed(usize),
+    /// A size the file chooses (T, H, W, D): static and positive in an input; in an output it
+    /// must match the input's value, or be dynamic and is then checked at run time.
+    Sym(&'static str),
+}
+
+/// The expected name, shape and element type of one input or output.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct TensorSpec {
+    pub name: &'static str,
+    pub dims: &'static [Dim],
+    pub ty: TensorElementType,
+}
+
+/// Values of [`Dim::Sym`] dimensions read from a file, e.g. `[("T", 4), ("H", 64)]`.
+#[derive(Debug, Default, Clone)]
+pub(crate) struct Bound(Vec<(&'static str, usize)>);
+
+impl Bound {
+    pub fn get(&self, name: &str) -> Option<usize> {
+        self.0.iter().find(|(n, _)| *n == name).map(|&(_, v)| v)
+    }
+
+    /// The value of a symbol every successful [`check_io`] has bound.
+    pub fn require(&self, path: &Path, name: &str) -> Result<usize> {
+        self.get(name)
+            .ok_or_else(|| FfpmError::model(path, format!("dimension {name} is not fixed")))
+    }
+}
+
+/// Opens `path` as an ONNX Runtime session; missing, empty and unparsable files are
+/// [`FfpmError::Model`] errors.
+pub(crate) fn open_session(path: &Path, opts: &ModelOptions) -> Result<Session> {
+    let meta = std::fs::metadata(path)
+        .map_err(|e| FfpmError::model(path, format!("cannot open the file: {e}")))?;
+    if !meta.is_file() {
+        return Err(FfpmError::model(path, "not a regular file"));
+    }
+    if meta.len() == 0 {
+        return Err(FfpmError::model(path, "the file is empty"));
+    }
+    let env = runtime::environment()?;
+    let load_err =
+        |e: String| FfpmError::model(path, format!("ONNX Runtime could not load it: {e}"));
+    Session::builder(env)
+        .map_err(|e| load_err(e.to_string()))?
+        .with_intra_threads(opts.intra_threads)
+        .map_err(|e| load_err(e.to_string()))?
+        .commit_from_file(path)
+        .map_err(|e| load_err(e.to_string()))
+}
+
+/// Checks that the session has exactly the given inputs and outputs, in order, and returns
+/// the sizes the file fixes for the symbolic dimensions.
+pub(crate) fn check_io(
+    path: &Path,
+    session: &Session,
+    inputs: &[TensorSpec],
+    outputs: &[TensorSpec],
+) -> Result<Bound> {
+    let mut bound = Bound::default();
+    check_side(path, "input", session.inputs(), inputs, &mut bound)?;
+    check_side(path, "output", session.outputs(), outputs, &mut bound)?;
+    Ok(bound)
+}
+
+fn check_side(
+    path: &Path,
+    role: &str,
+    got: &[Outlet],
+    want: &[TensorSpec],
+    bound: &mut Bound,
+) -> Result<()> {
+    if got.len() != want.len() {
+        let expected: Vec<String> = want.iter().map(|s| describe_spec(s, bound)).collect();
+        let actual: Vec<String> = got.iter().map(describe_outlet).collect();
+        return Err(FfpmError::model(
+            path,
+            format!(
+                "expected {role}s {}, file has {} {role}s: {}",
+                expected.join(", "),
+                got.len(),
+                actual.join(", ")
+            ),
+        ));
+    }
+    for (outlet, spec) in got.iter().zip(want) {
+        if !fits(outlet, spec, role == "input", bound) {
+            let static_batch = matches!(spec.dims.first(), Some(Dim::Batch))
+                && matches!(outlet.dtype(), ValueType::Tensor { shape, .. } if shape.first().is_some_and(|&d| d >= 0));
+            let hint = if static_batch {
+                " (the batch dimension must be dynamic)"
+            } else {
+                ""
+            };
+            return Err(FfpmError::model(
+                path,
+                format!(
+                    "expected {role} {}, file has {}{hint}",
+                    describe_spec(spec, bound),
+                    describe_outlet(outlet)
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Whether `outlet` fits `spec`; binds new symbols into `bound` as it goes.
+fn fits(outlet: &Outlet, spec: &TensorSpec, is_input: bool, bound: &mut Bound) -> bool {
+    let ValueType::Tensor { ty, shape, .. } = outlet.dtype() else {
+        return false;
+    };
+    if outlet.name() != spec.name || *ty != spec.ty || shape.len() != spec.dims.len() {
+        return false;
+    }
+    let mut new = Vec::new();
+    for (&d, want) in shape.iter().zip(spec.dims) {
+        let ok = match *want {
+            Dim::Batch => d < 0,
+            Dim::Fixed(n) => match usize::try_from(d) {
+                Ok(d) => d == n,
+                Err(_) => !is_input,
+            },
+            Dim::Sym(name) => match (bound.get(name), usize::try_from(d)) {
+                (Some(v), Ok(d)) => d == v,
+                (Some(_), Err(_)) => !is_input,
+                (None, Ok(d)) if d > 0 => {
+                    new.push((name, d));
+                    true
+                }
+                (None, _) => false,
+            },
+        };
+        if !ok {
+            return false;
+        }
+    }
+    bound.0.extend(new);
+    true
+}
+
+fn describe_spec(spec: &TensorSpec, bound: &Bound) -> String {
+    let dims: Vec<String> = spec
+        .dims
+        .iter()
+        .map(|d| match *d {
+            Dim::Batch => "batch".to_string(),
+            Dim::Fixed(n) => n.to_string(),
+            Dim::Sym(name) => match bound.get(name) {
+                Some(v) => format!("{name}={v}"),
+                None => name.to_string(),
+            },
+        })
+        .collect();
+    format!(
+        "`{}` [{}] {}",
+        spec.name,
+        dims.join(", "),
+        type_name(spec.ty)
+    )
+}
+
+/// How a file's input or output reads in an error message, e.g. `` `frames` [batch, 3, 64, 64] float32``.
+pub(crate) fn describe_outlet(outlet: &Outlet) -> String {
+    let mut s = format!("`{}` ", outlet.name());
+    match outlet.dtype() {
+        ValueType::Tensor {
+            ty,
+            shape,
+            dimension_symbols,
+        } => {
+            let dims: Vec<String> = shape
+                .iter()
+                .enumerate()
+                .map(|(i, &d)| match dimension_symbols.get(i) {
+                    _ if d >= 0 => d.to_string(),
+                    Some(sym) if !sym.is_empty() => sym.clone(),
+                    _ => "?".to_string(),
+                })
+                .collect();
+            let _ = write!(s, "[{}] {}", dims.join(", "), type_name(*ty));
+        }
+        other => {
+            let _ = write!(s, "of non-tensor type {other}");
+        }
+    }
+    s
+}
+
+fn type_name(ty: TensorElementType) -> String {
+    match ty {
+        TensorElementType::Float32 => "float32".into(),
+        TensorElementType::Float64 => "float64".into(),
+        TensorElementType::Float16 => "float16".into(),
+        TensorElementType::Uint8 => "uint8".into(),
+        TensorElementType::Int8 => "int8".into(),
+        TensorElementType::Int32 => "int32".into(),
+        TensorElementType::Int64 => "int64".into(),
+        other => other.to_string(),
+    }
+}
+
+/// Runs a one-input, one-output session on `data` of shape `shape` and copies the float32
+/// output, which must have shape `out_shape`, into `out`. Besides what ONNX Runtime allocates
+/// for its output, nothing is allocated.
+pub(crate) fn run_one<T>(
+    session: &mut Session,
+    path: &Path,
+    output: &str,
+    shape: &[usize],
+    data: &[T],
+    out_shape: &[usize],
+    out: &mut [f32],
+) -> Result<()>
+where
+    T: PrimitiveTensorElementType + std::fmt::Debug + Clone + 'static,
+{
+    let run_err = |e: ort::Error| FfpmError::model(path, format!("inference failed: {e}"));
+    let input = TensorRef::from_array_view((shape, data)).map_err(run_err)?;
+    let outputs = session.run(ort::inputs![input]).map_err(run_err)?;
+    let value = outputs
+        .get(output)
+        .ok_or_else(|| FfpmError::model(path, format!("the run returned no output `{output}`")))?;
+    let (got, values) = value.try_extract_tensor::<f32>().map_err(run_err)?;
+    let same = got.len() == out_shape.len()
+        && got
+            .iter()
+            .zip(out_shape)
+            .all(|(&g, &w)| usize::try_from(g).is_ok_and(|g| g == w));
+    if !same || values.len() != out.len() {
+        return Err(FfpmError::shape(
+            format!("output `{output}` {out_shape:?}"),
+            format!("{:?}", &got[..]),
+        ));
+    }
+    out.copy_from_slice(values);
+    Ok(())
+}

@@ -1,0 +1,381 @@
+//! Exponentially Weighted Residual Correction (EWRC, Sec. III-E): corrects FFPM forces with
+//! the residuals of past frames whose F/T readings have arrived, and predicts forward to the
+//! control ticks between camera frames.
+//!
+//! # Time and delay
+//!
+//! `t` counts camera frames (50 Hz). F_p(t) is the FFPM force of frame t, F_r(t) the F/T force
+//! measured at frame t, e(t) = F_r(t) − F_p(t). F_r(t) arrives `d` = [`EwrcConfig::delay_frames`]
+//! frames late: [`Ewrc::update_frame`] at frame t takes F_p(t) and the reading that has just
+//! arrived, F_r(t − d). So e(t − k) is usable only for **k ≥ d**; the struct cannot hold a newer
+//! reading, which makes that invariant structural.
+//!
+//! # Reading of Eq. 14 (correction)
+//!
+//! F_c(t) = F_p(t) + S(t),  S(t) = Σ_{k=d}^{d+K} α^k · e(t − k)
+//!
+//! This is Eq. 14 with its lower limit read as the delay: the paper writes k = T … K + T with T
+//! both the stack length and the lag ("F_p(t) is acquired with a lag of T"), and the two are
+//! equal there (T = 4). The range keeps the printed K + 1 terms (k = 4, 5, 6 for d = 4, K = 2).
+//! Remark 1's "e(t − k), k ≥ K" would use e(t − 2), whose reading has not arrived when d = 4,
+//! so it is read as a typo for k ≥ T. Residuals that do not exist yet (start-up) or whose
+//! reading never came (`None`, or a non-finite value) contribute 0. `e` is the raw FFPM residual,
+//! not a corrected one, so S is a fixed linear filter of past residuals: a constant FFPM bias b
+//! leaves b · (1 − Σ α^k), and Σ_{k=4}^{6} 0.8^k = 0.9994, which is why the default α is 0.8
+//! (α = 0.5 would remove only 11 % of a bias).
+//!
+//! # Reading of Eq. 16–21 (P-step prediction)
+//!
+//! Control runs at 200 Hz, the camera at 50 Hz: [`Ewrc::predict`]`(p)` is the force at the p-th
+//! control tick after frame t, p = 0 … [`EwrcConfig::prediction_steps`] (3). `(1 − α)` in
+//! Eq. 17–21 comes from setting β = 1 − α (Remark 2); both forms write β where the paper
+//! writes 1 − α and keep it as its own parameter. To reproduce the paper exactly, set
+//! `printed_form: true, beta: 1 − alpha`.
+//!
+//! * **Printed** (`printed_form: true`): Eq. 21, F̂(t + P) = F_c(t) − Σ_{i=0}^{P} β^i · S(t)
+//!   (Eq. 20 at P = 1: F_c − (2 − α) S).
+//! * **Consistent** (default): F̂(t + P) = F_c(t) + (1 − β^P) · S(t).
+//!   Why: the first line of Eq. 19, (1 − α) F_p(t) + α F_r(t) + S(t), becomes after the
+//!   paper's own substitution F_r → F_c and F_p = F_c − S (Eq. 14)
+//!   F_c − (1 − α) S + S = F_c + α S. The printed second line writes "− S" for the last "+ S",
+//!   and Eq. 20 – 21 inherit that sign, giving F_c − (2 − α) S. Keeping Eq. 21's geometric
+//!   weights and fixing that sign, each further tick adds α β^{i−1} S, i = 1 … P, which sums to
+//!   (1 − β^P) S.
+//!
+//! In **both** forms P = 0 returns F_c(t), as Remark 3 requires; printed Eq. 21 taken
+//! literally at P = 0 would give F_c − S = F_p(t), the uncorrected force.
+//!
+//! # Defaults
+//!
+//! α = 0.8: Σ_{k=4}^{6} α^k = 0.9994, so a constant FFPM bias is removed (99.94 % of it; see
+//! above). β = 0.9, not Remark 2's 1 − α = 0.2: both forms add multiples of S between frames,
+//! and S holds the bias and noise of past residuals as well as the lag error, so adding it
+//! again over-corrects. On a synthetic FFPM lagging 2 frames with 0.08 N noise
+//! (`tests/ewrc.rs`, MAE over 200 Hz ticks) holding F_c(t) scores 0.096 N; the consistent form
+//! scores 0.157 N at β = 0.2, 0.100 N at β = 0.9; the printed form 0.185 N at β = 0.2 and worse
+//! for larger β. At β = 0.9 the consistent form adds 0.10, 0.19, 0.27 · S at p = 1, 2, 3,
+//! which is what a pure lag of about 2.5 frames would need. Both will be re-tuned on
+//! validation data with [`tune_alpha_beta`].
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{FfpmError, Result};
+
+/// EWRC parameters; [`Default`] follows the paper where it gives values (T = 4, K = 2).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EwrcConfig {
+    /// α ∈ (0, 1), the residual weight base of Eq. 14. Default 0.8 (see the module docs).
+    pub alpha: f64,
+    /// β ∈ [0, 1), the prediction weight of Eq. 16 (1 − α in Eq. 17–21). Default 0.9; β → 1
+    /// makes [`Ewrc::predict`] hold F_c(t) in the consistent form (see the module docs).
+    pub beta: f64,
+    /// d ≥ 1, the camera frames by which an F/T reading arrives late (the paper's T). Default 4.
+    pub delay_frames: usize,
+    /// K, the residuals used are k = d … d + K (K + 1 of them). Default 2.
+    pub horizon: usize,
+    /// The largest P of [`Ewrc::predict`]: control ticks between two camera frames. Default 3
+    /// (200 Hz control, 50 Hz camera).
+    pub prediction_steps: usize,
+    /// Use Eq. 20 – 21 with their printed signs instead of the consistent form.
+    pub printed_form: bool,
+}
+
+impl Default for EwrcConfig {
+    fn default() -> Self {
+        Self {
+            alpha: 0.8,
+            beta: 0.9,
+            delay_frames: 4,
+            horizon: 2,
+            prediction_steps: 3,
+            printed_form: false,
+        }
+    }
+}
+
+/// Longest history (d + K + 1 frames) a config may ask for.
+const MAX_HISTORY: usize = 10_000;
+
+impl EwrcConfig {
+    /// Checks every field; the error names the first bad one and its allowed range.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.alpha > 0.0 && self.alpha < 1.0) {
+            return Err(FfpmError::config(
+                "alpha",
+                format!("must be in (0, 1), got {}", self.alpha),
+            ));
+        }
+        if !(self.beta >= 0.0 && self.beta < 1.0) {
+            return Err(FfpmError::config(
+                "beta",
+                format!("must be in [0, 1), got {}", self.beta),
+            ));
+        }
+        if self.delay_frames == 0 {
+            return Err(FfpmError::config(
+                "delay_frames",
+                "must be at least 1: a reading never arrives in its own frame",
+            ));
+        }
+        if self.delay_frames.saturating_add(self.horizon) >= MAX_HISTORY {
+            return Err(FfpmError::config(
+                "horizon",
+                format!("delay_frames + horizon must be below {MAX_HISTORY}"),
+            ));
+        }
+        if self.prediction_steps > MAX_HISTORY {
+            return Err(FfpmError::config(
+                "prediction_steps",
+                format!("must be at most {MAX_HISTORY}"),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// EWRC state for one env: the last d + 1 FFPM forces and the last K + 1 residuals.
+#[derive(Debug, Clone)]
+pub struct Ewrc {
+    cfg: EwrcConfig,
+    /// α^(d + j) for the residual e(t − d − j), j = 0 … K.
+    weights: Vec<f64>,
+    /// F_p(t − d) … F_p(t), a ring written at `fp_next`.
+    fp_hist: Vec<[f64; 3]>,
+    fp_next: usize,
+    /// e(t − d − j) at slot (res_next − 1 − j) mod (K + 1).
+    residuals: Vec<Option<[f64; 3]>>,
+    res_next: usize,
+    frames: usize,
+    fp_now: [f64; 3],
+    correction: [f64; 3],
+}
+
+impl Ewrc {
+    pub fn new(cfg: EwrcConfig) -> Result<Self> {
+        cfg.validate()?;
+        let d = cfg.delay_frames;
+        let weights = (0..=cfg.horizon)
+            .map(|j| cfg.alpha.powi(pow_exp(d + j)))
+            .collect();
+        Ok(Self {
+            cfg,
+            weights,
+            fp_hist: vec![[0.0; 3]; d + 1],
+            fp_next: 0,
+            residuals: vec![None; cfg.horizon + 1],
+            res_next: 0,
+            frames: 0,
+            fp_now: [0.0; 3],
+            correction: [0.0; 3],
+        })
+    }
+
+    pub fn config(&self) -> &EwrcConfig {
+        &self.cfg
+    }
+
+    /// Forgets all history (episode reset).
+    pub fn reset(&mut self) {
+        self.residuals.fill(None);
+        self.fp_next = 0;
+        self.res_next = 0;
+        self.frames = 0;
+        self.fp_now = [0.0; 3];
+        self.correction = [0.0; 3];
+    }
+
+    /// Camera frames seen since the last reset.
+    pub fn frames(&self) -> usize {
+        self.frames
+    }
+
+    /// Advances one camera frame t: `fp` is F_p(t); `fr_delayed` is the F/T reading that
+    /// arrived at this frame, F_r(t − d), or `None` if none did. A non-finite reading counts as
+    /// `None`. A non-finite `fp` is refused and leaves the state unchanged.
+    pub fn update_frame(&mut self, fp: [f64; 3], fr_delayed: Option<[f64; 3]>) -> Result<()> {
+        if !fp.iter().all(|v| v.is_finite()) {
+            return Err(FfpmError::shape("finite FFPM forces", format!("{fp:?}")));
+        }
+        let d = self.cfg.delay_frames;
+        self.fp_hist[self.fp_next] = fp;
+        self.fp_next = (self.fp_next + 1) % (d + 1);
+        self.frames += 1;
+        // The ring now holds F_p(t − d) … F_p(t); the oldest is at `fp_next`.
+        let fp_delayed = (self.frames > d).then(|| self.fp_hist[self.fp_next]);
+        let residual = match (
+            fr_delayed.filter(|r| r.iter().all(|v| v.is_finite())),
+            fp_delayed,
+        ) {
+            (Some(fr), Some(fp_d)) => Some([fr[0] - fp_d[0], fr[1] - fp_d[1], fr[2] - fp_d[2]]),
+            _ => None,
+        };
+        self.residuals[self.res_next] = residual;
+        self.res_next = (self.res_next + 1) % self.residuals.len();
+        self.fp_now = fp;
+        self.correction = self.weighted_residuals();
+        Ok(())
+    }
+
+    /// S(t) = Σ_{k=d}^{d+K} α^k e(t − k), the correction term of Eq. 14.
+    pub fn correction(&self) -> [f64; 3] {
+        self.correction
+    }
+
+    /// F_c(t) = F_p(t) + S(t) (Eq. 14). Zero before the first frame.
+    pub fn correct(&self) -> [f64; 3] {
+        add(self.fp_now, self.correction, 1.0)
+    }
+
+    /// The force `p` control ticks after the current frame (Eq. 20 – 21 in the configured form;
+    /// see the module docs). `p = 0` is [`correct`](Self::correct); `p` above
+    /// [`EwrcConfig::prediction_steps`] is clamped to it.
+    pub fn predict(&self, p: usize) -> [f64; 3] {
+        let p = p.min(self.cfg.prediction_steps);
+        if p == 0 {
+            return self.correct();
+        }
+        let beta = self.cfg.beta;
+        let gain = if self.cfg.printed_form {
+            // −Σ_{i=0}^{P} β^i
+            -(0..=p).map(|i| beta.powi(pow_exp(i))).sum::<f64>()
+        } else {
+            1.0 - beta.powi(pow_exp(p))
+        };
+        add(self.correct(), self.correction, gain)
+    }
+
+    fn weighted_residuals(&self) -> [f64; 3] {
+        let n = self.residuals.len();
+        let mut s = [0.0; 3];
+        for (j, w) in self.weights.iter().enumerate() {
+            // j = 0 is the newest residual, e(t − d).
+            if let Some(e) = self.residuals[(self.res_next + n - 1 - j) % n] {
+                s = add(s, e, *w);
+            }
+        }
+        s
+    }
+}
+
+fn add(a: [f64; 3], b: [f64; 3], scale: f64) -> [f64; 3] {
+    [
+        a[0] + scale * b[0],
+        a[1] + scale * b[1],
+        a[2] + scale * b[2],
+    ]
+}
+
+/// Exponents here are bounded by `MAX_HISTORY`, far inside `i32`.
+fn pow_exp(n: usize) -> i32 {
+    i32::try_from(n).unwrap_or(i32::MAX)
+}
+
+/// The α and β values [`tune_alpha_beta`] tries, and the rest of the config it keeps fixed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TuneGrid {
+    pub alphas: Vec<f64>,
+    pub betas: Vec<f64>,
+    /// delay, horizon, prediction steps and form used for every grid point.
+    pub base: EwrcConfig,
+}
+
+impl Default for TuneGrid {
+    /// α = 0.05 … 0.95 and β = 0 … 0.95, both in steps of 0.05, on the default config.
+    fn default() -> Self {
+        Self {
+            alphas: (1..20).map(|i| f64::from(i) * 0.05).collect(),
+            betas: (0..20).map(|i| f64::from(i) * 0.05).collect(),
+            base: EwrcConfig::default(),
+        }
+    }
+}
+
+/// Mean absolute error, over axes, frames and control ticks, of an EWRC with `cfg` run over a
+/// recorded episode: `fp[t]` the FFPM force and `fr[t]` the measured force of camera frame t.
+///
+/// Frame t receives `fr[t − d]`; every frame from t = d + K on is scored at p = 0 …
+/// `prediction_steps` against `fr` linearly interpolated to t + p / (prediction_steps + 1)
+/// (a tick past the last frame is not scored). Non-finite readings are neither fed nor scored.
+pub fn ewrc_mae(fp: &[[f64; 3]], fr: &[[f64; 3]], cfg: &EwrcConfig) -> Result<f64> {
+    if fp.len() != fr.len() {
+        return Err(FfpmError::shape(
+            format!("fr of {} frames, like fp", fp.len()),
+            format!("{} frames", fr.len()),
+        ));
+    }
+    let mut ewrc = Ewrc::new(*cfg)?;
+    let (d, warmup, ticks) = (
+        cfg.delay_frames,
+        cfg.delay_frames + cfg.horizon,
+        cfg.prediction_steps + 1,
+    );
+    let (mut sum, mut n) = (0.0, 0usize);
+    for t in 0..fp.len() {
+        ewrc.update_frame(fp[t], t.checked_sub(d).map(|i| fr[i]))?;
+        if t < warmup {
+            continue;
+        }
+        for p in 0..ticks {
+            let target = if p == 0 {
+                fr[t]
+            } else if let Some(next) = fr.get(t + 1) {
+                add(fr[t], add(*next, fr[t], -1.0), p as f64 / ticks as f64)
+            } else {
+                break;
+            };
+            let pred = ewrc.predict(p);
+            for axis in 0..3 {
+                let err = (pred[axis] - target[axis]).abs();
+                if err.is_finite() {
+                    sum += err;
+                    n += 1;
+                }
+            }
+        }
+    }
+    if n == 0 {
+        return Err(FfpmError::shape(
+            format!("more than {warmup} frames with finite readings"),
+            format!("{} frames", fp.len()),
+        ));
+    }
+    Ok(sum / n as f64)
+}
+
+/// Grid search of α and β by [`ewrc_mae`]: returns `(alpha, beta, mae)` of the best point (the
+/// first one on ties). Every grid point must be a valid config.
+pub fn tune_alpha_beta(
+    fp: &[[f64; 3]],
+    fr: &[[f64; 3]],
+    grid: &TuneGrid,
+) -> Result<(f64, f64, f64)> {
+    if grid.alphas.is_empty() {
+        return Err(FfpmError::config("grid.alphas", "needs at least one value"));
+    }
+    if grid.betas.is_empty() {
+        return Err(FfpmError::config("grid.betas", "needs at least one value"));
+    }
+    let mut best: Option<(f64, f64, f64)> = None;
+    for &alpha in &grid.alphas {
+        for &beta in &grid.betas {
+            let cfg = EwrcConfig {
+                alpha,
+                beta,
+                ..grid.base
+            };
+            cfg.validate().map_err(|e| match e {
+                FfpmError::Config { field, message } => {
+                    FfpmError::config(format!("grid.{field}"), message)
+                }
+                other => other,
+            })?;
+            let mae = ewrc_mae(fp, fr, &cfg)?;
+            if best.is_none_or(|(_, _, m)| mae < m) {
+                best = Some((alpha, beta, mae));
+            }
+        }
+    }
+    best.ok_or_else(|| FfpmError::config("grid", "no grid point was evaluated"))
+}

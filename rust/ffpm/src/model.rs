@@ -1,0 +1,136 @@
+//! The full-stack FFPM model: `frames` [batch, T, 3, H, W] uint8 in, `force_n` [batch, T, 3]
+//! float32 newtons out, checked against that contract when the file is loaded.
+
+use std::path::{Path, PathBuf};
+
+use ndarray::{Array3, ArrayView5};
+use ort::session::Session;
+use ort::value::TensorElementType;
+
+use crate::contract::{self, Dim, ModelOptions, TensorSpec};
+use crate::error::{FfpmError, Result};
+
+/// Input name of the full model.
+pub const FRAMES_INPUT: &str = "frames";
+/// Output name of the full model and of the streaming head: per-frame forces in newtons.
+pub const FORCE_OUTPUT: &str = "force_n";
+
+const INPUT_SPEC: TensorSpec = TensorSpec {
+    name: FRAMES_INPUT,
+    dims: &[
+        Dim::Batch,
+        Dim::Sym("T"),
+        Dim::Fixed(3),
+        Dim::Sym("H"),
+        Dim::Sym("W"),
+    ],
+    ty: TensorElementType::Uint8,
+};
+const OUTPUT_SPEC: TensorSpec = TensorSpec {
+    name: FORCE_OUTPUT,
+    dims: &[Dim::Batch, Dim::Sym("T"), Dim::Fixed(3)],
+    ty: TensorElementType::Float32,
+};
+
+/// A loaded full-stack FFPM: one ONNX Runtime session.
+#[derive(Debug)]
+pub struct FfpmModel {
+    session: Session,
+    path: PathBuf,
+    frames: usize,
+    height: usize,
+    width: usize,
+}
+
+impl FfpmModel {
+    /// Opens `path` and checks its inputs and outputs against the contract: exactly one input
+    /// `frames` [batch, T, 3, H, W] uint8 with a dynamic batch and fixed T, H, W, and exactly
+    /// one output `force_n` [batch, T, 3] float32.
+    pub fn load(path: impl AsRef<Path>, opts: &ModelOptions) -> Result<Self> {
+        let path = path.as_ref();
+        let session = contract::open_session(path, opts)?;
+        let bound = contract::check_io(path, &session, &[INPUT_SPEC], &[OUTPUT_SPEC])?;
+        Ok(Self {
+            frames: bound.require(path, "T")?,
+            height: bound.require(path, "H")?,
+            width: bound.require(path, "W")?,
+            session,
+            path: path.to_path_buf(),
+        })
+    }
+
+    /// T, the number of frames in one stack.
+    pub fn frames(&self) -> usize {
+        self.frames
+    }
+
+    /// H, the frame height in pixels.
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// W, the frame width in pixels.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Bytes in one CHW frame: 3 · H · W.
+    pub fn frame_len(&self) -> usize {
+        3 * self.height * self.width
+    }
+
+    /// The file this model was loaded from.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Forces [batch, T, 3] in newtons for a batch of frame stacks [batch, T, 3, H, W].
+    pub fn run(&mut self, frames: ArrayView5<u8>) -> Result<Array3<f32>> {
+        let (b, t, c, h, w) = frames.dim();
+        if (t, c, h, w) != (self.frames, 3, self.height, self.width) || b == 0 {
+            return Err(FfpmError::shape(
+                format!(
+                    "frames [batch >= 1, {}, 3, {}, {}]",
+                    self.frames, self.height, self.width
+                ),
+                format!("{:?}", frames.shape()),
+            ));
+        }
+        let frames = frames.as_standard_layout();
+        let data = frames
+            .as_slice()
+            .ok_or_else(|| FfpmError::shape("a contiguous array", "a strided view"))?;
+        let mut out = Array3::<f32>::zeros((b, t, 3));
+        let out_slice = out
+            .as_slice_mut()
+            .ok_or_else(|| FfpmError::shape("a contiguous output", "a strided one"))?;
+        self.run_into(data, b, out_slice)?;
+        Ok(out)
+    }
+
+    /// As [`run`](Self::run) on flat buffers: `frames` holds `batch` stacks of T CHW frames,
+    /// oldest first; `out` receives `batch · T · 3` forces in newtons.
+    pub fn run_into(&mut self, frames: &[u8], batch: usize, out: &mut [f32]) -> Result<()> {
+        let stack_len = self.frames * self.frame_len();
+        if batch == 0 || frames.len() != batch * stack_len || out.len() != batch * self.frames * 3 {
+            return Err(FfpmError::shape(
+                format!(
+                    "{} frame bytes and {} outputs for batch {batch}",
+                    batch * stack_len,
+                    batch * self.frames * 3
+                ),
+                format!("{} frame bytes and {} outputs", frames.len(), out.len()),
+            ));
+        }
+        let shape = [batch, self.frames, 3, self.height, self.width];
+        contract::run_one(
+            &mut self.session,
+            &self.path,
+            FORCE_OUTPUT,
+            &shape,
+            frames,
+            &[batch, self.frames, 3],
+            out,
+        )
+    }
+}

@@ -1,0 +1,369 @@
+//! Streaming FFPM: the per-frame encoder runs once per new frame, its features are cached in
+//! a per-env ring of T, and only the temporal head sees the whole window.
+//!
+//! The full model's per-frame work (the CNN branch on frame t and the difference branch on
+//! |i_t − i_{t−1}|) depends on one frame pair, so a model exported in two parts gives the same
+//! forces for about 1/T of the encoder work. The contract of the two files is in the crate
+//! docs ("File naming and I/O contract"). How start-up and Eq. 1 carry over:
+//!
+//! * The first frame after a reset is encoded paired with itself (a zero difference image),
+//!   and the feature ring pads with its oldest entry exactly as [`FrameStack`] pads frames, so
+//!   the ring always equals the encoder applied to the full model's padded stack.
+//! * Later frames are paired with the env's previous frame. The oldest slot of a full window
+//!   therefore carries |i₀ − i₋₁| where the full model has no i₋₁; Eq. 1 replaces Δ₀ by
+//!   |i₁ − i₀| anyway, and the head does that replacement itself, so its output does not depend
+//!   on slot 0's pair partner. This is a requirement on exported heads.
+
+use std::path::{Path, PathBuf};
+
+use ort::session::Session;
+use ort::value::TensorElementType;
+
+use crate::contract::{self, Dim, ModelOptions, TensorSpec};
+use crate::error::{FfpmError, Result};
+use crate::estimator::{check_env, to_f64, ForceEstimator, TickCheck};
+use crate::frame_stack::FrameStack;
+use crate::model::FORCE_OUTPUT;
+
+/// Input name of the encoder: the current and the previous frame.
+pub const FRAME_PAIR_INPUT: &str = "frame_pair";
+/// Output name of the encoder and input name of the head.
+pub const FEATURES: &str = "features";
+
+const PAIR_SPEC: TensorSpec = TensorSpec {
+    name: FRAME_PAIR_INPUT,
+    dims: &[
+        Dim::Batch,
+        Dim::Fixed(2),
+        Dim::Fixed(3),
+        Dim::Sym("H"),
+        Dim::Sym("W"),
+    ],
+    ty: TensorElementType::Uint8,
+};
+const FEATURES_OUT_SPEC: TensorSpec = TensorSpec {
+    name: FEATURES,
+    dims: &[Dim::Batch, Dim::Sym("D")],
+    ty: TensorElementType::Float32,
+};
+const FEATURES_IN_SPEC: TensorSpec = TensorSpec {
+    name: FEATURES,
+    dims: &[Dim::Batch, Dim::Sym("T"), Dim::Sym("D")],
+    ty: TensorElementType::Float32,
+};
+const FORCE_SPEC: TensorSpec = TensorSpec {
+    name: FORCE_OUTPUT,
+    dims: &[Dim::Batch, Dim::Sym("T"), Dim::Fixed(3)],
+    ty: TensorElementType::Float32,
+};
+
+/// The two files of the streaming form of a full model: for `models/ffpm_t4.onnx` they are
+/// `models/ffpm_t4.encoder.onnx` and `models/ffpm_t4.head.onnx`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct StreamingPaths {
+    pub encoder: PathBuf,
+    pub head: PathBuf,
+}
+
+impl StreamingPaths {
+    /// Derives the part files from the full model's path by replacing a final `.onnx` with
+    /// `.encoder.onnx` / `.head.onnx` (or appending those if the name has no `.onnx`).
+    pub fn for_model(model: impl AsRef<Path>) -> Self {
+        let model = model.as_ref();
+        let stem = match model.extension() {
+            Some(ext) if ext == "onnx" => model.with_extension(""),
+            _ => model.to_path_buf(),
+        };
+        let with = |suffix: &str| {
+            let mut s = stem.clone().into_os_string();
+            s.push(suffix);
+            PathBuf::from(s)
+        };
+        Self {
+            encoder: with(".encoder.onnx"),
+            head: with(".head.onnx"),
+        }
+    }
+}
+
+/// The per-frame encoder: `frame_pair` [batch, 2, 3, H, W] uint8 (current, previous) →
+/// `features` [batch, D] float32.
+#[derive(Debug)]
+pub struct FrameEncoder {
+    session: Session,
+    path: PathBuf,
+    height: usize,
+    width: usize,
+    features: usize,
+}
+
+impl FrameEncoder {
+    pub fn load(path: impl AsRef<Path>, opts: &ModelOptions) -> Result<Self> {
+        let path = path.as_ref();
+        let session = contract::open_session(path, opts)?;
+        let bound = contract::check_io(path, &session, &[PAIR_SPEC], &[FEATURES_OUT_SPEC])?;
+        Ok(Self {
+            height: bound.require(path, "H")?,
+            width: bound.require(path, "W")?,
+            features: bound.require(path, "D")?,
+            session,
+            path: path.to_path_buf(),
+        })
+    }
+
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// D, the feature width per frame.
+    pub fn features(&self) -> usize {
+        self.features
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Encodes `batch` pairs (each: current CHW frame, then previous) into `out` [batch, D].
+    pub fn run_into(&mut self, pairs: &[u8], batch: usize, out: &mut [f32]) -> Result<()> {
+        let pair_len = 2 * 3 * self.height * self.width;
+        if batch == 0 || pairs.len() != batch * pair_len || out.len() != batch * self.features {
+            return Err(FfpmError::shape(
+                format!(
+                    "{} pair bytes and {} features for batch {batch}",
+                    batch * pair_len,
+                    batch * self.features
+                ),
+                format!("{} bytes and {} features", pairs.len(), out.len()),
+            ));
+        }
+        let shape = [batch, 2, 3, self.height, self.width];
+        contract::run_one(
+            &mut self.session,
+            &self.path,
+            FEATURES,
+            &shape,
+            pairs,
+            &[batch, self.features],
+            out,
+        )
+    }
+}
+
+/// The temporal head: `features` [batch, T, D] float32 → `force_n` [batch, T, 3] float32.
+#[derive(Debug)]
+pub struct TemporalHead {
+    session: Session,
+    path: PathBuf,
+    frames: usize,
+    features: usize,
+}
+
+impl TemporalHead {
+    pub fn load(path: impl AsRef<Path>, opts: &ModelOptions) -> Result<Self> {
+        let path = path.as_ref();
+        let session = contract::open_session(path, opts)?;
+        let bound = contract::check_io(path, &session, &[FEATURES_IN_SPEC], &[FORCE_SPEC])?;
+        Ok(Self {
+            frames: bound.require(path, "T")?,
+            features: bound.require(path, "D")?,
+            session,
+            path: path.to_path_buf(),
+        })
+    }
+
+    /// T, the window length.
+    pub fn frames(&self) -> usize {
+        self.frames
+    }
+
+    /// D, the feature width per frame.
+    pub fn features(&self) -> usize {
+        self.features
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Forces `out` [batch, T, 3] for `features` [batch, T, D], oldest frame first.
+    pub fn run_into(&mut self, features: &[f32], batch: usize, out: &mut [f32]) -> Result<()> {
+        let window = self.frames * self.features;
+        if batch == 0 || features.len() != batch * window || out.len() != batch * self.frames * 3 {
+            return Err(FfpmError::shape(
+                format!(
+                    "{} features and {} outputs for batch {batch}",
+                    batch * window,
+                    batch * self.frames * 3
+                ),
+                format!("{} features and {} outputs", features.len(), out.len()),
+            ));
+        }
+        let shape = [batch, self.frames, self.features];
+        contract::run_one(
+            &mut self.session,
+            &self.path,
+            FORCE_OUTPUT,
+            &shape,
+            features,
+            &[batch, self.frames, 3],
+            out,
+        )
+    }
+}
+
+/// N envs' cached feature windows, one encoder and one head session.
+#[derive(Debug)]
+pub struct StreamingEstimator {
+    encoder: FrameEncoder,
+    head: TemporalHead,
+    /// Each env's last frame, the partner of its next frame.
+    prev: Vec<FrameStack<u8>>,
+    rings: Vec<FrameStack<f32>>,
+    estimates: Vec<Option<[f32; 3]>>,
+    check: TickCheck,
+    pairs: Vec<u8>,
+    feats: Vec<f32>,
+    window: Vec<f32>,
+    output: Vec<f32>,
+}
+
+impl StreamingEstimator {
+    /// Loads the streaming parts of the full model `model` by the naming convention of
+    /// [`StreamingPaths::for_model`]; the full model file itself is not opened.
+    pub fn load(model: impl AsRef<Path>, n_envs: usize, opts: &ModelOptions) -> Result<Self> {
+        let paths = StreamingPaths::for_model(model);
+        Self::load_parts(&paths.encoder, &paths.head, n_envs, opts)
+    }
+
+    /// Loads an encoder and a head from explicit paths.
+    pub fn load_parts(
+        encoder: &Path,
+        head: &Path,
+        n_envs: usize,
+        opts: &ModelOptions,
+    ) -> Result<Self> {
+        Self::new(
+            FrameEncoder::load(encoder, opts)?,
+            TemporalHead::load(head, opts)?,
+            n_envs,
+        )
+    }
+
+    /// Joins a loaded encoder and head; their feature widths D must agree.
+    pub fn new(encoder: FrameEncoder, head: TemporalHead, n_envs: usize) -> Result<Self> {
+        if encoder.features() != head.features() {
+            return Err(FfpmError::model(
+                head.path(),
+                format!(
+                    "head input `{FEATURES}` has D = {} but the encoder `{}` outputs D = {}",
+                    head.features(),
+                    encoder.path().display(),
+                    encoder.features()
+                ),
+            ));
+        }
+        if n_envs == 0 {
+            return Err(FfpmError::config("n_envs", "needs at least 1 env"));
+        }
+        let (t, d) = (head.frames(), head.features());
+        let frame_len = 3 * encoder.height() * encoder.width();
+        Ok(Self {
+            prev: (0..n_envs)
+                .map(|_| FrameStack::new(1, frame_len))
+                .collect::<Result<_>>()?,
+            rings: (0..n_envs)
+                .map(|_| FrameStack::new(t, d))
+                .collect::<Result<_>>()?,
+            estimates: vec![None; n_envs],
+            check: TickCheck::new(n_envs),
+            pairs: vec![0; n_envs * 2 * frame_len],
+            feats: vec![0.0; n_envs * d],
+            window: vec![0.0; n_envs * t * d],
+            output: vec![0.0; n_envs * t * 3],
+            encoder,
+            head,
+        })
+    }
+
+    pub fn encoder(&self) -> &FrameEncoder {
+        &self.encoder
+    }
+
+    pub fn head(&self) -> &TemporalHead {
+        &self.head
+    }
+
+    /// T, the window length.
+    pub fn frames(&self) -> usize {
+        self.head.frames()
+    }
+}
+
+impl ForceEstimator for StreamingEstimator {
+    fn num_envs(&self) -> usize {
+        self.rings.len()
+    }
+
+    fn frame_len(&self) -> usize {
+        3 * self.encoder.height() * self.encoder.width()
+    }
+
+    fn on_frames(&mut self, env_ids: &[usize], frames: &[u8]) -> Result<()> {
+        let frame_len = self.frame_len();
+        self.check.check(env_ids, frames, frame_len)?;
+        if env_ids.is_empty() {
+            return Ok(());
+        }
+        let n = env_ids.len();
+        let (t, d) = (self.head.frames(), self.head.features());
+        for (j, (&env, frame)) in env_ids
+            .iter()
+            .zip(frames.chunks_exact(frame_len))
+            .enumerate()
+        {
+            let pair = &mut self.pairs[j * 2 * frame_len..(j + 1) * 2 * frame_len];
+            let (cur, prev) = pair.split_at_mut(frame_len);
+            cur.copy_from_slice(frame);
+            prev.copy_from_slice(self.prev[env].latest().unwrap_or(frame));
+            self.prev[env].push(frame)?;
+        }
+        self.encoder.run_into(
+            &self.pairs[..n * 2 * frame_len],
+            n,
+            &mut self.feats[..n * d],
+        )?;
+        for (j, &env) in env_ids.iter().enumerate() {
+            let ring = &mut self.rings[env];
+            ring.push(&self.feats[j * d..(j + 1) * d])?;
+            ring.stack_into(&mut self.window[j * t * d..(j + 1) * t * d])?;
+        }
+        self.head
+            .run_into(&self.window[..n * t * d], n, &mut self.output[..n * t * 3])?;
+        for (j, &env) in env_ids.iter().enumerate() {
+            let last = (j * t + t - 1) * 3;
+            self.estimates[env] = Some([
+                self.output[last],
+                self.output[last + 1],
+                self.output[last + 2],
+            ]);
+        }
+        Ok(())
+    }
+
+    fn estimate(&self, env: usize) -> Option<[f64; 3]> {
+        self.estimates.get(env).copied().flatten().map(to_f64)
+    }
+
+    fn reset_env(&mut self, env: usize) -> Result<()> {
+        check_env(env, self.rings.len())?;
+        self.prev[env].reset();
+        self.rings[env].reset();
+        self.estimates[env] = None;
+        Ok(())
+    }
+}

@@ -1,0 +1,156 @@
+"""A 1-epoch training run on a tiny synthetic dataset: ONNX + JSON out, parity, eval-ffpm CLI."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import onnxruntime as ort
+import pytest
+import torch
+
+import tactile_gym.ffpm
+from tactile_gym.ffpm import evaluate, train
+from tactile_gym.ffpm.dataset import load_dataset, manifest_sha256
+from tactile_gym.ffpm.export import onnx_io, streaming_paths
+from tactile_gym.ffpm.model import ModelConfig, build_from_config
+from tactile_gym.ffpm.synthetic import make_synthetic_dataset
+
+torch.set_num_threads(1)  # torch's spinning worker threads stall on a shared 2-core machine
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    root = tmp_path_factory.mktemp("ffpm_train")
+    make_synthetic_dataset(root / "data", n_episodes=6, frames_per_episode=20, resolution=32, seed=1)
+    out = root / "models" / "tiny.onnx"
+    record = train.train_ffpm(root / "data", out, frames=4, epochs=1, batch_size=8, seed=0, threads=1, progress=False)
+    return root, out, record
+
+
+def _sess(path: Path) -> ort.InferenceSession:
+    so = ort.SessionOptions()
+    so.intra_op_num_threads = 1
+    return ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
+
+
+def test_files_and_json_record(run):
+    root, out, record = run
+    enc, head = streaming_paths(out)
+    for p in (out, enc, head, out.with_suffix(".json"), out.with_suffix(".pt")):
+        assert p.exists(), p
+    j = json.loads(out.with_suffix(".json").read_text())
+    assert j["test_metrics"]["mae_n"] == pytest.approx(record["test_metrics"]["mae_n"])
+    assert j["epochs_run"] == 1 and j["best_epoch"] == 1 and j["args"]["arch"] == "ffpm"
+    assert j["dataset"]["manifest_sha256"] == manifest_sha256(root / "data")
+    assert {"platform", "cpu_count", "torch", "device"} <= set(j["machine"])
+    assert j["wall_time_s"] > 0 and j["seconds_per_1000_train_windows"] > 0
+    split = load_dataset(root / "data").manifest["split"]
+    assert j["dataset"]["split"]["test"] == split["test"]
+    # Test metrics come from the exported ONNX file, on test episodes only (never training data).
+    t = j["test_metrics"]
+    assert t["model"] == str(out) and t["split"] == "test" and t["episode_ids"] == split["test"]
+    assert not set(t["episode_ids"]) & set(split["train"])
+    assert t["n_samples"] == len(split["test"]) * (20 - 4 + 1)
+    for k in ("mae_n", "mse_n2", "mape_pct", "mape_magnitude_pct", "r2", "per_axis", "per_speed"):
+        assert k in t
+    assert np.isfinite(t["mae_n"]) and t["mae_n"] > 0
+
+
+def test_onnx_io_names_and_shapes(run):
+    _, out, _ = run
+    enc, head = streaming_paths(out)
+    full = onnx_io(out)
+    assert full["inputs"] == [{"name": "frames", "type": "tensor(uint8)", "shape": ["batch", 4, 3, 32, 32]}]
+    assert full["outputs"] == [{"name": "force_n", "type": "tensor(float)", "shape": ["batch", 4, 3]}]
+    e = onnx_io(enc)
+    d = int(e["metadata"]["tactile_gym.feature_dim"])
+    assert e["inputs"] == [{"name": "frame_pair", "type": "tensor(uint8)", "shape": ["batch", 2, 3, 32, 32]}]
+    assert e["outputs"] == [{"name": "features", "type": "tensor(float)", "shape": ["batch", d]}]
+    h = onnx_io(head)
+    assert h["inputs"] == [{"name": "features", "type": "tensor(float)", "shape": ["batch", 4, d]}]
+    assert h["outputs"] == [{"name": "force_n", "type": "tensor(float)", "shape": ["batch", 4, 3]}]
+    assert full["metadata"]["tactile_gym.frames"] == "4" and h["metadata"]["tactile_gym.role"] == "head"
+
+
+def test_onnx_matches_pytorch_on_dataset_sequences(run):
+    root, out, _ = run
+    ckpt = torch.load(out.with_suffix(".pt"), weights_only=True)
+    model = build_from_config(ModelConfig.from_dict(ckpt["model_config"]))
+    model.load_state_dict(ckpt["state_dict"])
+    model.eval()
+    arrays = load_dataset(root / "data").load_split("test")
+    index = arrays.index(4)
+    frames = arrays.frames[index.frame_indices(np.arange(len(index)))]
+    with torch.no_grad():
+        ref = model(torch.from_numpy(frames)).numpy()
+    got = _sess(out).run(["force_n"], {"frames": frames})[0]
+    assert np.max(np.abs(got - ref)) <= 1e-4
+    # Streaming: the ONNX encoder over a whole episode, then the ONNX head over each window.
+    enc_path, head_path = streaming_paths(out)
+    ep = arrays.frames[arrays.offsets[0] : arrays.offsets[1]]
+    pairs = np.stack([np.concatenate([ep[:1], ep[:-1]]), ep], axis=1)
+    feats = _sess(enc_path).run(["features"], {"frame_pair": pairs})[0]
+    windows = np.stack([feats[s : s + 4] for s in range(len(ep) - 3)])
+    streamed = _sess(head_path).run(["force_n"], {"features": windows})[0]
+    assert np.max(np.abs(streamed - got[: len(ep) - 3])) <= 1e-4
+
+
+def test_eval_ffpm_json_last_line(run, capsys):
+    root, out, record = run
+    assert evaluate.main(["--data", str(root / "data"), "--model", str(out), "--json", "--threads", "1"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) > 1  # a human-readable summary precedes the JSON
+    r = json.loads(lines[-1])
+    for k in ("mae_n", "mse_n2", "mape_pct", "r2", "mape_magnitude_pct", "per_axis", "per_speed", "n_samples"):
+        assert k in r
+    assert r["mae_n"] == pytest.approx(record["test_metrics"]["mae_n"], rel=1e-6)
+    direct = evaluate.eval_ffpm(root / "data", out, "val", threads=1)
+    assert direct["split"] == "val" and direct["mae_n"] == pytest.approx(record["val_metrics"]["mae_n"], rel=1e-6)
+
+
+def test_train_cli_baseline_with_time_limit(run):
+    root, _, _ = run
+    out = root / "models" / "gru.onnx"
+    rc = train.main(["--data", str(root / "data"), "--out", str(out), "--arch", "cnn-gru", "--epochs", "3",
+                     "--batch-size", "8", "--max-minutes", "0.0001", "--threads", "1", "--quiet"])
+    assert rc == 0
+    j = json.loads(out.with_suffix(".json").read_text())
+    assert j["args"]["arch"] == "cnn-gru" and j["stopped_by_time_limit"] and j["epochs_run"] == 1 and j["steps"] == 1
+    assert "encoder" not in j["files"] and not streaming_paths(out)[0].exists()
+    assert onnx_io(out)["inputs"][0]["name"] == "frames" and j["test_metrics"]["n_samples"] > 0
+
+
+def test_same_seed_same_run(run):
+    root, out, record = run
+    again = train.train_ffpm(root / "data", root / "models" / "again.onnx", frames=4, epochs=1, batch_size=8, seed=0,
+                             threads=1, progress=False)
+    assert again["history"][0]["train_loss_total"] == record["history"][0]["train_loss_total"]
+    assert again["test_metrics"]["mae_n"] == record["test_metrics"]["mae_n"]
+
+
+def test_cosine_schedule():
+    assert train._cosine_lr(1e-3, 1e-7, 0.0) == pytest.approx(1e-3)
+    assert train._cosine_lr(1e-3, 1e-7, 0.5) == pytest.approx((1e-3 + 1e-7) / 2)
+    assert train._cosine_lr(1e-3, 1e-7, 1.0) == pytest.approx(1e-7)
+
+
+def test_environment_modules_import_no_torch():
+    pkg_root = Path(tactile_gym.ffpm.__file__).resolve().parents[2]
+    code = (
+        "import sys\n"
+        "import tactile_gym.ffpm, tactile_gym.ffpm.dataset, tactile_gym.ffpm.metrics, tactile_gym.ffpm.evaluate\n"
+        "import tactile_gym.ffpm.synthetic, tactile_gym.ffpm.train\n"
+        "import argparse\n"
+        "p = argparse.ArgumentParser(); s = p.add_subparsers()\n"
+        "tactile_gym.ffpm.train.add_parser(s); tactile_gym.ffpm.evaluate.add_parser(s); tactile_gym.ffpm.dataset.add_parser(s)\n"
+        "assert 'torch' not in sys.modules, 'torch was imported'\n"
+        "print('ok')\n"
+    )
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(pkg_root), os.environ.get("PYTHONPATH", "")])}
+    res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0 and res.stdout.strip() == "ok", res.stderr
