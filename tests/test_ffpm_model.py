@@ -72,6 +72,10 @@ def test_eq1_in_the_model(ffpm4):
         ref = ffpm4.encoder.flow(torch.full((1, 3, H, W), 190 / 255.0))
         assert torch.allclose(feat, ref, atol=1e-6)
         assert torch.allclose(ffpm4.encoder(torch.stack([a, b], dim=1))[:, 576:], feat, atol=1e-6)
+        # Slot 0 is the current frame: the CNN branch sees it, not slot 1.
+        pair = _frames(2, 2, seed=9)
+        cnn = ffpm4.encoder.cnn(ffpm4.encoder.pixels.normalise(ffpm4.encoder.pixels.unit(pair[:, 0])))
+        assert torch.allclose(ffpm4.encoder(pair)[:, :576], cnn, atol=1e-6)
     torch.manual_seed(1)
     m1 = build_model("ffpm", 1, H, W).eval()
     with torch.no_grad():
@@ -138,7 +142,8 @@ def test_streaming_encoder_head_equals_full_model(frames, flags):
     m.eval()
     stream = _frames(2, 8, seed=6)
     with torch.no_grad():
-        feats = torch.stack([m.encoder(stream[:, t - 1 : t + 1]) for t in range(1, 8)], dim=1)  # frames 1..7
+        # Pairs are (current, previous); features of frames 1..7.
+        feats = torch.stack([m.encoder(stream[:, [t, t - 1]]) for t in range(1, 8)], dim=1)
         assert feats.shape == (2, 7, m.feature_dim)
         for start in range(1, 8 - frames + 1):
             full = m(stream[:, start : start + frames])

@@ -75,6 +75,7 @@ def test_onnx_io_names_and_shapes(run):
     assert h["inputs"] == [{"name": "features", "type": "tensor(float)", "shape": ["batch", 4, d]}]
     assert h["outputs"] == [{"name": "force_n", "type": "tensor(float)", "shape": ["batch", 4, 3]}]
     assert full["metadata"]["tactile_gym.frames"] == "4" and h["metadata"]["tactile_gym.role"] == "head"
+    assert e["metadata"]["tactile_gym.frame_pair_order"] == "current,previous"
 
 
 def test_onnx_matches_pytorch_on_dataset_sequences(run):
@@ -93,7 +94,7 @@ def test_onnx_matches_pytorch_on_dataset_sequences(run):
     # Streaming: the ONNX encoder over a whole episode, then the ONNX head over each window.
     enc_path, head_path = streaming_paths(out)
     ep = arrays.frames[arrays.offsets[0] : arrays.offsets[1]]
-    pairs = np.stack([np.concatenate([ep[:1], ep[:-1]]), ep], axis=1)
+    pairs = np.stack([ep, np.concatenate([ep[:1], ep[:-1]])], axis=1)  # (current, previous)
     feats = _sess(enc_path).run(["features"], {"frame_pair": pairs})[0]
     windows = np.stack([feats[s : s + 4] for s in range(len(ep) - 3)])
     streamed = _sess(head_path).run(["force_n"], {"features": windows})[0]
@@ -140,7 +141,7 @@ def test_cosine_schedule():
 
 
 def test_environment_modules_import_no_torch():
-    pkg_root = Path(tactile_gym.ffpm.__file__).resolve().parents[2]
+    pkg_root = Path(tactile_gym.ffpm.__file__).absolute().parents[2]
     code = (
         "import sys\n"
         "import tactile_gym.ffpm, tactile_gym.ffpm.dataset, tactile_gym.ffpm.metrics, tactile_gym.ffpm.evaluate\n"

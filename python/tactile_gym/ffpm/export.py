@@ -10,10 +10,12 @@ file                         input                                            ou
 ``NAME.head.onnx``    (ffpm) ``features``   float32 [batch, T, D]             ``force_n``  float32 [batch, T, 3] (N)
 ===========================  ===============================================  =========================================
 
-Frames are oldest first; ``frame_pair`` is (previous, current). Only the batch axis is
+Frames are oldest first; ``frame_pair`` is (current, previous): ``[:, 0]`` the current frame,
+``[:, 1]`` the one before it (``model.FRAME_PAIR_ORDER``; the order the Rust ``ffpm`` crate's
+streaming estimator builds, see ``rust/ffpm/src/lib.rs``). Only the batch axis is
 dynamic; T, H, W and D are fixed and also stored as metadata properties
 (``tactile_gym.frames``, ``.height``, ``.width``, ``.feature_dim``, ``.arch``, ``.role``,
-``.model_config``). Export uses the legacy TorchScript exporter (``dynamo=False``, opset 17).
+``.frame_pair_order``, ``.model_config``). Export uses the legacy TorchScript exporter (``dynamo=False``, opset 17).
 
 After export every file is run through onnxruntime and compared with PyTorch on the sample
 input (and at batch 1, to exercise the dynamic axis); for FFPM the ONNX head fed with the ONNX
@@ -35,7 +37,7 @@ import onnx
 import onnxruntime as ort
 import torch
 
-from .model import FFPM, ForceEstimator
+from .model import FFPM, FRAME_PAIR_ORDER, ForceEstimator
 
 OPSET = 17
 ATOL_N = 1e-4
@@ -129,6 +131,7 @@ def export_onnx(
     }
     if isinstance(m, FFPM):
         base_meta["tactile_gym.feature_dim"] = str(m.feature_dim)
+        base_meta["tactile_gym.frame_pair_order"] = ",".join(FRAME_PAIR_ORDER)
 
     with torch.no_grad():
         ref_full = m(x).numpy()
@@ -144,7 +147,7 @@ def export_onnx(
         # Pairs for every window position; position 0 has no previous frame in the window, so
         # it is paired with itself (the head discards its flow part: Eq. 1's t = 0 case).
         prev = torch.cat([x[:, :1], x[:, :-1]], dim=1)
-        pairs = torch.stack([prev, x], dim=2)  # [B, T, 2, 3, H, W]
+        pairs = torch.stack([x, prev], dim=2)  # [B, T, 2, 3, H, W]: (current, previous)
         b, t = x.shape[0], x.shape[1]
         flat_pairs = pairs.flatten(0, 1).contiguous()
         with torch.no_grad():

@@ -49,8 +49,9 @@ Streaming form (FFPM only)
 ==========================
 
 All per-frame work depends on one frame pair, so ``model.encoder`` maps uint8
-``[B, 2, 3, H, W]`` = (previous, current) to features ``[B, D]`` (``c_t`` ‖ F_flow_enc^t,
-D = 576 + 128) and ``model.head`` maps the T latest encoder outputs ``[B, T, D]`` (oldest
+``[B, 2, 3, H, W]`` = (current, previous) — slot 0 the current frame i_t, slot 1 the previous
+frame i_{t−1}, the order the Rust ``ffpm`` crate feeds (``FRAME_PAIR_ORDER``) — to features
+``[B, D]`` (``c_t`` ‖ F_flow_enc^t, D = 576 + 128) and ``model.head`` maps the T latest encoder outputs ``[B, T, D]`` (oldest
 first) to forces ``[B, T, 3]`` in N, with ``head(stack(encoder(pairs))) == model(frames)``.
 A stream then runs the expensive encoder once per new frame. The head applies Eq. 1's t = 0
 case itself: with T > 1 it replaces position 0's flow features (which came from a pair the
@@ -78,6 +79,8 @@ from torch import Tensor, nn
 from torchvision.models import mobilenet_v3_small
 
 ARCHS = ("ffpm", "cnn", "cnn-gru", "cnn-vit")
+#: What the streaming encoder's two frame slots hold (the Rust loader's contract).
+FRAME_PAIR_ORDER = ("current", "previous")
 CNN_DIM = 576  # MobileNetV3-Small's last feature channels
 
 
@@ -304,7 +307,7 @@ class ForceEstimator(nn.Module):
 
 
 class FfpmEncoder(nn.Module):
-    """Streaming encoder: uint8 (previous, current) [B, 2, 3, H, W] → [B, 576 + D_flow]."""
+    """Streaming encoder: uint8 (current, previous) [B, 2, 3, H, W] → [B, 576 + D_flow]."""
 
     def __init__(self, cfg: ModelConfig) -> None:
         super().__init__()
@@ -320,7 +323,7 @@ class FfpmEncoder(nn.Module):
         if frame_pair.dim() != 5 or frame_pair.shape[1] != 2:
             raise ValueError(f"frame_pair must be uint8 [B, 2, 3, H, W]; got {tuple(frame_pair.shape)}")
         x = self.pixels.unit(frame_pair)
-        prev, cur = x[:, 0], x[:, 1]
+        cur, prev = x[:, 0], x[:, 1]  # FRAME_PAIR_ORDER
         cur_n = self.pixels.normalise(cur)
         c = self.cnn(cur_n)
         f = self.flow((cur - prev).abs() if self.use_extractor else cur_n)

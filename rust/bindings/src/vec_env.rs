@@ -34,6 +34,11 @@ struct Buffers {
     reward_contact_loss: Vec<f64>,
     reward_safety: Vec<f64>,
     in_nut_region: Vec<bool>,
+    normal_velocity_m_s: Vec<f64>,
+    frame_index: Vec<i64>,
+    normal_load_n: Vec<f64>,
+    nut_share: Vec<f64>,
+    slip_speed_m_s: Vec<f64>,
 }
 
 impl Buffers {
@@ -55,6 +60,11 @@ impl Buffers {
             reward_contact_loss: vec![0.0; n],
             reward_safety: vec![0.0; n],
             in_nut_region: vec![false; n],
+            normal_velocity_m_s: vec![0.0; n],
+            frame_index: vec![0; n],
+            normal_load_n: vec![0.0; n],
+            nut_share: vec![0.0; n],
+            slip_speed_m_s: vec![0.0; n],
         }
     }
 
@@ -69,6 +79,11 @@ impl Buffers {
         self.reward_contact_loss[i] = t.reward_contact_loss;
         self.reward_safety[i] = t.reward_safety;
         self.in_nut_region[i] = s.in_nut_region;
+        self.normal_velocity_m_s[i] = s.normal_velocity_m_s;
+        self.frame_index[i] = i64::try_from(s.frame_index).unwrap_or(i64::MAX);
+        self.normal_load_n[i] = s.contact.normal_load_n;
+        self.nut_share[i] = s.contact.nut_share;
+        self.slip_speed_m_s[i] = s.contact.slip_speed_m_s;
     }
 
     /// Every field of row `i`, from an env's latest transition and observation.
@@ -137,11 +152,16 @@ impl VecEnv {
         d.set_item(intern!(py, "progress"), arr1(py, &b.progress))?;
         d.set_item(intern!(py, "time_s"), arr1(py, &b.time_s))?;
         d.set_item(intern!(py, "command_m_s"), arr1(py, &b.command_m_s))?;
+        d.set_item(intern!(py, "normal_velocity_m_s"), arr1(py, &b.normal_velocity_m_s))?;
         d.set_item(intern!(py, "reward_tracking"), arr1(py, &b.reward_tracking))?;
         d.set_item(intern!(py, "reward_contact_loss"), arr1(py, &b.reward_contact_loss))?;
         d.set_item(intern!(py, "reward_safety"), arr1(py, &b.reward_safety))?;
         d.set_item(intern!(py, "in_nut_region"), arr1(py, &b.in_nut_region))?;
         d.set_item(intern!(py, "camera_ticked"), arr1(py, &b.camera_ticked))?;
+        d.set_item(intern!(py, "frame_index"), arr1(py, &b.frame_index))?;
+        d.set_item(intern!(py, "normal_load_n"), arr1(py, &b.normal_load_n))?;
+        d.set_item(intern!(py, "nut_share"), arr1(py, &b.nut_share))?;
+        d.set_item(intern!(py, "slip_speed_m_s"), arr1(py, &b.slip_speed_m_s))?;
         Ok(d)
     }
 }
@@ -208,7 +228,7 @@ impl VecEnv {
     /// Steps every env with its action (float64, shape (N,)); envs where `mask` is False are not
     /// stepped (their action is ignored) and report their latest transition.
     /// Returns `(obs (N, 8), reward (N,), terminated (N,), truncated (N,), info)`, where `info`
-    /// maps names to arrays with one row per env.
+    /// maps the single env's info keys (`INFO_KEYS`) to arrays with one row per env.
     #[pyo3(signature = (actions, mask = None))]
     #[allow(clippy::type_complexity)]
     fn step<'py>(
@@ -242,22 +262,26 @@ impl VecEnv {
         if let Some(i) = (0..n).find(|&i| !self.live[i] && mask.as_ref().is_none_or(|m| m[i])) {
             return Err(Kind::State.err(format!("env {i} has not been reset since it was created or its episode ended; call reset_one({i}, seed) before step()")));
         }
-        let Self { inner, live, bufs, poisoned, .. } = self;
+        let Self { inner, live, bufs, poisoned, threads, .. } = self;
+        let threads = *threads;
         guard(poisoned, || {
             py.detach(|| -> env_core::error::Result<()> {
+                // env_core's pool hands each step to its worker threads and back, which costs
+                // more than it saves for one env or one thread: those step inline.
+                let parallel = n > 1 && threads != 1;
                 match &mask {
-                    None => {
+                    None if parallel => {
                         let Buffers { obs, reward, terminated, truncated, force_true, force_estimate, progress, camera_ticked, .. } = bufs;
                         inner.step(&actions, StepBuffers { obs, reward, terminated, truncated, force_true, force_estimate, progress, camera_ticked })?;
                         for (i, ep) in inner.envs().iter().enumerate() {
                             bufs.fill_extras(i, ep.last());
                         }
                     }
-                    // Rare (a step right after some envs ended): sequential, which is fork-safe
-                    // and needs no pool of ours.
-                    Some(m) => {
+                    // Also when some envs are left out (rare: the step after some ended): no
+                    // masked step in env_core, so sequentially, which needs no pool of ours.
+                    _ => {
                         for (i, ep) in inner.envs_mut().iter_mut().enumerate() {
-                            if m[i] {
+                            if mask.as_ref().is_none_or(|m| m[i]) {
                                 ep.step(actions[i])?;
                             }
                             bufs.fill_row(i, ep)?;

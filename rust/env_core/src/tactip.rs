@@ -30,6 +30,9 @@ struct DomePoint {
     /// Outward unit normal of the dome at the point.
     dir: [f64; 3],
     area_m2: f64,
+    /// Half the spread of skin heights the point stands for: the pressure law is averaged over
+    /// it, so rings of sample points engage smoothly instead of one by one.
+    band_m: f64,
 }
 
 /// A pin's neighbourhood of contact points, with Gaussian weights (precomputed once).
@@ -120,16 +123,24 @@ impl Tactip {
         t
     }
 
-    /// The elastic pressure law without its stiffness: √δ (1 + (δ / δ_s)²).
+    /// The elastic pressure law without its stiffness, √δ (1 + (δ / δ_s)²), averaged over the
+    /// heights δ ± w that one sample point stands for (zero where δ < 0).
     #[inline]
-    fn shape_law(&self, depth: f64) -> f64 {
-        let q = depth / self.cfg.stiffening_depth_m;
-        depth.sqrt() * (1.0 + q * q)
+    fn shape_law(&self, depth: f64, w: f64) -> f64 {
+        let hi = depth + w;
+        if hi <= 0.0 {
+            return 0.0;
+        }
+        let lo = (depth - w).max(0.0);
+        let p15 = |x: f64| x * x.sqrt();
+        let p35 = |x: f64| x * x * x * x.sqrt();
+        let s = self.cfg.stiffening_depth_m;
+        ((2.0 / 3.0) * (p15(hi) - p15(lo)) + (2.0 / 7.0) * (p35(hi) - p35(lo)) / (s * s)) / (2.0 * w)
     }
 
     /// Relaxed normal force of a press `depth` into a flat plane with stiffness `k`.
     fn relaxed_flat_force(&self, depth: f64, k: f64) -> f64 {
-        let f: f64 = self.points.iter().map(|p| self.shape_law((depth - p.offset[2]).max(0.0)) * p.area_m2 * (-p.dir[2])).sum();
+        let f: f64 = self.points.iter().map(|p| self.shape_law(depth - p.offset[2], p.band_m) * p.area_m2 * (-p.dir[2])).sum();
         (1.0 - self.cfg.relax_share) * k * f
     }
 
@@ -178,26 +189,28 @@ impl Tactip {
         self.visible_shear_m = [0.0; 2];
         self.live_rings = self.ring_height.len();
         for i in 0..self.points.len() {
-            let d = self.penetration(i, apex, plate, nuts).map_or(0.0, |(d, _)| d);
-            self.elastic_prev[i] = self.stiffness * self.shape_law(d);
-            self.visible_depth[i] = d;
+            let d = self.penetration(i, apex, plate, nuts).map_or(-1.0, |(d, _)| d);
+            self.elastic_prev[i] = self.stiffness * self.shape_law(d, self.points[i].band_m);
+            self.visible_depth[i] = d.max(0.0);
         }
         self.update_live_rings();
         self.last = ContactState::default();
     }
 
     /// Depth and obstacle normal of dome point `i` with the apex at `apex`: vertical against the
-    /// plate's heightfield, radial from the dome's centre against the nuts.
+    /// plate's heightfield, radial from the dome's centre against the nuts. The depth may be
+    /// slightly negative (down to −band) for the plate, where the point's band starts to touch.
     #[inline]
     fn penetration(&self, i: usize, apex: [f64; 3], plate: &Plate, nuts: &[Nut]) -> Option<(f64, [f64; 3])> {
         let pt = &self.points[i];
         let o = pt.offset;
         let p = [apex[0] + o[0], apex[1] + o[1], apex[2] + o[2]];
         let mut best: Option<(f64, [f64; 3])> = None;
-        if p[2] < plate.max_height_m() {
+        if p[2] < plate.max_height_m() + pt.band_m {
             if let Some(s) = plate.surface_at(p[0], p[1]) {
-                if s.height_m > p[2] {
-                    best = Some(((s.height_m - p[2]) * s.normal[2], s.normal));
+                let depth = (s.height_m - p[2]) * s.normal[2];
+                if depth > -pt.band_m {
+                    best = Some((depth, s.normal));
                 }
             }
         }
@@ -226,7 +239,7 @@ impl Tactip {
                 top = top.max(nut.top_m());
             }
         }
-        let reach = top - apex[2];
+        let reach = top - apex[2] + self.cfg.contact_spacing_m;
         self.ring_height.partition_point(|&h| h < reach)
     }
 
@@ -254,15 +267,19 @@ impl Tactip {
         let mut live = 0;
         for i in 0..end {
             let hit = self.penetration(i, apex, plate, nuts);
-            let depth = hit.map_or(0.0, |(d, _)| d);
-            let elastic = self.stiffness * self.shape_law(depth);
+            let signed = hit.map_or(-1.0, |(d, _)| d);
+            let depth = signed.max(0.0);
+            let elastic = self.stiffness * self.shape_law(signed, self.points[i].band_m);
             let q = self.maxwell[i] * self.relax_decay + self.relax_gain * (elastic - self.elastic_prev[i]);
             self.maxwell[i] = q;
             self.elastic_prev[i] = elastic;
             self.visible_depth[i] += self.skin_blend * (depth - self.visible_depth[i]);
-            if let Some((_, n)) = hit {
+            if let Some((_, n)) = hit.filter(|_| elastic > 0.0) {
                 let pressure = ((1.0 - s) * elastic + q).max(0.0);
-                let f = pressure * self.points[i].area_m2;
+                // Pressure acts along the obstacle's normal on the skin area projected onto it.
+                let dir = self.points[i].dir;
+                let projected = -(dir[0] * n[0] + dir[1] * n[1] + dir[2] * n[2]);
+                let f = pressure * self.points[i].area_m2 * projected.max(0.0);
                 let fv = [f * n[0], f * n[1], f * n[2]];
                 let o = self.points[i].offset;
                 let r = [o[0], o[1], o[2] - mount_z];
@@ -381,7 +398,8 @@ fn sample_dome(cfg: &TactipConfig) -> (Vec<DomePoint>, Vec<usize>, Vec<f64>) {
         for m in 0..n {
             let phi = phase + 2.0 * std::f64::consts::PI * m as f64 / n as f64;
             let dir = [theta.sin() * phi.cos(), theta.sin() * phi.sin(), -theta.cos()];
-            points.push(DomePoint { offset: [r * dir[0], r * dir[1], r + r * dir[2]], dir, area_m2: band / n as f64 });
+            let band_m = (0.5 * r * theta.sin() * dtheta).max(r * (1.0 - (0.5 * dtheta).cos()));
+            points.push(DomePoint { offset: [r * dir[0], r * dir[1], r + r * dir[2]], dir, area_m2: band / n as f64, band_m });
         }
     }
     starts.push(points.len());

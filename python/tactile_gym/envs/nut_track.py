@@ -1,0 +1,293 @@
+"""``tactile_gym/NutTrack-v0``: hold 2 N while a TacTip slides along a rough plate over two nuts."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+import numpy.typing as npt
+
+from tactile_gym import _core
+from tactile_gym.config import DomainRandomization
+from tactile_gym.envs._common import (
+    OBS_NAMES,
+    EnvParams,
+    FrameStack,
+    action_value,
+    state_obs,
+)
+from tactile_gym.envs._render import ForceHistory, render_frame
+from tactile_gym.estimators import ForceEstimator, as_estimate
+
+__all__ = ["TactileForceEnv"]
+
+
+class TactileForceEnv(gym.Env[Any, npt.NDArray[np.float32]]):
+    """
+    ## Description
+
+    A simulated TacTip optical tactile sensor, carried by a robot with a wrist F/T sensor, slides
+    over a rough, porous plate along a fixed path at a fixed tangential speed (the paper's 20,
+    50, 100 and 150 mm/s, i.e. 2-15 % of the robot's 1000 mm/s). Two M8 nuts stand on the path.
+    The agent controls only the motion normal to the plate and must hold a desired contact force
+    (2 N) on the way, across the nuts as well; the paper's PID variable-admittance controller is
+    the baseline (``tactile-gym run``). The physics (rapier3d, the dome's soft contact with
+    relaxation and Stribeck/LuGre friction, the robot's servo latency, the F/T sensor's delay,
+    low-pass and noise, the internal camera's pin image) runs in Rust, at 1 kHz physics, 200 Hz
+    control and 50 Hz camera.
+
+    ``tactile_gym/NutTrack-v0`` is a 300 mm straight track with nuts at 1/3 and 2/3 of it;
+    ``tactile_gym/CircleSlide-v0`` (:class:`CircleSlideEnv`) goes once around a 50 mm circle
+    passing both nuts.
+
+    ## Action Space
+
+    ``Box(-1, 1, (1,), float32)``; values outside are clipped.
+
+    | Num | Action | Control Min | Control Max | Unit |
+    |-----|--------|-------------|-------------|------|
+    | 0 | ``velocity`` mode: normal velocity command ``a * 0.05`` (positive lifts) | -1 | 1 | 1 = 0.05 m/s |
+    | 0 | ``residual`` mode: added to the PID-VA law's command, ``a * 0.02`` | -1 | 1 | 1 = 0.02 m/s |
+
+    The scales are ``task.max_action_velocity_m_s`` and ``task.residual_velocity_m_s``. The
+    action's value is used at the precision it is given (a float64 action is not rounded to
+    float32). A NaN or wrongly shaped action raises ``ActionError`` and changes nothing.
+
+    ## Observation Space
+
+    ``obs_mode="oracle"`` and ``"ft"``: ``Box(low, high, (8,), float32)``, the state below.
+    ``obs_mode="image"``: ``Dict({"tactile": Box(0, 255, (T, 3, H, W), uint8), "state": Box(8,)})``,
+    the latest ``T = frames`` camera frames, oldest first (at reset the reset frame fills all
+    T); with ``tactile_layout="channels"`` the frames are stacked on the channel axis,
+    ``(3T, H, W)``, the layout SB3's CNN policies expect. H = W = 64 by default.
+
+    | Num | Observation | Min | Max | Unit |
+    |-----|-------------|-----|-----|------|
+    | 0 | ``force_x_n``: observed contact force along x (the track) | -50 | 50 | N |
+    | 1 | ``force_y_n``: observed contact force along y | -50 | 50 | N |
+    | 2 | ``force_z_n``: observed normal force (positive pressing) | -50 | 50 | N |
+    | 3 | ``force_error_n``: ``force_z_n - desired_force_n`` | -60 | 60 | N |
+    | 4 | ``normal_position_m``: height of the dome's apex | -0.1 | 0.1 | m |
+    | 5 | ``normal_velocity_m_s``: actual normal velocity (positive lifts) | -1 | 1 | m/s |
+    | 6 | ``progress``: share of the track done | 0 | 1 | - |
+    | 7 | ``previous_action``: the last action, clipped | -1 | 1 | - |
+
+    The observed force (entries 0-3) depends on ``obs_mode``: ``"oracle"`` the true contact
+    force (which no real bench has); ``"ft"`` the F/T sensor's reading (4 camera frames = 80 ms
+    late, low-passed at 100 Hz, 0.02 N noise); ``"image"`` also the F/T reading, beside the
+    tactile frames. ``"ffpm"`` and ``"ffpm_ewrc"`` (the paper's learned estimate, updated on
+    each camera frame) are not available yet and raise ``ConfigError``. Entries are clipped to
+    the bounds. The observation mode never changes the physics: for the same seed and actions
+    the trajectory is the same in every mode.
+
+    ## Rewards
+
+    Each step: ``reward = reward_tracking + reward_contact_loss + reward_safety``, all on the
+    TRUE normal force ``Fz`` whatever the observation mode:
+
+    - ``reward_tracking = -|Fz - F_d| / F_d`` (0 when on target);
+    - ``reward_contact_loss = -1`` while ``Fz < 0.05 N`` (out of contact), else 0;
+    - ``reward_safety = -50`` on the step where ``Fz > 15 N``, else 0.
+
+    The terms are in ``info`` under those names (weights in the config's ``task`` section).
+
+    ## Starting State
+
+    The sensor rests at the track's start, pressed onto the plate to the desired force and
+    relaxed, at zero speed; it accelerates to the track speed over 50 ms. The plate's surface is
+    the same every episode (``plate.surface_seed``) unless domain randomisation is on; the reset
+    seed drives the F/T noise, the camera's noise and lighting, and any randomisation.
+
+    ## Episode End
+
+    - Termination: the true normal force exceeds ``task.safety_force_n`` (15 N), or the sensor
+      has been out of contact for more than ``task.max_contact_loss_s`` (0.5 s).
+    - Truncation: the end of the track (its length over the speed, e.g. 15 s = 3000 steps at
+      20 mm/s). There is no other step limit.
+
+    ## Info
+
+    Every ``info`` carries ``force_true`` (N, (3,)), ``force_estimate`` (N, (3,), the force
+    the observation carries), ``progress``, ``wrench_measured`` (the F/T reading, (6,), N and
+    N m), ``position_m`` ((3,)), ``time_s``, ``command_m_s`` (the normal velocity commanded),
+    ``normal_velocity_m_s``, the three reward terms, ``in_nut_region``, ``camera_ticked``,
+    ``frame_index``, ``normal_load_n``, ``nut_share`` and ``slip_speed_m_s``.
+
+    ## Arguments
+
+    ```python
+    import gymnasium as gym
+    import tactile_gym
+
+    env = gym.make("tactile_gym/NutTrack-v0", speed_pct=5, obs_mode="ft")
+    ```
+
+    | Parameter | Type | Default | Description |
+    |-----------|------|---------|-------------|
+    | ``speed_pct`` | float \\| None | ``None`` (2.0) | Tangential speed in % of 1000 mm/s, in [0.1, 30] |
+    | ``speed_mm_s`` | float \\| None | ``None`` | The speed in mm/s, in [1, 300] (give one of the two) |
+    | ``desired_force_n`` | float | ``2.0`` | Force to hold, N (the episode also starts at it) |
+    | ``obs_mode`` | str | ``"oracle"`` | ``"oracle"``, ``"ft"`` or ``"image"`` (see above) |
+    | ``action_mode`` | str | ``"velocity"`` | ``"velocity"`` or ``"residual"`` (on top of PID-VA) |
+    | ``render_mode`` | str \\| None | ``None`` | ``"rgb_array"``: tactile frame beside a force chart |
+    | ``roughness_rms_m`` | float \\| None | ``None`` (1e-4) | RMS roughness of the plate, m, in [0, 5e-4] |
+    | ``nut_positions_m`` | list[(x, y)] \\| None | ``None`` | Nut centres, m (``[]``: no nuts) |
+    | ``domain_randomization`` | bool | ``False`` | Per reset: speed, nut positions and yaw, roughness, F/T noise, plate |
+    | ``randomization`` | DomainRandomization \\| None | ``None`` | The ranges for the above |
+    | ``frames`` | int | ``4`` | T, frames in the ``"image"`` observation, in [1, 32] |
+    | ``tactile_layout`` | str | ``"frames"`` | ``"frames"``: (T, 3, H, W); ``"channels"``: (3T, H, W) |
+    | ``config`` | dict \\| None | ``None`` | Overrides merged over the full Rust config (see ``tactile_gym.config.default_config()``); applied last |
+    | ``track`` | str | ``"line"`` | ``"line"`` or ``"circle"`` |
+
+    Any bad value raises ``ConfigError`` naming it.
+
+    Pickling keeps the arguments only: an unpickled env is fresh and must be reset.
+
+    ## Version History
+
+    - v0: Initial version.
+    """
+
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 200}
+
+    def __init__(
+        self,
+        speed_pct: float | None = None,
+        speed_mm_s: float | None = None,
+        desired_force_n: float = 2.0,
+        obs_mode: str = "oracle",
+        action_mode: str = "velocity",
+        render_mode: str | None = None,
+        roughness_rms_m: float | None = None,
+        nut_positions_m: Sequence[Sequence[float]] | None = None,
+        domain_randomization: bool = False,
+        randomization: DomainRandomization | None = None,
+        frames: int = 4,
+        tactile_layout: str = "frames",
+        config: Mapping[str, Any] | None = None,
+        track: str = "line",
+    ) -> None:
+        self._init_kwargs: dict[str, Any] = dict(
+            speed_pct=speed_pct, speed_mm_s=speed_mm_s, desired_force_n=desired_force_n, obs_mode=obs_mode,
+            action_mode=action_mode, render_mode=render_mode, roughness_rms_m=roughness_rms_m,
+            nut_positions_m=nut_positions_m, domain_randomization=domain_randomization,
+            randomization=randomization, frames=frames, tactile_layout=tactile_layout, config=config, track=track,
+        )
+        self.params = EnvParams.build(**self._init_kwargs)
+        p = self.params
+        self.render_mode = render_mode
+        self.metadata = {**type(self).metadata, "render_fps": int(p.config["rates"]["control_hz"])}
+        self.observation_space = p.observation_space()
+        self.action_space = p.action_space()
+        self._estimator: ForceEstimator | None = p.estimator()
+        self._core = self._new_core(p.config_json)
+        self.episode_config: dict[str, Any] = p.config
+        self._frames = FrameStack(p.frames, p.image_shape, p.tactile_layout) if p.image_obs else None
+        self._history = ForceHistory(p.control_dt) if render_mode is not None else None
+
+    def _new_core(self, config_json: str) -> _core.Env:
+        core = _core.Env(config_json, self.params.force_source, self.params.action_mode)
+        if self.params.needs_camera:
+            core.set_render_camera(True)
+        return core
+
+    # -- the Gymnasium API --------------------------------------------------------------------
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+        super().reset(seed=seed)
+        cfg, text, core_seed = self.params.episode_config(self.np_random)
+        if text is not None:
+            self._core = self._new_core(text)
+        self.episode_config = cfg
+        obs64, info = self._core.reset(core_seed)
+        if self._estimator is not None:
+            obs64 = self._estimate(self._estimator.reset, info)
+        if self._frames is not None:
+            self._frames.reset(self._core.image())
+        if self._history is not None:
+            self._history.clear()
+            self._record(info)
+        return self._observation(obs64), info
+
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        obs64, reward, terminated, truncated, info = self._core.step(action_value(action))
+        if info["camera_ticked"]:
+            if self._estimator is not None:
+                obs64 = self._estimate(self._estimator.update, info)
+            if self._frames is not None:
+                self._frames.push(self._core.image())
+        if self._history is not None:
+            self._record(info)
+        return self._observation(obs64), reward, terminated, truncated, info
+
+    def render(self) -> npt.NDArray[np.uint8] | None:
+        if self.render_mode is None or self._history is None:
+            gym.logger.warn("render() was called without a render_mode; make the env with render_mode='rgb_array'")
+            return None
+        return render_frame(self._core.image(), self._history, self.params.desired_force_n)
+
+    def close(self) -> None:
+        pass
+
+    # -- helpers --------------------------------------------------------------------------------
+
+    def _observation(self, obs64: npt.NDArray[np.float64]) -> Any:
+        state = state_obs(obs64)
+        if self._frames is None:
+            return state
+        return {"tactile": self._frames.get(), "state": state}
+
+    def _estimate(self, call: Any, info: dict[str, Any]) -> npt.NDArray[np.float64]:
+        estimate = as_estimate(call(self._core.image(), info["wrench_measured"]))
+        self._core.set_external_estimate(estimate)
+        info["force_estimate"] = np.array(estimate)
+        return self._core.observation()
+
+    def _record(self, info: dict[str, Any]) -> None:
+        assert self._history is not None
+        self._history.push(info["time_s"], info["force_true"][2], info["force_estimate"][2], info["in_nut_region"])
+
+    # -- extras ---------------------------------------------------------------------------------
+
+    @property
+    def core(self) -> _core.Env:
+        """The Rust env (for its extras: ``image()``, ``nut_regions()``, ``config_json()``)."""
+        return self._core
+
+    @property
+    def obs_mode(self) -> str:
+        return self.params.obs_mode
+
+    @property
+    def action_mode(self) -> str:
+        return self.params.action_mode
+
+    @property
+    def desired_force_n(self) -> float:
+        return self.params.desired_force_n
+
+    @property
+    def speed_mm_s(self) -> float:
+        """The current episode's tangential speed (it varies per reset under randomisation)."""
+        return float(self.episode_config["trajectory"]["speed_mm_s"])
+
+    @property
+    def control_dt(self) -> float:
+        return self.params.control_dt
+
+    @property
+    def obs_names(self) -> tuple[str, ...]:
+        return OBS_NAMES
+
+    def nut_regions(self) -> list[tuple[float, float]]:
+        """Intervals of track progress (0-1) during which the dome is over a nut."""
+        return self._core.nut_regions()
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {"kwargs": self._init_kwargs, "spec": self.spec}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(**state["kwargs"])  # type: ignore[misc]
+        self.spec = state["spec"]
