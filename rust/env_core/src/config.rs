@@ -332,7 +332,7 @@ impl Default for TactipConfig {
         Self {
             dome_radius_m: 0.020,
             pins: PinLayout::Pins127,
-            contact_spacing_m: 0.0012,
+            contact_spacing_m: 0.0014,
             contact_max_polar_rad: 1.05,
             calib_force_n: 2.0,
             calib_depth_m: 0.002,

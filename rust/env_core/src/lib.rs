@@ -10,6 +10,7 @@ pub mod error;
 pub mod ft_sensor;
 pub mod nuts;
 pub mod plate;
+pub mod recorder;
 pub mod robot;
 pub mod scene;
 pub mod tactip;

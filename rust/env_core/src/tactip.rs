@@ -18,8 +18,11 @@ const MOUNT_ABOVE_CENTRE_M: f64 = 0.03;
 const SKIN_SMOOTHING_M: f64 = 2.5e-3;
 /// Inner pins follow this share of the outer skin's local indentation.
 const PIN_INDENT_GAIN: f64 = 0.75;
-/// Lateral spread of the pins away from deeply indented skin, relative to the depth gradient.
-const PIN_SPREAD_GAIN: f64 = 0.6;
+/// Lateral spread of the pins away from deeper indentation, per metre of local depth: the skin
+/// flattens and the pins, normal to it, tilt outward (and hard at a nut's edge).
+const PIN_SPREAD_GAIN: f64 = 0.5;
+/// Depth-gradient scale below which the spread fades out (no direction at a contact's centre).
+const SPREAD_FADE_SLOPE: f64 = 0.05;
 /// Skin states below this are treated as zero, m or N.
 const TINY: f64 = 1.0e-9;
 
@@ -267,13 +270,18 @@ impl Tactip {
         let mut live = 0;
         for i in 0..end {
             let hit = self.penetration(i, apex, plate, nuts);
+            if hit.is_none() && self.elastic_prev[i] == 0.0 && self.maxwell[i] == 0.0 && self.visible_depth[i] == 0.0 {
+                continue; // untouched skin stays untouched
+            }
             let signed = hit.map_or(-1.0, |(d, _)| d);
             let depth = signed.max(0.0);
             let elastic = self.stiffness * self.shape_law(signed, self.points[i].band_m);
             let q = self.maxwell[i] * self.relax_decay + self.relax_gain * (elastic - self.elastic_prev[i]);
-            self.maxwell[i] = q;
+            // Flush decayed states to exact zeros so the skip above can take over again.
+            self.maxwell[i] = if q.abs() > TINY { q } else { 0.0 };
             self.elastic_prev[i] = elastic;
-            self.visible_depth[i] += self.skin_blend * (depth - self.visible_depth[i]);
+            let visible = self.visible_depth[i] + self.skin_blend * (depth - self.visible_depth[i]);
+            self.visible_depth[i] = if visible > TINY { visible } else { 0.0 };
             if let Some((_, n)) = hit.filter(|_| elastic > 0.0) {
                 let pressure = ((1.0 - s) * elastic + q).max(0.0);
                 // Pressure acts along the obstacle's normal on the skin area projected onto it.
@@ -296,7 +304,7 @@ impl Tactip {
                 cz += f * o[2];
                 count += 1;
             }
-            if elastic > TINY || q.abs() > TINY || self.visible_depth[i] > TINY {
+            if elastic > 0.0 || self.maxwell[i] != 0.0 || self.visible_depth[i] != 0.0 {
                 live = i;
             }
         }
@@ -371,7 +379,9 @@ impl Tactip {
                 }
             }
             let inward = PIN_INDENT_GAIN * depth;
-            let spread = PIN_SPREAD_GAIN / SKIN_SMOOTHING_M;
+            // `grad` ≈ ℓ² ∇depth points towards deeper skin; the pin moves the other way.
+            let norm = (grad[0] * grad[0] + grad[1] * grad[1] + grad[2] * grad[2]).sqrt();
+            let spread = PIN_SPREAD_GAIN * depth / (norm + SPREAD_FADE_SLOPE * SKIN_SMOOTHING_M * SKIN_SMOOTHING_M);
             let sh = pin.shear_share;
             o[0] = pin.rest[0] - inward * pin.dir[0] - spread * grad[0] - sh * self.visible_shear_m[0];
             o[1] = pin.rest[1] - inward * pin.dir[1] - spread * grad[1] - sh * self.visible_shear_m[1];
