@@ -59,7 +59,7 @@ impl Default for TaskConfig {
     fn default() -> Self {
         Self {
             desired_force_n: 2.0,
-            max_action_velocity_m_s: 0.05,
+            max_action_velocity_m_s: 0.1,
             residual_velocity_m_s: 0.02,
             safety_force_n: 25.0,
             contact_threshold_n: 0.05,
