@@ -56,6 +56,7 @@ pub mod estimator;
 pub mod ewrc;
 pub mod frame_stack;
 pub mod model;
+pub mod observer;
 pub mod runtime;
 pub mod streaming;
 
@@ -65,6 +66,7 @@ pub use estimator::{BatchEstimator, ForceEstimator};
 pub use ewrc::{ewrc_mae, tune_alpha_beta, Ewrc, EwrcConfig, TuneGrid};
 pub use frame_stack::FrameStack;
 pub use model::{FfpmModel, FORCE_OUTPUT, FRAMES_INPUT};
+pub use observer::{Correction, ForceObserver};
 pub use runtime::{find_runtime_from_env, init_runtime, runtime_path, ORT_LIB_ENV};
 pub use streaming::{
     FrameEncoder, StreamingEstimator, StreamingPaths, TemporalHead, FEATURES, FRAME_PAIR_INPUT,
