@@ -69,6 +69,8 @@ pub struct ContactState {
 pub struct Tactip {
     cfg: TactipConfig,
     points: Vec<DomePoint>,
+    /// Largest `band_m` of any point: how far below a ring's height its points start to touch.
+    max_band_m: f64,
     /// Index of each ring's first point, plus a final end index.
     ring_start: Vec<usize>,
     /// Height of each ring above the apex, m.
@@ -97,7 +99,9 @@ pub struct Tactip {
 impl Tactip {
     pub fn new(cfg: &TactipConfig, physics_dt: f64) -> Self {
         let (points, ring_start, ring_height) = sample_dome(cfg);
+        let max_band_m = points.iter().map(|p| p.band_m).fold(0.0, f64::max);
         let mut t = Self {
+            max_band_m,
             cfg: cfg.clone(),
             stiffness: 1.0,
             relax_decay: (-physics_dt / cfg.relax_time_s).exp(),
@@ -242,7 +246,7 @@ impl Tactip {
                 top = top.max(nut.top_m());
             }
         }
-        let reach = top - apex[2] + self.cfg.contact_spacing_m;
+        let reach = top - apex[2] + self.max_band_m;
         self.ring_height.partition_point(|&h| h < reach)
     }
 
