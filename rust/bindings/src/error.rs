@@ -89,9 +89,10 @@ impl Kind {
     }
 }
 
-/// A `ConfigError` whose `field` attribute holds the dotted path of the bad field.
+/// A `ConfigError` whose message names the field as env_core's does, and whose `field`
+/// attribute holds its dotted path.
 pub fn config_error(field: &str, message: impl Into<String>) -> PyErr {
-    let message = message.into();
+    let message = env_core::ConfigError::new(field, message).to_string();
     Python::attach(|py| {
         let made = (|| -> PyResult<PyErr> {
             let inst = Kind::Config.type_object(py)?.call1((message.clone(),))?;
@@ -105,12 +106,13 @@ pub fn config_error(field: &str, message: impl Into<String>) -> PyErr {
 /// Every `env_core` error, mapped to its Python class.
 pub fn to_pyerr(e: EnvError) -> PyErr {
     match e {
-        EnvError::Config(c) => config_error(&c.field, c.to_string()),
+        EnvError::Config(c) => config_error(&c.field, c.message),
         EnvError::InvalidAction(_) => Kind::Action.err(e.to_string()),
         EnvError::BufferShape { name: "actions", .. } => Kind::Action.err(e.to_string()),
         // Any other buffer is ours, not the caller's: a bug in the bindings.
         EnvError::BufferShape { .. } => TactileGymError::new_err(format!("internal error: {e}")),
         EnvError::NeedsReset => Kind::State.err(e.to_string()),
+        EnvError::Estimator(_) => Kind::Model.err(e.to_string()),
     }
 }
 

@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::{check_range, SceneConfig};
 use crate::controllers::{ForceController, VariableAdmittance, VariableAdmittanceConfig};
 use crate::error::{ConfigError, EnvError, Result};
+use crate::estimate::ExternalEstimator;
 use crate::scene::{Scene, StepOutput};
 
 /// Where the force the agent (and the residual base law) sees comes from.
@@ -175,12 +176,28 @@ impl Episode {
         &self.last
     }
 
-    /// The force estimate the next observation will carry, when the source is `External`.
+    /// The force estimate the observation carries from now on, when the source is `External`
+    /// (the last transition's `force_estimate` follows, so info and observation agree).
     pub fn set_external_estimate(&mut self, force_n: [f64; 3]) {
         self.external = force_n;
         if self.source == ForceSource::External {
             self.estimate = force_n;
+            self.last.force_estimate = force_n;
         }
+    }
+
+    /// Feeds this env's new camera frame (if it took one) to `estimator` as env `index` and
+    /// takes its estimate: the per-step hook of an `External` source.
+    pub fn update_from(&mut self, index: usize, estimator: &mut dyn ExternalEstimator) -> Result<()> {
+        let s = &self.last.scene;
+        if s.camera_ticked {
+            let ft = [s.wrench_measured[0], s.wrench_measured[1], s.wrench_measured[2]];
+            estimator.observe(&[index], self.scene.image(), &[ft]).map_err(EnvError::Estimator)?;
+        }
+        if let Some(f) = estimator.estimate(index) {
+            self.set_external_estimate(f);
+        }
+        Ok(())
     }
 
     pub fn reset(&mut self, seed: u64) -> Result<Transition> {

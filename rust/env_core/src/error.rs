@@ -35,6 +35,9 @@ pub enum EnvError {
     /// A buffer handed in by the caller has the wrong size.
     #[error("buffer `{name}` has length {got}, expected {expected}")]
     BufferShape { name: &'static str, got: usize, expected: usize },
+    /// The external force estimator (e.g. the FFPM model) failed.
+    #[error("force estimator: {0}")]
+    Estimator(String),
     /// The episode is over and must be reset before it is stepped again.
     #[error("the episode has ended; call reset() before step()")]
     NeedsReset,

@@ -9,6 +9,7 @@ use rayon::prelude::*;
 use crate::config::SceneConfig;
 use crate::episode::{ActionMode, Episode, ForceSource, TaskConfig, Transition, OBS_DIM};
 use crate::error::{EnvError, Result};
+use crate::estimate::ExternalEstimator;
 
 /// Output buffers of one vector step, row-major per env. Lengths: obs N·OBS_DIM, forces N·3,
 /// the rest N.
@@ -22,6 +23,14 @@ pub struct StepBuffers<'a> {
     pub force_estimate: &'a mut [f64],
     pub progress: &'a mut [f64],
     pub camera_ticked: &'a mut [bool],
+}
+
+/// Buffers `update_estimates` reuses from step to step.
+#[derive(Debug, Default)]
+pub struct EstimateScratch {
+    ids: Vec<usize>,
+    frames: Vec<u8>,
+    ft: Vec<[f64; 3]>,
 }
 
 #[derive(Debug)]
@@ -127,6 +136,44 @@ impl VecEnv {
         };
         self.envs = envs;
         result
+    }
+
+    /// After a `step`: hands the new camera frames of all envs that took one to `estimator` in
+    /// one batch, then gives every env its estimate and rewrites its rows of `obs` and
+    /// `force_estimate` (the physics does not depend on it, so this order is exact).
+    pub fn update_estimates(&mut self, estimator: &mut dyn ExternalEstimator, scratch: &mut EstimateScratch, obs: &mut [f64], force_estimate: &mut [f64]) -> Result<()> {
+        let n = self.envs.len();
+        check_len("obs", obs.len(), n * OBS_DIM)?;
+        check_len("force_estimate", force_estimate.len(), n * 3)?;
+        scratch.ids.clear();
+        scratch.frames.clear();
+        scratch.ft.clear();
+        for (i, env) in self.envs.iter().enumerate() {
+            let s = &env.last().scene;
+            if s.camera_ticked {
+                scratch.ids.push(i);
+                scratch.frames.extend_from_slice(env.scene().image());
+                scratch.ft.push([s.wrench_measured[0], s.wrench_measured[1], s.wrench_measured[2]]);
+            }
+        }
+        estimator.observe(&scratch.ids, &scratch.frames, &scratch.ft).map_err(EnvError::Estimator)?;
+        for (i, ((env, row), fe)) in self.envs.iter_mut().zip(obs.chunks_mut(OBS_DIM)).zip(force_estimate.chunks_mut(3)).enumerate() {
+            if let Some(f) = estimator.estimate(i) {
+                env.set_external_estimate(f);
+                env.observation(row)?;
+                fe.copy_from_slice(&f);
+            }
+        }
+        Ok(())
+    }
+
+    /// Resets env `i` and starts `estimator` on its reset frame.
+    pub fn reset_one_with(&mut self, i: usize, seed: u64, estimator: &mut dyn ExternalEstimator) -> Result<Transition> {
+        self.reset_one(i, seed)?;
+        estimator.reset_env(i).map_err(EnvError::Estimator)?;
+        let env = &mut self.envs[i];
+        env.update_from(i, estimator)?;
+        Ok(*env.last())
     }
 
     /// Copies every env's latest camera frame into `out` (N × 3 × H × W).

@@ -2,7 +2,7 @@
 
 use env_core::config::{SceneConfig, TrajectoryKind};
 use env_core::recorder::{record_episode, RecordOptions};
-use env_core::{ActionMode, EnvError, Episode, ForceSource, Scene, StepBuffers, TaskConfig, VecEnv, OBS_DIM};
+use env_core::{ActionMode, EnvError, Episode, ExternalEstimator, ForceSource, Scene, StepBuffers, TaskConfig, VecEnv, OBS_DIM};
 
 fn bits(v: &[f64]) -> Vec<u64> {
     v.iter().map(|x| x.to_bits()).collect()
@@ -198,4 +198,67 @@ fn recorder_covers_the_force_range_with_frames_at_camera_rate() {
     assert!(ep.in_nut_region.iter().any(|&b| b), "no nut crossing on the line");
     let again = record_episode(cfg, 4, &RecordOptions::default()).expect("record");
     assert_eq!(ep.frames, again.frames);
+}
+
+/// Reports, per env, the F/T force of its last frame plus the frame's mean grey level / 1000.
+struct EchoEstimator {
+    last: Vec<Option<[f64; 3]>>,
+    calls: usize,
+    frame_len: usize,
+}
+
+impl ExternalEstimator for EchoEstimator {
+    fn observe(&mut self, ids: &[usize], frames: &[u8], ft: &[[f64; 3]]) -> Result<(), String> {
+        self.calls += 1;
+        if frames.len() != ids.len() * self.frame_len || ft.len() != ids.len() {
+            return Err(format!("{} ids, {} bytes, {} readings", ids.len(), frames.len(), ft.len()));
+        }
+        for (k, &i) in ids.iter().enumerate() {
+            let f = &frames[k * self.frame_len..(k + 1) * self.frame_len];
+            let grey = f.iter().map(|&b| b as f64).sum::<f64>() / f.len() as f64 / 1000.0;
+            self.last[i] = Some([ft[k][0], ft[k][1], ft[k][2] + grey]);
+        }
+        Ok(())
+    }
+    fn estimate(&self, env: usize) -> Option<[f64; 3]> {
+        self.last[env]
+    }
+    fn reset_env(&mut self, env: usize) -> Result<(), String> {
+        self.last[env] = None;
+        Ok(())
+    }
+}
+
+#[test]
+fn external_estimates_reach_the_observation_once_per_frame() {
+    let n = 3;
+    let mut v = VecEnv::new(n, SceneConfig::default(), TaskConfig::default(), ForceSource::External, ActionMode::Velocity, 1).expect("vec");
+    for e in v.envs_mut() {
+        e.set_render_camera(true);
+    }
+    let mut est = EchoEstimator { last: vec![None; n], calls: 0, frame_len: 3 * 64 * 64 };
+    let mut scratch = env_core::EstimateScratch::default();
+    for i in 0..n {
+        let t = v.reset_one_with(i, i as u64, &mut est).expect("reset");
+        assert!(t.force_estimate[2] > 1.5, "the reset frame starts the estimator: {:?}", t.force_estimate);
+    }
+    let (mut obs, mut rew) = (vec![0.0; n * OBS_DIM], vec![0.0; n]);
+    let (mut te, mut tr, mut ct) = (vec![false; n], vec![false; n], vec![false; n]);
+    let (mut ft, mut fe, mut pr) = (vec![0.0; n * 3], vec![0.0; n * 3], vec![0.0; n]);
+    for step in 1..=12 {
+        let buf = StepBuffers { obs: &mut obs, reward: &mut rew, terminated: &mut te, truncated: &mut tr, force_true: &mut ft, force_estimate: &mut fe, progress: &mut pr, camera_ticked: &mut ct };
+        v.step(&vec![0.0; n], buf).expect("step");
+        v.update_estimates(&mut est, &mut scratch, &mut obs, &mut fe).expect("estimates");
+        for i in 0..n {
+            let want = est.estimate(i).expect("estimate");
+            assert_eq!(obs[i * OBS_DIM + 2].to_bits(), want[2].to_bits(), "obs row {i} carries the estimate");
+            assert_eq!(v.envs()[i].last().force_estimate, want);
+            assert_eq!(ct[i], step % 4 == 0, "camera ticks every 4th control step");
+            if ct[i] {
+                let m = v.envs()[i].last().scene.wrench_measured;
+                assert!((want[0] - m[0]).abs() < 1e-12, "the delayed F/T reading is passed with the frame");
+            }
+        }
+    }
+    assert_eq!(est.calls, n + 12, "one batched call per step, one per reset");
 }
