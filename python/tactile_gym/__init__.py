@@ -15,6 +15,8 @@ The environment needs only numpy and gymnasium; training code needs the ``[train
 
 from __future__ import annotations
 
+from typing import Any
+
 from gymnasium.envs.registration import register, registry
 
 from tactile_gym._core import __version__
@@ -23,6 +25,11 @@ from tactile_gym.errors import ActionError, ConfigError, ModelError, StateError,
 __all__ = [
     "ENV_IDS",
     "ActionError",
+    "CircleSlideEnv",
+    "CircleSlideVectorEnv",
+    "DomainRandomization",
+    "TactileForceEnv",
+    "TactileForceVectorEnv",
     "ConfigError",
     "ModelError",
     "StateError",
@@ -36,7 +43,7 @@ ENV_IDS = ("tactile_gym/NutTrack-v0", "tactile_gym/CircleSlide-v0")
 
 def _register() -> None:
     # The track truncates itself at its end, which depends on the speed: no max_episode_steps.
-    specs = {
+    specs: dict[str, tuple[str, dict[str, Any]]] = {
         "tactile_gym/NutTrack-v0": ("tactile_gym.envs.nut_track:TactileForceEnv", {}),
         "tactile_gym/CircleSlide-v0": ("tactile_gym.envs.circle_slide:CircleSlideEnv", {}),
     }
@@ -57,3 +64,20 @@ def _register() -> None:
 
 
 _register()
+
+# The classes, imported on first use so that `import tactile_gym` stays light.
+_LAZY = {
+    "TactileForceEnv": "tactile_gym.envs.nut_track",
+    "CircleSlideEnv": "tactile_gym.envs.circle_slide",
+    "TactileForceVectorEnv": "tactile_gym.vector",
+    "CircleSlideVectorEnv": "tactile_gym.vector",
+    "DomainRandomization": "tactile_gym.config",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'tactile_gym' has no attribute {name!r}")

@@ -1,10 +1,9 @@
-"""Learned force estimators that plug into the envs' ``ffpm`` / ``ffpm_ewrc`` observation modes.
+"""Custom force estimators for the envs' ``ffpm`` / ``ffpm_ewrc`` observation modes.
 
-In those modes the Rust env takes its force estimate from Python (force source "external"). On
-reset and on every camera tick the env hands the estimator the newest camera frame and the F/T
-reading, and passes the returned estimate to ``set_external_estimate``; between ticks the
-estimate holds, as it would on the real bench. A mode's estimator comes from a factory
-registered here; the FFPM package registers the real ones.
+By default those modes run the shipped FFPM model (+ EWRC) in Rust, inside the step call
+(``tactile_gym.ffpm_runtime``). A factory registered here replaces that with a Python estimator:
+on reset and on every camera tick the env hands it the newest camera frame and the F/T reading
+and passes the returned estimate to ``set_external_estimate``; between ticks the estimate holds.
 """
 
 from __future__ import annotations
@@ -54,28 +53,26 @@ class EstimatorContext:
 EstimatorFactory = Callable[[EstimatorContext], ForceEstimator]
 
 
-def _needs_ffpm(ctx: EstimatorContext) -> ForceEstimator:
-    raise ConfigError(
-        f"obs_mode {ctx.obs_mode!r} is not available yet: needs the FFPM model (models/ffpm_t4.onnx); "
-        "use obs_mode 'oracle', 'ft' or 'image'"
-    )
-
-
-_FACTORIES: dict[str, EstimatorFactory] = {"ffpm": _needs_ffpm, "ffpm_ewrc": _needs_ffpm}
+#: None: the built-in Rust FFPM estimator.
+_FACTORIES: dict[str, EstimatorFactory | None] = {"ffpm": None, "ffpm_ewrc": None}
 
 #: Observation modes whose force comes from a learned estimator.
 ESTIMATOR_OBS_MODES: tuple[str, ...] = tuple(_FACTORIES)
 
 
-def register_estimator(obs_mode: str, factory: EstimatorFactory) -> None:
-    """Makes ``obs_mode`` use estimators from ``factory`` (replacing any earlier one)."""
+def register_estimator(obs_mode: str, factory: EstimatorFactory | None) -> None:
+    """Makes ``obs_mode`` use estimators from ``factory`` (None: back to the built-in FFPM)."""
     if obs_mode not in _FACTORIES:
         raise ConfigError(f"obs_mode {obs_mode!r} does not take an estimator; known: {sorted(_FACTORIES)}")
     _FACTORIES[obs_mode] = factory
 
 
-def make_estimator(ctx: EstimatorContext) -> ForceEstimator:
-    est = _FACTORIES[ctx.obs_mode](ctx)
+def make_estimator(ctx: EstimatorContext) -> ForceEstimator | None:
+    """A registered Python estimator for ``ctx.obs_mode``, or None for the built-in Rust FFPM."""
+    factory = _FACTORIES[ctx.obs_mode]
+    if factory is None:
+        return None
+    est = factory(ctx)
     if not isinstance(est, ForceEstimator):
         raise ConfigError(f"the estimator factory for {ctx.obs_mode!r} returned {type(est).__name__}, not a ForceEstimator")
     return est

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -74,6 +75,8 @@ class EnvParams:
     #: The Rust env's force source for `obs_mode`.
     force_source: str
     image_shape: tuple[int, int, int]
+    #: The FFPM model of the ``ffpm`` modes (None: the shipped default).
+    ffpm_model: str | None = None
 
     @property
     def image_obs(self) -> bool:
@@ -109,6 +112,7 @@ class EnvParams:
         frames: int,
         tactile_layout: str,
         config: Mapping[str, Any] | None,
+        ffpm_model: str | os.PathLike[str] | None = None,
     ) -> EnvParams:
         track = _choice("track", track, TRACKS)
         obs_mode = _choice("obs_mode", obs_mode, OBS_MODES)
@@ -160,6 +164,7 @@ class EnvParams:
             config_json=probe.config_json(),
             force_source=force_source,
             image_shape=probe.image_shape,
+            ffpm_model=None if ffpm_model is None else os.fspath(ffpm_model),
         )
 
     def state_space(self) -> spaces.Box:
@@ -192,14 +197,24 @@ class EnvParams:
         return cfg, text, int(rng.integers(0, SEED_BOUND))
 
     def estimator(self) -> ForceEstimator | None:
+        """A registered Python estimator, or None (no estimator, or the built-in Rust one)."""
         if not self.uses_estimator:
             return None
         return make_estimator(EstimatorContext(self.obs_mode, self.config, self.frames))
 
+    def rust_estimator(self, num_envs: int) -> _core.FfpmEstimator | None:
+        """The built-in Rust FFPM (+ EWRC) estimator, when this mode uses it."""
+        if not self.uses_estimator or self.estimator() is not None:
+            return None
+        from tactile_gym.ffpm_runtime import make_ffpm_estimator
+
+        return make_ffpm_estimator(self.obs_mode, num_envs, self.ffpm_model)
+
 
 def state_obs(obs64: npt.NDArray[np.float64]) -> npt.NDArray[np.float32]:
     """The Rust observation (float64, (..., 8)) clipped to the space's bounds, as float32."""
-    return np.clip(obs64, _LOW64, _HIGH64).astype(np.float32)
+    # maximum/minimum, not np.clip: the same numbers at a third of the cost on 8 entries.
+    return np.minimum(np.maximum(obs64, _LOW64), _HIGH64).astype(np.float32)
 
 
 def action_value(action: Any) -> float:
@@ -254,4 +269,26 @@ class FrameStack:
         out = self._buf.copy()
         if self._layout == "channels":
             return out.reshape(-1, *out.shape[2:])
+        return out
+
+
+class BatchFrameStack:
+    """``FrameStack`` for N envs in one (N, T, 3, H, W) array: one copy per batch step."""
+
+    def __init__(self, n: int, frames: int, image_shape: tuple[int, int, int], layout: str) -> None:
+        self._buf = np.zeros((n, frames, *image_shape), dtype=np.uint8)
+        self._layout = layout
+
+    def reset(self, i: int, frame: npt.NDArray[np.uint8]) -> None:
+        self._buf[i] = frame
+
+    def push(self, idx: npt.NDArray[np.intp], images: npt.NDArray[np.uint8]) -> None:
+        """Appends ``images[i]`` to the stacks of the envs ``idx``."""
+        self._buf[idx, :-1] = self._buf[idx, 1:]
+        self._buf[idx, -1] = images[idx]
+
+    def get(self) -> npt.NDArray[np.uint8]:
+        out = self._buf.copy()
+        if self._layout == "channels":
+            return out.reshape(out.shape[0], -1, *out.shape[3:])
         return out

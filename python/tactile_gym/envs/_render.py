@@ -19,11 +19,11 @@ _TRUE = np.array([31, 119, 180], np.uint8)
 _EST = np.array([255, 127, 14], np.uint8)
 _DESIRED = np.array([214, 39, 40], np.uint8)
 
-# 3x5 digits for the force axis labels.
+# 3x5 digits for the force axis labels (newtons).
 _DIGITS = {
     "0": "111101101101111", "1": "010110010010111", "2": "111001111100111", "3": "111001111001111",
     "4": "101101111001001", "5": "111100111001111", "6": "111100111101111", "7": "111001001001001",
-    "8": "111101111101111", "9": "111101111001111", "N": "101111111111101",
+    "8": "111101111101111", "9": "111101111001111",
 }
 
 
@@ -118,7 +118,6 @@ def render_frame(image_chw: npt.NDArray[np.uint8], history: ForceHistory, desire
         r = int(round(float(f_row(float(f)))))
         chart[r, left:right] = _GRID
         _text(chart, str(f), r - 5, 4 if f < 10 else 0, _AXIS)
-    _text(chart, "N", top, 22, _AXIS)
     chart[top:bottom, left] = _AXIS
     chart[bottom, left:right] = _AXIS
     r_des = int(round(float(f_row(desired_n))))

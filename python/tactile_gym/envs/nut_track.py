@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 from collections.abc import Mapping, Sequence
 from typing import Any, SupportsFloat
 
@@ -24,7 +26,7 @@ from tactile_gym.estimators import ForceEstimator, as_estimate
 __all__ = ["TactileForceEnv"]
 
 
-class TactileForceEnv(gym.Env[Any, npt.NDArray[np.float32]]):
+class TactileForceEnv(gym.Env[Any, Any]):
     """
     ## Description
 
@@ -48,10 +50,11 @@ class TactileForceEnv(gym.Env[Any, npt.NDArray[np.float32]]):
 
     | Num | Action | Control Min | Control Max | Unit |
     |-----|--------|-------------|-------------|------|
-    | 0 | ``velocity`` mode: normal velocity command ``a * 0.05`` (positive lifts) | -1 | 1 | 1 = 0.05 m/s |
-    | 0 | ``residual`` mode: added to the PID-VA law's command, ``a * 0.02`` | -1 | 1 | 1 = 0.02 m/s |
+    | 0 | ``velocity`` mode: normal velocity command ``a * 0.1`` m/s (positive lifts) | -1 | 1 | 0.1 m/s |
+    | 0 | ``residual`` mode: added to the PID-VA law's command, ``a * 0.02`` m/s | -1 | 1 | 0.02 m/s |
 
-    The scales are ``task.max_action_velocity_m_s`` and ``task.residual_velocity_m_s``. The
+    The scales are ``task.max_action_velocity_m_s`` and ``task.residual_velocity_m_s``; the
+    robot's servo limits the velocity it reaches (``robot.max_velocity_m_s``). The
     action's value is used at the precision it is given (a float64 action is not rounded to
     float32). A NaN or wrongly shaped action raises ``ActionError`` and changes nothing.
 
@@ -77,8 +80,10 @@ class TactileForceEnv(gym.Env[Any, npt.NDArray[np.float32]]):
     The observed force (entries 0-3) depends on ``obs_mode``: ``"oracle"`` the true contact
     force (which no real bench has); ``"ft"`` the F/T sensor's reading (4 camera frames = 80 ms
     late, low-passed at 100 Hz, 0.02 N noise); ``"image"`` also the F/T reading, beside the
-    tactile frames. ``"ffpm"`` and ``"ffpm_ewrc"`` (the paper's learned estimate, updated on
-    each camera frame) are not available yet and raise ``ConfigError``. Entries are clipped to
+    tactile frames; ``"ffpm"`` the paper's frame-stack force model (FFPM, ``models/ffpm_t4.onnx``)
+    on the latest 4 camera frames, run in Rust through ONNX Runtime at each frame (50 Hz) and
+    held between frames; ``"ffpm_ewrc"`` the same corrected by EWRC (Eq. 14) with the delayed F/T
+    readings and predicted forward between frames (Eq. 16-21). Entries are clipped to
     the bounds. The observation mode never changes the physics: for the same seed and actions
     the trajectory is the same in every mode.
 
@@ -89,7 +94,7 @@ class TactileForceEnv(gym.Env[Any, npt.NDArray[np.float32]]):
 
     - ``reward_tracking = -|Fz - F_d| / F_d`` (0 when on target);
     - ``reward_contact_loss = -1`` while ``Fz < 0.05 N`` (out of contact), else 0;
-    - ``reward_safety = -50`` on the step where ``Fz > 15 N``, else 0.
+    - ``reward_safety = -50`` on the step where ``Fz > 25 N``, else 0.
 
     The terms are in ``info`` under those names (weights in the config's ``task`` section).
 
@@ -102,7 +107,7 @@ class TactileForceEnv(gym.Env[Any, npt.NDArray[np.float32]]):
 
     ## Episode End
 
-    - Termination: the true normal force exceeds ``task.safety_force_n`` (15 N), or the sensor
+    - Termination: the true normal force exceeds ``task.safety_force_n`` (25 N), or the sensor
       has been out of contact for more than ``task.max_contact_loss_s`` (0.5 s).
     - Truncation: the end of the track (its length over the speed, e.g. 15 s = 3000 steps at
       20 mm/s). There is no other step limit.
@@ -140,6 +145,7 @@ class TactileForceEnv(gym.Env[Any, npt.NDArray[np.float32]]):
     | ``tactile_layout`` | str | ``"frames"`` | ``"frames"``: (T, 3, H, W); ``"channels"``: (3T, H, W) |
     | ``config`` | dict \\| None | ``None`` | Overrides merged over the full Rust config (see ``tactile_gym.config.default_config()``); applied last |
     | ``track`` | str | ``"line"`` | ``"line"`` or ``"circle"`` |
+    | ``ffpm_model`` | str \\| None | ``None`` | FFPM model of the ``"ffpm"`` modes (default ``models/ffpm_t4.onnx``) |
 
     Any bad value raises ``ConfigError`` naming it.
 
@@ -168,12 +174,14 @@ class TactileForceEnv(gym.Env[Any, npt.NDArray[np.float32]]):
         tactile_layout: str = "frames",
         config: Mapping[str, Any] | None = None,
         track: str = "line",
+        ffpm_model: str | os.PathLike[str] | None = None,
     ) -> None:
         self._init_kwargs: dict[str, Any] = dict(
             speed_pct=speed_pct, speed_mm_s=speed_mm_s, desired_force_n=desired_force_n, obs_mode=obs_mode,
             action_mode=action_mode, render_mode=render_mode, roughness_rms_m=roughness_rms_m,
             nut_positions_m=nut_positions_m, domain_randomization=domain_randomization,
             randomization=randomization, frames=frames, tactile_layout=tactile_layout, config=config, track=track,
+            ffpm_model=ffpm_model,
         )
         self.params = EnvParams.build(**self._init_kwargs)
         p = self.params
@@ -182,8 +190,12 @@ class TactileForceEnv(gym.Env[Any, npt.NDArray[np.float32]]):
         self.observation_space = p.observation_space()
         self.action_space = p.action_space()
         self._estimator: ForceEstimator | None = p.estimator()
+        self._ffpm = p.rust_estimator(1)
         self._core = self._new_core(p.config_json)
+        #: The current episode's full config (it differs from ``params.config`` under
+        #: randomisation) and the seed its Rust env was reset with.
         self.episode_config: dict[str, Any] = p.config
+        self.episode_seed: int | None = None
         self._frames = FrameStack(p.frames, p.image_shape, p.tactile_layout) if p.image_obs else None
         self._history = ForceHistory(p.control_dt) if render_mode is not None else None
 
@@ -191,6 +203,8 @@ class TactileForceEnv(gym.Env[Any, npt.NDArray[np.float32]]):
         core = _core.Env(config_json, self.params.force_source, self.params.action_mode)
         if self.params.needs_camera:
             core.set_render_camera(True)
+        if self._ffpm is not None:
+            core.attach_estimator(self._ffpm)
         return core
 
     # -- the Gymnasium API --------------------------------------------------------------------
@@ -201,6 +215,7 @@ class TactileForceEnv(gym.Env[Any, npt.NDArray[np.float32]]):
         if text is not None:
             self._core = self._new_core(text)
         self.episode_config = cfg
+        self.episode_seed = core_seed
         obs64, info = self._core.reset(core_seed)
         if self._estimator is not None:
             obs64 = self._estimate(self._estimator.reset, info)

@@ -10,14 +10,18 @@ Modules, by what they need:
 - ``metrics``    numpy: MAE, MSE, MAPE, R², per axis and per speed.
 - ``evaluate``   numpy + onnxruntime: scores an exported ONNX model on a dataset split.
 - ``synthetic``  numpy: a tiny dataset whose frames encode a known force (tests, smoke runs).
+- ``record``     numpy + the Rust extension: records simulated datasets (``tactile-gym dataset``).
+- ``report``     numpy + onnxruntime + matplotlib: ``docs/results/ffpm.md`` (``tactile-gym report ffpm``).
 - ``model``      torch (training only): FFPM, its streaming encoder/head, and the baselines.
 - ``losses``     torch (training only): Eq. 9–12.
 - ``export``     torch + onnx + onnxruntime (training only): ONNX export with parity checks.
 - ``train``      torch (imported lazily inside ``train_ffpm``): the training loop and its CLI.
 
-CLI mounting (the ``tactile-gym`` entry point lives elsewhere): each of ``dataset``, ``train`` and
-``evaluate`` has ``add_parser(subparsers)``, which adds one sub-command whose ``func`` default is
-that module's ``run(args) -> int``; building the parsers imports no torch.
+CLI mounting (the ``tactile-gym`` entry point lives elsewhere): each of ``train``, ``evaluate``,
+``record`` and ``report`` has ``add_parser(subparsers)``, which adds one sub-command (``train-ffpm``,
+``eval-ffpm``, ``dataset``, ``report``) whose ``func`` default is the ``run(args) -> int`` that
+handles it; building the parsers imports no torch. ``record.add_parser`` registers the whole
+``dataset`` command, ``import-recording`` (from ``dataset.add_parser``) included.
 """
 
-__all__ = ["dataset", "evaluate", "export", "losses", "metrics", "model", "synthetic", "train"]
+__all__ = ["dataset", "evaluate", "export", "losses", "metrics", "model", "record", "report", "synthetic", "train"]

@@ -28,6 +28,7 @@ unfinished dataset and :func:`load_dataset` refuses it. Its keys:
 ``episodes``        list of per-episode metadata, see below
 ``split``           the default split: ``{"method", "seed", "val_frac", "test_frac",
                     "train": [ids], "val": [ids], "test": [ids]}``
+``extra``           a free dict from the maker (the recorder puts its options here); ``{}``
 ==================  ========================================================================
 
 Each entry of ``episodes``: ``episode_id`` (int, unique), ``seed`` (the episode's own seed;
@@ -276,7 +277,8 @@ class DatasetWriter:
     """Writes episodes as shards, then the manifest on :meth:`close`.
 
     ``config`` is the full simulator config dict, ``seed`` the dataset's master seed and
-    ``command`` the command line that made it; all three go into the manifest verbatim. ``fps``
+    ``command`` the command line that made it; all three go into the manifest verbatim, and so
+    does ``extra`` (a free dict, e.g. the recorder's options). ``fps``
     defaults to ``config["rates"]["camera_hz"]`` when present, else to 1 / median frame interval
     of the first episode. Episodes without an explicit ``split`` are assigned by
     :func:`split_episodes` (with ``val_frac``, ``test_frac``, ``split_seed`` or else ``seed``)
@@ -300,6 +302,7 @@ class DatasetWriter:
         split_seed: int | None = None,
         source: str = "simulator",
         overwrite: bool = False,
+        extra: Mapping[str, Any] | None = None,
     ) -> None:
         if episodes_per_shard < 1:
             raise DatasetError(f"episodes_per_shard={episodes_per_shard}: must be >= 1")
@@ -324,6 +327,7 @@ class DatasetWriter:
         self.val_frac, self.test_frac = float(val_frac), float(test_frac)
         self.split_seed = self.seed if split_seed is None else int(split_seed)
         self.source = source
+        self.extra = json.loads(json.dumps(dict(extra or {}), default=_json_default))
         self.resolution: tuple[int, int] | None = None
         self._pending: list[Episode] = []
         self._episodes: list[dict[str, Any]] = []
@@ -462,6 +466,7 @@ class DatasetWriter:
             "shards": self._shards,
             "episodes": sorted(self._episodes, key=lambda e: e["episode_id"]),
             "split": split,
+            "extra": self.extra,
         }
         path = self.out_dir / MANIFEST
         _atomic_write_text(path, json.dumps(manifest, indent=1, default=_json_default) + "\n")

@@ -1,6 +1,6 @@
 //! `Env`: one `env_core::Episode` behind a Python class.
 
-use env_core::{ActionMode, Episode, ForceSource, OBS_DIM};
+use env_core::{ActionMode, Episode, ExternalEstimator, ForceSource, OBS_DIM};
 use numpy::ndarray::ArrayView3;
 use numpy::{PyArray1, PyArray3, ToPyArray};
 use pyo3::prelude::*;
@@ -8,6 +8,7 @@ use pyo3::types::{PyDict, PyTuple};
 
 use crate::config::{mode_name, parse_mode, parse_source, source_name, EnvConfig};
 use crate::error::{guard, guard_stateless, to_pyerr, IntoPy, Kind};
+use crate::ffpm_estimator::FfpmEstimator;
 use crate::info::transition_info;
 
 /// Builds an episode from a JSON config (missing keys: the paper's defaults).
@@ -45,6 +46,8 @@ pub fn image_array<'py>(py: Python<'py>, ep: &Episode) -> PyResult<Bound<'py, Py
 #[derive(Debug)]
 pub struct Env {
     episode: Episode,
+    /// The Rust FFPM estimator feeding the "external" force source, if attached.
+    estimator: Option<Py<FfpmEstimator>>,
     config: EnvConfig,
     source: ForceSource,
     mode: ActionMode,
@@ -59,25 +62,64 @@ impl Env {
     fn new(config_json: Option<&str>, force_source: &str, action_mode: &str) -> PyResult<Self> {
         guard_stateless(|| {
             let (episode, config, source, mode) = build_episode(config_json, force_source, action_mode)?;
-            Ok(Self { episode, config, source, mode, render_camera: false, poisoned: false })
+            Ok(Self { episode, estimator: None, config, source, mode, render_camera: false, poisoned: false })
         })
     }
 
     /// Starts an episode; returns `(observation, info)`.
     fn reset<'py>(&mut self, py: Python<'py>, seed: u64) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyDict>)> {
         let episode = &mut self.episode;
+        let est = self.estimator.as_ref().map(|e| e.get());
         guard(&mut self.poisoned, || {
-            let t = episode.reset(seed).py_err()?;
+            let t = py
+                .detach(|| -> env_core::error::Result<env_core::Transition> {
+                    let t = episode.reset(seed)?;
+                    match est {
+                        None => Ok(t),
+                        Some(est) => est.with(|o| {
+                            o.reset_env(0).map_err(env_core::EnvError::Estimator)?;
+                            episode.update_from(0, o)?;
+                            Ok(*episode.last())
+                        }),
+                    }
+                })
+                .py_err()?;
             Ok((observation_array(py, episode)?, transition_info(py, &t)?))
         })
+    }
+
+    /// Feeds the "external" force source from a Rust `FfpmEstimator` (for one env): from the
+    /// next reset on, every camera frame goes through FFPM (and EWRC) inside `step`.
+    fn attach_estimator(&mut self, estimator: Py<FfpmEstimator>) -> PyResult<()> {
+        if self.source != ForceSource::External {
+            return Err(crate::error::config_error("force_source", "an estimator needs force_source=\"external\""));
+        }
+        let cam = &self.config.scene.camera;
+        estimator.get().check_fits(1, 3 * cam.width_px as usize * cam.height_px as usize)?;
+        self.set_render_camera(true)?;
+        self.estimator = Some(estimator);
+        Ok(())
     }
 
     /// Applies `action` in [-1, 1] (clipped); returns `(obs, reward, terminated, truncated, info)`.
     #[allow(clippy::type_complexity)]
     fn step<'py>(&mut self, py: Python<'py>, action: f64) -> PyResult<(Bound<'py, PyArray1<f64>>, f64, bool, bool, Bound<'py, PyDict>)> {
         let episode = &mut self.episode;
+        let est = self.estimator.as_ref().map(|e| e.get());
         guard(&mut self.poisoned, || {
-            let t = episode.step(action).py_err()?;
+            // Detached, so that envs in other Python threads step at the same time.
+            let t = py
+                .detach(|| -> env_core::error::Result<env_core::Transition> {
+                    let t = episode.step(action)?;
+                    match est {
+                        None => Ok(t),
+                        Some(est) => est.with(|o| {
+                            episode.update_from(0, o)?;
+                            Ok(*episode.last())
+                        }),
+                    }
+                })
+                .py_err()?;
             Ok((observation_array(py, episode)?, t.reward, t.terminated, t.truncated, transition_info(py, &t)?))
         })
     }

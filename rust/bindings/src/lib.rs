@@ -4,7 +4,9 @@
 mod config;
 mod env;
 mod error;
+mod ffpm_estimator;
 mod info;
+mod recorder;
 mod rollout;
 mod vec_env;
 
@@ -18,7 +20,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<env::Env>()?;
     m.add_class::<vec_env::VecEnv>()?;
     m.add_class::<rollout::Controller>()?;
+    m.add_class::<ffpm_estimator::FfpmEstimator>()?;
     m.add_function(wrap_pyfunction!(rollout::rollout_controller, m)?)?;
+    m.add_function(wrap_pyfunction!(recorder::record_episode, m)?)?;
     m.add_function(wrap_pyfunction!(rollout::_test_panic, m)?)?;
     m.add("OBS_NAMES", PyTuple::new(py, env_core::OBS_NAMES)?)?;
     m.add("OBS_DIM", env_core::OBS_DIM)?;

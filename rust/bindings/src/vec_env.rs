@@ -12,6 +12,7 @@ use pyo3::types::{PyDict, PyTuple};
 use crate::config::{mode_name, parse_mode, parse_source, source_name, EnvConfig};
 use crate::env::{image_array, observation_array};
 use crate::error::{guard, guard_stateless, to_pyerr, IntoPy, Kind};
+use crate::ffpm_estimator::FfpmEstimator;
 use crate::info::transition_info;
 
 /// Output buffers of one step, row-major per env; allocated at construction.
@@ -119,6 +120,9 @@ pub struct VecEnv {
     live: Vec<bool>,
     render_camera: bool,
     bufs: Buffers,
+    /// The Rust FFPM estimator feeding the "external" force source, if attached.
+    estimator: Option<Py<FfpmEstimator>>,
+    scratch: env_core::EstimateScratch,
     poisoned: bool,
 }
 
@@ -188,6 +192,8 @@ impl VecEnv {
                 live: vec![false; num_envs],
                 render_camera: false,
                 bufs: Buffers::new(num_envs),
+                estimator: None,
+                scratch: env_core::EstimateScratch::default(),
                 poisoned: false,
             })
         })
@@ -208,6 +214,7 @@ impl VecEnv {
     fn reset_one<'py>(&mut self, py: Python<'py>, i: usize, seed: u64, config_json: Option<&str>) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyDict>)> {
         self.check_index(i)?;
         let (source, mode, render) = (self.source, self.mode, self.render_camera);
+        let est = self.estimator.as_ref().map(|e| e.get());
         let Self { inner, live, bufs, poisoned, .. } = self;
         guard(poisoned, || {
             if let Some(text) = config_json {
@@ -217,7 +224,11 @@ impl VecEnv {
                 inner.envs_mut()[i] = ep;
             }
             live[i] = false;
-            let t = inner.reset_one(i, seed).py_err()?;
+            let t = match est {
+                None => inner.reset_one(i, seed),
+                Some(est) => est.with(|o| inner.reset_one_with(i, seed, o)),
+            }
+            .py_err()?;
             live[i] = true;
             let ep = &inner.envs()[i];
             bufs.fill_row(i, ep).py_err()?;
@@ -262,7 +273,8 @@ impl VecEnv {
         if let Some(i) = (0..n).find(|&i| !self.live[i] && mask.as_ref().is_none_or(|m| m[i])) {
             return Err(Kind::State.err(format!("env {i} has not been reset since it was created or its episode ended; call reset_one({i}, seed) before step()")));
         }
-        let Self { inner, live, bufs, poisoned, threads, .. } = self;
+        let est = self.estimator.as_ref().map(|e| e.get());
+        let Self { inner, live, bufs, poisoned, threads, scratch, .. } = self;
         let threads = *threads;
         guard(poisoned, || {
             py.detach(|| -> env_core::error::Result<()> {
@@ -288,6 +300,10 @@ impl VecEnv {
                         }
                     }
                 }
+                if let Some(est) = est {
+                    // One batched inference over the envs whose camera ticked.
+                    est.with(|o| inner.update_estimates(o, scratch, &mut bufs.obs, &mut bufs.force_estimate))?;
+                }
                 Ok(())
             })
             .py_err()?;
@@ -300,6 +316,20 @@ impl VecEnv {
         })?;
         let b = &self.bufs;
         Ok((arr2(py, &b.obs, OBS_DIM)?, arr1(py, &b.reward), arr1(py, &b.terminated), arr1(py, &b.truncated), self.info_dict(py)?))
+    }
+
+    /// Feeds the "external" force source of all envs from one Rust `FfpmEstimator` built for
+    /// `num_envs` envs; frames of the envs whose camera ticked run in one batched call inside
+    /// `step`. Takes effect from each env's next reset.
+    fn attach_estimator(&mut self, estimator: Py<FfpmEstimator>) -> PyResult<()> {
+        if self.source != ForceSource::External {
+            return Err(crate::error::config_error("force_source", "an estimator needs force_source=\"external\""));
+        }
+        let cam = &self.config.scene.camera;
+        estimator.get().check_fits(self.inner.len(), 3 * cam.width_px as usize * cam.height_px as usize)?;
+        self.set_render_camera(true)?;
+        self.estimator = Some(estimator);
+        Ok(())
     }
 
     /// Every env's current observation, (N, 8) (after `set_external_estimates`, with the new

@@ -187,12 +187,16 @@ impl Episode {
     }
 
     /// Feeds this env's new camera frame (if it took one) to `estimator` as env `index` and
-    /// takes its estimate: the per-step hook of an `External` source.
+    /// takes its estimate: the per-step hook of an `External` source, for an estimator that
+    /// serves this env alone (a `VecEnv` batches with `update_estimates` instead).
     pub fn update_from(&mut self, index: usize, estimator: &mut dyn ExternalEstimator) -> Result<()> {
         let s = &self.last.scene;
         if s.camera_ticked {
             let ft = [s.wrench_measured[0], s.wrench_measured[1], s.wrench_measured[2]];
             estimator.observe(&[index], self.scene.image(), &[ft]).map_err(EnvError::Estimator)?;
+        } else {
+            // A control step without a frame still advances the estimator's prediction.
+            estimator.observe(&[], &[], &[]).map_err(EnvError::Estimator)?;
         }
         if let Some(f) = estimator.estimate(index) {
             self.set_external_estimate(f);

@@ -1,0 +1,47 @@
+# tactile_gym: Rust cores (cargo) + the Python package (maturin) in one virtual environment.
+#
+#   make test      cargo test (pure cores), install the package with [train,dev] into .venv, pytest
+#   make compare   install the package with runtime deps only (no torch) and run the comparison
+#   make develop   (re)build the extension into .venv, editable
+#   make stubtest  check python/tactile_gym/_core.pyi against the built extension
+#   make bench     steps/s table (single env, vector envs, raw Rust)
+
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+PIP := $(VENV)/bin/pip
+
+.PHONY: test test-rust test-python develop compare stubtest bench lint clean
+
+test: test-rust test-python
+
+test-rust:
+	cargo test
+
+$(PY):
+	$(PYTHON) -m venv $(VENV)
+	$(PIP) install --upgrade pip
+
+# Editable: the Python sources are used in place, the extension is built by maturin (release).
+develop: $(PY)
+	$(PIP) install -e ".[train,dev]"
+
+test-python: develop
+	$(PY) -m pytest
+
+compare: $(PY)
+	$(PIP) install .
+	$(VENV)/bin/tactile-gym compare --out results/
+
+stubtest: develop
+	$(PY) -m mypy.stubtest tactile_gym._core
+
+bench: develop
+	$(VENV)/bin/tactile-gym bench
+
+lint: develop
+	cargo clippy --workspace --all-targets
+	$(PY) -m mypy
+
+clean:
+	rm -rf target $(VENV) .pytest_cache python/tactile_gym/*.so

@@ -1,0 +1,183 @@
+"""Type stubs of the Rust extension ``tactile_gym._core`` (checked by ``mypy.stubtest``)."""
+
+from typing import Any, final
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+OBS_NAMES: tuple[str, ...]
+OBS_DIM: int
+INFO_KEYS: tuple[str, ...]
+CONTROLLER_NAMES: tuple[str, ...]
+ROBOT_MAX_SPEED_MM_S: float
+
+_F64 = npt.NDArray[np.float64]
+_U8 = npt.NDArray[np.uint8]
+_Bool = npt.NDArray[np.bool_]
+
+class TactileGymError(Exception):
+    """Base class of every error raised by tactile_gym."""
+
+class ConfigError(TactileGymError, ValueError):
+    """A configuration value is out of range, unknown or inconsistent; the message names it."""
+
+    field: str
+
+class ActionError(TactileGymError, ValueError):
+    """An action cannot be used (NaN, wrong shape or length); the env is left unchanged."""
+
+class ModelError(TactileGymError):
+    """A learned force model (FFPM) cannot be loaded or run."""
+
+class StateError(TactileGymError, RuntimeError):
+    """A call in the wrong state, e.g. step() before reset() or after the episode ended."""
+
+@final
+class Env:
+    """One simulated episode of the sliding force-tracking task."""
+
+    def __new__(cls, config_json: str | None = None, force_source: str = "oracle", action_mode: str = "velocity") -> Env: ...
+    def reset(self, seed: int) -> tuple[_F64, dict[str, Any]]: ...
+    def step(self, action: float) -> tuple[_F64, float, bool, bool, dict[str, Any]]: ...
+    def observation(self) -> _F64: ...
+    def image(self) -> _U8: ...
+    def set_render_camera(self, on: bool) -> None: ...
+    @property
+    def render_camera(self) -> bool: ...
+    def set_external_estimate(self, force_n: tuple[float, float, float] | list[float] | _F64) -> None: ...
+    def nut_regions(self) -> list[tuple[float, float]]: ...
+    def attach_estimator(self, estimator: FfpmEstimator) -> None: ...
+    def config_json(self) -> str: ...
+    @staticmethod
+    def default_config_json() -> str: ...
+    @property
+    def force_source(self) -> str: ...
+    @property
+    def action_mode(self) -> str: ...
+    @property
+    def image_shape(self) -> tuple[int, int, int]: ...
+    @property
+    def control_dt(self) -> float: ...
+    @property
+    def track_duration_s(self) -> float: ...
+    def __reduce__(self) -> tuple[Any, tuple[str, str, str]]: ...
+
+@final
+class VecEnv:
+    """N episodes stepped together, in parallel on a thread pool of the env's own."""
+
+    def __new__(
+        cls,
+        config_json: str | None = None,
+        num_envs: int = 1,
+        force_source: str = "oracle",
+        action_mode: str = "velocity",
+        threads: int = 0,
+    ) -> VecEnv: ...
+    @property
+    def num_envs(self) -> int: ...
+    def __len__(self) -> int: ...
+    def reset_one(self, i: int, seed: int, config_json: str | None = None) -> tuple[_F64, dict[str, Any]]: ...
+    def step(self, actions: _F64, mask: _Bool | None = None) -> tuple[_F64, _F64, _Bool, _Bool, dict[str, npt.NDArray[Any]]]: ...
+    def observations(self) -> _F64: ...
+    def images(self) -> _U8: ...
+    def image(self, i: int) -> _U8: ...
+    def set_render_camera(self, on: bool) -> None: ...
+    @property
+    def render_camera(self) -> bool: ...
+    def set_external_estimates(self, forces_n: _F64) -> None: ...
+    def attach_estimator(self, estimator: FfpmEstimator) -> None: ...
+    def nut_regions(self, i: int) -> list[tuple[float, float]]: ...
+    def track_duration_s(self, i: int) -> float: ...
+    def config_json(self, i: int | None = None) -> str: ...
+    @property
+    def force_source(self) -> str: ...
+    @property
+    def action_mode(self) -> str: ...
+    @property
+    def threads(self) -> int: ...
+    @property
+    def image_shape(self) -> tuple[int, int, int]: ...
+    @property
+    def control_dt(self) -> float: ...
+    def __reduce__(self) -> tuple[Any, tuple[str, int, str, str, int]]: ...
+
+@final
+class FfpmEstimator:
+    """FFPM force estimation (+ EWRC) for N envs, run in Rust through ONNX Runtime."""
+
+    def __new__(
+        cls,
+        model_path: str,
+        num_envs: int,
+        runtime_path: str,
+        correction: str = "ewrc",
+        streaming: bool = True,
+        ewrc_json: str | None = None,
+        threads: int = 1,
+    ) -> FfpmEstimator: ...
+    @property
+    def num_envs(self) -> int: ...
+    @property
+    def model_path(self) -> str: ...
+    @property
+    def correction(self) -> str: ...
+    @property
+    def frame_len(self) -> int: ...
+    def run_sequence(self, frames: _U8, ft_delayed: _F64) -> _F64: ...
+
+@final
+class Controller:
+    """A force controller on the normal axis: force in, normal velocity command out (m/s)."""
+
+    def __new__(cls, name: str, va_config_json: str | None = None) -> Controller: ...
+    def reset(self) -> None: ...
+    def command(self, force_n: float, desired_n: float, dt: float) -> float: ...
+    @property
+    def name(self) -> str: ...
+    @staticmethod
+    def names() -> list[str]: ...
+
+def rollout_controller(
+    config_json: str | None,
+    controller: str,
+    seed: int = 0,
+    force_source: str = "oracle",
+    max_steps: int | None = None,
+) -> dict[str, Any]:
+    """One episode of a built-in controller run entirely in Rust; a dict of numpy arrays."""
+
+def record_episode(
+    config_json: str | None,
+    seed: int,
+    min_force_n: float = 0.5,
+    max_force_n: float = 6.0,
+    segment_s: float = 0.6,
+) -> dict[str, Any]:
+    """One force-model training episode recorded in Rust: frames, true force, F/T, time."""
+
+def _test_panic(message: str) -> None:
+    """Raises a Rust panic inside the bindings' panic guard; for tests of that guard only."""
+
+
+__all__ = [
+    "TactileGymError",
+    "ConfigError",
+    "ActionError",
+    "ModelError",
+    "StateError",
+    "Env",
+    "VecEnv",
+    "Controller",
+    "FfpmEstimator",
+    "rollout_controller",
+    "record_episode",
+    "_test_panic",
+    "OBS_NAMES",
+    "OBS_DIM",
+    "INFO_KEYS",
+    "CONTROLLER_NAMES",
+    "ROBOT_MAX_SPEED_MM_S",
+    "__version__",
+]

@@ -1,0 +1,88 @@
+"""The ``tactile-gym`` command line: a sub-command per module.
+
+``run`` and ``bench`` are mounted directly. The others live in modules that may be missing
+or need the ``[train]`` extra (torch), so they are mounted lazily: ``tactile-gym --help``
+lists them without importing anything, and only running one imports its module; if that
+fails the command says what to install.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+__all__ = ["main"]
+
+#: Mounted eagerly: cheap to import, no optional dependencies.
+EAGER = ("tactile_gym.commands.run", "tactile_gym.commands.bench")
+
+
+@dataclass(frozen=True)
+class LazyCommand:
+    name: str
+    module: str
+    help: str
+    #: The module's ``add_parser`` adds sub-commands of this group (``dataset import-recording``).
+    group: bool = False
+
+
+LAZY = (
+    LazyCommand("compare", "tactile_gym.commands.compare", "compare controllers and learned policies across speeds"),
+    LazyCommand("train-policy", "tactile_gym.commands.train_policy", "train an SB3 policy and export it to ONNX (needs [train])"),
+    LazyCommand("train-ffpm", "tactile_gym.ffpm.train", "train FFPM (needs the [train] extra)"),
+    LazyCommand("eval-ffpm", "tactile_gym.ffpm.evaluate", "score an exported FFPM ONNX model on a dataset"),
+    LazyCommand("dataset", "tactile_gym.ffpm.dataset", "FFPM datasets (import-recording)", group=True),
+)
+
+
+def _parser() -> argparse.ArgumentParser:
+    from tactile_gym import __version__
+
+    parser = argparse.ArgumentParser(prog="tactile-gym", description="tactile_gym: TacTip force-tracking benchmark")
+    parser.add_argument("--version", action="version", version=f"tactile_gym {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for module in EAGER:
+        importlib.import_module(module).add_parser(sub)
+    for cmd in LAZY:
+        sub.add_parser(cmd.name, help=cmd.help, add_help=False)
+    return parser
+
+
+def _run_lazy(cmd: LazyCommand, argv: Sequence[str]) -> int:
+    try:
+        module = importlib.import_module(cmd.module)
+    except ImportError as exc:
+        missing = getattr(exc, "name", None) or str(exc)
+        hint = " (pip install 'tactile_gym[train]')" if missing and missing.split(".")[0] in ("torch", "torchvision", "onnx", "tensorboard") else ""
+        print(f"tactile-gym {cmd.name}: not available: cannot import {cmd.module}: {exc}{hint}", file=sys.stderr)
+        return 2
+    parser = argparse.ArgumentParser(prog="tactile-gym")
+    sub = parser.add_subparsers(dest="command", required=True)
+    if cmd.group:
+        group = sub.add_parser(cmd.name, help=cmd.help)
+        module.add_parser(group.add_subparsers(dest="subcommand", required=True))
+    else:
+        module.add_parser(sub)
+    args = parser.parse_args([cmd.name, *argv])
+    func = getattr(args, "func", None) or module.run
+    return int(func(args))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    lazy = {c.name: c for c in LAZY}
+    if argv and argv[0] in lazy:
+        return _run_lazy(lazy[argv[0]], argv[1:])
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 0
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,2 @@
+"""Sub-commands of the ``tactile-gym`` CLI; each module has ``add_parser(subparsers)`` and
+``run(args) -> int``."""

@@ -1,0 +1,161 @@
+"""``tactile-gym bench``: env steps per second, single and batched, per observation mode.
+
+Measured: the single env from Python through ``gymnasium.make`` (with its checker and order
+wrappers), the native vector env at 8 and 64 envs, the raw Rust ``VecEnv`` without the Python
+wrapper, and a whole episode of the PID-VA controller in Rust. The policy is proportional on the
+observed force error, so the sensor stays in contact as under a real controller (physics out of
+contact is cheaper). Prints a markdown table; with ``--json`` the last line is one JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["add_parser", "run"]
+
+MODES = ("oracle", "ft", "image")
+VECTOR_SIZES = (8, 64)
+ENV_ID = "tactile_gym/NutTrack-v0"
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
+    p = subparsers.add_parser(
+        "bench", help="measure env steps per second (single, vector, raw Rust)", description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--steps", type=int, default=3000, help="env steps per measurement (default 3000)")
+    p.add_argument("--modes", nargs="+", choices=MODES, default=list(MODES), help="observation modes to measure")
+    p.add_argument("--sizes", nargs="+", type=int, default=list(VECTOR_SIZES), help="vector env sizes (default 8 64)")
+    p.add_argument("--threads", type=int, default=0, help="Rust pool threads of the vector envs (0: one per core)")
+    p.add_argument("--out", type=Path, default=None, help="also write the markdown table to this file")
+    p.add_argument("--json", action="store_true", help="print the results as one JSON object on the last line")
+    p.set_defaults(func=run)
+    return p
+
+
+def _policy(state: np.ndarray) -> np.ndarray:
+    # Lift when pressing too hard: a = 0.5 * (F - F_d), per env.
+    return np.clip(0.5 * state[..., 3:4], -1.0, 1.0).astype(np.float32)
+
+
+def _state(obs: Any) -> np.ndarray:
+    return obs["state"] if isinstance(obs, dict) else obs
+
+
+def _timed(steps: int, body: Callable[[], int]) -> float:
+    t0 = time.perf_counter()
+    done = 0
+    while done < steps:
+        done += body()
+    return done / (time.perf_counter() - t0)
+
+
+def bench_single(mode: str, steps: int) -> float:
+    import gymnasium as gym
+
+    env = gym.make(ENV_ID, obs_mode=mode)
+    obs, _ = env.reset(seed=0)
+    state = {"obs": obs}
+
+    def body() -> int:
+        obs, _, term, trunc, _ = env.step(_policy(_state(state["obs"])))
+        state["obs"] = env.reset()[0] if term or trunc else obs
+        return 1
+
+    for _ in range(10):
+        body()
+    rate = _timed(steps, body)
+    env.close()
+    return rate
+
+
+def bench_vector(mode: str, n: int, steps: int, threads: int) -> float:
+    from tactile_gym.vector import TactileForceVectorEnv
+
+    venv = TactileForceVectorEnv(n, obs_mode=mode, threads=threads)
+    obs, _ = venv.reset(seed=0)
+    state = {"obs": obs}
+
+    def body() -> int:
+        state["obs"] = venv.step(_policy(_state(state["obs"])))[0]
+        return n
+
+    for _ in range(3):
+        body()
+    rate = _timed(max(steps, 20 * n), body)
+    venv.close()
+    return rate
+
+
+def bench_raw(n: int, steps: int, threads: int) -> float:
+    from tactile_gym import _core
+
+    core = _core.VecEnv(None, n, "ft", "velocity", threads)
+    for i in range(n):
+        core.reset_one(i, i)
+    actions = np.zeros(n)
+    state = {"actions": actions}
+
+    def body() -> int:
+        obs, _, term, trunc, _ = core.step(state["actions"])
+        for i in np.flatnonzero(term | trunc):
+            core.reset_one(int(i), int(i) + 1000)
+        state["actions"] = np.clip(0.5 * obs[:, 3], -1.0, 1.0)
+        return n
+
+    for _ in range(3):
+        body()
+    return _timed(max(steps, 20 * n), body)
+
+
+def bench_rollout(steps: int) -> float:
+    from tactile_gym import _core
+
+    def body() -> int:
+        return int(_core.rollout_controller(None, "pid-va", 0, "ft", max(steps, 200))["steps"])
+
+    return _timed(steps, body)
+
+
+def run(args: argparse.Namespace) -> int:
+    import tactile_gym  # noqa: F401  (registers the ids)
+
+    if args.steps < 1:
+        print("tactile-gym bench: error: --steps must be >= 1")
+        return 2
+    rows: list[dict[str, Any]] = []
+
+    def add(target: str, mode: str, envs: int, rate: float) -> None:
+        rows.append({"target": target, "obs": mode, "envs": envs, "steps_per_s": rate, "us_per_step": 1e6 / rate})
+        print(f"  {target:<32} {mode:<7} {envs:>3} envs: {rate:>10.0f} steps/s", flush=True)
+
+    print(f"tactile-gym bench on {platform.machine()} with {os.cpu_count()} CPUs, {args.steps} env steps each")
+    for mode in args.modes:
+        add("single env (gymnasium.make)", mode, 1, bench_single(mode, args.steps))
+    for n in args.sizes:
+        for mode in args.modes:
+            add("vector env (TactileForceVectorEnv)", mode, n, bench_vector(mode, n, args.steps, args.threads))
+    for n in args.sizes:
+        add("raw Rust VecEnv (_core.VecEnv)", "ft", n, bench_raw(n, args.steps, args.threads))
+    add("Rust PID-VA rollout (one episode)", "ft", 1, bench_rollout(args.steps))
+
+    table = ["| Target | Obs | Envs | Steps/s | µs/step |", "|---|---|---:|---:|---:|"]
+    table += [f"| {r['target']} | {r['obs']} | {r['envs']} | {r['steps_per_s']:.0f} | {r['us_per_step']:.1f} |" for r in rows]
+    print()
+    print("\n".join(table))
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(f"{os.cpu_count()} CPUs, {platform.machine()}, {args.steps} env steps each\n\n" + "\n".join(table) + "\n")
+        print(f"wrote {args.out}")
+    if args.json:
+        print(json.dumps({"cpu_count": os.cpu_count(), "steps": args.steps, "results": rows}))
+    return 0

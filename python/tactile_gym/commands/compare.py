@@ -1,0 +1,92 @@
+"""``tactile-gym compare``: every controller on the same nut track and seeds, per speed and
+observation source, scored on the TRUE normal force.
+
+Built-in laws (``pid-va``, ``admittance``, ``force-pi``) act on the observed force; learned
+policies (shipped names, see ``tactile_gym.rl.policies``, or ``.onnx`` paths) run their exported
+actor with onnxruntime (no torch). Writes ``compare.md`` (one row per controller x speed x obs),
+``compare.csv``, ``compare_episodes.csv`` and Fig. 8-style plots ``compare/force_<obs>.png``.
+An observation mode the env cannot build yet (e.g. ``ffpm_ewrc`` without its model) is skipped,
+with a note in ``compare.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from pathlib import Path
+
+__all__ = ["add_parser", "main", "run"]
+
+
+def _floats(text: str) -> list[float]:
+    try:
+        return [float(s) for s in text.split(",") if s.strip()]
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from exc
+
+
+def _names(text: str) -> list[str]:
+    return [s.strip() for s in text.split(",") if s.strip()]
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
+    from tactile_gym.rl.evaluate import DEFAULT_OBS, DEFAULT_SPEEDS
+
+    p = subparsers.add_parser(
+        "compare", help="compare controllers and learned policies across speeds and observation sources",
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--controllers", type=_names, default=["all"],
+                   help="comma list: built-ins, shipped policy names, .onnx paths, 'policies' or 'all' "
+                        "(default all: pid-va, admittance, force-pi and every shipped policy)")
+    p.add_argument("--speeds", type=_floats, default=list(DEFAULT_SPEEDS),
+                   help="speeds in %% of 1000 mm/s (default 2,5,10,15)")
+    p.add_argument("--obs", type=_names, default=list(DEFAULT_OBS),
+                   help="observation modes, best first (default ffpm_ewrc,ft,oracle; unavailable ones are skipped)")
+    p.add_argument("--episodes", type=int, default=3, help="episodes (seeds) per row (default 3)")
+    p.add_argument("--seed", type=int, default=0, help="env seed of the first episode (default 0)")
+    p.add_argument("--env", default="NutTrack-v0", help="env id, with or without 'tactile_gym/' (default NutTrack-v0)")
+    p.add_argument("--out", type=Path, default=Path("results"), help="output folder (default results/)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print the aggregate rows as one JSON object on the last line")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    from tactile_gym.errors import TactileGymError
+    from tactile_gym.rl.evaluate import result_json, run_compare, write_outputs
+
+    command = "tactile-gym compare " + " ".join(shlex.quote(a) for a in getattr(args, "argv", sys.argv[1:])
+                                                if a != "compare")
+    try:
+        res = run_compare(args.controllers, args.speeds, args.obs, episodes=args.episodes, seed=args.seed,
+                          env_id=args.env, progress=not args.no_progress,
+                          log=lambda m: print(m, file=sys.stderr))
+        res.command = command.strip()
+        paths = write_outputs(res, args.out)
+    except (TactileGymError, ValueError, OSError) as exc:
+        print(f"tactile-gym compare: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"compare: {len(res.rows)} rows ({len(res.controllers)} controllers x {len(res.speeds)} speeds x "
+          f"{len(res.obs_modes)} obs, {res.episodes} episodes each) in {res.wall_s:.1f} s")
+    for kind, path in paths.items():
+        print(f"  {kind}: {path}")
+    if args.json:
+        print(result_json(res))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="tactile-gym")
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_parser(sub)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = parser.parse_args(["compare", *argv])
+    args.argv = argv
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

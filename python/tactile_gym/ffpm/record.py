@@ -1,0 +1,399 @@
+"""Records simulated FFPM datasets (``tactile-gym dataset``), and mounts the whole ``dataset`` command.
+
+Each episode is one run of the Rust recorder, :func:`tactile_gym._core.record_episode`: the
+sensor slides once along the configured track (line or circle) at one speed while a PID
+variable-admittance law on the true force tracks a random smooth force profile (0.5–6 N by
+default); every camera frame is kept with the true contact force and the F/T reading of its time.
+
+Seeds and plates
+================
+
+Episode ``k`` (0-based, in recording order) of master seed ``S`` has seed
+``S * 1_000_003 + k``: it seeds the recorder (force profile, sensor noise) *and* is the plate's
+``surface_seed``, so every episode slides over a fresh rough plate and no two episodes — hence no
+two splits — share a plate.
+
+Balancing speeds
+================
+
+The track is the same at every speed, so an episode at 150 mm/s has about 7.5 times fewer frames
+than one at 20 mm/s. With ``balance=True`` (the default) a (trajectory, speed) condition gets
+``round(episodes * speed / min(speeds))`` episodes, so every speed contributes about the same
+number of frames. The split is made the same way: the slowest speed's ``episodes`` are split into
+test / val / train counts (the quotas of :func:`dataset.split_episodes`: at least one each from
+three episodes on), and every faster speed's counts are those scaled by its episode ratio. The
+writer's default split counts episodes, not frames, which with 4 slow and 30 fast episodes would
+give the test split a third of the slow frames and a tenth of the fast ones; scaling the counts
+keeps each split's frames balanced over speeds too. Splits are by episode, and each episode has
+its own seed, so train / val / test are disjoint in episodes, seeds and plates. The counts per
+condition and split are in the manifest's ``extra["recorder"]``.
+
+What goes in the manifest
+=========================
+
+``config`` is the full Rust config (``Env.default_config_json()`` with ``--config`` overrides,
+camera size and rate applied) that every episode starts from; each episode's
+``extra["config_overrides"]`` says what it changes (``trajectory.kind``,
+``trajectory.speed_mm_s``, ``plate.surface_seed``), so an episode's exact config is
+``deep_merge(config, extra["config_overrides"])`` (:func:`episode_config`). ``extra`` of each
+episode also holds the frames inside the nut region as ``[start, stop)`` runs, the desired-force
+range and the true normal-force range. ``command`` is the exact command line, ``seed`` the master
+seed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import math
+import os
+import shlex
+import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import dataset as _dataset
+from .dataset import SPLITS, TRAJECTORIES, DatasetError, DatasetWriter
+
+__all__ = [
+    "add_parser",
+    "episode_config",
+    "episode_counts",
+    "episode_seed",
+    "record_dataset",
+    "run",
+]
+
+DEFAULT_SPEEDS_MM_S = (20.0, 50.0, 100.0, 150.0)
+SEED_STRIDE = 1_000_003
+
+
+def episode_seed(master_seed: int, k: int) -> int:
+    """The seed (and plate ``surface_seed``) of the ``k``-th recorded episode."""
+    s = int(master_seed) * SEED_STRIDE + int(k)
+    if not 0 <= s < 2**64:
+        raise DatasetError(f"seed {master_seed}: episode seeds must fit in u64")
+    return s
+
+
+def deep_merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    """``base`` with ``over`` merged in, recursively for nested dicts (neither is modified)."""
+    out = copy.deepcopy(dict(base))
+    for k, v in over.items():
+        if isinstance(v, Mapping) and isinstance(out.get(k), Mapping):
+            out[k] = deep_merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def episode_config(manifest: Mapping[str, Any], episode: Mapping[str, Any]) -> dict[str, Any]:
+    """The exact Rust config an episode of a recorded dataset was made with."""
+    return deep_merge(manifest["config"], (episode.get("extra") or {}).get("config_overrides", {}))
+
+
+def _quota(n: int, frac: float) -> int:
+    # The same rule as dataset.split_episodes: at least one when frac > 0 and n >= 3.
+    if frac <= 0.0 or n == 0:
+        return 0
+    return max(1, int(math.floor(n * frac + 0.5))) if n >= 3 else int(math.floor(n * frac + 0.5))
+
+
+def episode_counts(
+    speeds_mm_s: Sequence[float], episodes: int, *, balance: bool = True, val_frac: float = 0.15, test_frac: float = 0.15
+) -> dict[float, dict[str, int]]:
+    """Episodes per split for each speed of one trajectory: ``{speed: {"train", "val", "test"}}``.
+
+    See the module docstring: the slowest speed gets ``episodes``, split with the
+    ``split_episodes`` quotas; with ``balance`` a speed ``v`` gets ``v / v_min`` times as many
+    per split (rounded half up; train keeps at least one).
+    """
+    if episodes < 1:
+        raise DatasetError(f"episodes={episodes}: must be >= 1")
+    if not (0.0 <= val_frac < 1.0 and 0.0 <= test_frac < 1.0 and val_frac + test_frac < 1.0):
+        raise DatasetError(f"val_frac={val_frac}, test_frac={test_frac}: each in [0, 1), sum < 1")
+    n_test0, n_val0 = _quota(episodes, test_frac), _quota(episodes, val_frac)
+    while n_test0 + n_val0 > episodes - 1 and n_test0 + n_val0 > 0:
+        if n_val0 >= n_test0 and n_val0 > 0:
+            n_val0 -= 1
+        else:
+            n_test0 -= 1
+    v_min = min(speeds_mm_s)
+    out: dict[float, dict[str, int]] = {}
+    for v in speeds_mm_s:
+        ratio = v / v_min if balance else 1.0
+        total = max(1, int(math.floor(episodes * ratio + 0.5)))
+        test = int(math.floor(n_test0 * ratio + 0.5))
+        val = int(math.floor(n_val0 * ratio + 0.5))
+        while test + val > total - 1 and test + val > 0:
+            if val >= test and val > 0:
+                val -= 1
+            else:
+                test -= 1
+        out[float(v)] = {"train": total - test - val, "val": val, "test": test}
+    return out
+
+
+def _runs(mask: np.ndarray) -> list[list[int]]:
+    """``[start, stop)`` index runs where ``mask`` is true."""
+    m = np.concatenate([[False], np.asarray(mask, bool), [False]])
+    edges = np.flatnonzero(np.diff(m.astype(np.int8)))
+    return [[int(a), int(b)] for a, b in zip(edges[0::2], edges[1::2])]
+
+
+def base_config(
+    overrides: Mapping[str, Any] | None = None, *, resolution: int = 64, fps: int = 50
+) -> dict[str, Any]:
+    """The full Rust config: the defaults, then ``overrides``, then camera size and rate."""
+    from tactile_gym import _core
+
+    cfg = json.loads(_core.Env.default_config_json())
+    cfg = deep_merge(cfg, overrides or {})
+    cfg = deep_merge(cfg, {"camera": {"width_px": int(resolution), "height_px": int(resolution)}, "rates": {"camera_hz": int(fps)}})
+    return cfg
+
+
+def record_dataset(
+    out_dir: str | os.PathLike[str],
+    trajectories: Sequence[str] = TRAJECTORIES,
+    speeds_mm_s: Sequence[float] = DEFAULT_SPEEDS_MM_S,
+    episodes: int = 4,
+    seed: int = 0,
+    resolution: int = 64,
+    fps: int = 50,
+    *,
+    balance: bool = True,
+    config: Mapping[str, Any] | None = None,
+    min_force_n: float = 0.5,
+    max_force_n: float = 6.0,
+    segment_s: float = 0.6,
+    val_frac: float = 0.15,
+    test_frac: float = 0.15,
+    episodes_per_shard: int = 1,
+    command: str | None = None,
+    overwrite: bool = False,
+    progress: bool = True,
+) -> Path:
+    """Records a simulated dataset into ``out_dir``; returns its manifest's path.
+
+    ``episodes`` is the number of episodes per trajectory at the slowest speed; faster speeds get
+    proportionally more with ``balance`` (module docstring). ``config`` holds Rust config
+    overrides (any section; unknown keys are the Rust config's errors). ``resolution`` (px,
+    square) and ``fps`` set ``camera.width_px/height_px`` and ``rates.camera_hz``.
+    ``min_force_n``, ``max_force_n`` and ``segment_s`` shape the random target-force profile.
+    """
+    from tqdm.auto import tqdm
+
+    from tactile_gym import _core
+
+    trajectories = list(dict.fromkeys(trajectories))
+    speeds = sorted(dict.fromkeys(float(v) for v in speeds_mm_s))
+    for t in trajectories:
+        if t not in TRAJECTORIES:
+            raise DatasetError(f"trajectory {t!r}: must be one of {TRAJECTORIES}")
+    if not trajectories or not speeds:
+        raise DatasetError("need at least one trajectory and one speed")
+    if any(not (np.isfinite(v) and v > 0) for v in speeds):
+        raise DatasetError(f"speeds {speeds}: each must be > 0 mm/s")
+    counts = episode_counts(speeds, episodes, balance=balance, val_frac=val_frac, test_frac=test_frac)
+    cfg = base_config(config, resolution=resolution, fps=fps)
+    # Validate the config once, before the writer makes the folder: the Rust side names bad fields.
+    for v in (speeds[0], speeds[-1]):
+        _core.Env(json.dumps(deep_merge(cfg, {"trajectory": {"kind": trajectories[0], "speed_mm_s": v}})))
+
+    rng = np.random.default_rng(seed)
+    plan: list[tuple[str, float, str]] = []
+    for traj in trajectories:
+        for v in speeds:
+            labels = [s for s in SPLITS for _ in range(counts[v][s])]
+            plan.extend((traj, v, labels[i]) for i in rng.permutation(len(labels)))
+    recorder = {
+        "recorder": "tactile_gym.ffpm.record.record_dataset",
+        "record_episode": {"min_force_n": min_force_n, "max_force_n": max_force_n, "segment_s": segment_s},
+        "trajectories": trajectories,
+        "speeds_mm_s": speeds,
+        "episodes_at_slowest_speed": int(episodes),
+        "balance": (
+            "episodes per (trajectory, speed) = round(episodes * speed / min speed), so each speed has about "
+            "the same number of frames (the track is the same at every speed); the split counts are scaled likewise"
+            if balance else "none: the same number of episodes at every speed"
+        ),
+        "episodes_per_condition": {
+            traj: {f"{v:g}": counts[v] for v in speeds} for traj in trajectories
+        },
+        "seed_rule": f"episode k (recording order) has seed = master_seed * {SEED_STRIDE} + k, also its plate.surface_seed",
+        "split_rule": "by episode, counts per (trajectory, speed) fixed by the recorder (see episodes_per_condition), "
+                      "episodes drawn into splits with numpy default_rng(master_seed)",
+    }
+    if command is None:
+        command = shlex.join(sys.argv)
+
+    per_speed: dict[str, dict[str, int]] = {}
+    with DatasetWriter(
+        out_dir, cfg, seed, command, fps=float(fps), episodes_per_shard=episodes_per_shard,
+        val_frac=val_frac, test_frac=test_frac, overwrite=overwrite, extra={"recorder": recorder},
+    ) as writer:
+        for k, (traj, v, split) in enumerate(tqdm(plan, desc="recording", unit="episode", disable=not progress, file=sys.stderr)):
+            ep_seed = episode_seed(seed, k)
+            over = {"trajectory": {"kind": traj, "speed_mm_s": v}, "plate": {"surface_seed": ep_seed}}
+            d = _core.record_episode(
+                json.dumps(deep_merge(cfg, over)), ep_seed,
+                min_force_n=min_force_n, max_force_n=max_force_n, segment_s=segment_s,
+            )
+            frames = np.asarray(d["frames"])
+            if frames.shape[2:] != (resolution, resolution):
+                raise DatasetError(f"the recorder gave {frames.shape[2:]} frames; asked for {resolution}x{resolution}")
+            force = np.asarray(d["force_true"])
+            writer.add_episode(
+                frames, force, d["ft_measured"], d["time_s"],
+                speed_mm_s=v, trajectory=traj, seed=ep_seed, split=split,
+                extra={
+                    "config_overrides": over,
+                    "in_nut_region_runs": _runs(d["in_nut_region"]),
+                    "in_nut_region_frac": float(np.mean(d["in_nut_region"])),
+                    "desired_n_range": [float(np.min(d["desired_n"])), float(np.max(d["desired_n"]))],
+                    "force_z_range_n": [float(force[:, 2].min()), float(force[:, 2].max())],
+                },
+            )
+            row = per_speed.setdefault(f"{v:g}", {s: 0 for s in SPLITS})
+            row[split] += len(frames)
+    return Path(out_dir) / _dataset.MANIFEST
+
+
+# ----------------------------------------------------------------------------------------------
+# CLI: `tactile-gym dataset [record] --out DIR ...` and `tactile-gym dataset import-recording ...`
+
+
+def _list_of(kind: type, choices: Sequence[str] | None = None) -> Any:
+    """argparse type for comma lists (``20,50``); with action='append' the lists are joined."""
+
+    def parse(text: str) -> list[Any]:
+        items = [s.strip() for s in text.split(",") if s.strip()]
+        if not items:
+            raise argparse.ArgumentTypeError("empty list")
+        try:
+            values = [kind(s) for s in items]
+        except ValueError as e:
+            raise argparse.ArgumentTypeError(str(e)) from None
+        if choices is not None:
+            bad = [s for s in values if s not in choices]
+            if bad:
+                raise argparse.ArgumentTypeError(f"{bad}: choose from {', '.join(choices)}")
+        return values
+
+    return parse
+
+
+def _config_arg(text: str) -> dict[str, Any]:
+    path = Path(text)
+    raw = path.read_text() if path.suffix == ".json" and path.exists() else text
+    try:
+        value = json.loads(raw)
+    except json.JSONDecodeError as e:
+        raise argparse.ArgumentTypeError(f"--config: not JSON: {e}") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError("--config must be a JSON object")
+    return value
+
+
+def _add_record_arguments(p: argparse.ArgumentParser, *, top_level: bool) -> None:
+    # At the `dataset` level --out is optional to argparse (so that `dataset import-recording`
+    # parses); `run` insists on it.
+    p.add_argument("--out", type=Path, required=not top_level, default=None, help="output dataset folder")
+    p.add_argument("--trajectory", action="append", type=_list_of(str, TRAJECTORIES), default=None,
+                   help="line, circle or a comma list; repeatable (default both)")
+    p.add_argument("--speed-mm-s", action="append", type=_list_of(float), default=None,
+                   help="sliding speeds, mm/s, comma list; repeatable (default 20,50,100,150)")
+    p.add_argument("--episodes", type=int, default=4,
+                   help="episodes per trajectory at the slowest speed; faster speeds get more (default 4)")
+    p.add_argument("--no-balance", action="store_true", help="record --episodes at every speed (unbalanced frames)")
+    p.add_argument("--seed", type=int, default=0, help="master seed; episode k gets seed*1000003+k (default 0)")
+    p.add_argument("--frames-per-second", type=int, default=50, help="camera rate, Hz (default 50)")
+    p.add_argument("--resolution", type=int, default=64, help="square frame size, px (default 64)")
+    p.add_argument("--config", type=_config_arg, default=None, help="Rust config overrides: a JSON object or a .json file")
+    p.add_argument("--min-force-n", type=float, default=0.5, help="lowest target force, N (default 0.5)")
+    p.add_argument("--max-force-n", type=float, default=6.0, help="highest target force, N (default 6)")
+    p.add_argument("--segment-s", type=float, default=0.6, help="time between target-force knots, s (default 0.6)")
+    p.add_argument("--val-frac", type=float, default=0.15)
+    p.add_argument("--test-frac", type=float, default=0.15)
+    p.add_argument("--episodes-per-shard", type=int, default=1)
+    p.add_argument("--overwrite", action="store_true", help="replace an existing dataset in --out")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
+    """Adds the whole ``dataset`` command to ``subparsers``.
+
+    ``tactile-gym dataset --out DIR ...`` (or ``dataset record --out DIR ...``) records a
+    simulated dataset; ``tactile-gym dataset import-recording ...`` is
+    :func:`tactile_gym.ffpm.dataset.import_recording`. Imports neither torch nor the simulator.
+    """
+    p = subparsers.add_parser(
+        "dataset",
+        help="record a simulated FFPM dataset, or import a real recording (dataset import-recording)",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    _add_record_arguments(p, top_level=True)
+    p.set_defaults(func=run)
+    actions = p.add_subparsers(dest="dataset_action", metavar="{record,import-recording}")
+    rec = actions.add_parser("record", help="record a simulated dataset (the default action)", description=__doc__,
+                             formatter_class=argparse.RawDescriptionHelpFormatter)
+    _add_record_arguments(rec, top_level=False)
+    rec.set_defaults(func=run)
+    _dataset.add_parser(actions)  # import-recording, with func=dataset.run
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """Records the dataset that ``args`` describe and prints frames per speed and split."""
+    if args.out is None:
+        raise SystemExit("tactile-gym dataset: --out is required (or use `dataset import-recording ...`)")
+    trajectories = [t for group in (args.trajectory or [list(TRAJECTORIES)]) for t in group]
+    speeds = [v for group in (args.speed_mm_s or [list(DEFAULT_SPEEDS_MM_S)]) for v in group]
+    path = record_dataset(
+        args.out, trajectories, speeds, episodes=args.episodes, seed=args.seed,
+        resolution=args.resolution, fps=args.frames_per_second, balance=not args.no_balance,
+        config=args.config, min_force_n=args.min_force_n, max_force_n=args.max_force_n,
+        segment_s=args.segment_s, val_frac=args.val_frac, test_frac=args.test_frac,
+        episodes_per_shard=args.episodes_per_shard, command=getattr(args, "command_line", None) or shlex.join(sys.argv),
+        overwrite=args.overwrite, progress=not args.quiet,
+    )
+    print(summary(path))
+    return 0
+
+
+def summary(manifest_path: str | os.PathLike[str]) -> str:
+    """A short table of episodes and frames per (trajectory, speed) and split."""
+    m = json.loads(Path(manifest_path).read_text())
+    rows: dict[tuple[str, str], dict[str, list[int]]] = {}
+    for e in m["episodes"]:
+        key = (str(e["trajectory"]), f"{e['speed_mm_s']:g}")
+        cell = rows.setdefault(key, {s: [0, 0] for s in SPLITS})
+        cell[e["split"]][0] += 1
+        cell[e["split"]][1] += e["n_samples"]
+    lines = [f"wrote {manifest_path}: {len(m['episodes'])} episodes, {m['n_samples']} frames at "
+             f"{m['resolution'][0]}x{m['resolution'][1]}, {m['fps']:g} fps",
+             "trajectory speed_mm_s  train(ep/frames)  val(ep/frames)  test(ep/frames)"]
+    for (traj, v), cell in sorted(rows.items(), key=lambda kv: (kv[0][0], float(kv[0][1]))):
+        lines.append(f"{traj:10s} {v:>10s}  " + "  ".join(f"{cell[s][0]:>5d}/{cell[s][1]:<8d}" for s in SPLITS))
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m tactile_gym.ffpm.record [record|import-recording] ...`` (= ``tactile-gym dataset ...``)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = argparse.ArgumentParser(prog="python -m tactile_gym.ffpm.record")
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_parser(sub)
+    args = parser.parse_args(["dataset", *argv])
+    args.command_line = shlex.join(["python", "-m", "tactile_gym.ffpm.record", *argv])
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,661 @@
+"""``tactile-gym report ffpm``: builds ``docs/results/ffpm.md`` from the trained models and the dataset.
+
+Everything in the report is computed by this command from the test split (episodes, seeds and
+plates never trained on): each model's ONNX file is run through onnxruntime on every T-window of
+the test episodes and scored on each window's last frame (:mod:`tactile_gym.ffpm.evaluate`), and
+latency is measured now, on this machine. The training records (``NAME.json``) supply only the
+provenance: command, seed, dataset hash, epochs, wall time, machine. A model whose record names a
+different dataset (by manifest sha256) than the one given is not scored.
+
+Expected files under ``--models`` (a missing one is listed as not run):
+
+- ``ffpm_t4.onnx``                         the headline FFPM (T = 4, ``--data``)
+- ``baselines/{cnn,cnn_gru,cnn_vit}.onnx``  Table I baselines (``--data``)
+- ``table2/ffpm_t{1,2,4,8,16}.onnx``        Table II (``--table2-data``)
+- ``table3/ffpm_{no_extractor,no_attention,neither}.onnx``  Table III; "both" is table2's T = 4
+
+Definitions
+===========
+
+- MAE, MSE, MAPE, R²: :mod:`tactile_gym.ffpm.metrics` (MAPE over (sample, axis) pairs with
+  \\|F_true\\| ≥ 0.1 N; pooled R²).
+- Latency: median over ``--latency-runs`` onnxruntime runs (1 intra-op thread, batch 1, after
+  warm-up) of one T-frame window through the full model, i.e. one force estimate; for FFPM also
+  the streaming cost per new frame, encoder (one frame pair) + head (T features). FPS = 1000 /
+  latency (ms).
+- Test loss: Eq. 9 on the last frame of each test window in the model's normalised units, i.e.
+  mean over windows of Σ_axes ((F̂ − F) / s)², s the training set's per-axis force std.
+- Trace similarity (Fig. 1c): per test episode, the 1-D SSIM of the predicted vs true trace of
+  the normal force F_z(t) and, separately, of the shear magnitude |F_xy|(t) = √(F_x² + F_y²) (the
+  paper's Fig. 1b: slip speed changes mostly the X–Y forces): SSIM = mean over sliding windows of 25 samples (0.5 s, stride 1, uniform weights)
+  of (2μ_pμ_t + C1)(2σ_pt + C2) / ((μ_p² + μ_t² + C1)(σ_p² + σ_t² + C2)), with C1 = (0.01 L)²,
+  C2 = (0.03 L)² and L the true trace's range in that episode; 1 is a perfect match. Also the
+  Pearson correlation r of the same traces. Per speed: the mean over that speed's test episodes.
+  The single-frame CNN and FFPM are compared on the same frames (FFPM's: each episode's frames
+  from the T-th on).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import os
+import platform
+import shlex
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .dataset import SPLITS, SplitArrays, TactileDataset, load_dataset, manifest_sha256
+from .evaluate import model_window_shape, open_session, predict_last_frames
+from .metrics import force_metrics, per_speed_metrics
+
+__all__ = ["add_parser", "build_report", "run", "ssim_1d"]
+
+#: The paper's targets for FFPM (Table I, Sec. IV-B).
+PAPER_MAPE_PCT = 12.54
+PAPER_R2 = 0.99
+PAPER_MAE_N = 0.08
+MAX_COMMITTED_MB = 20.0
+SSIM_WINDOW = 25
+
+HEADLINE = ("ffpm_t4", "FFPM (T=4)")
+BASELINES = (
+    ("baselines/cnn", "CNN, single frame (MobileNetV3-Small)"),
+    ("baselines/cnn_gru", "CNN-GRU"),
+    ("baselines/cnn_vit", "CNN-ViT"),
+)
+TABLE2_FRAMES = (1, 2, 4, 8, 16)
+TABLE3 = (
+    # (file, extractor, attention); "both" is Table II's T = 4 run.
+    ("table2/ffpm_t4", True, True),
+    ("table3/ffpm_no_attention", True, False),
+    ("table3/ffpm_no_extractor", False, True),
+    ("table3/ffpm_neither", False, False),
+)
+
+
+# ----------------------------------------------------------------------------------------------
+# Measures
+
+
+def streaming_paths(onnx: Path) -> tuple[Path, Path]:
+    """``NAME.encoder.onnx``, ``NAME.head.onnx`` beside ``NAME.onnx`` (as :func:`export.streaming_paths`,
+    which imports torch; this module must not)."""
+    stem = onnx.name[: -len(".onnx")]
+    return onnx.with_name(stem + ".encoder.onnx"), onnx.with_name(stem + ".head.onnx")
+
+
+def ssim_1d(pred: np.ndarray, true: np.ndarray, window: int = SSIM_WINDOW, data_range: float | None = None) -> float:
+    """Mean SSIM of two 1-D traces over sliding ``window``-sample windows (module docstring)."""
+    p = np.asarray(pred, np.float64)
+    t = np.asarray(true, np.float64)
+    if p.shape != t.shape or p.ndim != 1 or p.size == 0:
+        raise ValueError(f"ssim_1d needs two equal 1-D traces; got {p.shape} and {t.shape}")
+    L = float(np.ptp(t)) if data_range is None else float(data_range)
+    L = max(L, 1e-6)
+    c1, c2 = (0.01 * L) ** 2, (0.03 * L) ** 2
+    w = min(window, p.size)
+    k = np.ones(w) / w
+
+    def mean(x: np.ndarray) -> np.ndarray:
+        return np.convolve(x, k, mode="valid")
+
+    mp, mt = mean(p), mean(t)
+    vp = np.maximum(mean(p * p) - mp * mp, 0.0)
+    vt = np.maximum(mean(t * t) - mt * mt, 0.0)
+    cov = mean(p * t) - mp * mt
+    s = ((2 * mp * mt + c1) * (2 * cov + c2)) / ((mp * mp + mt * mt + c1) * (vp + vt + c2))
+    return float(np.mean(s))
+
+
+def _pearson(a: np.ndarray, b: np.ndarray) -> float:
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    if a.size < 2 or np.std(a) == 0 or np.std(b) == 0:
+        return float("nan")
+    return float(np.corrcoef(a, b)[0, 1])
+
+
+def _median_latency_ms(session: Any, feeds: dict[str, np.ndarray], runs: int, warmup: int = 10) -> float:
+    out = [o.name for o in session.get_outputs()]
+    for _ in range(warmup):
+        session.run(out, feeds)
+    times = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        session.run(out, feeds)
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times) * 1000.0)
+
+
+def cpu_description() -> dict[str, Any]:
+    """CPU model (from /proc/cpuinfo), logical cores, and the platform."""
+    model, n = None, 0
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                n += 1
+                model = model or line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    import onnxruntime
+
+    return {
+        "cpu_model": model or platform.processor() or platform.machine(),
+        "logical_cores": n or os.cpu_count(),
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "onnxruntime": onnxruntime.__version__,
+    }
+
+
+# ----------------------------------------------------------------------------------------------
+# One model on one dataset
+
+
+@dataclass
+class Scored:
+    """A trained model, its record, and what this command measured for it."""
+
+    key: str
+    label: str
+    onnx: Path
+    record: dict[str, Any]
+    frames: int = 0
+    metrics: dict[str, Any] = field(default_factory=dict)
+    pred: np.ndarray | None = None  # [N, 3] over the split's samples, NaN where not scored
+    latency_ms: float = float("nan")
+    stream_latency_ms: float | None = None
+    size_mb: float = float("nan")
+    stream_size_mb: float | None = None
+    test_loss: float = float("nan")
+    error: str | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.error is None
+
+
+class _Data:
+    """A dataset and its test split, loaded once."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.ds: TactileDataset = load_dataset(path)
+        self.sha = manifest_sha256(path)
+        self.test: SplitArrays = self.ds.load_split("test")
+        self.ep_of_sample = np.repeat(np.arange(len(self.test.episode_ids)), np.diff(self.test.offsets))
+        self.speed = self.test.speed_mm_s[self.ep_of_sample]
+
+
+def _score(key: str, label: str, models: Path, data: _Data, *, threads: int, runs: int) -> Scored:
+    onnx = models / f"{key}.onnx"
+    json_path = models / f"{key}.json"
+    if not json_path.exists():
+        return Scored(key, label, onnx, {}, error="not run (no record)")
+    record = json.loads(json_path.read_text())
+    s = Scored(key, label, onnx, record, frames=int(record.get("args", {}).get("frames", 0)))
+    if record.get("dataset", {}).get("manifest_sha256") != data.sha:
+        s.error = f"trained on {record.get('dataset', {}).get('path')}, not on {data.path} (manifest sha256 differs)"
+        return s
+    if not onnx.exists():
+        s.error = "ONNX file not kept"
+        return s
+    session = open_session(onnx, threads)
+    t, h, w = model_window_shape(session)
+    s.frames = t
+    pred, last = predict_last_frames(session, data.test, t)
+    true = data.test.force_true[last]
+    s.metrics = force_metrics(pred, true)
+    s.metrics["per_speed"] = per_speed_metrics(pred, true, data.speed[last])
+    full = np.full((len(data.test), 3), np.nan, np.float32)
+    full[last] = pred
+    s.pred = full
+    scale = np.asarray(record.get("normalisation", {}).get("force_scale_n", [1.0, 1.0, 1.0]), np.float64)
+    s.test_loss = float(np.mean(np.sum(((pred - true) / scale) ** 2, axis=1)))
+    s.size_mb = onnx.stat().st_size / 1e6
+    window = data.test.frames[: t][None] if len(data.test) >= t else np.zeros((1, t, 3, h, w), np.uint8)
+    s.latency_ms = _median_latency_ms(session, {"frames": np.ascontiguousarray(window)}, runs)
+    enc_path, head_path = streaming_paths(onnx)
+    if enc_path.exists() and head_path.exists():
+        enc, head = open_session(enc_path, threads), open_session(head_path, threads)
+        pair = np.ascontiguousarray(data.test.frames[[1, 0]][None]) if len(data.test) > 1 else np.zeros((1, 2, 3, h, w), np.uint8)
+        feat_dim = int(head.get_inputs()[0].shape[2])
+        feats = np.zeros((1, t, feat_dim), np.float32)
+        s.stream_latency_ms = _median_latency_ms(enc, {"frame_pair": pair}, runs) + _median_latency_ms(head, {"features": feats}, runs)
+        s.stream_size_mb = (enc_path.stat().st_size + head_path.stat().st_size) / 1e6
+    return s
+
+
+# ----------------------------------------------------------------------------------------------
+# Fig. 1c: per-speed comparison on common frames
+
+
+def _nanmean(x: Sequence[float]) -> float:
+    a = np.asarray(x, np.float64)
+    a = a[np.isfinite(a)]
+    return float(a.mean()) if a.size else float("nan")
+
+
+def _per_speed_compare(data: _Data, a: Scored, b: Scored) -> dict[str, dict[str, Any]]:
+    """Per speed (and ``"all"``), for models a and b on the frames both scored: metrics and trace similarity."""
+    assert a.pred is not None and b.pred is not None
+    both = ~np.isnan(a.pred[:, 0]) & ~np.isnan(b.pred[:, 0])
+    out: dict[str, dict[str, Any]] = {}
+    true = data.test.force_true
+    for v in [*sorted(set(data.test.speed_mm_s.tolist())), None]:
+        sel = both & (data.speed == v) if v is not None else both
+        ep_sel = np.flatnonzero(data.test.speed_mm_s == v) if v is not None else np.arange(len(data.test.episode_ids))
+        row: dict[str, Any] = {"n_frames": int(sel.sum())}
+        for tag, m in (("a", a), ("b", b)):
+            assert m.pred is not None
+            fm = force_metrics(m.pred[sel], true[sel])
+            sim: dict[str, list[float]] = {"ssim_fz": [], "ssim_fxy": [], "pearson_fz": [], "pearson_fxy": []}
+            for k in ep_sel:
+                lo, hi = int(data.test.offsets[k]), int(data.test.offsets[k + 1])
+                idx = np.arange(lo, hi)[both[lo:hi]]
+                if idx.size < 2:
+                    continue
+                p, t = m.pred[idx].astype(np.float64), true[idx].astype(np.float64)
+                pxy, txy = np.hypot(p[:, 0], p[:, 1]), np.hypot(t[:, 0], t[:, 1])
+                sim["ssim_fz"].append(ssim_1d(p[:, 2], t[:, 2]))
+                sim["ssim_fxy"].append(ssim_1d(pxy, txy))
+                sim["pearson_fz"].append(_pearson(p[:, 2], t[:, 2]))
+                sim["pearson_fxy"].append(_pearson(pxy, txy))
+            row[tag] = {"mae_n": fm["mae_n"], "r2": fm["r2"], "mape_pct": fm["mape_pct"], "episodes": len(sim["ssim_fz"]),
+                        **{k: _nanmean(x) for k, x in sim.items()}}
+        out["all" if v is None else f"{v:g}"] = row
+    return out
+
+
+def _plot_traces(data: _Data, models: Sequence[Scored], speed: float, path: Path) -> str | None:
+    """Predicted vs true force over one test episode at ``speed`` (a line episode if any)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ks = [k for k in np.flatnonzero(data.test.speed_mm_s == speed)]
+    if not ks:
+        return None
+    lines = [k for k in ks if data.test.trajectory[k] == "line"]
+    k = int((lines or ks)[0])
+    lo, hi = int(data.test.offsets[k]), int(data.test.offsets[k + 1])
+    t = data.test.time_s[lo:hi]
+    eid = int(data.test.episode_ids[k])
+    meta = next(e for e in data.ds.manifest["episodes"] if int(e["episode_id"]) == eid)
+    runs = (meta.get("extra") or {}).get("in_nut_region_runs", [])
+    fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    styles = {0: ("tab:blue", "-"), 1: ("tab:red", "--")}
+    for j, (ax, name) in enumerate(zip(axes, ("F_x", "F_y", "F_z"))):
+        for a, b in runs:
+            ax.axvspan(t[a], t[min(b, len(t)) - 1], color="0.9", lw=0)
+        ax.plot(t, data.test.force_true[lo:hi, j], color="k", lw=1.6, label="true")
+        for i, m in enumerate(models):
+            assert m.pred is not None
+            c, ls = styles.get(i, (None, ":"))
+            ax.plot(t, m.pred[lo:hi, j], color=c, ls=ls, lw=1.1, label=m.label)
+        ax.set_ylabel(f"${name}$ (N)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("time (s)")
+    fig.suptitle(f"test episode {eid} ({data.test.trajectory[k]}, {speed:g} mm/s, seed {meta['seed']}); grey: nut region", fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return f"episode {eid} ({data.test.trajectory[k]}, seed {meta['seed']})"
+
+
+def _plot_per_speed(cmp: dict[str, dict[str, Any]], a: Scored, b: Scored, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    speeds = [v for v in cmp if v != "all"]
+    x = np.arange(len(speeds))
+    fig, axes = plt.subplots(1, 4, figsize=(14, 3.4))
+    for ax, key, title in zip(axes, ("mae_n", "r2", "ssim_fz", "ssim_fxy"),
+                              ("MAE (N)", "R²", "trace SSIM of $F_z$", "trace SSIM of $|F_{xy}|$")):
+        ax.bar(x - 0.2, [cmp[s]["a"][key] for s in speeds], 0.4, label=a.label, color="tab:blue")
+        ax.bar(x + 0.2, [cmp[s]["b"][key] for s in speeds], 0.4, label=b.label, color="tab:red")
+        ax.set_xticks(x, speeds)
+        ax.set_xlabel("sliding speed (mm/s)")
+        ax.set_title(title, fontsize=10)
+        ax.grid(alpha=0.3, axis="y")
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+# ----------------------------------------------------------------------------------------------
+# Markdown
+
+
+def _f(x: Any, digits: int = 4) -> str:
+    if x is None:
+        return "—"
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        return str(x)
+    return "—" if not np.isfinite(v) else f"{v:.{digits}f}"
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
+    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    out += ["| " + " | ".join(r) + " |" for r in rows]
+    return out
+
+
+def _budget(s: Scored) -> str:
+    r = s.record
+    a = r.get("args", {})
+    cap = a.get("max_minutes")
+    return (f"{r.get('epochs_run')}/{r.get('epochs_requested')} epochs"
+            + (f", cap {cap:g} min" if cap else "")
+            + (" (stopped by the cap)" if r.get("stopped_by_time_limit") else "")
+            + f", train {r.get('train_time_s', float('nan')) / 60:.1f} min, wall {r.get('wall_time_s', float('nan')) / 60:.1f} min")
+
+
+def _budgets(runs: Sequence[Scored]) -> str:
+    """The distinct (epochs, cap) budgets of some runs, in words."""
+    seen = []
+    for s in runs:
+        if s.record:
+            cap = s.record.get("args", {}).get("max_minutes")
+            b = f"{s.record.get('epochs_requested')} epoch(s)" + (f" capped at {cap:g} min" if cap else "")
+            if b not in seen:
+                seen.append(b)
+    capped = [s.key for s in runs if s.record.get("stopped_by_time_limit")]
+    return (" / ".join(seen) or "no runs") + (f"; stopped by the cap: {', '.join(capped)}" if capped else "")
+
+
+def _dataset_section(d: _Data, name: str) -> list[str]:
+    m = d.ds.manifest
+    rows: dict[str, dict[str, list[int]]] = {}
+    for e in m["episodes"]:
+        cell = rows.setdefault(f"{e['speed_mm_s']:g}", {s: [0, 0] for s in SPLITS})
+        cell[e["split"]][0] += 1
+        cell[e["split"]][1] += e["n_samples"]
+    lines = [f"**{name}** `{d.path}` — {len(m['episodes'])} episodes, {m['n_samples']} frames at "
+             f"{m['resolution'][0]}×{m['resolution'][1]} px, {m['fps']:g} fps, master seed {m['seed']}, "
+             f"manifest sha256 `{d.sha[:16]}…`; made by `{m['command']}`.", ""]
+    lines += _table(["speed (mm/s)", *[f"{s} episodes / frames" for s in SPLITS]],
+                    [[v, *[f"{c[s][0]} / {c[s][1]}" for s in SPLITS]] for v, c in sorted(rows.items(), key=lambda kv: float(kv[0]))])
+    return lines
+
+
+def build_report(
+    models_dir: str | os.PathLike[str] = "models",
+    data_dir: str | os.PathLike[str] = "data/ffpm_sim64",
+    table2_data: str | os.PathLike[str] | None = "data/ffpm_sim32",
+    out_md: str | os.PathLike[str] = "docs/results/ffpm.md",
+    *,
+    threads: int = 1,
+    latency_runs: int = 200,
+    command: str | None = None,
+    progress: bool = True,
+) -> Path:
+    """Scores every expected model and writes the Markdown report (and its plots); returns its path."""
+    models = Path(models_dir)
+    out_md = Path(out_md)
+    plots = out_md.with_suffix("")  # docs/results/ffpm/
+    plots.mkdir(parents=True, exist_ok=True)
+    t_start = time.perf_counter()
+
+    def say(msg: str) -> None:
+        if progress:
+            print(msg, file=sys.stderr)
+
+    main = _Data(Path(data_dir))
+    small = _Data(Path(table2_data)) if table2_data is not None and Path(table2_data, "manifest.json").exists() else None
+    def score(key: str, label: str, data: _Data) -> Scored:
+        return _score(key, label, models, data, threads=threads, runs=latency_runs)
+
+    say("scoring Table I models")
+    head = score(*HEADLINE, main)
+    table1 = [head] + [score(k, label, main) for k, label in BASELINES]
+    table2: list[Scored] = []
+    table3: list[tuple[Scored, bool, bool]] = []
+    if small is not None:
+        say("scoring Table II / III models")
+        table2 = [score(f"table2/ffpm_t{t}", f"FFPM T={t}", small) for t in TABLE2_FRAMES]
+        by_key = {s.key: s for s in table2}
+        table3 = [(by_key.get(k) or score(k, k, small), e, a) for k, e, a in TABLE3]
+    cnn = table1[1]
+    small_res = f"{small.ds.resolution[0]}×{small.ds.resolution[1]}" if small is not None else ""
+
+    L: list[str] = []
+    cpu = cpu_description()
+    now = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    L += ["# FFPM results on the simulator", "",
+          f"Generated {now} by `{command or 'build_report()'}` — do not edit by hand; rerun the command "
+          "(every training command is in `scripts/ffpm_runs.sh`).", "",
+          "## Provenance", "",
+          f"- Report machine (latency measured here, now): {cpu['cpu_model']}, {cpu['logical_cores']} logical cores, "
+          f"{cpu['platform']}, Python {cpu['python']}, onnxruntime {cpu['onnxruntime']}; latency with 1 onnxruntime "
+          f"thread, batch 1, median of {latency_runs} runs. The machine is shared with other jobs, so latency is indicative.",
+          "- Training: CPU only (no GPU), torch on 1 thread, one training at a time, each with a wall-clock cap "
+          "(`--max-minutes`); the cosine learning-rate schedule follows whichever of steps or wall time is further "
+          "along, so a capped run still ends at the low rate. Far below the paper's 200 epochs: every number here "
+          "is from a short, CPU-budgeted run.",
+          "- Every number below is computed by this command from the **test split** (episodes with their own seeds "
+          "and plates, never trained on or used for model selection), by running the exported ONNX files; "
+          "each T-window's last frame is scored (the causal estimate a controller would get).", ""]
+    L += _dataset_section(main, "Table I / Fig. 1c dataset")
+    if small is not None:
+        L += ["", *_dataset_section(small, "Table II / III dataset (reduced budget)")]
+    L += ["", "Training runs (command, seed, budget, training machine):", ""]
+    runs = [*table1, *table2, *[s for s, _, _ in table3 if s.key.startswith("table3/")]]
+    rows = []
+    for s in runs:
+        if not s.record:
+            rows.append([f"`{s.key}`", "not run", "—", "—", "—"])
+            continue
+        mach = s.record.get("machine", {})
+        rows.append([f"`{s.key}`", f"`{s.record.get('command')}`", str(s.record.get("args", {}).get("seed")), _budget(s),
+                     f"{mach.get('processor')}, {mach.get('cpu_count')} cores, torch {mach.get('torch')} ({mach.get('device')})"])
+    L += _table(["model", "command", "seed", "budget", "machine"], rows)
+
+    # Table I
+    L += ["", "## Table I — force estimation on the simulated test split", ""]
+    rows = []
+    for s in table1:
+        if not s.ok:
+            rows.append([s.label, "—", "—", "—", "—", "—", "—", "—", "—", "—", f"{s.error}"])
+            continue
+        m = s.metrics
+        size = f"{s.size_mb:.2f}" + (f" (+{s.stream_size_mb:.2f} enc+head)" if s.stream_size_mb else "")
+        lat = f"{s.latency_ms:.2f}" + (f" ({s.stream_latency_ms:.2f} streaming)" if s.stream_latency_ms else "")
+        rows.append([s.label, str(s.frames), str(s.record.get("epochs_run")), size, lat, _f(m["mae_n"]), _f(m["mse_n2"]),
+                     _f(m["mape_pct"], 2), _f(m["mape_magnitude_pct"], 2), _f(m["r2"]), str(m["n_samples"])])
+    L += _table(["model", "T", "epochs", "ONNX MB", "latency ms/sample", "MAE N", "MSE N²", "MAPE %", "|F| MAPE %", "R²", "scored frames"], rows)
+    L += ["", "Latency: one estimate (batch 1, a full T-frame window); in parentheses FFPM's streaming cost per new "
+          "frame (encoder on one frame pair + head on T features), what a live loop pays. MAPE % is over (frame, axis) "
+          "pairs with |F| ≥ 0.1 N, so near-zero shear components weigh heavily; |F| MAPE % is the force magnitude's."]
+    for s in table1:
+        if s.ok and s.record.get("test_metrics", {}).get("mae_n") is not None:
+            j = s.record["test_metrics"]["mae_n"]
+            if abs(j - s.metrics["mae_n"]) > 1e-4:
+                L += [f"", f"⚠ `{s.key}`: the training record's test MAE {j:.4f} N differs from this command's {s.metrics['mae_n']:.4f} N."]
+        if s.ok and s.size_mb > MAX_COMMITTED_MB:
+            L += ["", f"⚠ `{s.key}.onnx` is {s.size_mb:.1f} MB (> {MAX_COMMITTED_MB:g} MB): do not commit it."]
+
+    # Paper targets
+    L += ["", "### Against the paper's targets (FFPM, T = 4)", ""]
+    if head.ok:
+        m = head.metrics
+        targets = [("MAPE %", f"< {PAPER_MAPE_PCT}", m["mape_pct"], m["mape_pct"] < PAPER_MAPE_PCT, 2),
+                   ("R²", f"≥ {PAPER_R2}", m["r2"], m["r2"] >= PAPER_R2, 4),
+                   ("MAE N", f"≤ {PAPER_MAE_N}", m["mae_n"], m["mae_n"] <= PAPER_MAE_N, 4)]
+        L += _table(["metric", "paper", "here", "met?"], [[n, t, _f(v, d), "yes" if ok else "**no**"] for n, t, v, ok, d in targets])
+        if cnn.ok:
+            al = _per_speed_compare(main, cnn, head)["all"]
+            L += ["", f"- FFPM vs the single-frame CNN on the same test frames: MAE {_f(al['b']['mae_n'])} vs "
+                  f"{_f(al['a']['mae_n'])} N, R² {_f(al['b']['r2'])} vs {_f(al['a']['r2'])} — FFPM is "
+                  + ("**better**" if al["b"]["mae_n"] < al["a"]["mae_n"] else "**not better**") + " (per speed below)."]
+    else:
+        L += [f"FFPM: {head.error}"]
+
+    # Fig. 1c
+    L += ["", "## Fig. 1c — single-frame CNN vs FFPM per sliding speed", ""]
+    if head.ok and cnn.ok:
+        cmp = _per_speed_compare(main, cnn, head)
+        _plot_per_speed(cmp, cnn, head, plots / "per_speed.png")
+        rows, rows_sim = [], []
+        for v, r in cmp.items():
+            a, b = r["a"], r["b"]
+            rows.append([v, str(r["n_frames"]), str(a["episodes"]), _f(a["mae_n"]), _f(b["mae_n"]), _f(a["mae_n"] - b["mae_n"]),
+                         _f(a["r2"]), _f(b["r2"]), _f(a["mape_pct"], 2), _f(b["mape_pct"], 2)])
+            rows_sim.append([v, *[_f(x[k], 3) for k in ("ssim_fz", "ssim_fxy", "pearson_fz", "pearson_fxy") for x in (a, b)]])
+        L += _table(["speed mm/s", "frames", "episodes", "MAE CNN", "MAE FFPM", "gap (CNN − FFPM)", "R² CNN", "R² FFPM",
+                     "MAPE % CNN", "MAPE % FFPM"], rows)
+        L += ["", "Trace similarity per speed (mean over the speed's test episodes):", ""]
+        L += _table(["speed mm/s", "SSIM F_z CNN", "SSIM F_z FFPM", "SSIM abs(F_xy) CNN", "SSIM abs(F_xy) FFPM",
+                     "r F_z CNN", "r F_z FFPM", "r abs(F_xy) CNN", "r abs(F_xy) FFPM"], rows_sim)
+        L += ["", "Both models on the same test frames (each episode's frames from the 4th on). SSIM: the 1-D "
+              "structural similarity of the predicted vs true trace over 0.5 s windows, with constants scaled to the "
+              "true trace's range in the episode; r: Pearson correlation; F_z the normal force, abs(F_xy) the shear "
+              "magnitude (definitions: module docstring of `tactile_gym.ffpm.report`). The paper's Fig. 1c reports "
+              "> 95 % similarity at low speed falling to about 60 % at high speed for its CNN.",
+              "", "![per-speed comparison](ffpm/per_speed.png)", ""]
+        gaps = {v: r["a"]["mae_n"] - r["b"]["mae_n"] for v, r in cmp.items() if v != "all"}
+        widest = max(gaps, key=lambda v: gaps[v])
+        al = cmp["all"]
+        ratio = al["a"]["mae_n"] / al["b"]["mae_n"] if al["b"]["mae_n"] > 0 else float("nan")
+        better_all = all(g > 0 for g in gaps.values())
+        L += [f"- On these common frames the CNN's MAE is {ratio:.2f}× FFPM's. FFPM is better at "
+              + ("every speed" if better_all else f"{sum(g > 0 for g in gaps.values())} of {len(gaps)} speeds")
+              + f"; the gap is widest at {widest} mm/s ({_f(gaps[widest])} N)"
+              + (" — as in the paper (widest at 150 mm/s)." if widest == "150" else f" — the paper has it widest at 150 mm/s; here it is not.")]
+        if ratio < 1.1:
+            how = (f"the CNN's MAE is within {100 * (ratio - 1):.0f} % of FFPM's" if ratio >= 1.0
+                   else f"the CNN's MAE is {100 * (1 - ratio):.0f} % *lower* than FFPM's")
+            L += ["- **Finding about the simulator:** a single frame is about as informative as a 4-frame stack here "
+                  f"({how}): the rendered tactile image at one instant determines the force about as well as its "
+                  "recent history, so the simulator does not reproduce the paper's motivation (a static, single-frame "
+                  "estimate degrading with slip speed) to the same degree."]
+        else:
+            L += [f"- The frame stack helps: the single-frame CNN's error is {100 * (ratio - 1):.0f} % larger than FFPM's on this simulator."]
+        for v in ("20", "150"):
+            desc = _plot_traces(main, [cnn, head], float(v), plots / f"trace_{v}mm_s.png")
+            if desc:
+                L += ["", f"Test {desc} at {v} mm/s, predicted vs true force:", "", f"![{v} mm/s trace](ffpm/trace_{v}mm_s.png)"]
+    else:
+        L += ["Not available: " + "; ".join(f"{s.key}: {s.error}" for s in (cnn, head) if not s.ok)]
+
+    # Table II
+    L += ["", "## Table II — frames per window (reduced budget)", ""]
+    if small is None:
+        L += [f"Not run: no dataset at {table2_data}."]
+    else:
+        rows = []
+        for s in table2:
+            if not s.ok:
+                rows.append([str(s.key.rsplit("_t", 1)[-1]), "—", "—", "—", "—", "—", "—", "—", s.error or ""])
+                continue
+            fps = 1000.0 / s.latency_ms
+            sfps = f"{1000.0 / s.stream_latency_ms:.0f}" if s.stream_latency_ms else "—"
+            rows.append([str(s.frames), _f(s.metrics["mae_n"]), _f(s.metrics["mape_pct"], 2), _f(s.metrics["r2"]), f"{s.latency_ms:.2f}",
+                         f"{fps:.0f}", sfps, _f(s.test_loss), _budget(s)])
+        L += _table(["T", "MAE N", "MAPE %", "R²", "latency ms", "FPS (window)", "FPS (streaming)", "test loss", "budget"], rows)
+        L += ["", f"{small_res} frames, {_budgets(table2)} (the paper trains 200 epochs at full resolution): these "
+              "rows rank the settings under a small equal budget, they do not reproduce Table II's numbers. Test loss: Eq. 9 "
+              "on the last frame of each window, in normalised units (module docstring)."]
+
+    # Table III
+    L += ["", "## Table III — flow extractor × temporal attention (MAPE %, reduced budget)", ""]
+    if not table3:
+        L += ["Not run."]
+    else:
+        cell = {(e, a): s for s, e, a in table3}
+
+        def c(e: bool, a: bool) -> str:
+            s = cell[(e, a)]
+            return f"{_f(s.metrics['mape_pct'], 2)} (MAE {_f(s.metrics['mae_n'])})" if s.ok else f"— ({s.error})"
+
+        L += _table(["", "attention", "no attention"], [["extractor", c(True, True), c(True, False)],
+                                                          ["no extractor", c(False, True), c(False, False)]])
+        L += ["", f"T = 4, {small_res}, {_budgets([x for x, _, _ in table3])}; \"extractor\" is Eq. 1's frame differences feeding the flow "
+              "encoder (off: the raw frame), \"attention\" Eq. 5–6 (off: identity)."]
+
+    # Not run
+    missing = [s for s in [*table1, *table2, *[x for x, _, _ in table3]] if not s.ok]
+    L += ["", "## Not run or not scored", ""]
+    L += [f"- `{s.key}`: {s.error}" for s in missing] or ["- Everything listed above was run and scored."]
+    L += ["- Nothing at the paper's budget (200 epochs, GPU)"
+          + (f"; Tables II–III only at {small_res} and {_budgets([*table2, *[x for x, _, _ in table3]])}." if small else "."),
+          "- No real-sensor data: every number is on the simulator."]
+
+    L += ["", "## EWRC", "", "**Not yet measured.** This section will hold the results of the EWRC mechanism "
+          "(paper Sec. III, Eq. 13–16: correcting FFPM's T-frame lag from its past estimation errors), to be filled "
+          "by the Rust EWRC work; nothing here is a measurement yet.", ""]
+    L += [f"_Report built in {time.perf_counter() - t_start:.0f} s._", ""]
+    out_md.parent.mkdir(parents=True, exist_ok=True)
+    out_md.write_text("\n".join(L))
+    return out_md
+
+
+# ----------------------------------------------------------------------------------------------
+# CLI: `tactile-gym report ffpm ...`
+
+
+def _add_ffpm_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--models", type=Path, default=Path("models"), help="models folder (default models)")
+    p.add_argument("--data", type=Path, default=Path("data/ffpm_sim64"), help="Table I / Fig. 1c dataset")
+    p.add_argument("--table2-data", type=Path, default=Path("data/ffpm_sim32"), help="Table II / III dataset")
+    p.add_argument("--out", type=Path, default=Path("docs/results/ffpm.md"), help="report file; plots go beside it in NAME/")
+    p.add_argument("--threads", type=int, default=1, help="onnxruntime intra-op threads (default 1)")
+    p.add_argument("--latency-runs", type=int, default=200, help="runs per latency median (default 200)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=run)
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
+    """Adds ``report`` (with its one report, ``ffpm``) to ``subparsers``; imports no torch."""
+    p = subparsers.add_parser("report", help="build a results report (ffpm)", description="Results reports.")
+    reports = p.add_subparsers(dest="report", required=True, metavar="{ffpm}")
+    add_ffpm_parser(reports)
+    return p
+
+
+def add_ffpm_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
+    """Adds ``ffpm`` to a ``report`` group's sub-parsers (for a CLI that owns the group)."""
+    p = subparsers.add_parser("ffpm", help="FFPM results: Tables I–III and Fig. 1c on the simulator",
+                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    _add_ffpm_arguments(p)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    path = build_report(
+        args.models, args.data, args.table2_data, args.out, threads=args.threads, latency_runs=args.latency_runs,
+        command=getattr(args, "command_line", None) or shlex.join(sys.argv), progress=not args.quiet,
+    )
+    print(f"wrote {path}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m tactile_gym.ffpm.report ffpm ...`` (= ``tactile-gym report ffpm ...``)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = argparse.ArgumentParser(prog="python -m tactile_gym.ffpm.report")
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_parser(sub)
+    args = parser.parse_args(["report", *argv])
+    args.command_line = shlex.join(["python", "-m", "tactile_gym.ffpm.report", *argv])
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,586 @@
+"""One scoring path for every controller, and the ``tactile-gym compare`` pipeline.
+
+A controller is a built-in law (``pid-va``, ``admittance``, ``force-pi``: Rust, acting on the
+observed force) or a learned policy (a shipped name or an ``.onnx`` path, run by onnxruntime in
+the env loop). Each episode gives a trace with the same keys (``tactile_gym.controllers.
+TRACE_KEYS``) and every trace is scored by :func:`score_trace` on the TRUE normal force, with
+``tactile_gym.metrics`` plus how far along the track the episode got.
+
+Episodes ``k = 0..N-1`` of every controller use the env seed ``seed + k`` on the same track, so
+each controller meets the same plate, F/T noise and camera noise.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import platform
+import subprocess
+import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tactile_gym._core import CONTROLLER_NAMES
+from tactile_gym.controllers import TRACE_KEYS, run_controller
+from tactile_gym.errors import ConfigError, TactileGymError
+from tactile_gym.metrics import metrics_from_trace
+
+__all__ = [
+    "DEFAULT_CONTROLLERS",
+    "DEFAULT_OBS",
+    "DEFAULT_SPEEDS",
+    "SCORE_KEYS",
+    "CompareResult",
+    "aggregate",
+    "obs_mode_available",
+    "run_compare",
+    "run_episode",
+    "score_trace",
+    "write_outputs",
+]
+
+DEFAULT_SPEEDS: tuple[float, ...] = (2.0, 5.0, 10.0, 15.0)
+#: Best first: the Fig. 8-style plot uses the first of these that ran.
+DEFAULT_OBS: tuple[str, ...] = ("ffpm_ewrc", "ft", "oracle")
+DEFAULT_BUILTINS: tuple[str, ...] = ("pid-va", "admittance", "force-pi")
+#: "the built-ins and every shipped policy" (resolved when the comparison runs).
+DEFAULT_CONTROLLERS = "all"
+PLOT_OBS_PREFERENCE: tuple[str, ...] = ("ffpm_ewrc", "ffpm", "ft", "oracle", "image")
+
+#: What ``score_trace`` returns (``tactile_gym.metrics.METRIC_KEYS`` plus the episode's end).
+SCORE_KEYS: tuple[str, ...] = (
+    "rmse_track_n", "rmse_n", "mae_n", "rmse_nut_n", "mae_nut_n", "rmse_off_nut_n", "mae_off_nut_n",
+    "nut_max_overshoot_n", "nut_deepest_drop_n", "contact_loss_s", "within_band_share",
+    "max_abs_err_n", "track_done", "terminated", "duration_s", "samples",
+)
+
+
+def _env_id(env_id: str) -> str:
+    return env_id if "/" in env_id else f"tactile_gym/{env_id}"
+
+
+# -- scoring -----------------------------------------------------------------------------------
+
+
+def score_trace(trace: Mapping[str, Any], desired_n: float | None = None) -> dict[str, Any]:
+    """Metrics of one episode on its TRUE normal force (see ``tactile_gym.metrics``), plus
+    ``track_done`` (share of the track covered when it ended) and ``terminated`` (ended early by
+    the safety force or a contact loss; its metrics cover the part it ran)."""
+    fd = float(trace["desired_force_n"] if desired_n is None else desired_n)
+    m = metrics_from_trace(trace, fd)
+    out = {k: m[k] for k in SCORE_KEYS if k in m}
+    progress = np.asarray(trace.get("progress", [1.0]), dtype=np.float64)
+    out["track_done"] = float(progress[-1]) if progress.size else 0.0
+    out["terminated"] = bool(trace.get("terminated", False))
+    out["rmse_track_n"] = rmse_track(out["rmse_n"], int(m["samples"]), out["track_done"], fd)
+    return out
+
+
+def rmse_track(rmse_n: float, samples: int, track_done: float, desired_n: float) -> float:
+    """RMSE over the whole track when an episode ended early: the steps it did not run (from its
+    length and the share of the track done) count as lost contact, ``e = -F_d``."""
+    if track_done >= 1.0 - 1e-9 or samples == 0:
+        return float(rmse_n)
+    missing = samples * (1.0 - track_done) / max(track_done, 1e-3)
+    return float(math.sqrt((rmse_n**2 * samples + missing * desired_n**2) / (samples + missing)))
+
+
+# -- running episodes --------------------------------------------------------------------------
+
+
+def obs_mode_available(env_id: str, obs_mode: str) -> str | None:
+    """``None`` if the env can be built and reset with ``obs_mode``, else why not (the env's error)."""
+    import gymnasium as gym
+
+    import tactile_gym  # noqa: F401  (registers the ids)
+
+    try:
+        env = gym.make(_env_id(env_id), obs_mode=obs_mode)
+        env.reset(seed=0)
+        env.close()
+    except TactileGymError as exc:  # ConfigError (unknown mode), ModelError (no FFPM model), ...
+        return f"{type(exc).__name__}: {exc}"
+    return None
+
+
+def _state(obs: Any) -> np.ndarray:
+    return np.asarray(obs["state"] if isinstance(obs, dict) else obs)
+
+
+def _policy_episode(policy: Any, env_id: str, seed: int, obs_mode: str, max_steps: int | None,
+                    env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    import gymnasium as gym
+
+    import tactile_gym  # noqa: F401
+
+    kwargs = policy.env_kwargs(**env_kwargs) if hasattr(policy, "env_kwargs") else {**env_kwargs, "action_mode": policy.action_mode}
+    env = gym.make(_env_id(env_id), obs_mode=obs_mode, **kwargs)
+    base = env.unwrapped
+    obs, info = env.reset(seed=seed)
+    cfg = base.episode_config  # type: ignore[attr-defined]
+    speed = float(cfg["trajectory"]["speed_mm_s"])
+    policy.reset(speed_mm_s=speed)
+    rows: dict[str, list[Any]] = {k: [] for k in TRACE_KEYS}
+
+    def record(info: Mapping[str, Any], reward: float) -> None:
+        rows["time_s"].append(info["time_s"])
+        rows["force_true"].append(info["force_true"])
+        rows["force_measured"].append(np.asarray(info["wrench_measured"])[:3])
+        rows["force_estimate"].append(info["force_estimate"])
+        rows["position_m"].append(info["position_m"])
+        rows["in_nut_region"].append(info["in_nut_region"])
+        rows["progress"].append(info["progress"])
+        rows["command_m_s"].append(info["command_m_s"])
+        rows["reward"].append(reward)
+
+    record(info, 0.0)
+    steps, terminated, truncated = 0, False, False
+    limit = max_steps if max_steps is not None else np.iinfo(np.int64).max
+    while steps < limit and not (terminated or truncated):
+        action = policy(_state(obs))
+        obs, reward, terminated, truncated, info = env.step(action)
+        record(info, float(reward))
+        steps += 1
+    trace: dict[str, Any] = {k: np.array(v, dtype=bool if k == "in_nut_region" else np.float64) for k, v in rows.items()}
+    trace["nut_regions"] = np.array(base.nut_regions(), dtype=np.float64).reshape(-1, 2)  # type: ignore[attr-defined]
+    trace.update(terminated=bool(terminated), truncated=bool(truncated), steps=steps,
+                 desired_force_n=float(cfg["task"]["desired_force_n"]),
+                 control_dt=1.0 / float(cfg["rates"]["control_hz"]), speed_mm_s=speed, engine="onnx")
+    env.close()
+    return trace
+
+
+def run_episode(controller: str | Any, *, env_id: str = "tactile_gym/NutTrack-v0", speed_pct: float | None = 2.0,
+                obs_mode: str = "oracle", seed: int = 0, max_steps: int | None = None,
+                **env_kwargs: Any) -> dict[str, Any]:
+    """One episode of a built-in law (by name) or a policy (a ``PolicyController``, a shipped
+    name or an ``.onnx`` path); the trace has ``TRACE_KEYS`` and the episode's settings.
+
+    ``env_kwargs`` are the env's arguments (``speed_mm_s`` instead of ``speed_pct=None``,
+    ``desired_force_n``, ``domain_randomization``, ``config``, ...); a policy's env gets the
+    policy's action mode."""
+    kw = dict(env_kwargs)
+    if speed_pct is not None:
+        kw["speed_pct"] = speed_pct
+    if isinstance(controller, str) and controller in CONTROLLER_NAMES:
+        return run_controller(env_id, controller, seed=seed, obs_mode=obs_mode, max_steps=max_steps, **kw)
+    if isinstance(controller, (str, os.PathLike)):
+        from tactile_gym.rl.policies import load_controller
+
+        controller = load_controller(os.fspath(controller))
+    kw.pop("action_mode", None)
+    return _policy_episode(controller, env_id, seed, obs_mode, max_steps, kw)
+
+
+# -- aggregation -------------------------------------------------------------------------------
+
+
+def _mean_std(values: Iterable[Any]) -> tuple[float, float]:
+    v = np.array([np.nan if x is None else float(x) for x in values], dtype=np.float64)
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return math.nan, math.nan
+    return float(v.mean()), float(v.std())
+
+
+def aggregate(scores: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Mean and (population) std over episodes of each score; ``None`` entries (no nut samples)
+    are left out; ``terminated`` becomes a count."""
+    out: dict[str, Any] = {"episodes": len(scores), "terminated": int(sum(bool(s["terminated"]) for s in scores))}
+    for k in SCORE_KEYS:
+        if k in ("terminated", "samples"):
+            continue
+        out[f"{k}_mean"], out[f"{k}_std"] = _mean_std(s.get(k) for s in scores)
+    return out
+
+
+# -- the comparison ----------------------------------------------------------------------------
+
+
+@dataclass
+class CompareResult:
+    """Everything ``write_outputs`` needs."""
+
+    env_id: str
+    controllers: list[str]
+    speeds: list[float]
+    obs_modes: list[str]
+    episodes: int
+    seed: int
+    #: (controller, obs, speed) -> aggregate row
+    rows: dict[tuple[str, str, float], dict[str, Any]] = field(default_factory=dict)
+    #: per-episode scores, with controller / obs / speed_pct / seed
+    episode_scores: list[dict[str, Any]] = field(default_factory=list)
+    #: (controller, obs, speed) -> the first episode's trace (for the plots)
+    traces: dict[tuple[str, str, float], dict[str, Any]] = field(default_factory=dict)
+    #: obs modes that could not run, with the reason
+    skipped_obs: dict[str, str] = field(default_factory=dict)
+    #: controller -> description (kind, action mode, what it was trained on)
+    described: dict[str, str] = field(default_factory=dict)
+    wall_s: float = 0.0
+    command: str = ""
+
+
+def resolve_controllers(spec: str | Sequence[str]) -> list[str]:
+    """``"all"`` (the built-ins and every shipped policy) or a list / comma list of names."""
+    from tactile_gym.rl.policies import list_policies
+
+    names = [s.strip() for s in (spec.split(",") if isinstance(spec, str) else spec) if s.strip()]
+    out: list[str] = []
+    for n in names:
+        if n == "all":
+            out += [*DEFAULT_BUILTINS, *list_policies()]
+        elif n == "policies":
+            out += list(list_policies())
+        else:
+            out.append(n)
+    return list(dict.fromkeys(out))
+
+
+def _describe(name: str, policy: Any | None) -> str:
+    if policy is None:
+        return {"pid-va": "PID variable admittance (Eq. 25-26), Rust",
+                "admittance": "fixed-gain admittance v = dF/B, Rust",
+                "force-pi": "force PI loop, Rust"}.get(name, "built-in law")
+    meta = policy.meta
+    steps = meta.get("train", {}).get("timesteps")
+    steps_s = f", {int(steps):,} steps" if steps else ""
+    return (f"{policy.algo.upper()} policy (ONNX), action mode {policy.action_mode}, "
+            f"trained on obs {policy.trained_obs_mode}{steps_s}")
+
+
+def run_compare(
+    controllers: str | Sequence[str] = DEFAULT_CONTROLLERS,
+    speeds: Sequence[float] = DEFAULT_SPEEDS,
+    obs_modes: Sequence[str] = DEFAULT_OBS,
+    *,
+    episodes: int = 3,
+    seed: int = 0,
+    env_id: str = "tactile_gym/NutTrack-v0",
+    progress: bool = True,
+    env_kwargs: Mapping[str, Any] | None = None,
+    log: Callable[[str], None] = print,
+) -> CompareResult:
+    """Every controller x speed x obs mode, ``episodes`` seeds each, scored on the true force."""
+    from tqdm import tqdm
+
+    from tactile_gym.rl.policies import load_controller
+
+    if episodes < 1:
+        raise ConfigError("invalid config field `episodes`: must be >= 1")
+    env_id = _env_id(env_id)
+    names = resolve_controllers(controllers)
+    if not names:
+        raise ConfigError("invalid config field `controllers`: no controller to compare")
+    # A policy given by path is labelled by its file name (``models/x/ppo.onnx`` -> ``ppo``).
+    labels: dict[str, str] = {}
+    for n in names:
+        label = n if n in CONTROLLER_NAMES or not n.endswith(".onnx") else Path(n).stem
+        labels[n] = label if label not in labels.values() else n
+    policies = {labels[n]: (None if n in CONTROLLER_NAMES else load_controller(n)) for n in names}
+    names = [labels[n] for n in names]
+    res = CompareResult(env_id, names, [float(s) for s in speeds], [], episodes, seed)
+    for mode in obs_modes:
+        why = obs_mode_available(env_id, mode)
+        if why is None:
+            res.obs_modes.append(mode)
+        else:
+            res.skipped_obs[mode] = why
+            log(f"compare: skipping obs {mode!r}: {why}")
+    res.described = {n: _describe(n, p) for n, p in policies.items()}
+    jobs = [(n, o, s) for o in res.obs_modes for s in res.speeds for n in names]
+    t0 = time.perf_counter()
+    bar = tqdm(total=len(jobs) * episodes, desc="compare", unit="ep", disable=not progress, dynamic_ncols=True)
+    for name, obs, speed in jobs:
+        bar.set_postfix_str(f"{name} {obs} {speed:g}%")
+        scores = []
+        for k in range(episodes):
+            trace = run_episode(policies[name] or name, env_id=env_id, speed_pct=speed, obs_mode=obs,
+                                seed=seed + k, **dict(env_kwargs or {}))
+            sc = score_trace(trace)
+            scores.append(sc)
+            res.episode_scores.append({"controller": name, "obs": obs, "speed_pct": speed, "seed": seed + k, **sc})
+            if k == 0:
+                res.traces[(name, obs, speed)] = {key: trace[key] for key in
+                                                  ("time_s", "force_true", "in_nut_region", "desired_force_n", "terminated")}
+            bar.update(1)
+        res.rows[(name, obs, speed)] = aggregate(scores)
+    bar.close()
+    res.wall_s = time.perf_counter() - t0
+    return res
+
+
+# -- outputs -----------------------------------------------------------------------------------
+
+#: (column header, score key, format) of the markdown table.
+MD_COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("RMSE track (N)", "rmse_track_n", "{:.3f}"),
+    ("RMSE (N)", "rmse_n", "{:.3f}"),
+    ("MAE (N)", "mae_n", "{:.3f}"),
+    ("RMSE nuts (N)", "rmse_nut_n", "{:.3f}"),
+    ("RMSE off nuts (N)", "rmse_off_nut_n", "{:.3f}"),
+    ("MAE nuts (N)", "mae_nut_n", "{:.3f}"),
+    ("MAE off nuts (N)", "mae_off_nut_n", "{:.3f}"),
+    ("max overshoot (N)", "nut_max_overshoot_n", "{:.2f}"),
+    ("deepest drop (N)", "nut_deepest_drop_n", "{:.2f}"),
+    ("out of contact (s)", "contact_loss_s", "{:.3f}"),
+    ("within ±0.2 N (%)", "within_band_share", "{:.1f}"),
+    ("track done (%)", "track_done", "{:.0f}"),
+)
+_PERCENT = ("within_band_share", "track_done")
+
+
+def _cell(row: Mapping[str, Any], key: str, fmt: str) -> str:
+    scale = 100.0 if key in _PERCENT else 1.0
+    m, s = row[f"{key}_mean"], row[f"{key}_std"]
+    if not math.isfinite(m):
+        return "–"
+    if row["episodes"] > 1:
+        return f"{fmt.format(m * scale)} ± {fmt.format(s * scale)}"
+    return fmt.format(m * scale)
+
+
+def _git_commit() -> str:
+    # The working directory first: a non-editable install (``make compare``) lives in site-packages.
+    for root in (Path.cwd(), Path(__file__).resolve().parents[3]):
+        try:
+            sha = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
+                                 text=True, timeout=5, check=True).stdout.strip()
+            dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                                   capture_output=True, text=True, timeout=5, check=True).stdout.strip()
+            return sha + ("-dirty" if dirty else "")
+        except Exception:
+            continue
+    return "unknown"
+
+
+def machine_description() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{cpu}, {os.cpu_count()} CPUs, {platform.system()} {platform.release()}, Python {platform.python_version()}"
+
+
+def write_outputs(res: CompareResult, out_dir: str | Path) -> dict[str, Path]:
+    """``compare.md``, ``compare.csv``, ``compare_episodes.csv`` and ``compare/force_<obs>.png``
+    under ``out_dir``; returns their paths."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"csv": out / "compare.csv", "episodes_csv": out / "compare_episodes.csv", "md": out / "compare.md"}
+    stat_keys = [k for k in SCORE_KEYS if k not in ("terminated", "samples")]
+    with paths["csv"].open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["controller", "obs", "speed_pct", "speed_mm_s", "episodes", "terminated",
+                    *[f"{k}_{s}" for k in stat_keys for s in ("mean", "std")]])
+        for (name, obs, speed), row in res.rows.items():
+            w.writerow([name, obs, f"{speed:g}", f"{speed * 10:g}", row["episodes"], row["terminated"],
+                        *[_num(row[f"{k}_{s}"]) for k in stat_keys for s in ("mean", "std")]])
+    with paths["episodes_csv"].open("w", newline="") as f:
+        keys = ["controller", "obs", "speed_pct", "seed", *SCORE_KEYS]
+        w = csv.writer(f)
+        w.writerow(keys)
+        for sc in res.episode_scores:
+            w.writerow([_num(sc.get(k)) for k in keys])
+    figures = plot_compare(res, out / "compare")
+    paths.update({f"png_{o}": p for o, p in figures.items()})
+    paths["md"].write_text(markdown(res, {o: p.relative_to(out) for o, p in figures.items()}))
+    return paths
+
+
+def _num(v: Any) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return str(int(v))
+    if isinstance(v, float):
+        return "" if not math.isfinite(v) else f"{v:.6g}"
+    return str(v)
+
+
+def _versions() -> str:
+    import gymnasium
+
+    import tactile_gym
+
+    parts = [f"tactile_gym {tactile_gym.__version__}", f"gymnasium {gymnasium.__version__}", f"numpy {np.__version__}"]
+    try:
+        import onnxruntime
+
+        parts.append(f"onnxruntime {onnxruntime.__version__}")
+    except ImportError:
+        pass
+    return ", ".join(parts)
+
+
+def plot_obs(res: CompareResult) -> str | None:
+    """The obs mode of the headline figure: the best of ffpm_ewrc > ffpm > ft > oracle that ran."""
+    for o in PLOT_OBS_PREFERENCE:
+        if o in res.obs_modes:
+            return o
+    return res.obs_modes[0] if res.obs_modes else None
+
+
+def markdown(res: CompareResult, figures: Mapping[str, Path]) -> str:
+    seeds = f"{res.seed}..{res.seed + res.episodes - 1}" if res.episodes > 1 else f"{res.seed}"
+    now = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    lines = [
+        "# Force-tracking comparison",
+        "",
+        f"- Command: `{res.command or 'tactile-gym compare'}`",
+        f"- Env: `{res.env_id}` (300 mm straight track over two M8 nuts, desired force 2 N), "
+        f"{res.episodes} episode(s) per row, env seeds {seeds} (the same for every controller)",
+        f"- Machine: {machine_description()}",
+        f"- Software: {_versions()}; git {_git_commit()}",
+        f"- Date: {now}; wall time {res.wall_s:.1f} s",
+        "",
+        "Every controller acts on the force of the row's observation mode (`oracle`: the true "
+        "contact force; `ft`: the wrist F/T reading, 80 ms late, low-passed, noisy; `ffpm_ewrc`: "
+        "the FFPM + EWRC estimate from the TacTip camera). Every metric is on the TRUE normal "
+        "force. Speeds are % of the robot's 1000 mm/s (2 % = 20 mm/s).",
+        "",
+    ]
+    if res.skipped_obs:
+        lines += ["Observation modes not run:", ""]
+        lines += [f"- `{o}`: {why}" for o, why in res.skipped_obs.items()]
+        lines.append("")
+    lines += ["## Controllers", "", "| Controller | What it is |", "|---|---|"]
+    lines += [f"| `{n}` | {d} |" for n, d in res.described.items()]
+    lines += ["", "## Metrics", "", *METRIC_DOC, ""]
+    summary = summary_lines(res)
+    if summary:
+        lines += ["## PID-VA against the best learned policy", "", *summary, ""]
+    lines += ["## Results", ""]
+    header = ["Controller", "Obs", "Speed (%)", *[c[0] for c in MD_COLUMNS], "terminated"]
+    for obs in res.obs_modes:
+        lines += [f"### obs `{obs}`", "", "| " + " | ".join(header) + " |",
+                  "|" + "|".join(["---"] * 3 + ["---:"] * (len(header) - 3)) + "|"]
+        for speed in res.speeds:
+            for name in res.controllers:
+                row = res.rows.get((name, obs, speed))
+                if row is None:
+                    continue
+                cells = [_cell(row, key, fmt) for _, key, fmt in MD_COLUMNS]
+                term = f"{row['terminated']}/{row['episodes']}"
+                lines.append(f"| `{name}` | {obs} | {speed:g} | " + " | ".join(cells) + f" | {term} |")
+        lines.append("")
+    if figures:
+        lines += ["## Force vs time (Fig. 8 style)", "",
+                  "First episode (seed {}) of each controller; nut regions shaded, desired force dashed.".format(res.seed), ""]
+        best = plot_obs(res)
+        for obs in sorted(figures, key=lambda o: (o != best, o)):
+            lines += [f"obs `{obs}`:", "", f"![force vs time, obs {obs}]({figures[obs].as_posix()})", ""]
+    return "\n".join(lines)
+
+
+METRIC_DOC = (
+    "All on the true normal force F against the desired F_d = 2 N, e = F − F_d, every control "
+    "step (200 Hz) weighted equally, over the part of the episode that ran; mean ± std over the "
+    "episodes (population std).",
+    "",
+    "- **RMSE**, **MAE**: sqrt(mean e²) and mean |e| over the episode.",
+    "- **RMSE track**: the RMSE over the whole track, counting the steps an early-ended episode "
+    "did not run as lost contact (e = −F_d): equal to RMSE for a completed episode, and the fair "
+    "single number to rank controllers by (an early safety stop is not rewarded).",
+    "- **RMSE / MAE nuts**, **off nuts**: the same over the steps inside / outside the nut regions "
+    "(the env's `in_nut_region`: the dome is over a nut).",
+    "- **max overshoot**: max(F − F_d) inside the nut regions (the force rise on impact).",
+    "- **deepest drop**: max(F_d − F) inside the nut regions (the drop after the lift; 2 N = lost contact).",
+    "- **out of contact**: time with F < 0.05 N (the env's contact threshold).",
+    "- **within ±0.2 N**: share of steps with |e| ≤ 0.2 N (the paper's tracking error at 2 %).",
+    "- **track done**: share of the track covered when the episode ended (100 % unless terminated).",
+    "- **terminated**: episodes ended early by the env (true force > 25 N, or > 0.5 s out of "
+    "contact); their other metrics cover only the part before the end, so compare them with care.",
+)
+
+
+def summary_lines(res: CompareResult) -> list[str]:
+    """Per obs and speed: PID-VA's RMSE (all / nuts) against the best policy's."""
+    learned = [n for n in res.controllers if n not in CONTROLLER_NAMES]
+    if "pid-va" not in res.controllers or not learned:
+        return []
+    lines = ["Best learned policy by RMSE over the whole track (lower is better; the part of the track an "
+             "early-ended episode missed counts as lost contact).", "",
+             "| Obs | Speed (%) | PID-VA RMSE track (N) | PID-VA RMSE nuts (N) | PID-VA track done (%) | best policy | its RMSE track (N) | its RMSE nuts (N) | its track done (%) | beats PID-VA |",
+             "|---|---:|---:|---:|---:|---|---:|---:|---:|---|"]
+    for obs in res.obs_modes:
+        for speed in res.speeds:
+            pid = res.rows.get(("pid-va", obs, speed))
+            cands = [(res.rows[(n, obs, speed)], n) for n in learned if (n, obs, speed) in res.rows]
+            if pid is None or not cands:
+                continue
+            row, name = min(cands, key=lambda c: c[0]["rmse_track_n_mean"])
+            better = row["rmse_track_n_mean"] < pid["rmse_track_n_mean"]
+            lines.append(f"| {obs} | {speed:g} | {pid['rmse_track_n_mean']:.3f} | {_fmt(pid['rmse_nut_n_mean'])} | "
+                         f"{100 * pid['track_done_mean']:.0f} | `{name}` | {row['rmse_track_n_mean']:.3f} | "
+                         f"{_fmt(row['rmse_nut_n_mean'])} | {100 * row['track_done_mean']:.0f} | {'yes' if better else 'no'} |")
+    return lines
+
+
+def _fmt(v: float) -> str:
+    return "–" if not math.isfinite(v) else f"{v:.3f}"
+
+
+def plot_compare(res: CompareResult, out_dir: Path) -> dict[str, Path]:
+    """One figure per obs mode: a panel per speed, force vs time, one line per controller."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    figures: dict[str, Path] = {}
+    colors = [plt.get_cmap("tab10")(i) for i in range(10)]
+    for obs in res.obs_modes:
+        speeds = [s for s in res.speeds if any((n, obs, s) in res.traces for n in res.controllers)]
+        if not speeds:
+            continue
+        fig, axes = plt.subplots(len(speeds), 1, figsize=(10, 2.6 * len(speeds) + 0.6), dpi=110, squeeze=False)
+        for ax, speed in zip(axes[:, 0], speeds):
+            shaded = False
+            for i, name in enumerate(res.controllers):
+                tr = res.traces.get((name, obs, speed))
+                if tr is None:
+                    continue
+                t = np.asarray(tr["time_s"])
+                if not shaded:
+                    nut = np.asarray(tr["in_nut_region"], dtype=bool)
+                    edges = np.flatnonzero(np.diff(np.concatenate([[0], nut.astype(int), [0]])))
+                    for k, (a, b) in enumerate(zip(edges[::2], edges[1::2])):
+                        ax.axvspan(t[a], t[min(b, len(t) - 1)], color="tab:red", alpha=0.10, lw=0,
+                                   label="nut region" if k == 0 else None)
+                    ax.axhline(float(tr["desired_force_n"]), color="k", ls="--", lw=1.1, label="desired")
+                    shaded = bool(nut.any()) or shaded
+                end = " (terminated)" if tr["terminated"] else ""
+                ax.plot(t, np.asarray(tr["force_true"])[:, 2], lw=1.0, color=colors[i % len(colors)], label=f"{name}{end}")
+            ax.set_title(f"{speed:g} % ({speed * 10:g} mm/s), obs {obs}", fontsize=10)
+            ax.set_ylabel("true Fz (N)")
+            ax.grid(alpha=0.3)
+            ax.set_ylim(bottom=0.0)
+            ax.legend(loc="upper right", fontsize=7, ncols=3)
+        axes[-1, 0].set_xlabel("time (s)")
+        fig.tight_layout()
+        path = out_dir / f"force_{obs}.png"
+        fig.savefig(path)
+        plt.close(fig)
+        figures[obs] = path
+    return figures
+
+
+def result_json(res: CompareResult) -> str:
+    """The aggregate rows as JSON (for ``--json``)."""
+    rows = [{"controller": n, "obs": o, "speed_pct": s, **r} for (n, o, s), r in res.rows.items()]
+    return json.dumps({"env": res.env_id, "seed": res.seed, "episodes": res.episodes, "wall_s": res.wall_s,
+                       "skipped_obs": res.skipped_obs, "rows": rows},
+                      default=lambda v: None).replace("NaN", "null")

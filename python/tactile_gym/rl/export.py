@@ -1,0 +1,133 @@
+"""ONNX export of a trained SB3 policy's deterministic actor, with VecNormalize folded in.
+
+The graph computes exactly what ``model.predict(vecnormalize.normalize_obs(obs),
+deterministic=True)`` returns for the action space ``Box(-1, 1)``:
+
+    x = clip((obs - mean) / sqrt(var + eps), -clip_obs, clip_obs)
+    PPO / A2C: clip(action_net(mlp_extractor.forward_actor(extract_features(x))), -1, 1)
+    SAC: tanh(mu(latent_pi(x)));  TD3 / DDPG: actor(x) (its last layer is tanh)
+
+Input ``"obs"`` float32 [batch, obs_dim], output ``"action"`` float32 [batch, act_dim]. Needs
+the ``[train]`` extra (torch, onnx).
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+__all__ = ["ExportParityError", "OnnxActor", "check_parity", "export_actor"]
+
+OPSET = 17
+#: Largest allowed |onnx - sb3| action difference.
+ATOL = 1e-5
+
+
+class ExportParityError(RuntimeError):
+    """onnxruntime's actions differ from SB3's by more than the tolerance."""
+
+
+class OnnxActor(nn.Module):
+    """The deterministic actor of an SB3 model, on raw (unnormalised) observations."""
+
+    def __init__(self, model: Any, obs_rms: Any | None, clip_obs: float, epsilon: float) -> None:
+        super().__init__()
+        from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+
+        self.policy = model.policy
+        self.on_policy = isinstance(model, OnPolicyAlgorithm)
+        self.algo = type(model).__name__
+        dim = int(np.prod(model.observation_space.shape))
+        mean = np.zeros(dim) if obs_rms is None else np.asarray(obs_rms.mean, dtype=np.float64)
+        var = np.ones(dim) if obs_rms is None else np.asarray(obs_rms.var, dtype=np.float64)
+        self.normalize = obs_rms is not None
+        self.mean: torch.Tensor
+        self.inv_std: torch.Tensor
+        self.register_buffer("mean", torch.as_tensor(mean, dtype=torch.float32))
+        # 1/sqrt(var + eps) is computed in float64 then rounded, as close as float32 gets to SB3.
+        self.register_buffer("inv_std", torch.as_tensor(1.0 / np.sqrt(var + epsilon), dtype=torch.float32))
+        self.clip_obs = float(clip_obs)
+        low, high = model.action_space.low, model.action_space.high
+        if not (np.allclose(low, -1.0) and np.allclose(high, 1.0)):
+            raise ValueError(f"the export assumes the action space Box(-1, 1), got [{low}, {high}]")
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        x = obs
+        if self.normalize:
+            x = torch.clamp((obs - self.mean) * self.inv_std, -self.clip_obs, self.clip_obs)
+        p = self.policy
+        if self.on_policy:
+            features = p.extract_features(x)
+            if not p.share_features_extractor:
+                features = features[0]
+            latent = p.mlp_extractor.forward_actor(features)
+            return torch.clamp(p.action_net(latent), -1.0, 1.0)
+        if self.algo == "SAC":
+            mean_actions, _, _ = p.actor.get_action_dist_params(x)
+            return torch.tanh(mean_actions)
+        return p.actor(x)
+
+
+def _sb3_actions(model: Any, vecnorm: Any | None, obs: np.ndarray) -> np.ndarray:
+    x = vecnorm.normalize_obs(obs) if vecnorm is not None else obs
+    actions, _ = model.predict(x, deterministic=True)
+    return np.asarray(actions, dtype=np.float32)
+
+
+def _ort_actions(path: Path, obs: np.ndarray) -> np.ndarray:
+    import onnxruntime as ort
+
+    so = ort.SessionOptions()
+    so.intra_op_num_threads = 1
+    sess = ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
+    (a,) = sess.run(["action"], {"obs": np.ascontiguousarray(obs, dtype=np.float32)})
+    return np.asarray(a)
+
+
+def check_parity(model: Any, vecnorm: Any | None, path: str | Path, obs: np.ndarray, atol: float = ATOL) -> float:
+    """Max |onnx - sb3| action difference on ``obs`` (N, obs_dim); raises above ``atol``."""
+    obs = np.asarray(obs, dtype=np.float32)
+    diff = float(np.max(np.abs(_ort_actions(Path(path), obs) - _sb3_actions(model, vecnorm, obs))))
+    if not diff <= atol:
+        raise ExportParityError(f"{path}: ONNX actions differ from SB3's by {diff:.3g} > {atol:g}")
+    return diff
+
+
+def export_actor(model: Any, vecnorm: Any | None, path: str | Path, *, sample_obs: np.ndarray | None = None,
+                 metadata: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Writes the actor to ``path`` (ONNX) and checks it against SB3 on ``sample_obs``;
+    returns {"path", "bytes", "max_abs_diff"}."""
+    import onnx
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    obs_rms = vecnorm.obs_rms if (vecnorm is not None and vecnorm.norm_obs) else None
+    clip_obs = float(vecnorm.clip_obs) if vecnorm is not None else 10.0
+    eps = float(vecnorm.epsilon) if vecnorm is not None else 1e-8
+    actor = OnnxActor(model, obs_rms, clip_obs, eps).to("cpu").eval()
+    model.policy.to("cpu")
+    model.policy.set_training_mode(False)
+    dim = int(np.prod(model.observation_space.shape))
+    dummy = torch.zeros(2, dim, dtype=torch.float32)
+    with warnings.catch_warnings(), torch.no_grad():
+        warnings.simplefilter("ignore")  # the legacy exporter warns about itself
+        torch.onnx.export(actor, (dummy,), str(path), input_names=["obs"], output_names=["action"],
+                          dynamic_axes={"obs": {0: "batch"}, "action": {0: "batch"}},
+                          opset_version=OPSET, do_constant_folding=True, dynamo=False)
+    m = onnx.load(str(path))
+    for k, v in (metadata or {}).items():
+        entry = m.metadata_props.add()
+        entry.key, entry.value = k, v if isinstance(v, str) else json.dumps(v)
+    onnx.checker.check_model(m)
+    onnx.save(m, str(path))
+    if sample_obs is None:
+        rng = np.random.default_rng(0)
+        sample_obs = rng.normal(size=(64, dim)).astype(np.float32)
+    diff = check_parity(model, vecnorm, path, sample_obs)
+    return {"path": str(path), "bytes": path.stat().st_size, "max_abs_diff": diff}

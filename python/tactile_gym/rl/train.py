@@ -1,0 +1,447 @@
+"""Training force-tracking policies with Stable-Baselines3 on the natively batched env.
+
+Hyperparameters come from ``hyperparams/<algo>.yml``, keyed by env id as in rl-baselines3-zoo
+(``n_envs``, ``n_timesteps``, ``policy``, ``normalize``, ``policy_kwargs`` as a string, ``lin_``
+schedules, and the algorithm's own arguments), plus two keys of this project:
+
+- ``env_kwargs``: arguments of the training env (e.g. ``config`` overrides of the reward weights);
+- ``speed_strata_mm_s``: speed ranges; the ``n_envs`` training envs are split evenly over
+  them, each randomising its episodes over its range (domain randomisation: speed, nut
+  positions and yaw, roughness, F/T noise, plate surface), so that every range gets the same
+  share of the steps although slow episodes are longer.
+
+The evaluation env is the benchmark track itself (no randomisation, the env's default reward)
+at 2, 5, 10 and 15 % speed, one env each. A run writes ``NAME.zip`` (the SB3 model),
+``NAME_vecnormalize.pkl``, ``NAME.onnx`` (the actor, see ``tactile_gym.rl.export``) and
+``NAME.json`` (args, hyperparameters, git commit, versions, machine, wall time, evaluation);
+TensorBoard logs go to ``runs/tb/``, checkpoints of the best evaluation to ``runs/NAME/``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+import platform
+import shutil
+import time
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["ALGOS", "EVAL_SPEEDS_MM_S", "load_hyperparams", "make_eval_env", "make_train_env", "train"]
+
+ALGOS = ("ppo", "sac", "td3")
+EVAL_SPEEDS_MM_S = (20.0, 50.0, 100.0, 150.0)
+#: The project's hyperparameter keys (rl-zoo's own: n_envs, n_timesteps, policy, normalize).
+_META_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_kwargs", "speed_strata_mm_s", "randomization")
+
+
+def _repo_root() -> Path:
+    return Path(__file__).resolve().parents[3]
+
+
+def hyperparams_path(algo: str) -> Path:
+    for base in (Path.cwd(), _repo_root()):
+        p = base / "hyperparams" / f"{algo}.yml"
+        if p.is_file():
+            return p
+    raise FileNotFoundError(f"hyperparams/{algo}.yml not found (looked in {Path.cwd()} and {_repo_root()})")
+
+
+def load_hyperparams(algo: str, env_id: str, path: str | Path | None = None) -> dict[str, Any]:
+    """The entry of ``env_id`` (with or without ``tactile_gym/``) in ``hyperparams/<algo>.yml``."""
+    import yaml
+
+    p = Path(path) if path is not None else hyperparams_path(algo)
+    table = yaml.safe_load(p.read_text()) or {}
+    for key in (env_id, env_id.split("/", 1)[-1], f"tactile_gym/{env_id}"):
+        if key in table:
+            return dict(table[key])
+    raise KeyError(f"{p}: no entry for {env_id!r} (entries: {', '.join(table)})")
+
+
+def deep_merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    """``base`` with ``over`` merged in, section by section."""
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = deep_merge(out[k], v) if isinstance(v, Mapping) and isinstance(out.get(k), Mapping) else v
+    return out
+
+
+def _schedule(value: Any) -> Any:
+    if isinstance(value, str) and value.startswith("lin_"):
+        from stable_baselines3.common.utils import LinearSchedule
+
+        return LinearSchedule(float(value[4:]), 0.0, 1.0)
+    return value
+
+
+def _parse_value(value: Any) -> Any:
+    """rl-zoo writes some values as Python expressions (``"dict(net_arch=[64, 64])"``)."""
+    if isinstance(value, str) and (value.startswith("dict(") or value.startswith("{")):
+        import torch
+
+        return eval(value, {"__builtins__": {}}, {"dict": dict, "nn": torch.nn, "True": True, "False": False})  # noqa: S307
+    return value
+
+
+def _normalize_kwargs(value: Any, gamma: float) -> dict[str, Any] | None:
+    value = _parse_value(value)
+    if value is True:
+        return {"norm_obs": True, "norm_reward": True, "gamma": gamma}
+    if not value:
+        return None
+    kw = dict(value)
+    kw.setdefault("gamma", gamma)
+    return kw
+
+
+def _sb3_env(env_id: str, n: int, threads: int, **kwargs: Any) -> Any:
+    from tactile_gym.sb3 import TactileForceSB3VecEnv
+
+    return TactileForceSB3VecEnv(env_id, n, threads=threads, **kwargs)
+
+
+def make_train_env(env_id: str, n_envs: int, obs_mode: str, action_mode: str,
+                   strata: list[tuple[float, float]], env_kwargs: Mapping[str, Any] | None = None,
+                   threads: int = 1, randomization: Mapping[str, Any] | None = None) -> Any:
+    """The training env: ``n_envs`` randomised envs split over the speed ``strata``, with the
+    speed entry appended (``SpeedFeature``) and episode statistics (``VecMonitor``)."""
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from tactile_gym.config import DomainRandomization
+    from tactile_gym.rl.vec import ConcatVecEnv, SpeedFeature
+
+    if n_envs % len(strata):
+        raise ValueError(f"n_envs={n_envs} is not a multiple of the {len(strata)} speed strata")
+    per = n_envs // len(strata)
+    parts = [
+        _sb3_env(env_id, per, threads, obs_mode=obs_mode, action_mode=action_mode, domain_randomization=True,
+                 randomization=DomainRandomization(**{**dict(randomization or {}), "speed_mm_s": (float(lo), float(hi))}),
+                 **dict(env_kwargs or {}))
+        for lo, hi in strata
+    ]
+    return SpeedFeature(VecMonitor(ConcatVecEnv(parts)))
+
+
+def make_eval_env(env_id: str, obs_mode: str, action_mode: str, speeds_mm_s: tuple[float, ...] = EVAL_SPEEDS_MM_S,
+                  threads: int = 1, config: Mapping[str, Any] | None = None) -> Any:
+    """The benchmark track at each speed (one env each, no randomisation, the default reward)."""
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from tactile_gym.rl.vec import ConcatVecEnv, SpeedFeature
+
+    parts = [_sb3_env(env_id, 1, threads, obs_mode=obs_mode, action_mode=action_mode, speed_mm_s=s, config=config)
+             for s in speeds_mm_s]
+    return SpeedFeature(VecMonitor(ConcatVecEnv(parts)))
+
+
+def _callbacks(total: int, progress: bool) -> list[Any]:
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class TqdmCallback(BaseCallback):
+        """A tqdm bar over the timesteps (SB3's own bar needs rich)."""
+
+        def _on_training_start(self) -> None:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, unit="step", dynamic_ncols=True, mininterval=2.0)
+            self.last = int(self.model.num_timesteps)
+
+        def _on_step(self) -> bool:
+            self.bar.update(self.model.num_timesteps - self.last)
+            self.last = int(self.model.num_timesteps)
+            return True
+
+        def _on_training_end(self) -> None:
+            self.bar.close()
+
+    return [TqdmCallback()] if progress else []
+
+
+def evaluate_tracking(model: Any, env: Any, desired_n: float = 2.0, control_dt: float = 0.005) -> list[dict[str, Any]]:
+    """One deterministic episode per env of ``env`` (the eval env: one speed each), scored like
+    ``tactile-gym compare`` (``score_trace``) plus ``return`` (the env's reward summed)."""
+    from tactile_gym.rl.evaluate import score_trace
+
+    n = env.num_envs
+    obs = env.reset()
+    speeds = list(env.get_attr("speed_mm_s"))
+    done = np.zeros(n, dtype=bool)
+    fz: list[list[float]] = [[] for _ in range(n)]
+    nut: list[list[bool]] = [[] for _ in range(n)]
+    progress = np.zeros(n)
+    terminated = np.zeros(n, dtype=bool)
+    returns = np.zeros(n)
+    while not done.all():
+        actions, _ = model.predict(obs, deterministic=True)
+        obs, rewards, dones, infos = env.step(actions)
+        for i in np.flatnonzero(~done):
+            info = infos[i]
+            fz[i].append(float(info["force_true"][2]))
+            nut[i].append(bool(info["in_nut_region"]))
+            returns[i] += float(rewards[i])
+            if dones[i]:
+                done[i] = True
+                progress[i] = float(info["progress"])
+                terminated[i] = not info.get("TimeLimit.truncated", False)
+    out = []
+    for j in range(n):
+        f = np.asarray(fz[j])
+        trace = {"time_s": np.arange(f.size) * control_dt, "force_true": np.stack([0 * f, 0 * f, f], axis=1),
+                 "in_nut_region": np.asarray(nut[j]), "progress": np.array([progress[j]]),
+                 "terminated": bool(terminated[j]), "desired_force_n": desired_n}
+        out.append({"speed_mm_s": float(speeds[j]), "return": float(returns[j]), **score_trace(trace)})
+    return out
+
+
+def _tracking_eval_callback(eval_env: Any, eval_freq: int, run_dir: Path) -> Any:
+    """An ``EvalCallback`` that ranks checkpoints by force tracking, not by the summed reward.
+
+    The env's reward is a sum of per-step costs, so an episode that ends early at a nut (a
+    safety stop) can have a higher return than one that rides the nut out; the best
+    checkpoint is therefore the one with the lowest mean whole-track RMSE over the eval speeds
+    (``rmse_track_n``: the part of the track an early-ended episode missed counts as lost
+    contact). Each evaluation is logged to TensorBoard (``eval/*``) and to
+    ``run_dir/evaluations.json``.
+    """
+    from stable_baselines3.common.callbacks import EvalCallback
+    from stable_baselines3.common.vec_env import sync_envs_normalization
+
+    class TrackingEvalCallback(EvalCallback):
+        def __init__(self) -> None:
+            super().__init__(eval_env, n_eval_episodes=eval_env.num_envs, eval_freq=eval_freq,
+                             best_model_save_path=str(run_dir), log_path=None, deterministic=True, verbose=0)
+            self.history: list[dict[str, Any]] = []
+            self.best_rmse = float("inf")
+
+        def _on_step(self) -> bool:
+            if self.eval_freq <= 0 or self.n_calls % self.eval_freq != 0:
+                return True
+            if self.model.get_vec_normalize_env() is not None:
+                sync_envs_normalization(self.training_env, self.eval_env)
+            rows = evaluate_tracking(self.model, self.eval_env)
+            mean_rmse = float(np.mean([r["rmse_track_n"] for r in rows]))
+            entry = {"timesteps": int(self.num_timesteps), "mean_rmse_track_n": mean_rmse, "per_speed": rows}
+            self.history.append(entry)
+            self.logger.record("eval/mean_rmse_track_n", mean_rmse)
+            self.logger.record("eval/mean_return", float(np.mean([r["return"] for r in rows])))
+            self.logger.record("eval/completed", int(sum(not r["terminated"] for r in rows)))
+            for r in rows:
+                self.logger.record(f"eval/rmse_track_n_{r['speed_mm_s']:g}mm_s", r["rmse_track_n"])
+            self.last_mean_reward = -mean_rmse
+            if mean_rmse < self.best_rmse:
+                self.best_rmse = mean_rmse
+                self.best_mean_reward = -mean_rmse
+                self.model.save(str(run_dir / "best_model.zip"))
+                vn = self.model.get_vec_normalize_env()
+                if vn is not None:
+                    vn.save(str(run_dir / "best_vecnormalize.pkl"))
+                entry["best"] = True
+            (run_dir / "evaluations.json").write_text(json.dumps(self.history, indent=1))
+            self.logger.dump(self.num_timesteps)
+            return True
+
+    return TrackingEvalCallback()
+
+
+def _git_commit() -> str:
+    import subprocess
+
+    try:
+        sha = subprocess.run(["git", "-C", str(_repo_root()), "rev-parse", "HEAD"], capture_output=True, text=True,
+                             timeout=5, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(_repo_root()), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=5, check=True).stdout.strip()
+        return sha + ("-dirty" if dirty else "")
+    except Exception:
+        return "unknown"
+
+
+def _versions() -> dict[str, str]:
+    import gymnasium
+    import stable_baselines3
+    import torch
+
+    import tactile_gym
+
+    out = {"tactile_gym": tactile_gym.__version__, "stable_baselines3": stable_baselines3.__version__,
+           "torch": torch.__version__, "gymnasium": gymnasium.__version__, "numpy": np.__version__,
+           "python": platform.python_version()}
+    try:
+        import onnxruntime
+
+        out["onnxruntime"] = onnxruntime.__version__
+    except ImportError:
+        pass
+    return out
+
+
+def _sample_obs(model: Any, vn: Any | None, env_id: str, obs_mode: str, action_mode: str,
+                config: Mapping[str, Any] | None = None, steps: int = 120) -> np.ndarray:
+    """Raw actor inputs from short rollouts of the model on the benchmark track (4 speeds)."""
+    venv = make_eval_env(env_id, obs_mode, action_mode, config=config)
+    venv.seed(123)
+    rows = []
+    obs = venv.reset()
+    for _ in range(steps):
+        rows.append(obs.copy())
+        x = vn.normalize_obs(obs) if vn is not None else obs
+        action, _ = model.predict(x, deterministic=True)
+        obs, _, _, _ = venv.step(action)
+    venv.close()
+    return np.concatenate(rows[::4], axis=0).astype(np.float32)
+
+
+def train(
+    algo: str,
+    env_id: str = "tactile_gym/NutTrack-v0",
+    obs_mode: str = "ft",
+    action_mode: str = "velocity",
+    timesteps: int | None = None,
+    seed: int = 0,
+    out: str | Path = "models/policies/ppo",
+    *,
+    hyperparams: str | Path | None = None,
+    n_envs: int | None = None,
+    eval_freq: int = 50_000,
+    tensorboard_log: str | Path | None = "runs/tb",
+    run_dir: str | Path | None = None,
+    ship: str = "best",
+    residual_velocity_m_s: float | None = None,
+    progress: bool = True,
+    torch_threads: int = 1,
+    args: Mapping[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Trains ``algo`` and writes the policy files at ``out`` (``out`` + .zip/.onnx/.json);
+    returns the run record (what ``NAME.json`` holds)."""
+    import torch
+    from stable_baselines3 import PPO, SAC, TD3
+    from stable_baselines3.common.noise import NormalActionNoise
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    import tactile_gym  # noqa: F401
+    from tactile_gym.config import default_config
+    from tactile_gym.rl.export import export_actor
+    from tactile_gym.rl.policies import FEATURES, OBS_DIM, SPEED_SCALE_MM_S
+
+    if algo not in ALGOS:
+        raise ValueError(f"algo {algo!r} is not one of {ALGOS}")
+    if obs_mode not in ("oracle", "ft"):
+        raise ValueError(f"train on obs 'oracle' or 'ft' (the learned-estimator modes are too slow to train on), not {obs_mode!r}")
+    if ship not in ("best", "last"):
+        raise ValueError("ship must be 'best' or 'last'")
+    env_id = env_id if "/" in env_id else f"tactile_gym/{env_id}"
+    torch.set_num_threads(torch_threads)
+    out = Path(out)
+    name = out.name
+    run_dir = Path(run_dir) if run_dir is not None else Path("runs") / name
+    run_dir.mkdir(parents=True, exist_ok=True)
+    out.parent.mkdir(parents=True, exist_ok=True)
+
+    hp_file = Path(hyperparams) if hyperparams is not None else hyperparams_path(algo)
+    hp_raw = load_hyperparams(algo, env_id, hp_file)
+    hp = dict(hp_raw)
+    n_envs = int(n_envs or hp.pop("n_envs", 8))
+    hp.pop("n_envs", None)
+    total = int(timesteps if timesteps is not None else float(hp.pop("n_timesteps", 100_000)))
+    hp.pop("n_timesteps", None)
+    policy = hp.pop("policy", "MlpPolicy")
+    env_kwargs = dict(_parse_value(hp.pop("env_kwargs", {})) or {})
+    randomization = dict(_parse_value(hp.pop("randomization", {})) or {})
+    # Part of the controller, not of the plant: the evaluation (compare, run) applies it too.
+    controller_config: dict[str, Any] = {}
+    if residual_velocity_m_s is not None:
+        if action_mode != "residual":
+            raise ValueError("--residual-velocity-m-s applies to the residual action mode only")
+        controller_config = {"task": {"residual_velocity_m_s": float(residual_velocity_m_s)}}
+        env_kwargs["config"] = deep_merge(env_kwargs.get("config") or {}, controller_config)
+    strata = [(float(lo), float(hi)) for lo, hi in hp.pop("speed_strata_mm_s", [[10.0, 150.0]])]
+    gamma = float(hp.get("gamma", 0.99))
+    norm = _normalize_kwargs(hp.pop("normalize", False), gamma)
+    noise_std = hp.pop("noise_std", None)
+    noise_type = hp.pop("noise_type", None)
+    kwargs = {k: _schedule(_parse_value(v)) for k, v in hp.items()}
+    if noise_type == "normal" and noise_std is not None:
+        kwargs["action_noise"] = NormalActionNoise(np.zeros(1), float(noise_std) * np.ones(1))
+
+    venv = make_train_env(env_id, n_envs, obs_mode, action_mode, strata, env_kwargs, randomization=randomization)
+    eval_env = make_eval_env(env_id, obs_mode, action_mode, config=controller_config or None)
+    if norm is not None:
+        venv = VecNormalize(venv, **norm)
+        eval_env = VecNormalize(eval_env, training=False, norm_obs=norm.get("norm_obs", True), norm_reward=False,
+                                clip_obs=norm.get("clip_obs", 10.0), gamma=gamma)
+
+    eval_cb = _tracking_eval_callback(eval_env, max(eval_freq // n_envs, 1), run_dir)
+    cls: Any = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
+    tb = str(tensorboard_log) if tensorboard_log is not None else None
+    model = cls(policy, venv, seed=seed, device="cpu", verbose=0, tensorboard_log=tb, **kwargs)
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=total, callback=[eval_cb, *_callbacks(total, progress)], tb_log_name=name,
+                progress_bar=False)
+    wall = time.perf_counter() - t0
+    model.save(str(run_dir / "last_model.zip"))
+    if model.get_vec_normalize_env() is not None:
+        model.get_vec_normalize_env().save(str(run_dir / "last_vecnormalize.pkl"))
+
+    shipped = "last"
+    best_zip = run_dir / "best_model.zip"
+    # A stale best model of an earlier run in the same folder must not be shipped.
+    if ship == "best" and eval_cb.history and best_zip.is_file() and (norm is None or (run_dir / "best_vecnormalize.pkl").is_file()):
+        shipped = "best"
+        model = cls.load(str(best_zip), device="cpu")
+    vecnorm = None
+    if norm is not None:
+        vn_path = run_dir / f"{shipped}_vecnormalize.pkl"
+        shutil.copy(vn_path, out.parent / f"{name}_vecnormalize.pkl")
+        with vn_path.open("rb") as f:
+            vecnorm = pickle.load(f)  # the statistics only (VecNormalize pickles without its venv)
+        vecnorm.training = False
+    model.save(str(out.with_suffix(".zip")))
+    sample = _sample_obs(model, vecnorm, env_id, obs_mode, action_mode, config=controller_config or None)
+    cfg = default_config()
+    exported = export_actor(model, vecnorm, out.with_suffix(".onnx"), sample_obs=sample,
+                            metadata={"tactile_gym.policy": name, "algo": algo, "action_mode": action_mode,
+                                      "obs_mode": obs_mode, "features": FEATURES})
+    evaluations: dict[str, Any] = {"criterion": "mean rmse_track_n over the eval speeds (lower is better)",
+                                   "history": eval_cb.history}
+    best = [e for e in eval_cb.history if e.get("best")]
+    if best:
+        evaluations.update(best_mean_rmse_track_n=best[-1]["mean_rmse_track_n"], best_at_timesteps=best[-1]["timesteps"])
+    record = {
+        "name": name,
+        "policy": {
+            "algo": algo, "action_mode": action_mode, "obs_mode": obs_mode, "obs_dim": OBS_DIM, "act_dim": 1,
+            "features": FEATURES, "speed_scale_mm_s": SPEED_SCALE_MM_S, "env_id": env_id,
+            "track_length_m": float(cfg["trajectory"]["line_length_m"]),
+            "control_dt": 1.0 / float(cfg["rates"]["control_hz"]),
+            "onnx": exported["path"], "onnx_bytes": exported["bytes"], "onnx_max_abs_diff": exported["max_abs_diff"],
+            "shipped_checkpoint": shipped,
+            # Env config the policy must run with (its action scale); applied by compare / run.
+            "env_config": controller_config,
+        },
+        "train": {
+            "timesteps": total, "n_envs": n_envs, "seed": seed, "wall_s": wall, "steps_per_s": total / wall,
+            "speed_strata_mm_s": [list(s) for s in strata], "domain_randomization": True,
+            "env_kwargs": env_kwargs, "randomization": randomization, "normalize": norm, "eval_speeds_mm_s": list(EVAL_SPEEDS_MM_S),
+            "eval_freq": eval_freq, "torch_threads": torch_threads,
+        },
+        "evaluations": evaluations,
+        "hyperparams_file": str(hp_file),
+        "hyperparams": hp_raw,
+        "args": dict(args or {}),
+        "git_commit": _git_commit(),
+        "versions": _versions(),
+        "machine": {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
+                    "cpu_count": os.cpu_count()},
+        "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+    out.with_suffix(".json").write_text(json.dumps(record, indent=2, default=str) + "\n")
+    venv.close()
+    eval_env.close()
+    if shipped == "best":
+        shutil.copy(best_zip, run_dir / "shipped_model.zip")
+    return record

@@ -1,0 +1,91 @@
+#!/usr/bin/env bash
+# Every FFPM command behind docs/results/ffpm.md, in the order they were run.
+#
+#   scripts/ffpm_runs.sh [STEP ...]     STEP: datasets headline baselines table2 table3 report (default: all)
+#
+# Sized for a shared 2-core CPU machine with no GPU (one training at a time, torch on 1 thread):
+# about 80 min of training in all. Each command's output goes to data/logs/NAME.log and its wall
+# time to data/logs/walltimes.tsv. `python -m tactile_gym.ffpm.record ...` is the same command as
+# `tactile-gym dataset ...`, and `python -m tactile_gym.ffpm.report ffpm ...` as `tactile-gym
+# report ffpm ...` (the modules' own entry points, usable before the CLI mounts them).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+PY=${PY:-.venv/bin/python}
+TG=${TG:-.venv/bin/tactile-gym}
+LOGS=data/logs
+mkdir -p "$LOGS" models/baselines models/table2 models/table3
+
+# step NAME CMD...: runs CMD, logs its output to $LOGS/NAME.log and its wall time to walltimes.tsv.
+step() {
+    local name=$1
+    shift
+    echo "== $name: $*" >&2
+    local t0 t1
+    t0=$(date +%s.%N)
+    "$@" >"$LOGS/$name.log" 2>&1
+    t1=$(date +%s.%N)
+    printf '%s\t%.1f\t%s\n' "$name" "$(echo "$t1 - $t0" | bc)" "$*" >>"$LOGS/walltimes.tsv"
+}
+
+datasets() {
+    # 64x64: line + circle, 4 speeds, 4 episodes per trajectory at 20 mm/s and proportionally
+    # more at faster speeds (128 episodes, ~24.8k frames; train split ~11.4k T=4 windows).
+    step dataset_sim64 "$PY" -m tactile_gym.ffpm.record --out data/ffpm_sim64 --trajectory line,circle \
+        --speed-mm-s 20,50,100,150 --episodes 4 --seed 0 --frames-per-second 50 --resolution 64 --quiet
+    # The same episodes (same seeds, plates and force profiles) rendered at 32x32, for Tables II-III.
+    step dataset_sim32 "$PY" -m tactile_gym.ffpm.record --out data/ffpm_sim32 --trajectory line,circle \
+        --speed-mm-s 20,50,100,150 --episodes 4 --seed 0 --frames-per-second 50 --resolution 32 --quiet
+}
+
+headline() {
+    # FFPM, T = 4, 64x64: 9 epochs (~196 s each on this machine) fit the 30 min cap, so the
+    # cosine schedule runs to its end.
+    step ffpm_t4 "$TG" train-ffpm --data data/ffpm_sim64 --out models/ffpm_t4.onnx --frames 4 --epochs 9 \
+        --seed 0 --threads 1 --max-minutes 30 --quiet
+}
+
+baselines() {
+    # Table I / Fig. 1c baselines on the same 64x64 data. The single-frame CNN gets the same 9
+    # epochs as FFPM (it is ~4x cheaper per window); CNN-GRU and CNN-ViT are capped at 6 min
+    # (about 1.5 epochs: the schedule follows wall time and still ends at the low rate).
+    step cnn "$TG" train-ffpm --data data/ffpm_sim64 --out models/baselines/cnn.onnx --arch cnn --frames 1 \
+        --epochs 9 --seed 0 --threads 1 --max-minutes 8 --quiet
+    step cnn_gru "$TG" train-ffpm --data data/ffpm_sim64 --out models/baselines/cnn_gru.onnx --arch cnn-gru \
+        --frames 4 --epochs 2 --seed 0 --threads 1 --max-minutes 6 --quiet
+    step cnn_vit "$TG" train-ffpm --data data/ffpm_sim64 --out models/baselines/cnn_vit.onnx --arch cnn-vit \
+        --frames 4 --epochs 2 --seed 0 --threads 1 --max-minutes 6 --quiet
+}
+
+table2() {
+    # Table II at a reduced budget: 32x32 frames, 1 epoch each, capped at 4 min.
+    for t in 1 2 4 8 16; do
+        step "t2_frames$t" "$TG" train-ffpm --data data/ffpm_sim32 --out "models/table2/ffpm_t$t.onnx" \
+            --frames "$t" --epochs 1 --seed 0 --threads 1 --max-minutes 4 --quiet
+    done
+}
+
+table3() {
+    # Table III (extractor x attention) at the Table II budget, T = 4; the run with both is
+    # Table II's T = 4 run (models/table2/ffpm_t4).
+    step t3_no_extractor "$TG" train-ffpm --data data/ffpm_sim32 --out models/table3/ffpm_no_extractor.onnx \
+        --frames 4 --epochs 1 --seed 0 --threads 1 --max-minutes 4 --no-extractor --quiet
+    step t3_no_attention "$TG" train-ffpm --data data/ffpm_sim32 --out models/table3/ffpm_no_attention.onnx \
+        --frames 4 --epochs 1 --seed 0 --threads 1 --max-minutes 4 --no-attention --quiet
+    step t3_neither "$TG" train-ffpm --data data/ffpm_sim32 --out models/table3/ffpm_neither.onnx \
+        --frames 4 --epochs 1 --seed 0 --threads 1 --max-minutes 4 --no-extractor --no-attention --quiet
+}
+
+report() {
+    step report "$PY" -m tactile_gym.ffpm.report ffpm --models models --data data/ffpm_sim64 \
+        --table2-data data/ffpm_sim32 --out docs/results/ffpm.md --threads 1
+}
+
+steps=("$@")
+[ ${#steps[@]} -eq 0 ] && steps=(datasets headline baselines table2 table3 report)
+for s in "${steps[@]}"; do
+    case $s in
+        datasets | headline | baselines | table2 | table3 | report) "$s" ;;
+        *) echo "unknown step $s" >&2; exit 2 ;;
+    esac
+done

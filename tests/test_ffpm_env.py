@@ -1,0 +1,110 @@
+"""The ``ffpm`` / ``ffpm_ewrc`` observation modes: the Rust FFPM path in the env, its errors,
+and its agreement with Python onnxruntime on the same frames."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import tactile_gym  # noqa: F401
+from tactile_gym import ModelError, _core
+from tactile_gym.envs import TactileForceEnv
+from tactile_gym.ffpm_runtime import make_ffpm_estimator, onnxruntime_library
+from tactile_gym.vector import TactileForceVectorEnv
+
+FIXTURES = Path(__file__).parent / "fixtures" / "ffpm"
+TINY = FIXTURES / "ffpm_t4.onnx"
+
+
+@pytest.mark.parametrize("mode", ["ffpm", "ffpm_ewrc"])
+def test_ffpm_modes_pass_check_env(mode: str) -> None:
+    env = gym.make("tactile_gym/NutTrack-v0", obs_mode=mode, ffpm_model=str(TINY), speed_pct=15)
+    check_env(env.unwrapped, skip_render_check=True)
+    obs, info = env.reset(seed=1)
+    for _ in range(8):
+        obs, _, _, _, info = env.step(np.zeros(1, np.float32))
+    # The observation carries the estimate (clipped to the space), the info the same numbers.
+    assert np.allclose(obs[:3], np.clip(info["force_estimate"], -50, 50), atol=1e-5)
+    assert not np.allclose(info["force_estimate"], info["force_true"]), "the estimate is not the truth"
+
+
+def test_vector_rows_equal_single_envs_in_ffpm_ewrc() -> None:
+    n = 3
+    vec = TactileForceVectorEnv(n, obs_mode="ffpm_ewrc", ffpm_model=str(TINY))
+    singles = [TactileForceEnv(obs_mode="ffpm_ewrc", ffpm_model=str(TINY)) for _ in range(n)]
+    vo, _ = vec.reset(seed=[10, 11, 12])
+    so = [e.reset(seed=10 + i)[0] for i, e in enumerate(singles)]
+    np.testing.assert_array_equal(vo, np.stack(so))
+    for k in range(12):
+        a = np.full((n, 1), 0.1 * np.sin(k), np.float32)
+        vo, *_ = vec.step(a)
+        so = [e.step(a[i])[0] for i, e in enumerate(singles)]
+        np.testing.assert_array_equal(vo, np.stack(so), err_msg=f"step {k}")
+
+
+def test_missing_and_corrupt_models_raise_model_error(tmp_path: Path) -> None:
+    with pytest.raises(ModelError, match="nope.onnx"):
+        TactileForceEnv(obs_mode="ffpm", ffpm_model=str(tmp_path / "nope.onnx"))
+    with pytest.raises(ModelError, match="corrupt.onnx"):
+        TactileForceEnv(obs_mode="ffpm", ffpm_model=str(FIXTURES / "corrupt.onnx"))
+    with pytest.raises(ModelError, match="empty.onnx"):
+        TactileForceEnv(obs_mode="ffpm", ffpm_model=str(FIXTURES / "empty.onnx"))
+
+
+@pytest.mark.parametrize("bad", ["bad_rank", "bad_channels", "bad_float_input", "bad_output"])
+def test_misshaped_models_are_refused_at_load(tmp_path: Path, bad: str) -> None:
+    # The bad full model, with working streaming parts beside it: the full file is checked too.
+    shutil.copy(FIXTURES / f"{bad}.onnx", tmp_path / "m.onnx")
+    shutil.copy(FIXTURES / "ffpm_t4.encoder.onnx", tmp_path / "m.encoder.onnx")
+    shutil.copy(FIXTURES / "ffpm_t4.head.onnx", tmp_path / "m.head.onnx")
+    with pytest.raises(ModelError, match="expected") as e:
+        TactileForceEnv(obs_mode="ffpm", ffpm_model=str(tmp_path / "m.onnx"))
+    assert "m.onnx" in str(e.value)
+
+
+def test_resolution_mismatch_is_refused() -> None:
+    with pytest.raises(ModelError, match="camera"):
+        TactileForceEnv(obs_mode="ffpm", ffpm_model=str(TINY), config={"camera": {"width_px": 32, "height_px": 32}})
+
+
+def test_missing_onnxruntime_library_is_a_model_error() -> None:
+    code = (
+        "import tactile_gym\n"
+        "from tactile_gym.envs import TactileForceEnv\n"
+        "try:\n"
+        f"    TactileForceEnv(obs_mode='ffpm', ffpm_model={str(TINY)!r})\n"
+        "except tactile_gym.ModelError as e:\n"
+        "    print('ModelError:', e)\n"
+    )
+    env = {**os.environ, "TACTILE_GYM_ORT_LIB": "/nonexistent/libonnxruntime.so"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.startswith("ModelError:") and "/nonexistent/libonnxruntime.so" in out.stdout, out.stdout
+
+
+def test_rust_path_matches_python_onnxruntime() -> None:
+    ort = pytest.importorskip("onnxruntime")
+    rng = np.random.default_rng(0)
+    frames = rng.integers(0, 256, size=(12, 3, 64, 64), dtype=np.uint8)
+    est = make_ffpm_estimator("ffpm", 1, TINY)
+    rust = est.run_sequence(frames, np.zeros((12, 3)))
+    sess = ort.InferenceSession(str(TINY), providers=["CPUExecutionProvider"])
+    for t in range(12):
+        # The env's start-up padding: the oldest frame repeats at the front.
+        idx = [max(0, t - 3 + k) for k in range(4)]
+        stack = frames[idx][None]
+        want = sess.run(["force_n"], {"frames": stack})[0][0, -1]
+        np.testing.assert_allclose(rust[t], want, atol=1e-5, err_msg=f"frame {t}")
+
+
+def test_onnxruntime_library_is_found() -> None:
+    assert Path(onnxruntime_library()).exists()
+    assert _core.FfpmEstimator is not None

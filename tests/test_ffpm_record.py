@@ -1,0 +1,156 @@
+"""`tactile-gym dataset`: a tiny simulated recording round-trips, and the command parses."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+
+from tactile_gym import _core
+from tactile_gym.ffpm import dataset as dsmod
+from tactile_gym.ffpm import record
+from tactile_gym.ffpm.dataset import SPLITS, load_dataset
+
+#: A short line (~40 frames at 150 mm/s) keeps the whole module to a few seconds.
+SHORT = {"trajectory": {"line_length_m": 0.12, "line_start_m": [-0.06, 0.0]}}
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    out = tmp_path_factory.mktemp("rec") / "d"
+    path = record.record_dataset(
+        out, trajectories=("line",), speeds_mm_s=(150,), episodes=3, seed=5, resolution=32,
+        config=SHORT, command="tactile-gym dataset --test", progress=False,
+    )
+    return out, path
+
+
+def test_round_trip_through_load_dataset(recorded):
+    out, path = recorded
+    assert path == out / "manifest.json"
+    ds = load_dataset(out, verify=True)
+    m = ds.manifest
+    assert m["source"] == "simulator" and m["seed"] == 5 and m["command"] == "tactile-gym dataset --test"
+    assert m["resolution"] == [32, 32] and m["fps"] == 50.0
+    # The manifest's config is a complete, valid Rust config, and so is each episode's.
+    assert set(m["config"]) == set(json.loads(_core.Env.default_config_json()))
+    assert m["config"]["camera"]["width_px"] == 32 and m["config"]["trajectory"]["line_length_m"] == 0.12
+    for e in m["episodes"]:
+        cfg = record.episode_config(m, e)
+        assert cfg["plate"]["surface_seed"] == e["seed"] and cfg["trajectory"]["speed_mm_s"] == 150.0
+        _core.Env(json.dumps(cfg))
+    assert m["extra"]["recorder"]["episodes_per_condition"] == {"line": {"150": {"train": 1, "val": 1, "test": 1}}}
+    for eid in ds.episode_ids():
+        ep = ds.episode(eid)
+        assert ep.frames.dtype == np.uint8 and ep.frames.shape[1:] == (3, 32, 32) and len(ep) > 20
+        assert ep.speed_mm_s == 150.0 and ep.trajectory == "line"
+        assert np.allclose(np.diff(ep.time_s), 0.02)
+        # The sensor moves and presses: frames change over time, and the force is not constant.
+        assert np.abs(np.diff(ep.frames.astype(np.int16), axis=0)).mean() > 0.5
+        assert not np.array_equal(ep.frames[0], ep.frames[-1])
+        assert np.ptp(ep.force_true[:, 2]) > 1.0
+
+
+def test_splits_disjoint_in_episodes_seeds_and_plates(recorded):
+    out, _ = recorded
+    m = load_dataset(out).manifest
+    by_split = {s: [e for e in m["episodes"] if e["split"] == s] for s in SPLITS}
+    assert all(len(v) == 1 for v in by_split.values())
+    seeds = [e["seed"] for e in m["episodes"]]
+    plates = [e["extra"]["config_overrides"]["plate"]["surface_seed"] for e in m["episodes"]]
+    assert len(set(seeds)) == len(seeds) == len(set(plates))
+    assert [record.episode_seed(5, k) for k in range(3)] == sorted(seeds)
+    ids = [set(m["split"][s]) for s in SPLITS]
+    assert not (ids[0] & ids[1] or ids[0] & ids[2] or ids[1] & ids[2])
+
+
+def test_balanced_counts_scale_with_speed():
+    c = record.episode_counts((20, 50, 100, 150), 4)
+    assert c[20.0] == {"train": 2, "val": 1, "test": 1}
+    assert sum(c[150.0].values()) == 30 and c[150.0]["test"] == c[150.0]["val"] == 8
+    assert record.episode_counts((20, 150), 4, balance=False)[150.0] == {"train": 2, "val": 1, "test": 1}
+    # Too few episodes for three splits: everything trains.
+    assert record.episode_counts((150,), 2) == {150.0: {"train": 2, "val": 0, "test": 0}}
+
+
+def _parse(argv: list[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="tactile-gym")
+    record.add_parser(parser.add_subparsers(dest="command", required=True))
+    return parser.parse_args(argv)
+
+
+def test_cli_parses_record_and_import_recording(tmp_path):
+    a = _parse(["dataset", "--out", "d", "--trajectory", "line", "--trajectory", "circle",
+                "--speed-mm-s", "20,150", "--episodes", "2", "--seed", "3", "--resolution", "32"])
+    assert a.func is record.run and a.trajectory == [["line"], ["circle"]] and a.speed_mm_s == [[20.0, 150.0]]
+    assert (a.episodes, a.seed, a.resolution, a.frames_per_second) == (2, 3, 32, 50)
+    b = _parse(["dataset", "record", "--out", "d", "--trajectory", "line,circle"])
+    assert b.func is record.run and b.trajectory == [["line", "circle"]]
+    c = _parse(["dataset", "import-recording", "--frames", "f", "--csv", "c.csv", "--out", "d"])
+    assert c.func is dsmod.run and c.dataset_action == "import-recording"
+    with pytest.raises(SystemExit):
+        _parse(["dataset", "--out", "d", "--trajectory", "spiral"])
+    with pytest.raises(SystemExit, match="--out"):
+        record.run(_parse(["dataset"]))
+
+
+def test_main_records_with_its_command_line(tmp_path, capsys):
+    out = tmp_path / "m"
+    rc = record.main(["--out", str(out), "--trajectory", "line", "--speed-mm-s", "150", "--episodes", "1",
+                      "--resolution", "32", "--config", json.dumps(SHORT), "--quiet"])
+    assert rc == 0 and "1 episodes" in capsys.readouterr().out
+    m = load_dataset(out).manifest
+    assert m["command"].startswith("python -m tactile_gym.ffpm.record --out ")
+    assert [e["split"] for e in m["episodes"]] == ["train"]
+
+
+def test_ssim_1d():
+    from tactile_gym.ffpm.report import ssim_1d
+
+    t = np.sin(np.linspace(0, 6, 200)) * 3 + 2
+    assert ssim_1d(t, t) == pytest.approx(1.0)
+    assert ssim_1d(t + 0.05 * np.cos(np.arange(200)), t) > ssim_1d(np.full(200, t.mean()), t)
+    assert ssim_1d(t[:10], t[:10]) == pytest.approx(1.0)  # shorter than the window: one window
+
+
+def test_report_from_exported_models(recorded, tmp_path):
+    """`report ffpm` on untrained (exported, not trained) models: every section, plots, EWRC placeholder."""
+    torch = pytest.importorskip("torch")
+    from tactile_gym.ffpm.export import export_onnx
+    from tactile_gym.ffpm.model import build_model
+    from tactile_gym.ffpm.report import main as report_main
+
+    torch.set_num_threads(1)
+    data, _ = recorded
+    sha = dsmod.manifest_sha256(data)
+    models = tmp_path / "models"
+    for key, arch, t in (("ffpm_t4", "ffpm", 4), ("baselines/cnn", "cnn", 1)):
+        m = build_model(arch, t, 32, 32)
+        m.set_normalisation([0.5] * 3, [0.2] * 3, [0.0, 0.0, 2.0], [1.0, 1.0, 1.0])
+        export_onnx(m.eval(), models / f"{key}.onnx")
+        rec = {"command": f"test {key}", "args": {"frames": t, "seed": 0}, "epochs_run": 1, "epochs_requested": 1,
+               "train_time_s": 1.0, "wall_time_s": 1.0, "machine": {}, "normalisation": {"force_scale_n": [1.0, 1.0, 1.0]},
+               "dataset": {"manifest_sha256": sha, "path": str(data)}}
+        (models / f"{key}.json").write_text(json.dumps(rec))
+    out = tmp_path / "docs" / "ffpm.md"
+    assert report_main(["ffpm", "--models", str(models), "--data", str(data), "--table2-data", str(data),
+                        "--out", str(out), "--latency-runs", "3", "--quiet"]) == 0
+    md = out.read_text()
+    for heading in ("## Table I", "## Fig. 1c", "## Table II", "## Table III", "## Not run", "## EWRC"):
+        assert heading in md
+    assert "**Not yet measured.**" in md and "`baselines/cnn_gru`: not run" in md
+    assert "python -m tactile_gym.ffpm.report ffpm --models" in md
+    assert (tmp_path / "docs" / "ffpm" / "per_speed.png").stat().st_size > 0
+    assert (tmp_path / "docs" / "ffpm" / "trace_150mm_s.png").exists()
+
+
+def test_report_streaming_paths_match_export():
+    pytest.importorskip("torch")
+    from pathlib import Path
+
+    from tactile_gym.ffpm import export, report
+
+    p = Path("models/ffpm_t4.onnx")
+    assert report.streaming_paths(p) == export.streaming_paths(p)
