@@ -84,7 +84,7 @@ impl TaskConfig {
         check_range("task.contact_loss_penalty", self.contact_loss_penalty, 0.0, 1.0e3)?;
         check_range("task.safety_penalty", self.safety_penalty, 0.0, 1.0e4)?;
         check_range("task.initial_force_n", self.initial_force_n, 0.0, 20.0)?;
-        self.controller.validate()
+        self.controller.validate().map_err(|e| ConfigError::new(format!("task.{}", e.field), e.message))
     }
 }
 
@@ -174,6 +174,11 @@ impl Episode {
 
     pub fn last(&self) -> &Transition {
         &self.last
+    }
+
+    /// The episode terminated or was truncated (or never started): `step` needs a `reset`.
+    pub fn is_ended(&self) -> bool {
+        self.ended
     }
 
     /// The force estimate the observation carries from now on, when the source is `External`

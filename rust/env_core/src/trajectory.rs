@@ -47,7 +47,11 @@ impl Trajectory {
 
     /// Fraction of the path done at time t, 0–1.
     pub fn progress_at(&self, t: f64) -> f64 {
-        self.distance_at(t) / self.length_m
+        if t >= self.duration_s() {
+            1.0 // exactly, not the rounding of distance / length
+        } else {
+            self.distance_at(t) / self.length_m
+        }
     }
 
     /// Point (x, y) of the path at arc length s.

@@ -103,6 +103,10 @@ impl VecEnv {
         if let Some((i, a)) = actions.iter().enumerate().find(|(_, a)| !a.is_finite()) {
             return Err(EnvError::InvalidAction(format!("action of env {i} is {a}")));
         }
+        // Checked up front, so that an error leaves every env untouched.
+        if self.envs.iter().any(Episode::is_ended) {
+            return Err(EnvError::NeedsReset);
+        }
         let work = |(((((((((env, &a), obs), r), te), tr), ft), fe), pr), ct): (((((((((&mut Episode, &f64), &mut [f64]), &mut f64), &mut bool), &mut bool), &mut [f64]), &mut [f64]), &mut f64), &mut bool)| -> Result<()> {
             let t = env.step(a)?;
             env.observation(obs)?;
@@ -129,9 +133,23 @@ impl VecEnv {
                 .zip(force_estimate.par_chunks_mut(3))
                 .zip(progress.par_iter_mut())
                 .zip(camera_ticked.par_iter_mut());
-            match self.pool() {
+            // Handing one env, or work for one thread, to a pool costs more than it saves;
+            // without a pool of our own the steps run here, never on rayon's global pool
+            // (which would not survive a fork either).
+            let inline = n == 1 || self.threads == 1;
+            match if inline { None } else { self.pool() } {
                 Some(pool) => pool.install(|| iter.map(work).collect::<Result<()>>()),
-                None => iter.map(work).collect::<Result<()>>(),
+                None => {
+                    let mut result = Ok(());
+                    for (i, env) in envs.iter_mut().enumerate() {
+                        let row = |k: usize| i * k..(i + 1) * k;
+                        result = work((((((((((env, &actions[i]), &mut obs[row(OBS_DIM)]), &mut reward[i]), &mut terminated[i]), &mut truncated[i]), &mut force_true[row(3)]), &mut force_estimate[row(3)]), &mut progress[i]), &mut camera_ticked[i]));
+                        if result.is_err() {
+                            break;
+                        }
+                    }
+                    result
+                }
             }
         };
         self.envs = envs;
