@@ -1,0 +1,149 @@
+"""Runs every speed benchmark of the project in one go and writes docs/benchmarks.md.
+
+- Rust (criterion): the control step of one scene (physics + contact, with and without the
+  camera), one camera frame, VecEnv throughput at N = 1, 8, 64 (`cargo bench -p env_core`).
+- Python (`tactile-gym bench`): single env through gymnasium.make, vector env at 8 and 64 envs,
+  per observation mode, beside the raw Rust VecEnv.
+- A soak: 10^6 vector-env steps with random actions and resets; resident memory at start and end.
+
+Run: .venv/bin/python scripts/benchmarks.py [--quick]. Medians of one run on a shared machine:
+compare rows of one run, not runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+CRITERION = ROOT / "target" / "criterion"
+
+
+def cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def criterion_median_us(*path: str) -> float:
+    est = json.loads(CRITERION.joinpath(*path, "new", "estimates.json").read_text())
+    return est["median"]["point_estimate"] / 1000.0
+
+
+def run_criterion(quick: bool) -> None:
+    times = ["--warm-up-time", "1", "--measurement-time", "2" if quick else "5"]
+    for bench in ("scene", "camera"):
+        subprocess.run(["cargo", "bench", "-p", "env_core", "--bench", bench, "--", *times], cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
+
+
+def rss_mib() -> float:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+def soak(steps: int, n: int = 64) -> tuple[float, float, float]:
+    """Random actions on the SB3-style vector env with autoresets; RSS before and after (MiB)."""
+    from tactile_gym.vector import TactileForceVectorEnv
+
+    env = TactileForceVectorEnv(n, obs_mode="ft", speed_pct=15, action_mode="velocity")
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(200):  # warm up allocators before the first reading
+        env.step(rng.uniform(-1, 1, (n, 1)).astype(np.float32))
+    start = rss_mib()
+    t0 = time.perf_counter()
+    for _ in range(steps // n):
+        env.step(rng.uniform(-1, 1, (n, 1)).astype(np.float32))
+    rate = (steps // n) * n / (time.perf_counter() - t0)
+    return start, rss_mib(), rate
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="shorter measurements, 10^5 soak steps")
+    parser.add_argument("--out", type=Path, default=ROOT / "docs" / "benchmarks.md")
+    args = parser.parse_args()
+    load0 = os.getloadavg()[0]
+    run_criterion(args.quick)
+    py = subprocess.run(
+        [sys.executable, "-m", "tactile_gym", "bench", "--json", "--steps", "2000" if args.quick else "6000"],
+        cwd=ROOT, check=True, capture_output=True, text=True,
+    )
+    bench = json.loads(py.stdout.strip().splitlines()[-1])
+    soak_steps = 100_000 if args.quick else 1_000_000
+    rss0, rss1, soak_rate = soak(soak_steps)
+
+    step = {k: criterion_median_us("control_step", k) for k in ("flat_no_camera", "nut_track_no_camera", "nut_track_with_camera")}
+    frame = {k: criterion_median_us(k) for k in ("render_64x64_127pins", "render_128x128_127pins", "render_64x64_331pins")}
+    vec = {n: criterion_median_us("vec_env_step", str(n)) for n in (1, 8, 64)}
+
+    lines = [
+        "# Benchmarks",
+        "",
+        f"Made by `.venv/bin/python scripts/benchmarks.py{' --quick' if args.quick else ''}` on "
+        f"{datetime.date.today().isoformat()}: {cpu_model()}, {os.cpu_count()} cores, "
+        f"{platform.system()} {platform.release()}; load average {load0:.1f} at the start (the machine is shared, "
+        "so compare rows of this one run). Medians; release builds.",
+        "",
+        "## Simulation core (Rust, criterion, one core)",
+        "",
+        "| what | median | per second | target |",
+        "|---|---:|---:|---|",
+        f"| control step, flat plate, no camera (5 physics ticks + contact) | {step['flat_no_camera']:.1f} µs | {1e6 / step['flat_no_camera']:,.0f} | ≥ 20,000 steps/s: {'met' if step['flat_no_camera'] <= 50 else f'missed by {step["flat_no_camera"] / 50:.2f}×'} |",
+        f"| control step, nut track (lap average), no camera | {step['nut_track_no_camera']:.1f} µs | {1e6 / step['nut_track_no_camera']:,.0f} | |",
+        f"| control step, nut track, with the 50 Hz camera | {step['nut_track_with_camera']:.1f} µs | {1e6 / step['nut_track_with_camera']:,.0f} | |",
+        f"| one camera frame, 64 × 64, 127 pins | {frame['render_64x64_127pins']:.1f} µs | | ≤ 50 µs: {'met' if frame['render_64x64_127pins'] <= 50 else 'missed'} |",
+        f"| one camera frame, 128 × 128, 127 pins | {frame['render_128x128_127pins']:.1f} µs | | |",
+        f"| one camera frame, 64 × 64, 331 pins | {frame['render_64x64_331pins']:.1f} µs | | |",
+        "",
+        "| VecEnv (ft source, residual actions, nut track, all cores) | median per vector step | env steps/s |",
+        "|---|---:|---:|",
+        *[f"| N = {n} | {vec[n]:.1f} µs | {n * 1e6 / vec[n]:,.0f} |" for n in (1, 8, 64)],
+        "",
+        "What bounds the control step: `Tactip::tick` (the per-point pressure law and the",
+        "standard linear solid over the ~200 dome points near contact), the heightfield lookups",
+        "(`Plate::surface_at`) and the nut ray clipping, at 1 kHz physics; rapier's own step of the",
+        "kinematic end-effector is a few percent (`perf record` of `cargo run --release --example hot`).",
+        "",
+        "## From Python (`tactile-gym bench`)",
+        "",
+        "| target | obs | envs | steps/s |",
+        "|---|---|---:|---:|",
+        *[f"| {r['target']} | {r['obs']} | {r['envs']} | {r['steps_per_s']:,.0f} |" for r in bench["results"]],
+        "",
+        "Targets from Python: ≥ 20,000 steps/s for one env in `ft` mode, ≥ 5,000 in `image` mode.",
+        "For scale: Tactile Gym (PyBullet) ran about 22 steps/s with 128 × 128 tactile images and",
+        "about 830 steps/s state-only on this kind of machine, at 10 Hz control and with no force",
+        "ground truth.",
+        "",
+        "## Soak",
+        "",
+        f"{soak_steps:,} vector-env steps (64 envs, `ft`, random actions, autoreset at 15 % speed) at "
+        f"{soak_rate:,.0f} env steps/s: resident memory {rss0:.1f} MiB after warm-up, {rss1:.1f} MiB at the end "
+        f"(peak {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.1f} MiB).",
+        "",
+        "The FFPM inference benchmarks are in [results/ffpm_bench.md](results/ffpm_bench.md).",
+    ]
+    args.out.write_text("\n".join(lines) + "\n")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
