@@ -475,13 +475,13 @@ impl RatesConfig {
         check_int("rates.physics_hz", self.physics_hz, 100, 20_000)?;
         check_int("rates.control_hz", self.control_hz, 10, self.physics_hz)?;
         check_int("rates.camera_hz", self.camera_hz, 1, self.control_hz)?;
-        if self.physics_hz % self.control_hz != 0 {
+        if !self.physics_hz.is_multiple_of(self.control_hz) {
             return Err(ConfigError::new(
                 "rates.control_hz",
                 format!("{} must divide rates.physics_hz = {}", self.control_hz, self.physics_hz),
             ));
         }
-        if self.control_hz % self.camera_hz != 0 {
+        if !self.control_hz.is_multiple_of(self.camera_hz) {
             return Err(ConfigError::new(
                 "rates.camera_hz",
                 format!("{} must divide rates.control_hz = {}", self.camera_hz, self.control_hz),

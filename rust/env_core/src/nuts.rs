@@ -94,10 +94,8 @@ impl Nut {
     /// Depth and outward normal when `p` is inside the nut; `None` otherwise.
     #[inline]
     pub fn penetration(&self, p: [f64; 3]) -> Option<Penetration> {
-        for k in 0..3 {
-            if p[k] < self.aabb_min[k] || p[k] > self.aabb_max[k] {
-                return None;
-            }
+        if (0..3).any(|k| p[k] < self.aabb_min[k] || p[k] > self.aabb_max[k]) {
+            return None;
         }
         let mut best = Penetration { depth_m: f64::INFINITY, normal: [0.0, 0.0, 1.0] };
         for (n, d) in &self.planes {

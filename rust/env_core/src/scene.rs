@@ -240,7 +240,7 @@ impl Scene {
             self.ft.tick(&contact.wrench);
         }
         self.steps += 1;
-        let camera_ticked = self.steps % self.cfg.rates.steps_per_frame() as u64 == 0;
+        let camera_ticked = self.steps.is_multiple_of(self.cfg.rates.steps_per_frame() as u64);
         if camera_ticked {
             self.frames += 1;
             self.render_frame();

@@ -33,9 +33,17 @@ pub struct EstimateScratch {
     ft: Vec<[f64; 3]>,
 }
 
+/// One env's step result, before it is copied into the caller's buffers.
+#[derive(Debug, Clone, Copy, Default)]
+struct StepSlot {
+    transition: Transition,
+    obs: [f64; OBS_DIM],
+}
+
 #[derive(Debug)]
 pub struct VecEnv {
     envs: Vec<Episode>,
+    slots: Vec<StepSlot>,
     threads: usize,
     pool: Option<(u32, rayon::ThreadPool)>,
 }
@@ -55,7 +63,7 @@ impl VecEnv {
             return Err(crate::error::ConfigError::new("num_envs", format!("{n} is outside [1, 4096]")).into());
         }
         let envs = (0..n).map(|_| Episode::new(scene.clone(), task.clone(), source, mode)).collect::<Result<Vec<_>>>()?;
-        Ok(Self { envs, threads, pool: None })
+        Ok(Self { slots: vec![StepSlot::default(); n], envs, threads, pool: None })
     }
 
     pub fn len(&self) -> usize {
@@ -107,52 +115,37 @@ impl VecEnv {
         if self.envs.iter().any(Episode::is_ended) {
             return Err(EnvError::NeedsReset);
         }
-        let work = |(((((((((env, &a), obs), r), te), tr), ft), fe), pr), ct): (((((((((&mut Episode, &f64), &mut [f64]), &mut f64), &mut bool), &mut bool), &mut [f64]), &mut [f64]), &mut f64), &mut bool)| -> Result<()> {
-            let t = env.step(a)?;
-            env.observation(obs)?;
-            *r = t.reward;
-            *te = t.terminated;
-            *tr = t.truncated;
-            ft.copy_from_slice(&t.force_true);
-            fe.copy_from_slice(&t.force_estimate);
-            *pr = t.scene.progress;
-            *ct = t.scene.camera_ticked;
-            Ok(())
+        // Each env steps into its own slot (in parallel), then the slots are copied out.
+        let step_one = |env: &mut Episode, a: f64, slot: &mut StepSlot| -> Result<()> {
+            slot.transition = env.step(a)?;
+            env.observation(&mut slot.obs)
         };
-        let StepBuffers { obs, reward, terminated, truncated, force_true, force_estimate, progress, camera_ticked } = buf;
+        let mut slots = std::mem::take(&mut self.slots);
+        slots.resize(n, StepSlot::default());
+        // Handing one env, or work for one thread, to a pool costs more than it saves;
+        // without a pool of our own the steps run here, never on rayon's global pool (which
+        // would not survive a fork either).
+        let inline = n == 1 || self.threads == 1;
         let mut envs = std::mem::take(&mut self.envs);
-        let result = {
-            let iter = envs
-                .par_iter_mut()
-                .zip(actions.par_iter())
-                .zip(obs.par_chunks_mut(OBS_DIM))
-                .zip(reward.par_iter_mut())
-                .zip(terminated.par_iter_mut())
-                .zip(truncated.par_iter_mut())
-                .zip(force_true.par_chunks_mut(3))
-                .zip(force_estimate.par_chunks_mut(3))
-                .zip(progress.par_iter_mut())
-                .zip(camera_ticked.par_iter_mut());
-            // Handing one env, or work for one thread, to a pool costs more than it saves;
-            // without a pool of our own the steps run here, never on rayon's global pool
-            // (which would not survive a fork either).
-            let inline = n == 1 || self.threads == 1;
-            match if inline { None } else { self.pool() } {
-                Some(pool) => pool.install(|| iter.map(work).collect::<Result<()>>()),
-                None => {
-                    let mut result = Ok(());
-                    for (i, env) in envs.iter_mut().enumerate() {
-                        let row = |k: usize| i * k..(i + 1) * k;
-                        result = work((((((((((env, &actions[i]), &mut obs[row(OBS_DIM)]), &mut reward[i]), &mut terminated[i]), &mut truncated[i]), &mut force_true[row(3)]), &mut force_estimate[row(3)]), &mut progress[i]), &mut camera_ticked[i]));
-                        if result.is_err() {
-                            break;
-                        }
-                    }
-                    result
-                }
-            }
+        let result = match if inline { None } else { self.pool() } {
+            Some(pool) => pool.install(|| {
+                envs.par_iter_mut().zip(actions.par_iter()).zip(slots.par_iter_mut()).try_for_each(|((env, &a), slot)| step_one(env, a, slot))
+            }),
+            None => envs.iter_mut().zip(actions).zip(slots.iter_mut()).try_for_each(|((env, &a), slot)| step_one(env, a, slot)),
         };
         self.envs = envs;
+        for (i, slot) in slots.iter().enumerate() {
+            let t = &slot.transition;
+            buf.obs[i * OBS_DIM..(i + 1) * OBS_DIM].copy_from_slice(&slot.obs);
+            buf.reward[i] = t.reward;
+            buf.terminated[i] = t.terminated;
+            buf.truncated[i] = t.truncated;
+            buf.force_true[i * 3..i * 3 + 3].copy_from_slice(&t.force_true);
+            buf.force_estimate[i * 3..i * 3 + 3].copy_from_slice(&t.force_estimate);
+            buf.progress[i] = t.scene.progress;
+            buf.camera_ticked[i] = t.scene.camera_ticked;
+        }
+        self.slots = slots;
         result
     }
 

@@ -1,0 +1,303 @@
+"""FFPM inference benchmark: writes docs/results/ffpm_bench.md (one run, side by side, medians).
+
+Per camera frame, one env, the shipped model (``models/ffpm_t4.onnx``), real 64 × 64 frames of a
+test episode of ``data/ffpm_sim64``:
+
+- Rust full stack: ``FfpmEstimator(..., streaming=False)`` (the T-frame window through the full
+  model at every frame), measured through ``run_sequence`` on N frames: time / N;
+- Rust streaming: ``FfpmEstimator(..., streaming=True)`` (one encoder pass on the new frame pair
+  + the head on the T cached features), same measurement;
+- Python onnxruntime, full model, batch 1 (one T-window per frame), and its streaming parts
+  (encoder on the new pair + head);
+- PyTorch eager on the same weights (the ``.pt`` checkpoint via ``build_from_config``), batch 1,
+  ``torch.inference_mode``.
+
+All on one thread (ONNX Runtime intra-op 1, ``torch.set_num_threads(1)``). Each figure is the
+median over ``--repeats`` runs of N frames. Then vector env steps/s,
+``TactileForceVectorEnv(n, obs_mode=...)`` at n = 8 and 64, zero actions, default threads
+(the Rust pool: one worker per core), in ``ffpm_ewrc`` and, for reference, ``ft`` mode.
+
+Run: ``.venv/bin/python scripts/ffpm_bench.py``. The machine may be shared: the load average at
+the start and the end is in the header; compare rows of one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import shlex
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+TARGET_STREAM_MS = 0.5
+TARGET_VEC_64 = 5000.0
+PAPER_MS = 4.17  # the paper's FFPM latency on an RTX 3090
+
+
+def cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def median_ms_per_frame(fn, n: int, repeats: int) -> tuple[float, list[float]]:
+    """fn() processes n frames; median over repeats of its wall time / n, in ms. The process
+    CPU time / n of each run goes to CPU_RUNS (the caller files it under its name)."""
+    fn()  # warm-up
+    runs = []
+    CPU_RUNS.clear()
+    for _ in range(repeats):
+        c0, t0 = time.process_time(), time.perf_counter()
+        fn()
+        runs.append((time.perf_counter() - t0) * 1e3 / n)
+        CPU_RUNS.append((time.process_time() - c0) * 1e3 / n)
+    return statistics.median(runs), runs
+
+
+CPU_RUNS: list[float] = []
+CPU: dict[str, float] = {}
+
+
+MINS: dict[str, float] = {}
+
+
+def bench_rust(model: Path, frames: np.ndarray, ft: np.ndarray, repeats: int) -> dict[str, float]:
+    from tactile_gym import _core
+    from tactile_gym.ffpm_runtime import onnxruntime_library
+
+    lib = onnxruntime_library()
+    out = {}
+    for name, streaming in (("rust_full", False), ("rust_streaming", True)):
+        est = _core.FfpmEstimator(str(model), 1, lib, correction="ewrc", streaming=streaming, threads=1)
+        out[name], runs = median_ms_per_frame(lambda: est.run_sequence(frames, ft), len(frames), repeats)
+        MINS[name] = min(runs)
+        CPU[name] = statistics.median(CPU_RUNS)
+    return out
+
+
+def bench_ort(model: Path, frames: np.ndarray, repeats: int) -> dict[str, float]:
+    import onnxruntime as ort
+
+    so = ort.SessionOptions()
+    so.intra_op_num_threads = 1
+    so.inter_op_num_threads = 1
+    so.log_severity_level = 3
+    full = ort.InferenceSession(str(model), so, providers=["CPUExecutionProvider"])
+    t = full.get_inputs()[0].shape[1]
+    n = len(frames) - t + 1
+    windows = [frames[i : i + t][None] for i in range(n)]
+
+    def run_full() -> None:
+        for w in windows:
+            full.run(["force_n"], {"frames": w})
+
+    out = {}
+    out["ort_full"], runs = median_ms_per_frame(run_full, n, repeats)
+    MINS["ort_full"] = min(runs)
+    CPU["ort_full"] = statistics.median(CPU_RUNS)
+    enc_path = model.with_name(model.stem + ".encoder.onnx")
+    head_path = model.with_name(model.stem + ".head.onnx")
+    if enc_path.exists() and head_path.exists():
+        enc = ort.InferenceSession(str(enc_path), so, providers=["CPUExecutionProvider"])
+        head = ort.InferenceSession(str(head_path), so, providers=["CPUExecutionProvider"])
+        pairs = [np.stack([frames[i], frames[i - 1]])[None] for i in range(1, len(frames))]
+        d = enc.get_outputs()[0].shape[1]
+        feats = np.zeros((1, t, d), np.float32)
+
+        def run_stream() -> None:
+            for p in pairs:
+                f = enc.run(None, {"frame_pair": p})[0]
+                feats[0, :-1] = feats[0, 1:]
+                feats[0, -1] = f[0]
+                head.run(None, {"features": feats})
+
+        out["ort_streaming"], runs = median_ms_per_frame(run_stream, len(pairs), repeats)
+        MINS["ort_streaming"] = min(runs)
+        CPU["ort_streaming"] = statistics.median(CPU_RUNS)
+    return out
+
+
+def bench_torch(model: Path, frames: np.ndarray, repeats: int) -> dict[str, float]:
+    import torch
+
+    from tactile_gym.ffpm.model import ModelConfig, build_from_config
+
+    torch.set_num_threads(1)
+    ckpt = torch.load(model.with_suffix(".pt"), map_location="cpu", weights_only=True)
+    net = build_from_config(ModelConfig.from_dict(ckpt["model_config"]))
+    net.load_state_dict(ckpt["state_dict"])
+    net.eval()
+    t = net.config.frames
+    x = torch.from_numpy(frames)
+    n = len(frames) - t + 1
+
+    def run() -> None:
+        with torch.inference_mode():
+            for i in range(n):
+                net(x[i : i + t].unsqueeze(0))
+
+    # Parity with the ONNX model on one window (a sanity check of the loaded weights).
+    import onnxruntime as ort
+
+    sess = ort.InferenceSession(str(model), providers=["CPUExecutionProvider"])
+    with torch.inference_mode():
+        a = net(x[:t].unsqueeze(0)).numpy()
+    b = sess.run(["force_n"], {"frames": frames[:t][None]})[0]
+    med, runs = median_ms_per_frame(run, n, repeats)
+    MINS["torch_eager"] = min(runs)
+    CPU["torch_eager"] = statistics.median(CPU_RUNS)
+    return {"torch_eager": med, "torch_vs_onnx_max_abs_n": float(np.max(np.abs(a - b)))}
+
+
+def bench_vector(n_envs: int, mode: str, steps: int, repeats: int) -> tuple[float, float]:
+    """(median env steps/s, median process CPU µs per env step, all threads)."""
+    from tactile_gym.vector import TactileForceVectorEnv
+
+    env = TactileForceVectorEnv(n_envs, obs_mode=mode)
+    env.reset(seed=0)
+    a = np.zeros((n_envs, 1), np.float32)
+    for _ in range(20):
+        env.step(a)
+    rates, cpu = [], []
+    for _ in range(repeats):
+        c0, t0 = time.process_time(), time.perf_counter()
+        for _ in range(steps):
+            env.step(a)
+        rates.append(n_envs * steps / (time.perf_counter() - t0))
+        cpu.append((time.process_time() - c0) * 1e6 / (n_envs * steps))
+    env.close()
+    return statistics.median(rates), statistics.median(cpu)
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--model", type=Path, default=ROOT / "models" / "ffpm_t4.onnx")
+    p.add_argument("--data", type=Path, default=ROOT / "data" / "ffpm_sim64")
+    p.add_argument("--out", type=Path, default=ROOT / "docs" / "results" / "ffpm_bench.md")
+    p.add_argument("--frames", type=int, default=400, help="frames per timed run (Rust, onnxruntime)")
+    p.add_argument("--torch-frames", type=int, default=100, help="frames per timed PyTorch run")
+    p.add_argument("--repeats", type=int, default=7)
+    p.add_argument("--vec-steps", type=int, default=200, help="vector steps per timed run")
+    args = p.parse_args()
+    os.chdir(ROOT)  # the vector env finds models/ffpm_t4.onnx from here
+    load0 = os.getloadavg()
+    date = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+    command = shlex.join([".venv/bin/python", "scripts/ffpm_bench.py", *sys.argv[1:]])
+
+    from tactile_gym.ffpm.dataset import load_dataset
+
+    ds = load_dataset(args.data)
+    test_id = ds.episode_ids("test")[0]
+    ep = ds.episode(test_id)
+    frames = np.ascontiguousarray(ep.frames[: args.frames])
+    ft = np.ascontiguousarray(ep.ft_measured[: len(frames), :3], dtype=np.float64)
+    print(f"{len(frames)} frames of test episode {test_id}", file=sys.stderr)
+
+    per_frame = {}
+    per_frame.update(bench_rust(args.model, frames, ft, args.repeats))
+    print("rust", per_frame, file=sys.stderr)
+    per_frame.update(bench_ort(args.model, frames, args.repeats))
+    print("ort", per_frame, file=sys.stderr)
+    torch_res = bench_torch(args.model, np.ascontiguousarray(frames[: args.torch_frames]), args.repeats)
+    per_frame["torch_eager"] = torch_res["torch_eager"]
+    print("torch", per_frame, file=sys.stderr)
+
+    vec = {}
+    for mode in ("ffpm_ewrc", "ft"):
+        for n in (8, 64):
+            vec[(mode, n)] = bench_vector(n, mode, args.vec_steps, 3)
+            print("vec", mode, n, vec[(mode, n)], file=sys.stderr)
+    load1 = os.getloadavg()
+
+    ref = per_frame["rust_streaming"]
+    names = {
+        "rust_full": "Rust `FfpmEstimator(streaming=False)`: full model on the T = 4 window",
+        "rust_streaming": "Rust `FfpmEstimator(streaming=True)`: encoder on the new pair + head",
+        "ort_full": "Python onnxruntime, full model, batch 1",
+        "ort_streaming": "Python onnxruntime, encoder + head (streaming), batch 1",
+        "torch_eager": "PyTorch eager (`.pt` checkpoint), batch 1",
+    }
+    L = [
+        "# FFPM inference benchmark",
+        "",
+        f"- Command: `{command}`",
+        f"- Machine: {cpu_model()}, {os.cpu_count()} logical cores, {platform.platform()}",
+        f"- Date (UTC): {date}",
+        f"- Load average at start: {', '.join(f'{x:.2f}' for x in load0)} (1, 5, 15 min); at the end: "
+        f"{', '.join(f'{x:.2f}' for x in load1)}. The machine is shared (other jobs were running), so absolute "
+        "times are upper bounds; compare rows of this one run.",
+        f"- Model: `{args.model.relative_to(ROOT) if args.model.is_relative_to(ROOT) else args.model}`, frames: "
+        f"{len(frames)} real 64 × 64 frames of test episode {test_id} (`{args.data.name}`), "
+        f"PyTorch on the first {min(args.torch_frames, len(frames))}; one thread everywhere; median of {args.repeats} runs.",
+        "",
+        "## Per camera frame, one env",
+        "",
+        "| path | median ms / frame (wall) | frames / s | × Rust streaming | fastest run, ms / frame | median CPU ms / frame |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    for k in ("rust_streaming", "rust_full", "ort_streaming", "ort_full", "torch_eager"):
+        if k in per_frame:
+            v = per_frame[k]
+            L.append(f"| {names[k]} | {v:.3f} | {1000 / v:,.0f} | {v / ref:.2f} | {MINS.get(k, float('nan')):.3f} | {CPU.get(k, float('nan')):.3f} |")
+    L += [
+        f"| paper: FFPM on an RTX 3090 | {PAPER_MS:.2f} | {1000 / PAPER_MS:,.0f} | {PAPER_MS / ref:.2f} | | |",
+        "",
+        f"PyTorch eager vs the ONNX model on one window: max |Δ| = {torch_res['torch_vs_onnx_max_abs_n']:.1e} N.",
+        "The Rust figures are measured through `run_sequence` (one env, EWRC on, F/T fed): time / N frames, so they "
+        "include the per-frame observer and EWRC work and the frame copy. CPU ms / frame is this process's CPU time "
+        "(`time.process_time`) over the same runs: every path here runs on one thread, so it is close to the wall time "
+        "the same run would take on an idle core, while the wall time also holds the time the process waited for a "
+        "core the other jobs held.",
+        "",
+        f"- Target ≤ {TARGET_STREAM_MS} ms per frame, Rust streaming, one core: "
+        f"**{'met' if ref <= TARGET_STREAM_MS else 'missed'}** (median {ref:.3f} ms"
+        + ("" if ref <= TARGET_STREAM_MS else f", {ref / TARGET_STREAM_MS:.2f}× the target")
+        + f"; fastest run {MINS['rust_streaming']:.3f} ms; CPU time {CPU['rust_streaming']:.3f} ms per frame, "
+        + ("within" if CPU["rust_streaming"] <= TARGET_STREAM_MS else "also above") + " the target).",
+        f"- Streaming vs full stack (Rust): {per_frame['rust_full'] / ref:.2f}× faster.",
+        "",
+        "## Vector env steps / s (zero actions, default threads, autoreset)",
+        "",
+        "| obs_mode | 8 envs: env steps/s | 64 envs: env steps/s | 8 envs: CPU µs / env step | 64 envs: CPU µs / env step |",
+        "|---|---:|---:|---:|---:|",
+    ]
+    for mode in ("ffpm_ewrc", "ft"):
+        L.append(f"| `{mode}` | {vec[(mode, 8)][0]:,.0f} | {vec[(mode, 64)][0]:,.0f} | {vec[(mode, 8)][1]:.1f} | {vec[(mode, 64)][1]:.1f} |")
+    v64 = vec[("ffpm_ewrc", 64)][0]
+    cpu64 = vec[("ffpm_ewrc", 64)][1]
+    L += [
+        "",
+        f"Median of 3 runs of {args.vec_steps} vector steps after 20 warm-up steps; `ffpm_ewrc` runs the Rust FFPM "
+        "(streaming) + EWRC inside the step, batched over the envs whose camera ticked (every 4th control step).",
+        "",
+        f"- Target ≥ {TARGET_VEC_64:,.0f} env steps/s at 64 envs in `ffpm_ewrc`: **{'met' if v64 >= TARGET_VEC_64 else 'missed'}** "
+        f"({v64:,.0f}; `ft` mode on the same run: {vec[('ft', 64)][0]:,.0f}).",
+        f"- CPU time per `ffpm_ewrc` env step at 64 envs: {cpu64:.1f} µs (all threads of this process). With every one of the "
+        f"{os.cpu_count()} cores free and perfectly parallel work that would allow at most {1e6 * (os.cpu_count() or 1) / cpu64:,.0f} "
+        f"env steps/s, on one free core {1e6 / cpu64:,.0f} (upper bounds from CPU time, not measurements; the FFPM inference "
+        "inside the step runs on one ONNX Runtime thread).",
+        "",
+    ]
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text("\n".join(L))
+    print(json.dumps({"per_frame_ms": per_frame, "per_frame_cpu_ms": CPU,
+                      "vector_steps_per_s": {f"{m}/{n}": v[0] for (m, n), v in vec.items()},
+                      "vector_cpu_us_per_step": {f"{m}/{n}": v[1] for (m, n), v in vec.items()}}))
+    print(f"wrote {args.out}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,117 @@
+"""EWRC evaluation (tactile_gym.ffpm.ewrc_eval) on the tiny fixture model and a synthetic dataset."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tactile_gym.ffpm import ewrc_eval as E
+from tactile_gym.ffpm.synthetic import make_synthetic_dataset
+
+TINY = Path(__file__).parent / "fixtures" / "ffpm" / "ffpm_t4.onnx"
+D, K, ALPHA = 4, 2, 0.8
+
+
+@pytest.fixture(scope="module")
+def data_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("ewrc") / "synth64"
+    make_synthetic_dataset(out, n_episodes=5, frames_per_episode=20, resolution=64, seed=3)
+    return out
+
+
+@pytest.fixture(scope="module")
+def episode(data_dir: Path) -> dict:
+    return E._episodes(data_dir, "train")[0]
+
+
+def _raw(episode: dict) -> np.ndarray:
+    est = E.make_estimator(TINY, "raw")
+    return np.asarray(est.run_sequence(episode["frames"], np.zeros((len(episode["frames"]), 3))))
+
+
+def _delayed_plus(fp: np.ndarray, bias: float) -> np.ndarray:
+    """The reading that arrives at frame t: F_p(t − 4) + bias (start-up rows: anything)."""
+    ft = np.empty_like(fp)
+    ft[D:] = fp[:-D] + bias
+    ft[:D] = fp[0] + bias
+    return ft
+
+
+@pytest.mark.parametrize("bias", [0.5, 0.0])
+def test_constant_bias_is_added_back(episode: dict, bias: float) -> None:
+    fp = _raw(episode)
+    ft = _delayed_plus(fp, bias)
+    est = E.make_estimator(TINY, "ewrc", E.ewrc_config(alpha=ALPHA, horizon=K))
+    fc = np.asarray(est.run_sequence(episode["frames"], ft))
+    shift = fc - fp
+    # No residual before frame d; all K + 1 residuals from frame d + K on.
+    np.testing.assert_allclose(shift[:D], 0.0, atol=1e-12)
+    full = bias * sum(ALPHA ** (D + j) for j in range(K + 1))
+    np.testing.assert_allclose(shift[D + K :], full, atol=1e-9)
+    assert abs(full - bias) <= 0.001 * max(bias, 1e-9) + 1e-12  # Σ 0.8^k = 0.9994: ~the whole bias
+    # Partial sums while the residual history fills.
+    for t in range(D, D + K):
+        np.testing.assert_allclose(shift[t], bias * sum(ALPHA ** (D + j) for j in range(t - D + 1)), atol=1e-9)
+    # The numpy copy agrees with Rust.
+    rep, s = E.ewrc_correct_np(fp, ft, ALPHA, D, K)
+    np.testing.assert_allclose(rep, fc, atol=1e-9)
+    np.testing.assert_allclose(s, shift, atol=1e-9)
+
+
+def test_prediction_gains() -> None:
+    p = np.arange(6)
+    np.testing.assert_allclose(E.prediction_gain(p, 0.9, 3, False), [0, 0.1, 0.19, 0.271, 0.271, 0.271], atol=1e-12)
+    np.testing.assert_allclose(E.prediction_gain(p, 0.2, 3, True), [0, -1.2, -1.24, -1.248, -1.248, -1.248], atol=1e-12)
+    np.testing.assert_allclose(E.prediction_gain(p, 0.5, 0, False), 0.0)
+
+
+def test_frame_rate_keys(data_dir: Path) -> None:
+    r = E.evaluate_frame_rate(data_dir, TINY, "test")
+    assert set(E.FRAME_RESULT_KEYS) <= set(r)
+    for name in ("raw", "ewrc"):
+        s = r[name]
+        assert set(E.SCORE_KEYS) <= set(s)
+        assert len(s["per_axis_mae_n"]) == 3 and len(s["per_axis_max_abs_n"]) == 3
+        assert s["n_frames"] == sum(len(ep) - 3 for ep in r["_preds"][name])
+        for sp in s["per_speed"].values():
+            assert set(E.SCORE_KEYS) - {"per_speed"} <= set(sp)
+    assert r["ewrc_config"] == E.DEFAULT_EWRC
+    assert len(r["reduction_pct"]["per_axis"]) == 3 and len(r["max_abs_change_n"]) == 3
+    assert isinstance(r["target_met"], bool)
+    json.dumps({k: v for k, v in r.items() if k != "_preds"})
+
+
+def test_tuning_grid(data_dir: Path) -> None:
+    eps = E._episodes(data_dir, "val")
+    raw = E.run_sequences(E.make_estimator(TINY, "raw"), eps)
+    t = E.tune_frame_rate(raw, eps, 3, alphas=(0.5, 0.8), horizons=(0, 2))
+    assert len(t["grid"]) == 4
+    assert t["best"]["mae_n"] == min(g["mae_n"] for g in t["grid"])
+
+
+def test_control_rate_copy_matches_rust() -> None:
+    cfg = json.loads(E.env_config_json(150.0))
+    cfg["trajectory"]["line_length_m"] = 0.02  # ~27 control steps
+    text = json.dumps(cfg)
+    raw = E.rollout(text, E.make_estimator(TINY, "raw"), 7, "true")
+    assert raw["ticked"][0] and raw["steps"] == len(raw["true"]) - 1
+    for ewrc in (E.ewrc_config(), E.ewrc_config(beta=0.2, printed_form=True), E.ewrc_config(prediction_steps=0)):
+        r = E.rollout(text, E.make_estimator(TINY, "ewrc", ewrc), 7, "true")
+        np.testing.assert_array_equal(r["true"], raw["true"])  # paired: same trajectory
+        np.testing.assert_allclose(E.ewrc_predict_np(raw["ticked"], raw["estimate"], raw["measured"], ewrc), r["estimate"], atol=1e-9)
+
+
+def test_cli_parsers() -> None:
+    parser = argparse.ArgumentParser()
+    sub = parser.add_subparsers(dest="cmd")
+    E.add_parser(sub)
+    report = sub.add_parser("report").add_subparsers(dest="report")
+    E.add_report_parser(report)
+    a = parser.parse_args(["ewrc-eval", "--data", "d", "--model", "m.onnx", "--speeds", "20,150", "--horizons", "0,2"])
+    assert a.func is E.run and a.speeds == [20.0, 150.0] and a.horizons == [0, 2]
+    b = parser.parse_args(["report", "ewrc", "--data", "d", "--model", "m.onnx"])
+    assert b.func is E.run and b.out == Path("docs/results/ewrc.md")
