@@ -175,7 +175,7 @@ fn printed_vs_consistent_on_a_lagging_noisy_ffpm() {
     for (name, bias) in scenarios {
         let (fp, fr) = lagging_ffpm(2.0, bias, frames);
         let hold = run(EwrcConfig::default(), &fp, &fr);
-        println!("{name}: MAE over 200 Hz ticks (1 Hz sinusoids, noise 0.08 N), alpha = 0.8, default beta {}", EwrcConfig::default().beta);
+        println!("{name}: MAE over 200 Hz ticks (1 Hz sinusoids, noise 0.08 N), default alpha {}, default beta {}", EwrcConfig::default().alpha, EwrcConfig::default().beta);
         println!(
             "  raw FFPM F_p held   {:.4} N",
             tick_mae(frames, &|t, _| fp[t])
@@ -185,7 +185,7 @@ fn printed_vs_consistent_on_a_lagging_noisy_ffpm() {
             tick_mae(frames, &|t, _| hold[t][0])
         );
         let mut results = Vec::new();
-        for beta in [0.2, 0.5, 0.8, 0.9, 0.95] {
+        for beta in [0.2, 0.5, 0.8, 0.85, 0.9, 0.95] {
             let c = run(
                 EwrcConfig {
                     beta,

@@ -7,7 +7,8 @@ use ffpm::{BatchEstimator, Correction, EwrcConfig, ForceEstimator, ForceObserver
 
 fn observer(correction: Correction, n: usize) -> ForceObserver {
     let est = StreamingEstimator::load(fixture("ffpm_t4.onnx"), n, &ModelOptions::default()).expect("model");
-    ForceObserver::new(Box::new(est), correction, EwrcConfig::default()).expect("observer")
+    // α = 0.8: the residual weights sum to 0.9994, so a constant offset is removed in full.
+    ForceObserver::new(Box::new(est), correction, EwrcConfig { alpha: 0.8, ..EwrcConfig::default() }).expect("observer")
 }
 
 #[test]
