@@ -15,7 +15,8 @@ PIP := $(VENV)/bin/pip
 
 test: test-rust test-python
 
-test-rust:
+# After `develop`: the ffpm crate's tests load ONNX Runtime from the venv's onnxruntime wheel.
+test-rust: develop
 	cargo test
 
 $(PY):
