@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Every FFPM command behind docs/results/ffpm.md, in the order they were run.
 #
-#   scripts/ffpm_runs.sh [STEP ...]     STEP: datasets headline baselines table2 table3 report (default: all)
+#   scripts/ffpm_runs.sh [STEP ...]     STEP: datasets headline baselines table2 table3 report (default: these)
+#                                       or table2_1epoch (the superseded first Table II attempt, run
+#                                       after baselines; not a default step)
 #
 # Sized for a shared 2-core CPU machine with no GPU (one training at a time, torch on 1 thread):
 # about 80 min of training in all. Each command's output goes to data/logs/NAME.log and its wall
@@ -57,11 +59,29 @@ baselines() {
         --frames 4 --epochs 2 --seed 0 --threads 1 --max-minutes 6 --quiet
 }
 
-table2() {
-    # Table II at a reduced budget: 32x32 frames, 1 epoch each, capped at 4 min.
+table2_1epoch() {
+    # First attempt at Table II, superseded (not in the default steps): 1 epoch at batch 32 is
+    # ~357 steps, too few -- every T ended at the untrained plateau (test MAE ~1.3 N). T = 16 was
+    # stopped after ~1 min and Table III's 1-epoch runs were never started. The records are kept
+    # in models/attempts/table2_1epoch/ (ONNX files deleted) and listed by the report.
     for t in 1 2 4 8 16; do
         step "t2_frames$t" "$TG" train-ffpm --data data/ffpm_sim32 --out "models/table2/ffpm_t$t.onnx" \
             --frames "$t" --epochs 1 --seed 0 --threads 1 --max-minutes 4 --quiet
+    done
+    mkdir -p models/attempts/table2_1epoch
+    mv models/table2/*.json models/attempts/table2_1epoch/
+    rm -f models/table2/*
+}
+
+table2() {
+    # Table II at a reduced budget: 32x32 frames, batch 8 (4x the optimiser steps of batch 32 for
+    # the same compute: ~1000 steps in the 3 min cap), 3 min of training each, all T alike.
+    # --epochs 3 is never reached; the cosine schedule follows the wall-clock cap.
+    step t2b_frames4 "$TG" train-ffpm --data data/ffpm_sim32 --out models/table2/ffpm_t4.onnx --frames 4 \
+        --epochs 3 --batch-size 8 --seed 0 --threads 1 --max-minutes 3
+    for t in 1 2 8 16; do
+        step "t2b_frames$t" "$TG" train-ffpm --data data/ffpm_sim32 --out "models/table2/ffpm_t$t.onnx" \
+            --frames "$t" --epochs 3 --batch-size 8 --seed 0 --threads 1 --max-minutes 3 --quiet
     done
 }
 
@@ -69,11 +89,11 @@ table3() {
     # Table III (extractor x attention) at the Table II budget, T = 4; the run with both is
     # Table II's T = 4 run (models/table2/ffpm_t4).
     step t3_no_extractor "$TG" train-ffpm --data data/ffpm_sim32 --out models/table3/ffpm_no_extractor.onnx \
-        --frames 4 --epochs 1 --seed 0 --threads 1 --max-minutes 4 --no-extractor --quiet
+        --frames 4 --epochs 3 --batch-size 8 --seed 0 --threads 1 --max-minutes 3 --no-extractor --quiet
     step t3_no_attention "$TG" train-ffpm --data data/ffpm_sim32 --out models/table3/ffpm_no_attention.onnx \
-        --frames 4 --epochs 1 --seed 0 --threads 1 --max-minutes 4 --no-attention --quiet
+        --frames 4 --epochs 3 --batch-size 8 --seed 0 --threads 1 --max-minutes 3 --no-attention --quiet
     step t3_neither "$TG" train-ffpm --data data/ffpm_sim32 --out models/table3/ffpm_neither.onnx \
-        --frames 4 --epochs 1 --seed 0 --threads 1 --max-minutes 4 --no-extractor --no-attention --quiet
+        --frames 4 --epochs 3 --batch-size 8 --seed 0 --threads 1 --max-minutes 3 --no-extractor --no-attention --quiet
 }
 
 report() {
@@ -85,7 +105,7 @@ steps=("$@")
 [ ${#steps[@]} -eq 0 ] && steps=(datasets headline baselines table2 table3 report)
 for s in "${steps[@]}"; do
     case $s in
-        datasets | headline | baselines | table2 | table3 | report) "$s" ;;
+        datasets | headline | baselines | table2_1epoch | table2 | table3 | report) "$s" ;;
         *) echo "unknown step $s" >&2; exit 2 ;;
     esac
 done

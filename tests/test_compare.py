@@ -4,6 +4,7 @@ that writes the markdown, CSV and plots with the expected rows."""
 from __future__ import annotations
 
 import csv
+import json
 import math
 from pathlib import Path
 
@@ -11,6 +12,7 @@ import numpy as np
 import pytest
 
 from tactile_gym.rl.evaluate import aggregate, run_compare, score_trace, write_outputs
+from tactile_gym.rl.policies import OBS_DIM
 
 DT = 0.005
 
@@ -71,17 +73,17 @@ def test_aggregate_mean_std_skips_missing() -> None:
 
 
 def _linear_policy(path: Path, gain: float) -> None:
-    """An ONNX actor a = clip(gain * force_error, -1, 1) on the 9-entry policy input (no torch)."""
+    """An ONNX actor a = clip(gain * force_error, -1, 1) on the policy input (no torch)."""
     onnx = pytest.importorskip("onnx")
     from onnx import TensorProto, helper, numpy_helper
 
-    w = np.zeros((9, 1), np.float32)
+    w = np.zeros((OBS_DIM, 1), np.float32)
     w[3, 0] = gain
     graph = helper.make_graph(
         [helper.make_node("MatMul", ["obs", "w"], ["z"]),
          helper.make_node("Clip", ["z", "lo", "hi"], ["action"])],
         "linear",
-        [helper.make_tensor_value_info("obs", TensorProto.FLOAT, ["batch", 9])],
+        [helper.make_tensor_value_info("obs", TensorProto.FLOAT, ["batch", OBS_DIM])],
         [helper.make_tensor_value_info("action", TensorProto.FLOAT, ["batch", 1])],
         [numpy_helper.from_array(w, "w"), numpy_helper.from_array(np.array(-1.0, np.float32), "lo"),
          numpy_helper.from_array(np.array(1.0, np.float32), "hi")],
@@ -89,7 +91,7 @@ def _linear_policy(path: Path, gain: float) -> None:
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
     model.ir_version = 8
     onnx.save(model, str(path))
-    path.with_suffix(".json").write_text('{"policy": {"algo": "linear", "action_mode": "residual", "obs_mode": "oracle", "obs_dim": 9}}')
+    path.with_suffix(".json").write_text(json.dumps({"policy": {"algo": "linear", "action_mode": "residual", "obs_mode": "oracle", "obs_dim": OBS_DIM}}))
 
 
 def test_tiny_compare_writes_md_csv_png(tmp_path: Path) -> None:
@@ -133,3 +135,18 @@ def test_cli_main(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert "compare: 2 rows" in capsys.readouterr().out
     assert "tactile-gym compare --controllers pid-va,force-pi" in (tmp_path / "compare.md").read_text()
     assert main(["--controllers", "no-such-policy", "--out", str(tmp_path), "--no-progress"]) == 2
+
+
+def test_batched_policy_episodes_equal_single_ones(tmp_path: Path) -> None:
+    from tactile_gym.rl.evaluate import policy_episodes, run_episode
+    from tactile_gym.rl.policies import load_controller
+
+    path = tmp_path / "lin-residual.onnx"
+    _linear_policy(path, 0.3)
+    ctrl = load_controller(path)
+    batch = policy_episodes(ctrl, [5, 6], speed_pct=15.0, obs_mode="ft")
+    for seed, tr in zip((5, 6), batch):
+        single = run_episode(ctrl, speed_pct=15.0, obs_mode="ft", seed=seed)
+        assert tr["steps"] == single["steps"] and tr["terminated"] == single["terminated"]
+        for key in ("time_s", "force_true", "force_estimate", "in_nut_region", "progress", "reward"):
+            np.testing.assert_array_equal(tr[key], single[key], err_msg=key)

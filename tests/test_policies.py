@@ -30,7 +30,7 @@ def _real_features(n_steps: int = 150) -> np.ndarray:
         obs, _ = env.reset(seed=k)
         rng = np.random.default_rng(k)
         for _ in range(n_steps):
-            rows.append(policy_features(obs, speed * 10.0))
+            rows.append(policy_features(obs, speed * 10.0, [r[0] for r in env.unwrapped.nut_regions()], 0.3))
             a = np.clip(0.5 * obs[3] + rng.normal(0.0, 0.2), -1.0, 1.0)
             obs, _, term, trunc, _ = env.step(np.array([a], np.float32))
             if term or trunc:
@@ -72,7 +72,7 @@ def test_onnx_actor_matches_sb3(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
     # The controller API gives the same actions, on the env's 8-entry observation plus the speed.
     ctrl = load_controller(out.with_suffix(".onnx"))
     assert ctrl.action_mode == mode and ctrl.trained_obs_mode == "ft"
-    ctrl.reset(speed_mm_s=real_obs[0, 8] * 100.0)
+    ctrl.reset(speed_mm_s=real_obs[0, 8] * 100.0)  # the nut layout: the benchmark track's, from the JSON
     np.testing.assert_allclose(ctrl(real_obs[0, :8]), expected[0], atol=1e-5, rtol=0)
     batch = ctrl.act(real_obs)
     np.testing.assert_allclose(batch, expected, atol=1e-5, rtol=0)
@@ -131,3 +131,20 @@ def test_shipped_policy(name: str) -> None:
     trace = run_episode(ctrl, speed_pct=15.0, obs_mode="ft", seed=0)
     s = score_trace(trace)
     assert np.isfinite(s["rmse_n"]) and trace["steps"] > 50
+
+
+def test_nut_timing() -> None:
+    from tactile_gym.rl.policies import TIMING_CLIP_S, nut_timing
+
+    # 300 mm track at 100 mm/s: 0.01 of progress is 30 ms.
+    t = nut_timing([0.20, 0.25, 0.30, 0.99], 100.0, [0.26, 0.59], 0.3)
+    np.testing.assert_allclose(t[0], [min(0.06 * 3.0, TIMING_CLIP_S), TIMING_CLIP_S])
+    np.testing.assert_allclose(t[1], [0.03, TIMING_CLIP_S])
+    np.testing.assert_allclose(t[2], [0.87, 0.12])
+    np.testing.assert_allclose(t[3], [TIMING_CLIP_S, TIMING_CLIP_S])
+    assert nut_timing([0.5], 100.0, [], 0.3).tolist() == [[TIMING_CLIP_S, TIMING_CLIP_S]]
+    # Per-row starts with NaN padding.
+    rows = nut_timing([0.1, 0.1], [100.0, 100.0], np.array([[0.2, np.nan], [np.nan, np.nan]]), [0.3, 0.3])
+    np.testing.assert_allclose(rows, [[0.3, TIMING_CLIP_S], [TIMING_CLIP_S, TIMING_CLIP_S]])
+    # A policy may record a longer clip (slow speeds spend seconds on a nut).
+    np.testing.assert_allclose(nut_timing([0.30], 20.0, [0.26, 0.59], 0.3, clip_s=5.0), [[4.35, 0.6]])

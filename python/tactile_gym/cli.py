@@ -34,7 +34,8 @@ LAZY = (
     LazyCommand("train-policy", "tactile_gym.commands.train_policy", "train an SB3 policy and export it to ONNX (needs [train])"),
     LazyCommand("train-ffpm", "tactile_gym.ffpm.train", "train FFPM (needs the [train] extra)"),
     LazyCommand("eval-ffpm", "tactile_gym.ffpm.evaluate", "score an exported FFPM ONNX model on a dataset"),
-    LazyCommand("dataset", "tactile_gym.ffpm.dataset", "FFPM datasets (import-recording)", group=True),
+    LazyCommand("dataset", "tactile_gym.ffpm.record", "record an FFPM dataset from the simulator, or import a real recording"),
+    LazyCommand("ewrc-eval", "tactile_gym.ffpm.ewrc_eval", "evaluate EWRC against raw FFPM (frame and control rate) and write docs/results/ewrc.md"),
 )
 
 

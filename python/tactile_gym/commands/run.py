@@ -1,4 +1,5 @@
-"""``tactile-gym run``: one episode of a built-in force controller, with its tracking metrics.
+"""``tactile-gym run``: one episode of a force controller (a built-in law or a learned policy's
+exported ONNX actor), with its tracking metrics.
 
 The controller acts on the OBSERVED force of the chosen observation mode (``oracle``: the true
 force; ``ft``: the delayed, noisy F/T reading; ``image``: the F/T reading too); the metrics are
@@ -20,7 +21,7 @@ from tactile_gym.errors import TactileGymError
 
 __all__ = ["add_parser", "run"]
 
-OBS_CHOICES = ("oracle", "ft", "image")
+OBS_CHOICES = ("oracle", "ft", "image", "ffpm", "ffpm_ewrc")
 
 
 def _config(text: str | None) -> dict[str, Any] | None:
@@ -37,11 +38,15 @@ def _config(text: str | None) -> dict[str, Any] | None:
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
     p = subparsers.add_parser(
         "run",
-        help="run one episode of a built-in force controller and print its metrics",
+        help="run one episode of a force controller or learned policy and print its metrics",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--controller", choices=CONTROLLER_NAMES, default="pid-va", help="the force law (default pid-va)")
+    p.add_argument(
+        "--controller", default="pid-va",
+        help=f"a built-in law ({', '.join(CONTROLLER_NAMES)}), a shipped policy (ppo, ppo-residual, sac, "
+        "sac-residual) or the path of an exported ONNX actor (default pid-va)",
+    )
     p.add_argument("--env", default="NutTrack-v0", help="env id, with or without 'tactile_gym/' (default NutTrack-v0)")
     speed = p.add_mutually_exclusive_group()
     speed.add_argument("--speed-pct", type=float, default=None, help="speed in %% of 1000 mm/s (default 2)")
@@ -66,11 +71,23 @@ def run(args: argparse.Namespace) -> int:
     try:
         config = _config(args.config)
         t0 = time.perf_counter()
-        trace = run_controller(
-            args.env, args.controller, seed=args.seed, obs_mode=args.obs, engine=args.engine,
-            speed_pct=args.speed_pct, speed_mm_s=args.speed_mm_s, desired_force_n=args.desired_force_n,
-            domain_randomization=args.domain_randomization, config=config,
-        )
+        if args.controller in CONTROLLER_NAMES:
+            trace = run_controller(
+                args.env, args.controller, seed=args.seed, obs_mode=args.obs, engine=args.engine,
+                speed_pct=args.speed_pct, speed_mm_s=args.speed_mm_s, desired_force_n=args.desired_force_n,
+                domain_randomization=args.domain_randomization, config=config,
+            )
+        else:
+            # A learned policy's exported actor, scored by the same metrics code below.
+            from tactile_gym.rl.evaluate import run_episode
+            from tactile_gym.rl.policies import load_controller
+
+            trace = run_episode(
+                load_controller(args.controller), env_id=args.env, speed_pct=args.speed_pct,
+                speed_mm_s=args.speed_mm_s, obs_mode=args.obs, seed=args.seed,
+                desired_force_n=args.desired_force_n, domain_randomization=args.domain_randomization, config=config,
+            )
+            trace.setdefault("engine", "python")
         wall_s = time.perf_counter() - t0
     except (TactileGymError, ValueError, OSError) as exc:
         print(f"tactile-gym run: error: {exc}", file=sys.stderr)

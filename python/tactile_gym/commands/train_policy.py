@@ -40,6 +40,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--residual-velocity-m-s", type=float, default=None,
                    help="residual mode: the velocity of |a| = 1, m/s (default: the env's task.residual_velocity_m_s, "
                         "0.02); recorded with the policy and applied wherever it runs")
+    p.add_argument("--init-from", type=Path, default=None,
+                   help="continue from a checkpoint: runs/NAME/last or runs/NAME/best (its _model.zip and "
+                        "_vecnormalize.pkl); --timesteps more steps")
+    p.add_argument("--timing-clip-s", type=float, default=None,
+                   help="clip of the nut timing inputs, s (default: timing_clip_s of the hyperparams, else 1)")
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
@@ -58,7 +63,8 @@ def run(args: argparse.Namespace) -> int:
         rec = train(args.algo, args.env, args.obs, args.action_mode, args.timesteps, args.seed, out,
                     hyperparams=args.hyperparams, n_envs=args.n_envs, eval_freq=args.eval_freq,
                     tensorboard_log=args.tensorboard_log, ship=args.ship,
-                    residual_velocity_m_s=args.residual_velocity_m_s, progress=not args.no_progress,
+                    residual_velocity_m_s=args.residual_velocity_m_s, init_from=args.init_from, timing_clip_s=args.timing_clip_s,
+                    progress=not args.no_progress,
                     torch_threads=args.threads, args=record_args)
     except (ValueError, KeyError, FileNotFoundError) as exc:
         print(f"tactile-gym train-policy: error: {exc}", file=sys.stderr)

@@ -597,6 +597,19 @@ def build_report(
           + (f"; Tables II–III only at {small_res} and {_budgets([*table2, *[x for x, _, _ in table3]])}." if small else "."),
           "- No real-sensor data: every number is on the simulator."]
 
+    attempts = sorted((models / "attempts").glob("**/*.json"))
+    if attempts:
+        L += ["", "## Superseded runs", "",
+              "Earlier runs replaced by the ones above (their ONNX files are not kept; the numbers are from each run's "
+              "own record, i.e. its test split scored by `train-ffpm` through ONNX right after training):", ""]
+        rows = []
+        for jp in attempts:
+            r = json.loads(jp.read_text())
+            t = r.get("test_metrics", {})
+            why = jp.parent / "README.md"
+            rows.append([f"`{jp.relative_to(models)}`", f"`{r.get('command')}`", _budget(Scored(jp.stem, jp.stem, jp, r)),
+                         _f(t.get("mae_n")), _f(t.get("r2")), why.read_text().strip().splitlines()[0] if why.exists() else ""])
+        L += _table(["record", "command", "budget", "test MAE N", "test R²", "why superseded"], rows)
     L += ["", "## EWRC", "", "**Not yet measured.** This section will hold the results of the EWRC mechanism "
           "(paper Sec. III, Eq. 13–16: correcting FFPM's T-frame lag from its past estimation errors), to be filled "
           "by the Rust EWRC work; nothing here is a measurement yet.", ""]

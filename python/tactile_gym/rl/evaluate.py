@@ -126,7 +126,9 @@ def _policy_episode(policy: Any, env_id: str, seed: int, obs_mode: str, max_step
     obs, info = env.reset(seed=seed)
     cfg = base.episode_config  # type: ignore[attr-defined]
     speed = float(cfg["trajectory"]["speed_mm_s"])
-    policy.reset(speed_mm_s=speed)
+    from tactile_gym.rl.policies import track_length_m
+
+    policy.reset(speed_mm_s=speed, nut_regions=base.nut_regions(), track_length_m=track_length_m(cfg))  # type: ignore[attr-defined]
     rows: dict[str, list[Any]] = {k: [] for k in TRACE_KEYS}
 
     def record(info: Mapping[str, Any], reward: float) -> None:
@@ -155,6 +157,81 @@ def _policy_episode(policy: Any, env_id: str, seed: int, obs_mode: str, max_step
                  control_dt=1.0 / float(cfg["rates"]["control_hz"]), speed_mm_s=speed, engine="onnx")
     env.close()
     return trace
+
+
+def policy_episodes(policy: Any, seeds: Sequence[int], *, env_id: str = "tactile_gym/NutTrack-v0",
+                    speed_pct: float | None = 2.0, obs_mode: str = "oracle", max_steps: int | None = None,
+                    **env_kwargs: Any) -> list[dict[str, Any]]:
+    """Episodes of a policy for each seed, stepped together in one natively batched env (one
+    Rust call and one actor call per step); trace ``k`` equals ``run_episode(policy, seed=seeds[k])``."""
+    import gymnasium as gym
+
+    import tactile_gym  # noqa: F401
+    from tactile_gym.rl.policies import policy_features, track_length_m
+    from tactile_gym.vector import TactileForceVectorEnv
+
+    kw = dict(env_kwargs)
+    if speed_pct is not None:
+        kw["speed_pct"] = speed_pct
+    kw.pop("action_mode", None)
+    kw = policy.env_kwargs(**kw)
+    spec = gym.spec(_env_id(env_id))
+    creator = gym.envs.registration.load_env_creator(str(spec.vector_entry_point))
+    n = len(seeds)
+    venv = creator(num_envs=n, obs_mode=obs_mode, threads=1, **{**spec.kwargs, **kw})
+    if not isinstance(venv, TactileForceVectorEnv):
+        raise ConfigError(f"invalid config field `env`: {env_id!r} has no tactile_gym vector env")
+    obs, info = venv.reset(seed=[int(s) for s in seeds])
+    cfgs = list(venv.episode_configs)
+    speeds = np.array([float(c["trajectory"]["speed_mm_s"]) for c in cfgs])
+    lengths = np.array([track_length_m(c) for c in cfgs])
+    regions = [venv.core.nut_regions(i) for i in range(n)]
+    k = max([len(r) for r in regions] + [0])
+    starts = np.full((n, k), np.nan)
+    for i, r in enumerate(regions):
+        starts[i, : len(r)] = [a for a, _ in r]
+    rows: list[dict[str, list[Any]]] = [{key: [] for key in TRACE_KEYS} for _ in range(n)]
+
+    def record(i: int, info: Mapping[str, Any], reward: float) -> None:
+        r = rows[i]
+        r["time_s"].append(info["time_s"][i])
+        r["force_true"].append(info["force_true"][i])
+        r["force_measured"].append(np.asarray(info["wrench_measured"][i])[:3])
+        r["force_estimate"].append(info["force_estimate"][i])
+        r["position_m"].append(info["position_m"][i])
+        r["in_nut_region"].append(info["in_nut_region"][i])
+        r["progress"].append(info["progress"][i])
+        r["command_m_s"].append(info["command_m_s"][i])
+        r["reward"].append(reward)
+
+    for i in range(n):
+        record(i, info, 0.0)
+    active = np.ones(n, dtype=bool)
+    ends = [(False, False, 0)] * n
+    steps = 0
+    limit = int(max_steps) if max_steps is not None else 2**62
+    while active.any() and steps < limit:
+        actions = policy.act(policy_features(_state(obs), speeds, starts, lengths, policy.timing_clip_s)).astype(np.float64)
+        obs, reward, terminated, truncated, info = venv.step(actions)
+        steps += 1
+        for j in np.flatnonzero(active):
+            i = int(j)
+            record(int(i), info, float(reward[i]))
+            if terminated[i] or truncated[i] or steps >= limit:
+                active[i] = False
+                ends[i] = (bool(terminated[i]), bool(truncated[i]), steps)
+    venv.close()
+    out = []
+    for i in range(n):
+        trace: dict[str, Any] = {key: np.array(v, dtype=bool if key == "in_nut_region" else np.float64)
+                                 for key, v in rows[i].items()}
+        trace["nut_regions"] = np.array(regions[i], dtype=np.float64).reshape(-1, 2)
+        trace.update(terminated=ends[i][0], truncated=ends[i][1], steps=ends[i][2],
+                     desired_force_n=float(cfgs[i]["task"]["desired_force_n"]),
+                     control_dt=1.0 / float(cfgs[i]["rates"]["control_hz"]), speed_mm_s=float(speeds[i]),
+                     engine="onnx-batched")
+        out.append(trace)
+    return out
 
 
 def run_episode(controller: str | Any, *, env_id: str = "tactile_gym/NutTrack-v0", speed_pct: float | None = 2.0,
@@ -250,10 +327,28 @@ def _describe(name: str, policy: Any | None) -> str:
                 "admittance": "fixed-gain admittance v = dF/B, Rust",
                 "force-pi": "force PI loop, Rust"}.get(name, "built-in law")
     meta = policy.meta
-    steps = meta.get("train", {}).get("timesteps")
-    steps_s = f", {int(steps):,} steps" if steps else ""
-    return (f"{policy.algo.upper()} policy (ONNX), action mode {policy.action_mode}, "
-            f"trained on obs {policy.trained_obs_mode}{steps_s}")
+    train = meta.get("train", {})
+    parts = [f"{policy.algo.upper()} policy (ONNX actor), action mode `{policy.action_mode}`"]
+    scale = policy.env_config.get("task", {}).get("residual_velocity_m_s")
+    if policy.action_mode == "residual":
+        parts[0] += f" (PID-VA + a × {scale if scale is not None else 0.02:g} m/s)"
+    parts.append(f"trained on obs `{policy.trained_obs_mode}`")
+    if train.get("timesteps"):
+        chain, node = [], meta
+        while node:
+            chain.append(int(node.get("train", {}).get("timesteps") or 0))
+            node = node.get("parent") or {}
+        steps = f"{sum(chain):,} steps"
+        if len(chain) > 1:
+            steps += " (" + " + ".join(f"{c:,}" for c in reversed(chain)) + ", continued)"
+        parts.append(steps)
+    if train.get("speed_strata_mm_s"):
+        lo = min(s[0] for s in train["speed_strata_mm_s"])
+        hi = max(s[1] for s in train["speed_strata_mm_s"])
+        parts.append(f"randomised episodes at {lo:g}-{hi:g} mm/s")
+    if meta.get("policy", {}).get("features"):
+        parts.append(f"inputs {meta['policy']['features']}")
+    return ", ".join(parts)
 
 
 def run_compare(
@@ -301,9 +396,12 @@ def run_compare(
     for name, obs, speed in jobs:
         bar.set_postfix_str(f"{name} {obs} {speed:g}%")
         scores = []
+        policy = policies[name]
+        batch = (policy_episodes(policy, [seed + k for k in range(episodes)], env_id=env_id, speed_pct=speed,
+                                 obs_mode=obs, **dict(env_kwargs or {})) if policy is not None else None)
         for k in range(episodes):
-            trace = run_episode(policies[name] or name, env_id=env_id, speed_pct=speed, obs_mode=obs,
-                                seed=seed + k, **dict(env_kwargs or {}))
+            trace = batch[k] if batch is not None else run_episode(name, env_id=env_id, speed_pct=speed, obs_mode=obs,
+                                                                   seed=seed + k, **dict(env_kwargs or {}))
             sc = score_trace(trace)
             scores.append(sc)
             res.episode_scores.append({"controller": name, "obs": obs, "speed_pct": speed, "seed": seed + k, **sc})
@@ -548,20 +646,22 @@ def plot_compare(res: CompareResult, out_dir: Path) -> dict[str, Path]:
             continue
         fig, axes = plt.subplots(len(speeds), 1, figsize=(10, 2.6 * len(speeds) + 0.6), dpi=110, squeeze=False)
         for ax, speed in zip(axes[:, 0], speeds):
-            shaded = False
+            traces = [res.traces[(n, obs, speed)] for n in res.controllers if (n, obs, speed) in res.traces]
+            # The nut regions of the longest episode (an early-ended one may not reach them all).
+            longest = max(traces, key=lambda tr: len(tr["time_s"]))
+            t = np.asarray(longest["time_s"])
+            nut = np.asarray(longest["in_nut_region"], dtype=bool)
+            edges = np.flatnonzero(np.diff(np.concatenate([[0], nut.astype(int), [0]])))
+            for k, (a, b) in enumerate(zip(edges[::2], edges[1::2])):
+                ax.axvspan(t[a], t[min(b, len(t) - 1)], color="tab:red", alpha=0.10, lw=0,
+                           label="nut region" if k == 0 else None)
+            ax.axhline(float(longest["desired_force_n"]), color="k", ls="--", lw=1.1, label="desired")
+            ax.set_xlim(t[0], t[-1])
             for i, name in enumerate(res.controllers):
                 tr = res.traces.get((name, obs, speed))
                 if tr is None:
                     continue
                 t = np.asarray(tr["time_s"])
-                if not shaded:
-                    nut = np.asarray(tr["in_nut_region"], dtype=bool)
-                    edges = np.flatnonzero(np.diff(np.concatenate([[0], nut.astype(int), [0]])))
-                    for k, (a, b) in enumerate(zip(edges[::2], edges[1::2])):
-                        ax.axvspan(t[a], t[min(b, len(t) - 1)], color="tab:red", alpha=0.10, lw=0,
-                                   label="nut region" if k == 0 else None)
-                    ax.axhline(float(tr["desired_force_n"]), color="k", ls="--", lw=1.1, label="desired")
-                    shaded = bool(nut.any()) or shaded
                 end = " (terminated)" if tr["terminated"] else ""
                 ax.plot(t, np.asarray(tr["force_true"])[:, 2], lw=1.0, color=colors[i % len(colors)], label=f"{name}{end}")
             ax.set_title(f"{speed:g} % ({speed * 10:g} mm/s), obs {obs}", fontsize=10)
@@ -580,7 +680,15 @@ def plot_compare(res: CompareResult, out_dir: Path) -> dict[str, Path]:
 
 def result_json(res: CompareResult) -> str:
     """The aggregate rows as JSON (for ``--json``)."""
+    def clean(v: Any) -> Any:
+        if isinstance(v, float) and not math.isfinite(v):
+            return None
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [clean(x) for x in v]
+        return v
+
     rows = [{"controller": n, "obs": o, "speed_pct": s, **r} for (n, o, s), r in res.rows.items()]
-    return json.dumps({"env": res.env_id, "seed": res.seed, "episodes": res.episodes, "wall_s": res.wall_s,
-                       "skipped_obs": res.skipped_obs, "rows": rows},
-                      default=lambda v: None).replace("NaN", "null")
+    return json.dumps(clean({"env": res.env_id, "seed": res.seed, "episodes": res.episodes, "wall_s": res.wall_s,
+                             "skipped_obs": res.skipped_obs, "rows": rows}), allow_nan=False)

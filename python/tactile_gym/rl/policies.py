@@ -7,9 +7,13 @@ the observation normalisation folded in (input ``"obs"`` float32 [batch, obs_dim
 ``<algo>-residual`` for the ``residual`` mode (``ppo``, ``sac``, ``ppo-residual``,
 ``sac-residual``, ...).
 
-The actor's input is the env's 8-entry state observation followed by the episode's tangential
-speed in units of 100 mm/s (``policy_features``): the robot knows the speed it is commanded
-to slide at, and the right moment to lift before a nut depends on it.
+The actor's input (``policy_features``, 11 entries) is the env's 8-entry state observation, then
+the episode's tangential speed in units of 100 mm/s, then the time (s, clipped to [0, 1]) until
+the dome reaches the next nut region and the time since it entered the last one. The robot
+program knows the speed it slides at and where the fixture puts the nuts along its path; with
+the F/T reading 80 ms late, lifting ahead of a nut needs both (``progress`` alone would do in
+principle, but the timing makes it learnable in minutes of training). The built-in laws use
+none of this.
 
 Policy folders, searched in order: ``$TACTILE_GYM_POLICY_DIR``, ``./models/policies`` and the
 source tree's ``models/policies``.
@@ -29,6 +33,7 @@ import numpy.typing as npt
 from tactile_gym.errors import ConfigError, ModelError
 
 __all__ = [
+    "OBS_DIM",
     "SPEED_SCALE_MM_S",
     "PolicyController",
     "list_policies",
@@ -36,24 +41,60 @@ __all__ = [
     "policy_dirs",
     "policy_features",
     "resolve_policy",
+    "track_length_m",
 ]
 
 #: The speed entry of the actor's input is ``speed_mm_s / SPEED_SCALE_MM_S``.
 SPEED_SCALE_MM_S = 100.0
 #: The layout of the actor's input, recorded in each policy's JSON.
-FEATURES = "state8+speed"
+FEATURES = "state8+speed+nut_timing"
 STATE_DIM = 8
-OBS_DIM = STATE_DIM + 1
+OBS_DIM = STATE_DIM + 3
+#: The nut timing entries are clipped to [0, clip] seconds; the default clip (a policy's JSON
+#: may record another, ``policy.timing_clip_s``).
+TIMING_CLIP_S = 1.0
 _PROGRESS = 6
 
 
-def policy_features(state: npt.ArrayLike, speed_mm_s: npt.ArrayLike) -> npt.NDArray[np.float32]:
-    """The actor's input: the state observation(s) (8,) or (N, 8) with the speed appended."""
+def track_length_m(config: dict[str, Any]) -> float:
+    """Length of the episode's path (m) from its config: the line, or once around the circle."""
+    traj = config["trajectory"]
+    if traj.get("kind", "line") == "circle":
+        return float(2.0 * np.pi * traj["circle_radius_m"])
+    return float(traj["line_length_m"])
+
+
+def nut_timing(progress: npt.ArrayLike, speed_mm_s: npt.ArrayLike, nut_starts: npt.ArrayLike,
+               track_length_m: npt.ArrayLike, clip_s: float = TIMING_CLIP_S) -> npt.NDArray[np.float64]:
+    """(N, 2): seconds until the next nut region starts and since the last one started, each
+    clipped to [0, clip_s]. ``nut_starts``: (K,) progress values shared by all rows, or
+    (N, K) with NaN padding."""
+    p = np.asarray(progress, dtype=np.float64).reshape(-1)
+    v = np.broadcast_to(np.asarray(speed_mm_s, dtype=np.float64).reshape(-1), p.shape) / 1000.0
+    length = np.broadcast_to(np.asarray(track_length_m, dtype=np.float64).reshape(-1), p.shape)
+    starts = np.asarray(nut_starts, dtype=np.float64)
+    starts = np.broadcast_to(starts.reshape(1, -1), (p.size, starts.size)) if starts.ndim <= 1 else starts
+    out = np.full((p.size, 2), float(clip_s))
+    if starts.shape[1] == 0:
+        return out
+    dt = (starts - p[:, None]) * length[:, None] / np.maximum(v[:, None], 1e-6)
+    with np.errstate(invalid="ignore"):
+        ahead = np.where(dt >= 0.0, dt, np.inf).min(axis=1)
+        behind = np.where(dt < 0.0, -dt, np.inf).min(axis=1)
+    out[:, 0] = np.minimum(ahead, clip_s)
+    out[:, 1] = np.minimum(behind, clip_s)
+    return out
+
+
+def policy_features(state: npt.ArrayLike, speed_mm_s: npt.ArrayLike, nut_starts: npt.ArrayLike = (),
+                    track_length_m: npt.ArrayLike = 0.3, clip_s: float = TIMING_CLIP_S) -> npt.NDArray[np.float32]:
+    """The actor's input: the state observation(s) (8,) or (N, 8), the speed, the nut timing."""
     s = np.asarray(state, dtype=np.float32)
     batched = s.ndim == 2
     s = s.reshape(-1, STATE_DIM)
-    v = np.broadcast_to(np.asarray(speed_mm_s, dtype=np.float32).reshape(-1, 1) / SPEED_SCALE_MM_S, (s.shape[0], 1))
-    out = np.concatenate([s, v], axis=1)
+    v = np.broadcast_to(np.asarray(speed_mm_s, dtype=np.float64).reshape(-1, 1), (s.shape[0], 1))
+    timing = nut_timing(s[:, _PROGRESS], v[:, 0], nut_starts, track_length_m, clip_s)
+    out = np.concatenate([s, (v / SPEED_SCALE_MM_S).astype(np.float32), timing.astype(np.float32)], axis=1)
     return out if batched else out[0]
 
 
@@ -103,9 +144,10 @@ class PolicyController:
     """A learned policy as a controller: ``ctrl(obs) -> action`` (float32, in [-1, 1]).
 
     ``obs`` is the env's state observation, (8,) or (N, 8); the result is (1,) or (N, 1). Call
-    ``reset(speed_mm_s=...)`` at each episode start with the episode's tangential speed; without
-    it the speed is estimated from how fast ``progress`` advances (using the track length and
-    control period the policy was trained with), starting from ``default_speed_mm_s``.
+    ``reset(speed_mm_s=..., nut_regions=env.nut_regions(), track_length_m=...)`` at each episode
+    start (``tactile_gym.rl.evaluate.run_episode`` does). Without the speed it is estimated from
+    how fast ``progress`` advances, starting from ``default_speed_mm_s``; without the nut
+    regions and track length those of the benchmark track (recorded at training) are used.
     ``action_mode`` says which env action mode the policy drives (``velocity`` or ``residual``).
     """
 
@@ -115,6 +157,8 @@ class PolicyController:
     session: Any = field(repr=False)
     speed_mm_s: float | None = None
     default_speed_mm_s: float = 50.0
+    nut_regions: list[tuple[float, float]] | None = None
+    track_length_m: float | None = None
     _last_progress: float | None = field(default=None, repr=False)
     _max_step: float = field(default=0.0, repr=False)
 
@@ -131,6 +175,11 @@ class PolicyController:
         return str(self.meta.get("policy", {}).get("algo", "unknown"))
 
     @property
+    def timing_clip_s(self) -> float:
+        """The clip of the nut timing inputs this policy was trained with, s."""
+        return float(self.meta.get("policy", {}).get("timing_clip_s", TIMING_CLIP_S))
+
+    @property
     def env_config(self) -> dict[str, Any]:
         """Config overrides the policy must run with (its action scale, e.g. a residual mode
         with ``task.residual_velocity_m_s`` other than the env's default); merge them into the
@@ -145,13 +194,16 @@ class PolicyController:
             out["config"] = _deep_merge(out.get("config") or {}, self.env_config)
         return out
 
-    def reset(self, speed_mm_s: float | None = None) -> None:
+    def reset(self, speed_mm_s: float | None = None, nut_regions: Any | None = None,
+              track_length_m: float | None = None) -> None:
         self.speed_mm_s = None if speed_mm_s is None else float(speed_mm_s)
+        self.nut_regions = None if nut_regions is None else [(float(a), float(b)) for a, b in nut_regions]
+        self.track_length_m = None if track_length_m is None else float(track_length_m)
         self._last_progress = None
         self._max_step = 0.0
 
     def act(self, features: npt.ArrayLike) -> npt.NDArray[np.float32]:
-        """The actor on ready-made inputs (N, 9) -> actions (N, 1)."""
+        """The actor on ready-made inputs (N, OBS_DIM) -> actions (N, 1)."""
         x = np.ascontiguousarray(np.asarray(features, dtype=np.float32).reshape(-1, OBS_DIM))
         (a,) = self.session.run(["action"], {"obs": x})
         return np.asarray(a, dtype=np.float32)
@@ -160,7 +212,11 @@ class PolicyController:
         s = np.asarray(obs, dtype=np.float32)
         batched = s.ndim == 2
         speed = self.speed_mm_s if self.speed_mm_s is not None else self._estimate_speed(s.reshape(-1, STATE_DIM)[0])
-        a = self.act(policy_features(s.reshape(-1, STATE_DIM), speed))
+        info = self.meta.get("policy", {})
+        regions = self.nut_regions if self.nut_regions is not None else info.get("nut_regions", [])
+        length = self.track_length_m if self.track_length_m is not None else float(info.get("track_length_m", 0.3))
+        starts = [float(r[0]) for r in regions]
+        a = self.act(policy_features(s.reshape(-1, STATE_DIM), speed, starts, length, self.timing_clip_s))
         return a if batched else a[0]
 
     def _estimate_speed(self, state: npt.NDArray[np.float32]) -> float:

@@ -36,7 +36,8 @@ __all__ = ["ALGOS", "EVAL_SPEEDS_MM_S", "load_hyperparams", "make_eval_env", "ma
 ALGOS = ("ppo", "sac", "td3")
 EVAL_SPEEDS_MM_S = (20.0, 50.0, 100.0, 150.0)
 #: The project's hyperparameter keys (rl-zoo's own: n_envs, n_timesteps, policy, normalize).
-_META_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_kwargs", "speed_strata_mm_s", "randomization")
+_META_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_kwargs", "speed_strata_mm_s", "randomization",
+              "timing_clip_s")
 
 
 def _repo_root() -> Path:
@@ -107,13 +108,14 @@ def _sb3_env(env_id: str, n: int, threads: int, **kwargs: Any) -> Any:
 
 def make_train_env(env_id: str, n_envs: int, obs_mode: str, action_mode: str,
                    strata: list[tuple[float, float]], env_kwargs: Mapping[str, Any] | None = None,
-                   threads: int = 1, randomization: Mapping[str, Any] | None = None) -> Any:
+                   threads: int = 1, randomization: Mapping[str, Any] | None = None,
+                   timing_clip_s: float = 1.0) -> Any:
     """The training env: ``n_envs`` randomised envs split over the speed ``strata``, with the
-    speed entry appended (``SpeedFeature``) and episode statistics (``VecMonitor``)."""
+    policies' extra inputs appended (``PolicyFeatures``) and episode statistics (``VecMonitor``)."""
     from stable_baselines3.common.vec_env import VecMonitor
 
     from tactile_gym.config import DomainRandomization
-    from tactile_gym.rl.vec import ConcatVecEnv, SpeedFeature
+    from tactile_gym.rl.vec import ConcatVecEnv, PolicyFeatures
 
     if n_envs % len(strata):
         raise ValueError(f"n_envs={n_envs} is not a multiple of the {len(strata)} speed strata")
@@ -124,19 +126,19 @@ def make_train_env(env_id: str, n_envs: int, obs_mode: str, action_mode: str,
                  **dict(env_kwargs or {}))
         for lo, hi in strata
     ]
-    return SpeedFeature(VecMonitor(ConcatVecEnv(parts)))
+    return PolicyFeatures(VecMonitor(ConcatVecEnv(parts)), timing_clip_s=timing_clip_s)
 
 
 def make_eval_env(env_id: str, obs_mode: str, action_mode: str, speeds_mm_s: tuple[float, ...] = EVAL_SPEEDS_MM_S,
-                  threads: int = 1, config: Mapping[str, Any] | None = None) -> Any:
+                  threads: int = 1, config: Mapping[str, Any] | None = None, timing_clip_s: float = 1.0) -> Any:
     """The benchmark track at each speed (one env each, no randomisation, the default reward)."""
     from stable_baselines3.common.vec_env import VecMonitor
 
-    from tactile_gym.rl.vec import ConcatVecEnv, SpeedFeature
+    from tactile_gym.rl.vec import ConcatVecEnv, PolicyFeatures
 
     parts = [_sb3_env(env_id, 1, threads, obs_mode=obs_mode, action_mode=action_mode, speed_mm_s=s, config=config)
              for s in speeds_mm_s]
-    return SpeedFeature(VecMonitor(ConcatVecEnv(parts)))
+    return PolicyFeatures(VecMonitor(ConcatVecEnv(parts)), timing_clip_s=timing_clip_s)
 
 
 def _callbacks(total: int, progress: bool) -> list[Any]:
@@ -203,10 +205,10 @@ def _tracking_eval_callback(eval_env: Any, eval_freq: int, run_dir: Path) -> Any
 
     The env's reward is a sum of per-step costs, so an episode that ends early at a nut (a
     safety stop) can have a higher return than one that rides the nut out; the best
-    checkpoint is therefore the one with the lowest mean whole-track RMSE over the eval speeds
-    (``rmse_track_n``: the part of the track an early-ended episode missed counts as lost
-    contact). Each evaluation is logged to TensorBoard (``eval/*``) and to
-    ``run_dir/evaluations.json``.
+    checkpoint is therefore the one with the fewest early-ended eval episodes, then the lowest
+    mean whole-track RMSE over the eval speeds (``rmse_track_n``: the part of the track an
+    early-ended episode missed counts as lost contact). Each evaluation is logged to
+    TensorBoard (``eval/*``) and to ``run_dir/evaluations.json``.
     """
     from stable_baselines3.common.callbacks import EvalCallback
     from stable_baselines3.common.vec_env import sync_envs_normalization
@@ -216,7 +218,7 @@ def _tracking_eval_callback(eval_env: Any, eval_freq: int, run_dir: Path) -> Any
             super().__init__(eval_env, n_eval_episodes=eval_env.num_envs, eval_freq=eval_freq,
                              best_model_save_path=str(run_dir), log_path=None, deterministic=True, verbose=0)
             self.history: list[dict[str, Any]] = []
-            self.best_rmse = float("inf")
+            self.best_key: tuple[int, float] = (2**31, float("inf"))
 
         def _on_step(self) -> bool:
             if self.eval_freq <= 0 or self.n_calls % self.eval_freq != 0:
@@ -233,8 +235,10 @@ def _tracking_eval_callback(eval_env: Any, eval_freq: int, run_dir: Path) -> Any
             for r in rows:
                 self.logger.record(f"eval/rmse_track_n_{r['speed_mm_s']:g}mm_s", r["rmse_track_n"])
             self.last_mean_reward = -mean_rmse
-            if mean_rmse < self.best_rmse:
-                self.best_rmse = mean_rmse
+            key = (int(sum(bool(r["terminated"]) for r in rows)), mean_rmse)
+            entry["terminated"] = key[0]
+            if key < self.best_key:
+                self.best_key = key
                 self.best_mean_reward = -mean_rmse
                 self.model.save(str(run_dir / "best_model.zip"))
                 vn = self.model.get_vec_normalize_env()
@@ -281,9 +285,9 @@ def _versions() -> dict[str, str]:
 
 
 def _sample_obs(model: Any, vn: Any | None, env_id: str, obs_mode: str, action_mode: str,
-                config: Mapping[str, Any] | None = None, steps: int = 120) -> np.ndarray:
+                config: Mapping[str, Any] | None = None, steps: int = 120, timing_clip_s: float = 1.0) -> np.ndarray:
     """Raw actor inputs from short rollouts of the model on the benchmark track (4 speeds)."""
-    venv = make_eval_env(env_id, obs_mode, action_mode, config=config)
+    venv = make_eval_env(env_id, obs_mode, action_mode, config=config, timing_clip_s=timing_clip_s)
     venv.seed(123)
     rows = []
     obs = venv.reset()
@@ -312,6 +316,8 @@ def train(
     run_dir: str | Path | None = None,
     ship: str = "best",
     residual_velocity_m_s: float | None = None,
+    init_from: str | Path | None = None,
+    timing_clip_s: float | None = None,
     progress: bool = True,
     torch_threads: int = 1,
     args: Mapping[str, Any] | None = None,
@@ -326,7 +332,9 @@ def train(
     import tactile_gym  # noqa: F401
     from tactile_gym.config import default_config
     from tactile_gym.rl.export import export_actor
-    from tactile_gym.rl.policies import FEATURES, OBS_DIM, SPEED_SCALE_MM_S
+    import gymnasium as gym
+
+    from tactile_gym.rl.policies import FEATURES, OBS_DIM, SPEED_SCALE_MM_S, track_length_m
 
     if algo not in ALGOS:
         raise ValueError(f"algo {algo!r} is not one of {ALGOS}")
@@ -352,6 +360,8 @@ def train(
     policy = hp.pop("policy", "MlpPolicy")
     env_kwargs = dict(_parse_value(hp.pop("env_kwargs", {})) or {})
     randomization = dict(_parse_value(hp.pop("randomization", {})) or {})
+    clip_s = float(timing_clip_s if timing_clip_s is not None else hp.pop("timing_clip_s", 1.0))
+    hp.pop("timing_clip_s", None)
     # Part of the controller, not of the plant: the evaluation (compare, run) applies it too.
     controller_config: dict[str, Any] = {}
     if residual_velocity_m_s is not None:
@@ -368,17 +378,29 @@ def train(
     if noise_type == "normal" and noise_std is not None:
         kwargs["action_noise"] = NormalActionNoise(np.zeros(1), float(noise_std) * np.ones(1))
 
-    venv = make_train_env(env_id, n_envs, obs_mode, action_mode, strata, env_kwargs, randomization=randomization)
-    eval_env = make_eval_env(env_id, obs_mode, action_mode, config=controller_config or None)
-    if norm is not None:
+    venv = make_train_env(env_id, n_envs, obs_mode, action_mode, strata, env_kwargs, randomization=randomization,
+                          timing_clip_s=clip_s)
+    eval_env = make_eval_env(env_id, obs_mode, action_mode, config=controller_config or None, timing_clip_s=clip_s)
+    init = Path(init_from) if init_from is not None else None
+    if norm is not None and init is not None:
+        # Continue from a checkpoint: its normalisation statistics go on updating.
+        venv = VecNormalize.load(str(init.parent / f"{init.name}_vecnormalize.pkl"), venv)
+        venv.training = True
+    elif norm is not None:
         venv = VecNormalize(venv, **norm)
+    if norm is not None:
         eval_env = VecNormalize(eval_env, training=False, norm_obs=norm.get("norm_obs", True), norm_reward=False,
                                 clip_obs=norm.get("clip_obs", 10.0), gamma=gamma)
 
     eval_cb = _tracking_eval_callback(eval_env, max(eval_freq // n_envs, 1), run_dir)
     cls: Any = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
     tb = str(tensorboard_log) if tensorboard_log is not None else None
-    model = cls(policy, venv, seed=seed, device="cpu", verbose=0, tensorboard_log=tb, **kwargs)
+    if init is not None:
+        model = cls.load(str(init.parent / f"{init.name}_model.zip"), env=venv, device="cpu", tensorboard_log=tb,
+                         custom_objects={k: v for k, v in kwargs.items() if k in ("learning_rate", "clip_range")})
+        model.set_random_seed(seed)
+    else:
+        model = cls(policy, venv, seed=seed, device="cpu", verbose=0, tensorboard_log=tb, **kwargs)
     t0 = time.perf_counter()
     model.learn(total_timesteps=total, callback=[eval_cb, *_callbacks(total, progress)], tb_log_name=name,
                 progress_bar=False)
@@ -401,22 +423,28 @@ def train(
             vecnorm = pickle.load(f)  # the statistics only (VecNormalize pickles without its venv)
         vecnorm.training = False
     model.save(str(out.with_suffix(".zip")))
-    sample = _sample_obs(model, vecnorm, env_id, obs_mode, action_mode, config=controller_config or None)
+    sample = _sample_obs(model, vecnorm, env_id, obs_mode, action_mode, config=controller_config or None,
+                         timing_clip_s=clip_s)
     cfg = default_config()
+    probe = gym.make(env_id)
+    probe.reset(seed=0)
+    nominal_regions = [list(r) for r in probe.unwrapped.nut_regions()]  # type: ignore[attr-defined]
+    probe.close()
     exported = export_actor(model, vecnorm, out.with_suffix(".onnx"), sample_obs=sample,
                             metadata={"tactile_gym.policy": name, "algo": algo, "action_mode": action_mode,
                                       "obs_mode": obs_mode, "features": FEATURES})
-    evaluations: dict[str, Any] = {"criterion": "mean rmse_track_n over the eval speeds (lower is better)",
+    evaluations: dict[str, Any] = {"criterion": "fewest terminated eval episodes, then the lowest mean rmse_track_n over the eval speeds",
                                    "history": eval_cb.history}
     best = [e for e in eval_cb.history if e.get("best")]
     if best:
         evaluations.update(best_mean_rmse_track_n=best[-1]["mean_rmse_track_n"], best_at_timesteps=best[-1]["timesteps"])
-    record = {
+    record: dict[str, Any] = {
         "name": name,
         "policy": {
             "algo": algo, "action_mode": action_mode, "obs_mode": obs_mode, "obs_dim": OBS_DIM, "act_dim": 1,
-            "features": FEATURES, "speed_scale_mm_s": SPEED_SCALE_MM_S, "env_id": env_id,
-            "track_length_m": float(cfg["trajectory"]["line_length_m"]),
+            "features": FEATURES, "speed_scale_mm_s": SPEED_SCALE_MM_S, "timing_clip_s": clip_s, "env_id": env_id,
+            "track_length_m": track_length_m(probe.unwrapped.params.config),  # type: ignore[attr-defined]
+            "nut_regions": nominal_regions,
             "control_dt": 1.0 / float(cfg["rates"]["control_hz"]),
             "onnx": exported["path"], "onnx_bytes": exported["bytes"], "onnx_max_abs_diff": exported["max_abs_diff"],
             "shipped_checkpoint": shipped,
@@ -428,6 +456,7 @@ def train(
             "speed_strata_mm_s": [list(s) for s in strata], "domain_randomization": True,
             "env_kwargs": env_kwargs, "randomization": randomization, "normalize": norm, "eval_speeds_mm_s": list(EVAL_SPEEDS_MM_S),
             "eval_freq": eval_freq, "torch_threads": torch_threads,
+            "init_from": None if init is None else str(init),
         },
         "evaluations": evaluations,
         "hyperparams_file": str(hp_file),
@@ -439,7 +468,14 @@ def train(
                     "cpu_count": os.cpu_count()},
         "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
-    out.with_suffix(".json").write_text(json.dumps(record, indent=2, default=str) + "\n")
+    if init is not None and (init.parent / "record.json").is_file():
+        # The run this one continued (its own parent included): the policy's full lineage.
+        parent = json.loads((init.parent / "record.json").read_text())
+        record["parent"] = {k: parent.get(k) for k in ("name", "train", "args", "git_commit", "date", "parent")}
+        record["parent"]["evaluations"] = {k: v for k, v in parent.get("evaluations", {}).items() if k != "history"}
+    text = json.dumps(record, indent=2, default=str) + "\n"
+    out.with_suffix(".json").write_text(text)
+    (run_dir / "record.json").write_text(text)
     venv.close()
     eval_env.close()
     if shipped == "best":

@@ -13,7 +13,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn, VecEnvWrapper
 
-from tactile_gym.rl.policies import SPEED_SCALE_MM_S, policy_features
+from tactile_gym.rl.policies import OBS_DIM, SPEED_SCALE_MM_S, STATE_DIM, TIMING_CLIP_S, policy_features, track_length_m
 
 __all__ = ["ConcatVecEnv", "SpeedFeature"]
 
@@ -99,33 +99,54 @@ class ConcatVecEnv(VecEnv):
         return [img for v in self.venvs for img in v.get_images()]
 
 
-class SpeedFeature(VecEnvWrapper):
-    """Appends each env's episode speed (``speed_mm_s / 100``) to the 8-entry state observation,
-    terminal observations included (with the speed of the episode that ended)."""
+class PolicyFeatures(VecEnvWrapper):
+    """The policies' input (``tactile_gym.rl.policies.policy_features``): each env's state
+    observation with its episode's speed and nut timing appended, terminal observations
+    included (with the episode that ended)."""
 
-    def __init__(self, venv: VecEnv, max_speed_mm_s: float = 300.0) -> None:
+    def __init__(self, venv: VecEnv, max_speed_mm_s: float = 300.0, timing_clip_s: float = TIMING_CLIP_S) -> None:
+        self.timing_clip_s = float(timing_clip_s)
         box = venv.observation_space
-        if not isinstance(box, spaces.Box) or box.shape != (8,):
-            raise ValueError(f"SpeedFeature needs the 8-entry state observation, got {box}")
-        low = np.concatenate([box.low, [0.0]]).astype(np.float32)
-        high = np.concatenate([box.high, [max_speed_mm_s / SPEED_SCALE_MM_S]]).astype(np.float32)
+        if not isinstance(box, spaces.Box) or box.shape != (STATE_DIM,):
+            raise ValueError(f"PolicyFeatures needs the {STATE_DIM}-entry state observation, got {box}")
+        low = np.concatenate([box.low, [0.0, 0.0, 0.0]]).astype(np.float32)
+        high = np.concatenate([box.high, [max_speed_mm_s / SPEED_SCALE_MM_S, self.timing_clip_s, self.timing_clip_s]]).astype(np.float32)
+        assert low.shape == (OBS_DIM,)
         super().__init__(venv, observation_space=spaces.Box(low, high, dtype=np.float32))
-        self._speeds = np.zeros(venv.num_envs)
+        n = venv.num_envs
+        self._speeds = np.zeros(n)
+        self._lengths = np.full(n, 0.3)
+        self._starts = np.full((n, 0), np.nan)
 
-    def _read_speeds(self) -> np.ndarray:
-        return np.asarray(self.venv.get_attr("speed_mm_s"), dtype=np.float64)
+    def _refresh(self, which: np.ndarray) -> None:
+        idx = [int(i) for i in which]
+        if not idx:
+            return
+        self._speeds[idx] = np.asarray(self.venv.get_attr("speed_mm_s", idx), dtype=np.float64)
+        self._lengths[idx] = [track_length_m(c) for c in self.venv.get_attr("episode_config", idx)]
+        regions = self.venv.env_method("nut_regions", indices=idx)
+        k = max([len(r) for r in regions] + [self._starts.shape[1]])
+        if k > self._starts.shape[1]:
+            pad = np.full((self.num_envs, k - self._starts.shape[1]), np.nan)
+            self._starts = np.concatenate([self._starts, pad], axis=1)
+        for i, r in zip(idx, regions):
+            self._starts[i] = np.nan
+            self._starts[i, : len(r)] = [float(a) for a, _ in r]
+
+    def _features(self, obs: np.ndarray, rows: np.ndarray | slice = slice(None)) -> np.ndarray:
+        return policy_features(obs, self._speeds[rows], self._starts[rows], self._lengths[rows], self.timing_clip_s)
 
     def reset(self) -> VecEnvObs:
         obs = self.venv.reset()
-        self._speeds = self._read_speeds()
-        return policy_features(np.asarray(obs), self._speeds)
+        self._refresh(np.arange(self.num_envs))
+        return self._features(np.asarray(obs))
 
     def step_wait(self) -> VecEnvStepReturn:
         obs, rewards, dones, infos = self.venv.step_wait()
-        for k in np.flatnonzero(dones):
+        ended = np.flatnonzero(dones)
+        for k in ended:
             term = infos[k].get("terminal_observation")
             if term is not None:
-                infos[k]["terminal_observation"] = policy_features(term, self._speeds[k])
-        if dones.any():
-            self._speeds = self._read_speeds()
-        return policy_features(np.asarray(obs), self._speeds), rewards, dones, infos
+                infos[k]["terminal_observation"] = self._features(np.asarray(term).reshape(1, -1), np.array([k]))[0]
+        self._refresh(ended)
+        return self._features(np.asarray(obs)), rewards, dones, infos
