@@ -79,7 +79,7 @@ __all__ = [
 AXES = ("x", "y", "z")
 #: ``ffpm::EwrcConfig::default()`` (rust/ffpm/src/ewrc.rs).
 DEFAULT_EWRC: dict[str, Any] = {
-    "alpha": 0.8, "beta": 0.9, "delay_frames": 4, "horizon": 2, "prediction_steps": 3, "printed_form": False,
+    "alpha": 0.7, "beta": 0.85, "delay_frames": 4, "horizon": 2, "prediction_steps": 3, "printed_form": False,
 }
 ALPHA_GRID = tuple(round(0.30 + 0.05 * i, 2) for i in range(14))  # 0.30 … 0.95
 HORIZON_GRID = (0, 1, 2, 3, 4, 6, 8, 12)
@@ -375,7 +375,7 @@ def control_configs(alpha: float, horizon: int, beta_consistent: float, beta_pri
         {"name": "printed-tuned", "correction": "ewrc", "ewrc": ewrc_config(**base, beta=beta_printed, printed_form=True),
          "what": f"printed Eq. 20–21, tuned β = {beta_printed:g}"},
         {"name": "rust-default", "correction": "ewrc", "ewrc": ewrc_config(),
-         "what": "the Rust default (α 0.8, K 2, consistent, β 0.9): today's obs_mode='ffpm_ewrc'"},
+         "what": f"the Rust default (α {DEFAULT_EWRC['alpha']}, K {DEFAULT_EWRC['horizon']}, consistent, β {DEFAULT_EWRC['beta']}): today's obs_mode='ffpm_ewrc'"},
     ]
 
 
