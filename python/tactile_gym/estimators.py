@@ -67,6 +67,11 @@ def register_estimator(obs_mode: str, factory: EstimatorFactory | None) -> None:
     _FACTORIES[obs_mode] = factory
 
 
+def has_custom_estimator(obs_mode: str) -> bool:
+    """Whether a Python estimator factory is registered for ``obs_mode``."""
+    return _FACTORIES.get(obs_mode) is not None
+
+
 def make_estimator(ctx: EstimatorContext) -> ForceEstimator | None:
     """A registered Python estimator for ``ctx.obs_mode``, or None for the built-in Rust FFPM."""
     factory = _FACTORIES[ctx.obs_mode]

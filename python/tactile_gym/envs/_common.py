@@ -24,7 +24,7 @@ from tactile_gym.config import (
     speed_mm_s_from,
 )
 from tactile_gym.errors import ActionError, config_error
-from tactile_gym.estimators import ESTIMATOR_OBS_MODES, EstimatorContext, ForceEstimator, make_estimator
+from tactile_gym.estimators import ESTIMATOR_OBS_MODES, EstimatorContext, ForceEstimator, has_custom_estimator, make_estimator
 
 ObsMode = Literal["oracle", "ft", "image", "ffpm", "ffpm_ewrc"]
 ActionMode = Literal["velocity", "residual"]
@@ -204,7 +204,7 @@ class EnvParams:
 
     def rust_estimator(self, num_envs: int) -> _core.FfpmEstimator | None:
         """The built-in Rust FFPM (+ EWRC) estimator, when this mode uses it."""
-        if not self.uses_estimator or self.estimator() is not None:
+        if not self.uses_estimator or has_custom_estimator(self.obs_mode):
             return None
         from tactile_gym.ffpm_runtime import make_ffpm_estimator
 
