@@ -60,7 +60,7 @@ def test_run_reports_bad_arguments() -> None:
     proc = run_cli("run", "--speed-pct", "80")
     assert proc.returncode == 2 and "speed_pct" in proc.stderr
     proc = run_cli("run", "--controller", "bang-bang")
-    assert proc.returncode == 2 and "invalid choice" in proc.stderr
+    assert proc.returncode == 2 and "bang-bang" in proc.stderr and "controller" in proc.stderr
 
 
 def test_bench_json(tmp_path: Path) -> None:
