@@ -94,6 +94,8 @@ def main() -> None:
     frame = {k: criterion_median_us(k) for k in ("render_64x64_127pins", "render_128x128_127pins", "render_64x64_331pins")}
     vec = {n: criterion_median_us("vec_env_step", str(n)) for n in (1, 8, 64)}
 
+    flat = step["flat_no_camera"]
+    verdict = "met" if flat <= 50 else f"missed, {flat / 50:.2f}× the 50 µs budget"
     lines = [
         "# Benchmarks",
         "",
@@ -106,7 +108,7 @@ def main() -> None:
         "",
         "| what | median | per second | target |",
         "|---|---:|---:|---|",
-        f"| control step, flat plate, no camera (5 physics ticks + contact) | {step['flat_no_camera']:.1f} µs | {1e6 / step['flat_no_camera']:,.0f} | ≥ 20,000 steps/s: {'met' if step['flat_no_camera'] <= 50 else f'missed by {step["flat_no_camera"] / 50:.2f}×'} |",
+        f"| control step, flat plate, no camera (5 physics ticks + contact) | {step['flat_no_camera']:.1f} µs | {1e6 / step['flat_no_camera']:,.0f} | ≥ 20,000 steps/s: {verdict} |",
         f"| control step, nut track (lap average), no camera | {step['nut_track_no_camera']:.1f} µs | {1e6 / step['nut_track_no_camera']:,.0f} | |",
         f"| control step, nut track, with the 50 Hz camera | {step['nut_track_with_camera']:.1f} µs | {1e6 / step['nut_track_with_camera']:,.0f} | |",
         f"| one camera frame, 64 × 64, 127 pins | {frame['render_64x64_127pins']:.1f} µs | | ≤ 50 µs: {'met' if frame['render_64x64_127pins'] <= 50 else 'missed'} |",
