@@ -5,9 +5,11 @@
 #                                       or table2_1epoch (the superseded first Table II attempt, run
 #                                       after baselines; not a default step)
 #
-# Sized for a shared 2-core CPU machine with no GPU (one training at a time, torch on 1 thread):
-# about 80 min of training in all. Each command's output goes to data/logs/NAME.log and its wall
-# time to data/logs/walltimes.tsv. `python -m tactile_gym.ffpm.record ...` is the same command as
+# Sized for a shared 2-core CPU machine with no GPU (one training at a time, torch on 1 thread).
+# Wall times as run (data/logs/walltimes.tsv): datasets 38 s; headline 31 min; baselines 22 min;
+# table2_1epoch 10.5 min (superseded); table2 20 min; table3 11 min; report 1 min: 94 min of
+# training. Each command's output goes to data/logs/NAME.log and its wall time to
+# data/logs/walltimes.tsv. `python -m tactile_gym.ffpm.record ...` is the same command as
 # `tactile-gym dataset ...`, and `python -m tactile_gym.ffpm.report ffpm ...` as `tactile-gym
 # report ffpm ...` (the modules' own entry points, usable before the CLI mounts them).
 set -euo pipefail
@@ -76,7 +78,8 @@ table2_1epoch() {
 table2() {
     # Table II at a reduced budget: 32x32 frames, batch 8 (4x the optimiser steps of batch 32 for
     # the same compute: ~1000 steps in the 3 min cap), 3 min of training each, all T alike.
-    # --epochs 3 is never reached; the cosine schedule follows the wall-clock cap.
+    # --epochs 3 is never reached; the cosine schedule follows the wall-clock cap. (T = 4 ran first,
+    # as a pilot, without --quiet.)
     step t2b_frames4 "$TG" train-ffpm --data data/ffpm_sim32 --out models/table2/ffpm_t4.onnx --frames 4 \
         --epochs 3 --batch-size 8 --seed 0 --threads 1 --max-minutes 3
     for t in 1 2 8 16; do

@@ -140,7 +140,7 @@ def test_report_from_exported_models(recorded, tmp_path):
     md = out.read_text()
     for heading in ("## Table I", "## Fig. 1c", "## Table II", "## Table III", "## Not run", "## EWRC"):
         assert heading in md
-    assert "**Not yet measured.**" in md and "`baselines/cnn_gru`: not run" in md
+    assert "**Not yet measured by this command.**" in md and "`baselines/cnn_gru`: not run" in md
     assert "python -m tactile_gym.ffpm.report ffpm --models" in md
     assert (tmp_path / "docs" / "ffpm" / "per_speed.png").stat().st_size > 0
     assert (tmp_path / "docs" / "ffpm" / "trace_150mm_s.png").exists()

@@ -35,6 +35,7 @@ LAZY = (
     LazyCommand("train-ffpm", "tactile_gym.ffpm.train", "train FFPM (needs the [train] extra)"),
     LazyCommand("eval-ffpm", "tactile_gym.ffpm.evaluate", "score an exported FFPM ONNX model on a dataset"),
     LazyCommand("dataset", "tactile_gym.ffpm.record", "record an FFPM dataset from the simulator, or import a real recording"),
+    LazyCommand("report", "tactile_gym.ffpm.report", "write docs/results/ffpm.md from the trained models (report ffpm)"),
     LazyCommand("ewrc-eval", "tactile_gym.ffpm.ewrc_eval", "evaluate EWRC against raw FFPM (frame and control rate) and write docs/results/ewrc.md"),
 )
 

@@ -122,16 +122,18 @@ def _pearson(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.corrcoef(a, b)[0, 1])
 
 
-def _median_latency_ms(session: Any, feeds: dict[str, np.ndarray], runs: int, warmup: int = 10) -> float:
+def _median_latency_ms(session: Any, feeds: dict[str, np.ndarray], runs: int, warmup: int = 10) -> tuple[float, float]:
+    """(median wall-clock ms, median process-CPU ms) of one run; CPU time is robust to a shared machine."""
     out = [o.name for o in session.get_outputs()]
     for _ in range(warmup):
         session.run(out, feeds)
-    times = []
+    wall, cpu = [], []
     for _ in range(runs):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         session.run(out, feeds)
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times) * 1000.0)
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return float(np.median(wall) * 1000.0), float(np.median(cpu) * 1000.0)
 
 
 def cpu_description() -> dict[str, Any]:
@@ -171,11 +173,14 @@ class Scored:
     metrics: dict[str, Any] = field(default_factory=dict)
     pred: np.ndarray | None = None  # [N, 3] over the split's samples, NaN where not scored
     latency_ms: float = float("nan")
+    latency_cpu_ms: float = float("nan")
     stream_latency_ms: float | None = None
     size_mb: float = float("nan")
     stream_size_mb: float | None = None
     test_loss: float = float("nan")
     error: str | None = None
+    #: Set when the metrics come from the training record because the ONNX file is not here.
+    from_record: bool = False
 
     @property
     def ok(self) -> bool:
@@ -205,7 +210,13 @@ def _score(key: str, label: str, models: Path, data: _Data, *, threads: int, run
         s.error = f"trained on {record.get('dataset', {}).get('path')}, not on {data.path} (manifest sha256 differs)"
         return s
     if not onnx.exists():
-        s.error = "ONNX file not kept"
+        t = record.get("test_metrics") or {}
+        if t.get("mae_n") is None or t.get("split") != "test":
+            s.error = "ONNX file not here, and its record has no test metrics"
+            return s
+        # The ablation ONNX files are not committed: fall back to the record's test metrics (the same
+        # eval_ffpm on the same test split, run by train-ffpm right after export); no latency.
+        s.metrics, s.from_record = t, True
         return s
     session = open_session(onnx, threads)
     t, h, w = model_window_shape(session)
@@ -221,14 +232,14 @@ def _score(key: str, label: str, models: Path, data: _Data, *, threads: int, run
     s.test_loss = float(np.mean(np.sum(((pred - true) / scale) ** 2, axis=1)))
     s.size_mb = onnx.stat().st_size / 1e6
     window = data.test.frames[: t][None] if len(data.test) >= t else np.zeros((1, t, 3, h, w), np.uint8)
-    s.latency_ms = _median_latency_ms(session, {"frames": np.ascontiguousarray(window)}, runs)
+    s.latency_ms, s.latency_cpu_ms = _median_latency_ms(session, {"frames": np.ascontiguousarray(window)}, runs)
     enc_path, head_path = streaming_paths(onnx)
     if enc_path.exists() and head_path.exists():
         enc, head = open_session(enc_path, threads), open_session(head_path, threads)
         pair = np.ascontiguousarray(data.test.frames[[1, 0]][None]) if len(data.test) > 1 else np.zeros((1, 2, 3, h, w), np.uint8)
         feat_dim = int(head.get_inputs()[0].shape[2])
         feats = np.zeros((1, t, feat_dim), np.float32)
-        s.stream_latency_ms = _median_latency_ms(enc, {"frame_pair": pair}, runs) + _median_latency_ms(head, {"features": feats}, runs)
+        s.stream_latency_ms = _median_latency_ms(enc, {"frame_pair": pair}, runs)[0] + _median_latency_ms(head, {"features": feats}, runs)[0]
         s.stream_size_mb = (enc_path.stat().st_size + head_path.stat().st_size) / 1e6
     return s
 
@@ -303,10 +314,11 @@ def _plot_traces(data: _Data, models: Sequence[Scored], speed: float, path: Path
             ax.plot(t, m.pred[lo:hi, j], color=c, ls=ls, lw=1.1, label=m.label)
         ax.set_ylabel(f"${name}$ (N)")
         ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize=8)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper center", ncol=len(labels), fontsize=8, bbox_to_anchor=(0.5, 0.955), frameon=False)
     axes[-1].set_xlabel("time (s)")
     fig.suptitle(f"test episode {eid} ({data.test.trajectory[k]}, {speed:g} mm/s, seed {meta['seed']}); grey: nut region", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.94))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -369,15 +381,19 @@ def _budget(s: Scored) -> str:
 
 def _budgets(runs: Sequence[Scored]) -> str:
     """The distinct (epochs, cap) budgets of some runs, in words."""
-    seen = []
+    seen: list[str] = []
+    runs = list({s.key: s for s in runs}.values())
     for s in runs:
         if s.record:
-            cap = s.record.get("args", {}).get("max_minutes")
-            b = f"{s.record.get('epochs_requested')} epoch(s)" + (f" capped at {cap:g} min" if cap else "")
+            args = s.record.get("args", {})
+            cap = args.get("max_minutes")
+            b = f"`--epochs {s.record.get('epochs_requested')} --batch-size {args.get('batch_size')}" + (f" --max-minutes {cap:g}`" if cap else "`")
             if b not in seen:
                 seen.append(b)
     capped = [s.key for s in runs if s.record.get("stopped_by_time_limit")]
-    return (" / ".join(seen) or "no runs") + (f"; stopped by the cap: {', '.join(capped)}" if capped else "")
+    done = [s for s in runs if s.record]
+    which = "all stopped by the cap" if capped and len(capped) == len(done) else (f"stopped by the cap: {', '.join(capped)}" if capped else "")
+    return (" / ".join(seen) or "no runs") + (f" ({which})" if which else "")
 
 
 def _dataset_section(d: _Data, name: str) -> list[str]:
@@ -472,19 +488,27 @@ def build_report(
     rows = []
     for s in table1:
         if not s.ok:
-            rows.append([s.label, "—", "—", "—", "—", "—", "—", "—", "—", "—", f"{s.error}"])
+            rows.append([s.label, "—", "—", "—", "—", "—", "—", "—", "—", "—", "—", f"{s.error}"])
             continue
         m = s.metrics
-        size = f"{s.size_mb:.2f}" + (f" (+{s.stream_size_mb:.2f} enc+head)" if s.stream_size_mb else "")
-        lat = f"{s.latency_ms:.2f}" + (f" ({s.stream_latency_ms:.2f} streaming)" if s.stream_latency_ms else "")
-        rows.append([s.label, str(s.frames), str(s.record.get("epochs_run")), size, lat, _f(m["mae_n"]), _f(m["mse_n2"]),
+        size = _f(s.size_mb, 2) + (f" (+{s.stream_size_mb:.2f} enc+head)" if s.stream_size_mb else "")
+        lat = _f(s.latency_ms, 2) + (f" ({s.stream_latency_ms:.2f} streaming)" if s.stream_latency_ms else "")
+        rows.append([s.label + (" †" if s.from_record else ""), str(s.frames), str(s.record.get("epochs_run")), size, lat,
+                     _f(s.latency_cpu_ms, 2), _f(m["mae_n"]), _f(m["mse_n2"]),
                      _f(m["mape_pct"], 2), _f(m["mape_magnitude_pct"], 2), _f(m["r2"]), str(m["n_samples"])])
-    L += _table(["model", "T", "epochs", "ONNX MB", "latency ms/sample", "MAE N", "MSE N²", "MAPE %", "|F| MAPE %", "R²", "scored frames"], rows)
-    L += ["", "Latency: one estimate (batch 1, a full T-frame window); in parentheses FFPM's streaming cost per new "
-          "frame (encoder on one frame pair + head on T features), what a live loop pays. MAPE % is over (frame, axis) "
-          "pairs with |F| ≥ 0.1 N, so near-zero shear components weigh heavily; |F| MAPE % is the force magnitude's."]
+    L += _table(["model", "T", "epochs", "ONNX MB", "latency ms/sample", "CPU ms/sample", "MAE N", "MSE N²", "MAPE %", "‖F‖ MAPE %", "R²", "scored frames"], rows)
+    L += ["", "Latency: one estimate (batch 1, a full T-frame window), median wall-clock time; in parentheses FFPM's "
+          "streaming cost per new frame (encoder on one frame pair + head on T features), what a live loop pays. CPU "
+          "ms: median process CPU time of the same runs, which other jobs on a shared machine do not inflate. MAPE % is over (frame, axis) "
+          "pairs with |F| ≥ 0.1 N, so near-zero shear components weigh heavily; ‖F‖ MAPE % is the force magnitude's."]
+    short = [s for s in table1[1:] if s.ok and head.ok and (s.record.get("epochs_run") or 0) < 0.5 * (head.record.get("epochs_run") or 0)]
+    if short:
+        L += ["", "⚠ " + ", ".join(f"{s.label} ({_budget(s)})" for s in short)
+              + f" had far less training than FFPM ({head.record.get('epochs_run')} epochs): their rows understate what "
+              "those architectures can do and rank them only under this budget"
+              + ("; R² < 0.5 means a model is still near its untrained plateau." if any(s.metrics["r2"] < 0.5 for s in short) else ".")]
     for s in table1:
-        if s.ok and s.record.get("test_metrics", {}).get("mae_n") is not None:
+        if s.ok and not s.from_record and s.record.get("test_metrics", {}).get("mae_n") is not None:
             j = s.record["test_metrics"]["mae_n"]
             if abs(j - s.metrics["mae_n"]) > 1e-4:
                 L += [f"", f"⚠ `{s.key}`: the training record's test MAE {j:.4f} N differs from this command's {s.metrics['mae_n']:.4f} N."]
@@ -499,7 +523,7 @@ def build_report(
                    ("R²", f"≥ {PAPER_R2}", m["r2"], m["r2"] >= PAPER_R2, 4),
                    ("MAE N", f"≤ {PAPER_MAE_N}", m["mae_n"], m["mae_n"] <= PAPER_MAE_N, 4)]
         L += _table(["metric", "paper", "here", "met?"], [[n, t, _f(v, d), "yes" if ok else "**no**"] for n, t, v, ok, d in targets])
-        if cnn.ok:
+        if cnn.ok and cnn.pred is not None and head.pred is not None:
             al = _per_speed_compare(main, cnn, head)["all"]
             L += ["", f"- FFPM vs the single-frame CNN on the same test frames: MAE {_f(al['b']['mae_n'])} vs "
                   f"{_f(al['a']['mae_n'])} N, R² {_f(al['b']['r2'])} vs {_f(al['a']['r2'])} — FFPM is "
@@ -509,7 +533,7 @@ def build_report(
 
     # Fig. 1c
     L += ["", "## Fig. 1c — single-frame CNN vs FFPM per sliding speed", ""]
-    if head.ok and cnn.ok:
+    if head.pred is not None and cnn.pred is not None:
         cmp = _per_speed_compare(main, cnn, head)
         _plot_per_speed(cmp, cnn, head, plots / "per_speed.png")
         rows, rows_sim = [], []
@@ -521,11 +545,11 @@ def build_report(
         L += _table(["speed mm/s", "frames", "episodes", "MAE CNN", "MAE FFPM", "gap (CNN − FFPM)", "R² CNN", "R² FFPM",
                      "MAPE % CNN", "MAPE % FFPM"], rows)
         L += ["", "Trace similarity per speed (mean over the speed's test episodes):", ""]
-        L += _table(["speed mm/s", "SSIM F_z CNN", "SSIM F_z FFPM", "SSIM abs(F_xy) CNN", "SSIM abs(F_xy) FFPM",
-                     "r F_z CNN", "r F_z FFPM", "r abs(F_xy) CNN", "r abs(F_xy) FFPM"], rows_sim)
+        L += _table(["speed mm/s", "SSIM F_z CNN", "SSIM F_z FFPM", "SSIM ‖F_xy‖ CNN", "SSIM ‖F_xy‖ FFPM",
+                     "r F_z CNN", "r F_z FFPM", "r ‖F_xy‖ CNN", "r ‖F_xy‖ FFPM"], rows_sim)
         L += ["", "Both models on the same test frames (each episode's frames from the 4th on). SSIM: the 1-D "
               "structural similarity of the predicted vs true trace over 0.5 s windows, with constants scaled to the "
-              "true trace's range in the episode; r: Pearson correlation; F_z the normal force, abs(F_xy) the shear "
+              "true trace's range in the episode; r: Pearson correlation; F_z the normal force, ‖F_xy‖ the shear "
               "magnitude (definitions: module docstring of `tactile_gym.ffpm.report`). The paper's Fig. 1c reports "
               "> 95 % similarity at low speed falling to about 60 % at high speed for its CNN.",
               "", "![per-speed comparison](ffpm/per_speed.png)", ""]
@@ -546,7 +570,24 @@ def build_report(
                   "recent history, so the simulator does not reproduce the paper's motivation (a static, single-frame "
                   "estimate degrading with slip speed) to the same degree."]
         else:
-            L += [f"- The frame stack helps: the single-frame CNN's error is {100 * (ratio - 1):.0f} % larger than FFPM's on this simulator."]
+            L += [f"- FFPM does better: the single-frame CNN's error is {100 * (ratio - 1):.0f} % larger than FFPM's on "
+                  "this simulator (FFPM differs from the CNN in its frame stack *and* in its flow branch and LSTM; Table II's "
+                  "T = 1 row separates the two at a reduced budget)."]
+        lo_v, hi_v = sorted(gaps, key=float)[0], sorted(gaps, key=float)[-1]
+        a_lo, a_hi = cmp[lo_v]["a"], cmp[hi_v]["a"]
+        trend = "rises" if a_hi["mae_n"] > a_lo["mae_n"] else "falls"
+        L += [f"- The single-frame CNN's MAE {trend} from {_f(a_lo['mae_n'])} N at {lo_v} mm/s to {_f(a_hi['mae_n'])} N at "
+              f"{hi_v} mm/s, and its F_z trace SSIM goes from {_f(a_lo['ssim_fz'], 3)} to {_f(a_hi['ssim_fz'], 3)} "
+              "(the paper: above 0.95 at low speed, about 0.6 at high speed). "
+              + ("So here a static estimate does **not** degrade with slip speed the way the paper reports: the "
+                 "simulator's speed-dependent effects on the image are weaker than the real sensor's, or a short "
+                 "fast episode is easier (a higher SSIM also follows from its larger force range, which sets SSIM's constants)."
+                 if a_hi["mae_n"] <= a_lo["mae_n"] or a_hi["ssim_fz"] >= a_lo["ssim_fz"] else
+                 "So the static estimate degrades with slip speed, as in the paper.")]
+        t2 = {s.frames: s for s in table2 if s.ok}
+        if 1 in t2 and 4 in t2:
+            L += [f"- Frame stack alone (Table II, reduced budget, same architecture): FFPM T = 1 MAE {_f(t2[1].metrics['mae_n'])} N "
+                  f"vs T = 4 {_f(t2[4].metrics['mae_n'])} N."]
         for v in ("20", "150"):
             desc = _plot_traces(main, [cnn, head], float(v), plots / f"trace_{v}mm_s.png")
             if desc:
@@ -562,14 +603,20 @@ def build_report(
         rows = []
         for s in table2:
             if not s.ok:
-                rows.append([str(s.key.rsplit("_t", 1)[-1]), "—", "—", "—", "—", "—", "—", "—", s.error or ""])
+                rows.append([str(s.key.rsplit("_t", 1)[-1]), "—", "—", "—", "—", "—", "—", "—", "—", "—", s.error or ""])
                 continue
-            fps = 1000.0 / s.latency_ms
+            fps = _f(1000.0 / s.latency_ms, 0)
             sfps = f"{1000.0 / s.stream_latency_ms:.0f}" if s.stream_latency_ms else "—"
-            rows.append([str(s.frames), _f(s.metrics["mae_n"]), _f(s.metrics["mape_pct"], 2), _f(s.metrics["r2"]), f"{s.latency_ms:.2f}",
-                         f"{fps:.0f}", sfps, _f(s.test_loss), _budget(s)])
-        L += _table(["T", "MAE N", "MAPE %", "R²", "latency ms", "FPS (window)", "FPS (streaming)", "test loss", "budget"], rows)
-        L += ["", f"{small_res} frames, {_budgets(table2)} (the paper trains 200 epochs at full resolution): these "
+            rows.append([str(s.frames) + (" †" if s.from_record else ""), _f(s.metrics["mae_n"]), _f(s.metrics["mape_pct"], 2),
+                         _f(s.metrics["r2"]), _f(s.latency_ms, 2), _f(s.latency_cpu_ms, 2), fps, sfps, _f(s.test_loss), str(s.record.get("steps")), _budget(s)])
+        L += _table(["T", "MAE N", "MAPE %", "R²", "latency ms", "CPU ms", "FPS (window)", "FPS (streaming)", "test loss",
+                     "steps", "budget"], rows)
+        plateau = [s for s in table2 if s.ok and s.metrics["r2"] < 0.5]
+        if plateau:
+            L += ["", "⚠ " + ", ".join(f"T = {s.frames}" for s in plateau) + ": R² < 0.5, still near the untrained "
+                  "plateau — in the same wall-clock cap a longer window gets fewer optimiser steps (the steps column), "
+                  "so this row says the budget was too small for it, not that the setting is worse."]
+        L += ["", f"{small_res} frames, {_budgets(table2)}; the paper trains 200 epochs at full resolution. These "
               "rows rank the settings under a small equal budget, they do not reproduce Table II's numbers. Test loss: Eq. 9 "
               "on the last frame of each window, in normalised units (module docstring)."]
 
@@ -582,7 +629,8 @@ def build_report(
 
         def c(e: bool, a: bool) -> str:
             s = cell[(e, a)]
-            return f"{_f(s.metrics['mape_pct'], 2)} (MAE {_f(s.metrics['mae_n'])})" if s.ok else f"— ({s.error})"
+            mark = " †" if s.from_record else ""
+            return f"{_f(s.metrics['mape_pct'], 2)} (MAE {_f(s.metrics['mae_n'])}){mark}" if s.ok else f"— ({s.error})"
 
         L += _table(["", "attention", "no attention"], [["extractor", c(True, True), c(True, False)],
                                                           ["no extractor", c(False, True), c(False, False)]])
@@ -590,29 +638,46 @@ def build_report(
               "encoder (off: the raw frame), \"attention\" Eq. 5–6 (off: identity)."]
 
     # Not run
-    missing = [s for s in [*table1, *table2, *[x for x, _, _ in table3]] if not s.ok]
+    recs = [x.key for x in {y.key: y for y in [*table1, *table2, *[z for z, _, _ in table3]]}.values() if x.from_record]
+    if recs:
+        L += ["", "† ONNX file not here (" + ", ".join(f"`{k}`" for k in recs) + "): metrics from the model's training "
+              "record — the same `eval_ffpm` on the same test split, run by `train-ffpm` right after export — and no "
+              "latency or test loss; `scripts/ffpm_runs.sh` rebuilds the file."]
+    missing = list({s.key: s for s in [*table1, *table2, *[x for x, _, _ in table3]] if not s.ok}.values())
     L += ["", "## Not run or not scored", ""]
-    L += [f"- `{s.key}`: {s.error}" for s in missing] or ["- Everything listed above was run and scored."]
+    L += [f"- `{s.key}`: {s.error}" for s in missing] or ["- Every model listed above was run and scored."]
+    L += [f"- `{s.key}` at FFPM's budget: not run (only {_budget(s)} here)." for s in short]
     L += ["- Nothing at the paper's budget (200 epochs, GPU)"
-          + (f"; Tables II–III only at {small_res} and {_budgets([*table2, *[x for x, _, _ in table3]])}." if small else "."),
+          + (f"; Tables II–III only at {small_res} with {_budgets([*table2, *[x for x, _, _ in table3]])}." if small else "."),
           "- No real-sensor data: every number is on the simulator."]
 
     attempts = sorted((models / "attempts").glob("**/*.json"))
     if attempts:
         L += ["", "## Superseded runs", "",
               "Earlier runs replaced by the ones above (their ONNX files are not kept; the numbers are from each run's "
-              "own record, i.e. its test split scored by `train-ffpm` through ONNX right after training):", ""]
-        rows = []
-        for jp in attempts:
-            r = json.loads(jp.read_text())
-            t = r.get("test_metrics", {})
-            why = jp.parent / "README.md"
-            rows.append([f"`{jp.relative_to(models)}`", f"`{r.get('command')}`", _budget(Scored(jp.stem, jp.stem, jp, r)),
-                         _f(t.get("mae_n")), _f(t.get("r2")), why.read_text().strip().splitlines()[0] if why.exists() else ""])
-        L += _table(["record", "command", "budget", "test MAE N", "test R²", "why superseded"], rows)
-    L += ["", "## EWRC", "", "**Not yet measured.** This section will hold the results of the EWRC mechanism "
-          "(paper Sec. III, Eq. 13–16: correcting FFPM's T-frame lag from its past estimation errors), to be filled "
-          "by the Rust EWRC work; nothing here is a measurement yet.", ""]
+              "own record, i.e. its test split scored by `train-ffpm` through ONNX right after training)."]
+        for folder in sorted({jp.parent for jp in attempts}):
+            why = folder / "README.md"
+            L += ["", f"`{folder.relative_to(models)}/`" + (": " + why.read_text().strip().split("\n\n")[0] if why.exists() else ""), ""]
+            rows = []
+            for jp in (x for x in attempts if x.parent == folder):
+                r = json.loads(jp.read_text())
+                t = r.get("test_metrics", {})
+                rows.append([f"`{jp.name}`", f"`{r.get('command')}`", _budget(Scored(jp.stem, jp.stem, jp, r)),
+                             _f(t.get("mae_n")), _f(t.get("r2"))])
+            L += _table(["record", "command", "budget", "test MAE N", "test R²"], rows)
+    L += ["", "## EWRC", "", "**Not yet measured by this command.** This section is for the EWRC mechanism "
+          "(paper Sec. III, Eq. 13–21: correcting FFPM's T-frame lag from its past estimation errors), filled by the "
+          "Rust EWRC work; nothing in this section is a measurement of this report."]
+    ewrc = out_md.parent / "ewrc.md"
+    if ewrc.exists():
+        import hashlib
+
+        same = head.onnx.exists() and hashlib.sha256(head.onnx.read_bytes()).hexdigest()[:16] in ewrc.read_text()
+        L += ["", f"Its results so far are in [{ewrc.name}]({ewrc.name}) (a separate report), "
+              + ("which names this same `ffpm_t4.onnx` (by sha256)." if same else
+                 "⚠ which does not name the current `ffpm_t4.onnx` by its sha256: it may be for another model file.")]
+    L += [""]
     L += [f"_Report built in {time.perf_counter() - t_start:.0f} s._", ""]
     out_md.parent.mkdir(parents=True, exist_ok=True)
     out_md.write_text("\n".join(L))
