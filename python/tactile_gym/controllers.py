@@ -10,6 +10,7 @@ velocity command becomes the action ``clip(command / task.max_action_velocity_m_
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -79,22 +80,35 @@ def run_controller(
     return trace
 
 
+class TraceRecorder:
+    """Collects one episode's per-step ``info`` into the ``TRACE_KEYS`` arrays of a trace."""
+
+    def __init__(self) -> None:
+        self.rows: dict[str, list[Any]] = {k: [] for k in TRACE_KEYS}
+
+    def record(self, info: Mapping[str, Any], reward: float) -> None:
+        r = self.rows
+        r["time_s"].append(info["time_s"])
+        r["force_true"].append(info["force_true"])
+        r["force_measured"].append(np.asarray(info["wrench_measured"])[:3])
+        r["force_estimate"].append(info["force_estimate"])
+        r["position_m"].append(info["position_m"])
+        r["in_nut_region"].append(info["in_nut_region"])
+        r["progress"].append(info["progress"])
+        r["command_m_s"].append(info["command_m_s"])
+        r["reward"].append(reward)
+
+    def arrays(self, nut_regions: Any) -> dict[str, Any]:
+        out: dict[str, Any] = {k: np.array(v, dtype=bool if k == "in_nut_region" else np.float64) for k, v in self.rows.items()}
+        out["nut_regions"] = np.array(nut_regions, dtype=np.float64).reshape(-1, 2)
+        return out
+
+
 def _python_loop(env: gym.Env[Any, Any], controller: str, info: dict[str, Any], task: dict[str, Any],
                  fd: float, vmax: float, dt: float, max_steps: int | None) -> dict[str, Any]:
     law = Controller(controller, json.dumps(task["controller"]))
-    rows: dict[str, list[Any]] = {k: [] for k in TRACE_KEYS}
-
-    def record(info: dict[str, Any], reward: float) -> None:
-        rows["time_s"].append(info["time_s"])
-        rows["force_true"].append(info["force_true"])
-        rows["force_measured"].append(info["wrench_measured"][:3])
-        rows["force_estimate"].append(info["force_estimate"])
-        rows["position_m"].append(info["position_m"])
-        rows["in_nut_region"].append(info["in_nut_region"])
-        rows["progress"].append(info["progress"])
-        rows["command_m_s"].append(info["command_m_s"])
-        rows["reward"].append(reward)
-
+    rec = TraceRecorder()
+    record = rec.record
     record(info, 0.0)
     steps, terminated, truncated = 0, False, False
     limit = max_steps if max_steps is not None else np.iinfo(np.int64).max
@@ -105,10 +119,6 @@ def _python_loop(env: gym.Env[Any, Any], controller: str, info: dict[str, Any], 
         _, reward, terminated, truncated, info = env.step(action)
         record(info, float(reward))
         steps += 1
-    out: dict[str, Any] = {}
-    for k, v in rows.items():
-        dtype = bool if k == "in_nut_region" else np.float64
-        out[k] = np.array(v, dtype=dtype)
-    out["nut_regions"] = np.array(env.unwrapped.nut_regions(), dtype=np.float64).reshape(-1, 2)  # type: ignore[attr-defined]
+    out = rec.arrays(env.unwrapped.nut_regions())  # type: ignore[attr-defined]
     out.update(terminated=bool(terminated), truncated=bool(truncated), steps=steps)
     return out

@@ -129,19 +129,10 @@ def _policy_episode(policy: Any, env_id: str, seed: int, obs_mode: str, max_step
     from tactile_gym.rl.policies import track_length_m
 
     policy.reset(speed_mm_s=speed, nut_regions=base.nut_regions(), track_length_m=track_length_m(cfg))  # type: ignore[attr-defined]
-    rows: dict[str, list[Any]] = {k: [] for k in TRACE_KEYS}
+    from tactile_gym.controllers import TraceRecorder
 
-    def record(info: Mapping[str, Any], reward: float) -> None:
-        rows["time_s"].append(info["time_s"])
-        rows["force_true"].append(info["force_true"])
-        rows["force_measured"].append(np.asarray(info["wrench_measured"])[:3])
-        rows["force_estimate"].append(info["force_estimate"])
-        rows["position_m"].append(info["position_m"])
-        rows["in_nut_region"].append(info["in_nut_region"])
-        rows["progress"].append(info["progress"])
-        rows["command_m_s"].append(info["command_m_s"])
-        rows["reward"].append(reward)
-
+    rec = TraceRecorder()
+    record = rec.record
     record(info, 0.0)
     steps, terminated, truncated = 0, False, False
     limit = max_steps if max_steps is not None else np.iinfo(np.int64).max
@@ -150,8 +141,7 @@ def _policy_episode(policy: Any, env_id: str, seed: int, obs_mode: str, max_step
         obs, reward, terminated, truncated, info = env.step(action)
         record(info, float(reward))
         steps += 1
-    trace: dict[str, Any] = {k: np.array(v, dtype=bool if k == "in_nut_region" else np.float64) for k, v in rows.items()}
-    trace["nut_regions"] = np.array(base.nut_regions(), dtype=np.float64).reshape(-1, 2)  # type: ignore[attr-defined]
+    trace = rec.arrays(base.nut_regions())  # type: ignore[attr-defined]
     trace.update(terminated=bool(terminated), truncated=bool(truncated), steps=steps,
                  desired_force_n=float(cfg["task"]["desired_force_n"]),
                  control_dt=1.0 / float(cfg["rates"]["control_hz"]), speed_mm_s=speed, engine="onnx")
