@@ -25,19 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
+from tactile_gym.machine import cpu_model
+
 ROOT = Path(__file__).resolve().parents[1]
 CRITERION = ROOT / "target" / "criterion"
-
-
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
-
 
 def criterion_median_us(*path: str) -> float:
     est = json.loads(CRITERION.joinpath(*path, "new", "estimates.json").read_text())

@@ -36,21 +36,12 @@ from pathlib import Path
 
 import numpy as np
 
+from tactile_gym.machine import cpu_model
+
 ROOT = Path(__file__).resolve().parents[1]
 TARGET_STREAM_MS = 0.5
 TARGET_VEC_64 = 5000.0
 PAPER_MS = 4.17  # the paper's FFPM latency on an RTX 3090
-
-
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
-
 
 def median_ms_per_frame(fn, n: int, repeats: int) -> tuple[float, list[float]]:
     """fn() processes n frames; median over repeats of its wall time / n, in ms. The process

@@ -585,14 +585,9 @@ def _plot_control(control: Mapping[str, Any], out_dir: Path) -> list[str]:
 
 
 def machine_description() -> str:
-    cpu = platform.processor() or "unknown CPU"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
+    from tactile_gym.machine import cpu_model
+
+    cpu = cpu_model()
     return f"{cpu}, {os.cpu_count()} logical cores, {platform.platform()}"
 
 

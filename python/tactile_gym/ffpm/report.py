@@ -138,19 +138,13 @@ def _median_latency_ms(session: Any, feeds: dict[str, np.ndarray], runs: int, wa
 
 def cpu_description() -> dict[str, Any]:
     """CPU model (from /proc/cpuinfo), logical cores, and the platform."""
-    model, n = None, 0
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                n += 1
-                model = model or line.split(":", 1)[1].strip()
-    except OSError:
-        pass
+    from tactile_gym.machine import cpu_model
+
     import onnxruntime
 
     return {
-        "cpu_model": model or platform.processor() or platform.machine(),
-        "logical_cores": n or os.cpu_count(),
+        "cpu_model": cpu_model(),
+        "logical_cores": os.cpu_count(),
         "platform": platform.platform(),
         "python": platform.python_version(),
         "onnxruntime": onnxruntime.__version__,
