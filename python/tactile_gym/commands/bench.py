@@ -2,9 +2,11 @@
 
 Measured: the single env from Python through ``gymnasium.make`` (with its checker and order
 wrappers), the native vector env at 8 and 64 envs, the raw Rust ``VecEnv`` without the Python
-wrapper, and a whole episode of the PID-VA controller in Rust. The policy is proportional on the
-observed force error, so the sensor stays in contact as under a real controller (physics out of
-contact is cheaper). Prints a markdown table; with ``--json`` the last line is one JSON object.
+wrapper, and a whole episode of the PID-VA controller in Rust. Every env runs in ``residual``
+action mode with a zero residual, which is the PID variable-admittance law on the observed force:
+the sensor holds 2 N along the whole nut track as under a real controller (physics out of
+contact is cheaper, and an unstable policy would measure resets). Episodes run to their end and
+reset. Prints a markdown table; with ``--json`` the last line is one JSON object.
 """
 
 from __future__ import annotations
@@ -42,13 +44,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     return p
 
 
-def _policy(state: np.ndarray) -> np.ndarray:
-    # Lift when pressing too hard: a = 0.5 * (F - F_d), per env.
-    return np.clip(0.5 * state[..., 3:4], -1.0, 1.0).astype(np.float32)
-
-
-def _state(obs: Any) -> np.ndarray:
-    return obs["state"] if isinstance(obs, dict) else obs
+ACTION_MODE = "residual"
 
 
 def _timed(steps: int, body: Callable[[], int]) -> float:
@@ -62,13 +58,14 @@ def _timed(steps: int, body: Callable[[], int]) -> float:
 def bench_single(mode: str, steps: int) -> float:
     import gymnasium as gym
 
-    env = gym.make(ENV_ID, obs_mode=mode)
-    obs, _ = env.reset(seed=0)
-    state = {"obs": obs}
+    env = gym.make(ENV_ID, obs_mode=mode, action_mode=ACTION_MODE)
+    env.reset(seed=0)
+    action = np.zeros(1, dtype=np.float32)
 
     def body() -> int:
-        obs, _, term, trunc, _ = env.step(_policy(_state(state["obs"])))
-        state["obs"] = env.reset()[0] if term or trunc else obs
+        _, _, term, trunc, _ = env.step(action)
+        if term or trunc:
+            env.reset()
         return 1
 
     for _ in range(10):
@@ -81,12 +78,12 @@ def bench_single(mode: str, steps: int) -> float:
 def bench_vector(mode: str, n: int, steps: int, threads: int) -> float:
     from tactile_gym.vector import TactileForceVectorEnv
 
-    venv = TactileForceVectorEnv(n, obs_mode=mode, threads=threads)
-    obs, _ = venv.reset(seed=0)
-    state = {"obs": obs}
+    venv = TactileForceVectorEnv(n, obs_mode=mode, action_mode=ACTION_MODE, threads=threads)
+    venv.reset(seed=0)
+    actions = np.zeros((n, 1), dtype=np.float32)
 
     def body() -> int:
-        state["obs"] = venv.step(_policy(_state(state["obs"])))[0]
+        venv.step(actions)
         return n
 
     for _ in range(3):
@@ -99,17 +96,15 @@ def bench_vector(mode: str, n: int, steps: int, threads: int) -> float:
 def bench_raw(n: int, steps: int, threads: int) -> float:
     from tactile_gym import _core
 
-    core = _core.VecEnv(None, n, "ft", "velocity", threads)
+    core = _core.VecEnv(None, n, "ft", ACTION_MODE, threads)
     for i in range(n):
         core.reset_one(i, i)
     actions = np.zeros(n)
-    state = {"actions": actions}
 
     def body() -> int:
-        obs, _, term, trunc, _ = core.step(state["actions"])
+        _, _, term, trunc, _ = core.step(actions)
         for i in np.flatnonzero(term | trunc):
             core.reset_one(int(i), int(i) + 1000)
-        state["actions"] = np.clip(0.5 * obs[:, 3], -1.0, 1.0)
         return n
 
     for _ in range(3):

@@ -91,6 +91,14 @@ impl Nut {
         x >= self.aabb_min[0] - margin && x <= self.aabb_max[0] + margin && y >= self.aabb_min[1] - margin && y <= self.aabb_max[1] + margin
     }
 
+    /// Horizontal distance from (x, y) to the nut's footprint bounding box (0 inside it), m.
+    #[inline]
+    pub fn xy_distance(&self, x: f64, y: f64) -> f64 {
+        let dx = (self.aabb_min[0] - x).max(x - self.aabb_max[0]).max(0.0);
+        let dy = (self.aabb_min[1] - y).max(y - self.aabb_max[1]).max(0.0);
+        dx.hypot(dy)
+    }
+
     /// Depth and outward normal when `p` is inside the nut; `None` otherwise.
     #[inline]
     pub fn penetration(&self, p: [f64; 3]) -> Option<Penetration> {

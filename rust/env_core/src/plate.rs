@@ -70,7 +70,7 @@ impl Plate {
     }
 
     /// Surface height and normal below world point (x, y); `None` off the plate.
-    #[inline]
+    #[inline(always)]
     pub fn surface_at(&self, x: f64, y: f64) -> Option<SurfaceSample> {
         // Cell (i, j) as parry's `cell_at_point` finds it, with the divisions precomputed.
         let gx = (x + 0.5 * self.field.scale().x) * self.cells_per_m[0];
@@ -78,21 +78,25 @@ impl Plate {
         if !(gx >= 0.0 && gz >= 0.0 && gx <= self.cells[0] as f64 && gz <= self.cells[1] as f64) {
             return None;
         }
-        let j = (gx.floor() as usize).min(self.cells[0] - 1);
-        let i = (gz.floor() as usize).min(self.cells[1] - 1);
-        let h = self.field.heights();
-        let (w, d) = (1.0 / self.cells_per_m[0], 1.0 / self.cells_per_m[1]);
+        // gx, gz ≥ 0 here, so truncation is floor (and skips a libm call on baseline x86-64).
+        let j = (gx as usize).min(self.cells[0] - 1);
+        let i = (gz as usize).min(self.cells[1] - 1);
+        // Slopes multiply by cells per metre instead of dividing by the cell size (no divide latency).
+        let (kx, kz) = (self.cells_per_m[0], self.cells_per_m[1]);
         let u = (gx - j as f64).clamp(0.0, 1.0);
         let v = (gz - i as f64).clamp(0.0, 1.0);
-        let (y00, y10, y01, y11) = (h[(i, j)], h[(i + 1, j)], h[(i, j + 1)], h[(i + 1, j + 1)]);
-        // Parry's default split: triangles (p00, p10, p01) and (p10, p11, p01).
-        let (height, dydx, dydz) = if u + v <= 1.0 {
-            let (gx, gz) = ((y01 - y00) / w, (y10 - y00) / d);
-            (y00 + u * (y01 - y00) + v * (y10 - y00), gx, gz)
-        } else {
-            let (gx, gz) = ((y11 - y10) / w, (y11 - y01) / d);
-            (y11 + (1.0 - u) * (y10 - y11) + (1.0 - v) * (y01 - y11), gx, gz)
-        };
+        // Column-major heights: (i, j) at i + j · nrows; i + 1 < nrows and j + 1 < ncols hold.
+        let h = self.field.heights();
+        let (d, k) = (h.data(), i + j * h.nrows());
+        let (y00, y10, y01, y11) = (d[k], d[k + 1], d[k + h.nrows()], d[k + h.nrows() + 1]);
+        // Parry's default split: triangles (p00, p10, p01) and (p10, p11, p01). Both planes are
+        // written as base + u · sx + v · sz so the choice is a select, not a branch (it is a
+        // coin flip per point, which a branch predictor cannot learn).
+        let lower = u + v <= 1.0;
+        let sx = if lower { y01 - y00 } else { y11 - y10 };
+        let sz = if lower { y10 - y00 } else { y11 - y01 };
+        let base = if lower { y00 } else { y11 - sx - sz };
+        let (height, dydx, dydz) = (base + u * sx + v * sz, sx * kx, sz * kz);
         // Local normal (−dy/dx, 1, −dy/dz); world = (lx, lz_up → world z, −lz → world y).
         let (nx, ny_local, nz_local) = (-dydx, 1.0, -dydz);
         let inv = 1.0 / (nx * nx + ny_local * ny_local + nz_local * nz_local).sqrt();

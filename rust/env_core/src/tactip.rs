@@ -75,6 +75,8 @@ pub struct Tactip {
     ring_start: Vec<usize>,
     /// Height of each ring above the apex, m.
     ring_height: Vec<f64>,
+    /// Horizontal radius of each ring about the apex, m.
+    ring_radius: Vec<f64>,
     /// Elastic pressure law p = stiffness · √δ (1 + (δ/δ_s)²) (Pa), calibrated to the static press.
     stiffness: f64,
     relax_decay: f64,
@@ -84,8 +86,32 @@ pub struct Tactip {
     elastic_prev: Vec<f64>,
     maxwell: Vec<f64>,
     visible_depth: Vec<f64>,
-    /// Rings that hold any non-zero state, so they keep being updated after contact ends.
+    /// Rings that hold points with elastic load, so they are visited on the tick contact ends.
     live_rings: usize,
+    /// Ticks since construction, and per point the tick its state was last brought up to date.
+    /// A point with no contact and no elastic load only decays (Maxwell stress by `relax_decay`,
+    /// visible depth by `1 − skin_blend` per tick), so that decay is applied lazily, in one
+    /// power, when the point is next touched or the pins are read (`catch_up`).
+    ticks: u64,
+    stamp: Vec<u64>,
+    /// Per point law coefficients with the stiffness folded in (see `shape_law`), struct of
+    /// arrays so the per-tick law runs as one branch-free, vectorisable loop.
+    law_lin: Vec<f64>,
+    law_cubic: Vec<f64>,
+    band: Vec<f64>,
+    area: Vec<f64>,
+    /// Per tick scratch for the points that are touched or still hold state (`active`): signed
+    /// depth (−1 m where nothing is near), the obstacle's normal, the projected-area factor
+    /// max(−dir · n, 0) and the point's normal force. Untouched, relaxed skin is skipped.
+    active: Vec<u32>,
+    /// Indices of the nuts within reach of the dome this tick (most ticks: none), and the range
+    /// of rings that can touch each.
+    near_nuts: Vec<usize>,
+    nut_rings: Vec<(usize, usize)>,
+    scratch_depth: Vec<f64>,
+    scratch_normal: Vec<[f64; 3]>,
+    scratch_projected: Vec<f64>,
+    scratch_force: Vec<f64>,
     // Skin patch (world xy): shear offset base − patch, patch velocity, LuGre bristle.
     shear_m: [f64; 2],
     patch_vel: [f64; 2],
@@ -111,6 +137,19 @@ impl Tactip {
             maxwell: vec![0.0; points.len()],
             visible_depth: vec![0.0; points.len()],
             live_rings: 0,
+            ticks: 0,
+            stamp: vec![0; points.len()],
+            law_lin: vec![0.0; points.len()],
+            law_cubic: vec![0.0; points.len()],
+            band: points.iter().map(|p| p.band_m).collect(),
+            area: points.iter().map(|p| p.area_m2).collect(),
+            active: Vec::with_capacity(points.len()),
+            near_nuts: Vec::new(),
+            nut_rings: Vec::new(),
+            scratch_depth: Vec::with_capacity(points.len()),
+            scratch_normal: Vec::with_capacity(points.len()),
+            scratch_projected: Vec::with_capacity(points.len()),
+            scratch_force: Vec::with_capacity(points.len()),
             shear_m: [0.0; 2],
             patch_vel: [0.0; 2],
             bristle_m: [0.0; 2],
@@ -118,6 +157,7 @@ impl Tactip {
             pins: Vec::new(),
             last: ContactState::default(),
             dt: physics_dt,
+            ring_radius: ring_height.iter().map(|&h| (h * (2.0 * cfg.dome_radius_m - h)).max(0.0).sqrt()).collect(),
             points,
             ring_start,
             ring_height,
@@ -126,6 +166,11 @@ impl Tactip {
         let tau = cfg.relax_time_s;
         t.relax_gain = cfg.relax_share * (1.0 - t.relax_decay) * tau / physics_dt;
         t.stiffness = cfg.calib_force_n / t.relaxed_flat_force(cfg.calib_depth_m, 1.0);
+        let s2 = cfg.stiffening_depth_m * cfg.stiffening_depth_m;
+        for (i, p) in t.points.iter().enumerate() {
+            t.law_lin[i] = t.stiffness * (2.0 / 3.0) / (2.0 * p.band_m);
+            t.law_cubic[i] = t.stiffness * (2.0 / 7.0) / (s2 * 2.0 * p.band_m);
+        }
         t.pins = build_pin_stencils(cfg, &t.points);
         t
     }
@@ -195,11 +240,13 @@ impl Tactip {
         self.bristle_m = [0.0; 2];
         self.visible_shear_m = [0.0; 2];
         self.live_rings = self.ring_height.len();
+        let near: Vec<usize> = (0..nuts.len()).collect();
         for i in 0..self.points.len() {
-            let d = self.penetration(i, apex, plate, nuts).map_or(-1.0, |(d, _)| d);
-            self.elastic_prev[i] = self.stiffness * self.shape_law(d, self.points[i].band_m);
+            let d = self.penetration(i, apex, plate, nuts, &near).map_or(-1.0, |(d, _)| d);
+            self.elastic_prev[i] = elastic_law(d, self.band[i], self.law_lin[i], self.law_cubic[i]);
             self.visible_depth[i] = d.max(0.0);
         }
+        self.stamp.iter_mut().for_each(|t| *t = self.ticks);
         self.update_live_rings();
         self.last = ContactState::default();
     }
@@ -207,8 +254,8 @@ impl Tactip {
     /// Depth and obstacle normal of dome point `i` with the apex at `apex`: vertical against the
     /// plate's heightfield, radial from the dome's centre against the nuts. The depth may be
     /// slightly negative (down to −band) for the plate, where the point's band starts to touch.
-    #[inline]
-    fn penetration(&self, i: usize, apex: [f64; 3], plate: &Plate, nuts: &[Nut]) -> Option<(f64, [f64; 3])> {
+    #[inline(always)] // an out-of-line Option return stalls on store forwarding in `tick`
+    fn penetration(&self, i: usize, apex: [f64; 3], plate: &Plate, nuts: &[Nut], near: &[usize]) -> Option<(f64, [f64; 3])> {
         let pt = &self.points[i];
         let o = pt.offset;
         let p = [apex[0] + o[0], apex[1] + o[1], apex[2] + o[2]];
@@ -221,10 +268,10 @@ impl Tactip {
                 }
             }
         }
-        if !nuts.is_empty() {
+        if !near.is_empty() {
             let r = self.cfg.dome_radius_m;
             let c = [apex[0], apex[1], apex[2] + r];
-            for nut in nuts {
+            for nut in near.iter().map(|&k| &nuts[k]) {
                 if !nut.segment_near(c, p) {
                     continue;
                 }
@@ -238,60 +285,101 @@ impl Tactip {
         best
     }
 
-    /// The last ring that any obstacle can reach with the apex at `apex`.
-    fn reach_rings(&self, apex: [f64; 3], plate: &Plate, nuts: &[Nut]) -> usize {
-        let mut top = plate.max_height_m();
-        for nut in nuts {
-            if nut.near_xy(apex[0], apex[1], self.cfg.dome_radius_m) {
-                top = top.max(nut.top_m());
+    /// Which rings can touch anything with the apex at `apex`: those the plate can reach, plus
+    /// for each nut in reach the rings wide enough to get to its footprint and low enough to
+    /// get under its top (`nut_rings`, ring ranges; their nuts go to `near_nuts`). Returns the
+    /// end of the plate's rings.
+    fn reach_rings(&mut self, apex: [f64; 3], plate: &Plate, nuts: &[Nut]) -> usize {
+        let band = self.max_band_m;
+        self.near_nuts.clear();
+        self.nut_rings.clear();
+        for (k, nut) in nuts.iter().enumerate() {
+            let d = nut.xy_distance(apex[0], apex[1]);
+            let first = self.ring_radius.partition_point(|&r| r < d);
+            let last = self.ring_height.partition_point(|&h| h < nut.top_m() - apex[2] + band);
+            if first < last {
+                self.near_nuts.push(k);
+                self.nut_rings.push((first, last));
             }
         }
-        let reach = top - apex[2] + self.max_band_m;
-        self.ring_height.partition_point(|&h| h < reach)
+        self.ring_height.partition_point(|&h| h < plate.max_height_m() - apex[2] + band)
+    }
+
+    /// Whether ring `r` must be visited this tick (see `reach_rings`).
+    #[inline]
+    fn ring_in_reach(&self, r: usize, plate_rings: usize) -> bool {
+        r < plate_rings.max(self.live_rings) || self.nut_rings.iter().any(|&(a, b)| (a..b).contains(&r))
     }
 
     fn update_live_rings(&mut self) {
-        let mut live = 0;
-        for r in 0..self.ring_height.len() {
-            let range = self.ring_start[r]..self.ring_start[r + 1];
-            let any = range.into_iter().any(|i| self.elastic_prev[i] > TINY || self.maxwell[i].abs() > TINY || self.visible_depth[i] > TINY);
-            if any {
-                live = r + 1;
-            }
+        let last = self.elastic_prev.iter().rposition(|&e| e > 0.0);
+        self.live_rings = last.map_or(0, |i| self.ring_start.partition_point(|&st| st <= i).min(self.ring_height.len()));
+    }
+
+    /// Applies the decay that point `i` skipped while it was untouched (see `stamp`), flushing
+    /// states that fell below `TINY` to exact zeros.
+    #[inline]
+    fn catch_up(&mut self, i: usize, now: u64) {
+        let skipped = now - self.stamp[i];
+        if skipped > 0 && (self.maxwell[i] != 0.0 || self.visible_depth[i] != 0.0) {
+            let n = skipped.min(i32::MAX as u64) as i32;
+            let q = self.maxwell[i] * self.relax_decay.powi(n);
+            self.maxwell[i] = if q.abs() > TINY { q } else { 0.0 };
+            let v = self.visible_depth[i] * (1.0 - self.skin_blend).powi(n);
+            self.visible_depth[i] = if v > TINY { v } else { 0.0 };
         }
-        self.live_rings = live;
+        self.stamp[i] = now;
     }
 
     /// Advances the contact by one physics tick with the apex at `apex` moving at `base_vel`.
+    ///
+    /// Three passes: the geometric queries over the rings that can touch, which also collect the
+    /// active points (touched, or still relaxing); the viscoelastic law over those; the sums in
+    /// point order.
     pub fn tick(&mut self, apex: [f64; 3], base_vel: [f64; 3], plate: &Plate, nuts: &[Nut]) -> ContactState {
-        let rings = self.reach_rings(apex, plate, nuts).max(self.live_rings);
-        let end = self.ring_start[rings];
+        let plate_rings = self.reach_rings(apex, plate, nuts);
+        self.ticks += 1;
+        // State is current up to the previous tick; `tick_law` then advances it to this one.
+        let prev_tick = self.ticks - 1;
+        let rings = self.nut_rings.iter().fold(plate_rings.max(self.live_rings), |m, &(_, b)| m.max(b));
+        self.active.clear();
+        self.scratch_depth.clear();
+        self.scratch_normal.clear();
+        self.scratch_projected.clear();
+        let near = std::mem::take(&mut self.near_nuts);
+        for r in 0..rings {
+            if !self.ring_in_reach(r, plate_rings) {
+                continue;
+            }
+            for i in self.ring_start[r]..self.ring_start[r + 1] {
+                let hit = self.penetration(i, apex, plate, nuts, &near);
+                if hit.is_none() && self.elastic_prev[i] == 0.0 {
+                    continue; // untouched skin only decays: lazily, see `stamp`
+                }
+                self.catch_up(i, prev_tick);
+                let (depth, normal) = hit.unwrap_or((-1.0, [0.0, 0.0, 1.0]));
+                let dir = self.points[i].dir;
+                self.active.push(i as u32);
+                self.scratch_depth.push(depth);
+                self.scratch_normal.push(normal);
+                self.scratch_projected.push((-(dir[0] * normal[0] + dir[1] * normal[1] + dir[2] * normal[2])).max(0.0));
+            }
+        }
+        self.near_nuts = near;
+        self.tick_law();
+
         let (mut force, mut moment) = ([0.0f64; 3], [0.0f64; 3]);
         let (mut load, mut nut_load, mut count) = (0.0, 0.0, 0u32);
         let (mut cx, mut cy, mut cz) = (0.0, 0.0, 0.0);
         let mount_z = self.cfg.dome_radius_m + MOUNT_ABOVE_CENTRE_M;
-        let s = self.cfg.relax_share;
+        let top = plate.max_height_m();
         let mut live = 0;
-        for i in 0..end {
-            let hit = self.penetration(i, apex, plate, nuts);
-            if hit.is_none() && self.elastic_prev[i] == 0.0 && self.maxwell[i] == 0.0 && self.visible_depth[i] == 0.0 {
-                continue; // untouched skin stays untouched
-            }
-            let signed = hit.map_or(-1.0, |(d, _)| d);
-            let depth = signed.max(0.0);
-            let elastic = self.stiffness * self.shape_law(signed, self.points[i].band_m);
-            let q = self.maxwell[i] * self.relax_decay + self.relax_gain * (elastic - self.elastic_prev[i]);
-            // Flush decayed states to exact zeros so the skip above can take over again.
-            self.maxwell[i] = if q.abs() > TINY { q } else { 0.0 };
-            self.elastic_prev[i] = elastic;
-            let visible = self.visible_depth[i] + self.skin_blend * (depth - self.visible_depth[i]);
-            self.visible_depth[i] = if visible > TINY { visible } else { 0.0 };
-            if let Some((_, n)) = hit.filter(|_| elastic > 0.0) {
-                let pressure = ((1.0 - s) * elastic + q).max(0.0);
+        for (k, &i) in self.active.iter().enumerate() {
+            let i = i as usize;
+            let f = self.scratch_force[k];
+            if f > 0.0 {
                 // Pressure acts along the obstacle's normal on the skin area projected onto it.
-                let dir = self.points[i].dir;
-                let projected = -(dir[0] * n[0] + dir[1] * n[1] + dir[2] * n[2]);
-                let f = pressure * self.points[i].area_m2 * projected.max(0.0);
+                let n = self.scratch_normal[k];
                 let fv = [f * n[0], f * n[1], f * n[2]];
                 let o = self.points[i].offset;
                 let r = [o[0], o[1], o[2] - mount_z];
@@ -300,7 +388,7 @@ impl Tactip {
                 moment[1] += r[2] * fv[0] - r[0] * fv[2];
                 moment[2] += r[0] * fv[1] - r[1] * fv[0];
                 load += f;
-                if n[2] < 0.9 || o[2] + apex[2] > plate.max_height_m() {
+                if n[2] < 0.9 || o[2] + apex[2] > top {
                     nut_load += f;
                 }
                 cx += f * o[0];
@@ -308,7 +396,7 @@ impl Tactip {
                 cz += f * o[2];
                 count += 1;
             }
-            if elastic > 0.0 || self.maxwell[i] != 0.0 || self.visible_depth[i] != 0.0 {
+            if self.elastic_prev[i] > 0.0 {
                 live = i;
             }
         }
@@ -335,6 +423,27 @@ impl Tactip {
         self.last
     }
 
+    /// The per point law over the active points: elastic pressure (`shape_law` with the stiffness
+    /// folded in), its Maxwell relaxation, the lagged visible depth and the normal force.
+    fn tick_law(&mut self) {
+        let (decay, gain, blend, s) = (self.relax_decay, self.relax_gain, self.skin_blend, self.cfg.relax_share);
+        self.scratch_force.clear();
+        for (k, &i) in self.active.iter().enumerate() {
+            let (i, d) = (i as usize, self.scratch_depth[k]);
+            let elastic = elastic_law(d, self.band[i], self.law_lin[i], self.law_cubic[i]);
+            let q = self.maxwell[i] * decay + gain * (elastic - self.elastic_prev[i]);
+            // Flush decayed states to exact zeros so untouched skin stays exactly untouched.
+            self.maxwell[i] = if q.abs() > TINY { q } else { 0.0 };
+            self.elastic_prev[i] = elastic;
+            let v = self.visible_depth[i] + blend * (d.max(0.0) - self.visible_depth[i]);
+            self.visible_depth[i] = if v > TINY { v } else { 0.0 };
+            let pressure = ((1.0 - s) * elastic + q).max(0.0);
+            let f = if elastic > 0.0 { pressure * self.area[i] * self.scratch_projected[k] } else { 0.0 };
+            self.scratch_force.push(f);
+            self.stamp[i] = self.ticks;
+        }
+    }
+
     /// The skin patch between the rigid base and the surface, integrated in substeps:
     /// m v̇ = F_skin − F_friction, F_skin = k_s u + c_s u̇, LuGre friction with normal load N.
     /// Returns the skin's shear force on the patch (= minus its force on the base), N.
@@ -344,22 +453,25 @@ impl Tactip {
         let cs = self.cfg.shear_damping_n_s_m;
         let m = self.cfg.patch_mass_kg;
         let h = self.dt / PATCH_SUBSTEPS as f64;
+        // Reciprocals hoisted: the substeps form one dependent chain, so divide latency adds up.
+        let (inv_h, h_over_m, inv_stribeck) = (1.0 / h, h / m, 1.0 / fr.stribeck_speed_m_s);
+        let sigma0 = fr.bristle_stiffness_per_m;
         let mut skin = [0.0; 2];
         for _ in 0..PATCH_SUBSTEPS {
             let v = self.patch_vel;
             let speed = (v[0] * v[0] + v[1] * v[1]).sqrt();
-            let g = fr.mu_kinetic + (fr.mu_static - fr.mu_kinetic) * (-speed / fr.stribeck_speed_m_s).exp();
-            let sigma0 = fr.bristle_stiffness_per_m;
+            let g = fr.mu_kinetic + (fr.mu_static - fr.mu_kinetic) * (-speed * inv_stribeck).exp();
+            // Implicit in z: unconditionally stable for stiff bristles.
+            let implicit = g / (g + sigma0 * speed * h);
             let mut friction = [0.0; 2];
             for k in 0..2 {
-                // Implicit in z: unconditionally stable for stiff bristles.
-                let z_new = (self.bristle_m[k] + v[k] * h) / (1.0 + sigma0 * speed * h / g);
-                let z_dot = (z_new - self.bristle_m[k]) / h;
+                let z_new = (self.bristle_m[k] + v[k] * h) * implicit;
+                let z_dot = (z_new - self.bristle_m[k]) * inv_h;
                 self.bristle_m[k] = z_new;
                 friction[k] = load * (sigma0 * z_new + fr.bristle_damping_s_per_m * z_dot + fr.viscous_s_per_m * v[k]);
                 let rel = base_vel[k] - v[k];
                 skin[k] = ks * self.shear_m[k] + cs * rel;
-                self.patch_vel[k] = v[k] + h * (skin[k] - friction[k]) / m;
+                self.patch_vel[k] = v[k] + h_over_m * (skin[k] - friction[k]);
                 self.shear_m[k] += h * (base_vel[k] - self.patch_vel[k]);
             }
         }
@@ -372,7 +484,11 @@ impl Tactip {
     /// Pin positions in the sensor frame, displaced by the (lagged) skin deformation:
     /// pushed inward where the skin is indented, spread away from deep indentation, drifted by
     /// shear. `out.len()` must equal `num_pins()`.
-    pub fn pin_positions(&self, out: &mut [[f64; 3]]) {
+    pub fn pin_positions(&mut self, out: &mut [[f64; 3]]) {
+        let now = self.ticks;
+        for i in 0..self.points.len() {
+            self.catch_up(i, now);
+        }
         for (pin, o) in self.pins.iter().zip(out.iter_mut()) {
             let (mut depth, mut grad) = (0.0, [0.0f64; 3]);
             for &(i, w, d) in &pin.taps {
@@ -392,6 +508,16 @@ impl Tactip {
             o[2] = pin.rest[2] - inward * pin.dir[2] - spread * grad[2];
         }
     }
+}
+
+/// `shape_law` times the stiffness, with its per point constants precomputed:
+/// `lin` = k (2/3) / 2w, `cubic` = k (2/7) / (δ_s² 2w). Branch-free, so loops over it vectorise.
+#[inline(always)]
+fn elastic_law(depth: f64, band: f64, lin: f64, cubic: f64) -> f64 {
+    let hi = (depth + band).max(0.0);
+    let lo = (depth - band).max(0.0);
+    let (a, b) = (hi * hi.sqrt(), lo * lo.sqrt());
+    lin * (a - b) + cubic * (a * hi * hi - b * lo * lo)
 }
 
 /// Rings of points over the dome, from the apex up to the configured polar angle.
