@@ -61,7 +61,7 @@ def test_spaces(obs_mode: str) -> None:
         assert obs["tactile"].shape == (3, 3, 64, 64) and obs["tactile"].dtype.name == "uint8"
         # At reset every slot of the stack holds the reset frame.
         assert (obs["tactile"] == obs["tactile"][0]).all()
-    for key in ("force_true", "force_estimate", "progress", "reward_tracking", "reward_contact_loss", "reward_safety"):
+    for key in ("force_true", "force_estimate", "progress", "reward_tracking", "reward_contact_loss", "reward_safety", "reward_unfinished"):
         assert key in info
     assert info["force_true"].shape == (3,) and info["force_estimate"].shape == (3,)
 

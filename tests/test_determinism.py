@@ -10,7 +10,7 @@ import numpy as np
 from conftest import same, short_kwargs
 
 PHYSICS_KEYS = ("force_true", "position_m", "normal_velocity_m_s", "time_s", "progress", "in_nut_region",
-                "reward_tracking", "reward_contact_loss", "reward_safety", "command_m_s")
+                "reward_tracking", "reward_contact_loss", "reward_safety", "reward_unfinished", "command_m_s")
 
 
 def rollout(env_id: str, seed: int, steps: int, actions_seed: int = 0, **kwargs: Any) -> list[Any]:

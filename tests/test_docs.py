@@ -49,6 +49,7 @@ def test_quoted_defaults_match_the_config() -> None:
         f"``Fz < {task['contact_threshold_n']:g} N``",
         f"``reward_contact_loss = -{task['contact_loss_penalty']:g}``",
         f"``reward_safety = -{task['safety_penalty']:g}``",
+        f"``reward_unfinished = -{task['unfinished_step_penalty']:g}``",
         f"``task.safety_force_n`` ({task['safety_force_n']:g} N)",
         f"``task.max_contact_loss_s`` ({task['max_contact_loss_s']:g} s)",
         f"({ft['delay_camera_frames']} camera frames",

@@ -45,6 +45,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                         "_vecnormalize.pkl); --timesteps more steps")
     p.add_argument("--timing-clip-s", type=float, default=None,
                    help="clip of the nut timing inputs, s (default: timing_clip_s of the hyperparams, else 1)")
+    p.add_argument("--eval-obs", choices=("oracle", "ft"), default=None,
+                   help="observation mode of the checkpoint evaluations (default: --obs)")
+    p.add_argument("--select", choices=("mean", "worst-ratio"), default="mean",
+                   help="best checkpoint: lowest mean RMSE track over the eval speeds, or lowest worst per-speed "
+                        "ratio to PID-VA's RMSE track (default mean); fewest early-ended episodes first either way")
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
@@ -64,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
                     hyperparams=args.hyperparams, n_envs=args.n_envs, eval_freq=args.eval_freq,
                     tensorboard_log=args.tensorboard_log, ship=args.ship,
                     residual_velocity_m_s=args.residual_velocity_m_s, init_from=args.init_from, timing_clip_s=args.timing_clip_s,
-                    progress=not args.no_progress,
+                    eval_obs_mode=args.eval_obs, select=args.select, progress=not args.no_progress,
                     torch_threads=args.threads, args=record_args)
     except (ValueError, KeyError, FileNotFoundError) as exc:
         print(f"tactile-gym train-policy: error: {exc}", file=sys.stderr)

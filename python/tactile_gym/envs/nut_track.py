@@ -89,12 +89,15 @@ class TactileForceEnv(gym.Env[Any, Any]):
 
     ## Rewards
 
-    Each step: ``reward = reward_tracking + reward_contact_loss + reward_safety``, all on the
-    TRUE normal force ``Fz`` whatever the observation mode:
+    Each step: ``reward = reward_tracking + reward_contact_loss + reward_safety +
+    reward_unfinished``, all on the TRUE normal force ``Fz`` whatever the observation mode:
 
     - ``reward_tracking = -|Fz - F_d| / F_d`` (0 when on target);
     - ``reward_contact_loss = -1`` while ``Fz < 0.05 N`` (out of contact), else 0;
-    - ``reward_safety = -50`` on the step where ``Fz > 25 N``, else 0.
+    - ``reward_safety = -50`` on the step where ``Fz > 25 N``, else 0;
+    - ``reward_unfinished = -2`` per control step of the track left undone, on the step that
+      terminates the episode early, else 0: every per-step reward is negative, so without it
+      ending the episode would pay better than riding out a hard stretch.
 
     The terms are in ``info`` under those names (weights in the config's ``task`` section).
 

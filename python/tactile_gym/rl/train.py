@@ -31,7 +31,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ALGOS", "EVAL_SPEEDS_MM_S", "load_hyperparams", "make_eval_env", "make_train_env", "train"]
+__all__ = ["ALGOS", "EVAL_SPEEDS_MM_S", "load_hyperparams", "make_eval_env", "make_train_env", "pid_va_reference",
+           "selection_key", "train"]
 
 ALGOS = ("ppo", "sac", "td3")
 EVAL_SPEEDS_MM_S = (20.0, 50.0, 100.0, 150.0)
@@ -200,7 +201,44 @@ def evaluate_tracking(model: Any, env: Any, desired_n: float = 2.0, control_dt: 
     return out
 
 
-def _tracking_eval_callback(eval_env: Any, eval_freq: int, run_dir: Path) -> Any:
+class _ZeroPolicy:
+    """``predict`` -> zero actions: in the residual action mode, the PID-VA law alone."""
+
+    def predict(self, obs: Any, deterministic: bool = True) -> tuple[np.ndarray, None]:
+        return np.zeros((np.asarray(obs).shape[0], 1), dtype=np.float32), None
+
+
+def pid_va_reference(env_id: str, obs_mode: str, config: Mapping[str, Any] | None = None,
+                     speeds_mm_s: tuple[float, ...] = EVAL_SPEEDS_MM_S) -> list[dict[str, Any]]:
+    """The PID-VA law on the eval track (the residual mode with a = 0), scored like the eval."""
+    env = make_eval_env(env_id, obs_mode, "residual", speeds_mm_s, config=config)
+    try:
+        return evaluate_tracking(_ZeroPolicy(), env)
+    finally:
+        env.close()
+
+
+def selection_key(rows: list[dict[str, Any]], select: str = "mean",
+                  reference: list[dict[str, Any]] | None = None) -> tuple[int, float, float]:
+    """How an evaluation ranks (lower is better): (early-ended episodes, primary, mean RMSE).
+
+    ``select="mean"``: primary = the mean ``rmse_track_n`` over the eval speeds;
+    ``"worst-ratio"``: primary = the largest ``rmse_track_n`` / the reference's (PID-VA's) at the
+    same speed, so that no speed is traded for the others (the slowest included)."""
+    mean_rmse = float(np.mean([r["rmse_track_n"] for r in rows]))
+    terminated = int(sum(bool(r["terminated"]) for r in rows))
+    if select == "mean":
+        return terminated, mean_rmse, mean_rmse
+    if select != "worst-ratio":
+        raise ValueError(f"select must be 'mean' or 'worst-ratio', not {select!r}")
+    if reference is None or len(reference) != len(rows):
+        raise ValueError("select='worst-ratio' needs a reference row per eval speed")
+    ratio = max(r["rmse_track_n"] / max(ref["rmse_track_n"], 1e-9) for r, ref in zip(rows, reference))
+    return terminated, float(ratio), mean_rmse
+
+
+def _tracking_eval_callback(eval_env: Any, eval_freq: int, run_dir: Path, select: str = "mean",
+                            reference: list[dict[str, Any]] | None = None) -> Any:
     """An ``EvalCallback`` that ranks checkpoints by force tracking, not by the summed reward.
 
     The env's reward is a sum of per-step costs, so an episode that ends early at a nut (a
@@ -208,7 +246,8 @@ def _tracking_eval_callback(eval_env: Any, eval_freq: int, run_dir: Path) -> Any
     checkpoint is therefore the one with the fewest early-ended eval episodes, then the lowest
     mean whole-track RMSE over the eval speeds (``rmse_track_n``: the part of the track an
     early-ended episode missed counts as lost contact). Each evaluation is logged to
-    TensorBoard (``eval/*``) and to ``run_dir/evaluations.json``.
+    TensorBoard (``eval/*``) and to ``run_dir/evaluations.json``. With ``select="worst-ratio"``
+    the mean is replaced by the worst per-speed ratio to ``reference`` (``selection_key``).
     """
     from stable_baselines3.common.callbacks import EvalCallback
     from stable_baselines3.common.vec_env import sync_envs_normalization
@@ -218,7 +257,7 @@ def _tracking_eval_callback(eval_env: Any, eval_freq: int, run_dir: Path) -> Any
             super().__init__(eval_env, n_eval_episodes=eval_env.num_envs, eval_freq=eval_freq,
                              best_model_save_path=str(run_dir), log_path=None, deterministic=True, verbose=0)
             self.history: list[dict[str, Any]] = []
-            self.best_key: tuple[int, float] = (2**31, float("inf"))
+            self.best_key: tuple[int, float, float] = (2**31, float("inf"), float("inf"))
 
         def _on_step(self) -> bool:
             if self.eval_freq <= 0 or self.n_calls % self.eval_freq != 0:
@@ -235,8 +274,11 @@ def _tracking_eval_callback(eval_env: Any, eval_freq: int, run_dir: Path) -> Any
             for r in rows:
                 self.logger.record(f"eval/rmse_track_n_{r['speed_mm_s']:g}mm_s", r["rmse_track_n"])
             self.last_mean_reward = -mean_rmse
-            key = (int(sum(bool(r["terminated"]) for r in rows)), mean_rmse)
+            key = selection_key(rows, select, reference)
             entry["terminated"] = key[0]
+            if select == "worst-ratio":
+                entry["worst_ratio_to_pid_va"] = key[1]
+                self.logger.record("eval/worst_ratio_to_pid_va", key[1])
             if key < self.best_key:
                 self.best_key = key
                 self.best_mean_reward = -mean_rmse
@@ -318,6 +360,8 @@ def train(
     residual_velocity_m_s: float | None = None,
     init_from: str | Path | None = None,
     timing_clip_s: float | None = None,
+    eval_obs_mode: str | None = None,
+    select: str = "mean",
     progress: bool = True,
     torch_threads: int = 1,
     args: Mapping[str, Any] | None = None,
@@ -342,6 +386,11 @@ def train(
         raise ValueError(f"train on obs 'oracle' or 'ft' (the learned-estimator modes are too slow to train on), not {obs_mode!r}")
     if ship not in ("best", "last"):
         raise ValueError("ship must be 'best' or 'last'")
+    eval_obs = eval_obs_mode or obs_mode
+    if eval_obs not in ("oracle", "ft"):
+        raise ValueError(f"evaluate on obs 'oracle' or 'ft', not {eval_obs!r}")
+    if select not in ("mean", "worst-ratio"):
+        raise ValueError(f"select must be 'mean' or 'worst-ratio', not {select!r}")
     env_id = env_id if "/" in env_id else f"tactile_gym/{env_id}"
     torch.set_num_threads(torch_threads)
     out = Path(out)
@@ -380,7 +429,9 @@ def train(
 
     venv = make_train_env(env_id, n_envs, obs_mode, action_mode, strata, env_kwargs, randomization=randomization,
                           timing_clip_s=clip_s)
-    eval_env = make_eval_env(env_id, obs_mode, action_mode, config=controller_config or None, timing_clip_s=clip_s)
+    eval_env = make_eval_env(env_id, eval_obs, action_mode, config=controller_config or None, timing_clip_s=clip_s)
+    # PID-VA on the same eval track and obs: what "worst-ratio" ranks checkpoints against.
+    reference = pid_va_reference(env_id, eval_obs, controller_config or None) if select == "worst-ratio" else None
     init = Path(init_from) if init_from is not None else None
     if norm is not None and init is not None:
         # Continue from a checkpoint: its normalisation statistics go on updating.
@@ -392,7 +443,7 @@ def train(
         eval_env = VecNormalize(eval_env, training=False, norm_obs=norm.get("norm_obs", True), norm_reward=False,
                                 clip_obs=norm.get("clip_obs", 10.0), gamma=gamma)
 
-    eval_cb = _tracking_eval_callback(eval_env, max(eval_freq // n_envs, 1), run_dir)
+    eval_cb = _tracking_eval_callback(eval_env, max(eval_freq // n_envs, 1), run_dir, select, reference)
     cls: Any = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
     tb = str(tensorboard_log) if tensorboard_log is not None else None
     if init is not None:
@@ -433,8 +484,13 @@ def train(
     exported = export_actor(model, vecnorm, out.with_suffix(".onnx"), sample_obs=sample,
                             metadata={"tactile_gym.policy": name, "algo": algo, "action_mode": action_mode,
                                       "obs_mode": obs_mode, "features": FEATURES})
-    evaluations: dict[str, Any] = {"criterion": "fewest terminated eval episodes, then the lowest mean rmse_track_n over the eval speeds",
+    criterion = ("fewest terminated eval episodes, then the lowest worst per-speed ratio of rmse_track_n to PID-VA's"
+                 if select == "worst-ratio" else
+                 "fewest terminated eval episodes, then the lowest mean rmse_track_n over the eval speeds")
+    evaluations: dict[str, Any] = {"criterion": criterion, "select": select, "eval_obs_mode": eval_obs,
                                    "history": eval_cb.history}
+    if reference is not None:
+        evaluations["pid_va_reference"] = [{k: r[k] for k in ("speed_mm_s", "rmse_track_n", "rmse_nut_n")} for r in reference]
     best = [e for e in eval_cb.history if e.get("best")]
     if best:
         evaluations.update(best_mean_rmse_track_n=best[-1]["mean_rmse_track_n"], best_at_timesteps=best[-1]["timesteps"])

@@ -7,7 +7,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 /// The keys of a single env's `info`, in the order they are inserted (the stub lists them).
-pub const INFO_KEYS: [&str; 17] = [
+pub const INFO_KEYS: [&str; 18] = [
     "force_true",
     "force_estimate",
     "wrench_measured",
@@ -19,6 +19,7 @@ pub const INFO_KEYS: [&str; 17] = [
     "reward_tracking",
     "reward_contact_loss",
     "reward_safety",
+    "reward_unfinished",
     "in_nut_region",
     "camera_ticked",
     "frame_index",
@@ -42,6 +43,7 @@ pub fn transition_info<'py>(py: Python<'py>, t: &Transition) -> PyResult<Bound<'
     d.set_item(intern!(py, "reward_tracking"), t.reward_tracking)?;
     d.set_item(intern!(py, "reward_contact_loss"), t.reward_contact_loss)?;
     d.set_item(intern!(py, "reward_safety"), t.reward_safety)?;
+    d.set_item(intern!(py, "reward_unfinished"), t.reward_unfinished)?;
     d.set_item(intern!(py, "in_nut_region"), s.in_nut_region)?;
     d.set_item(intern!(py, "camera_ticked"), s.camera_ticked)?;
     d.set_item(intern!(py, "frame_index"), s.frame_index)?;

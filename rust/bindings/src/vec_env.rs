@@ -34,6 +34,7 @@ struct Buffers {
     reward_tracking: Vec<f64>,
     reward_contact_loss: Vec<f64>,
     reward_safety: Vec<f64>,
+    reward_unfinished: Vec<f64>,
     in_nut_region: Vec<bool>,
     normal_velocity_m_s: Vec<f64>,
     frame_index: Vec<i64>,
@@ -60,6 +61,7 @@ impl Buffers {
             reward_tracking: vec![0.0; n],
             reward_contact_loss: vec![0.0; n],
             reward_safety: vec![0.0; n],
+            reward_unfinished: vec![0.0; n],
             in_nut_region: vec![false; n],
             normal_velocity_m_s: vec![0.0; n],
             frame_index: vec![0; n],
@@ -79,6 +81,7 @@ impl Buffers {
         self.reward_tracking[i] = t.reward_tracking;
         self.reward_contact_loss[i] = t.reward_contact_loss;
         self.reward_safety[i] = t.reward_safety;
+        self.reward_unfinished[i] = t.reward_unfinished;
         self.in_nut_region[i] = s.in_nut_region;
         self.normal_velocity_m_s[i] = s.normal_velocity_m_s;
         self.frame_index[i] = i64::try_from(s.frame_index).unwrap_or(i64::MAX);
@@ -160,6 +163,7 @@ impl VecEnv {
         d.set_item(intern!(py, "reward_tracking"), arr1(py, &b.reward_tracking))?;
         d.set_item(intern!(py, "reward_contact_loss"), arr1(py, &b.reward_contact_loss))?;
         d.set_item(intern!(py, "reward_safety"), arr1(py, &b.reward_safety))?;
+        d.set_item(intern!(py, "reward_unfinished"), arr1(py, &b.reward_unfinished))?;
         d.set_item(intern!(py, "in_nut_region"), arr1(py, &b.in_nut_region))?;
         d.set_item(intern!(py, "camera_ticked"), arr1(py, &b.camera_ticked))?;
         d.set_item(intern!(py, "frame_index"), arr1(py, &b.frame_index))?;

@@ -50,6 +50,11 @@ pub struct TaskConfig {
     pub contact_loss_penalty: f64,
     /// Reward on a safety breach (subtracted once).
     pub safety_penalty: f64,
+    /// Reward per control step of the track an early-ended (terminated) episode leaves undone,
+    /// subtracted once on the terminating step: with the default (the tracking and contact-loss
+    /// terms of a step out of contact), ending an episode early never pays more than riding
+    /// out the rest of the track, since every per-step reward is negative.
+    pub unfinished_step_penalty: f64,
     /// The episode starts pressed to this force (relaxed), N.
     pub initial_force_n: f64,
     /// The base law of the residual action mode (and of the `pid-va` controller).
@@ -67,6 +72,7 @@ impl Default for TaskConfig {
             max_contact_loss_s: 0.5,
             contact_loss_penalty: 1.0,
             safety_penalty: 50.0,
+            unfinished_step_penalty: 2.0,
             initial_force_n: 2.0,
             controller: VariableAdmittanceConfig::default(),
         }
@@ -83,6 +89,7 @@ impl TaskConfig {
         check_range("task.max_contact_loss_s", self.max_contact_loss_s, 0.0, 100.0)?;
         check_range("task.contact_loss_penalty", self.contact_loss_penalty, 0.0, 1.0e3)?;
         check_range("task.safety_penalty", self.safety_penalty, 0.0, 1.0e4)?;
+        check_range("task.unfinished_step_penalty", self.unfinished_step_penalty, 0.0, 1.0e3)?;
         check_range("task.initial_force_n", self.initial_force_n, 0.0, 20.0)?;
         self.controller.validate().map_err(|e| ConfigError::new(format!("task.{}", e.field), e.message))
     }
@@ -109,6 +116,8 @@ pub struct Transition {
     pub reward_tracking: f64,
     pub reward_contact_loss: f64,
     pub reward_safety: f64,
+    /// −`unfinished_step_penalty` × the control steps left on the track, on a terminating step.
+    pub reward_unfinished: f64,
     pub terminated: bool,
     pub truncated: bool,
     pub force_true: [f64; 3],
@@ -258,13 +267,15 @@ impl Episode {
         let reward_safety = if breach { -self.task.safety_penalty } else { 0.0 };
         let terminated = breach || self.out_of_contact_s > self.task.max_contact_loss_s;
         let truncated = !terminated && out.track_done;
+        let reward_unfinished = if terminated { -self.task.unfinished_step_penalty * self.steps_left(out.time_s) } else { 0.0 };
         self.ended = terminated || truncated;
         let f = &out.wrench_true;
         self.last = Transition {
-            reward: reward_tracking + reward_contact_loss + reward_safety,
+            reward: reward_tracking + reward_contact_loss + reward_safety + reward_unfinished,
             reward_tracking,
             reward_contact_loss,
             reward_safety,
+            reward_unfinished,
             terminated,
             truncated,
             force_true: [f[0], f[1], f[2]],
@@ -273,6 +284,12 @@ impl Episode {
             scene: out,
         };
         Ok(self.last)
+    }
+
+    /// Control steps from `time_s` to the end of the track.
+    fn steps_left(&self, time_s: f64) -> f64 {
+        let dt = self.scene.config().rates.control_dt();
+        ((self.scene.trajectory().duration_s() - time_s) / dt).ceil().max(0.0)
     }
 
     /// Writes the observation vector (see `OBS_NAMES`) into `out`.

@@ -262,3 +262,40 @@ fn external_estimates_reach_the_observation_once_per_frame() {
     }
     assert_eq!(est.calls, n + 12, "one batched call per step, one per reset");
 }
+
+#[test]
+fn an_early_end_costs_the_unfinished_track_and_a_finished_track_nothing() {
+    // Lift off at full speed: contact is lost, and after 0.5 s the episode terminates.
+    let mut e = Episode::new(SceneConfig::default(), TaskConfig::default(), ForceSource::Oracle, ActionMode::Velocity).expect("episode");
+    e.reset(0).expect("reset");
+    let dt = e.scene().config().rates.control_dt();
+    let duration = e.scene().trajectory().duration_s();
+    let t = loop {
+        let t = e.step(1.0).expect("step");
+        if t.terminated || t.truncated {
+            break t;
+        }
+        assert_eq!(t.reward_unfinished, 0.0);
+    };
+    assert!(t.terminated, "lifting off must terminate the episode");
+    let left = ((duration - t.scene.time_s) / dt).ceil();
+    assert!(left > 100.0, "the test needs most of the track left, {left} steps");
+    let expected = -TaskConfig::default().unfinished_step_penalty * left;
+    assert!((t.reward_unfinished - expected).abs() < 1e-9, "{} vs {expected}", t.reward_unfinished);
+    assert!((t.reward - (t.reward_tracking + t.reward_contact_loss + t.reward_safety + t.reward_unfinished)).abs() < 1e-12);
+    // Riding out the rest out of contact would have cost at least as much as ending early.
+    let per_step_out_of_contact = -(1.0 + TaskConfig::default().contact_loss_penalty);
+    assert!(t.reward_unfinished <= per_step_out_of_contact * left + 1e-9);
+
+    // A completed track (PID-VA on the true force) truncates with no such penalty.
+    let mut e = Episode::new(SceneConfig::default(), TaskConfig::default(), ForceSource::Oracle, ActionMode::Residual).expect("episode");
+    e.reset(0).expect("reset");
+    let t = loop {
+        let t = e.step(0.0).expect("step");
+        if t.terminated || t.truncated {
+            break t;
+        }
+    };
+    assert!(t.truncated && !t.terminated);
+    assert_eq!(t.reward_unfinished, 0.0);
+}

@@ -1,0 +1,47 @@
+"""Checkpoint selection of ``tactile-gym train-policy`` (``tactile_gym.rl.train.selection_key``)."""
+
+from __future__ import annotations
+
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from tactile_gym.rl.train import EVAL_SPEEDS_MM_S, pid_va_reference, selection_key  # noqa: E402
+
+
+def _rows(*rmse: float, terminated: tuple[bool, ...] | None = None) -> list[dict]:
+    term = terminated or (False,) * len(rmse)
+    return [{"speed_mm_s": s, "rmse_track_n": r, "terminated": t} for s, r, t in zip(EVAL_SPEEDS_MM_S, rmse, term)]
+
+
+def test_mean_selection_is_the_old_criterion() -> None:
+    assert selection_key(_rows(1.0, 2.0, 3.0, 2.0)) == (0, 2.0, 2.0)
+    assert selection_key(_rows(1.0, 1.0, 1.0, 1.0, terminated=(True, False, True, False)))[0] == 2
+
+
+def test_worst_ratio_does_not_trade_the_slowest_speed() -> None:
+    ref = _rows(0.5, 1.0, 2.0, 4.0)
+    slow_bad = _rows(1.0, 0.5, 0.5, 0.5)   # lower mean, twice PID-VA at the slowest speed
+    balanced = _rows(0.45, 0.8, 0.9, 1.0)  # higher mean, better than PID-VA everywhere
+    assert selection_key(slow_bad)[1] < selection_key(balanced)[1]
+    assert selection_key(balanced, "worst-ratio", ref) < selection_key(slow_bad, "worst-ratio", ref)
+    assert selection_key(balanced, "worst-ratio", ref)[1] == pytest.approx(0.9)
+    # An early-ended episode still ranks first.
+    ended = _rows(0.1, 0.1, 0.1, 0.1, terminated=(False, False, False, True))
+    assert selection_key(slow_bad, "worst-ratio", ref) < selection_key(ended, "worst-ratio", ref)
+    with pytest.raises(ValueError):
+        selection_key(balanced, "worst-ratio", None)
+    with pytest.raises(ValueError):
+        selection_key(balanced, "median", ref)
+
+
+def test_pid_va_reference_matches_compare() -> None:
+    """The reference is the residual mode at a = 0: PID-VA, as ``tactile-gym compare`` scores it."""
+    from tactile_gym.rl.evaluate import run_compare
+
+    (ref,) = pid_va_reference("tactile_gym/NutTrack-v0", "oracle", speeds_mm_s=(150.0,))
+    res = run_compare("pid-va", [15], ["oracle"], episodes=1, progress=False, log=lambda s: None)
+    row = res.rows[("pid-va", "oracle", 15.0)]
+    assert ref["speed_mm_s"] == 150.0 and not ref["terminated"]
+    # Same law, track and obs; the eval env and compare differ only in the episode seed.
+    assert ref["rmse_track_n"] == pytest.approx(row["rmse_track_n_mean"], rel=0.02)
