@@ -14,7 +14,7 @@ test episode of ``data/ffpm_sim64``:
 
 All on one thread (ONNX Runtime intra-op 1, ``torch.set_num_threads(1)``). Each figure is the
 median over ``--repeats`` runs of N frames. Then vector env steps/s,
-``TactileForceVectorEnv(n, obs_mode=...)`` at n = 8 and 64, zero actions, default threads
+``TactileForceVectorEnv(n, obs_mode=...)`` at n = 8 and 64, residual actions of zero (PID-VA on the estimate), default threads
 (the Rust pool: one worker per core), in ``ffpm_ewrc`` and, for reference, ``ft`` mode.
 
 Run: ``.venv/bin/python scripts/ffpm_bench.py``. The machine may be shared: the load average at
@@ -156,7 +156,8 @@ def bench_vector(n_envs: int, mode: str, steps: int, repeats: int) -> tuple[floa
     """(median env steps/s, median process CPU µs per env step, all threads)."""
     from tactile_gym.vector import TactileForceVectorEnv
 
-    env = TactileForceVectorEnv(n_envs, obs_mode=mode)
+    # Residual mode with a zero residual: PID-VA on the estimate holds contact along the track.
+    env = TactileForceVectorEnv(n_envs, obs_mode=mode, action_mode="residual")
     env.reset(seed=0)
     a = np.zeros((n_envs, 1), np.float32)
     for _ in range(20):
@@ -259,7 +260,7 @@ def main() -> int:
         + ("within" if CPU["rust_streaming"] <= TARGET_STREAM_MS else "also above") + " the target).",
         f"- Streaming vs full stack (Rust): {per_frame['rust_full'] / ref:.2f}× faster.",
         "",
-        "## Vector env steps / s (zero actions, default threads, autoreset)",
+        "## Vector env steps / s (PID-VA on the estimate: residual mode, zero residual; default threads, autoreset)",
         "",
         "| obs_mode | 8 envs: env steps/s | 64 envs: env steps/s | 8 envs: CPU µs / env step | 64 envs: CPU µs / env step |",
         "|---|---:|---:|---:|---:|",

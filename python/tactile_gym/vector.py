@@ -45,7 +45,8 @@ class TactileForceVectorEnv(VectorEnv[Any, npt.NDArray[np.float32], Any]):
     and episode end), plus:
 
     - ``num_envs``: number of envs, 1-4096;
-    - ``threads``: worker threads of the Rust pool (0: one per core); the pool is rebuilt
+    - ``threads``: worker threads of the Rust pool (0: one per core), which are also the
+      ONNX Runtime threads of the batched FFPM call in the ``ffpm`` modes; the pool is rebuilt
       after a ``fork``;
     - ``autoreset_mode``: ``AutoresetMode.NEXT_STEP`` (default: the step after an episode
       ended returns that env's reset observation with reward 0 and ignores its action),
@@ -115,7 +116,9 @@ class TactileForceVectorEnv(VectorEnv[Any, npt.NDArray[np.float32], Any]):
         self._core = _core.VecEnv(p.config_json, n, p.force_source, p.action_mode, int(threads))
         if p.needs_camera:
             self._core.set_render_camera(True)
-        ffpm = p.rust_estimator(n)
+        # The batched FFPM call runs between the parallel physics steps, so it may use the
+        # pool's cores (a single env keeps one thread: it is the latency case).
+        ffpm = p.rust_estimator(n, threads=int(threads) if n > 1 else 1)
         if ffpm is not None:
             # FFPM (+ EWRC) runs inside the Rust step, batched over the envs whose camera ticked.
             self._core.attach_estimator(ffpm)

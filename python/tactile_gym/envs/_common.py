@@ -202,13 +202,14 @@ class EnvParams:
             return None
         return make_estimator(EstimatorContext(self.obs_mode, self.config, self.frames))
 
-    def rust_estimator(self, num_envs: int) -> _core.FfpmEstimator | None:
-        """The built-in Rust FFPM (+ EWRC) estimator, when this mode uses it."""
+    def rust_estimator(self, num_envs: int, threads: int = 1) -> _core.FfpmEstimator | None:
+        """The built-in Rust FFPM (+ EWRC) estimator, when this mode uses it, on ``threads``
+        ONNX Runtime threads."""
         if not self.uses_estimator or has_custom_estimator(self.obs_mode):
             return None
         from tactile_gym.ffpm_runtime import make_ffpm_estimator
 
-        return make_ffpm_estimator(self.obs_mode, num_envs, self.ffpm_model)
+        return make_ffpm_estimator(self.obs_mode, num_envs, self.ffpm_model, threads=threads)
 
 
 def state_obs(obs64: npt.NDArray[np.float64]) -> npt.NDArray[np.float32]:

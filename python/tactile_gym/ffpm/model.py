@@ -95,6 +95,7 @@ class ModelConfig:
     use_extractor: bool = True
     use_attention: bool = True
     crop_px: int = 0  # pixels trimmed from every border before both branches (the paper's I → I')
+    cnn_width: float = 1.0  # MobileNetV3-Small's width multiplier (1.0: the paper's; 0.5 halves the channels)
     flow_channels: tuple[int, ...] = (16, 32, 64, 128)
     latent_dim: int = 128  # P: projection size in the fusion
     hidden_dim: int = 128  # LSTM / GRU / transformer width
@@ -108,6 +109,8 @@ class ModelConfig:
         if not 1 <= self.frames <= 64:
             raise ValueError(f"frames={self.frames}: must be in [1, 64]")
         h, w = self.height - 2 * self.crop_px, self.width - 2 * self.crop_px
+        if not 0.25 <= self.cnn_width <= 1.0:
+            raise ValueError(f"cnn_width={self.cnn_width}: must be in [0.25, 1.0]")
         if h < 32 or w < 32:
             raise ValueError(f"{self.height}x{self.width} with crop_px={self.crop_px} leaves {h}x{w}; at least 32x32 is needed")
         if self.arch != "ffpm" and not (self.use_extractor and self.use_attention):
@@ -207,11 +210,13 @@ def causal_mask(frames: int) -> Tensor:
 
 
 class CnnBranch(nn.Module):
-    """MobileNetV3-Small features (random init), global average pooled: [N, 3, H, W] → [N, 576]."""
+    """MobileNetV3-Small features (random init), global average pooled: [N, 3, H, W] → [N, dim]
+    (dim = 576 at width 1; the width multiplier scales every layer's channels)."""
 
-    def __init__(self) -> None:
+    def __init__(self, width: float = 1.0) -> None:
         super().__init__()
-        self.features = mobilenet_v3_small(weights=None).features
+        self.features = mobilenet_v3_small(weights=None, width_mult=width).features
+        self.dim = CNN_DIM if width == 1.0 else int(self.features[-1].out_channels)
 
     def forward(self, x: Tensor) -> Tensor:
         return self.features(x).mean(dim=(-2, -1))
@@ -313,9 +318,9 @@ class FfpmEncoder(nn.Module):
         super().__init__()
         self.use_extractor = cfg.use_extractor
         self.pixels = PixelNorm(cfg.crop_px)
-        self.cnn = CnnBranch()
+        self.cnn = CnnBranch(cfg.cnn_width)
         self.flow = FlowEncoder(cfg.flow_channels)
-        self.cnn_dim = CNN_DIM
+        self.cnn_dim = self.cnn.dim
         self.flow_dim = self.flow.dim
         self.dim = self.cnn_dim + self.flow_dim
 
@@ -444,8 +449,8 @@ class CnnBaseline(ForceEstimator):
         self.config = cfg
         self.pixels = PixelNorm(cfg.crop_px)
         self.force = ForceScale()
-        self.cnn = CnnBranch()
-        self.out = nn.Sequential(nn.Linear(CNN_DIM, cfg.hidden_dim), nn.ReLU(inplace=True), _mlp_head(cfg.hidden_dim))
+        self.cnn = CnnBranch(cfg.cnn_width)
+        self.out = nn.Sequential(nn.Linear(self.cnn.dim, cfg.hidden_dim), nn.ReLU(inplace=True), _mlp_head(cfg.hidden_dim))
 
     @property
     def pixel_norm(self) -> PixelNorm:
@@ -470,7 +475,7 @@ class CnnGru(CnnBaseline):
 
     def __init__(self, cfg: ModelConfig) -> None:
         super().__init__(cfg)
-        self.gru = nn.GRU(CNN_DIM, cfg.hidden_dim, batch_first=True)
+        self.gru = nn.GRU(self.cnn.dim, cfg.hidden_dim, batch_first=True)
         self.out = _mlp_head(cfg.hidden_dim)
 
     def forward_train(self, frames: Tensor) -> tuple[Tensor, Tensor | None]:
@@ -510,7 +515,7 @@ class CnnVit(CnnBaseline):
     def __init__(self, cfg: ModelConfig) -> None:
         super().__init__(cfg)
         d = cfg.hidden_dim
-        self.embed = nn.Linear(CNN_DIM, d)
+        self.embed = nn.Linear(self.cnn.dim, d)
         self.position = nn.Parameter(torch.zeros(cfg.frames, d))
         nn.init.normal_(self.position, std=0.02)
         self.blocks = nn.Sequential(*[_CausalBlock(d, cfg.vit_heads, cfg.frames) for _ in range(cfg.vit_layers)])

@@ -343,10 +343,22 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tensorboard", type=Path, default=None, help="TensorBoard log folder")
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--crop-px", type=int, default=0, help="pixels trimmed from each border inside the model (Sec. III-A's I -> I')")
+    p.add_argument("--cnn-width", type=float, default=1.0,
+                   help="MobileNetV3-Small width multiplier (default 1.0, the paper's; 0.5 runs the encoder in about 60 %% of the time)")
     p.add_argument("--threads", type=int, default=None,
                    help="torch CPU threads (on a shared machine 1 can be many times faster than the default)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
+
+
+def _model_flags(args: argparse.Namespace) -> dict[str, Any] | None:
+    """The ModelConfig fields the command line sets away from their defaults."""
+    flags: dict[str, Any] = {}
+    if args.crop_px:
+        flags["crop_px"] = args.crop_px
+    if args.cnn_width != 1.0:
+        flags["cnn_width"] = args.cnn_width
+    return flags or None
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
@@ -367,7 +379,7 @@ def run(args: argparse.Namespace) -> int:
         use_extractor=not args.no_extractor, use_attention=not args.no_attention, seed=args.seed,
         batch_size=args.batch_size, max_minutes=args.max_minutes, device=args.device,
         tensorboard_dir=args.tensorboard, lr=args.lr, threads=args.threads, progress=not args.quiet,
-        command=shlex.join(sys.argv), model_flags={"crop_px": args.crop_px} if args.crop_px else None,
+        command=shlex.join(sys.argv), model_flags=_model_flags(args),
     )
     t = record["test_metrics"]
     print(f"wrote {record['files']['full']} and {Path(record['files']['full']).with_suffix('.json')}; "

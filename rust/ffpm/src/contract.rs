@@ -82,6 +82,10 @@ pub(crate) fn open_session(path: &Path, opts: &ModelOptions) -> Result<Session> 
         .map_err(|e| load_err(e.to_string()))?
         .with_intra_threads(opts.intra_threads)
         .map_err(|e| load_err(e.to_string()))?
+        // Idle ONNX Runtime workers must not spin between calls: the env's physics runs on
+        // the same cores in between.
+        .with_intra_op_spinning(false)
+        .map_err(|e| load_err(e.to_string()))?
         .commit_from_file(path)
         .map_err(|e| load_err(e.to_string()))
 }
