@@ -126,7 +126,7 @@ def test_later_frames_do_not_change_earlier_outputs(arch):
 
 @pytest.mark.parametrize(
     "frames, flags",
-    [(4, {}), (3, {"use_extractor": False}), (4, {"use_attention": False}), (1, {})],
+    [(4, {}), (3, {"use_extractor": False}), (4, {"use_attention": False}), (1, {}), (4, {"cnn_width": 0.5})],
 )
 def test_streaming_encoder_head_equals_full_model(frames, flags):
     torch.manual_seed(4)
@@ -149,6 +149,17 @@ def test_streaming_encoder_head_equals_full_model(frames, flags):
             full = m(stream[:, start : start + frames])
             head = m.head(feats[:, start - 1 : start - 1 + frames])
             assert torch.allclose(head, full, atol=1e-5), (start, (head - full).abs().max())
+
+
+def test_cnn_width_scales_the_cnn_branch():
+    half = build_model("ffpm", 4, H, W, cnn_width=0.5)
+    full = build_model("ffpm", 4, H, W)
+    assert full.encoder.cnn_dim == 576 and half.encoder.cnn_dim == 288
+    assert half.feature_dim == 288 + half.encoder.flow_dim
+    assert sum(p.numel() for p in half.encoder.cnn.parameters()) < 0.5 * sum(p.numel() for p in full.encoder.cnn.parameters())
+    assert build_model("cnn-gru", 4, H, W, cnn_width=0.5)(_frames(1, 4)).shape == (1, 4, 3)
+    with pytest.raises(ValueError, match="cnn_width"):
+        build_model("ffpm", 4, H, W, cnn_width=0.1)
 
 
 def test_ablation_flags_and_inputs():
