@@ -30,6 +30,11 @@ from tactile_gym.machine import cpu_model
 ROOT = Path(__file__).resolve().parents[1]
 CRITERION = ROOT / "target" / "criterion"
 
+def _verdict(bench: dict, mode: str, target: float) -> str:
+    rate = next(r["steps_per_s"] for r in bench["results"] if r["envs"] == 1 and r["obs"] == mode and r["target"].startswith("single"))
+    return f"{rate:,.0f}: met" if rate >= target else f"{rate:,.0f}: missed, {target / rate:.2f}× short"
+
+
 def criterion_median_us(*path: str) -> float:
     est = json.loads(CRITERION.joinpath(*path, "new", "estimates.json").read_text())
     return est["median"]["point_estimate"] / 1000.0
@@ -74,7 +79,7 @@ def main() -> None:
     load0 = os.getloadavg()[0]
     run_criterion(args.quick)
     py = subprocess.run(
-        [sys.executable, "-m", "tactile_gym", "bench", "--json", "--steps", "2000" if args.quick else "6000"],
+        [sys.executable, "-m", "tactile_gym", "bench", "--json", "--steps", "2000" if args.quick else "9000"],
         cwd=ROOT, check=True, capture_output=True, text=True,
     )
     bench = json.loads(py.stdout.strip().splitlines()[-1])
@@ -110,10 +115,15 @@ def main() -> None:
         "|---|---:|---:|",
         *[f"| N = {n} | {vec[n]:.1f} µs | {n * 1e6 / vec[n]:,.0f} |" for n in (1, 8, 64)],
         "",
-        "What bounds the control step: `Tactip::tick` (the per-point pressure law and the",
-        "standard linear solid over the ~200 dome points near contact), the heightfield lookups",
-        "(`Plate::surface_at`) and the nut ray clipping, at 1 kHz physics; rapier's own step of the",
-        "kinematic end-effector is a few percent (`perf record` of `cargo run --release --example hot`).",
+        "What bounds the control step (`perf record` of `cargo run --release --example hot [-- nuts]`):",
+        "`Tactip::tick`, about 70 %: per physics tick (5 per control step) the ~210 dome points",
+        "in contact each take a heightfield lookup (its normal's square root and divide are the",
+        "largest single cost), the sqrt-law with its band average and the standard linear solid;",
+        "rapier's own `step` of the kinematic end-effector, about 15 % (some 1.2 µs per physics",
+        "tick, most of it resetting its solver buffers); the LuGre skin patch, about 5 %. Untouched",
+        "skin costs nothing: a point out of contact with no elastic load only decays, and that",
+        "decay is applied lazily, in one power, when the point is next touched or the pins are read;",
+        "a nut only adds the rings that can reach its footprint.",
         "",
         "## From Python (`tactile-gym bench`)",
         "",
@@ -121,7 +131,11 @@ def main() -> None:
         "|---|---|---:|---:|",
         *[f"| {r['target']} | {r['obs']} | {r['envs']} | {r['steps_per_s']:,.0f} |" for r in bench["results"]],
         "",
-        "Targets from Python: ≥ 20,000 steps/s for one env in `ft` mode, ≥ 5,000 in `image` mode.",
+        "Every env runs PID-VA (residual action mode, zero residual) so the sensor stays in contact",
+        "along the whole 2 % nut track, and episodes reset when they end.",
+        "",
+        f"Targets from Python: ≥ 20,000 steps/s for one env in `ft` mode ({_verdict(bench, 'ft', 20_000)}), "
+        f"≥ 5,000 in `image` mode ({_verdict(bench, 'image', 5_000)}).",
         "For scale: Tactile Gym (PyBullet) ran about 22 steps/s with 128 × 128 tactile images and",
         "about 830 steps/s state-only on this kind of machine, at 10 Hz control and with no force",
         "ground truth.",
