@@ -124,7 +124,9 @@ def test_shipped_policy(name: str) -> None:
     meta = json.loads(onnx_path.with_suffix(".json").read_text())
     p = meta["policy"]
     assert name == p["algo"] + ("-residual" if p["action_mode"] == "residual" else "")
-    assert p["obs_mode"] in ("ft", "oracle") and p["obs_dim"] == OBS_DIM and p["onnx_max_abs_diff"] <= 1e-5
+    # One training obs mode, or several joined by "+" (envs split over them: ft+oracle+ffpm_ewrc).
+    assert set(p["obs_mode"].split("+")) <= {"ft", "oracle", "ffpm_ewrc"}
+    assert p["obs_dim"] == OBS_DIM and p["onnx_max_abs_diff"] <= 1e-5
     for key in ("args", "hyperparams", "git_commit", "versions", "machine", "train"):
         assert key in meta
     ctrl = load_controller(name)

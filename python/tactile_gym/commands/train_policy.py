@@ -24,7 +24,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     )
     p.add_argument("--algo", choices=("ppo", "sac", "td3"), required=True)
     p.add_argument("--env", default="NutTrack-v0", help="env id, with or without 'tactile_gym/' (default NutTrack-v0)")
-    p.add_argument("--obs", choices=("oracle", "ft"), default="ft", help="observation mode to train on (default ft)")
+    p.add_argument("--obs", default="ft",
+                   help="observation mode to train on: oracle, ft, ffpm_ewrc, or a comma list (each speed stratum's "
+                        "envs split evenly over them) (default ft)")
     p.add_argument("--action-mode", choices=("velocity", "residual"), default="velocity",
                    help="velocity: a*0.1 m/s; residual: PID-VA + a*0.02 m/s (default velocity)")
     p.add_argument("--timesteps", type=int, default=None, help="env steps (default: n_timesteps of the hyperparams)")
@@ -45,8 +47,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                         "_vecnormalize.pkl); --timesteps more steps")
     p.add_argument("--timing-clip-s", type=float, default=None,
                    help="clip of the nut timing inputs, s (default: timing_clip_s of the hyperparams, else 1)")
-    p.add_argument("--eval-obs", choices=("oracle", "ft"), default=None,
-                   help="observation mode of the checkpoint evaluations (default: --obs)")
+    p.add_argument("--eval-obs", default=None,
+                   help="observation mode(s) of the checkpoint evaluations, a comma list (default: --obs)")
     p.add_argument("--select", choices=("mean", "worst-ratio"), default="mean",
                    help="best checkpoint: lowest mean RMSE track over the eval speeds, or lowest worst per-speed "
                         "ratio to PID-VA's RMSE track (default mean); fewest early-ended episodes first either way")

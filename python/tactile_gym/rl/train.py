@@ -8,10 +8,19 @@ schedules, and the algorithm's own arguments), plus two keys of this project:
 - ``speed_strata_mm_s``: speed ranges; the ``n_envs`` training envs are split evenly over
   them, each randomising its episodes over its range (domain randomisation: speed, nut
   positions and yaw, roughness, F/T noise, plate surface), so that every range gets the same
-  share of the steps although slow episodes are longer.
+  share of the steps although slow episodes are longer;
+- ``overshoot_penalty`` (default 0): weight of a squared overshoot term added to the training
+  reward (``tactile_gym.rl.vec.OvershootPenalty``), so that force spikes cost what they cost the RMSE.
+
+The training envs may also be split over several observation modes (``obs_mode="ft,oracle,ffpm_ewrc"``:
+sensing randomised across envs, so that one policy works on each of them).
 
 The evaluation env is the benchmark track itself (no randomisation, the env's default reward)
-at 2, 5, 10 and 15 % speed, one env each. A run writes ``NAME.zip`` (the SB3 model),
+at 2, 5, 10 and 15 % speed, one env each, on the training obs mode(s) or ``eval_obs_mode``. The
+best checkpoint has the fewest early-ended eval episodes, then the lowest mean RMSE over the
+track (``select="mean"``) or the lowest worst ratio, over the eval speeds and obs modes, of its
+RMSE to the PID-VA law's on the same episode (``select="worst-ratio"``; the residual mode at
+a = 0 is PID-VA), so that no speed is traded for the others. A run writes ``NAME.zip`` (the SB3 model),
 ``NAME_vecnormalize.pkl``, ``NAME.onnx`` (the actor, see ``tactile_gym.rl.export``) and
 ``NAME.json`` (args, hyperparameters, git commit, versions, machine, wall time, evaluation);
 TensorBoard logs go to ``runs/tb/``, checkpoints of the best evaluation to ``runs/NAME/``.
@@ -25,20 +34,20 @@ import pickle
 import platform
 import shutil
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["ALGOS", "EVAL_SPEEDS_MM_S", "load_hyperparams", "make_eval_env", "make_train_env", "pid_va_reference",
-           "selection_key", "train"]
+__all__ = ["ALGOS", "EVAL_SPEEDS_MM_S", "load_hyperparams", "make_eval_env", "make_train_env", "obs_modes_of",
+           "pid_va_reference", "selection_key", "train"]
 
 ALGOS = ("ppo", "sac", "td3")
 EVAL_SPEEDS_MM_S = (20.0, 50.0, 100.0, 150.0)
 #: The project's hyperparameter keys (rl-zoo's own: n_envs, n_timesteps, policy, normalize).
 _META_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_kwargs", "speed_strata_mm_s", "randomization",
-              "timing_clip_s")
+              "timing_clip_s", "overshoot_penalty")
 
 
 def _repo_root() -> Path:
@@ -107,38 +116,66 @@ def _sb3_env(env_id: str, n: int, threads: int, **kwargs: Any) -> Any:
     return TactileForceSB3VecEnv(env_id, n, threads=threads, **kwargs)
 
 
-def make_train_env(env_id: str, n_envs: int, obs_mode: str, action_mode: str,
+#: Observation modes a policy can be trained and evaluated on (``ffpm_ewrc`` runs the FFPM in
+#: Rust at 50 Hz: slower than ``ft``, but fast enough to train on beside the others).
+TRAIN_OBS_MODES = ("oracle", "ft", "ffpm_ewrc")
+
+
+def obs_modes_of(obs_mode: str | Sequence[str]) -> list[str]:
+    """``"ft"``, ``"oracle,ffpm_ewrc"`` or a sequence -> the list of observation modes (checked)."""
+    modes = [m.strip() for m in (obs_mode.split(",") if isinstance(obs_mode, str) else obs_mode) if m.strip()]
+    if not modes:
+        raise ValueError("no observation mode given")
+    for m in modes:
+        if m not in TRAIN_OBS_MODES:
+            raise ValueError(f"obs mode {m!r} is not one of {TRAIN_OBS_MODES} (the image modes are too slow to train on)")
+    if len(set(modes)) != len(modes):
+        raise ValueError(f"obs modes repeat: {obs_mode!r}")
+    return modes
+
+
+def make_train_env(env_id: str, n_envs: int, obs_mode: str | Sequence[str], action_mode: str,
                    strata: list[tuple[float, float]], env_kwargs: Mapping[str, Any] | None = None,
                    threads: int = 1, randomization: Mapping[str, Any] | None = None,
-                   timing_clip_s: float = 1.0) -> Any:
-    """The training env: ``n_envs`` randomised envs split over the speed ``strata``, with the
-    policies' extra inputs appended (``PolicyFeatures``) and episode statistics (``VecMonitor``)."""
+                   timing_clip_s: float = 1.0, overshoot_penalty: float = 0.0) -> Any:
+    """The training env: ``n_envs`` randomised envs split over the speed ``strata`` and, within
+    each stratum, over the observation modes ``obs_mode`` (one, or several: sensing randomised
+    across envs, so that one policy works on each), with the policies' extra inputs appended
+    (``PolicyFeatures``) and episode statistics (``VecMonitor``); ``overshoot_penalty`` > 0 adds
+    the squared overshoot term of ``OvershootPenalty`` to the reward."""
     from stable_baselines3.common.vec_env import VecMonitor
 
     from tactile_gym.config import DomainRandomization
-    from tactile_gym.rl.vec import ConcatVecEnv, PolicyFeatures
+    from tactile_gym.rl.vec import ConcatVecEnv, OvershootPenalty, PolicyFeatures
 
-    if n_envs % len(strata):
-        raise ValueError(f"n_envs={n_envs} is not a multiple of the {len(strata)} speed strata")
-    per = n_envs // len(strata)
+    modes = obs_modes_of(obs_mode)
+    if n_envs % (len(strata) * len(modes)):
+        raise ValueError(f"n_envs={n_envs} is not a multiple of the {len(strata)} speed strata x {len(modes)} obs modes")
+    per = n_envs // (len(strata) * len(modes))
     parts = [
-        _sb3_env(env_id, per, threads, obs_mode=obs_mode, action_mode=action_mode, domain_randomization=True,
+        _sb3_env(env_id, per, threads, obs_mode=mode, action_mode=action_mode, domain_randomization=True,
                  randomization=DomainRandomization(**{**dict(randomization or {}), "speed_mm_s": (float(lo), float(hi))}),
                  **dict(env_kwargs or {}))
-        for lo, hi in strata
+        for lo, hi in strata for mode in modes
     ]
-    return PolicyFeatures(VecMonitor(ConcatVecEnv(parts)), timing_clip_s=timing_clip_s)
+    venv: Any = ConcatVecEnv(parts)
+    if overshoot_penalty > 0:
+        task = ((dict(env_kwargs or {}).get("config") or {}).get("task") or {})
+        venv = OvershootPenalty(venv, overshoot_penalty, float(task.get("desired_force_n", 2.0)))
+    return PolicyFeatures(VecMonitor(venv), timing_clip_s=timing_clip_s)
 
 
-def make_eval_env(env_id: str, obs_mode: str, action_mode: str, speeds_mm_s: tuple[float, ...] = EVAL_SPEEDS_MM_S,
-                  threads: int = 1, config: Mapping[str, Any] | None = None, timing_clip_s: float = 1.0) -> Any:
-    """The benchmark track at each speed (one env each, no randomisation, the default reward)."""
+def make_eval_env(env_id: str, obs_mode: str | Sequence[str], action_mode: str,
+                  speeds_mm_s: tuple[float, ...] = EVAL_SPEEDS_MM_S, threads: int = 1,
+                  config: Mapping[str, Any] | None = None, timing_clip_s: float = 1.0) -> Any:
+    """The benchmark track at each speed (one env each, no randomisation, the default reward),
+    for each observation mode in turn."""
     from stable_baselines3.common.vec_env import VecMonitor
 
     from tactile_gym.rl.vec import ConcatVecEnv, PolicyFeatures
 
-    parts = [_sb3_env(env_id, 1, threads, obs_mode=obs_mode, action_mode=action_mode, speed_mm_s=s, config=config)
-             for s in speeds_mm_s]
+    parts = [_sb3_env(env_id, 1, threads, obs_mode=mode, action_mode=action_mode, speed_mm_s=s, config=config)
+             for mode in obs_modes_of(obs_mode) for s in speeds_mm_s]
     return PolicyFeatures(VecMonitor(ConcatVecEnv(parts)), timing_clip_s=timing_clip_s)
 
 
@@ -173,6 +210,7 @@ def evaluate_tracking(model: Any, env: Any, desired_n: float = 2.0, control_dt: 
     n = env.num_envs
     obs = env.reset()
     speeds = list(env.get_attr("speed_mm_s"))
+    modes = list(env.get_attr("obs_mode"))
     done = np.zeros(n, dtype=bool)
     fz: list[list[float]] = [[] for _ in range(n)]
     nut: list[list[bool]] = [[] for _ in range(n)]
@@ -197,7 +235,8 @@ def evaluate_tracking(model: Any, env: Any, desired_n: float = 2.0, control_dt: 
         trace = {"time_s": np.arange(f.size) * control_dt, "force_true": np.stack([0 * f, 0 * f, f], axis=1),
                  "in_nut_region": np.asarray(nut[j]), "progress": np.array([progress[j]]),
                  "terminated": bool(terminated[j]), "desired_force_n": desired_n}
-        out.append({"speed_mm_s": float(speeds[j]), "return": float(returns[j]), **score_trace(trace)})
+        out.append({"speed_mm_s": float(speeds[j]), "obs_mode": str(modes[j]), "return": float(returns[j]),
+                    **score_trace(trace)})
     return out
 
 
@@ -208,7 +247,7 @@ class _ZeroPolicy:
         return np.zeros((np.asarray(obs).shape[0], 1), dtype=np.float32), None
 
 
-def pid_va_reference(env_id: str, obs_mode: str, config: Mapping[str, Any] | None = None,
+def pid_va_reference(env_id: str, obs_mode: str | Sequence[str], config: Mapping[str, Any] | None = None,
                      speeds_mm_s: tuple[float, ...] = EVAL_SPEEDS_MM_S) -> list[dict[str, Any]]:
     """The PID-VA law on the eval track (the residual mode with a = 0), scored like the eval."""
     env = make_eval_env(env_id, obs_mode, "residual", speeds_mm_s, config=config)
@@ -272,7 +311,7 @@ def _tracking_eval_callback(eval_env: Any, eval_freq: int, run_dir: Path, select
             self.logger.record("eval/mean_return", float(np.mean([r["return"] for r in rows])))
             self.logger.record("eval/completed", int(sum(not r["terminated"] for r in rows)))
             for r in rows:
-                self.logger.record(f"eval/rmse_track_n_{r['speed_mm_s']:g}mm_s", r["rmse_track_n"])
+                self.logger.record(f"eval/rmse_track_n_{r['obs_mode']}_{r['speed_mm_s']:g}mm_s", r["rmse_track_n"])
             self.last_mean_reward = -mean_rmse
             key = selection_key(rows, select, reference)
             entry["terminated"] = key[0]
@@ -382,13 +421,10 @@ def train(
 
     if algo not in ALGOS:
         raise ValueError(f"algo {algo!r} is not one of {ALGOS}")
-    if obs_mode not in ("oracle", "ft"):
-        raise ValueError(f"train on obs 'oracle' or 'ft' (the learned-estimator modes are too slow to train on), not {obs_mode!r}")
+    train_obs = obs_modes_of(obs_mode)
     if ship not in ("best", "last"):
         raise ValueError("ship must be 'best' or 'last'")
-    eval_obs = eval_obs_mode or obs_mode
-    if eval_obs not in ("oracle", "ft"):
-        raise ValueError(f"evaluate on obs 'oracle' or 'ft', not {eval_obs!r}")
+    eval_obs = obs_modes_of(eval_obs_mode or obs_mode)
     if select not in ("mean", "worst-ratio"):
         raise ValueError(f"select must be 'mean' or 'worst-ratio', not {select!r}")
     env_id = env_id if "/" in env_id else f"tactile_gym/{env_id}"
@@ -411,6 +447,7 @@ def train(
     randomization = dict(_parse_value(hp.pop("randomization", {})) or {})
     clip_s = float(timing_clip_s if timing_clip_s is not None else hp.pop("timing_clip_s", 1.0))
     hp.pop("timing_clip_s", None)
+    overshoot_penalty = float(hp.pop("overshoot_penalty", 0.0) or 0.0)
     # Part of the controller, not of the plant: the evaluation (compare, run) applies it too.
     controller_config: dict[str, Any] = {}
     if residual_velocity_m_s is not None:
@@ -427,8 +464,8 @@ def train(
     if noise_type == "normal" and noise_std is not None:
         kwargs["action_noise"] = NormalActionNoise(np.zeros(1), float(noise_std) * np.ones(1))
 
-    venv = make_train_env(env_id, n_envs, obs_mode, action_mode, strata, env_kwargs, randomization=randomization,
-                          timing_clip_s=clip_s)
+    venv = make_train_env(env_id, n_envs, train_obs, action_mode, strata, env_kwargs, randomization=randomization,
+                          timing_clip_s=clip_s, overshoot_penalty=overshoot_penalty)
     eval_env = make_eval_env(env_id, eval_obs, action_mode, config=controller_config or None, timing_clip_s=clip_s)
     # PID-VA on the same eval track and obs: what "worst-ratio" ranks checkpoints against.
     reference = pid_va_reference(env_id, eval_obs, controller_config or None) if select == "worst-ratio" else None
@@ -474,7 +511,7 @@ def train(
             vecnorm = pickle.load(f)  # the statistics only (VecNormalize pickles without its venv)
         vecnorm.training = False
     model.save(str(out.with_suffix(".zip")))
-    sample = _sample_obs(model, vecnorm, env_id, obs_mode, action_mode, config=controller_config or None,
+    sample = _sample_obs(model, vecnorm, env_id, train_obs[0], action_mode, config=controller_config or None,
                          timing_clip_s=clip_s)
     cfg = default_config()
     probe = gym.make(env_id)
@@ -483,21 +520,22 @@ def train(
     probe.close()
     exported = export_actor(model, vecnorm, out.with_suffix(".onnx"), sample_obs=sample,
                             metadata={"tactile_gym.policy": name, "algo": algo, "action_mode": action_mode,
-                                      "obs_mode": obs_mode, "features": FEATURES})
+                                      "obs_mode": "+".join(train_obs), "features": FEATURES})
     criterion = ("fewest terminated eval episodes, then the lowest worst per-speed ratio of rmse_track_n to PID-VA's"
                  if select == "worst-ratio" else
                  "fewest terminated eval episodes, then the lowest mean rmse_track_n over the eval speeds")
-    evaluations: dict[str, Any] = {"criterion": criterion, "select": select, "eval_obs_mode": eval_obs,
+    evaluations: dict[str, Any] = {"criterion": criterion, "select": select, "eval_obs_mode": "+".join(eval_obs),
                                    "history": eval_cb.history}
     if reference is not None:
-        evaluations["pid_va_reference"] = [{k: r[k] for k in ("speed_mm_s", "rmse_track_n", "rmse_nut_n")} for r in reference]
+        evaluations["pid_va_reference"] = [{k: r[k] for k in ("obs_mode", "speed_mm_s", "rmse_track_n", "rmse_nut_n")}
+                                           for r in reference]
     best = [e for e in eval_cb.history if e.get("best")]
     if best:
         evaluations.update(best_mean_rmse_track_n=best[-1]["mean_rmse_track_n"], best_at_timesteps=best[-1]["timesteps"])
     record: dict[str, Any] = {
         "name": name,
         "policy": {
-            "algo": algo, "action_mode": action_mode, "obs_mode": obs_mode, "obs_dim": OBS_DIM, "act_dim": 1,
+            "algo": algo, "action_mode": action_mode, "obs_mode": "+".join(train_obs), "obs_dim": OBS_DIM, "act_dim": 1,
             "features": FEATURES, "speed_scale_mm_s": SPEED_SCALE_MM_S, "timing_clip_s": clip_s, "env_id": env_id,
             "track_length_m": track_length_m(probe.unwrapped.params.config),  # type: ignore[attr-defined]
             "nut_regions": nominal_regions,
@@ -510,7 +548,7 @@ def train(
         "train": {
             "timesteps": total, "n_envs": n_envs, "seed": seed, "wall_s": wall, "steps_per_s": total / wall,
             "speed_strata_mm_s": [list(s) for s in strata], "domain_randomization": True,
-            "env_kwargs": env_kwargs, "randomization": randomization, "normalize": norm, "eval_speeds_mm_s": list(EVAL_SPEEDS_MM_S),
+            "env_kwargs": env_kwargs, "randomization": randomization, "overshoot_penalty": overshoot_penalty, "normalize": norm, "eval_speeds_mm_s": list(EVAL_SPEEDS_MM_S),
             "eval_freq": eval_freq, "torch_threads": torch_threads,
             "init_from": None if init is None else str(init),
         },

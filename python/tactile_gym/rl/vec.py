@@ -15,7 +15,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices,
 
 from tactile_gym.rl.policies import OBS_DIM, SPEED_SCALE_MM_S, STATE_DIM, TIMING_CLIP_S, policy_features, track_length_m
 
-__all__ = ["ConcatVecEnv", "SpeedFeature"]
+__all__ = ["ConcatVecEnv", "OvershootPenalty", "PolicyFeatures"]
 
 
 class ConcatVecEnv(VecEnv):
@@ -150,3 +150,32 @@ class PolicyFeatures(VecEnvWrapper):
                 infos[k]["terminal_observation"] = self._features(np.asarray(term).reshape(1, -1), np.array([k]))[0]
         self._refresh(ended)
         return self._features(np.asarray(obs)), rewards, dones, infos
+
+
+class OvershootPenalty(VecEnvWrapper):
+    """Reward shaping for training: ``reward -= weight * (max(Fz - F_d, 0) / F_d) ** 2`` on the
+    true normal force of each step (``info["force_true"][2]``).
+
+    The env's tracking reward is linear in |Fz - F_d|, so a short force spike on a nut costs
+    little, while the benchmark's RMSE squares it; the squared term makes a spike cost what it
+    costs the RMSE (a 4 N overshoot: ``weight * 4``; a 20 N one: ``weight * 81`` per step).
+    """
+
+    def __init__(self, venv: VecEnv, weight: float, desired_force_n: float = 2.0) -> None:
+        if weight < 0 or desired_force_n <= 0:
+            raise ValueError("OvershootPenalty needs weight >= 0 and desired_force_n > 0")
+        super().__init__(venv)
+        self.weight = float(weight)
+        self.desired_force_n = float(desired_force_n)
+
+    def reset(self) -> VecEnvObs:
+        return self.venv.reset()
+
+    def step_wait(self) -> VecEnvStepReturn:
+        obs, rewards, dones, infos = self.venv.step_wait()
+        fz = np.array([float(info["force_true"][2]) for info in infos])
+        over = np.maximum(fz - self.desired_force_n, 0.0) / self.desired_force_n
+        penalty = self.weight * over**2
+        for info, p in zip(infos, penalty):
+            info["reward_overshoot"] = -float(p)
+        return obs, np.asarray(rewards, dtype=np.float64) - penalty, dones, infos

@@ -94,6 +94,8 @@ pub struct Tactip {
     /// power, when the point is next touched or the pins are read (`catch_up`).
     ticks: u64,
     stamp: Vec<u64>,
+    /// Scratch for `pin_positions`: each point's visible depth brought up to date.
+    visible_now: Vec<f64>,
     /// Per point law coefficients with the stiffness folded in (see `shape_law`), struct of
     /// arrays so the per-tick law runs as one branch-free, vectorisable loop.
     law_lin: Vec<f64>,
@@ -139,6 +141,7 @@ impl Tactip {
             live_rings: 0,
             ticks: 0,
             stamp: vec![0; points.len()],
+            visible_now: vec![0.0; points.len()],
             law_lin: vec![0.0; points.len()],
             law_cubic: vec![0.0; points.len()],
             band: points.iter().map(|p| p.band_m).collect(),
@@ -485,14 +488,17 @@ impl Tactip {
     /// pushed inward where the skin is indented, spread away from deep indentation, drifted by
     /// shear. `out.len()` must equal `num_pins()`.
     pub fn pin_positions(&mut self, out: &mut [[f64; 3]]) {
-        let now = self.ticks;
+        // The lazily decayed visible depths as of now, in a scratch copy: rendering must not
+        // touch the contact state (or its rounding), so it never changes the physics.
+        let keep = 1.0 - self.skin_blend;
         for i in 0..self.points.len() {
-            self.catch_up(i, now);
+            let (v, skipped) = (self.visible_depth[i], self.ticks - self.stamp[i]);
+            self.visible_now[i] = if v != 0.0 && skipped > 0 { v * keep.powi(skipped.min(i32::MAX as u64) as i32) } else { v };
         }
         for (pin, o) in self.pins.iter().zip(out.iter_mut()) {
             let (mut depth, mut grad) = (0.0, [0.0f64; 3]);
             for &(i, w, d) in &pin.taps {
-                let v = self.visible_depth[i as usize];
+                let v = self.visible_now[i as usize];
                 if v > 0.0 {
                     depth += w * v;
                     grad = [grad[0] + w * v * d[0], grad[1] + w * v * d[1], grad[2] + w * v * d[2]];

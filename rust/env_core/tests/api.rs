@@ -41,11 +41,20 @@ fn same_seed_gives_bit_identical_trajectories_and_images() {
 
 #[test]
 fn rendering_never_changes_the_physics() {
+    // Sliding fast with the force varying, so skin points leave contact and relax (their decay
+    // is applied lazily, and a rendered frame must not change that state or its rounding).
     let run = |render: bool| {
-        let mut s = Scene::new(SceneConfig::default()).expect("scene");
+        let mut cfg = SceneConfig::default();
+        cfg.trajectory.speed_mm_s = 100.0;
+        let mut s = Scene::new(cfg).expect("scene");
         s.set_render_camera(render);
         s.reset(1, 2.0).expect("reset");
-        (0..100).flat_map(|_| bits(&s.step(0.001).expect("step").wrench_measured)).collect::<Vec<_>>()
+        (0..600)
+            .flat_map(|k| {
+                let v = 0.004 * (k as f64 * 0.05).sin();
+                bits(&s.step(v).expect("step").wrench_true)
+            })
+            .collect::<Vec<_>>()
     };
     assert_eq!(run(true), run(false));
 }
