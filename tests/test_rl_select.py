@@ -45,3 +45,48 @@ def test_pid_va_reference_matches_compare() -> None:
     assert ref["speed_mm_s"] == 150.0 and not ref["terminated"]
     # Same law, track and obs; the eval env and compare differ only in the episode seed.
     assert ref["rmse_track_n"] == pytest.approx(row["rmse_track_n_mean"], rel=0.02)
+
+
+def test_worst_ratio_over_chosen_obs_modes() -> None:
+    """``select_obs``: the ratio ignores the other obs modes' rows; their early ends still count."""
+    ref = [dict(r, obs_mode=m) for m in ("oracle", "ft") for r in _rows(0.5, 1.0, 2.0, 4.0)]
+    rows = [dict(r, obs_mode="oracle") for r in _rows(0.25, 0.5, 1.0, 2.0)]
+    rows += [dict(r, obs_mode="ft") for r in _rows(1.5, 1.0, 2.0, 4.0)]
+    assert selection_key(rows, "worst-ratio", ref)[1] == pytest.approx(3.0)
+    assert selection_key(rows, "worst-ratio", ref, ("oracle",))[1] == pytest.approx(0.5)
+    rows[-1]["terminated"] = True
+    assert selection_key(rows, "worst-ratio", ref, ("oracle",))[0] == 1
+
+
+def test_overshoot_penalty_is_the_squared_relative_overshoot() -> None:
+    import gymnasium as gym
+    import numpy as np
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from tactile_gym.rl.vec import OvershootPenalty
+
+    forces = [1.0, 2.0, 3.0, 6.0]
+
+    class Forces(gym.Env):
+        observation_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+        action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+        def reset(self, *, seed=None, options=None):
+            self.t = 0
+            return np.zeros(1, np.float32), {}
+
+        def step(self, action):
+            fz = forces[self.t]
+            self.t += 1
+            return np.zeros(1, np.float32), -1.0, False, False, {"force_true": np.array([0.0, 0.0, fz])}
+
+    got = {}
+    for w in (0.0, 0.5):
+        venv = OvershootPenalty(DummyVecEnv([Forces]), w)
+        venv.reset()
+        got[w] = [float(venv.step(np.zeros((1, 1), np.float32))[1][0]) for _ in forces]
+    assert got[0.0] == [-1.0] * 4
+    # below and at 2 N: no penalty; 3 N: 0.5 * (1/2)^2; 6 N: 0.5 * 2^2.
+    assert got[0.5] == pytest.approx([-1.0, -1.0, -1.125, -3.0])
+    with pytest.raises(ValueError):
+        OvershootPenalty(DummyVecEnv([Forces]), -1.0)

@@ -52,6 +52,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--select", choices=("mean", "worst-ratio"), default="mean",
                    help="best checkpoint: lowest mean RMSE track over the eval speeds, or lowest worst per-speed "
                         "ratio to PID-VA's RMSE track (default mean); fewest early-ended episodes first either way")
+    p.add_argument("--select-obs", default=None,
+                   help="worst-ratio: the eval obs modes the ratio is taken over, a comma list (default all of "
+                        "--eval-obs; early-ended episodes count on all)")
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
@@ -71,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
                     hyperparams=args.hyperparams, n_envs=args.n_envs, eval_freq=args.eval_freq,
                     tensorboard_log=args.tensorboard_log, ship=args.ship,
                     residual_velocity_m_s=args.residual_velocity_m_s, init_from=args.init_from, timing_clip_s=args.timing_clip_s,
-                    eval_obs_mode=args.eval_obs, select=args.select, progress=not args.no_progress,
+                    eval_obs_mode=args.eval_obs, select=args.select, select_obs=args.select_obs, progress=not args.no_progress,
                     torch_threads=args.threads, args=record_args)
     except (ValueError, KeyError, FileNotFoundError) as exc:
         print(f"tactile-gym train-policy: error: {exc}", file=sys.stderr)

@@ -167,16 +167,21 @@ def make_train_env(env_id: str, n_envs: int, obs_mode: str | Sequence[str], acti
 
 def make_eval_env(env_id: str, obs_mode: str | Sequence[str], action_mode: str,
                   speeds_mm_s: tuple[float, ...] = EVAL_SPEEDS_MM_S, threads: int = 1,
-                  config: Mapping[str, Any] | None = None, timing_clip_s: float = 1.0) -> Any:
+                  config: Mapping[str, Any] | None = None, timing_clip_s: float = 1.0,
+                  like_shaped: bool = False) -> Any:
     """The benchmark track at each speed (one env each, no randomisation, the default reward),
-    for each observation mode in turn."""
+    for each observation mode in turn. ``like_shaped``: wrapped like a training env with an
+    ``overshoot_penalty`` (at weight 0: the reward unchanged), as SB3's normalisation sync needs."""
     from stable_baselines3.common.vec_env import VecMonitor
 
-    from tactile_gym.rl.vec import ConcatVecEnv, PolicyFeatures
+    from tactile_gym.rl.vec import ConcatVecEnv, OvershootPenalty, PolicyFeatures
 
     parts = [_sb3_env(env_id, 1, threads, obs_mode=mode, action_mode=action_mode, speed_mm_s=s, config=config)
              for mode in obs_modes_of(obs_mode) for s in speeds_mm_s]
-    return PolicyFeatures(VecMonitor(ConcatVecEnv(parts)), timing_clip_s=timing_clip_s)
+    venv: Any = ConcatVecEnv(parts)
+    if like_shaped:
+        venv = OvershootPenalty(venv, 0.0)
+    return PolicyFeatures(VecMonitor(venv), timing_clip_s=timing_clip_s)
 
 
 def _callbacks(total: int, progress: bool) -> list[Any]:
@@ -258,12 +263,14 @@ def pid_va_reference(env_id: str, obs_mode: str | Sequence[str], config: Mapping
 
 
 def selection_key(rows: list[dict[str, Any]], select: str = "mean",
-                  reference: list[dict[str, Any]] | None = None) -> tuple[int, float, float]:
+                  reference: list[dict[str, Any]] | None = None,
+                  select_obs: Sequence[str] | None = None) -> tuple[int, float, float]:
     """How an evaluation ranks (lower is better): (early-ended episodes, primary, mean RMSE).
 
     ``select="mean"``: primary = the mean ``rmse_track_n`` over the eval speeds;
     ``"worst-ratio"``: primary = the largest ``rmse_track_n`` / the reference's (PID-VA's) at the
-    same speed, so that no speed is traded for the others (the slowest included)."""
+    same speed, so that no speed is traded for the others (the slowest included). ``select_obs``:
+    the obs modes the ratio is taken over (default all rows'); early-ended episodes count on all."""
     mean_rmse = float(np.mean([r["rmse_track_n"] for r in rows]))
     terminated = int(sum(bool(r["terminated"]) for r in rows))
     if select == "mean":
@@ -272,12 +279,14 @@ def selection_key(rows: list[dict[str, Any]], select: str = "mean",
         raise ValueError(f"select must be 'mean' or 'worst-ratio', not {select!r}")
     if reference is None or len(reference) != len(rows):
         raise ValueError("select='worst-ratio' needs a reference row per eval speed")
-    ratio = max(r["rmse_track_n"] / max(ref["rmse_track_n"], 1e-9) for r, ref in zip(rows, reference))
+    ratio = max(r["rmse_track_n"] / max(ref["rmse_track_n"], 1e-9) for r, ref in zip(rows, reference)
+                if select_obs is None or r.get("obs_mode") in select_obs)
     return terminated, float(ratio), mean_rmse
 
 
 def _tracking_eval_callback(eval_env: Any, eval_freq: int, run_dir: Path, select: str = "mean",
-                            reference: list[dict[str, Any]] | None = None) -> Any:
+                            reference: list[dict[str, Any]] | None = None,
+                            select_obs: Sequence[str] | None = None) -> Any:
     """An ``EvalCallback`` that ranks checkpoints by force tracking, not by the summed reward.
 
     The env's reward is a sum of per-step costs, so an episode that ends early at a nut (a
@@ -313,7 +322,7 @@ def _tracking_eval_callback(eval_env: Any, eval_freq: int, run_dir: Path, select
             for r in rows:
                 self.logger.record(f"eval/rmse_track_n_{r['obs_mode']}_{r['speed_mm_s']:g}mm_s", r["rmse_track_n"])
             self.last_mean_reward = -mean_rmse
-            key = selection_key(rows, select, reference)
+            key = selection_key(rows, select, reference, select_obs)
             entry["terminated"] = key[0]
             if select == "worst-ratio":
                 entry["worst_ratio_to_pid_va"] = key[1]
@@ -401,6 +410,7 @@ def train(
     timing_clip_s: float | None = None,
     eval_obs_mode: str | None = None,
     select: str = "mean",
+    select_obs: str | None = None,
     progress: bool = True,
     torch_threads: int = 1,
     args: Mapping[str, Any] | None = None,
@@ -425,6 +435,9 @@ def train(
     if ship not in ("best", "last"):
         raise ValueError("ship must be 'best' or 'last'")
     eval_obs = obs_modes_of(eval_obs_mode or obs_mode)
+    sel_obs = obs_modes_of(select_obs) if select_obs else None
+    if sel_obs is not None and not set(sel_obs) <= set(eval_obs):
+        raise ValueError(f"select obs {sel_obs} are not all among the eval obs {eval_obs}")
     if select not in ("mean", "worst-ratio"):
         raise ValueError(f"select must be 'mean' or 'worst-ratio', not {select!r}")
     env_id = env_id if "/" in env_id else f"tactile_gym/{env_id}"
@@ -466,7 +479,8 @@ def train(
 
     venv = make_train_env(env_id, n_envs, train_obs, action_mode, strata, env_kwargs, randomization=randomization,
                           timing_clip_s=clip_s, overshoot_penalty=overshoot_penalty)
-    eval_env = make_eval_env(env_id, eval_obs, action_mode, config=controller_config or None, timing_clip_s=clip_s)
+    eval_env = make_eval_env(env_id, eval_obs, action_mode, config=controller_config or None, timing_clip_s=clip_s,
+                             like_shaped=overshoot_penalty > 0)
     # PID-VA on the same eval track and obs: what "worst-ratio" ranks checkpoints against.
     reference = pid_va_reference(env_id, eval_obs, controller_config or None) if select == "worst-ratio" else None
     init = Path(init_from) if init_from is not None else None
@@ -480,7 +494,7 @@ def train(
         eval_env = VecNormalize(eval_env, training=False, norm_obs=norm.get("norm_obs", True), norm_reward=False,
                                 clip_obs=norm.get("clip_obs", 10.0), gamma=gamma)
 
-    eval_cb = _tracking_eval_callback(eval_env, max(eval_freq // n_envs, 1), run_dir, select, reference)
+    eval_cb = _tracking_eval_callback(eval_env, max(eval_freq // n_envs, 1), run_dir, select, reference, sel_obs)
     cls: Any = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
     tb = str(tensorboard_log) if tensorboard_log is not None else None
     if init is not None:
@@ -524,6 +538,8 @@ def train(
     criterion = ("fewest terminated eval episodes, then the lowest worst per-speed ratio of rmse_track_n to PID-VA's"
                  if select == "worst-ratio" else
                  "fewest terminated eval episodes, then the lowest mean rmse_track_n over the eval speeds")
+    if sel_obs is not None and select == "worst-ratio":
+        criterion += f" on obs {'+'.join(sel_obs)}"
     evaluations: dict[str, Any] = {"criterion": criterion, "select": select, "eval_obs_mode": "+".join(eval_obs),
                                    "history": eval_cb.history}
     if reference is not None:
