@@ -43,10 +43,16 @@ datasets() {
 }
 
 headline() {
-    # FFPM, T = 4, 64x64: 9 epochs (~196 s each on this machine) fit the 30 min cap, so the
-    # cosine schedule runs to its end.
-    step ffpm_t4 "$TG" train-ffpm --data data/ffpm_sim64 --out models/ffpm_t4.onnx --frames 4 --epochs 9 \
-        --seed 0 --threads 1 --max-minutes 30 --quiet
+    # The shipped FFPM, T = 4, 64x64, MobileNetV3-Small at width 0.5: 14 epochs (~124 s each,
+    # sharing the machine with a policy training) in the 32 min cap; the cosine schedule runs to
+    # its end. It was trained into runs/ffpm_w05/ (its JSON names those paths) and copied to
+    # models/ffpm_t4.*; this writes the same files in place.
+    step ffpm_t4 "$TG" train-ffpm --data data/ffpm_sim64 --out models/ffpm_t4.onnx --frames 4 --epochs 14 \
+        --seed 0 --threads 1 --max-minutes 32 --cnn-width 0.5 --quiet
+    # The first headline, at the paper's width 1.0 (8 of 9 epochs, ~196 s each, in the 30 min
+    # cap), kept as a Table I row: it was trained as models/ffpm_t4.onnx and moved here.
+    step ffpm_t4_w1 "$TG" train-ffpm --data data/ffpm_sim64 --out models/baselines/ffpm_t4_w1.onnx --frames 4 \
+        --epochs 9 --seed 0 --threads 1 --max-minutes 30 --quiet
 }
 
 baselines() {

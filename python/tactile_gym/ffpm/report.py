@@ -9,8 +9,8 @@ different dataset (by manifest sha256) than the one given is not scored.
 
 Expected files under ``--models`` (a missing one is listed as not run):
 
-- ``ffpm_t4.onnx``                         the headline FFPM (T = 4, ``--data``)
-- ``baselines/{cnn,cnn_gru,cnn_vit}.onnx``  Table I baselines (``--data``)
+- ``ffpm_t4.onnx``                         the headline FFPM (T = 4, MobileNetV3-Small width 0.5, ``--data``)
+- ``baselines/{ffpm_t4_w1,cnn,cnn_gru,cnn_vit}.onnx``  Table I: FFPM at the paper's width 1.0 and the baselines (``--data``)
 - ``table2/ffpm_t{1,2,4,8,16}.onnx``        Table II (``--table2-data``)
 - ``table3/ffpm_{no_extractor,no_attention,neither}.onnx``  Table III; "both" is table2's T = 4
 
@@ -65,8 +65,9 @@ PAPER_MAE_N = 0.08
 MAX_COMMITTED_MB = 20.0
 SSIM_WINDOW = 25
 
-HEADLINE = ("ffpm_t4", "FFPM (T=4)")
+HEADLINE = ("ffpm_t4", "FFPM (T=4, MobileNetV3-Small width 0.5)")
 BASELINES = (
+    ("baselines/ffpm_t4_w1", "FFPM (T=4, MobileNetV3-Small width 1.0, the paper's)"),
     ("baselines/cnn", "CNN, single frame (MobileNetV3-Small)"),
     ("baselines/cnn_gru", "CNN-GRU"),
     ("baselines/cnn_vit", "CNN-ViT"),
