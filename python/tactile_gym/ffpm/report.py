@@ -443,7 +443,7 @@ def build_report(
         table2 = [score(f"table2/ffpm_t{t}", f"FFPM T={t}", small) for t in TABLE2_FRAMES]
         by_key = {s.key: s for s in table2}
         table3 = [(by_key.get(k) or score(k, k, small), e, a) for k, e, a in TABLE3]
-    cnn = table1[1]
+    cnn = next(s for s in table1 if s.key == "baselines/cnn")  # the Fig. 1c baseline
     small_res = f"{small.ds.resolution[0]}×{small.ds.resolution[1]}" if small is not None else ""
 
     L: list[str] = []
