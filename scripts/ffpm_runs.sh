@@ -6,8 +6,8 @@
 #                                       after baselines; not a default step)
 #
 # Sized for a shared 2-core CPU machine with no GPU (one training at a time, torch on 1 thread).
-# Wall times as run (data/logs/walltimes.tsv): datasets 38 s; headline 31 min; baselines 22 min;
-# table2_1epoch 10.5 min (superseded); table2 20 min; table3 11 min; report 1 min: 94 min of
+# Wall times as run (data/logs/walltimes.tsv): datasets 38 s; headline 46 min; baselines 22 min;
+# table2_1epoch 10.5 min (superseded); table2 20 min; table3 11 min; report 1 min: 109 min of
 # training. Each command's output goes to data/logs/NAME.log and its wall time to
 # data/logs/walltimes.tsv. `python -m tactile_gym.ffpm.record ...` is the same command as
 # `tactile-gym dataset ...`, and `python -m tactile_gym.ffpm.report ffpm ...` as `tactile-gym
@@ -43,12 +43,14 @@ datasets() {
 }
 
 headline() {
-    # The shipped FFPM, T = 4, 64x64, MobileNetV3-Small at width 0.5: 14 epochs (~124 s each,
-    # sharing the machine with a policy training) in the 32 min cap; the cosine schedule runs to
-    # its end. It was trained into runs/ffpm_w05/ (its JSON names those paths) and copied to
-    # models/ffpm_t4.*; this writes the same files in place.
-    step ffpm_t4 "$TG" train-ffpm --data data/ffpm_sim64 --out models/ffpm_t4.onnx --frames 4 --epochs 14 \
-        --seed 0 --threads 1 --max-minutes 32 --cnn-width 0.5 --quiet
+    # The shipped FFPM, T = 4, 64x64, MobileNetV3-Small at width 0.5: 20 of 24 epochs (~100 s each
+    # plus validation; the first ~12 shared the machine with the Table II/III runs) in the 44 min
+    # cap; the cosine schedule follows the wall-clock cap and still ends at the low rate. It was
+    # trained into runs/ffpm_long/ (its JSON names those paths) and copied to models/ffpm_t4.*
+    # (the .pt checkpoint too, for scripts/ffpm_bench.py's PyTorch row); this writes the same
+    # files in place. An earlier 14-epoch width-0.5 run (29 min; test MAE 0.166 N) was replaced.
+    step ffpm_t4 "$TG" train-ffpm --data data/ffpm_sim64 --out models/ffpm_t4.onnx --frames 4 --epochs 24 \
+        --seed 0 --threads 1 --max-minutes 44 --cnn-width 0.5 --quiet
     # The first headline, at the paper's width 1.0 (8 of 9 epochs, ~196 s each, in the 30 min
     # cap), kept as a Table I row: it was trained as models/ffpm_t4.onnx and moved here.
     step ffpm_t4_w1 "$TG" train-ffpm --data data/ffpm_sim64 --out models/baselines/ffpm_t4_w1.onnx --frames 4 \
