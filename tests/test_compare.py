@@ -150,3 +150,30 @@ def test_batched_policy_episodes_equal_single_ones(tmp_path: Path) -> None:
         assert tr["steps"] == single["steps"] and tr["terminated"] == single["terminated"]
         for key in ("time_s", "force_true", "force_estimate", "in_nut_region", "progress", "reward"):
             np.testing.assert_array_equal(tr[key], single[key], err_msg=key)
+
+
+def test_cli_env_kwargs_move_the_nuts(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``--env-kwargs``: a track no policy was selected on; bad JSON or keys fail with a message."""
+    from tactile_gym.commands.compare import main
+
+    base = ["--controllers", "pid-va", "--speeds", "15", "--obs", "oracle", "--episodes", "1", "--no-progress"]
+    moved = '{"nut_positions_m": [[-0.09, 0.0], [0.08, 0.0]]}'
+    assert main([*base, "--env-kwargs", moved, "--out", str(tmp_path / "moved")]) == 0
+    assert main([*base, "--out", str(tmp_path / "default")]) == 0
+    md = (tmp_path / "moved" / "compare.md").read_text()
+    assert 'env kwargs `{"nut_positions_m": [[-0.09, 0.0], [0.08, 0.0]]}`' in md
+    # The nuts moved, so the scores differ from the registered track's.
+    rows = {}
+    for name in ("moved", "default"):
+        with (tmp_path / name / "compare.csv").open() as f:
+            rows[name] = next(csv.DictReader(f))
+    assert rows["moved"]["rmse_nut_n_mean"] != rows["default"]["rmse_nut_n_mean"]
+    capsys.readouterr()
+    with pytest.raises(SystemExit):
+        main([*base, "--env-kwargs", "{nut", "--out", str(tmp_path / "bad")])
+    assert "--env-kwargs is not valid JSON" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main([*base, "--env-kwargs", "[1, 2]", "--out", str(tmp_path / "bad")])
+    assert "must be a JSON object" in capsys.readouterr().err
+    assert main([*base, "--env-kwargs", '{"no_such_option": 1}', "--out", str(tmp_path / "bad")]) == 2
+    assert "no_such_option" in capsys.readouterr().err

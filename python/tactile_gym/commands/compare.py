@@ -12,9 +12,11 @@ with a note in ``compare.md``.
 from __future__ import annotations
 
 import argparse
+import json
 import shlex
 import sys
 from pathlib import Path
+from typing import Any
 
 __all__ = ["add_parser", "main", "run"]
 
@@ -47,11 +49,26 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--episodes", type=int, default=3, help="episodes (seeds) per row (default 3)")
     p.add_argument("--seed", type=int, default=0, help="env seed of the first episode (default 0)")
     p.add_argument("--env", default="NutTrack-v0", help="env id, with or without 'tactile_gym/' (default NutTrack-v0)")
+    p.add_argument("--env-kwargs", type=_json_object, default=None, metavar="JSON",
+                   help="extra gymnasium.make keyword arguments as a JSON object, the same for every row, e.g. "
+                        "'{\"nut_positions_m\": [[0.5, 0.0], [0.62, 0.0]], \"roughness_rms_m\": 2e-4}' for a track "
+                        "no policy was selected on")
     p.add_argument("--out", type=Path, default=Path("results"), help="output folder (default results/)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the aggregate rows as one JSON object on the last line")
     p.set_defaults(func=run)
     return p
+
+
+def _json_object(text: str) -> dict[str, Any]:
+    """``--env-kwargs``: a JSON object, or an argparse error that says what is wrong."""
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise argparse.ArgumentTypeError(f"--env-kwargs is not valid JSON ({exc})") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"--env-kwargs must be a JSON object, not {type(value).__name__}")
+    return value
 
 
 def run(args: argparse.Namespace) -> int:
@@ -62,11 +79,11 @@ def run(args: argparse.Namespace) -> int:
                                                 if a != "compare")
     try:
         res = run_compare(args.controllers, args.speeds, args.obs, episodes=args.episodes, seed=args.seed,
-                          env_id=args.env, progress=not args.no_progress,
+                          env_id=args.env, progress=not args.no_progress, env_kwargs=args.env_kwargs,
                           log=lambda m: print(m, file=sys.stderr))
         res.command = command.strip()
         paths = write_outputs(res, args.out)
-    except (TactileGymError, ValueError, OSError) as exc:
+    except (TactileGymError, ValueError, TypeError, OSError) as exc:  # TypeError: an unknown --env-kwargs key
         print(f"tactile-gym compare: error: {exc}", file=sys.stderr)
         return 2
     print(f"compare: {len(res.rows)} rows ({len(res.controllers)} controllers x {len(res.speeds)} speeds x "

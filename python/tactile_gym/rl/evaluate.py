@@ -293,6 +293,8 @@ class CompareResult:
     described: dict[str, str] = field(default_factory=dict)
     wall_s: float = 0.0
     command: str = ""
+    #: extra ``gymnasium.make`` kwargs of every row (``None``: the benchmark track as registered)
+    env_kwargs: dict[str, Any] | None = None
 
 
 def resolve_controllers(spec: str | Sequence[str]) -> list[str]:
@@ -371,7 +373,8 @@ def run_compare(
         labels[n] = label if label not in labels.values() else n
     policies = {labels[n]: (None if n in CONTROLLER_NAMES else load_controller(n)) for n in names}
     names = [labels[n] for n in names]
-    res = CompareResult(env_id, names, [float(s) for s in speeds], [], episodes, seed)
+    res = CompareResult(env_id, names, [float(s) for s in speeds], [], episodes, seed,
+                        env_kwargs=dict(env_kwargs) if env_kwargs else None)
     for mode in obs_modes:
         why = obs_mode_available(env_id, mode)
         if why is None:
@@ -523,7 +526,8 @@ def markdown(res: CompareResult, figures: Mapping[str, Path]) -> str:
         "",
         f"- Command: `{res.command or 'tactile-gym compare'}`",
         f"- Env: `{res.env_id}` (300 mm straight track over two M8 nuts, desired force 2 N), "
-        f"{res.episodes} episode(s) per row, env seeds {seeds} (the same for every controller)",
+        f"{res.episodes} episode(s) per row, env seeds {seeds} (the same for every controller)"
+        + (f"; env kwargs `{json.dumps(res.env_kwargs)}`" if res.env_kwargs else ""),
         f"- Machine: {machine_description()}",
         f"- Software: {_versions()}; git {_git_commit()}",
         f"- Date: {now}; wall time {res.wall_s:.1f} s",
