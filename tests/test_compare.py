@@ -176,4 +176,5 @@ def test_cli_env_kwargs_move_the_nuts(tmp_path: Path, capsys: pytest.CaptureFixt
         main([*base, "--env-kwargs", "[1, 2]", "--out", str(tmp_path / "bad")])
     assert "must be a JSON object" in capsys.readouterr().err
     assert main([*base, "--env-kwargs", '{"no_such_option": 1}', "--out", str(tmp_path / "bad")]) == 2
-    assert "no_such_option" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "env_kwargs" in err and "no_such_option" in err

@@ -51,7 +51,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--env", default="NutTrack-v0", help="env id, with or without 'tactile_gym/' (default NutTrack-v0)")
     p.add_argument("--env-kwargs", type=_json_object, default=None, metavar="JSON",
                    help="extra gymnasium.make keyword arguments as a JSON object, the same for every row, e.g. "
-                        "'{\"nut_positions_m\": [[0.5, 0.0], [0.62, 0.0]], \"roughness_rms_m\": 2e-4}' for a track "
+                        "'{\"nut_positions_m\": [[-0.09, 0.0], [0.08, 0.0]], \"roughness_rms_m\": 1.5e-4}' for a track "
                         "no policy was selected on")
     p.add_argument("--out", type=Path, default=Path("results"), help="output folder (default results/)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -83,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
                           log=lambda m: print(m, file=sys.stderr))
         res.command = command.strip()
         paths = write_outputs(res, args.out)
-    except (TactileGymError, ValueError, TypeError, OSError) as exc:  # TypeError: an unknown --env-kwargs key
+    except (TactileGymError, ValueError, OSError) as exc:
         print(f"tactile-gym compare: error: {exc}", file=sys.stderr)
         return 2
     print(f"compare: {len(res.rows)} rows ({len(res.controllers)} controllers x {len(res.speeds)} speeds x "

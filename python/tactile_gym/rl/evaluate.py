@@ -343,6 +343,17 @@ def _describe(name: str, policy: Any | None) -> str:
     return ", ".join(parts)
 
 
+def _check_env_kwargs(env_id: str, env_kwargs: Mapping[str, Any]) -> None:
+    """Builds the env once with ``env_kwargs``, so that an unknown keyword (gymnasium's
+    ``TypeError``) is a ``ConfigError`` before any episode runs."""
+    import gymnasium as gym
+
+    try:
+        gym.make(env_id, **dict(env_kwargs)).close()
+    except TypeError as exc:
+        raise ConfigError(f"invalid config field `env_kwargs`: {exc}") from None
+
+
 def run_compare(
     controllers: str | Sequence[str] = DEFAULT_CONTROLLERS,
     speeds: Sequence[float] = DEFAULT_SPEEDS,
@@ -373,6 +384,8 @@ def run_compare(
         labels[n] = label if label not in labels.values() else n
     policies = {labels[n]: (None if n in CONTROLLER_NAMES else load_controller(n)) for n in names}
     names = [labels[n] for n in names]
+    if env_kwargs:
+        _check_env_kwargs(env_id, env_kwargs)
     res = CompareResult(env_id, names, [float(s) for s in speeds], [], episodes, seed,
                         env_kwargs=dict(env_kwargs) if env_kwargs else None)
     for mode in obs_modes:
