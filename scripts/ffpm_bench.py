@@ -31,6 +31,7 @@ import platform
 import shlex
 import statistics
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -64,17 +65,56 @@ CPU: dict[str, float] = {}
 MINS: dict[str, float] = {}
 
 
-def bench_rust(model: Path, frames: np.ndarray, ft: np.ndarray, repeats: int) -> dict[str, float]:
+def training_graph_head(model: Path, tmp: Path) -> Path:
+    """A copy of ``model`` whose head file is ``model.head`` exported as trained (the graph the
+    shipped ``StreamingHead`` re-parameterises): the before/after of the head's export form."""
+    import shutil
+
+    import torch
+
+    from tactile_gym.ffpm.export import _export
+    from tactile_gym.ffpm.model import ModelConfig, build_from_config
+
+    ckpt = torch.load(model.with_suffix(".pt"), map_location="cpu", weights_only=True)
+    net = build_from_config(ModelConfig.from_dict(ckpt["model_config"]))
+    net.load_state_dict(ckpt["state_dict"])
+    net.eval()
+    copy = tmp / model.name
+    shutil.copyfile(model, copy)
+    shutil.copyfile(model.with_name(model.stem + ".encoder.onnx"), tmp / (model.stem + ".encoder.onnx"))
+    feats = torch.zeros(1, net.config.frames, net.feature_dim)
+    _export(net.head, (feats,), tmp / (model.stem + ".head.onnx"), "features", "force_n")
+    return copy
+
+
+def bench_rust(model: Path, frames: np.ndarray, ft: np.ndarray, repeats: int, tmp: Path) -> dict[str, float]:
+    """The Rust estimators, their runs interleaved (A, B, C, A, B, C, ...) so that a load change
+    on the shared machine hits every row alike."""
     from tactile_gym import _core
     from tactile_gym.ffpm_runtime import onnxruntime_library
 
     lib = onnxruntime_library()
+    variants = {
+        "rust_full": (model, False),
+        "rust_streaming": (model, True),
+        "rust_streaming_training_head": (training_graph_head(model, tmp), True),
+    }
+    ests = {k: _core.FfpmEstimator(str(p), 1, lib, correction="ewrc", streaming=s, threads=1) for k, (p, s) in variants.items()}
+    wall: dict[str, list[float]] = {k: [] for k in ests}
+    cpu: dict[str, list[float]] = {k: [] for k in ests}
+    for est in ests.values():
+        est.run_sequence(frames, ft)  # warm-up
+    for _ in range(repeats):
+        for k, est in ests.items():
+            c0, t0 = time.process_time(), time.perf_counter()
+            est.run_sequence(frames, ft)
+            wall[k].append((time.perf_counter() - t0) * 1e3 / len(frames))
+            cpu[k].append((time.process_time() - c0) * 1e3 / len(frames))
     out = {}
-    for name, streaming in (("rust_full", False), ("rust_streaming", True)):
-        est = _core.FfpmEstimator(str(model), 1, lib, correction="ewrc", streaming=streaming, threads=1)
-        out[name], runs = median_ms_per_frame(lambda: est.run_sequence(frames, ft), len(frames), repeats)
-        MINS[name] = min(runs)
-        CPU[name] = statistics.median(CPU_RUNS)
+    for k in ests:
+        out[k] = statistics.median(wall[k])
+        MINS[k] = min(wall[k])
+        CPU[k] = statistics.median(cpu[k])
     return out
 
 
@@ -180,7 +220,7 @@ def main() -> int:
     p.add_argument("--out", type=Path, default=ROOT / "docs" / "results" / "ffpm_bench.md")
     p.add_argument("--frames", type=int, default=400, help="frames per timed run (Rust, onnxruntime)")
     p.add_argument("--torch-frames", type=int, default=100, help="frames per timed PyTorch run")
-    p.add_argument("--repeats", type=int, default=7)
+    p.add_argument("--repeats", type=int, default=15)
     p.add_argument("--vec-steps", type=int, default=200, help="vector steps per timed run")
     args = p.parse_args()
     os.chdir(ROOT)  # the vector env finds models/ffpm_t4.onnx from here
@@ -198,7 +238,8 @@ def main() -> int:
     print(f"{len(frames)} frames of test episode {test_id}", file=sys.stderr)
 
     per_frame = {}
-    per_frame.update(bench_rust(args.model, frames, ft, args.repeats))
+    with tempfile.TemporaryDirectory() as tmp:
+        per_frame.update(bench_rust(args.model, frames, ft, args.repeats, Path(tmp)))
     print("rust", per_frame, file=sys.stderr)
     per_frame.update(bench_ort(args.model, frames, args.repeats))
     print("ort", per_frame, file=sys.stderr)
@@ -217,6 +258,7 @@ def main() -> int:
     names = {
         "rust_full": "Rust `FfpmEstimator(streaming=False)`: full model on the T = 4 window",
         "rust_streaming": "Rust `FfpmEstimator(streaming=True)`: encoder on the new pair + head",
+        "rust_streaming_training_head": "Rust streaming, the head exported as trained (before `StreamingHead`)",
         "ort_full": "Python onnxruntime, full model, batch 1",
         "ort_streaming": "Python onnxruntime, encoder + head (streaming), batch 1",
         "torch_eager": "PyTorch eager (`.pt` checkpoint), batch 1",
@@ -239,7 +281,7 @@ def main() -> int:
         "| path | median ms / frame (wall) | frames / s | × Rust streaming | fastest run, ms / frame | median CPU ms / frame |",
         "|---|---:|---:|---:|---:|---:|",
     ]
-    for k in ("rust_streaming", "rust_full", "ort_streaming", "ort_full", "torch_eager"):
+    for k in ("rust_streaming", "rust_streaming_training_head", "rust_full", "ort_streaming", "ort_full", "torch_eager"):
         if k in per_frame:
             v = per_frame[k]
             L.append(f"| {names[k]} | {v:.3f} | {1000 / v:,.0f} | {v / ref:.2f} | {MINS.get(k, float('nan')):.3f} | {CPU.get(k, float('nan')):.3f} |")
@@ -259,6 +301,10 @@ def main() -> int:
         + f"; fastest run {MINS['rust_streaming']:.3f} ms; CPU time {CPU['rust_streaming']:.3f} ms per frame, "
         + ("within" if CPU["rust_streaming"] <= TARGET_STREAM_MS else "also above") + " the target).",
         f"- Streaming vs full stack (Rust): {per_frame['rust_full'] / ref:.2f}× faster.",
+        f"- The shipped head file (`streaming_export.StreamingHead`: composed weights, fused Gemm kernels, implicit LSTM "
+        f"state) against the same head exported as trained: {per_frame['rust_streaming_training_head'] - ref:+.3f} ms "
+        f"per frame saved ({per_frame['rust_streaming_training_head'] / ref:.2f}×). The three Rust rows were measured "
+        "interleaved, run by run.",
         "",
         "## Vector env steps / s (PID-VA on the estimate: residual mode, zero residual; default threads, autoreset)",
         "",

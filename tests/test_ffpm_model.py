@@ -13,6 +13,7 @@ from tactile_gym.ffpm.model import (
     causal_mean_matrix,
     frame_differences,
 )
+from tactile_gym.ffpm.streaming_export import StreamingHead
 
 H = W = 32
 # One thread: on a shared 2-core machine torch's spinning worker threads stall badly.
@@ -149,6 +150,25 @@ def test_streaming_encoder_head_equals_full_model(frames, flags):
             full = m(stream[:, start : start + frames])
             head = m.head(feats[:, start - 1 : start - 1 + frames])
             assert torch.allclose(head, full, atol=1e-5), (start, (head - full).abs().max())
+
+
+@pytest.mark.parametrize(
+    "frames, flags",
+    [(4, {}), (3, {"use_extractor": False}), (4, {"use_attention": False}), (1, {}), (2, {"cnn_width": 0.5})],
+)
+def test_exported_streaming_head_equals_training_head(frames, flags):
+    """The head file's re-parameterisation (weights composed, force scale folded) is the same function."""
+    torch.manual_seed(7)
+    m = build_model("ffpm", frames, H, W, **flags)
+    m.set_normalisation([0.2, 0.2, 0.2], [0.25, 0.26, 0.27], [-0.9, -0.1, 3.2], [1.7, 1.5, 2.8])
+    m.eval()
+    lean = StreamingHead(m)
+    feats = torch.randn(3, frames, m.feature_dim)
+    with torch.no_grad():
+        want, got = m.head(feats), lean(feats)
+    assert got.shape == want.shape == (3, frames, 3)
+    assert want.abs().max() > 1.0  # the force scaling is exercised
+    assert torch.allclose(got, want, atol=1e-5), (got - want).abs().max()
 
 
 def test_cnn_width_scales_the_cnn_branch():

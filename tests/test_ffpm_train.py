@@ -14,6 +14,7 @@ import pytest
 import torch
 
 import tactile_gym.ffpm
+from tactile_gym.cli import main as cli_main
 from tactile_gym.ffpm import evaluate, train
 from tactile_gym.ffpm.dataset import load_dataset, manifest_sha256
 from tactile_gym.ffpm.export import onnx_io, streaming_paths
@@ -124,6 +125,35 @@ def test_train_cli_baseline_with_time_limit(run):
     assert j["args"]["arch"] == "cnn-gru" and j["stopped_by_time_limit"] and j["epochs_run"] == 1 and j["steps"] == 1
     assert "encoder" not in j["files"] and not streaming_paths(out)[0].exists()
     assert onnx_io(out)["inputs"][0]["name"] == "frames" and j["test_metrics"]["n_samples"] > 0
+
+
+def test_exported_head_has_no_run_time_shape_arithmetic(run):
+    """The head file is the lean StreamingHead: the LSTM's zero state is implicit, no Shape ops."""
+    import onnx
+
+    _, out, _ = run
+    g = onnx.load(str(streaming_paths(out)[1])).graph
+    ops = [n.op_type for n in g.node]
+    assert "Shape" not in ops and "ConstantOfShape" not in ops
+    (lstm,) = [n for n in g.node if n.op_type == "LSTM"]
+    assert len(lstm.input) == 4
+    assert onnx_io(streaming_paths(out)[1])["metadata"]["tactile_gym.head_form"] == "streaming_export.StreamingHead"
+
+
+def test_export_ffpm_reexports_a_checkpoint(run, tmp_path, capsys):
+    root, out, _ = run
+    for suffix in (".onnx", ".encoder.onnx", ".head.onnx", ".json", ".pt"):
+        (tmp_path / ("tiny" + suffix)).write_bytes(out.with_name("tiny" + suffix).read_bytes())
+    new = tmp_path / "tiny.onnx"
+    assert cli_main(["export-ffpm", "--checkpoint", str(tmp_path / "tiny.pt"), "--out", str(new), "--data", str(root / "data")]) == 0
+    assert "largest difference from PyTorch" in capsys.readouterr().out
+    j = json.loads(new.with_suffix(".json").read_text())
+    assert j["reexports"][-1]["checkpoint"] == str(tmp_path / "tiny.pt") and max(j["export"]["max_abs_diff"].values()) <= 1e-4
+    # Same weights, same exporter: the full model and the encoder come out byte for byte the same.
+    assert new.read_bytes() == out.read_bytes()
+    assert streaming_paths(new)[0].read_bytes() == streaming_paths(out)[0].read_bytes()
+    assert cli_main(["export-ffpm", "--checkpoint", str(tmp_path / "missing.pt"), "--out", str(new)]) == 2
+    assert "missing.pt does not exist" in capsys.readouterr().err
 
 
 def test_same_seed_same_run(run):

@@ -33,6 +33,7 @@ LAZY = (
     LazyCommand("compare", "tactile_gym.commands.compare", "compare controllers and learned policies across speeds"),
     LazyCommand("train-policy", "tactile_gym.commands.train_policy", "train an SB3 policy and export it to ONNX (needs [train])"),
     LazyCommand("train-ffpm", "tactile_gym.ffpm.train", "train FFPM (needs the [train] extra)"),
+    LazyCommand("export-ffpm", "tactile_gym.ffpm.reexport", "re-export a trained FFPM checkpoint to ONNX (needs [train])"),
     LazyCommand("eval-ffpm", "tactile_gym.ffpm.evaluate", "score an exported FFPM ONNX model on a dataset"),
     LazyCommand("dataset", "tactile_gym.ffpm.record", "record an FFPM dataset from the simulator, or import a real recording"),
     LazyCommand("report", "tactile_gym.ffpm.report", "write docs/results/ffpm.md from the trained models (report ffpm)"),

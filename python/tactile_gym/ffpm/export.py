@@ -17,6 +17,10 @@ dynamic; T, H, W and D are fixed and also stored as metadata properties
 (``tactile_gym.frames``, ``.height``, ``.width``, ``.feature_dim``, ``.arch``, ``.role``,
 ``.frame_pair_order``, ``.model_config``). Export uses the legacy TorchScript exporter (``dynamo=False``, opset 17).
 
+The head file is exported from ``streaming_export.StreamingHead``, an exact
+re-parameterisation of ``model.head`` with fewer, fused kernels (the encoder runs once per
+frame, the head on the whole window at every frame, so the head's kernel count matters).
+
 After export every file is run through onnxruntime and compared with PyTorch on the sample
 input (and at batch 1, to exercise the dynamic axis); for FFPM the ONNX head fed with the ONNX
 encoder's outputs is compared with the full ONNX model too. Any difference above ``atol_n``
@@ -34,10 +38,12 @@ from typing import Any
 
 import numpy as np
 import onnx
+import onnx.utils
 import onnxruntime as ort
 import torch
 
 from .model import FFPM, FRAME_PAIR_ORDER, ForceEstimator
+from .streaming_export import StreamingHead
 
 OPSET = 17
 ATOL_N = 1e-4
@@ -69,6 +75,17 @@ def _export(module: torch.nn.Module, args: tuple[torch.Tensor, ...], path: Path,
             do_constant_folding=True,
             dynamo=False,
         )
+
+
+def _implicit_lstm_state(path: Path, input_name: str, output_name: str) -> None:
+    """Drops the LSTM's zero initial state inputs (ONNX defaults them to zeros) and the nodes
+    that built them from the batch size, so ONNX Runtime does not run that shape arithmetic."""
+    m = onnx.load(str(path))
+    for node in m.graph.node:
+        if node.op_type == "LSTM":
+            del node.input[4:]  # sequence_lens, initial_h, initial_c
+    onnx.save(m, str(path))
+    onnx.utils.extract_model(str(path), str(path), [input_name], [output_name])
 
 
 def _add_metadata(path: Path, props: dict[str, Any]) -> None:
@@ -155,13 +172,18 @@ def export_onnx(
             ref_head = m.head(ref_feat.view(b, t, -1)).numpy()
         _export(m.encoder, (flat_pairs,), enc_path, "frame_pair", "features")
         _add_metadata(enc_path, {**base_meta, "tactile_gym.role": "encoder"})
-        _export(m.head, (ref_feat.view(b, t, -1),), head_path, "features", "force_n")
-        _add_metadata(head_path, {**base_meta, "tactile_gym.role": "head"})
+        lean = StreamingHead(m)
+        with torch.no_grad():
+            lean_head = lean(ref_feat.view(b, t, -1)).numpy()
+        _export(lean, (ref_feat.view(b, t, -1),), head_path, "features", "force_n")
+        _implicit_lstm_state(head_path, "features", "force_n")
+        _add_metadata(head_path, {**base_meta, "tactile_gym.role": "head", "tactile_gym.head_form": "streaming_export.StreamingHead"})
         report["files"].update({"encoder": str(enc_path), "head": str(head_path)})
         enc, head = _session(enc_path), _session(head_path)
         feat_ort = enc.run(["features"], {"frame_pair": flat_pairs.numpy()})[0]
         d = report["max_abs_diff"]
         d["encoder"] = _max_diff(feat_ort, ref_feat.numpy())
+        d["streaming_head_torch"] = _max_diff(lean_head, ref_head)
         d["head"] = _max_diff(head.run(["force_n"], {"features": ref_feat.view(b, t, -1).numpy()})[0], ref_head)
         stream = head.run(["force_n"], {"features": feat_ort.reshape(b, t, -1)})[0]
         d["streaming_vs_full_torch"] = _max_diff(ref_head, ref_full)

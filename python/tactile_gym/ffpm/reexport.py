@@ -1,0 +1,97 @@
+"""``tactile-gym export-ffpm``: re-export a trained checkpoint (``NAME.pt``) to its ONNX files.
+
+Training exports automatically; this command is for when the exporter changes (a faster
+streaming head, a new opset) and the weights do not: it rebuilds the model from the
+checkpoint, exports ``NAME.onnx`` (+ ``NAME.encoder.onnx`` / ``NAME.head.onnx`` for FFPM)
+with the parity checks of ``export.export_onnx`` (1e-4 N against PyTorch on real dataset
+windows, or random frames without ``--data``), and, if ``NAME.json`` exists beside the
+output, replaces its ``export`` record and appends the command to its ``reexports`` list.
+The weights and the training record's metrics are not touched: the math is the same.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import shlex
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def _sample_frames(data_dir: Path, frames: int) -> np.ndarray:
+    """Eight real windows, from the test split if it has any, else val, else train (as training does)."""
+    from .dataset import load_dataset
+
+    ds = load_dataset(data_dir)
+    for split in ("test", "val", "train"):
+        arrays = ds.load_split(split)
+        index = arrays.index(frames)
+        if len(index):
+            pick = np.unique(np.linspace(0, len(index) - 1, num=min(8, len(index))).round().astype(np.int64))
+            return arrays.frames[index.frame_indices(pick)]
+    raise ValueError(f"{data_dir}: no split has a window of {frames} frames")
+
+
+def reexport(checkpoint: Path, out_onnx: Path, data_dir: Path | None = None, command: str | None = None) -> dict[str, Any]:
+    """Exports the checkpoint's model to ``out_onnx`` (and its parts); returns the export report."""
+    import torch
+
+    from .export import export_onnx
+    from .metrics import json_safe
+    from .model import ModelConfig, build_from_config
+
+    ckpt = torch.load(checkpoint, map_location="cpu", weights_only=True)
+    model = build_from_config(ModelConfig.from_dict(ckpt["model_config"]))
+    model.load_state_dict(ckpt["state_dict"])
+    model.eval()
+    sample = _sample_frames(data_dir, model.config.frames) if data_dir is not None else None
+    json_path = out_onnx.with_suffix(".json")
+    record = json.loads(json_path.read_text()) if json_path.exists() else None
+    meta = None
+    if record is not None and record.get("dataset", {}).get("manifest_sha256"):
+        meta = {"tactile_gym.dataset_manifest_sha256": record["dataset"]["manifest_sha256"]}
+    report = export_onnx(model, out_onnx, sample, metadata=meta)
+    if record is not None:
+        record["export"] = report
+        record.setdefault("reexports", []).append({
+            "command": command,
+            "checkpoint": str(checkpoint),
+            "date_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+            "torch": torch.__version__,
+            "sample": f"8 windows of {data_dir}" if data_dir is not None else "random frames",
+        })
+        json_path.write_text(json.dumps(json_safe(record), indent=1, allow_nan=False) + "\n")
+    return report
+
+
+def _add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--checkpoint", required=True, type=Path, help="the NAME.pt written by train-ffpm")
+    p.add_argument("--out", required=True, type=Path, help="models/NAME.onnx (parts and NAME.json beside it)")
+    p.add_argument("--data", type=Path, default=None, help="dataset whose windows the parity check uses (default: random frames)")
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
+    """Adds ``export-ffpm`` to ``subparsers`` (imports no torch)."""
+    p = subparsers.add_parser(
+        "export-ffpm",
+        help="re-export a trained FFPM checkpoint (.pt) to ONNX with parity checks",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    _add_arguments(p)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    if not args.checkpoint.is_file():
+        print(f"tactile-gym export-ffpm: checkpoint {args.checkpoint} does not exist", file=sys.stderr)
+        return 2
+    report = reexport(args.checkpoint, args.out, args.data, command=shlex.join(sys.argv))
+    worst = max(report["max_abs_diff"].values())
+    print(f"wrote {', '.join(report['files'].values())}; largest difference from PyTorch {worst:.2e} N")
+    return 0
