@@ -115,3 +115,34 @@ def test_cli_parsers() -> None:
     assert a.func is E.run and a.speeds == [20.0, 150.0] and a.horizons == [0, 2]
     b = parser.parse_args(["report", "ewrc", "--data", "d", "--model", "m.onnx"])
     assert b.func is E.run and b.out == Path("docs/results/ewrc.md")
+
+
+def _ceiling_episodes(rng: np.random.Generator, kind: str, n_eps: int = 6, n: int = 200) -> tuple[list, list]:
+    """Synthetic (F_p, episode) pairs: FFPM error a per-episode bias (slow) or white noise (fast);
+    the F/T reading is the true force 4 frames late."""
+    raws, eps = [], []
+    for _ in range(n_eps):
+        true = rng.normal(2.0, 1.0, size=(n, 3))
+        err = np.broadcast_to(rng.normal(0.0, 0.5, size=3), (n, 3)) if kind == "bias" else rng.normal(0.0, 0.5, size=(n, 3))
+        ft = np.empty_like(true)
+        ft[D:], ft[:D] = true[:-D], true[0]
+        raws.append(true - err)
+        eps.append({"force_true": true, "ft": ft})
+    return raws, eps
+
+
+@pytest.mark.parametrize("kind", ["bias", "white"])
+def test_residual_ceiling_separates_slow_from_fast_errors(kind: str) -> None:
+    rng = np.random.default_rng(11)
+    vr, val = _ceiling_episodes(rng, kind)
+    tr, test = _ceiling_episodes(rng, kind)
+    c = E.residual_ceiling(vr, val, tr, test, skip=3, delay=D, horizon=6)
+    for source in ("measured", "oracle"):
+        cut = np.asarray(c[source]["mae_cut_pct"])
+        assert len(c[source]["weights"]) == 3 and len(c[source]["weights"][0]) == 7
+        if kind == "bias":
+            assert np.all(cut > 80.0), cut  # a slow error is removed by its delayed residual
+        else:
+            assert np.all(np.abs(cut) < 5.0), cut  # a white error cannot be predicted from the past
+    ac = np.asarray(c["autocorr_lag_d"])
+    assert np.all(ac > 0.9) if kind == "bias" else np.all(np.abs(ac) < 0.1), ac

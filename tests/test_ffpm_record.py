@@ -140,10 +140,36 @@ def test_report_from_exported_models(recorded, tmp_path):
     md = out.read_text()
     for heading in ("## Table I", "## Fig. 1c", "## Table II", "## Table III", "## Not run", "## EWRC"):
         assert heading in md
-    assert "**Not yet measured by this command.**" in md and "`baselines/cnn_gru`: not run" in md
+    assert "Not measured yet: run `tactile-gym ewrc-eval" in md and "`baselines/cnn_gru`: not run" in md
     assert "python -m tactile_gym.ffpm.report ffpm --models" in md
     assert (tmp_path / "docs" / "ffpm" / "per_speed.png").stat().st_size > 0
     assert (tmp_path / "docs" / "ffpm" / "trace_150mm_s.png").exists()
+
+
+def test_report_embeds_the_ewrc_summary_of_the_same_model(tmp_path):
+    import hashlib
+
+    from tactile_gym.ffpm.report import _ewrc_section
+
+    model = tmp_path / "ffpm_t4.onnx"
+    model.write_bytes(b"model bytes")
+    axes = {"mae_n": 0.1, "per_axis_mae_n": [0.1, 0.08, 0.2], "per_axis_max_abs_n": [2.0, 2.0, 4.0], "n_frames": 10}
+    ewrc = {**axes, "config": {"alpha": 0.65, "horizon": 12}, "reduction_pct": {"per_axis": [1.0, 2.0, 12.0]},
+            "max_abs_change_n": [0.0, 0.0, 0.1], "target_met": False}
+    summary = {"header": {"model_sha256": hashlib.sha256(b"model bytes").hexdigest(), "command": "ewrc-eval", "date": "d",
+                          "machine": "m"},
+               "paper_mae_n": {"ffpm": [0.15, 0.12, 0.16], "ewrc": [0.13, 0.10, 0.15]}, "raw": axes, "default": ewrc,
+               "tuned": ewrc, "target_mae_cut_pct": 10.0,
+               "ceiling": {"measured": {"mae_cut_pct": [0.3, 1.0, 12.3]}, "autocorr_lag_d": [0.06, 0.18, 0.32]},
+               "figures": ["ewrc/fig6_forces.png", "ewrc/fig7_errors.png", "ewrc/control.png"]}
+    js = tmp_path / "ewrc.json"
+    js.write_text(json.dumps(summary))
+    md = "\n".join(_ewrc_section(js, model))
+    assert "| EWRC tuned (α 0.65, K 12) | 0.100 | 0.080 | 0.200 | -1.0 % / -2.0 % / -12.0 % | no |" in md
+    assert "![fig6_forces](ewrc/fig6_forces.png)" in md and "control.png" not in md
+    assert "-0.3 % / -1.0 % / -12.3 %" in md
+    model.write_bytes(b"another model")
+    assert "⚠" in "\n".join(_ewrc_section(js, model))
 
 
 def test_report_streaming_paths_match_export():

@@ -289,6 +289,63 @@ def tune_frame_rate(raw_preds: Sequence[np.ndarray], episodes: Sequence[Mapping[
     return {"grid": grid, "best": best, "raw_mae_n": raw_mae}
 
 
+def _residual_design(fp: np.ndarray, past: np.ndarray, delay: int, horizon: int) -> np.ndarray:
+    """[N, 3, K + 1]: column j holds the residual formed at frame t − j, r[t] = past[t] − F_p(t − d)."""
+    n = fp.shape[0]
+    res = np.zeros_like(fp)
+    if n > delay:
+        res[delay:] = past[delay:] - fp[: n - delay]
+    x = np.zeros((n, 3, horizon + 1))
+    for j in range(horizon + 1):
+        if j < n:
+            x[j:, :, j] = res[: n - j]
+    return x
+
+
+def residual_ceiling(val_raw: Sequence[np.ndarray], val: Sequence[Mapping[str, Any]], test_raw: Sequence[np.ndarray],
+                     test: Sequence[Mapping[str, Any]], skip: int, delay: int = 4, horizon: int = 12) -> dict[str, Any]:
+    """How much of FFPM's error any Eq. 14-like correction could remove on test.
+
+    Eq. 14 adds Σ_j w_j e(t − d − j) with w_j = α^(d+j). Here the K + 1 weights are free per axis
+    and fitted by least squares on **val** (the best linear correction from the same inputs, by
+    squared error), then scored on test by MAE. ``measured`` uses the residuals EWRC has (the
+    late, filtered, noisy F/T reading minus F_p); ``oracle`` the true force's residual delayed by
+    the same d frames (a perfect but still late sensor). Also the correlation of FFPM's error
+    with itself d frames earlier, per axis, on test.
+    """
+    def design(raw: Sequence[np.ndarray], eps: Sequence[Mapping[str, Any]], source: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        xs, ys, fps = [], [], []
+        for fp, ep in zip(raw, eps):
+            fp = np.asarray(fp, np.float64)
+            if source == "measured":
+                past = np.asarray(ep["ft"], np.float64)  # the reading that arrives at t: F_r(t − d)
+            else:
+                past = np.zeros_like(fp)
+                past[delay:] = ep["force_true"][: len(fp) - delay]  # the true force d frames ago
+            xs.append(_residual_design(fp, past, delay, horizon)[skip:])
+            ys.append((ep["force_true"] - fp)[skip:])
+            fps.append(fp[skip:])
+        return np.concatenate(xs), np.concatenate(ys), np.concatenate(fps)
+
+    out: dict[str, Any] = {"delay": delay, "horizon": horizon}
+    for source in ("measured", "oracle"):
+        xv, yv, _ = design(val_raw, val, source)
+        xt, yt, _ = design(test_raw, test, source)
+        weights, cut, dmax = [], [], []
+        for a in range(3):
+            w, *_ = np.linalg.lstsq(xv[:, a, :], yv[:, a], rcond=None)
+            left = yt[:, a] - xt[:, a, :] @ w  # the error after the correction
+            weights.append(w.tolist())
+            cut.append(100.0 * (1.0 - np.abs(left).mean() / np.abs(yt[:, a]).mean()))
+            dmax.append(float(np.abs(left).max() - np.abs(yt[:, a]).max()))
+        out[source] = {"weights": weights, "mae_cut_pct": cut, "max_abs_change_n": dmax}
+    e = [np.asarray(ep["force_true"] - np.asarray(fp, np.float64))[skip:] for fp, ep in zip(test_raw, test)]
+    now = np.concatenate([x[delay:] for x in e if len(x) > delay])
+    then = np.concatenate([x[:-delay] for x in e if len(x) > delay])
+    out["autocorr_lag_d"] = [float(np.corrcoef(now[:, a], then[:, a])[0, 1]) for a in range(3)]
+    return out
+
+
 # ----------------------------------------------------------------------------------------------
 # Control rate
 
@@ -639,6 +696,8 @@ def build_report(data_dir: str | os.PathLike[str], model_path: str | os.PathLike
     tuning["val_rust_tuned"] = score_frames(val_rust, val, skip)
     tuning["val_rust_default"] = score_frames(run_sequences(make_estimator(model_path, "ewrc", None, threads=threads), val), val, skip)
     tuning["val_raw"] = score_frames(val_raw, val, skip)
+    val_rows = val_raw  # kept (without the frames) for the residual ceiling below
+    val_eps = [{k: v for k, v in ep.items() if k != "frames"} for ep in val]
     del val, val_raw, val_rust, rep
     say(f"tuning: α {best['alpha']}, K {best['horizon']}, val MAE {best['mae_n']:.4f} N")
 
@@ -648,6 +707,10 @@ def build_report(data_dir: str | os.PathLike[str], model_path: str | os.PathLike
     frame_default = evaluate_frame_rate(data_dir, model_path, "test", None, threads=threads, raw_preds=test_raw, episodes=test)
     frame_tuned = evaluate_frame_rate(data_dir, model_path, "test", tuned_cfg, threads=threads, raw_preds=test_raw, episodes=test)
     say(f"test: raw {frame_default['raw']['mae_n']:.4f}, default {frame_default['ewrc']['mae_n']:.4f}, tuned {frame_tuned['ewrc']['mae_n']:.4f} N")
+
+    ceiling = residual_ceiling(val_rows, val_eps, test_raw, test, skip, DEFAULT_EWRC["delay_frames"], max(horizons))
+    del val_rows, val_eps
+    say("residual ceiling (measured, % MAE cut x/y/z): " + " / ".join(f"{c:.1f}" for c in ceiling["measured"]["mae_cut_pct"]))
 
     # Figures over one test episode.
     if plot_episode is None:
@@ -670,12 +733,34 @@ def build_report(data_dir: str | os.PathLike[str], model_path: str | os.PathLike
         figures += _plot_control(ctrl, fig_dir)
     result = {
         "header": header, "tuning": tuning, "tuned_config": tuned_cfg, "frame_default": frame_default,
-        "frame_tuned": frame_tuned, "control": ctrl, "figures": [f"{fig_dir.name}/{f}" for f in figures],
+        "frame_tuned": frame_tuned, "ceiling": ceiling, "control": ctrl, "figures": [f"{fig_dir.name}/{f}" for f in figures],
         "plotted_episode": plotted, "wall_s": time.perf_counter() - t_start,
     }
     out.write_text(format_report(result))
-    say(f"wrote {out} ({result['wall_s']:.0f} s)")
+    out.with_suffix(".json").write_text(json.dumps(summary(result), indent=1, allow_nan=False) + "\n")
+    say(f"wrote {out} and {out.with_suffix('.json').name} ({result['wall_s']:.0f} s)")
     return result
+
+
+def summary(r: Mapping[str, Any]) -> dict[str, Any]:
+    """The frame-rate results that ``report ffpm`` embeds (written beside the markdown as JSON)."""
+    fd, ft = r["frame_default"], r["frame_tuned"]
+
+    def scores(s: Mapping[str, Any]) -> dict[str, Any]:
+        return {k: s[k] for k in ("mae_n", "per_axis_mae_n", "per_axis_max_abs_n", "n_frames")}
+
+    return {
+        "header": r["header"],
+        "paper_mae_n": PAPER_MAE,
+        "raw": scores(fd["raw"]),
+        "default": {"config": fd["ewrc_config"], **scores(fd["ewrc"]), "reduction_pct": fd["reduction_pct"],
+                    "max_abs_change_n": fd["max_abs_change_n"], "target_met": fd["target_met"]},
+        "tuned": {"config": ft["ewrc_config"], **scores(ft["ewrc"]), "reduction_pct": ft["reduction_pct"],
+                  "max_abs_change_n": ft["max_abs_change_n"], "target_met": ft["target_met"]},
+        "target_mae_cut_pct": TARGET_CUT_PCT,
+        "ceiling": r.get("ceiling"),
+        "figures": r["figures"],
+    }
 
 
 def _f(x: float, nd: int = 3) -> str:
@@ -744,6 +829,29 @@ def format_report(r: Mapping[str, Any]) -> str:
           + " / ".join(_f(v) for v in d_["per_axis_mae_n"]) + " | " + " / ".join(_f(v) for v in t_["per_axis_mae_n"])
           + f" | {_f(s['per_axis_max_abs_n'][2], 2)} | {_f(t_['per_axis_max_abs_n'][2], 2)} |")
     w("")
+
+    c = r.get("ceiling")
+    if c:
+        w("### How much of the FFPM error delayed residuals can remove at all\n")
+        w(f"Eq. 14 adds Σ_j α^(d+j) e(t − d − j). Here the {c['horizon'] + 1} weights (j = 0 … {c['horizon']}, d = {c['delay']}) "
+          "are free per axis, fitted by least squares on **val** and scored on test: the best linear correction from the "
+          "same residuals (by squared error; a guide, not a strict bound on MAE). `measured`: the residuals EWRC gets (late, "
+          "filtered, noisy F/T minus F_p); `oracle`: a perfect sensor with the same delay. Change vs raw FFPM on test "
+          "(MAE: negative is better).\n")
+        w("| residuals | MAE x | MAE y | MAE z | Δmax x (N) | Δmax y | Δmax z |")
+        w("|---|---|---|---|---|---|---|")
+        for name in ("measured", "oracle"):
+            v = c[name]
+            w(f"| {name} | " + " | ".join(_pct(-x) for x in v["mae_cut_pct"]) + " | "
+              + " | ".join(f"{x:+.2f}" for x in v["max_abs_change_n"]) + " |")
+        w("")
+        short = [AXES[j] for j in range(3) if c["measured"]["mae_cut_pct"][j] < TARGET_CUT_PCT]
+        w("Correlation of the FFPM error with itself d frames earlier (test), x / y / z: "
+          + " / ".join(f"{x:.2f}" for x in c["autocorr_lag_d"]) + ". "
+          + (f"On {', '.join(short)} even the free-weight fit stays below the {TARGET_CUT_PCT:g} % target: the error there is "
+             "barely predictable from residuals that are d frames old (it is fast next to the sensor's delay), so no "
+             "Eq. 14 weighting is likely to meet it with this model; the slow part EWRC removes is on z.\n"
+             if short else f"The free-weight fit reaches the {TARGET_CUT_PCT:g} % cut on every axis.\n"))
 
     w("## 2. Tuning α and K on the validation split\n")
     b = tun["best"]

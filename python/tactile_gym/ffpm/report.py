@@ -661,22 +661,51 @@ def build_report(
                 rows.append([f"`{jp.name}`", f"`{r.get('command')}`", _budget(Scored(jp.stem, jp.stem, jp, r)),
                              _f(t.get("mae_n")), _f(t.get("r2"))])
             L += _table(["record", "command", "budget", "test MAE N", "test R²"], rows)
-    L += ["", "## EWRC", "", "**Not yet measured by this command.** This section is for the EWRC mechanism "
-          "(paper Sec. III, Eq. 13–21: correcting FFPM's T-frame lag from its past estimation errors), filled by the "
-          "Rust EWRC work; nothing in this section is a measurement of this report."]
-    ewrc = out_md.parent / "ewrc.md"
-    if ewrc.exists():
-        import hashlib
-
-        same = head.onnx.exists() and hashlib.sha256(head.onnx.read_bytes()).hexdigest()[:16] in ewrc.read_text()
-        L += ["", f"Its results so far are in [{ewrc.name}]({ewrc.name}) (a separate report), "
-              + ("which names this same `ffpm_t4.onnx` (by sha256)." if same else
-                 "⚠ which does not name the current `ffpm_t4.onnx` by its sha256: it may be for another model file.")]
+    L += _ewrc_section(out_md.parent / "ewrc.json", head.onnx)
     L += [""]
     L += [f"_Report built in {time.perf_counter() - t_start:.0f} s._", ""]
     out_md.parent.mkdir(parents=True, exist_ok=True)
     out_md.write_text("\n".join(L))
     return out_md
+
+
+def _ewrc_section(summary_json: Path, model: Path) -> list[str]:
+    """EWRC against raw FFPM on the test split, from ``ewrc-eval``'s summary (``ewrc.json``), if it
+    is for this model file (by sha256); the full analysis stays in ``ewrc.md``."""
+    import hashlib
+
+    L = ["", "## EWRC (Eq. 13–21) on the test split", ""]
+    if not summary_json.exists():
+        return L + [f"Not measured yet: run `tactile-gym ewrc-eval --data DATA --model {model}` (writes "
+                    f"`{summary_json.with_suffix('.md').name}` and `{summary_json.name}`), then this report again."]
+    s = json.loads(summary_json.read_text())
+    sha = hashlib.sha256(model.read_bytes()).hexdigest() if model.exists() else None
+    if s["header"].get("model_sha256") != sha:
+        return L + [f"⚠ `{summary_json.name}` was made for another model file than the current `{model.name}` "
+                    "(sha256 differs): rerun `tactile-gym ewrc-eval` before quoting it."]
+    h = s["header"]
+    L += [f"From `{h['command']}` ({h['date']}, {h['machine']}); details, tuning and the control-rate "
+          f"prediction (Eq. 16–21) in [{summary_json.with_suffix('.md').name}]({summary_json.with_suffix('.md').name}). "
+          "MAE per axis vs the true force, N; the F/T residual arrives 4 frames (80 ms) late, filtered and noisy.", ""]
+    paper = s["paper_mae_n"]
+    rows = [["paper FFPM (real bench)", *[f"{v:.2f}" for v in paper["ffpm"]], "", ""],
+            ["paper FFPM + EWRC", *[f"{v:.2f}" for v in paper["ewrc"]], "", ""],
+            ["FFPM raw", *[f"{v:.3f}" for v in s["raw"]["per_axis_mae_n"]], "", ""]]
+    for name in ("default", "tuned"):
+        e, c = s[name], s[name]["config"]
+        cut = e["reduction_pct"]["per_axis"]
+        rows.append([f"EWRC {name} (α {c['alpha']:g}, K {c['horizon']})", *[f"{v:.3f}" for v in e["per_axis_mae_n"]],
+                     " / ".join(f"{-v:+.1f} %" for v in cut), "yes" if e["target_met"] else "no"])
+    L += _table(["estimate", "MAE x", "MAE y", "MAE z", "change x / y / z", f"target (≥ {s['target_mae_cut_pct']:g} % every axis, max not raised)"], rows)
+    c = s.get("ceiling")
+    if c:
+        L += ["", "The best linear correction from the same delayed residuals (free weights, fitted on val) changes test MAE "
+              "by " + " / ".join(f"{-v:+.1f} %" for v in c["measured"]["mae_cut_pct"]) + " (x / y / z); the FFPM error's "
+              "correlation with itself 4 frames earlier is " + " / ".join(f"{v:.2f}" for v in c["autocorr_lag_d"]) + "."]
+    figs = [f for f in s["figures"] if "fig6" in f or "fig7" in f]
+    if figs:
+        L += [""] + [f"![{Path(f).stem}]({f})" for f in figs]
+    return L
 
 
 # ----------------------------------------------------------------------------------------------
