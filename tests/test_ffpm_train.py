@@ -16,7 +16,7 @@ import torch
 import tactile_gym.ffpm
 from tactile_gym.cli import main as cli_main
 from tactile_gym.ffpm import evaluate, train
-from tactile_gym.ffpm.dataset import load_dataset, manifest_sha256
+from tactile_gym.ffpm.dataset import DatasetError, concat_splits, load_dataset, manifest_sha256
 from tactile_gym.ffpm.export import onnx_io, streaming_paths
 from tactile_gym.ffpm.model import ModelConfig, build_from_config
 from tactile_gym.ffpm.synthetic import make_synthetic_dataset
@@ -154,6 +154,31 @@ def test_export_ffpm_reexports_a_checkpoint(run, tmp_path, capsys):
     assert streaming_paths(new)[0].read_bytes() == streaming_paths(out)[0].read_bytes()
     assert cli_main(["export-ffpm", "--checkpoint", str(tmp_path / "missing.pt"), "--out", str(new)]) == 2
     assert "missing.pt does not exist" in capsys.readouterr().err
+
+
+def test_extra_train_adds_windows_but_keeps_val_and_test(run, tmp_path):
+    root, _, record = run
+    extra = tmp_path / "extra"
+    make_synthetic_dataset(extra, n_episodes=3, frames_per_episode=20, resolution=32, seed=9, val_frac=0.0, test_frac=0.0)
+    rec = train.train_ffpm(root / "data", tmp_path / "more.onnx", frames=4, epochs=1, batch_size=8, seed=0, threads=1,
+                           progress=False, extra_train=[extra])
+    assert rec["dataset"]["train_windows"] == record["dataset"]["train_windows"] + 3 * (20 - 4 + 1)
+    assert rec["dataset"]["extra_train"][0]["manifest_sha256"] == manifest_sha256(extra)
+    assert rec["dataset"]["split"] == record["dataset"]["split"] and rec["args"]["extra_train"] == [str(extra)]
+    assert rec["test_metrics"]["episode_ids"] == record["test_metrics"]["episode_ids"]
+    small = tmp_path / "small"
+    make_synthetic_dataset(small, n_episodes=2, frames_per_episode=8, resolution=16, seed=2, val_frac=0.0, test_frac=0.0)
+    with pytest.raises(DatasetError, match="resolution"):
+        train.train_ffpm(root / "data", tmp_path / "bad.onnx", epochs=1, threads=1, progress=False, extra_train=[small])
+
+
+def test_concat_splits_keeps_episodes_apart(run):
+    root, _, _ = run
+    a = load_dataset(root / "data").load_split("train")
+    both = concat_splits([a, a])
+    assert len(both) == 2 * len(a) and len(set(both.episode_ids.tolist())) == 2 * len(a.episode_ids)
+    assert len(both.index(4)) == 2 * len(a.index(4))  # no window crosses the seam
+    np.testing.assert_array_equal(both.frames[len(a):], a.frames)
 
 
 def test_same_seed_same_run(run):

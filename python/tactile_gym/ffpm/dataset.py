@@ -143,6 +143,34 @@ class SplitArrays:
         return SequenceIndex(list(zip(self.episode_ids.tolist(), lengths.tolist())), frames, stride)
 
 
+def concat_splits(parts: Sequence[SplitArrays], id_stride: int = 1_000_000) -> SplitArrays:
+    """The episodes of several splits (for example a dataset's train split and the train split
+    of a second, train-only dataset) as one; part k's episode ids are shifted by k × ``id_stride``
+    so that ids stay unique. The frames must have one resolution."""
+    if not parts:
+        raise DatasetError("concat_splits needs at least one split")
+    shapes = {p.frames.shape[1:] for p in parts}
+    if len(shapes) > 1:
+        raise DatasetError(f"splits with different frame shapes cannot be joined: {sorted(shapes)}")
+    if len(parts) == 1:
+        return parts[0]
+    for p in parts:
+        if len(p.episode_ids) and p.episode_ids.max() >= id_stride:
+            raise DatasetError(f"episode id {int(p.episode_ids.max())} >= id_stride {id_stride}")
+    lengths = np.concatenate([np.diff(p.offsets) for p in parts])
+    return SplitArrays(
+        split="+".join(p.split for p in parts),
+        episode_ids=np.concatenate([p.episode_ids + k * id_stride for k, p in enumerate(parts)]),
+        offsets=np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64),
+        speed_mm_s=np.concatenate([p.speed_mm_s for p in parts]),
+        trajectory=np.concatenate([p.trajectory.astype("<U16") for p in parts]),
+        frames=np.concatenate([p.frames for p in parts]),
+        force_true=np.concatenate([p.force_true for p in parts]),
+        ft_measured=np.concatenate([p.ft_measured for p in parts]),
+        time_s=np.concatenate([p.time_s for p in parts]),
+    )
+
+
 # ----------------------------------------------------------------------------------------------
 # Validation helpers
 

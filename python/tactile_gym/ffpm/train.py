@@ -14,6 +14,11 @@ best epoch's weights are kept (also saved as ``NAME.pt``). The best model is exp
 is scored by running that ONNX file through onnxruntime (:func:`evaluate.eval_ffpm`), so the
 reported numbers are those of the deployed artefact, on episodes never trained on.
 
+``extra_train`` (``--extra-train DIR``, repeatable) adds the train split of other datasets of the
+same resolution (typically recorded with ``--val-frac 0 --test-frac 0`` and another ``--seed``)
+to the training windows; validation and test stay those of ``data_dir``, so the scores remain
+comparable with models trained on ``data_dir`` alone.
+
 ``NAME.json`` beside ``NAME.onnx`` records the arguments, model config, dataset manifest
 sha256 and split, epochs run, per-epoch history, wall time, machine, export parity and the
 val / test metrics.
@@ -37,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from .dataset import DatasetError, SplitArrays, load_dataset, manifest_sha256
+from .dataset import DatasetError, SplitArrays, concat_splits, load_dataset, manifest_sha256
 from .metrics import json_safe
 
 ARCH_CHOICES = ("ffpm", "cnn", "cnn-gru", "cnn-vit")
@@ -118,6 +123,7 @@ def train_ffpm(
     progress: bool = True,
     command: str | None = None,
     model_flags: dict[str, Any] | None = None,
+    extra_train: Sequence[str | os.PathLike[str]] = (),
 ) -> dict[str, Any]:
     """Trains ``arch`` on the dataset's train split, exports ``out_onnx`` (+ streaming parts
     for ffpm) and ``NAME.json``; returns the JSON record as a dict."""
@@ -135,6 +141,7 @@ def train_ffpm(
         "use_extractor": use_extractor, "use_attention": use_attention, "seed": seed, "batch_size": batch_size,
         "max_minutes": max_minutes, "device": device, "tensorboard_dir": None if tensorboard_dir is None else str(tensorboard_dir),
         "lr": lr, "lr_min": lr_min, "weight_decay": weight_decay, "threads": threads, "model_flags": model_flags or {},
+        "extra_train": [str(d) for d in extra_train],
     }
     if arch not in ARCH_CHOICES:
         raise ValueError(f"arch={arch!r}: must be one of {ARCH_CHOICES}")
@@ -157,7 +164,17 @@ def train_ffpm(
 
     ds = load_dataset(data_dir)
     h, w = ds.resolution
-    train = ds.load_split("train")
+    parts = [ds.load_split("train")]
+    extra_records = []
+    for extra_dir in extra_train:
+        extra = load_dataset(extra_dir)
+        if tuple(extra.resolution) != tuple(ds.resolution):
+            raise DatasetError(f"--extra-train {extra_dir}: resolution {extra.resolution} != {data_dir}'s {ds.resolution}")
+        part = extra.load_split("train")
+        extra_records.append({"path": str(extra_dir), "manifest_sha256": manifest_sha256(extra_dir),
+                              "train_episodes": part.episode_ids.tolist(), "train_samples": len(part)})
+        parts.append(part)
+    train = concat_splits(parts)
     val = ds.load_split("val")
     train_index = train.index(frames)
     if len(train_index) == 0:
@@ -298,6 +315,7 @@ def train_ffpm(
             "split": {s: ds.episode_ids(s) for s in ("train", "val", "test")},
             "train_samples": len(train),
             "train_windows": len(train_index),
+            "extra_train": extra_records,
             "val_windows": val_windows,
         },
         "epochs_requested": epochs,
@@ -331,6 +349,8 @@ def train_ffpm(
 def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data", required=True, type=Path, help="dataset folder (with manifest.json)")
     p.add_argument("--out", required=True, type=Path, help="output models/NAME.onnx (NAME.json etc. beside it)")
+    p.add_argument("--extra-train", action="append", type=Path, default=[], metavar="DIR",
+                   help="also train on DIR's train split (repeatable); val and test stay --data's")
     p.add_argument("--frames", type=int, default=4, help="T, frames per window (default 4, Table II)")
     p.add_argument("--epochs", type=int, default=200, help="epochs (default 200, Sec. IV-A)")
     p.add_argument("--arch", choices=ARCH_CHOICES, default="ffpm")
@@ -379,7 +399,7 @@ def run(args: argparse.Namespace) -> int:
         use_extractor=not args.no_extractor, use_attention=not args.no_attention, seed=args.seed,
         batch_size=args.batch_size, max_minutes=args.max_minutes, device=args.device,
         tensorboard_dir=args.tensorboard, lr=args.lr, threads=args.threads, progress=not args.quiet,
-        command=shlex.join(sys.argv), model_flags=_model_flags(args),
+        command=shlex.join(sys.argv), model_flags=_model_flags(args), extra_train=args.extra_train,
     )
     t = record["test_metrics"]
     print(f"wrote {record['files']['full']} and {Path(record['files']['full']).with_suffix('.json')}; "
