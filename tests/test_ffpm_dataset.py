@@ -235,3 +235,23 @@ def test_import_recording_by_timestamp_in_chunks(tmp_path):
     assert np.allclose(e.force_true[:, 0], 10 * (times[3:6] - (t0 - 0.1)), atol=1e-3)
     with pytest.raises(DatasetError, match="no frame time"):
         import_recording(tmp_path / "frames", tmp_path / "ft.csv", tmp_path / "out2", resolution=32, time_unit="s")
+
+
+def test_content_hash_ignores_the_creation_time(tmp_path):
+    import shutil
+
+    a = tmp_path / "a"
+    make_synthetic_dataset(a, n_episodes=3, frames_per_episode=6, resolution=16, seed=4)
+    b = tmp_path / "b"
+    shutil.copytree(a, b)
+    m = json.loads((b / "manifest.json").read_text())
+    m["created_utc"] = "2000-01-01T00:00:00+00:00"  # a re-recording of the same data, at another time
+    (b / "manifest.json").write_text(json.dumps(m, indent=1))
+    assert dsmod.manifest_sha256(a) != dsmod.manifest_sha256(b)
+    assert dsmod.content_sha256(a) == dsmod.content_sha256(b)
+    new_record = {"manifest_sha256": dsmod.manifest_sha256(a), "content_sha256": dsmod.content_sha256(a)}
+    old_record = {"manifest_sha256": dsmod.manifest_sha256(a)}
+    assert dsmod.same_dataset(new_record, b) and not dsmod.same_dataset(old_record, b) and dsmod.same_dataset(old_record, a)
+    m["seed"] = 99  # a different dataset
+    (b / "manifest.json").write_text(json.dumps(m, indent=1))
+    assert not dsmod.same_dataset(new_record, b)

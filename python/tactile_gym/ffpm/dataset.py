@@ -214,6 +214,28 @@ def manifest_sha256(data_dir: str | os.PathLike[str]) -> str:
     return _sha256_file(Path(data_dir) / MANIFEST)
 
 
+#: Manifest fields that record when a dataset was written, not what it holds.
+_NOT_CONTENT = ("created_utc",)
+
+
+def content_sha256(data_dir: str | os.PathLike[str]) -> str:
+    """sha256 of the manifest without its creation time (canonical JSON): the same for two
+    recordings of the same data (same command, config, seeds, hence the same shard hashes), where
+    :func:`manifest_sha256` differs. Shard contents are covered through their sha256 entries."""
+    m = json.loads((Path(data_dir) / MANIFEST).read_text())
+    for k in _NOT_CONTENT:
+        m.pop(k, None)
+    return hashlib.sha256(json.dumps(m, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
+def same_dataset(record_dataset: Mapping[str, Any], data_dir: str | os.PathLike[str]) -> bool:
+    """Whether a training record's ``dataset`` entry names the dataset in ``data_dir``: by content
+    hash where the record has one, else by the manifest's byte hash (older records)."""
+    if record_dataset.get("content_sha256"):
+        return record_dataset["content_sha256"] == content_sha256(data_dir)
+    return record_dataset.get("manifest_sha256") == manifest_sha256(data_dir)
+
+
 def _json_default(o: Any) -> Any:
     if isinstance(o, np.integer):
         return int(o)

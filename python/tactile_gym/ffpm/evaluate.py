@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 import onnxruntime as ort
 
-from .dataset import DatasetError, SplitArrays, load_dataset, manifest_sha256
+from .dataset import DatasetError, SplitArrays, content_sha256, load_dataset, manifest_sha256
 from .metrics import force_metrics, grouped_metrics, json_safe, per_speed_metrics
 
 
@@ -97,6 +97,7 @@ def eval_ffpm(
             "model": str(model_path),
             "data": str(data_dir),
             "manifest_sha256": manifest_sha256(data_dir),
+            "content_sha256": content_sha256(data_dir),
             "inference_s": elapsed,
             "windows_per_s": len(last) / elapsed if elapsed > 0 else float("nan"),
         }

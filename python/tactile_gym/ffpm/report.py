@@ -45,14 +45,14 @@ import platform
 import shlex
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .dataset import SPLITS, SplitArrays, TactileDataset, load_dataset, manifest_sha256
+from .dataset import SPLITS, SplitArrays, TactileDataset, load_dataset, manifest_sha256, same_dataset
 from .evaluate import model_window_shape, open_session, predict_last_frames
 from .metrics import force_metrics, per_speed_metrics
 
@@ -201,8 +201,8 @@ def _score(key: str, label: str, models: Path, data: _Data, *, threads: int, run
         return Scored(key, label, onnx, {}, error="not run (no record)")
     record = json.loads(json_path.read_text())
     s = Scored(key, label, onnx, record, frames=int(record.get("args", {}).get("frames", 0)))
-    if record.get("dataset", {}).get("manifest_sha256") != data.sha:
-        s.error = f"trained on {record.get('dataset', {}).get('path')}, not on {data.path} (manifest sha256 differs)"
+    if not same_dataset(record.get("dataset", {}), data.path):
+        s.error = f"trained on {record.get('dataset', {}).get('path')}, not on {data.path} (dataset hash differs)"
         return s
     if not onnx.exists():
         t = record.get("test_metrics") or {}
@@ -391,6 +391,21 @@ def _budgets(runs: Sequence[Scored]) -> str:
     return (" / ".join(seen) or "no runs") + (f" ({which})" if which else "")
 
 
+def _threads_used(scored: Sequence[Scored]) -> str:
+    """The torch thread counts of the training runs, e.g. "1" or "1–2"."""
+    n = sorted({int(t) for s in scored if s.record for t in [s.record.get("machine", {}).get("torch_threads")] if t})
+    return "?" if not n else str(n[0]) if len(n) == 1 else f"{n[0]}–{n[-1]}"
+
+
+def _train_data(record: Mapping[str, Any]) -> str:
+    """The train split a run used: its dataset's, plus any ``--extra-train`` datasets'."""
+    d = record.get("dataset", {})
+    text = f"`{d.get('path')}` train ({d.get('train_samples')} frames in all)" if d.get("extra_train") else f"`{d.get('path')}` train"
+    for e in d.get("extra_train") or []:
+        text += f" + `{e['path']}` ({len(e['train_episodes'])} episodes, {e['train_samples']} frames)"
+    return text
+
+
 def _dataset_section(d: _Data, name: str) -> list[str]:
     m = d.ds.manifest
     rows: dict[str, dict[str, list[int]]] = {}
@@ -456,7 +471,7 @@ def build_report(
           f"- Report machine (latency measured here, now): {cpu['cpu_model']}, {cpu['logical_cores']} logical cores, "
           f"{cpu['platform']}, Python {cpu['python']}, onnxruntime {cpu['onnxruntime']}; latency with 1 onnxruntime "
           f"thread, batch 1, median of {latency_runs} runs. The machine is shared with other jobs, so latency is indicative.",
-          "- Training: CPU only (no GPU), torch on 1 thread, one training at a time, each with a wall-clock cap "
+          f"- Training: CPU only (no GPU), torch on {_threads_used([*table1, *table2])} thread(s), one training at a time, each with a wall-clock cap "
           "(`--max-minutes`); the cosine learning-rate schedule follows whichever of steps or wall time is further "
           "along, so a capped run still ends at the low rate. Far below the paper's 200 epochs: every number here "
           "is from a short, CPU-budgeted run.",
@@ -475,8 +490,10 @@ def build_report(
             continue
         mach = s.record.get("machine", {})
         rows.append([f"`{s.key}`", f"`{s.record.get('command')}`", str(s.record.get("args", {}).get("seed")), _budget(s),
-                     f"{mach.get('processor')}, {mach.get('cpu_count')} cores, torch {mach.get('torch')} ({mach.get('device')})"])
-    L += _table(["model", "command", "seed", "budget", "machine"], rows)
+                     _train_data(s.record),
+                     f"{mach.get('processor')}, {mach.get('cpu_count')} cores, torch {mach.get('torch')} on "
+                     f"{mach.get('torch_threads', '?')} thread(s) ({mach.get('device')})"])
+    L += _table(["model", "command", "seed", "budget", "training data", "machine"], rows)
 
     # Table I
     L += ["", "## Table I — force estimation on the simulated test split", ""]

@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from .dataset import DatasetError, SplitArrays, concat_splits, load_dataset, manifest_sha256
+from .dataset import DatasetError, SplitArrays, concat_splits, content_sha256, load_dataset, manifest_sha256
 from .metrics import json_safe
 
 ARCH_CHOICES = ("ffpm", "cnn", "cnn-gru", "cnn-vit")
@@ -172,6 +172,7 @@ def train_ffpm(
             raise DatasetError(f"--extra-train {extra_dir}: resolution {extra.resolution} != {data_dir}'s {ds.resolution}")
         part = extra.load_split("train")
         extra_records.append({"path": str(extra_dir), "manifest_sha256": manifest_sha256(extra_dir),
+                              "content_sha256": content_sha256(extra_dir),
                               "train_episodes": part.episode_ids.tolist(), "train_samples": len(part)})
         parts.append(part)
     train = concat_splits(parts)
@@ -311,6 +312,7 @@ def train_ffpm(
         "dataset": {
             "path": str(data_dir),
             "manifest_sha256": manifest_sha256(data_dir),
+            "content_sha256": content_sha256(data_dir),
             "resolution": [h, w],
             "split": {s: ds.episode_ids(s) for s in ("train", "val", "test")},
             "train_samples": len(train),
