@@ -157,7 +157,37 @@ def bench_ort(model: Path, frames: np.ndarray, repeats: int) -> dict[str, float]
         out["ort_streaming"], runs = median_ms_per_frame(run_stream, len(pairs), repeats)
         MINS["ort_streaming"] = min(runs)
         CPU["ort_streaming"] = statistics.median(CPU_RUNS)
+
+        # The two parts alone: where a streaming frame's time goes.
+        def run_encoder() -> None:
+            for p in pairs:
+                enc.run(None, {"frame_pair": p})
+
+        def run_head() -> None:
+            for _ in pairs:
+                head.run(None, {"features": feats})
+
+        for name, fn in (("ort_encoder", run_encoder), ("ort_head", run_head)):
+            out[name], runs = median_ms_per_frame(fn, len(pairs), repeats)
+            MINS[name] = min(runs)
+            CPU[name] = statistics.median(CPU_RUNS)
     return out
+
+
+def kernel_counts(path: Path, tmp: Path) -> dict[str, int]:
+    """Node counts of the graph ONNX Runtime actually runs (after its level-3 optimisations, as
+    the env's sessions use them), by op type."""
+    import collections
+
+    import onnx
+    import onnxruntime as ort
+
+    so = ort.SessionOptions()
+    so.intra_op_num_threads = 1
+    so.log_severity_level = 3
+    so.optimized_model_filepath = str(tmp / (path.stem + ".optimized.onnx"))
+    ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
+    return dict(collections.Counter(n.op_type for n in onnx.load(so.optimized_model_filepath).graph.node))
 
 
 def bench_torch(model: Path, frames: np.ndarray, repeats: int) -> dict[str, float]:
@@ -240,6 +270,8 @@ def main() -> int:
     per_frame = {}
     with tempfile.TemporaryDirectory() as tmp:
         per_frame.update(bench_rust(args.model, frames, ft, args.repeats, Path(tmp)))
+        kernels = {role: kernel_counts(args.model.with_name(args.model.stem + f".{role}.onnx"), Path(tmp))
+                   for role in ("encoder", "head")}
     print("rust", per_frame, file=sys.stderr)
     per_frame.update(bench_ort(args.model, frames, args.repeats))
     print("ort", per_frame, file=sys.stderr)
@@ -261,6 +293,8 @@ def main() -> int:
         "rust_streaming_training_head": "Rust streaming, the head exported as trained (before `StreamingHead`)",
         "ort_full": "Python onnxruntime, full model, batch 1",
         "ort_streaming": "Python onnxruntime, encoder + head (streaming), batch 1",
+        "ort_encoder": "… of which the encoder alone (one frame pair)",
+        "ort_head": "… of which the head alone (T cached features)",
         "torch_eager": "PyTorch eager (`.pt` checkpoint), batch 1",
     }
     L = [
@@ -281,7 +315,7 @@ def main() -> int:
         "| path | median ms / frame (wall) | frames / s | × Rust streaming | fastest run, ms / frame | median CPU ms / frame |",
         "|---|---:|---:|---:|---:|---:|",
     ]
-    for k in ("rust_streaming", "rust_streaming_training_head", "rust_full", "ort_streaming", "ort_full", "torch_eager"):
+    for k in ("rust_streaming", "rust_streaming_training_head", "rust_full", "ort_streaming", "ort_encoder", "ort_head", "ort_full", "torch_eager"):
         if k in per_frame:
             v = per_frame[k]
             L.append(f"| {names[k]} | {v:.3f} | {1000 / v:,.0f} | {v / ref:.2f} | {MINS.get(k, float('nan')):.3f} | {CPU.get(k, float('nan')):.3f} |")
@@ -305,6 +339,12 @@ def main() -> int:
         f"state) against the same head exported as trained: {per_frame['rust_streaming_training_head'] - ref:+.3f} ms "
         f"per frame saved ({per_frame['rust_streaming_training_head'] / ref:.2f}×). The three Rust rows were measured "
         "interleaved, run by run.",
+        f"- Kernels ONNX Runtime runs per streaming frame (after its graph optimisations): encoder "
+        f"{sum(kernels['encoder'].values())} ({kernels['encoder'].get('Conv', 0)} convolutions, "
+        f"{kernels['encoder'].get('ReorderInput', 0) + kernels['encoder'].get('ReorderOutput', 0)} NCHWc layout reorders), "
+        f"head {sum(kernels['head'].values())}. At 64 × 64 px input most of the encoder's kernels work on 16 × 16 px "
+        "or smaller maps, so fixed per-kernel costs weigh about as much as arithmetic; the reorders sit around MobileNetV3's squeeze-excitation "
+        "multiplies, which ONNX Runtime's NCHWc transformer leaves in NCHW by design (a broadcast Mul).",
         "",
         "## Vector env steps / s (PID-VA on the estimate: residual mode, zero residual; default threads, autoreset)",
         "",
