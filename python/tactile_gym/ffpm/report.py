@@ -10,7 +10,7 @@ different dataset (by manifest sha256) than the one given is not scored.
 Expected files under ``--models`` (a missing one is listed as not run):
 
 - ``ffpm_t4.onnx``                         the headline FFPM (T = 4, MobileNetV3-Small width 0.5, ``--data``)
-- ``baselines/{ffpm_t4_w1,cnn,cnn_gru,cnn_vit}.onnx``  Table I: FFPM at the paper's width 1.0 and the baselines (``--data``)
+- ``baselines/{ffpm_t4_w1,cnn,cnn_extra,cnn_gru,cnn_vit}.onnx``  Table I: FFPM at the paper's width 1.0 and the baselines (``--data``)
 - ``table2/ffpm_t{1,2,4,8,16}.onnx``        Table II (``--table2-data``)
 - ``table3/ffpm_{no_extractor,no_attention,neither}.onnx``  Table III; "both" is table2's T = 4
 
@@ -69,6 +69,7 @@ HEADLINE = ("ffpm_t4", "FFPM (T=4, MobileNetV3-Small width 0.5)")
 BASELINES = (
     ("baselines/ffpm_t4_w1", "FFPM (T=4, MobileNetV3-Small width 1.0, the paper's)"),
     ("baselines/cnn", "CNN, single frame (MobileNetV3-Small)"),
+    ("baselines/cnn_extra", "CNN, single frame, + the extra training data"),
     ("baselines/cnn_gru", "CNN-GRU"),
     ("baselines/cnn_vit", "CNN-ViT"),
 )
@@ -391,6 +392,19 @@ def _budgets(runs: Sequence[Scored]) -> str:
     return (" / ".join(seen) or "no runs") + (f" ({which})" if which else "")
 
 
+def _training_data_key(record: Mapping[str, Any]) -> tuple[Any, ...]:
+    d = record.get("dataset", {})
+    return (d.get("manifest_sha256"), tuple(sorted(e.get("manifest_sha256") for e in d.get("extra_train") or [])))
+
+
+def _fig1c_baseline(head: Scored, table1: Sequence[Scored]) -> Scored:
+    """The single-frame CNN trained on the same data as the headline FFPM (Fig. 1c compares the
+    two), else ``baselines/cnn``."""
+    cnns = [s for s in table1 if s.key in ("baselines/cnn", "baselines/cnn_extra")]
+    same = [s for s in cnns if s.ok and s.record and head.record and _training_data_key(s.record) == _training_data_key(head.record)]
+    return same[0] if same else next(s for s in cnns if s.key == "baselines/cnn")
+
+
 def _threads_used(scored: Sequence[Scored]) -> str:
     """The torch thread counts of the training runs, e.g. "1" or "1–2"."""
     n = sorted({int(t) for s in scored if s.record for t in [s.record.get("machine", {}).get("torch_threads")] if t})
@@ -458,7 +472,7 @@ def build_report(
         table2 = [score(f"table2/ffpm_t{t}", f"FFPM T={t}", small) for t in TABLE2_FRAMES]
         by_key = {s.key: s for s in table2}
         table3 = [(by_key.get(k) or score(k, k, small), e, a) for k, e, a in TABLE3]
-    cnn = next(s for s in table1 if s.key == "baselines/cnn")  # the Fig. 1c baseline
+    cnn = _fig1c_baseline(head, table1)
     small_res = f"{small.ds.resolution[0]}×{small.ds.resolution[1]}" if small is not None else ""
 
     L: list[str] = []
@@ -545,6 +559,7 @@ def build_report(
 
     # Fig. 1c
     L += ["", "## Fig. 1c — single-frame CNN vs FFPM per sliding speed", ""]
+    L += [f"The CNN is `{cnn.key}` (trained on the same data as FFPM: {_train_data(cnn.record) if cnn.record else '—'}).", ""]
     if head.pred is not None and cnn.pred is not None:
         cmp = _per_speed_compare(main, cnn, head)
         _plot_per_speed(cmp, cnn, head, plots / "per_speed.png")
