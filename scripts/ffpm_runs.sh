@@ -5,10 +5,11 @@
 #                                       or table2_1epoch (the superseded first Table II attempt, run
 #                                       after baselines; not a default step)
 #
-# Sized for a shared 2-core CPU machine with no GPU (one training at a time, torch on 1 thread).
-# Wall times as run (data/logs/walltimes.tsv): datasets 38 s; headline 46 min; baselines 22 min;
-# table2_1epoch 10.5 min (superseded); table2 20 min; table3 11 min; report 1 min: 109 min of
-# training. Each command's output goes to data/logs/NAME.log and its wall time to
+# Sized for a shared 2-core CPU machine with no GPU (one training at a time, torch on 1 thread;
+# the headline on 2). Wall times as run: datasets 38 s + 33 s (the extra set); headline 80 min
+# (+ 46 min for the previous headline, now ffpm_t4_base, and 30 min for ffpm_t4_w1); baselines
+# 22 min + 25 min (cnn_extra); table2_1epoch 10.5 min (superseded); table2 20 min; table3 11 min;
+# report 1 min. The runs before 2026-12-16 16:40 UTC logged theirs to data/logs/walltimes.tsv. Each command's output goes to data/logs/NAME.log and its wall time to
 # data/logs/walltimes.tsv. `python -m tactile_gym.ffpm.record ...` is the same command as
 # `tactile-gym dataset ...`, and `python -m tactile_gym.ffpm.report ffpm ...` as `tactile-gym
 # report ffpm ...` (the modules' own entry points, usable before the CLI mounts them).
@@ -37,20 +38,30 @@ datasets() {
     # more at faster speeds (128 episodes, ~24.8k frames; train split ~11.4k T=4 windows).
     step dataset_sim64 "$PY" -m tactile_gym.ffpm.record --out data/ffpm_sim64 --trajectory line,circle \
         --speed-mm-s 20,50,100,150 --episodes 4 --seed 0 --frames-per-second 50 --resolution 64 --quiet
+    # Extra training data for the headline (and the CNN it is compared with): 192 more episodes
+    # (37.2k frames) with their own master seed, all in the train split; val and test stay
+    # ffpm_sim64's, so every Table I row is scored on the same test episodes.
+    step dataset_sim64_extra "$PY" -m tactile_gym.ffpm.record --out data/ffpm_sim64_extra --trajectory line,circle \
+        --speed-mm-s 20,50,100,150 --episodes 6 --seed 1 --frames-per-second 50 --resolution 64 \
+        --val-frac 0 --test-frac 0 --quiet
     # The same episodes (same seeds, plates and force profiles) rendered at 32x32, for Tables II-III.
     step dataset_sim32 "$PY" -m tactile_gym.ffpm.record --out data/ffpm_sim32 --trajectory line,circle \
         --speed-mm-s 20,50,100,150 --episodes 4 --seed 0 --frames-per-second 50 --resolution 32 --quiet
 }
 
 headline() {
-    # The shipped FFPM, T = 4, 64x64, MobileNetV3-Small at width 0.5: 20 of 24 epochs (~100 s each
-    # plus validation; the first ~12 shared the machine with the Table II/III runs) in the 44 min
-    # cap; the cosine schedule follows the wall-clock cap and still ends at the low rate. It was
-    # trained into runs/ffpm_long/ (its JSON names those paths) and copied to models/ffpm_t4.*
-    # (the .pt checkpoint too, for scripts/ffpm_bench.py's PyTorch row); this writes the same
-    # files in place. An earlier 14-epoch width-0.5 run (29 min; test MAE 0.166 N) was replaced.
-    step ffpm_t4 "$TG" train-ffpm --data data/ffpm_sim64 --out models/ffpm_t4.onnx --frames 4 --epochs 24 \
-        --seed 0 --threads 1 --max-minutes 44 --cnn-width 0.5 --quiet
+    # The shipped FFPM, T = 4, 64x64, MobileNetV3-Small at width 0.5, trained on ffpm_sim64's
+    # train split plus ffpm_sim64_extra (4.2x the frames), torch on 2 threads, 78 min cap
+    # (13 epochs, ~6 min each). Trained into runs/ffpm_extra/ (its JSON names those paths) and
+    # copied to models/ffpm_t4.* (the .pt too, for scripts/ffpm_bench.py and export-ffpm); this
+    # writes the same files in place.
+    step ffpm_t4 "$TG" train-ffpm --data data/ffpm_sim64 --extra-train data/ffpm_sim64_extra --out models/ffpm_t4.onnx \
+        --frames 4 --epochs 40 --seed 0 --threads 2 --max-minutes 78 --cnn-width 0.5 --quiet
+    # The previous headline, the same model on ffpm_sim64's train split alone (20 of 24 epochs in
+    # the 44 min cap, 1 thread), kept as a Table I row: it was trained into runs/ffpm_long/ and
+    # shipped as models/ffpm_t4 until the run above replaced it.
+    step ffpm_t4_base "$TG" train-ffpm --data data/ffpm_sim64 --out models/baselines/ffpm_t4_base.onnx --frames 4 \
+        --epochs 24 --seed 0 --threads 1 --max-minutes 44 --cnn-width 0.5 --quiet
     # The first headline, at the paper's width 1.0 (8 of 9 epochs, ~196 s each, in the 30 min
     # cap), kept as a Table I row: it was trained as models/ffpm_t4.onnx and moved here.
     step ffpm_t4_w1 "$TG" train-ffpm --data data/ffpm_sim64 --out models/baselines/ffpm_t4_w1.onnx --frames 4 \
@@ -63,6 +74,9 @@ baselines() {
     # (about 1.5 epochs: the schedule follows wall time and still ends at the low rate).
     step cnn "$TG" train-ffpm --data data/ffpm_sim64 --out models/baselines/cnn.onnx --arch cnn --frames 1 \
         --epochs 9 --seed 0 --threads 1 --max-minutes 8 --quiet
+    # The single-frame CNN on the headline's training data (Fig. 1c compares the two), 25 min cap.
+    step cnn_extra "$TG" train-ffpm --data data/ffpm_sim64 --extra-train data/ffpm_sim64_extra \
+        --out models/baselines/cnn_extra.onnx --arch cnn --frames 1 --epochs 9 --seed 0 --threads 1 --max-minutes 25 --quiet
     step cnn_gru "$TG" train-ffpm --data data/ffpm_sim64 --out models/baselines/cnn_gru.onnx --arch cnn-gru \
         --frames 4 --epochs 2 --seed 0 --threads 1 --max-minutes 6 --quiet
     step cnn_vit "$TG" train-ffpm --data data/ffpm_sim64 --out models/baselines/cnn_vit.onnx --arch cnn-vit \

@@ -846,11 +846,14 @@ def format_report(r: Mapping[str, Any]) -> str:
               + " | ".join(f"{x:+.2f}" for x in v["max_abs_change_n"]) + " |")
         w("")
         short = [AXES[j] for j in range(3) if c["measured"]["mae_cut_pct"][j] < TARGET_CUT_PCT]
+        best_axis = int(np.argmax(c["measured"]["mae_cut_pct"]))
         w("Correlation of the FFPM error with itself d frames earlier (test), x / y / z: "
           + " / ".join(f"{x:.2f}" for x in c["autocorr_lag_d"]) + ". "
           + (f"On {', '.join(short)} even the free-weight fit stays below the {TARGET_CUT_PCT:g} % target: the error there is "
              "barely predictable from residuals that are d frames old (it is fast next to the sensor's delay), so no "
-             "Eq. 14 weighting is likely to meet it with this model; the slow part EWRC removes is on z.\n"
+             "Eq. 14 weighting is likely to meet it with this model. The largest cut the fit finds is on "
+             f"{AXES[best_axis]} ({c['measured']['mae_cut_pct'][best_axis]:.1f} %; that axis's lag-d error correlation "
+             f"{c['autocorr_lag_d'][best_axis]:.2f}).\n"
              if short else f"The free-weight fit reaches the {TARGET_CUT_PCT:g} % cut on every axis.\n"))
 
     w("## 2. Tuning α and K on the validation split\n")

@@ -10,7 +10,7 @@ different dataset (by manifest sha256) than the one given is not scored.
 Expected files under ``--models`` (a missing one is listed as not run):
 
 - ``ffpm_t4.onnx``                         the headline FFPM (T = 4, MobileNetV3-Small width 0.5, ``--data``)
-- ``baselines/{ffpm_t4_w1,cnn,cnn_extra,cnn_gru,cnn_vit}.onnx``  Table I: FFPM at the paper's width 1.0 and the baselines (``--data``)
+- ``baselines/{ffpm_t4_base,ffpm_t4_w1,cnn,cnn_extra,cnn_gru,cnn_vit}.onnx``  Table I: FFPM at the paper's width 1.0 and the baselines (``--data``)
 - ``table2/ffpm_t{1,2,4,8,16}.onnx``        Table II (``--table2-data``)
 - ``table3/ffpm_{no_extractor,no_attention,neither}.onnx``  Table III; "both" is table2's T = 4
 
@@ -67,6 +67,7 @@ SSIM_WINDOW = 25
 
 HEADLINE = ("ffpm_t4", "FFPM (T=4, MobileNetV3-Small width 0.5)")
 BASELINES = (
+    ("baselines/ffpm_t4_base", "FFPM (T=4, width 0.5), base training data only (the previous headline)"),
     ("baselines/ffpm_t4_w1", "FFPM (T=4, MobileNetV3-Small width 1.0, the paper's)"),
     ("baselines/cnn", "CNN, single frame (MobileNetV3-Small)"),
     ("baselines/cnn_extra", "CNN, single frame, + the extra training data"),
@@ -527,10 +528,14 @@ def build_report(
           "streaming cost per new frame (encoder on one frame pair + head on T features), what a live loop pays. CPU "
           "ms: median process CPU time of the same runs, which other jobs on a shared machine do not inflate. MAPE % is over (frame, axis) "
           "pairs with |F| ≥ 0.1 N, so near-zero shear components weigh heavily; ‖F‖ MAPE % is the force magnitude's."]
-    short = [s for s in table1[1:] if s.ok and head.ok and (s.record.get("epochs_run") or 0) < 0.5 * (head.record.get("epochs_run") or 0)]
+    def seen(s: Scored) -> float:  # training windows seen: epochs over datasets of different sizes do not compare
+        return float(s.record.get("windows_seen") or 0)
+
+    short = [s for s in table1[1:] if s.ok and head.ok and seen(s) < 0.5 * seen(head)]
     if short:
-        L += ["", "⚠ " + ", ".join(f"{s.label} ({_budget(s)})" for s in short)
-              + f" had far less training than FFPM ({head.record.get('epochs_run')} epochs): their rows understate what "
+        L += ["", "⚠ " + ", ".join(f"{s.label} ({_budget(s)}; {seen(s) / 1e3:.0f}k windows)" for s in short)
+              + f" had far less training than FFPM ({head.record.get('epochs_run')} epochs, {seen(head) / 1e3:.0f}k training "
+              "windows seen): their rows understate what "
               "those architectures can do and rank them only under this budget"
               + ("; R² < 0.5 means a model is still near its untrained plateau." if any(s.metrics["r2"] < 0.5 for s in short) else ".")]
     for s in table1:
