@@ -146,3 +146,13 @@ def test_residual_ceiling_separates_slow_from_fast_errors(kind: str) -> None:
             assert np.all(np.abs(cut) < 5.0), cut  # a white error cannot be predicted from the past
     ac = np.asarray(c["autocorr_lag_d"])
     assert np.all(ac > 0.9) if kind == "bias" else np.all(np.abs(ac) < 0.1), ac
+
+
+def test_python_mirror_of_the_rust_default_config(episode: dict) -> None:
+    """DEFAULT_EWRC is what ``EwrcConfig::default()`` holds: both estimators give the same output."""
+    ft = _delayed_plus(_raw(episode), 0.3)
+    rust_default = E.make_estimator(TINY, "ewrc", None).run_sequence(episode["frames"], ft)
+    mirror = E.make_estimator(TINY, "ewrc", E.DEFAULT_EWRC).run_sequence(episode["frames"], ft)
+    np.testing.assert_array_equal(np.asarray(rust_default), np.asarray(mirror))
+    other = E.make_estimator(TINY, "ewrc", E.ewrc_config(alpha=0.8)).run_sequence(episode["frames"], ft)
+    assert np.abs(np.asarray(other) - np.asarray(rust_default)).max() > 1e-6  # the test can fail

@@ -79,7 +79,7 @@ __all__ = [
 AXES = ("x", "y", "z")
 #: ``ffpm::EwrcConfig::default()`` (rust/ffpm/src/ewrc.rs).
 DEFAULT_EWRC: dict[str, Any] = {
-    "alpha": 0.7, "beta": 0.85, "delay_frames": 4, "horizon": 2, "prediction_steps": 3, "printed_form": False,
+    "alpha": 0.6, "beta": 0.6, "delay_frames": 4, "horizon": 2, "prediction_steps": 3, "printed_form": False,
 }
 ALPHA_GRID = tuple(round(0.30 + 0.05 * i, 2) for i in range(14))  # 0.30 … 0.95
 HORIZON_GRID = (0, 1, 2, 3, 4, 6, 8, 12)

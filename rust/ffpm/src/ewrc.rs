@@ -48,16 +48,17 @@
 //! # Defaults
 //!
 //! Tuned on the validation split of the simulated dataset with the shipped model
-//! (`python -m tactile_gym.ffpm.ewrc_eval`, docs/results/ewrc.md), K kept at the paper's 2:
+//! (`tactile-gym ewrc-eval`, docs/results/ewrc.md), K kept at the paper's 2:
 //!
-//! * α = 0.7 (validation MAE 0.1625 N, against 0.1748 N at α = 0.8 and 0.1885 N raw). The
-//!   weights Σ_{k=4}^{6} α^k = 0.53 remove only about half of a constant bias: the FFPM error
-//!   four frames ago predicts only part of today's, so trusting it fully (α = 0.8, Σ = 0.9994)
+//! * α = 0.6 (validation MAE 0.0910 N, against 0.0928 N at α = 0.7, 0.1039 N at α = 0.8 and
+//!   0.0929 N raw). The weights Σ_{k=4}^{6} α^k = 0.25 remove only a quarter of a constant
+//!   bias: the FFPM error four frames ago predicts only a small part of today's (its lag-4
+//!   correlation is 0.0–0.24 per axis on test), so trusting it fully (α = 0.8, Σ = 0.9994)
 //!   over-corrects. For pure bias removal set α = 0.8.
-//! * β = 0.85, not Remark 2's 1 − α: both forms add multiples of S between frames, and S
-//!   holds the bias and noise of past residuals as well as the lag error, so adding it again
-//!   over-corrects. At 200 Hz in closed-loop rollouts the consistent form at β = 0.85 beats
-//!   holding F_c by 3 % at 20 mm/s; the printed form is worse than holding at every β
+//! * β = 0.6 (the consistent form's β tuned on separate rollout seeds, at α = 0.6, K = 12): not
+//!   Remark 2's 1 − α, because both forms add multiples of S between frames, and S holds the
+//!   bias and noise of past residuals as well as the lag error, so adding it again
+//!   over-corrects. The printed form is worse than holding F_c at 20 mm/s
 //!   (docs/results/ewrc.md). [`tune_alpha_beta`] re-tunes both on other data.
 
 use serde::{Deserialize, Serialize};
@@ -68,9 +69,9 @@ use crate::error::{FfpmError, Result};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct EwrcConfig {
-    /// α ∈ (0, 1), the residual weight base of Eq. 14. Default 0.7 (see the module docs).
+    /// α ∈ (0, 1), the residual weight base of Eq. 14. Default 0.6 (see the module docs).
     pub alpha: f64,
-    /// β ∈ [0, 1), the prediction weight of Eq. 16 (1 − α in Eq. 17–21). Default 0.85; β → 1
+    /// β ∈ [0, 1), the prediction weight of Eq. 16 (1 − α in Eq. 17–21). Default 0.6; β → 1
     /// makes [`Ewrc::predict`] hold F_c(t) in the consistent form (see the module docs).
     pub beta: f64,
     /// d ≥ 1, the camera frames by which an F/T reading arrives late (the paper's T). Default 4.
@@ -87,8 +88,8 @@ pub struct EwrcConfig {
 impl Default for EwrcConfig {
     fn default() -> Self {
         Self {
-            alpha: 0.7,
-            beta: 0.85,
+            alpha: 0.6,
+            beta: 0.6,
             delay_frames: 4,
             horizon: 2,
             prediction_steps: 3,
