@@ -32,15 +32,29 @@ pub struct ForceObserver {
 
 impl std::fmt::Debug for ForceObserver {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("ForceObserver").field("envs", &self.ewrc.len()).field("correction", &self.correction).finish_non_exhaustive()
+        f.debug_struct("ForceObserver")
+            .field("envs", &self.ewrc.len())
+            .field("correction", &self.correction)
+            .finish_non_exhaustive()
     }
 }
 
 impl ForceObserver {
-    pub fn new(estimator: Box<dyn ForceEstimator + Send>, correction: Correction, ewrc: EwrcConfig) -> Result<Self> {
+    pub fn new(
+        estimator: Box<dyn ForceEstimator + Send>,
+        correction: Correction,
+        ewrc: EwrcConfig,
+    ) -> Result<Self> {
         let n = estimator.num_envs();
-        let ewrc = (0..n).map(|_| Ewrc::new(ewrc)).collect::<Result<Vec<_>>>()?;
-        Ok(Self { estimator, ewrc, correction, ticks_since_frame: vec![0; n] })
+        let ewrc = (0..n)
+            .map(|_| Ewrc::new(ewrc))
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Self {
+            estimator,
+            ewrc,
+            correction,
+            ticks_since_frame: vec![0; n],
+        })
     }
 
     pub fn num_envs(&self) -> usize {
@@ -57,7 +71,10 @@ impl ForceObserver {
 
     pub fn reset_env(&mut self, env: usize) -> Result<()> {
         let n = self.num_envs();
-        let e = self.ewrc.get_mut(env).ok_or_else(|| FfpmError::shape(format!("env index < {n}"), env.to_string()))?;
+        let e = self
+            .ewrc
+            .get_mut(env)
+            .ok_or_else(|| FfpmError::shape(format!("env index < {n}"), env.to_string()))?;
         e.reset();
         self.ticks_since_frame[env] = 0;
         self.estimator.reset_env(env)
@@ -66,14 +83,25 @@ impl ForceObserver {
     /// One control step. `env_ids`: the envs whose camera ticked, with their frames
     /// concatenated in `frames` and the F/T force that arrived at that frame in `ft_delayed`
     /// (`None`: no reading came). Every other env advances one tick of prediction.
-    pub fn on_step(&mut self, env_ids: &[usize], frames: &[u8], ft_delayed: &[Option<[f64; 3]>]) -> Result<()> {
+    pub fn on_step(
+        &mut self,
+        env_ids: &[usize],
+        frames: &[u8],
+        ft_delayed: &[Option<[f64; 3]>],
+    ) -> Result<()> {
         if ft_delayed.len() != env_ids.len() {
-            return Err(FfpmError::shape(format!("{} F/T readings, one per env", env_ids.len()), ft_delayed.len().to_string()));
+            return Err(FfpmError::shape(
+                format!("{} F/T readings, one per env", env_ids.len()),
+                ft_delayed.len().to_string(),
+            ));
         }
         self.estimator.on_frames(env_ids, frames)?;
         self.ticks_since_frame.iter_mut().for_each(|t| *t += 1);
         for (&env, fr) in env_ids.iter().zip(ft_delayed) {
-            let fp = self.estimator.estimate(env).ok_or_else(|| FfpmError::shape("an estimate after a frame", "none"))?;
+            let fp = self
+                .estimator
+                .estimate(env)
+                .ok_or_else(|| FfpmError::shape("an estimate after a frame", "none"))?;
             self.ewrc[env].update_frame(fp, *fr)?;
             self.ticks_since_frame[env] = 0;
         }

@@ -185,7 +185,12 @@ fn printed_vs_consistent_on_a_lagging_noisy_ffpm() {
             tick_mae(frames, &|t, _| hold[t][0])
         );
         let mut results = Vec::new();
-        for beta in [0.2, 0.5, 0.8, 0.85, 0.9, 0.95] {
+        // The grid always holds the default beta, whatever it is set to.
+        let mut betas = vec![0.2, 0.5, 0.8, 0.85, 0.9, 0.95];
+        if !betas.contains(&EwrcConfig::default().beta) {
+            betas.push(EwrcConfig::default().beta);
+        }
+        for beta in betas {
             let c = run(
                 EwrcConfig {
                     beta,
