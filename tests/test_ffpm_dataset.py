@@ -255,3 +255,14 @@ def test_content_hash_ignores_the_creation_time(tmp_path):
     m["seed"] = 99  # a different dataset
     (b / "manifest.json").write_text(json.dumps(m, indent=1))
     assert not dsmod.same_dataset(new_record, b)
+
+
+def test_sample_windows_takes_the_first_split_with_windows(tmp_path):
+    make_synthetic_dataset(tmp_path / "d", n_episodes=5, frames_per_episode=10, resolution=16, seed=2)
+    ds = dsmod.load_dataset(tmp_path / "d")
+    test = ds.load_split("test")
+    got = dsmod.sample_windows([ds.load_split("test"), ds.load_split("train")], 4, n=3)
+    assert got.shape == (3, 4, 3, 16, 16)
+    np.testing.assert_array_equal(got[0], test.frames[:4])  # the first window of the first split
+    with pytest.raises(dsmod.DatasetError, match="no split has a window of 20 frames"):
+        dsmod.sample_windows([test], 20)

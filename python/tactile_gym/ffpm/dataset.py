@@ -82,7 +82,7 @@ import os
 import re
 import shlex
 import sys
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -169,6 +169,17 @@ def concat_splits(parts: Sequence[SplitArrays], id_stride: int = 1_000_000) -> S
         ft_measured=np.concatenate([p.ft_measured for p in parts]),
         time_s=np.concatenate([p.time_s for p in parts]),
     )
+
+
+def sample_windows(candidates: Iterable[SplitArrays], frames: int, n: int = 8) -> np.ndarray:
+    """``n`` evenly spaced T-frame windows [n, T, 3, H, W] of the first split that has any
+    (export parity checks use real frames: test first, then val, then train)."""
+    for arrays in candidates:
+        index = arrays.index(frames)
+        if len(index):
+            pick = np.unique(np.linspace(0, len(index) - 1, num=min(n, len(index))).round().astype(np.int64))
+            return arrays.frames[index.frame_indices(pick)]
+    raise DatasetError(f"no split has a window of {frames} frames")
 
 
 # ----------------------------------------------------------------------------------------------

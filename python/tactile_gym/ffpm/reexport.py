@@ -16,31 +16,15 @@ import datetime as _dt
 import json
 import shlex
 import sys
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
-
-import numpy as np
-
-
-def _sample_frames(data_dir: Path, frames: int) -> np.ndarray:
-    """Eight real windows, from the test split if it has any, else val, else train (as training does)."""
-    from .dataset import load_dataset
-
-    ds = load_dataset(data_dir)
-    for split in ("test", "val", "train"):
-        arrays = ds.load_split(split)
-        index = arrays.index(frames)
-        if len(index):
-            pick = np.unique(np.linspace(0, len(index) - 1, num=min(8, len(index))).round().astype(np.int64))
-            return arrays.frames[index.frame_indices(pick)]
-    raise ValueError(f"{data_dir}: no split has a window of {frames} frames")
 
 
 def reexport(checkpoint: Path, out_onnx: Path, data_dir: Path | None = None, command: str | None = None) -> dict[str, Any]:
     """Exports the checkpoint's model to ``out_onnx`` (and its parts); returns the export report."""
     import torch
 
+    from .dataset import load_dataset, sample_windows
     from .export import export_onnx
     from .metrics import json_safe
     from .model import ModelConfig, build_from_config
@@ -49,7 +33,10 @@ def reexport(checkpoint: Path, out_onnx: Path, data_dir: Path | None = None, com
     model = build_from_config(ModelConfig.from_dict(ckpt["model_config"]))
     model.load_state_dict(ckpt["state_dict"])
     model.eval()
-    sample = _sample_frames(data_dir, model.config.frames) if data_dir is not None else None
+    sample = None
+    if data_dir is not None:
+        ds = load_dataset(data_dir)
+        sample = sample_windows((ds.load_split(s) for s in ("test", "val", "train")), model.config.frames)
     json_path = out_onnx.with_suffix(".json")
     record = json.loads(json_path.read_text()) if json_path.exists() else None
     meta = None

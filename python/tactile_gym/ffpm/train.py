@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from .dataset import DatasetError, SplitArrays, concat_splits, content_sha256, load_dataset, manifest_sha256
+from .dataset import DatasetError, SplitArrays, concat_splits, content_sha256, load_dataset, manifest_sha256, sample_windows
 from .metrics import json_safe
 
 ARCH_CHOICES = ("ffpm", "cnn", "cnn-gru", "cnn-vit")
@@ -286,10 +286,7 @@ def train_ffpm(
     model.load_state_dict(best_state)
     model.eval()
     # Parity is checked on real windows: from the test split if it has any, else val, else train.
-    sample_src = next((a for a in (ds.load_split("test"), val, train) if len(a.index(frames))), train)
-    sample_index = sample_src.index(frames)
-    pick = np.linspace(0, len(sample_index) - 1, num=min(8, len(sample_index))).round().astype(np.int64)
-    sample = sample_src.frames[sample_index.frame_indices(np.unique(pick))]
+    sample = sample_windows((ds.load_split("test"), val, train), frames)
     export_report = export_onnx(
         copy.deepcopy(model).cpu(), out_onnx, sample,
         metadata={"tactile_gym.dataset_manifest_sha256": manifest_sha256(data_dir)},
