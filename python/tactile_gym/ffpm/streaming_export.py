@@ -5,8 +5,9 @@ the ``NAME.head.onnx`` file is exported from :class:`StreamingHead`, an exact
 re-parameterisation of it with the same input (the encoder's per-frame features
 ``[B, T, D]``, ``c_t ‖ F_flow_enc^t``) and output (forces ``[B, T, 3]`` in N). At T = 4 the
 head runs once per camera frame, so its per-kernel overheads matter as much as its FLOPs:
-the training graph has 48 ONNX Runtime kernels, this one about 30, and it measures about
-0.1 ms instead of 0.14-0.17 ms per call on one core (``scripts/ffpm_bench.py``). What changes:
+ONNX Runtime runs 48 kernels for the training graph's export and 32 for this one, which saves
+about 0.02 ms per streaming frame on one core (``scripts/ffpm_bench.py`` measures both heads
+side by side, docs/results/ffpm_bench.md). What changes:
 
 - The projections are merged with what precedes them: ``proj_cnn(c_t ‖ mean_{s≤t} c_s)`` =
   ``W_a c_t + M (W_b c_t) + b`` with M the causal running-mean matrix, so one matmul gives
