@@ -272,6 +272,7 @@ def main() -> int:
         per_frame.update(bench_rust(args.model, frames, ft, args.repeats, Path(tmp)))
         kernels = {role: kernel_counts(args.model.with_name(args.model.stem + f".{role}.onnx"), Path(tmp))
                    for role in ("encoder", "head")}
+        kernels["training_head"] = kernel_counts(Path(tmp) / (args.model.stem + ".head.onnx"), Path(tmp))
     print("rust", per_frame, file=sys.stderr)
     per_frame.update(bench_ort(args.model, frames, args.repeats))
     print("ort", per_frame, file=sys.stderr)
@@ -333,7 +334,9 @@ def main() -> int:
         f"**{'met' if ref <= TARGET_STREAM_MS else 'missed'}** (median {ref:.3f} ms"
         + ("" if ref <= TARGET_STREAM_MS else f", {ref / TARGET_STREAM_MS:.2f}× the target")
         + f"; fastest run {MINS['rust_streaming']:.3f} ms; CPU time {CPU['rust_streaming']:.3f} ms per frame, "
-        + ("within" if CPU["rust_streaming"] <= TARGET_STREAM_MS else "also above") + " the target).",
+        + ("within" if CPU["rust_streaming"] <= TARGET_STREAM_MS else "also above" if ref > TARGET_STREAM_MS else "above")
+        + " the target). This shared machine's load moves the median by several per cent between runs of this "
+        "command, so a result within a few per cent of the target is not a robust pass or miss.",
         f"- Streaming vs full stack (Rust): {per_frame['rust_full'] / ref:.2f}× faster.",
         f"- The shipped head file (`streaming_export.StreamingHead`: composed weights, fused Gemm kernels, implicit LSTM "
         f"state) against the same head exported as trained: {per_frame['rust_streaming_training_head'] - ref:+.3f} ms "
@@ -342,7 +345,7 @@ def main() -> int:
         f"- Kernels ONNX Runtime runs per streaming frame (after its graph optimisations): encoder "
         f"{sum(kernels['encoder'].values())} ({kernels['encoder'].get('Conv', 0)} convolutions, "
         f"{kernels['encoder'].get('ReorderInput', 0) + kernels['encoder'].get('ReorderOutput', 0)} NCHWc layout reorders), "
-        f"head {sum(kernels['head'].values())}. At 64 × 64 px input most of the encoder's kernels work on 16 × 16 px "
+        f"head {sum(kernels['head'].values())} (the head exported as trained: {sum(kernels['training_head'].values())}). At 64 × 64 px input most of the encoder's kernels work on 16 × 16 px "
         "or smaller maps, so fixed per-kernel costs weigh about as much as arithmetic; the reorders sit around MobileNetV3's squeeze-excitation "
         "multiplies, which ONNX Runtime's NCHWc transformer leaves in NCHW by design (a broadcast Mul).",
         "",
