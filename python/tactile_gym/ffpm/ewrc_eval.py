@@ -696,9 +696,8 @@ def build_report(data_dir: str | os.PathLike[str], model_path: str | os.PathLike
     tuning["val_rust_tuned"] = score_frames(val_rust, val, skip)
     tuning["val_rust_default"] = score_frames(run_sequences(make_estimator(model_path, "ewrc", None, threads=threads), val), val, skip)
     tuning["val_raw"] = score_frames(val_raw, val, skip)
-    val_rows = val_raw  # kept (without the frames) for the residual ceiling below
-    val_eps = [{k: v for k, v in ep.items() if k != "frames"} for ep in val]
-    del val, val_raw, val_rust, rep
+    val_eps = [{k: v for k, v in ep.items() if k != "frames"} for ep in val]  # for the residual ceiling below
+    del val, val_rust, rep
     say(f"tuning: α {best['alpha']}, K {best['horizon']}, val MAE {best['mae_n']:.4f} N")
 
     # Test: default and tuned.
@@ -708,8 +707,8 @@ def build_report(data_dir: str | os.PathLike[str], model_path: str | os.PathLike
     frame_tuned = evaluate_frame_rate(data_dir, model_path, "test", tuned_cfg, threads=threads, raw_preds=test_raw, episodes=test)
     say(f"test: raw {frame_default['raw']['mae_n']:.4f}, default {frame_default['ewrc']['mae_n']:.4f}, tuned {frame_tuned['ewrc']['mae_n']:.4f} N")
 
-    ceiling = residual_ceiling(val_rows, val_eps, test_raw, test, skip, DEFAULT_EWRC["delay_frames"], max(horizons))
-    del val_rows, val_eps
+    ceiling = residual_ceiling(val_raw, val_eps, test_raw, test, skip, DEFAULT_EWRC["delay_frames"], max(horizons))
+    del val_raw, val_eps
     say("residual ceiling (measured, % MAE cut x/y/z): " + " / ".join(f"{c:.1f}" for c in ceiling["measured"]["mae_cut_pct"]))
 
     # Figures over one test episode.
