@@ -172,6 +172,30 @@ def test_extra_train_adds_windows_but_keeps_val_and_test(run, tmp_path):
         train.train_ffpm(root / "data", tmp_path / "bad.onnx", epochs=1, threads=1, progress=False, extra_train=[small])
 
 
+def test_init_from_continues_the_checkpoint_and_keeps_its_provenance(run, tmp_path):
+    root, out, record = run
+    ckpt = out.with_suffix(".pt")
+    # Zero epochs' worth of learning (lr 0): the fine-tuned model must equal its parent exactly.
+    rec = train.train_ffpm(root / "data", tmp_path / "tuned.onnx", frames=4, epochs=1, batch_size=8, seed=0, threads=1,
+                           progress=False, init_from=ckpt, lr=0.0, lr_min=0.0, weight_decay=0.0)
+    assert rec["init_from"]["checkpoint"] == str(ckpt)
+    assert rec["init_from"]["parent_record"]["history"] == record["history"]
+    assert rec["windows_seen_total"] == rec["windows_seen"] + record["windows_seen"]
+    assert rec["normalisation"]["force_offset_n"] == pytest.approx(record["normalisation"]["force_offset_n"])
+    # BatchNorm running statistics still move in train mode, so compare the weights, not the outputs.
+    parent = torch.load(ckpt, weights_only=True)["state_dict"]
+    child = torch.load(tmp_path / "tuned.pt", weights_only=True)["state_dict"]
+    for k, v in parent.items():
+        if "running_" not in k and "num_batches" not in k:
+            torch.testing.assert_close(child[k], v, rtol=0, atol=0, msg=k)
+    with pytest.raises(ValueError, match="use_attention"):
+        train.train_ffpm(root / "data", tmp_path / "bad.onnx", epochs=1, threads=1, progress=False, init_from=ckpt,
+                         use_attention=False)
+    with pytest.raises(FileNotFoundError, match="no such checkpoint"):
+        train.train_ffpm(root / "data", tmp_path / "bad.onnx", epochs=1, threads=1, progress=False,
+                         init_from=tmp_path / "missing.pt")
+
+
 def test_concat_splits_keeps_episodes_apart(run):
     root, _, _ = run
     a = load_dataset(root / "data").load_split("train")

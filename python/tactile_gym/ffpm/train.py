@@ -19,6 +19,14 @@ same resolution (typically recorded with ``--val-frac 0 --test-frac 0`` and anot
 to the training windows; validation and test stay those of ``data_dir``, so the scores remain
 comparable with models trained on ``data_dir`` alone.
 
+``init_from`` (``--init-from NAME.pt``) starts from a checkpoint that ``train-ffpm`` wrote
+(fine-tuning, or a second cosine cycle on more data) instead of fresh weights. The model
+config comes from the checkpoint (architecture flags given here must agree with it), and so do
+the pixel and force normalisations, so the loss keeps its scale. The parent's training record
+(``NAME.json`` beside the checkpoint, if there) is copied into this run's record under
+``init_from``, and ``windows_seen_total`` adds the parent's windows to this run's: the
+provenance of a fine-tuned model stays one file.
+
 ``NAME.json`` beside ``NAME.onnx`` records the arguments, model config, dataset manifest
 sha256 and split, epochs run, per-epoch history, wall time, machine, export parity and the
 val / test metrics.
@@ -79,6 +87,29 @@ def _machine(device: str) -> dict[str, Any]:
     return info
 
 
+def _load_parent(checkpoint: Path, model: Any) -> tuple[Any, dict[str, Any] | None]:
+    """Loads ``checkpoint``'s weights into a model of its own config, which must agree with
+    ``model``'s (the one the command line asked for); returns (model, parent record or None)."""
+    import torch
+
+    from .model import ModelConfig, build_from_config
+
+    if not checkpoint.is_file():
+        raise FileNotFoundError(f"--init-from {checkpoint}: no such checkpoint")
+    ckpt = torch.load(checkpoint, map_location="cpu", weights_only=True)
+    cfg = ModelConfig.from_dict(ckpt["model_config"])
+    asked = model.config.to_dict()
+    differ = {k: (asked[k], v) for k, v in cfg.to_dict().items() if asked.get(k) != v}
+    if differ:
+        detail = ", ".join(f"{k}: asked {a!r}, checkpoint {c!r}" for k, (a, c) in differ.items())
+        raise ValueError(f"--init-from {checkpoint}: the checkpoint's model differs from the one asked for ({detail})")
+    parent_model = build_from_config(cfg)
+    parent_model.load_state_dict(ckpt["state_dict"])
+    json_path = checkpoint.with_suffix(".json")
+    parent = json.loads(json_path.read_text()) if json_path.is_file() else None
+    return parent_model, parent
+
+
 def _predict_last(model: Any, arrays: SplitArrays, frames: int, batch_size: int, device: Any) -> tuple[np.ndarray, np.ndarray, float]:
     """(pred N [W, 3], true N [W, 3], mean normalised L_force over all frames) for every window."""
     import torch
@@ -124,6 +155,7 @@ def train_ffpm(
     command: str | None = None,
     model_flags: dict[str, Any] | None = None,
     extra_train: Sequence[str | os.PathLike[str]] = (),
+    init_from: str | os.PathLike[str] | None = None,
 ) -> dict[str, Any]:
     """Trains ``arch`` on the dataset's train split, exports ``out_onnx`` (+ streaming parts
     for ffpm) and ``NAME.json``; returns the JSON record as a dict."""
@@ -142,6 +174,7 @@ def train_ffpm(
         "max_minutes": max_minutes, "device": device, "tensorboard_dir": None if tensorboard_dir is None else str(tensorboard_dir),
         "lr": lr, "lr_min": lr_min, "weight_decay": weight_decay, "threads": threads, "model_flags": model_flags or {},
         "extra_train": [str(d) for d in extra_train],
+        "init_from": None if init_from is None else str(init_from),
     }
     if arch not in ARCH_CHOICES:
         raise ValueError(f"arch={arch!r}: must be one of {ARCH_CHOICES}")
@@ -183,10 +216,16 @@ def train_ffpm(
     val_windows = len(val.index(frames))
 
     model = build_model(arch, frames, h, w, use_extractor=use_extractor, use_attention=use_attention, **(model_flags or {}))
-    pix_mean, pix_std = _pixel_stats(train.frames)
-    f_off = train.force_true.mean(axis=0)
-    f_scale = np.maximum(train.force_true.std(axis=0), 0.01)
-    model.set_normalisation(pix_mean, pix_std, f_off, f_scale)
+    parent = None
+    if init_from is not None:
+        model, parent = _load_parent(Path(init_from), model)
+        pix_mean, pix_std = model.pixel_norm.mean.numpy().copy(), model.pixel_norm.std.numpy().copy()
+        f_off, f_scale = model.force_norm.offset.numpy().copy(), model.force_norm.scale.numpy().copy()
+    else:
+        pix_mean, pix_std = _pixel_stats(train.frames)
+        f_off = train.force_true.mean(axis=0)
+        f_scale = np.maximum(train.force_true.std(axis=0), 0.01)
+        model.set_normalisation(pix_mean, pix_std, f_off, f_scale)
     model.to(dev)
     opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=weight_decay)
 
@@ -326,6 +365,8 @@ def train_ffpm(
         "history": history,
         "train_time_s": train_time_s,
         "windows_seen": windows_seen,
+        "windows_seen_total": windows_seen + (int(parent.get("windows_seen_total", parent.get("windows_seen", 0))) if parent else 0),
+        "init_from": None if init_from is None else {"checkpoint": str(init_from), "parent_record": parent},
         "step_time_s": step_time_s,
         "seconds_per_1000_train_windows": step_time_s / windows_seen * 1000.0 if windows_seen else None,
         "wall_time_s": time.perf_counter() - t_start,
@@ -366,6 +407,8 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
                    help="MobileNetV3-Small width multiplier (default 1.0, the paper's; 0.5 runs the encoder in about 60 %% of the time)")
     p.add_argument("--threads", type=int, default=None,
                    help="torch CPU threads (on a shared machine 1 can be many times faster than the default)")
+    p.add_argument("--init-from", type=Path, default=None, metavar="NAME.pt",
+                   help="start from this train-ffpm checkpoint (its config and normalisation) instead of fresh weights")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
@@ -399,6 +442,7 @@ def run(args: argparse.Namespace) -> int:
         batch_size=args.batch_size, max_minutes=args.max_minutes, device=args.device,
         tensorboard_dir=args.tensorboard, lr=args.lr, threads=args.threads, progress=not args.quiet,
         command=shlex.join(sys.argv), model_flags=_model_flags(args), extra_train=args.extra_train,
+        init_from=args.init_from,
     )
     t = record["test_metrics"]
     print(f"wrote {record['files']['full']} and {Path(record['files']['full']).with_suffix('.json')}; "
