@@ -180,3 +180,30 @@ def test_report_streaming_paths_match_export():
 
     p = Path("models/ffpm_t4.onnx")
     assert report.streaming_paths(p) == export.streaming_paths(p)
+
+
+def test_report_follows_a_fine_tuned_models_lineage():
+    """A ``--init-from`` run: epochs, windows, commands and training data of parent and child
+    both appear, and the Fig. 1c data match uses every dataset the weights have seen."""
+    from tactile_gym.ffpm import report
+
+    def rec(cmd, data, extra, epochs, windows, parent=None):
+        return {"command": cmd, "args": {"lr": 1e-3, "max_minutes": 10}, "epochs_run": epochs, "epochs_requested": 40,
+                "train_time_s": 60.0, "wall_time_s": 70.0, "windows_seen": windows,
+                "windows_seen_total": windows + (parent["windows_seen"] if parent else 0),
+                "dataset": {"path": data, "manifest_sha256": data, "train_samples": 10,
+                            "extra_train": [{"path": e, "manifest_sha256": e, "train_episodes": [1], "train_samples": 5} for e in extra]},
+                "init_from": {"checkpoint": "p.pt", "parent_record": parent} if parent else None}
+
+    parent = rec("train A", "base", ["x1"], 16, 700)
+    child = rec("train B", "base", ["x1", "x2"], 7, 500, parent)
+    assert report._lineage(child) == [parent, child]
+    assert report._epochs(child) == "16+7" and report._epochs(parent) == "16"
+    assert report._windows_seen(child) == 1200
+    assert report._commands(child) == "`train A` then `train B`"
+    assert "then" in report._train_data(child) and "x2" in report._train_data(child)
+    assert report._training_data_key(child) == frozenset({"base", "x1", "x2"})
+    assert report._training_data_key(child) != report._training_data_key(parent)
+    # A CNN fine-tuned on the same data as the child (from a parent on less) matches it; one on less does not.
+    cnn = rec("cnn B", "base", ["x2"], 3, 100, rec("cnn A", "base", ["x1"], 7, 300))
+    assert report._training_data_key(cnn) == report._training_data_key(child)

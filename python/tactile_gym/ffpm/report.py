@@ -67,10 +67,12 @@ SSIM_WINDOW = 25
 
 HEADLINE = ("ffpm_t4", "FFPM (T=4, MobileNetV3-Small width 0.5)")
 BASELINES = (
-    ("baselines/ffpm_t4_base", "FFPM (T=4, width 0.5), base training data only (the previous headline)"),
+    ("baselines/ffpm_t4_extra", "FFPM (T=4, width 0.5), base + first extra set, one cosine cycle (the headline's parent)"),
+    ("baselines/ffpm_t4_base", "FFPM (T=4, width 0.5), base training data only"),
     ("baselines/ffpm_t4_w1", "FFPM (T=4, MobileNetV3-Small width 1.0, the paper's)"),
     ("baselines/cnn", "CNN, single frame (MobileNetV3-Small)"),
-    ("baselines/cnn_extra", "CNN, single frame, + the extra training data"),
+    ("baselines/cnn_extra", "CNN, single frame, + the first extra set"),
+    ("baselines/cnn_ft", "CNN, single frame, continued on both extra sets (as the headline)"),
     ("baselines/cnn_gru", "CNN-GRU"),
     ("baselines/cnn_vit", "CNN-ViT"),
 )
@@ -366,14 +368,44 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
     return out
 
 
-def _budget(s: Scored) -> str:
-    r = s.record
+def _lineage(record: Mapping[str, Any]) -> list[Mapping[str, Any]]:
+    """A run's training records, oldest first: a ``--init-from`` run continues its parent's."""
+    chain: list[Mapping[str, Any]] = []
+    r: Mapping[str, Any] | None = record
+    while r:
+        chain.insert(0, r)
+        r = (r.get("init_from") or {}).get("parent_record")
+    return chain
+
+
+def _run_budget(r: Mapping[str, Any]) -> str:
     a = r.get("args", {})
     cap = a.get("max_minutes")
     return (f"{r.get('epochs_run')}/{r.get('epochs_requested')} epochs"
             + (f", cap {cap:g} min" if cap else "")
             + (" (stopped by the cap)" if r.get("stopped_by_time_limit") else "")
             + f", train {r.get('train_time_s', float('nan')) / 60:.1f} min, wall {r.get('wall_time_s', float('nan')) / 60:.1f} min")
+
+
+def _budget(s: Scored) -> str:
+    chain = _lineage(s.record)
+    if len(chain) == 1:
+        return _run_budget(s.record)
+    return " then ".join(f"{_run_budget(r)} (lr {r.get('args', {}).get('lr', float('nan')):g})" for r in chain)
+
+
+def _epochs(record: Mapping[str, Any]) -> str:
+    """Epochs run, "16+7" for a run continued from a checkpoint."""
+    return "+".join(str(r.get("epochs_run")) for r in _lineage(record))
+
+
+def _windows_seen(record: Mapping[str, Any]) -> float:
+    """Training windows seen over the whole lineage (epochs over datasets of different sizes do not compare)."""
+    return float(record.get("windows_seen_total") or record.get("windows_seen") or 0)
+
+
+def _commands(record: Mapping[str, Any]) -> str:
+    return " then ".join(f"`{r.get('command')}`" for r in _lineage(record))
 
 
 def _budgets(runs: Sequence[Scored]) -> str:
@@ -393,15 +425,20 @@ def _budgets(runs: Sequence[Scored]) -> str:
     return (" / ".join(seen) or "no runs") + (f" ({which})" if which else "")
 
 
-def _training_data_key(record: Mapping[str, Any]) -> tuple[Any, ...]:
-    d = record.get("dataset", {})
-    return (d.get("manifest_sha256"), tuple(sorted(e.get("manifest_sha256") for e in d.get("extra_train") or [])))
+def _training_data_key(record: Mapping[str, Any]) -> frozenset[Any]:
+    """The datasets whose train splits a run's weights have seen, over its whole lineage."""
+    key: set[Any] = set()
+    for r in _lineage(record):
+        d = r.get("dataset", {})
+        key.add(d.get("manifest_sha256"))
+        key.update(e.get("manifest_sha256") for e in d.get("extra_train") or [])
+    return frozenset(key)
 
 
 def _fig1c_baseline(head: Scored, table1: Sequence[Scored]) -> Scored:
     """The single-frame CNN trained on the same data as the headline FFPM (Fig. 1c compares the
     two), else ``baselines/cnn``."""
-    cnns = [s for s in table1 if s.key in ("baselines/cnn", "baselines/cnn_extra")]
+    cnns = [s for s in table1 if s.key.startswith("baselines/cnn") and s.record.get("model_config", {}).get("arch") == "cnn"]
     same = [s for s in cnns if s.ok and s.record and head.record and _training_data_key(s.record) == _training_data_key(head.record)]
     return same[0] if same else next(s for s in cnns if s.key == "baselines/cnn")
 
@@ -412,13 +449,21 @@ def _threads_used(scored: Sequence[Scored]) -> str:
     return "?" if not n else str(n[0]) if len(n) == 1 else f"{n[0]}–{n[-1]}"
 
 
-def _train_data(record: Mapping[str, Any]) -> str:
-    """The train split a run used: its dataset's, plus any ``--extra-train`` datasets'."""
+def _run_train_data(record: Mapping[str, Any]) -> str:
     d = record.get("dataset", {})
     text = f"`{d.get('path')}` train ({d.get('train_samples')} frames in all)" if d.get("extra_train") else f"`{d.get('path')}` train"
     for e in d.get("extra_train") or []:
         text += f" + `{e['path']}` ({len(e['train_episodes'])} episodes, {e['train_samples']} frames)"
     return text
+
+
+def _train_data(record: Mapping[str, Any]) -> str:
+    """The train split(s) a run used: its dataset's, plus any ``--extra-train`` datasets', and
+    for a run continued from a checkpoint, its parents' first."""
+    chain = _lineage(record)
+    if len(chain) == 1:
+        return _run_train_data(record)
+    return " then ".join(f"{_run_train_data(r)}" for r in chain)
 
 
 def _dataset_section(d: _Data, name: str) -> list[str]:
@@ -504,7 +549,7 @@ def build_report(
             rows.append([f"`{s.key}`", "not run", "—", "—", "—"])
             continue
         mach = s.record.get("machine", {})
-        rows.append([f"`{s.key}`", f"`{s.record.get('command')}`", str(s.record.get("args", {}).get("seed")), _budget(s),
+        rows.append([f"`{s.key}`", _commands(s.record), str(s.record.get("args", {}).get("seed")), _budget(s),
                      _train_data(s.record),
                      f"{mach.get('processor')}, {mach.get('cpu_count')} cores, torch {mach.get('torch')} on "
                      f"{mach.get('torch_threads', '?')} thread(s) ({mach.get('device')})"])
@@ -520,7 +565,7 @@ def build_report(
         m = s.metrics
         size = _f(s.size_mb, 2) + (f" (+{s.stream_size_mb:.2f} enc+head)" if s.stream_size_mb else "")
         lat = _f(s.latency_ms, 2) + (f" ({s.stream_latency_ms:.2f} streaming)" if s.stream_latency_ms else "")
-        rows.append([s.label + (" †" if s.from_record else ""), str(s.frames), str(s.record.get("epochs_run")), size, lat,
+        rows.append([s.label + (" †" if s.from_record else ""), str(s.frames), _epochs(s.record), size, lat,
                      _f(s.latency_cpu_ms, 2), _f(m["mae_n"]), _f(m["mse_n2"]),
                      _f(m["mape_pct"], 2), _f(m["mape_magnitude_pct"], 2), _f(m["r2"]), str(m["n_samples"])])
     L += _table(["model", "T", "epochs", "ONNX MB", "latency ms/sample", "CPU ms/sample", "MAE N", "MSE N²", "MAPE %", "‖F‖ MAPE %", "R²", "scored frames"], rows)
@@ -528,13 +573,13 @@ def build_report(
           "streaming cost per new frame (encoder on one frame pair + head on T features), what a live loop pays. CPU "
           "ms: median process CPU time of the same runs, which other jobs on a shared machine do not inflate. MAPE % is over (frame, axis) "
           "pairs with |F| ≥ 0.1 N, so near-zero shear components weigh heavily; ‖F‖ MAPE % is the force magnitude's."]
-    def seen(s: Scored) -> float:  # training windows seen: epochs over datasets of different sizes do not compare
-        return float(s.record.get("windows_seen") or 0)
+    def seen(s: Scored) -> float:
+        return _windows_seen(s.record)
 
     short = [s for s in table1[1:] if s.ok and head.ok and seen(s) < 0.5 * seen(head)]
     if short:
         L += ["", "⚠ " + ", ".join(f"{s.label} ({_budget(s)}; {seen(s) / 1e3:.0f}k windows)" for s in short)
-              + f" had far less training than FFPM ({head.record.get('epochs_run')} epochs, {seen(head) / 1e3:.0f}k training "
+              + f" had far less training than FFPM ({_epochs(head.record)} epochs, {seen(head) / 1e3:.0f}k training "
               "windows seen): their rows understate what "
               "those architectures can do and rank them only under this budget"
               + ("; R² < 0.5 means a model is still near its untrained plateau." if any(s.metrics["r2"] < 0.5 for s in short) else ".")]
@@ -564,7 +609,10 @@ def build_report(
 
     # Fig. 1c
     L += ["", "## Fig. 1c — single-frame CNN vs FFPM per sliding speed", ""]
-    L += [f"The CNN is `{cnn.key}` (trained on the same data as FFPM: {_train_data(cnn.record) if cnn.record else '—'}).", ""]
+    same_data = bool(cnn.record and head.record) and _training_data_key(cnn.record) == _training_data_key(head.record)
+    L += [f"The CNN is `{cnn.key}`, trained on " + (_train_data(cnn.record) if cnn.record else "—")
+          + (" (the same data as FFPM)." if same_data else
+             f" — ⚠ not the same data as FFPM ({_train_data(head.record) if head.record else '—'}), so the gap mixes model and data."), ""]
     if head.pred is not None and cnn.pred is not None:
         cmp = _per_speed_compare(main, cnn, head)
         _plot_per_speed(cmp, cnn, head, plots / "per_speed.png")
