@@ -99,7 +99,7 @@ def test_temporal_attention_is_causal():
     assert torch.allclose(causal_mean_matrix(3) @ torch.tensor([[3.0], [6.0], [0.0]]), torch.tensor([[3.0], [4.5], [3.0]]))
 
 
-@pytest.mark.parametrize("arch", ["ffpm", "cnn", "cnn-gru", "cnn-vit"])
+@pytest.mark.parametrize("arch", ["ffpm", "cnn", "cnn-gru", "cnn-vit", "efficientvit"])
 def test_later_frames_do_not_change_earlier_outputs(arch):
     torch.manual_seed(3)
     m = _calibrated(build_model(arch, 4, H, W))
@@ -228,3 +228,14 @@ def test_losses_match_hand_computation():
     assert temporal_loss(p2, t2).item() == pytest.approx((0 + 0 + 4 + 4) / 4)
     assert temporal_loss(pred[:, :1], target[:, :1]).item() == 0.0
     assert total_loss(pred, target, None)[1]["flow"] == 0.0
+
+
+def test_efficientvit_baseline_config_is_checked():
+    m = build_model("efficientvit", 1, H, W)
+    assert m.cnn.dim == 192 and m.config.efficientvit == "efficientvit_m0"  # timm's EfficientViT-M0 features
+    with pytest.raises(ValueError, match="timm EfficientViT"):
+        build_model("efficientvit", 1, H, W, efficientvit="resnet18")
+    with pytest.raises(ValueError, match="square"):
+        build_model("efficientvit", 1, 64, 48)
+    with pytest.raises(ValueError, match="ablation flags"):
+        build_model("efficientvit", 1, H, W, use_attention=False)

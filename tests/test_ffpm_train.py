@@ -127,6 +127,20 @@ def test_train_cli_baseline_with_time_limit(run):
     assert onnx_io(out)["inputs"][0]["name"] == "frames" and j["test_metrics"]["n_samples"] > 0
 
 
+def test_train_cli_efficientvit_baseline(run):
+    root, _, _ = run
+    out = root / "models" / "evit.onnx"
+    rc = train.main(["--data", str(root / "data"), "--out", str(out), "--arch", "efficientvit", "--frames", "1",
+                     "--efficientvit", "efficientvit_m0", "--epochs", "1", "--batch-size", "8", "--max-minutes", "0.0001",
+                     "--threads", "1", "--quiet"])
+    assert rc == 0
+    j = json.loads(out.with_suffix(".json").read_text())
+    assert j["model_config"]["arch"] == "efficientvit" and j["model_config"]["efficientvit"] == "efficientvit_m0"
+    assert max(j["export"]["max_abs_diff"].values()) < 1e-4 and j["test_metrics"]["n_samples"] > 0
+    with pytest.raises(SystemExit, match="needs --arch efficientvit"):
+        train.main(["--data", str(root / "data"), "--out", str(out), "--efficientvit", "efficientvit_m1", "--quiet"])
+
+
 def test_exported_head_has_no_run_time_shape_arithmetic(run):
     """The head file is the lean StreamingHead: the LSTM's zero state is implicit, no Shape ops."""
     import onnx

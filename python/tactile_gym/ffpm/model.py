@@ -66,6 +66,12 @@ Baselines
 - ``cnn-gru``: per-frame CNN features → GRU → MLP.
 - ``cnn-vit``: per-frame CNN features → linear projection + learned position embedding →
   a small causal transformer encoder over time (pre-norm, 2 layers, 4 heads) → MLP.
+- ``efficientvit``: Table I's EfficientViT, as a single-frame image regressor like ``cnn``
+  but with an EfficientViT backbone from timm (random init, ``pretrained=False``: nothing is
+  downloaded). Default ``efficientvit_m0`` (MSRA's smallest, 2.2 M parameters), the budget
+  choice on a 2-core CPU; the paper's 49.42 MB matches ``efficientvit_m5`` (12.1 M, 48 MB),
+  selectable with ``ModelConfig.efficientvit``. The MSRA models fix their attention-bias
+  tables to the input size, so they are built for H × W (square frames only).
 """
 
 from __future__ import annotations
@@ -78,7 +84,7 @@ import torch
 from torch import Tensor, nn
 from torchvision.models import mobilenet_v3_small
 
-ARCHS = ("ffpm", "cnn", "cnn-gru", "cnn-vit")
+ARCHS = ("ffpm", "cnn", "cnn-gru", "cnn-vit", "efficientvit")
 #: What the streaming encoder's two frame slots hold (the Rust loader's contract).
 FRAME_PAIR_ORDER = ("current", "previous")
 CNN_DIM = 576  # MobileNetV3-Small's last feature channels
@@ -101,6 +107,7 @@ class ModelConfig:
     hidden_dim: int = 128  # LSTM / GRU / transformer width
     vit_layers: int = 2
     vit_heads: int = 4
+    efficientvit: str = "efficientvit_m0"  # timm model name for arch="efficientvit"
     extra: dict[str, Any] = field(default_factory=dict)
 
     def validate(self) -> None:
@@ -115,6 +122,11 @@ class ModelConfig:
             raise ValueError(f"{self.height}x{self.width} with crop_px={self.crop_px} leaves {h}x{w}; at least 32x32 is needed")
         if self.arch != "ffpm" and not (self.use_extractor and self.use_attention):
             raise ValueError(f"use_extractor / use_attention are FFPM's ablation flags; arch={self.arch!r} has neither")
+        if self.arch == "efficientvit":
+            if not self.efficientvit.startswith("efficientvit_"):
+                raise ValueError(f"efficientvit={self.efficientvit!r}: must name a timm EfficientViT (efficientvit_m0 ... m5, b0 ...)")
+            if self.efficientvit.startswith("efficientvit_m") and h != w:
+                raise ValueError(f"{self.efficientvit} needs square frames; got {h}x{w}")
         if self.arch == "cnn-vit" and self.hidden_dim % self.vit_heads:
             raise ValueError(f"hidden_dim={self.hidden_dim} must be divisible by vit_heads={self.vit_heads}")
 
@@ -220,6 +232,21 @@ class CnnBranch(nn.Module):
 
     def forward(self, x: Tensor) -> Tensor:
         return self.features(x).mean(dim=(-2, -1))
+
+
+class EfficientVitBranch(nn.Module):
+    """A timm EfficientViT (random init), pooled features: [N, 3, H, W] → [N, dim]."""
+
+    def __init__(self, variant: str, size: int) -> None:
+        super().__init__()
+        import timm  # training-only dependency, like torchvision
+
+        kw = {"img_size": size} if variant.startswith("efficientvit_m") else {}
+        self.net = timm.create_model(variant, pretrained=False, num_classes=0, **kw)
+        self.dim = int(self.net.num_features)
+
+    def forward(self, x: Tensor) -> Tensor:
+        return self.net(x)
 
 
 class FlowEncoder(nn.Module):
@@ -442,14 +469,16 @@ class FFPM(ForceEstimator):
 
 
 class CnnBaseline(ForceEstimator):
-    """``cnn``: one frame → one force, each frame independently (static calibration)."""
+    """``cnn`` (and ``efficientvit``): one frame → one force, each frame independently (static
+    calibration)."""
 
     def __init__(self, cfg: ModelConfig) -> None:
         super().__init__()
         self.config = cfg
         self.pixels = PixelNorm(cfg.crop_px)
         self.force = ForceScale()
-        self.cnn = CnnBranch(cfg.cnn_width)
+        self.cnn: CnnBranch | EfficientVitBranch = (
+            EfficientVitBranch(cfg.efficientvit, cfg.height - 2 * cfg.crop_px) if cfg.arch == "efficientvit" else CnnBranch(cfg.cnn_width))
         self.out = nn.Sequential(nn.Linear(self.cnn.dim, cfg.hidden_dim), nn.ReLU(inplace=True), _mlp_head(cfg.hidden_dim))
 
     @property
@@ -528,7 +557,7 @@ class CnnVit(CnnBaseline):
 
 
 def build_model(arch: str = "ffpm", frames: int = 4, height: int = 64, width: int = 64, **flags: Any) -> ForceEstimator:
-    """Builds ``arch`` ∈ {ffpm, cnn, cnn-gru, cnn-vit} for T = ``frames`` and H × W frames.
+    """Builds ``arch`` ∈ :data:`ARCHS` for T = ``frames`` and H × W frames.
 
     ``flags`` are further :class:`ModelConfig` fields (``use_extractor``, ``use_attention``,
     ``crop_px``, ``hidden_dim``, ...). The ablation flags apply to ``ffpm`` only.
@@ -539,7 +568,7 @@ def build_model(arch: str = "ffpm", frames: int = 4, height: int = 64, width: in
 
 def build_from_config(cfg: ModelConfig) -> ForceEstimator:
     cfg.validate()
-    cls = {"ffpm": FFPM, "cnn": CnnBaseline, "cnn-gru": CnnGru, "cnn-vit": CnnVit}[cfg.arch]
+    cls = {"ffpm": FFPM, "cnn": CnnBaseline, "cnn-gru": CnnGru, "cnn-vit": CnnVit, "efficientvit": CnnBaseline}[cfg.arch]
     return cls(cfg)
 
 

@@ -10,7 +10,7 @@ different dataset (by manifest sha256) than the one given is not scored.
 Expected files under ``--models`` (a missing one is listed as not run):
 
 - ``ffpm_t4.onnx``                         the headline FFPM (T = 4, MobileNetV3-Small width 0.5, ``--data``)
-- ``baselines/{ffpm_t4_base,ffpm_t4_w1,cnn,cnn_extra,cnn_gru,cnn_vit}.onnx``  Table I: FFPM at the paper's width 1.0 and the baselines (``--data``)
+- ``baselines/{ffpm_t4_extra,ffpm_t4_base,ffpm_t4_w1,cnn,cnn_extra,cnn_ft,cnn_gru,cnn_vit,efficientvit}.onnx``  Table I: FFPM at the paper's width 1.0 and the baselines (``--data``)
 - ``table2/ffpm_t{1,2,4,8,16}.onnx``        Table II (``--table2-data``)
 - ``table3/ffpm_{no_extractor,no_attention,neither}.onnx``  Table III; "both" is table2's T = 4
 
@@ -75,6 +75,7 @@ BASELINES = (
     ("baselines/cnn_ft", "CNN, single frame, continued on both extra sets (as the headline)"),
     ("baselines/cnn_gru", "CNN-GRU"),
     ("baselines/cnn_vit", "CNN-ViT"),
+    ("baselines/efficientvit", "EfficientViT-M0, single frame (timm)"),
 )
 TABLE2_FRAMES = (1, 2, 4, 8, 16)
 TABLE3 = (
@@ -729,6 +730,12 @@ def build_report(
     L += [f"- `{s.key}` at FFPM's budget: not run (only {_budget(s)} here)." for s in short]
     L += ["- Nothing at the paper's budget (200 epochs, GPU)"
           + (f"; Tables II–III only at {small_res} with {_budgets([*table2, *[x for x, _, _ in table3]])}." if small else "."),
+          "- Mamba-Sea (Table I's fourth baseline): left out. Its selective-scan layers need the `mamba-ssm` CUDA "
+          "kernels (no CPU build on PyPI), so it cannot be trained on this machine or exported to an ONNX graph "
+          "the CPU runtime runs.",
+          "- EfficientViT at the paper's size: the row above is `efficientvit_m0` (2.2 M parameters), sized for the "
+          "CPU budget; the paper's 49.42 MB matches `efficientvit_m5` (`train-ffpm --arch efficientvit "
+          "--efficientvit efficientvit_m5`, about 3× the training time per window).",
           "- No real-sensor data: every number is on the simulator."]
 
     attempts = sorted((models / "attempts").glob("**/*.json"))

@@ -53,7 +53,7 @@ import numpy as np
 from .dataset import DatasetError, SplitArrays, concat_splits, content_sha256, load_dataset, manifest_sha256, sample_windows
 from .metrics import json_safe
 
-ARCH_CHOICES = ("ffpm", "cnn", "cnn-gru", "cnn-vit")
+ARCH_CHOICES = ("ffpm", "cnn", "cnn-gru", "cnn-vit", "efficientvit")
 LR_MIN = 1e-7
 
 
@@ -405,6 +405,8 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--crop-px", type=int, default=0, help="pixels trimmed from each border inside the model (Sec. III-A's I -> I')")
     p.add_argument("--cnn-width", type=float, default=1.0,
                    help="MobileNetV3-Small width multiplier (default 1.0, the paper's; 0.5 runs the encoder in about 60 %% of the time)")
+    p.add_argument("--efficientvit", default=None, metavar="NAME",
+                   help="timm model for --arch efficientvit (default efficientvit_m0; the paper's size matches efficientvit_m5)")
     p.add_argument("--threads", type=int, default=None,
                    help="torch CPU threads (on a shared machine 1 can be many times faster than the default)")
     p.add_argument("--init-from", type=Path, default=None, metavar="NAME.pt",
@@ -420,6 +422,10 @@ def _model_flags(args: argparse.Namespace) -> dict[str, Any] | None:
         flags["crop_px"] = args.crop_px
     if args.cnn_width != 1.0:
         flags["cnn_width"] = args.cnn_width
+    if args.efficientvit:
+        if args.arch != "efficientvit":
+            raise SystemExit("train-ffpm: --efficientvit needs --arch efficientvit")
+        flags["efficientvit"] = args.efficientvit
     return flags or None
 
 
