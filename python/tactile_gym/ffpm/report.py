@@ -730,9 +730,9 @@ def build_report(
     L += [f"- `{s.key}` at FFPM's budget: not run (only {_budget(s)} here)." for s in short]
     L += ["- Nothing at the paper's budget (200 epochs, GPU)"
           + (f"; Tables II–III only at {small_res} with {_budgets([*table2, *[x for x, _, _ in table3]])}." if small else "."),
-          "- Mamba-Sea (Table I's fourth baseline): left out. Its selective-scan layers need the `mamba-ssm` CUDA "
-          "kernels (no CPU build on PyPI), so it cannot be trained on this machine or exported to an ONNX graph "
-          "the CPU runtime runs.",
+          "- Mamba-Sea (Table I's fourth baseline): left out. Its reference code builds on the `mamba-ssm` CUDA "
+          "selective-scan kernels, which have no CPU build; a CPU re-implementation of its architecture (pure-PyTorch "
+          "scans exist) would be our guess at the model rather than the paper's baseline, and was not attempted.",
           "- EfficientViT at the paper's size: the row above is `efficientvit_m0` (2.2 M parameters), sized for the "
           "CPU budget; the paper's 49.42 MB matches `efficientvit_m5` (`train-ffpm --arch efficientvit "
           "--efficientvit efficientvit_m5`, about 3× the training time per window).",
