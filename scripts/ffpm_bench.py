@@ -87,6 +87,28 @@ def training_graph_head(model: Path, tmp: Path) -> Path:
     return copy
 
 
+def encoder_without_layout_rewrite(model: Path, tmp: Path) -> Path:
+    """A copy of ``model`` whose encoder is exported without ``onnx_layout``'s rewrite (the
+    squeeze-excitation broadcasts left as they are), with the shipped head: the before/after of
+    the rewrite on the batch-1 sessions a single env compiles."""
+    import shutil
+
+    import torch
+
+    from tactile_gym.ffpm.export import export_onnx
+    from tactile_gym.ffpm.model import ModelConfig, build_from_config
+
+    ckpt = torch.load(model.with_suffix(".pt"), map_location="cpu", weights_only=True)
+    net = build_from_config(ModelConfig.from_dict(ckpt["model_config"]))
+    net.load_state_dict(ckpt["state_dict"])
+    net.eval()
+    folder = tmp / "no_layout_rewrite"
+    folder.mkdir(exist_ok=True)
+    export_onnx(net, folder / model.name, layout_rewrite=False)
+    shutil.copyfile(model.with_name(model.stem + ".head.onnx"), folder / (model.stem + ".head.onnx"))
+    return folder / model.name
+
+
 def bench_rust(model: Path, frames: np.ndarray, ft: np.ndarray, repeats: int, tmp: Path) -> dict[str, float]:
     """The Rust estimators, their runs interleaved (A, B, C, A, B, C, ...) so that a load change
     on the shared machine hits every row alike."""
@@ -98,6 +120,7 @@ def bench_rust(model: Path, frames: np.ndarray, ft: np.ndarray, repeats: int, tm
         "rust_full": (model, False),
         "rust_streaming": (model, True),
         "rust_streaming_training_head": (training_graph_head(model, tmp), True),
+        "rust_streaming_no_layout_rewrite": (encoder_without_layout_rewrite(model, tmp), True),
     }
     ests = {k: _core.FfpmEstimator(str(p), 1, lib, correction="ewrc", streaming=s, threads=1) for k, (p, s) in variants.items()}
     wall: dict[str, list[float]] = {k: [] for k in ests}
@@ -174,9 +197,11 @@ def bench_ort(model: Path, frames: np.ndarray, repeats: int) -> dict[str, float]
     return out
 
 
-def kernel_counts(path: Path, tmp: Path) -> dict[str, int]:
+def kernel_counts(path: Path, tmp: Path, batch_of_one: bool = True) -> dict[str, int]:
     """Node counts of the graph ONNX Runtime actually runs (after its level-3 optimisations, as
-    the env's sessions use them), by op type."""
+    the env's sessions use them), by op type; ``batch_of_one``: compiled for batch 1, as the
+    single-env estimator does (the Rust ``ModelOptions::batch_of_one``), else dynamic (the
+    vector env's sessions)."""
     import collections
 
     import onnx
@@ -186,8 +211,14 @@ def kernel_counts(path: Path, tmp: Path) -> dict[str, int]:
     so.intra_op_num_threads = 1
     so.log_severity_level = 3
     so.optimized_model_filepath = str(tmp / (path.stem + ".optimized.onnx"))
+    if batch_of_one:
+        so.add_free_dimension_override_by_name("batch", 1)
     ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
     return dict(collections.Counter(n.op_type for n in onnx.load(so.optimized_model_filepath).graph.node))
+
+
+def _reorders(counts: dict[str, int]) -> int:
+    return counts.get("ReorderInput", 0) + counts.get("ReorderOutput", 0)
 
 
 def bench_torch(model: Path, frames: np.ndarray, repeats: int) -> dict[str, float]:
@@ -273,6 +304,8 @@ def main() -> int:
         kernels = {role: kernel_counts(args.model.with_name(args.model.stem + f".{role}.onnx"), Path(tmp))
                    for role in ("encoder", "head")}
         kernels["training_head"] = kernel_counts(Path(tmp) / (args.model.stem + ".head.onnx"), Path(tmp))
+        kernels["encoder_dynamic"] = kernel_counts(args.model.with_name(args.model.stem + ".encoder.onnx"), Path(tmp), False)
+        kernels["encoder_no_rewrite"] = kernel_counts(Path(tmp) / "no_layout_rewrite" / (args.model.stem + ".encoder.onnx"), Path(tmp))
     print("rust", per_frame, file=sys.stderr)
     per_frame.update(bench_ort(args.model, frames, args.repeats))
     print("ort", per_frame, file=sys.stderr)
@@ -292,6 +325,7 @@ def main() -> int:
         "rust_full": "Rust `FfpmEstimator(streaming=False)`: full model on the T = 4 window",
         "rust_streaming": "Rust `FfpmEstimator(streaming=True)`: encoder on the new pair + head",
         "rust_streaming_training_head": "Rust streaming, the head exported as trained (before `StreamingHead`)",
+        "rust_streaming_no_layout_rewrite": "Rust streaming, the encoder without the `onnx_layout` rewrite",
         "ort_full": "Python onnxruntime, full model, batch 1",
         "ort_streaming": "Python onnxruntime, encoder + head (streaming), batch 1",
         "ort_encoder": "… of which the encoder alone (one frame pair)",
@@ -316,7 +350,7 @@ def main() -> int:
         "| path | median ms / frame (wall) | frames / s | × Rust streaming | fastest run, ms / frame | median CPU ms / frame |",
         "|---|---:|---:|---:|---:|---:|",
     ]
-    for k in ("rust_streaming", "rust_streaming_training_head", "rust_full", "ort_streaming", "ort_encoder", "ort_head", "ort_full", "torch_eager"):
+    for k in ("rust_streaming", "rust_streaming_training_head", "rust_streaming_no_layout_rewrite", "rust_full", "ort_streaming", "ort_encoder", "ort_head", "ort_full", "torch_eager"):
         if k in per_frame:
             v = per_frame[k]
             L.append(f"| {names[k]} | {v:.3f} | {1000 / v:,.0f} | {v / ref:.2f} | {MINS.get(k, float('nan')):.3f} | {CPU.get(k, float('nan')):.3f} |")
@@ -340,14 +374,21 @@ def main() -> int:
         f"- Streaming vs full stack (Rust): {per_frame['rust_full'] / ref:.2f}× faster.",
         f"- The shipped head file (`streaming_export.StreamingHead`: composed weights, fused Gemm kernels, implicit LSTM "
         f"state) against the same head exported as trained: {per_frame['rust_streaming_training_head'] - ref:+.3f} ms "
-        f"per frame saved ({per_frame['rust_streaming_training_head'] / ref:.2f}×). The three Rust rows were measured "
+        f"per frame saved ({per_frame['rust_streaming_training_head'] / ref:.2f}×). The Rust rows were measured "
         "interleaved, run by run.",
-        f"- Kernels ONNX Runtime runs per streaming frame (after its graph optimisations): encoder "
-        f"{sum(kernels['encoder'].values())} ({kernels['encoder'].get('Conv', 0)} convolutions, "
-        f"{kernels['encoder'].get('ReorderInput', 0) + kernels['encoder'].get('ReorderOutput', 0)} NCHWc layout reorders), "
-        f"head {sum(kernels['head'].values())} (the head exported as trained: {sum(kernels['training_head'].values())}). At 64 × 64 px input most of the encoder's kernels work on 16 × 16 px "
-        "or smaller maps, so fixed per-kernel costs weigh about as much as arithmetic; the reorders sit around MobileNetV3's squeeze-excitation "
-        "multiplies, which ONNX Runtime's NCHWc transformer leaves in NCHW by design (a broadcast Mul).",
+        f"- The squeeze-excitation rewrite (`ffpm/onnx_layout.py`: the broadcast written out as a nearest Resize, so ONNX "
+        f"Runtime keeps the multiply in its blocked NCHWc layout once the single env compiles its sessions for batch 1): "
+        f"{per_frame['rust_streaming_no_layout_rewrite'] - ref:+.3f} ms per frame saved "
+        f"({per_frame['rust_streaming_no_layout_rewrite'] / ref:.2f}×).",
+        f"- Kernels ONNX Runtime runs per streaming frame (after its graph optimisations; batch-1 sessions, as one env "
+        f"runs them): encoder {sum(kernels['encoder'].values())} ({kernels['encoder'].get('Conv', 0)} convolutions, "
+        f"{_reorders(kernels['encoder'])} NCHWc layout conversions; without the rewrite "
+        f"{sum(kernels['encoder_no_rewrite'].values())} with {_reorders(kernels['encoder_no_rewrite'])}; the vector env's "
+        f"dynamic-batch sessions {sum(kernels['encoder_dynamic'].values())} with {_reorders(kernels['encoder_dynamic'])}), "
+        f"head {sum(kernels['head'].values())} (the head exported as trained: {sum(kernels['training_head'].values())}). "
+        "At 64 × 64 px input most of the encoder's kernels work on 16 × 16 px or smaller maps, so fixed per-kernel costs "
+        "weigh about as much as arithmetic. The conversions left sit at the pooling of channel counts that are not a "
+        "multiple of the CPU's block size (16 with AVX-512), and at the graph's ends.",
         "",
         "## Vector env steps / s (PID-VA on the estimate: residual mode, zero residual; default threads, autoreset)",
         "",

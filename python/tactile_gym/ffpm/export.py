@@ -17,6 +17,10 @@ dynamic; T, H, W and D are fixed and also stored as metadata properties
 (``tactile_gym.frames``, ``.height``, ``.width``, ``.feature_dim``, ``.arch``, ``.role``,
 ``.frame_pair_order``, ``.model_config``). Export uses the legacy TorchScript exporter (``dynamo=False``, opset 17).
 
+Graphs with MobileNetV3's squeeze-excitation multiplies get ``onnx_layout.broadcast_channel_scales``
+(an exact rewrite that lets ONNX Runtime keep them in its blocked layout when the batch is
+fixed; the count is the ``tactile_gym.layout_rewrites`` metadata property).
+
 The head file is exported from ``streaming_export.StreamingHead``, an exact
 re-parameterisation of ``model.head`` with fewer, fused kernels (the encoder runs once per
 frame, the head on the whole window at every frame, so the head's kernel count matters).
@@ -43,6 +47,7 @@ import onnxruntime as ort
 import torch
 
 from .model import FFPM, FRAME_PAIR_ORDER, ForceEstimator
+from .onnx_layout import rewrite_file
 from .streaming_export import StreamingHead
 
 OPSET = 17
@@ -120,12 +125,16 @@ def export_onnx(
     atol_n: float = ATOL_N,
     metadata: dict[str, Any] | None = None,
     seed: int = 0,
+    layout_rewrite: bool = True,
 ) -> dict[str, Any]:
     """Exports ``model`` (and, for FFPM, its streaming encoder and head) and verifies parity.
 
     ``sample_frames`` (uint8 [B, T, 3, H, W]; real dataset windows are best) is the tracing
-    and checking input; random frames if None. Returns a report of files and max differences.
+    and checking input; random frames if None. ``layout_rewrite=False`` skips the
+    ``onnx_layout`` rewrite (for benchmarks of its effect). Returns a report of files and max
+    differences.
     """
+    rewrite = rewrite_file if layout_rewrite else (lambda path: 0)
     cfg = model.config
     m = copy.deepcopy(model).cpu().eval()
     if sample_frames is None:
@@ -153,8 +162,10 @@ def export_onnx(
     with torch.no_grad():
         ref_full = m(x).numpy()
     _export(m, (x,), out, "frames", "force_n")
-    _add_metadata(out, {**base_meta, "tactile_gym.role": "full"})
-    report: dict[str, Any] = {"opset": OPSET, "atol_n": atol_n, "files": {"full": str(out)}, "max_abs_diff": {}}
+    rewrites = {"full": rewrite(out)}
+    _add_metadata(out, {**base_meta, "tactile_gym.role": "full", "tactile_gym.layout_rewrites": str(rewrites["full"])})
+    report: dict[str, Any] = {"opset": OPSET, "atol_n": atol_n, "files": {"full": str(out)}, "max_abs_diff": {},
+                              "layout_rewrites": rewrites}
     full = _session(out)
     report["max_abs_diff"]["full"] = _max_diff(full.run(["force_n"], {"frames": x.numpy()})[0], ref_full)
     report["max_abs_diff"]["full_batch1"] = _max_diff(full.run(["force_n"], {"frames": x[:1].numpy()})[0], ref_full[:1])
@@ -171,7 +182,8 @@ def export_onnx(
             ref_feat = m.encoder(flat_pairs)
             ref_head = m.head(ref_feat.view(b, t, -1)).numpy()
         _export(m.encoder, (flat_pairs,), enc_path, "frame_pair", "features")
-        _add_metadata(enc_path, {**base_meta, "tactile_gym.role": "encoder"})
+        rewrites["encoder"] = rewrite(enc_path)
+        _add_metadata(enc_path, {**base_meta, "tactile_gym.role": "encoder", "tactile_gym.layout_rewrites": str(rewrites["encoder"])})
         lean = StreamingHead(m)
         with torch.no_grad():
             lean_head = lean(ref_feat.view(b, t, -1)).numpy()

@@ -94,7 +94,10 @@ impl FfpmEstimator {
             };
             ewrc.validate().map_err(model_error)?;
             ffpm::init_runtime(Path::new(runtime_path)).map_err(model_error)?;
-            let opts = ModelOptions { intra_threads: threads };
+            let opts = ModelOptions {
+                intra_threads: threads,
+                ..ModelOptions::default()
+            };
             let estimator: Box<dyn ForceEstimator + Send> = if streaming {
                 // The named file is checked too, so a bad model is reported as itself; then
                 // its streaming parts do the work.

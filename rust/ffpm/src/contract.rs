@@ -19,11 +19,30 @@ pub struct ModelOptions {
     /// thread, which suits many envs stepping in parallel; `0` lets ONNX Runtime pick (one per
     /// core).
     pub intra_threads: usize,
+    /// Compile the graph for batch 1 (ONNX Runtime's free-dimension override on the file's
+    /// batch dimension, after the I/O contract was checked on the dynamic file). Static
+    /// shapes let ONNX Runtime keep more of a CNN in its blocked NCHWc layout: with the
+    /// exporter's `onnx_layout` rewrite, MobileNetV3's squeeze-excitation multiplies too. Such
+    /// a session refuses every other batch size; the estimators set it for a single env.
+    pub batch_of_one: bool,
 }
 
 impl Default for ModelOptions {
     fn default() -> Self {
-        Self { intra_threads: 1 }
+        Self {
+            intra_threads: 1,
+            batch_of_one: false,
+        }
+    }
+}
+
+impl ModelOptions {
+    /// These options for an estimator of `n_envs` envs: `batch_of_one` is turned on for one env.
+    pub fn for_envs(&self, n_envs: usize) -> Self {
+        Self {
+            batch_of_one: self.batch_of_one || n_envs == 1,
+            ..*self
+        }
     }
 }
 
@@ -64,9 +83,49 @@ impl Bound {
     }
 }
 
-/// Opens `path` as an ONNX Runtime session; missing, empty and unparsable files are
-/// [`FfpmError::Model`] errors.
-pub(crate) fn open_session(path: &Path, opts: &ModelOptions) -> Result<Session> {
+/// Opens `path`, checks it against the contract (see [`check_io`]) and, with
+/// `opts.batch_of_one`, opens it again with its batch dimension fixed to 1.
+pub(crate) fn open_checked(
+    path: &Path,
+    opts: &ModelOptions,
+    inputs: &[TensorSpec],
+    outputs: &[TensorSpec],
+) -> Result<(Session, Bound)> {
+    let session = open_session(path, opts, None)?;
+    let bound = check_io(path, &session, inputs, outputs)?;
+    if !opts.batch_of_one {
+        return Ok((session, bound));
+    }
+    // The contract guarantees a dynamic batch; a file that left it unnamed keeps it dynamic.
+    let symbol = session.inputs().first().and_then(|i| match i.dtype() {
+        ValueType::Tensor {
+            dimension_symbols, ..
+        } => dimension_symbols.first().filter(|s| !s.is_empty()).cloned(),
+        _ => None,
+    });
+    match symbol {
+        Some(symbol) => Ok((open_session(path, opts, Some(&symbol))?, bound)),
+        None => Ok((session, bound)),
+    }
+}
+
+/// A clear error for a batch other than 1 on a session opened with `batch_of_one`.
+pub(crate) fn check_batch(batch_of_one: bool, path: &Path, batch: usize) -> Result<()> {
+    if batch_of_one && batch != 1 {
+        return Err(FfpmError::shape(
+            format!(
+                "batch 1 (`{}` was loaded with batch_of_one)",
+                path.display()
+            ),
+            format!("batch {batch}"),
+        ));
+    }
+    Ok(())
+}
+
+/// Opens `path` as an ONNX Runtime session, with the dimension named `batch_symbol` fixed to
+/// 1 if given; missing, empty and unparsable files are [`FfpmError::Model`] errors.
+fn open_session(path: &Path, opts: &ModelOptions, batch_symbol: Option<&str>) -> Result<Session> {
     let meta = std::fs::metadata(path)
         .map_err(|e| FfpmError::model(path, format!("cannot open the file: {e}")))?;
     if !meta.is_file() {
@@ -78,14 +137,20 @@ pub(crate) fn open_session(path: &Path, opts: &ModelOptions) -> Result<Session> 
     let env = runtime::environment()?;
     let load_err =
         |e: String| FfpmError::model(path, format!("ONNX Runtime could not load it: {e}"));
-    Session::builder(env)
+    let mut builder = Session::builder(env)
         .map_err(|e| load_err(e.to_string()))?
         .with_intra_threads(opts.intra_threads)
         .map_err(|e| load_err(e.to_string()))?
         // Idle ONNX Runtime workers must not spin between calls: the env's physics runs on
         // the same cores in between.
         .with_intra_op_spinning(false)
-        .map_err(|e| load_err(e.to_string()))?
+        .map_err(|e| load_err(e.to_string()))?;
+    if let Some(symbol) = batch_symbol {
+        builder = builder
+            .with_dimension_override(symbol, 1)
+            .map_err(|e| load_err(e.to_string()))?;
+    }
+    builder
         .commit_from_file(path)
         .map_err(|e| load_err(e.to_string()))
 }

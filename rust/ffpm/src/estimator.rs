@@ -107,6 +107,14 @@ impl BatchEstimator {
         if n_envs == 0 {
             return Err(FfpmError::config("n_envs", "needs at least 1 env"));
         }
+        if n_envs > 1 && model.batch_of_one() {
+            return Err(FfpmError::config(
+                "n_envs",
+                format!(
+                    "{n_envs} envs need a batched session; this model was loaded with batch_of_one"
+                ),
+            ));
+        }
         let (t, frame_len) = (model.frames(), model.frame_len());
         let stacks = (0..n_envs)
             .map(|_| FrameStack::new(t, frame_len))
@@ -123,7 +131,10 @@ impl BatchEstimator {
 
     /// Loads the full model at `path` (see [`FfpmModel::load`]) for `n_envs` envs.
     pub fn load(path: impl AsRef<Path>, n_envs: usize, opts: &ModelOptions) -> Result<Self> {
-        Self::new(FfpmModel::load(path, opts)?, n_envs)
+        if n_envs == 0 {
+            return Err(FfpmError::config("n_envs", "needs at least 1 env"));
+        }
+        Self::new(FfpmModel::load(path, &opts.for_envs(n_envs))?, n_envs)
     }
 
     pub fn model(&self) -> &FfpmModel {

@@ -45,6 +45,16 @@
 //!
 //! `tests/fixtures/ffpm/make_models.py` builds tiny models that follow this contract.
 //!
+//! # One env: batch-1 sessions
+//!
+//! An estimator for one env never runs a batch other than 1, so it compiles its sessions for
+//! batch 1 ([`ModelOptions::batch_of_one`], set by [`ModelOptions::for_envs`]): the contract is
+//! checked on the dynamic file, then the file is opened again with ONNX Runtime's
+//! free-dimension override on its batch dimension. With static shapes ONNX Runtime keeps more
+//! of the CNN in its blocked NCHWc layout (the exporter's `onnx_layout` rewrite makes the
+//! squeeze-excitation multiplies eligible), which is what the single-env latency benchmark
+//! measures. Results equal those of a batched session (tested).
+//!
 //! # Start-up
 //!
 //! With fewer than T frames since a reset, stacks are padded at the front with the oldest

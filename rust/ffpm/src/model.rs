@@ -37,6 +37,7 @@ const OUTPUT_SPEC: TensorSpec = TensorSpec {
 pub struct FfpmModel {
     session: Session,
     path: PathBuf,
+    batch_of_one: bool,
     frames: usize,
     height: usize,
     width: usize,
@@ -48,15 +49,20 @@ impl FfpmModel {
     /// one output `force_n` [batch, T, 3] float32.
     pub fn load(path: impl AsRef<Path>, opts: &ModelOptions) -> Result<Self> {
         let path = path.as_ref();
-        let session = contract::open_session(path, opts)?;
-        let bound = contract::check_io(path, &session, &[INPUT_SPEC], &[OUTPUT_SPEC])?;
+        let (session, bound) = contract::open_checked(path, opts, &[INPUT_SPEC], &[OUTPUT_SPEC])?;
         Ok(Self {
+            batch_of_one: opts.batch_of_one,
             frames: bound.require(path, "T")?,
             height: bound.require(path, "H")?,
             width: bound.require(path, "W")?,
             session,
             path: path.to_path_buf(),
         })
+    }
+
+    /// Whether the session was compiled for batch 1 ([`ModelOptions::batch_of_one`]).
+    pub fn batch_of_one(&self) -> bool {
+        self.batch_of_one
     }
 
     /// T, the number of frames in one stack.
@@ -122,6 +128,7 @@ impl FfpmModel {
                 format!("{} frame bytes and {} outputs", frames.len(), out.len()),
             ));
         }
+        contract::check_batch(self.batch_of_one, &self.path, batch)?;
         let shape = [batch, self.frames, 3, self.height, self.width];
         contract::run_one(
             &mut self.session,

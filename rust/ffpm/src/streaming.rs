@@ -92,23 +92,31 @@ impl StreamingPaths {
 pub struct FrameEncoder {
     session: Session,
     path: PathBuf,
+    batch_of_one: bool,
     height: usize,
     width: usize,
     features: usize,
 }
 
 impl FrameEncoder {
+    /// Opens and checks an encoder file; see [`ModelOptions`] for `opts`.
     pub fn load(path: impl AsRef<Path>, opts: &ModelOptions) -> Result<Self> {
         let path = path.as_ref();
-        let session = contract::open_session(path, opts)?;
-        let bound = contract::check_io(path, &session, &[PAIR_SPEC], &[FEATURES_OUT_SPEC])?;
+        let (session, bound) =
+            contract::open_checked(path, opts, &[PAIR_SPEC], &[FEATURES_OUT_SPEC])?;
         Ok(Self {
+            batch_of_one: opts.batch_of_one,
             height: bound.require(path, "H")?,
             width: bound.require(path, "W")?,
             features: bound.require(path, "D")?,
             session,
             path: path.to_path_buf(),
         })
+    }
+
+    /// Whether the session was compiled for batch 1 ([`ModelOptions::batch_of_one`]).
+    pub fn batch_of_one(&self) -> bool {
+        self.batch_of_one
     }
 
     pub fn height(&self) -> usize {
@@ -141,6 +149,7 @@ impl FrameEncoder {
                 format!("{} bytes and {} features", pairs.len(), out.len()),
             ));
         }
+        contract::check_batch(self.batch_of_one, &self.path, batch)?;
         let shape = [batch, 2, 3, self.height, self.width];
         contract::run_one(
             &mut self.session,
@@ -159,6 +168,7 @@ impl FrameEncoder {
 pub struct TemporalHead {
     session: Session,
     path: PathBuf,
+    batch_of_one: bool,
     frames: usize,
     features: usize,
 }
@@ -166,14 +176,20 @@ pub struct TemporalHead {
 impl TemporalHead {
     pub fn load(path: impl AsRef<Path>, opts: &ModelOptions) -> Result<Self> {
         let path = path.as_ref();
-        let session = contract::open_session(path, opts)?;
-        let bound = contract::check_io(path, &session, &[FEATURES_IN_SPEC], &[FORCE_SPEC])?;
+        let (session, bound) =
+            contract::open_checked(path, opts, &[FEATURES_IN_SPEC], &[FORCE_SPEC])?;
         Ok(Self {
+            batch_of_one: opts.batch_of_one,
             frames: bound.require(path, "T")?,
             features: bound.require(path, "D")?,
             session,
             path: path.to_path_buf(),
         })
+    }
+
+    /// Whether the session was compiled for batch 1 ([`ModelOptions::batch_of_one`]).
+    pub fn batch_of_one(&self) -> bool {
+        self.batch_of_one
     }
 
     /// T, the window length.
@@ -203,6 +219,7 @@ impl TemporalHead {
                 format!("{} features and {} outputs", features.len(), out.len()),
             ));
         }
+        contract::check_batch(self.batch_of_one, &self.path, batch)?;
         let shape = [batch, self.frames, self.features];
         contract::run_one(
             &mut self.session,
@@ -247,9 +264,13 @@ impl StreamingEstimator {
         n_envs: usize,
         opts: &ModelOptions,
     ) -> Result<Self> {
+        if n_envs == 0 {
+            return Err(FfpmError::config("n_envs", "needs at least 1 env"));
+        }
+        let opts = opts.for_envs(n_envs);
         Self::new(
-            FrameEncoder::load(encoder, opts)?,
-            TemporalHead::load(head, opts)?,
+            FrameEncoder::load(encoder, &opts)?,
+            TemporalHead::load(head, &opts)?,
             n_envs,
         )
     }
@@ -269,6 +290,12 @@ impl StreamingEstimator {
         }
         if n_envs == 0 {
             return Err(FfpmError::config("n_envs", "needs at least 1 env"));
+        }
+        if n_envs > 1 && (encoder.batch_of_one() || head.batch_of_one()) {
+            return Err(FfpmError::config(
+                "n_envs",
+                format!("{n_envs} envs need batched sessions; these parts were loaded with batch_of_one"),
+            ));
         }
         let (t, d) = (head.frames(), head.features());
         let frame_len = 3 * encoder.height() * encoder.width();

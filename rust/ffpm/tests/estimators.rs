@@ -208,3 +208,62 @@ fn mismatched_streaming_parts_are_refused() {
     assert!(err.to_string().contains("bad_rank.encoder.onnx"), "{err}");
     println!("{err}");
 }
+
+#[test]
+fn single_env_sessions_are_compiled_for_batch_one_and_agree_with_batched_ones() {
+    if !common::runtime() {
+        return;
+    }
+    // One env: both estimators compile their sessions for batch 1 (ModelOptions::for_envs).
+    let (mut one_full, mut one_stream) = (full(1), streaming(1));
+    assert!(one_full.model().batch_of_one());
+    assert!(one_stream.encoder().batch_of_one() && one_stream.head().batch_of_one());
+    let (mut wide_full, mut wide_stream) = (full(2), streaming(2));
+    assert!(!wide_full.model().batch_of_one() && !wide_stream.encoder().batch_of_one());
+    let mut rng = Rng::new(5);
+    let mut worst = 0.0f64;
+    for _ in 0..6 {
+        let frame = rng.frame();
+        one_full.on_frames(&[0], &frame).expect("one env, full");
+        one_stream
+            .on_frames(&[0], &frame)
+            .expect("one env, streaming");
+        wide_full.on_frames(&[0], &frame).expect("two envs, full");
+        wide_stream
+            .on_frames(&[0], &frame)
+            .expect("two envs, streaming");
+        for (a, b) in [
+            (one_full.estimate(0), wide_full.estimate(0)),
+            (one_stream.estimate(0), wide_stream.estimate(0)),
+        ] {
+            let d = max_abs_diff(a.expect("estimate"), b.expect("estimate"));
+            assert!(d <= TOL_N, "batch-1 vs dynamic session differ by {d}");
+            worst = worst.max(d);
+        }
+    }
+    println!("batch-1 vs dynamic sessions: max |diff| = {worst:.2e} N");
+
+    // A batch-1 session refuses larger batches with a shape error, and cannot serve 2 envs.
+    let opts = ModelOptions {
+        batch_of_one: true,
+        ..ModelOptions::default()
+    };
+    let mut model = FfpmModel::load(fixture("ffpm_t4.onnx"), &opts).expect("batch-1 model");
+    let frames = vec![0u8; 2 * T * FRAME_LEN];
+    let mut out = vec![0.0f32; 2 * T * 3];
+    let err = model
+        .run_into(&frames, 2, &mut out)
+        .expect_err("batch 2 on a batch-1 session");
+    assert!(
+        matches!(&err, FfpmError::Shape { expected, got } if expected.contains("batch_of_one") && got == "batch 2"),
+        "{err}"
+    );
+    let err = BatchEstimator::new(model, 2).expect_err("2 envs on a batch-1 session");
+    assert!(
+        matches!(&err, FfpmError::Config { field, .. } if field == "n_envs"),
+        "{err}"
+    );
+    let err = StreamingEstimator::load(fixture("ffpm_t4.onnx"), 2, &opts)
+        .expect_err("2 envs, batch_of_one");
+    assert!(err.to_string().contains("batch_of_one"), "{err}");
+}

@@ -41,7 +41,10 @@ fn good_model_loads_and_reports_its_shape() {
     assert_eq!((enc.height(), enc.width(), enc.features()), (H, W, 16));
     let head = TemporalHead::load(
         fixture("ffpm_t4.head.onnx"),
-        &ModelOptions { intra_threads: 2 },
+        &ModelOptions {
+            intra_threads: 2,
+            ..ModelOptions::default()
+        },
     )
     .expect("head");
     assert_eq!((head.frames(), head.features()), (T, 16));
