@@ -210,6 +210,34 @@ def test_init_from_continues_the_checkpoint_and_keeps_its_provenance(run, tmp_pa
                          init_from=tmp_path / "missing.pt")
 
 
+def test_fine_tune_on_an_imported_recording(run, tmp_path):
+    """docs/force_model.md's workflow at toy scale: a real-sensor recording (frames + F/T CSV)
+    imported, the trained checkpoint continued on it, the result scored by eval-ffpm."""
+    from PIL import Image
+
+    from tactile_gym.ffpm.dataset import import_recording
+    from tactile_gym.ffpm.evaluate import eval_ffpm
+
+    root, out, record = run
+    frames_dir = tmp_path / "frames"
+    frames_dir.mkdir()
+    rng = np.random.default_rng(0)
+    for k in range(60):  # 3 s at 20 fps, a frame index in each name
+        Image.fromarray(rng.integers(0, 255, (40, 48, 3), dtype=np.uint8)).save(frames_dir / f"f_{k}.png")
+    with open(tmp_path / "ft.csv", "w") as f:
+        f.write("t,fx,fy,fz,tx,ty,tz\n")
+        for t in np.arange(0, 3.01, 0.01):
+            f.write(f"{t:.2f},{0.1 * np.sin(t)},{0.0},{2 + np.sin(3 * t)},0,0,0\n")
+    data = tmp_path / "mine"
+    import_recording(frames_dir, tmp_path / "ft.csv", data, resolution=32, names="index", fps=20.0, chunk_s=0.6, split="auto")
+    tuned = train.train_ffpm(data, tmp_path / "mine.onnx", frames=4, epochs=1, batch_size=4, seed=0, threads=1,
+                             progress=False, init_from=out.with_suffix(".pt"), lr=3e-4)
+    assert tuned["init_from"]["parent_record"]["dataset"]["path"] == record["dataset"]["path"]
+    assert tuned["dataset"]["path"] == str(data) and tuned["test_metrics"]["n_samples"] > 0
+    again = eval_ffpm(data, tmp_path / "mine.onnx", "test")
+    assert again["mae_n"] == pytest.approx(tuned["test_metrics"]["mae_n"])
+
+
 def test_concat_splits_keeps_episodes_apart(run):
     root, _, _ = run
     a = load_dataset(root / "data").load_split("train")
