@@ -255,6 +255,16 @@ def test_same_seed_same_run(run):
     assert again["test_metrics"]["mae_n"] == record["test_metrics"]["mae_n"]
 
 
+def test_default_run_is_capped_to_fit_a_small_machine(monkeypatch):
+    seen = {}
+    monkeypatch.setattr(train, "train_ffpm", lambda *a, **kw: seen.update(kw) or {"test_metrics": {}, "files": {"full": "x.onnx"},
+                                                                               "epochs_run": 0, "train_time_s": 0.0, "best_epoch": None})
+    train.main(["--data", "d", "--out", "m.onnx"])
+    assert seen["max_minutes"] == train.DEFAULT_MAX_MINUTES == 45.0 and seen["epochs"] == 200
+    train.main(["--data", "d", "--out", "m.onnx", "--max-minutes", "0"])
+    assert seen["max_minutes"] is None
+
+
 def test_cosine_schedule():
     assert train._cosine_lr(1e-3, 1e-7, 0.0) == pytest.approx(1e-3)
     assert train._cosine_lr(1e-3, 1e-7, 0.5) == pytest.approx((1e-3 + 1e-7) / 2)

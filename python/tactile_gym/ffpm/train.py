@@ -55,6 +55,9 @@ from .metrics import json_safe
 
 ARCH_CHOICES = ("ffpm", "cnn", "cnn-gru", "cnn-vit", "efficientvit")
 LR_MIN = 1e-7
+#: The command line's default wall-clock cap: the default run (the default dataset, 200
+#: epochs requested) fits a 2-core CPU in about this time, the schedule ending at LR_MIN.
+DEFAULT_MAX_MINUTES = 45.0
 
 
 def _cosine_lr(lr0: float, lr_min: float, progress: float) -> float:
@@ -398,7 +401,9 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-attention", action="store_true", help="ablation: no temporal attention (Eq. 5–6)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--batch-size", type=int, default=32)
-    p.add_argument("--max-minutes", type=float, default=None, help="stop training after this wall time")
+    p.add_argument("--max-minutes", type=float, default=DEFAULT_MAX_MINUTES,
+                   help=f"stop training after this wall time, minutes; the cosine schedule follows it (default "
+                        f"{DEFAULT_MAX_MINUTES:g}, so the default run fits a 2-core CPU; 0: no cap, all --epochs)")
     p.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N")
     p.add_argument("--tensorboard", type=Path, default=None, help="TensorBoard log folder")
     p.add_argument("--lr", type=float, default=1e-3)
@@ -445,7 +450,7 @@ def run(args: argparse.Namespace) -> int:
     record = train_ffpm(
         args.data, args.out, frames=args.frames, epochs=args.epochs, arch=args.arch,
         use_extractor=not args.no_extractor, use_attention=not args.no_attention, seed=args.seed,
-        batch_size=args.batch_size, max_minutes=args.max_minutes, device=args.device,
+        batch_size=args.batch_size, max_minutes=args.max_minutes or None, device=args.device,
         tensorboard_dir=args.tensorboard, lr=args.lr, threads=args.threads, progress=not args.quiet,
         command=shlex.join(sys.argv), model_flags=_model_flags(args), extra_train=args.extra_train,
         init_from=args.init_from,
