@@ -44,19 +44,31 @@ datasets() {
     step dataset_sim64_extra "$PY" -m tactile_gym.ffpm.record --out data/ffpm_sim64_extra --trajectory line,circle \
         --speed-mm-s 20,50,100,150 --episodes 6 --seed 1 --frames-per-second 50 --resolution 64 \
         --val-frac 0 --test-frac 0 --quiet
+    # A second extra set (the same recipe, master seed 2) for the headline's second training cycle.
+    step dataset_sim64_extra2 "$PY" -m tactile_gym.ffpm.record --out data/ffpm_sim64_extra2 --trajectory line,circle \
+        --speed-mm-s 20,50,100,150 --episodes 6 --seed 2 --frames-per-second 50 --resolution 64 \
+        --val-frac 0 --test-frac 0 --quiet
     # The same episodes (same seeds, plates and force profiles) rendered at 32x32, for Tables II-III.
     step dataset_sim32 "$PY" -m tactile_gym.ffpm.record --out data/ffpm_sim32 --trajectory line,circle \
         --speed-mm-s 20,50,100,150 --episodes 4 --seed 0 --frames-per-second 50 --resolution 32 --quiet
 }
 
 headline() {
-    # The shipped FFPM, T = 4, 64x64, MobileNetV3-Small at width 0.5, trained on ffpm_sim64's
-    # train split plus ffpm_sim64_extra (4.2x the frames), torch on 2 threads, 78 min cap
-    # (13 epochs, ~6 min each). Trained into runs/ffpm_extra/ (its JSON names those paths) and
-    # copied to models/ffpm_t4.* (the .pt too, for scripts/ffpm_bench.py and export-ffpm); this
-    # writes the same files in place.
-    step ffpm_t4 "$TG" train-ffpm --data data/ffpm_sim64 --extra-train data/ffpm_sim64_extra --out models/ffpm_t4.onnx \
-        --frames 4 --epochs 40 --seed 0 --threads 2 --max-minutes 78 --cnn-width 0.5 --quiet
+    # The shipped FFPM, T = 4, 64x64, MobileNetV3-Small at width 0.5, in two cosine cycles.
+    # Cycle 1: ffpm_sim64's train split plus ffpm_sim64_extra (4.2x the frames), torch on 2
+    # threads, 78 min cap (16 epochs, ~5 min each): trained into runs/ffpm_extra/, shipped as
+    # models/ffpm_t4 until cycle 2, now the Table I row baselines/ffpm_t4_extra.
+    step ffpm_t4_extra "$TG" train-ffpm --data data/ffpm_sim64 --extra-train data/ffpm_sim64_extra \
+        --out models/baselines/ffpm_t4_extra.onnx --frames 4 --epochs 40 --seed 0 --threads 2 --max-minutes 78 \
+        --cnn-width 0.5 --quiet
+    # Cycle 2: continued from cycle 1's checkpoint (--init-from) with ffpm_sim64_extra2 added, a
+    # fresh cosine from lr 3e-4, 88 min cap on 2 threads. Trained into runs/ffpm_ft/ from
+    # models/ffpm_t4.pt (cycle 1's checkpoint, then at that path) and copied to models/ffpm_t4.*
+    # (the .pt too, for scripts/ffpm_bench.py and export-ffpm), then re-exported by export-ffpm
+    # (the exporter gained the onnx_layout rewrite while it trained; the weights are unchanged).
+    step ffpm_t4 "$TG" train-ffpm --data data/ffpm_sim64 --extra-train data/ffpm_sim64_extra \
+        --extra-train data/ffpm_sim64_extra2 --init-from models/baselines/ffpm_t4_extra.pt --out models/ffpm_t4.onnx \
+        --frames 4 --epochs 12 --seed 0 --threads 2 --max-minutes 88 --cnn-width 0.5 --lr 3e-4 --quiet
     # The previous headline, the same model on ffpm_sim64's train split alone (20 of 24 epochs in
     # the 44 min cap, 1 thread), kept as a Table I row: it was trained into runs/ffpm_long/ and
     # shipped as models/ffpm_t4 until the run above replaced it.
@@ -77,6 +89,15 @@ baselines() {
     # The single-frame CNN on the headline's training data (Fig. 1c compares the two), 25 min cap.
     step cnn_extra "$TG" train-ffpm --data data/ffpm_sim64 --extra-train data/ffpm_sim64_extra \
         --out models/baselines/cnn_extra.onnx --arch cnn --frames 1 --epochs 9 --seed 0 --threads 1 --max-minutes 25 --quiet
+    # The CNN continued like the headline (--init-from cnn_extra, + ffpm_sim64_extra2, lr 3e-4),
+    # so Fig. 1c compares models that saw the same data; and EfficientViT-M0 on the same three
+    # train splits from scratch. These two ran side by side, one thread each, 25 min caps.
+    step cnn_ft "$TG" train-ffpm --data data/ffpm_sim64 --extra-train data/ffpm_sim64_extra \
+        --extra-train data/ffpm_sim64_extra2 --init-from models/baselines/cnn_extra.pt --out models/baselines/cnn_ft.onnx \
+        --arch cnn --frames 1 --epochs 12 --seed 0 --threads 1 --max-minutes 25 --lr 3e-4 --quiet
+    step efficientvit "$TG" train-ffpm --data data/ffpm_sim64 --extra-train data/ffpm_sim64_extra \
+        --extra-train data/ffpm_sim64_extra2 --out models/baselines/efficientvit.onnx --arch efficientvit --frames 1 \
+        --epochs 9 --seed 0 --threads 1 --max-minutes 25 --quiet
     step cnn_gru "$TG" train-ffpm --data data/ffpm_sim64 --out models/baselines/cnn_gru.onnx --arch cnn-gru \
         --frames 4 --epochs 2 --seed 0 --threads 1 --max-minutes 6 --quiet
     step cnn_vit "$TG" train-ffpm --data data/ffpm_sim64 --out models/baselines/cnn_vit.onnx --arch cnn-vit \
