@@ -6,10 +6,10 @@
 #                                       after baselines; not a default step)
 #
 # Sized for a shared 2-core CPU machine with no GPU (one training at a time, torch on 1 thread;
-# the headline on 2). Wall times as run: datasets 38 s + 33 s (the extra set); headline 80 min
-# (+ 46 min for the previous headline, now ffpm_t4_base, and 30 min for ffpm_t4_w1); baselines
-# 22 min + 25 min (cnn_extra); table2_1epoch 10.5 min (superseded); table2 20 min; table3 11 min;
-# report 1 min. The runs before 2026-12-16 16:40 UTC logged theirs to data/logs/walltimes.tsv. Each command's output goes to data/logs/NAME.log and its wall time to
+# the headline on 2). Wall times as run: datasets 38 s + 33 s + 33 s (the extra sets); headline
+# 80 min + 91 min (its two cycles; + 46 min for ffpm_t4_base and 30 min for ffpm_t4_w1);
+# baselines 22 min + 25 min (cnn_extra) + 26 min (cnn_ft and efficientvit, side by side);
+# table2_1epoch 10.5 min (superseded); table2 20 min; table3 11 min; report a few minutes. The runs before 2026-12-16 16:40 UTC logged theirs to data/logs/walltimes.tsv. Each command's output goes to data/logs/NAME.log and its wall time to
 # data/logs/walltimes.tsv. `python -m tactile_gym.ffpm.record ...` is the same command as
 # `tactile-gym dataset ...`, and `python -m tactile_gym.ffpm.report ffpm ...` as `tactile-gym
 # report ffpm ...` (the modules' own entry points, usable before the CLI mounts them).
