@@ -217,6 +217,34 @@ def kernel_counts(path: Path, tmp: Path, batch_of_one: bool = True) -> dict[str,
     return dict(collections.Counter(n.op_type for n in onnx.load(so.optimized_model_filepath).graph.node))
 
 
+def bench_batched_encoder(encoder: Path, plain_encoder: Path, frames: np.ndarray, repeats: int) -> dict[int, tuple[float, float]]:
+    """Python onnxruntime, dynamic-batch sessions (what the vector env runs): ms per frame pair
+    at batch 8 and 64 for the shipped encoder and the one without the layout rewrite,
+    interleaved; returns {batch: (rewritten, plain)} medians of process CPU time."""
+    import onnxruntime as ort
+
+    so = ort.SessionOptions()
+    so.intra_op_num_threads = 1
+    so.log_severity_level = 3
+    sess = [ort.InferenceSession(str(p), so, providers=["CPUExecutionProvider"]) for p in (encoder, plain_encoder)]
+    out = {}
+    for b in (8, 64):
+        cur = frames[1 : b + 1]
+        prev = frames[:b]
+        pairs = np.ascontiguousarray(np.stack([cur, prev], axis=1))
+        runs: list[list[float]] = [[], []]
+        for s in sess:
+            s.run(["features"], {"frame_pair": pairs})
+        for _ in range(repeats):
+            for k, s in enumerate(sess):
+                c0 = time.process_time()
+                for _ in range(5):
+                    s.run(["features"], {"frame_pair": pairs})
+                runs[k].append((time.process_time() - c0) * 1e3 / (5 * b))
+        out[b] = (statistics.median(runs[0]), statistics.median(runs[1]))
+    return out
+
+
 def _reorders(counts: dict[str, int]) -> int:
     return counts.get("ReorderInput", 0) + counts.get("ReorderOutput", 0)
 
@@ -306,6 +334,8 @@ def main() -> int:
         kernels["training_head"] = kernel_counts(Path(tmp) / (args.model.stem + ".head.onnx"), Path(tmp))
         kernels["encoder_dynamic"] = kernel_counts(args.model.with_name(args.model.stem + ".encoder.onnx"), Path(tmp), False)
         kernels["encoder_no_rewrite"] = kernel_counts(Path(tmp) / "no_layout_rewrite" / (args.model.stem + ".encoder.onnx"), Path(tmp))
+        batched = bench_batched_encoder(args.model.with_name(args.model.stem + ".encoder.onnx"),
+                                        Path(tmp) / "no_layout_rewrite" / (args.model.stem + ".encoder.onnx"), frames, args.repeats)
     print("rust", per_frame, file=sys.stderr)
     per_frame.update(bench_ort(args.model, frames, args.repeats))
     print("ort", per_frame, file=sys.stderr)
@@ -379,7 +409,11 @@ def main() -> int:
         f"- The squeeze-excitation rewrite (`ffpm/onnx_layout.py`: the broadcast written out as a nearest Resize, so ONNX "
         f"Runtime keeps the multiply in its blocked NCHWc layout once the single env compiles its sessions for batch 1): "
         f"{per_frame['rust_streaming_no_layout_rewrite'] - ref:+.3f} ms per frame saved "
-        f"({per_frame['rust_streaming_no_layout_rewrite'] / ref:.2f}×).",
+        f"({per_frame['rust_streaming_no_layout_rewrite'] / ref:.2f}×). Dynamic-batch sessions (the vector env's) cannot "
+        f"keep the multiply blocked and run more kernels (below), but per frame pair they cost the same or less: Python "
+        f"onnxruntime, encoder alone, CPU ms per pair with / without the rewrite, batch 8: {batched[8][0]:.3f} / "
+        f"{batched[8][1]:.3f}, batch 64: {batched[64][0]:.3f} / {batched[64][1]:.3f} (interleaved, median of "
+        f"{args.repeats}).",
         f"- Kernels ONNX Runtime runs per streaming frame (after its graph optimisations; batch-1 sessions, as one env "
         f"runs them): encoder {sum(kernels['encoder'].values())} ({kernels['encoder'].get('Conv', 0)} convolutions, "
         f"{_reorders(kernels['encoder'])} NCHWc layout conversions; without the rewrite "

@@ -12,8 +12,9 @@ s to H × W (every value copied, so the result is bit-identical), which ONNX Run
 blocked. With a dynamic batch dimension it still cannot prove the two shapes equal and keeps
 the ``Mul`` in NCHW; with the batch fixed at load time (a free-dimension override, which the
 Rust estimators set for a single env) the ``Mul`` runs blocked too and the encoder drops to
-109 kernels, 12 of them conversions. Batched sessions (the vector env) run the rewritten graph
-as fast as the original; ``scripts/ffpm_bench.py`` measures both.
+109 kernels, 12 of them conversions. Dynamic-batch sessions (the vector env) run more kernels
+with the rewrite but cost the same or less per frame pair; ``scripts/ffpm_bench.py`` measures
+both.
 """
 
 from __future__ import annotations
