@@ -77,6 +77,8 @@ BASELINES = (
     ("baselines/cnn_vit", "CNN-ViT"),
     ("baselines/efficientvit", "EfficientViT-M0, single frame (timm)"),
 )
+#: Table I's single-frame CNN rows, the candidates for Fig. 1c's comparison.
+SINGLE_FRAME_CNNS = ("baselines/cnn", "baselines/cnn_extra", "baselines/cnn_ft")
 TABLE2_FRAMES = (1, 2, 4, 8, 16)
 TABLE3 = (
     # (file, extractor, attention); "both" is Table II's T = 4 run.
@@ -439,7 +441,7 @@ def _training_data_key(record: Mapping[str, Any]) -> frozenset[Any]:
 def _fig1c_baseline(head: Scored, table1: Sequence[Scored]) -> Scored:
     """The single-frame CNN trained on the same data as the headline FFPM (Fig. 1c compares the
     two), else ``baselines/cnn``."""
-    cnns = [s for s in table1 if s.key.startswith("baselines/cnn") and s.record.get("model_config", {}).get("arch") == "cnn"]
+    cnns = [s for s in table1 if s.key in SINGLE_FRAME_CNNS]
     same = [s for s in cnns if s.ok and s.record and head.record and _training_data_key(s.record) == _training_data_key(head.record)]
     return same[0] if same else next(s for s in cnns if s.key == "baselines/cnn")
 
