@@ -263,6 +263,7 @@ def test_default_run_is_capped_to_fit_a_small_machine(monkeypatch):
     assert seen["max_minutes"] == train.DEFAULT_MAX_MINUTES == 45.0 and seen["epochs"] == 200
     train.main(["--data", "d", "--out", "m.onnx", "--max-minutes", "0"])
     assert seen["max_minutes"] is None
+    assert train.main(["--data", "d", "--out", "m.onnx", "--init-from", "missing.pt"]) == 2  # refused before training
 
 
 def test_cosine_schedule():

@@ -447,6 +447,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.init_from is not None and not args.init_from.is_file():
+        print(f"tactile-gym train-ffpm: --init-from {args.init_from}: no such checkpoint", file=sys.stderr)
+        return 2
     record = train_ffpm(
         args.data, args.out, frames=args.frames, epochs=args.epochs, arch=args.arch,
         use_extractor=not args.no_extractor, use_attention=not args.no_attention, seed=args.seed,
