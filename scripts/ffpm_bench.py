@@ -73,12 +73,9 @@ def training_graph_head(model: Path, tmp: Path) -> Path:
     import torch
 
     from tactile_gym.ffpm.export import _export
-    from tactile_gym.ffpm.model import ModelConfig, build_from_config
+    from tactile_gym.ffpm.model import load_checkpoint
 
-    ckpt = torch.load(model.with_suffix(".pt"), map_location="cpu", weights_only=True)
-    net = build_from_config(ModelConfig.from_dict(ckpt["model_config"]))
-    net.load_state_dict(ckpt["state_dict"])
-    net.eval()
+    net = load_checkpoint(model.with_suffix(".pt"))
     copy = tmp / model.name
     shutil.copyfile(model, copy)
     shutil.copyfile(model.with_name(model.stem + ".encoder.onnx"), tmp / (model.stem + ".encoder.onnx"))
@@ -93,15 +90,10 @@ def encoder_without_layout_rewrite(model: Path, tmp: Path) -> Path:
     the rewrite on the batch-1 sessions a single env compiles."""
     import shutil
 
-    import torch
-
     from tactile_gym.ffpm.export import export_onnx
-    from tactile_gym.ffpm.model import ModelConfig, build_from_config
+    from tactile_gym.ffpm.model import load_checkpoint
 
-    ckpt = torch.load(model.with_suffix(".pt"), map_location="cpu", weights_only=True)
-    net = build_from_config(ModelConfig.from_dict(ckpt["model_config"]))
-    net.load_state_dict(ckpt["state_dict"])
-    net.eval()
+    net = load_checkpoint(model.with_suffix(".pt"))
     folder = tmp / "no_layout_rewrite"
     folder.mkdir(exist_ok=True)
     export_onnx(net, folder / model.name, layout_rewrite=False)
@@ -252,13 +244,10 @@ def _reorders(counts: dict[str, int]) -> int:
 def bench_torch(model: Path, frames: np.ndarray, repeats: int) -> dict[str, float]:
     import torch
 
-    from tactile_gym.ffpm.model import ModelConfig, build_from_config
+    from tactile_gym.ffpm.model import load_checkpoint
 
     torch.set_num_threads(1)
-    ckpt = torch.load(model.with_suffix(".pt"), map_location="cpu", weights_only=True)
-    net = build_from_config(ModelConfig.from_dict(ckpt["model_config"]))
-    net.load_state_dict(ckpt["state_dict"])
-    net.eval()
+    net = load_checkpoint(model.with_suffix(".pt"))
     t = net.config.frames
     x = torch.from_numpy(frames)
     n = len(frames) - t + 1

@@ -572,5 +572,13 @@ def build_from_config(cfg: ModelConfig) -> ForceEstimator:
     return cls(cfg)
 
 
+def load_checkpoint(path: Any) -> ForceEstimator:
+    """The model a ``train-ffpm`` checkpoint (``NAME.pt``: config + weights) holds, in eval mode."""
+    ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    model = build_from_config(ModelConfig.from_dict(ckpt["model_config"]))
+    model.load_state_dict(ckpt["state_dict"])
+    return model.eval()
+
+
 def count_parameters(model: nn.Module) -> int:
     return sum(p.numel() for p in model.parameters())

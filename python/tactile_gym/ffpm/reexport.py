@@ -27,12 +27,9 @@ def reexport(checkpoint: Path, out_onnx: Path, data_dir: Path | None = None, com
     from .dataset import load_dataset, sample_windows
     from .export import export_onnx
     from .metrics import json_safe
-    from .model import ModelConfig, build_from_config
+    from .model import load_checkpoint
 
-    ckpt = torch.load(checkpoint, map_location="cpu", weights_only=True)
-    model = build_from_config(ModelConfig.from_dict(ckpt["model_config"]))
-    model.load_state_dict(ckpt["state_dict"])
-    model.eval()
+    model = load_checkpoint(checkpoint)
     sample = None
     if data_dir is not None:
         ds = load_dataset(data_dir)

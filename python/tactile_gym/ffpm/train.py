@@ -93,21 +93,16 @@ def _machine(device: str) -> dict[str, Any]:
 def _load_parent(checkpoint: Path, model: Any) -> tuple[Any, dict[str, Any] | None]:
     """Loads ``checkpoint``'s weights into a model of its own config, which must agree with
     ``model``'s (the one the command line asked for); returns (model, parent record or None)."""
-    import torch
-
-    from .model import ModelConfig, build_from_config
+    from .model import load_checkpoint
 
     if not checkpoint.is_file():
         raise FileNotFoundError(f"--init-from {checkpoint}: no such checkpoint")
-    ckpt = torch.load(checkpoint, map_location="cpu", weights_only=True)
-    cfg = ModelConfig.from_dict(ckpt["model_config"])
+    parent_model = load_checkpoint(checkpoint)
     asked = model.config.to_dict()
-    differ = {k: (asked[k], v) for k, v in cfg.to_dict().items() if asked.get(k) != v}
+    differ = {k: (asked[k], v) for k, v in parent_model.config.to_dict().items() if asked.get(k) != v}
     if differ:
         detail = ", ".join(f"{k}: asked {a!r}, checkpoint {c!r}" for k, (a, c) in differ.items())
         raise ValueError(f"--init-from {checkpoint}: the checkpoint's model differs from the one asked for ({detail})")
-    parent_model = build_from_config(cfg)
-    parent_model.load_state_dict(ckpt["state_dict"])
     json_path = checkpoint.with_suffix(".json")
     parent = json.loads(json_path.read_text()) if json_path.is_file() else None
     return parent_model, parent
