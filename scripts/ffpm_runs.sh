@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Every FFPM command behind docs/results/ffpm.md, in the order they were run.
 #
-#   scripts/ffpm_runs.sh [STEP ...]     STEP: datasets headline baselines table2 table3 report (default: these)
+#   scripts/ffpm_runs.sh [STEP ...]     STEP: datasets headline baselines table2 table3 ewrc report (default: these)
 #                                       or table2_1epoch (the superseded first Table II attempt, run
 #                                       after baselines; not a default step)
 #
@@ -142,16 +142,24 @@ table3() {
         --frames 4 --epochs 3 --batch-size 8 --seed 0 --threads 1 --max-minutes 3 --no-extractor --no-attention --quiet
 }
 
+ewrc() {
+    # EWRC on the nominal sensor (docs/results/ewrc.md, ~14 min), then on other sensor units
+    # whose skin is 15 % softer ... 15 % stiffer (docs/results/ewrc_shift.md; records its own
+    # datasets into data/ewrc_shift/, ~9 min). Both before `report`, which embeds their JSON.
+    step ewrc "$TG" ewrc-eval --data data/ffpm_sim64 --model models/ffpm_t4.onnx --out docs/results/ewrc.md
+    step ewrc_shift "$TG" ewrc-shift --model models/ffpm_t4.onnx --out docs/results/ewrc_shift.md
+}
+
 report() {
     step report "$PY" -m tactile_gym.ffpm.report ffpm --models models --data data/ffpm_sim64 \
         --table2-data data/ffpm_sim32 --out docs/results/ffpm.md --threads 1
 }
 
 steps=("$@")
-[ ${#steps[@]} -eq 0 ] && steps=(datasets headline baselines table2 table3 report)
+[ ${#steps[@]} -eq 0 ] && steps=(datasets headline baselines table2 table3 ewrc report)
 for s in "${steps[@]}"; do
     case $s in
-        datasets | headline | baselines | table2_1epoch | table2 | table3 | report) "$s" ;;
+        datasets | headline | baselines | table2_1epoch | table2 | table3 | ewrc | report) "$s" ;;
         *) echo "unknown step $s" >&2; exit 2 ;;
     esac
 done

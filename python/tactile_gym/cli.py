@@ -38,6 +38,7 @@ LAZY = (
     LazyCommand("dataset", "tactile_gym.ffpm.record", "record an FFPM dataset from the simulator, or import a real recording"),
     LazyCommand("report", "tactile_gym.ffpm.report", "write docs/results/ffpm.md from the trained models (report ffpm)"),
     LazyCommand("ewrc-eval", "tactile_gym.ffpm.ewrc_eval", "evaluate EWRC against raw FFPM (frame and control rate) and write docs/results/ewrc.md"),
+    LazyCommand("ewrc-shift", "tactile_gym.ffpm.ewrc_shift", "EWRC on other sensor units (skin stiffness shifted); write docs/results/ewrc_shift.md"),
 )
 
 

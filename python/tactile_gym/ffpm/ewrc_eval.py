@@ -61,7 +61,7 @@ import platform
 import shlex
 import sys
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -344,6 +344,43 @@ def residual_ceiling(val_raw: Sequence[np.ndarray], val: Sequence[Mapping[str, A
     then = np.concatenate([x[:-delay] for x in e if len(x) > delay])
     out["autocorr_lag_d"] = [float(np.corrcoef(now[:, a], then[:, a])[0, 1]) for a in range(3)]
     return out
+
+
+def frame_rate_study(data_dir: str | os.PathLike[str], model_path: str | os.PathLike[str], *, threads: int = 1,
+                     alphas: Sequence[float] = ALPHA_GRID, horizons: Sequence[int] = HORIZON_GRID,
+                     say: Callable[[str], None] = lambda msg: None) -> dict[str, Any]:
+    """Section 1 and 2 of the report on one dataset: (α, K) tuned on val, raw / default / tuned
+    EWRC scored on test, and the free-weight residual ceiling. ``_test`` / ``_test_raw`` hold
+    the test episodes and raw estimates (for figures; drop them before serialising)."""
+    skip = _model_frames(model_path) - 1
+    # Tuning on validation (Rust raw pass, numpy grid, Rust check of the chosen point).
+    val = _episodes(data_dir, "val")
+    raw_est = make_estimator(model_path, "raw", threads=threads)
+    val_raw = run_sequences(raw_est, val)
+    tuning = tune_frame_rate(val_raw, val, skip, alphas, horizons, DEFAULT_EWRC["delay_frames"])
+    best = tuning["best"]
+    tuned_cfg = ewrc_config(alpha=best["alpha"], horizon=best["horizon"])
+    val_rust = run_sequences(make_estimator(model_path, "ewrc", tuned_cfg, threads=threads), val)
+    rep = [ewrc_correct_np(p, ep["ft"], best["alpha"], 4, best["horizon"])[0] for p, ep in zip(val_raw, val)]
+    tuning["replica_max_abs_diff_n"] = float(max(np.max(np.abs(a - b)) for a, b in zip(rep, val_rust)))
+    tuning["val_rust_tuned"] = score_frames(val_rust, val, skip)
+    tuning["val_rust_default"] = score_frames(run_sequences(make_estimator(model_path, "ewrc", None, threads=threads), val), val, skip)
+    tuning["val_raw"] = score_frames(val_raw, val, skip)
+    val_eps = [{k: v for k, v in ep.items() if k != "frames"} for ep in val]  # for the residual ceiling below
+    del val, val_rust, rep
+    say(f"tuning: α {best['alpha']}, K {best['horizon']}, val MAE {best['mae_n']:.4f} N")
+
+    # Test: default and tuned.
+    test = _episodes(data_dir, "test")
+    test_raw = run_sequences(raw_est, test)
+    frame_default = evaluate_frame_rate(data_dir, model_path, "test", None, threads=threads, raw_preds=test_raw, episodes=test)
+    frame_tuned = evaluate_frame_rate(data_dir, model_path, "test", tuned_cfg, threads=threads, raw_preds=test_raw, episodes=test)
+    say(f"test: raw {frame_default['raw']['mae_n']:.4f}, default {frame_default['ewrc']['mae_n']:.4f}, tuned {frame_tuned['ewrc']['mae_n']:.4f} N")
+
+    ceiling = residual_ceiling(val_raw, val_eps, test_raw, test, skip, DEFAULT_EWRC["delay_frames"], max(horizons))
+    say("residual ceiling (measured, % MAE cut x/y/z): " + " / ".join(f"{c:.1f}" for c in ceiling["measured"]["mae_cut_pct"]))
+    return {"skip_frames": skip, "tuning": tuning, "tuned_config": tuned_cfg, "frame_default": frame_default,
+            "frame_tuned": frame_tuned, "ceiling": ceiling, "_test": test, "_test_raw": test_raw}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -681,35 +718,10 @@ def build_report(data_dir: str | os.PathLike[str], model_path: str | os.PathLike
         "loadavg_start": list(os.getloadavg()),
         "threads": threads,
     }
-    skip = _model_frames(model_path) - 1
-
-    # Tuning on validation (Rust raw pass, numpy grid, Rust check of the chosen point).
-    val = _episodes(data_dir, "val")
-    raw_est = make_estimator(model_path, "raw", threads=threads)
-    val_raw = run_sequences(raw_est, val)
-    tuning = tune_frame_rate(val_raw, val, skip, alphas, horizons, DEFAULT_EWRC["delay_frames"])
-    best = tuning["best"]
-    tuned_cfg = ewrc_config(alpha=best["alpha"], horizon=best["horizon"])
-    val_rust = run_sequences(make_estimator(model_path, "ewrc", tuned_cfg, threads=threads), val)
-    rep = [ewrc_correct_np(p, ep["ft"], best["alpha"], 4, best["horizon"])[0] for p, ep in zip(val_raw, val)]
-    tuning["replica_max_abs_diff_n"] = float(max(np.max(np.abs(a - b)) for a, b in zip(rep, val_rust)))
-    tuning["val_rust_tuned"] = score_frames(val_rust, val, skip)
-    tuning["val_rust_default"] = score_frames(run_sequences(make_estimator(model_path, "ewrc", None, threads=threads), val), val, skip)
-    tuning["val_raw"] = score_frames(val_raw, val, skip)
-    val_eps = [{k: v for k, v in ep.items() if k != "frames"} for ep in val]  # for the residual ceiling below
-    del val, val_rust, rep
-    say(f"tuning: α {best['alpha']}, K {best['horizon']}, val MAE {best['mae_n']:.4f} N")
-
-    # Test: default and tuned.
-    test = _episodes(data_dir, "test")
-    test_raw = run_sequences(raw_est, test)
-    frame_default = evaluate_frame_rate(data_dir, model_path, "test", None, threads=threads, raw_preds=test_raw, episodes=test)
-    frame_tuned = evaluate_frame_rate(data_dir, model_path, "test", tuned_cfg, threads=threads, raw_preds=test_raw, episodes=test)
-    say(f"test: raw {frame_default['raw']['mae_n']:.4f}, default {frame_default['ewrc']['mae_n']:.4f}, tuned {frame_tuned['ewrc']['mae_n']:.4f} N")
-
-    ceiling = residual_ceiling(val_raw, val_eps, test_raw, test, skip, DEFAULT_EWRC["delay_frames"], max(horizons))
-    del val_raw, val_eps
-    say("residual ceiling (measured, % MAE cut x/y/z): " + " / ".join(f"{c:.1f}" for c in ceiling["measured"]["mae_cut_pct"]))
+    study = frame_rate_study(data_dir, model_path, threads=threads, alphas=alphas, horizons=horizons, say=say)
+    skip, test, test_raw = study["skip_frames"], study.pop("_test"), study.pop("_test_raw")
+    tuning, tuned_cfg, frame_tuned = study["tuning"], study["tuned_config"], study["frame_tuned"]
+    frame_default, ceiling = study["frame_default"], study["ceiling"]
 
     # Figures over one test episode.
     if plot_episode is None:

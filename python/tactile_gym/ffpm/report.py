@@ -756,6 +756,7 @@ def build_report(
                              _f(t.get("mae_n")), _f(t.get("r2"))])
             L += _table(["record", "command", "budget", "test MAE N", "test R²"], rows)
     L += _ewrc_section(out_md.parent / "ewrc.json", head.onnx)
+    L += _ewrc_shift_section(out_md.parent / "ewrc_shift.json", head.onnx)
     L += [""]
     L += [f"_Report built in {time.perf_counter() - t_start:.0f} s._", ""]
     out_md.parent.mkdir(parents=True, exist_ok=True)
@@ -799,6 +800,34 @@ def _ewrc_section(summary_json: Path, model: Path) -> list[str]:
     figs = [f for f in s["figures"] if "fig6" in f or "fig7" in f]
     if figs:
         L += [""] + [f"![{Path(f).stem}]({f})" for f in figs]
+    return L
+
+
+def _ewrc_shift_section(result_json: Path, model: Path) -> list[str]:
+    """EWRC on other sensor units, from ``ewrc-shift``'s result (``ewrc_shift.json``), if it is for
+    this model file; nothing if the study was not run."""
+    import hashlib
+
+    if not result_json.exists():
+        return []
+    r = json.loads(result_json.read_text())
+    h = r["header"]
+    L = ["", "### EWRC on other sensor units (skin stiffness shifted)", ""]
+    sha = hashlib.sha256(model.read_bytes()).hexdigest() if model.exists() else None
+    if h.get("model_sha256") != sha:
+        return L + [f"⚠ `{result_json.name}` was made for another model file than the current `{model.name}`: "
+                    "rerun `tactile-gym ewrc-shift` before quoting it."]
+    L += [f"From `{h['command']}` ({h['date']}); details in [{result_json.with_suffix('.md').name}]"
+          f"({result_json.with_suffix('.md').name}). Each unit's own test split; α, K tuned on its val split.", ""]
+    rows = []
+    for u in r["rows"]:
+        d, t = u["default"], u["tuned"]
+        rows.append([f"{100 * u['shift']:+.0f} %", " / ".join(f"{v:.3f}" for v in u["raw_mae_n"]),
+                     " / ".join(f"{-v:+.1f} %" for v in d["cut_pct"]), "yes" if d["target_met"] else "no",
+                     " / ".join(f"{-v:+.1f} %" for v in t["cut_pct"]), "yes" if t["target_met"] else "no",
+                     " / ".join(f"{v:.2f}" for v in u["autocorr_lag_d"])])
+    L += _table(["skin stiffness", "raw FFPM MAE x / y / z (N)", "default EWRC change", "target met?",
+                 "tuned EWRC change", "target met?", "lag-4 error autocorr."], rows)
     return L
 
 
