@@ -23,7 +23,7 @@ def run_cli(*args: str) -> subprocess.CompletedProcess[str]:
 def test_help_lists_every_command() -> None:
     proc = run_cli("--help")
     assert proc.returncode == 0, proc.stderr
-    for name in ("run", "bench", "compare", "train-policy", "train-ffpm", "eval-ffpm", "dataset"):
+    for name in ("run", "bench", "compare", "train-policy", "train-ffpm", "eval-ffpm", "dataset", "ewrc-eval", "ewrc-shift"):
         assert name in proc.stdout
 
 
@@ -61,6 +61,13 @@ def test_run_reports_bad_arguments() -> None:
     assert proc.returncode == 2 and "speed_pct" in proc.stderr
     proc = run_cli("run", "--controller", "bang-bang")
     assert proc.returncode == 2 and "bang-bang" in proc.stderr and "controller" in proc.stderr
+
+
+def test_project_errors_become_one_line(tmp_path: Path) -> None:
+    proc = run_cli("dataset", "--out", str(tmp_path / "d"), "--val-frac", "0.5", "--test-frac", "0.6")
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.strip() == "tactile-gym dataset: error: val_frac=0.5, test_frac=0.6: each in [0, 1), sum < 1"
+    assert not (tmp_path / "d").exists()
 
 
 def test_bench_json(tmp_path: Path) -> None:

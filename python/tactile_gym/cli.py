@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 __all__ = ["main"]
@@ -72,7 +72,18 @@ def _run_lazy(cmd: LazyCommand, argv: Sequence[str]) -> int:
         module.add_parser(sub)
     args = parser.parse_args([cmd.name, *argv])
     func = getattr(args, "func", None) or module.run
-    return int(func(args))
+    return _call(cmd.name, func, args)
+
+
+def _call(name: str, func: Callable[[argparse.Namespace], int], args: argparse.Namespace) -> int:
+    """Runs a command; the project's own errors (bad values, files, models) become one line and rc 2."""
+    from tactile_gym.errors import TactileGymError
+
+    try:
+        return int(func(args))
+    except TactileGymError as exc:
+        print(f"tactile-gym {name}: error: {exc}", file=sys.stderr)
+        return 2
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -85,7 +96,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
-    return int(args.func(args))
+    return _call(args.command, args.func, args)
 
 
 if __name__ == "__main__":

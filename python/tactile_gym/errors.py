@@ -6,7 +6,11 @@
     ├── ConfigError(ValueError)         a bad, unknown or inconsistent setting; ``.field`` names it
     ├── ActionError(ValueError)         an action that cannot be used (NaN, wrong shape); nothing changed
     ├── ModelError                      a learned force model (FFPM) cannot be loaded or run
-    └── StateError(RuntimeError)        a call in the wrong state, e.g. ``step()`` before ``reset()``
+    ├── StateError(RuntimeError)        a call in the wrong state, e.g. ``step()`` before ``reset()``
+    └── DatasetError(ValueError)        an FFPM dataset or recording that cannot be read or made
+                                        (defined in :mod:`tactile_gym.ffpm.dataset`)
+
+The ``tactile-gym`` command line prints any of these as one ``error:`` line and exits with 2.
 
 A Rust panic inside the bindings surfaces as a plain ``TactileGymError`` (and the object that
 panicked refuses further use), never as an interpreter abort.

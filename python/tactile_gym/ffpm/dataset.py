@@ -89,6 +89,8 @@ from typing import Any
 
 import numpy as np
 
+from tactile_gym.errors import TactileGymError
+
 FORMAT_NAME = "tactile_gym.ffpm.dataset"
 FORMAT_VERSION = 1
 MANIFEST = "manifest.json"
@@ -97,7 +99,7 @@ SPLITS = ("train", "val", "test")
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 
 
-class DatasetError(ValueError):
+class DatasetError(TactileGymError, ValueError):
     """A dataset directory, shard or recording is missing, malformed or inconsistent."""
 
 
