@@ -431,8 +431,9 @@ def main() -> int:
         f"({v64:,.0f}; `ft` mode on the same run: {vec[('ft', 64)][0]:,.0f}).",
         f"- CPU time per `ffpm_ewrc` env step at 64 envs: {cpu64:.1f} µs (all threads of this process). With every one of the "
         f"{os.cpu_count()} cores free and perfectly parallel work that would allow at most {1e6 * (os.cpu_count() or 1) / cpu64:,.0f} "
-        f"env steps/s, on one free core {1e6 / cpu64:,.0f} (upper bounds from CPU time, not measurements; the FFPM inference "
-        "inside the step runs on one ONNX Runtime thread).",
+        f"env steps/s, on one free core {1e6 / cpu64:,.0f} (upper bounds from CPU time, not measurements; the batched FFPM call "
+        "inside the step runs on the vector env's `threads` ONNX Runtime threads, by default ONNX Runtime's own choice, one per "
+        "physical core).",
         "",
     ]
     args.out.parent.mkdir(parents=True, exist_ok=True)
