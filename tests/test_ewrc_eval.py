@@ -156,3 +156,15 @@ def test_python_mirror_of_the_rust_default_config(episode: dict) -> None:
     np.testing.assert_array_equal(np.asarray(rust_default), np.asarray(mirror))
     other = E.make_estimator(TINY, "ewrc", E.ewrc_config(alpha=0.8)).run_sequence(episode["frames"], ft)
     assert np.abs(np.asarray(other) - np.asarray(rust_default)).max() > 1e-6  # the test can fail
+
+
+def test_build_report_writes_markdown_and_summary(data_dir: Path, tmp_path: Path) -> None:
+    out = tmp_path / "ewrc.md"
+    r = E.build_report(data_dir, TINY, out, control=False, progress=False, command="test", alphas=[0.5, 0.8], horizons=[0, 2])
+    text = out.read_text()
+    assert "## 1. Frame rate (Eq. 14), test split" in text and "## 2. Tuning α and K on the validation split" in text
+    best = r["tuning"]["best"]
+    assert f'ewrc={{"alpha": {best["alpha"]:g}, "horizon": {best["horizon"]}}}' in text  # the env kwarg to use them
+    s = json.loads(out.with_suffix(".json").read_text())
+    assert s["tuned"]["config"]["alpha"] == best["alpha"] and s["raw"]["n_frames"] > 0
+    assert all((tmp_path / f).exists() for f in s["figures"])

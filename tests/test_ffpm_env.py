@@ -108,3 +108,35 @@ def test_rust_path_matches_python_onnxruntime() -> None:
 def test_onnxruntime_library_is_found() -> None:
     assert Path(onnxruntime_library()).exists()
     assert _core.FfpmEstimator is not None
+
+
+def _estimates(env: gym.Env, steps: int = 40) -> np.ndarray:
+    env.reset(seed=5)
+    return np.array([env.step(np.zeros(1, np.float32))[4]["force_estimate"] for _ in range(steps)])
+
+
+def test_ewrc_settings_reach_the_estimator() -> None:
+    """``ewrc=`` sets the Rust EwrcConfig: the defaults spelt out change nothing, others do."""
+    make = lambda **kw: gym.make("tactile_gym/NutTrack-v0", obs_mode="ffpm_ewrc", ffpm_model=str(TINY), speed_pct=15, **kw)  # noqa: E731
+    default = _estimates(make())
+    from tactile_gym.ffpm.ewrc_eval import DEFAULT_EWRC
+
+    np.testing.assert_array_equal(_estimates(make(ewrc=dict(DEFAULT_EWRC))), default)
+    tuned = _estimates(make(ewrc={"alpha": 0.9, "horizon": 6}))
+    assert np.abs(tuned - default).max() > 1e-4
+    vec = TactileForceVectorEnv(2, obs_mode="ffpm_ewrc", ffpm_model=str(TINY), speed_pct=15, ewrc={"alpha": 0.9, "horizon": 6})
+    vec.reset(seed=[5, 6])
+    row = np.array([vec.step(np.zeros((2, 1), np.float32))[4]["force_estimate"][0] for _ in range(40)])
+    np.testing.assert_array_equal(row, tuned)
+
+
+@pytest.mark.parametrize(("kwargs", "names"), [
+    ({"ewrc": {"alpha": 1.5}}, "alpha"),
+    ({"ewrc": {"alpha": 0.7, "gain": 2}}, "gain"),
+    ({"ewrc": "alpha=0.7"}, "ewrc"),
+    ({"ewrc": {"alpha": 0.7}, "obs_mode": "ffpm"}, "ffpm_ewrc"),
+])
+def test_bad_ewrc_settings_raise_config_error(kwargs: dict, names: str) -> None:
+    kwargs = {"obs_mode": "ffpm_ewrc", **kwargs}
+    with pytest.raises(tactile_gym.ConfigError, match=names):
+        TactileForceEnv(ffpm_model=str(TINY), **kwargs)

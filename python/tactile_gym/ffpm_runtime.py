@@ -55,11 +55,12 @@ def onnxruntime_library() -> str:
 
 
 def make_ffpm_estimator(obs_mode: str, num_envs: int, model_path: str | os.PathLike[str] | None = None, *, streaming: bool = True,
-                        threads: int = 1) -> _core.FfpmEstimator:
+                        threads: int = 1, ewrc_json: str | None = None) -> _core.FfpmEstimator:
     """The Rust FFPM estimator for ``num_envs`` envs in ``obs_mode`` ("ffpm" or "ffpm_ewrc"), on
-    ``threads`` ONNX Runtime threads (0: one per core)."""
+    ``threads`` ONNX Runtime threads (0: one per core); ``ewrc_json``: EWRC settings over the
+    Rust defaults (bad ones raise ``ConfigError`` naming the field)."""
     path = Path(model_path) if model_path is not None else default_model_path()
     if not path.exists():
         raise ModelError(f"FFPM model `{path}` does not exist (train one with `tactile-gym train-ffpm`, or pass ffpm_model=)")
     return _core.FfpmEstimator(str(path), num_envs, onnxruntime_library(), correction=CORRECTIONS[obs_mode], streaming=streaming,
-                                threads=threads)
+                                ewrc_json=ewrc_json, threads=threads)

@@ -83,6 +83,7 @@ class TactileForceVectorEnv(VectorEnv[Any, npt.NDArray[np.float32], Any]):
         config: Mapping[str, Any] | None = None,
         track: str = "line",
         ffpm_model: str | os.PathLike[str] | None = None,
+        ewrc: Mapping[str, Any] | None = None,
         threads: int = 0,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
     ) -> None:
@@ -91,7 +92,7 @@ class TactileForceVectorEnv(VectorEnv[Any, npt.NDArray[np.float32], Any]):
             action_mode=action_mode, render_mode=render_mode, roughness_rms_m=roughness_rms_m,
             nut_positions_m=nut_positions_m, domain_randomization=domain_randomization,
             randomization=randomization, frames=frames, tactile_layout=tactile_layout, config=config, track=track,
-            ffpm_model=ffpm_model,
+            ffpm_model=ffpm_model, ewrc=ewrc,
         )
         self._init_kwargs = {**env_kwargs, "num_envs": num_envs, "threads": threads, "autoreset_mode": autoreset_mode}
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or not 1 <= num_envs <= 4096:

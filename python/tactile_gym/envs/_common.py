@@ -77,6 +77,8 @@ class EnvParams:
     image_shape: tuple[int, int, int]
     #: The FFPM model of the ``ffpm`` modes (None: the shipped default).
     ffpm_model: str | None = None
+    #: EWRC settings of ``ffpm_ewrc`` over the Rust defaults, as JSON (None: the defaults).
+    ewrc_json: str | None = None
 
     @property
     def image_obs(self) -> bool:
@@ -113,6 +115,7 @@ class EnvParams:
         tactile_layout: str,
         config: Mapping[str, Any] | None,
         ffpm_model: str | os.PathLike[str] | None = None,
+        ewrc: Mapping[str, Any] | None = None,
     ) -> EnvParams:
         track = _choice("track", track, TRACKS)
         obs_mode = _choice("obs_mode", obs_mode, OBS_MODES)
@@ -126,6 +129,11 @@ class EnvParams:
             raise config_error("domain_randomization", f"expected True or False, got {domain_randomization!r}")
         if randomization is not None and not isinstance(randomization, DomainRandomization):
             raise config_error("randomization", f"expected a DomainRandomization, got {type(randomization).__name__}")
+        if ewrc is not None:
+            if not isinstance(ewrc, Mapping):
+                raise config_error("ewrc", f"expected a dict of EWRC settings, got {type(ewrc).__name__}")
+            if obs_mode != "ffpm_ewrc":
+                raise config_error("ewrc", f"EWRC settings apply to obs_mode='ffpm_ewrc' only, not {obs_mode!r}")
         dr = (randomization or DomainRandomization()) if domain_randomization else None
         if dr is not None:
             dr.check()
@@ -165,6 +173,7 @@ class EnvParams:
             force_source=force_source,
             image_shape=probe.image_shape,
             ffpm_model=None if ffpm_model is None else os.fspath(ffpm_model),
+            ewrc_json=None if ewrc is None else json.dumps(dict(ewrc)),
         )
 
     def state_space(self) -> spaces.Box:
@@ -209,7 +218,7 @@ class EnvParams:
             return None
         from tactile_gym.ffpm_runtime import make_ffpm_estimator
 
-        return make_ffpm_estimator(self.obs_mode, num_envs, self.ffpm_model, threads=threads)
+        return make_ffpm_estimator(self.obs_mode, num_envs, self.ffpm_model, threads=threads, ewrc_json=self.ewrc_json)
 
 
 def state_obs(obs64: npt.NDArray[np.float64]) -> npt.NDArray[np.float32]:

@@ -47,11 +47,12 @@ class CircleSlideEnv(TactileForceEnv):
         config: Mapping[str, Any] | None = None,
         track: str = "circle",
         ffpm_model: str | os.PathLike[str] | None = None,
+        ewrc: Mapping[str, Any] | None = None,
     ) -> None:
         super().__init__(
             speed_pct=speed_pct, speed_mm_s=speed_mm_s, desired_force_n=desired_force_n, obs_mode=obs_mode,
             action_mode=action_mode, render_mode=render_mode, roughness_rms_m=roughness_rms_m,
             nut_positions_m=nut_positions_m, domain_randomization=domain_randomization,
             randomization=randomization, frames=frames, tactile_layout=tactile_layout, config=config, track=track,
-            ffpm_model=ffpm_model,
+            ffpm_model=ffpm_model, ewrc=ewrc,
         )

@@ -149,6 +149,7 @@ class TactileForceEnv(gym.Env[Any, Any]):
     | ``config`` | dict \\| None | ``None`` | Overrides merged over the full Rust config (see ``tactile_gym.config.default_config()``); applied last |
     | ``track`` | str | ``"line"`` | ``"line"`` or ``"circle"`` |
     | ``ffpm_model`` | str \\| None | ``None`` | FFPM model of the ``"ffpm"`` modes (default ``models/ffpm_t4.onnx``) |
+    | ``ewrc`` | dict \\| None | ``None`` | EWRC settings of ``"ffpm_ewrc"`` over the defaults, e.g. ``{"alpha": 0.75, "horizon": 3}`` as ``tactile-gym ewrc-eval`` tunes them (keys ``alpha``, ``beta``, ``delay_frames``, ``horizon``, ``prediction_steps``, ``printed_form``) |
 
     Any bad value raises ``ConfigError`` naming it.
 
@@ -178,13 +179,14 @@ class TactileForceEnv(gym.Env[Any, Any]):
         config: Mapping[str, Any] | None = None,
         track: str = "line",
         ffpm_model: str | os.PathLike[str] | None = None,
+        ewrc: Mapping[str, Any] | None = None,
     ) -> None:
         self._init_kwargs: dict[str, Any] = dict(
             speed_pct=speed_pct, speed_mm_s=speed_mm_s, desired_force_n=desired_force_n, obs_mode=obs_mode,
             action_mode=action_mode, render_mode=render_mode, roughness_rms_m=roughness_rms_m,
             nut_positions_m=nut_positions_m, domain_randomization=domain_randomization,
             randomization=randomization, frames=frames, tactile_layout=tactile_layout, config=config, track=track,
-            ffpm_model=ffpm_model,
+            ffpm_model=ffpm_model, ewrc=ewrc,
         )
         self.params = EnvParams.build(**self._init_kwargs)
         p = self.params

@@ -905,6 +905,8 @@ def format_report(r: Mapping[str, Any]) -> str:
     else:
         w(f"**Recommendation:** keep the defaults: the val-tuned α = {b['alpha']:g}, K = {b['horizon']} does not "
           f"improve test MAE ({_f(fd['ewrc']['mae_n'], 4)} → {_f(ft['ewrc']['mae_n'], 4)} N).\n")
+    w(f"The val-tuned settings in an env: `gymnasium.make(..., obs_mode=\"ffpm_ewrc\", ewrc={{\"alpha\": {b['alpha']:g}, "
+      f"\"horizon\": {b['horizon']}}})` (the vector env takes the same `ewrc=`).\n")
 
     c = r.get("control")
     if c:
