@@ -121,6 +121,9 @@ def test_ewrc_settings_reach_the_estimator() -> None:
     default = _estimates(make())
     from tactile_gym.ffpm.ewrc_eval import DEFAULT_EWRC
 
+    from tactile_gym.envs._common import EWRC_FIELDS
+
+    assert set(EWRC_FIELDS) == set(DEFAULT_EWRC)  # the Python check knows every Rust field
     np.testing.assert_array_equal(_estimates(make(ewrc=dict(DEFAULT_EWRC))), default)
     tuned = _estimates(make(ewrc={"alpha": 0.9, "horizon": 6}))
     assert np.abs(tuned - default).max() > 1e-4
@@ -134,9 +137,16 @@ def test_ewrc_settings_reach_the_estimator() -> None:
     ({"ewrc": {"alpha": 1.5}}, "alpha"),
     ({"ewrc": {"alpha": 0.7, "gain": 2}}, "gain"),
     ({"ewrc": "alpha=0.7"}, "ewrc"),
-    ({"ewrc": {"alpha": 0.7}, "obs_mode": "ffpm"}, "ffpm_ewrc"),
+    ({"ewrc": {"alpha": 0.7, "gain": 2}, "obs_mode": "ft"}, "gain"),
 ])
 def test_bad_ewrc_settings_raise_config_error(kwargs: dict, names: str) -> None:
     kwargs = {"obs_mode": "ffpm_ewrc", **kwargs}
     with pytest.raises(tactile_gym.ConfigError, match=names):
         TactileForceEnv(ffpm_model=str(TINY), **kwargs)
+
+
+def test_ewrc_settings_are_ignored_by_modes_without_ewrc() -> None:
+    """Like ``ffpm_model``: one set of env kwargs can serve every mode (as ``compare --env-kwargs`` does)."""
+    plain, with_ewrc = TactileForceEnv(obs_mode="ft"), TactileForceEnv(obs_mode="ft", ewrc={"alpha": 0.75})
+    assert with_ewrc.params.ewrc_json is None
+    np.testing.assert_array_equal(plain.reset(seed=2)[0], with_ewrc.reset(seed=2)[0])

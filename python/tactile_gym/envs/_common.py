@@ -56,6 +56,10 @@ def _choice(name: str, value: object, allowed: Sequence[str]) -> str:
     return value
 
 
+#: The fields of the Rust ``EwrcConfig`` that ``ewrc=`` may set.
+EWRC_FIELDS = ("alpha", "beta", "delay_frames", "horizon", "prediction_steps", "printed_form")
+
+
 @dataclass(frozen=True)
 class EnvParams:
     """Checked constructor arguments and everything derived from them."""
@@ -130,10 +134,13 @@ class EnvParams:
         if randomization is not None and not isinstance(randomization, DomainRandomization):
             raise config_error("randomization", f"expected a DomainRandomization, got {type(randomization).__name__}")
         if ewrc is not None:
+            # Checked here for every mode (like ffpm_model, only ffpm_ewrc uses them); the values'
+            # ranges are checked by the Rust EwrcConfig when the estimator is built.
             if not isinstance(ewrc, Mapping):
                 raise config_error("ewrc", f"expected a dict of EWRC settings, got {type(ewrc).__name__}")
-            if obs_mode != "ffpm_ewrc":
-                raise config_error("ewrc", f"EWRC settings apply to obs_mode='ffpm_ewrc' only, not {obs_mode!r}")
+            unknown = sorted(set(map(str, ewrc)) - set(EWRC_FIELDS))
+            if unknown:
+                raise config_error("ewrc", f"unknown EWRC setting(s) {unknown}; expected some of {list(EWRC_FIELDS)}")
         dr = (randomization or DomainRandomization()) if domain_randomization else None
         if dr is not None:
             dr.check()
@@ -173,7 +180,7 @@ class EnvParams:
             force_source=force_source,
             image_shape=probe.image_shape,
             ffpm_model=None if ffpm_model is None else os.fspath(ffpm_model),
-            ewrc_json=None if ewrc is None else json.dumps(dict(ewrc)),
+            ewrc_json=None if ewrc is None or obs_mode != "ffpm_ewrc" else json.dumps(dict(ewrc)),
         )
 
     def state_space(self) -> spaces.Box:

@@ -149,7 +149,7 @@ class TactileForceEnv(gym.Env[Any, Any]):
     | ``config`` | dict \\| None | ``None`` | Overrides merged over the full Rust config (see ``tactile_gym.config.default_config()``); applied last |
     | ``track`` | str | ``"line"`` | ``"line"`` or ``"circle"`` |
     | ``ffpm_model`` | str \\| None | ``None`` | FFPM model of the ``"ffpm"`` modes (default ``models/ffpm_t4.onnx``) |
-    | ``ewrc`` | dict \\| None | ``None`` | EWRC settings of ``"ffpm_ewrc"`` over the defaults, e.g. ``{"alpha": 0.75, "horizon": 3}`` as ``tactile-gym ewrc-eval`` tunes them (keys ``alpha``, ``beta``, ``delay_frames``, ``horizon``, ``prediction_steps``, ``printed_form``) |
+    | ``ewrc`` | dict \\| None | ``None`` | EWRC settings of ``"ffpm_ewrc"`` over the defaults, e.g. ``{"alpha": 0.75, "horizon": 3}`` as ``tactile-gym ewrc-eval`` tunes them (keys ``alpha``, ``beta``, ``delay_frames``, ``horizon``, ``prediction_steps``, ``printed_form``; other modes ignore them) |
 
     Any bad value raises ``ConfigError`` naming it.
 
