@@ -68,6 +68,10 @@ def test_project_errors_become_one_line(tmp_path: Path) -> None:
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.strip() == "tactile-gym dataset: error: val_frac=0.5, test_frac=0.6: each in [0, 1), sum < 1"
     assert not (tmp_path / "d").exists()
+    # The module's own entry point (what scripts/ffpm_runs.sh calls) does the same.
+    proc = subprocess.run([sys.executable, "-m", "tactile_gym.ffpm.record", "--out", str(tmp_path / "d"), "--val-frac", "0.5",
+                           "--test-frac", "0.6"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2 and proc.stderr.strip().startswith("python -m tactile_gym.ffpm.record: error: val_frac=0.5")
 
 
 def test_bench_json(tmp_path: Path) -> None:

@@ -14,7 +14,7 @@ import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-__all__ = ["main"]
+__all__ = ["main", "run_command"]
 
 #: Mounted eagerly: cheap to import, no optional dependencies.
 EAGER = ("tactile_gym.commands.run", "tactile_gym.commands.bench")
@@ -72,17 +72,19 @@ def _run_lazy(cmd: LazyCommand, argv: Sequence[str]) -> int:
         module.add_parser(sub)
     args = parser.parse_args([cmd.name, *argv])
     func = getattr(args, "func", None) or module.run
-    return _call(cmd.name, func, args)
+    return run_command(f"tactile-gym {cmd.name}", func, args)
 
 
-def _call(name: str, func: Callable[[argparse.Namespace], int], args: argparse.Namespace) -> int:
-    """Runs a command; the project's own errors (bad values, files, models) become one line and rc 2."""
+def run_command(name: str, func: Callable[[argparse.Namespace], int], args: argparse.Namespace) -> int:
+    """Runs a command; the project's own errors (bad values, files, models) become one line and rc 2.
+
+    Also used by the modules' own ``python -m`` entry points."""
     from tactile_gym.errors import TactileGymError
 
     try:
         return int(func(args))
     except TactileGymError as exc:
-        print(f"tactile-gym {name}: error: {exc}", file=sys.stderr)
+        print(f"{name}: error: {exc}", file=sys.stderr)
         return 2
 
 
@@ -96,7 +98,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
-    return _call(args.command, args.func, args)
+    return run_command(f"tactile-gym {args.command}", args.func, args)
 
 
 if __name__ == "__main__":

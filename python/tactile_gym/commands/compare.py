@@ -102,7 +102,9 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(["compare", *argv])
     args.argv = argv
-    return int(args.func(args))
+    from tactile_gym.cli import run_command
+
+    return run_command(parser.prog, args.func, args)
 
 
 if __name__ == "__main__":

@@ -93,7 +93,9 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     add_parser(sub)
     args = parser.parse_args(["train-policy", *(sys.argv[1:] if argv is None else argv)])
-    return int(args.func(args))
+    from tactile_gym.cli import run_command
+
+    return run_command(parser.prog, args.func, args)
 
 
 if __name__ == "__main__":

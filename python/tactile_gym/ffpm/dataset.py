@@ -957,7 +957,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     add_parser(sub)
     args = parser.parse_args(argv)
-    return int(args.func(args))
+    from tactile_gym.cli import run_command
+
+    return run_command(parser.prog, args.func, args)
 
 
 if __name__ == "__main__":

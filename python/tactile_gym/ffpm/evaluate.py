@@ -154,7 +154,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m tactile_gym.ffpm.evaluate", description=__doc__)
     _add_arguments(parser)
     args = parser.parse_args(argv)
-    return int(args.func(args))
+    from tactile_gym.cli import run_command
+
+    return run_command(parser.prog, args.func, args)
 
 
 if __name__ == "__main__":

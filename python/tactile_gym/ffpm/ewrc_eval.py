@@ -1057,7 +1057,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not argv and len(sys.argv) > 0:
         args.command_line = shlex.join(["python", "-m", "tactile_gym.ffpm.ewrc_eval", *sys.argv[1:]])
-    return int(args.func(args))
+    from tactile_gym.cli import run_command
+
+    return run_command(parser.prog, args.func, args)
 
 
 if __name__ == "__main__":

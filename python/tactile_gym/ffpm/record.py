@@ -392,7 +392,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     add_parser(sub)
     args = parser.parse_args(["dataset", *argv])
     args.command_line = shlex.join(["python", "-m", "tactile_gym.ffpm.record", *argv])
-    return int(args.func(args))
+    from tactile_gym.cli import run_command
+
+    return run_command(parser.prog, args.func, args)
 
 
 if __name__ == "__main__":
