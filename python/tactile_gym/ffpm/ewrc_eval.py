@@ -864,7 +864,8 @@ def format_report(r: Mapping[str, Any]) -> str:
              "barely predictable from residuals that are d frames old (it is fast next to the sensor's delay), so no "
              "Eq. 14 weighting is likely to meet it with this model. The largest cut the fit finds is on "
              f"{AXES[best_axis]} ({c['measured']['mae_cut_pct'][best_axis]:.1f} %; that axis's lag-d error correlation "
-             f"{c['autocorr_lag_d'][best_axis]:.2f}).\n"
+             f"{c['autocorr_lag_d'][best_axis]:.2f}). Where the error does persist (a sensor whose skin differs from "
+             "the training sensor's), EWRC removes much more: `tactile-gym ewrc-shift` measures that.\n"
              if short else f"The free-weight fit reaches the {TARGET_CUT_PCT:g} % cut on every axis.\n"))
 
     w("## 2. Tuning α and K on the validation split\n")
