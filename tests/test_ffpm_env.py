@@ -127,6 +127,7 @@ def test_ewrc_settings_reach_the_estimator() -> None:
     np.testing.assert_array_equal(_estimates(make(ewrc=dict(DEFAULT_EWRC))), default)
     tuned = _estimates(make(ewrc={"alpha": 0.9, "horizon": 6}))
     assert np.abs(tuned - default).max() > 1e-4
+    np.testing.assert_array_equal(_estimates(make(ewrc={"alpha": np.float64(0.9), "horizon": np.int64(6)})), tuned)
     vec = TactileForceVectorEnv(2, obs_mode="ffpm_ewrc", ffpm_model=str(TINY), speed_pct=15, ewrc={"alpha": 0.9, "horizon": 6})
     vec.reset(seed=[5, 6])
     row = np.array([vec.step(np.zeros((2, 1), np.float32))[4]["force_estimate"][0] for _ in range(40)])
@@ -138,6 +139,8 @@ def test_ewrc_settings_reach_the_estimator() -> None:
     ({"ewrc": {"alpha": 0.7, "gain": 2}}, "gain"),
     ({"ewrc": "alpha=0.7"}, "ewrc"),
     ({"ewrc": {"alpha": 0.7, "gain": 2}, "obs_mode": "ft"}, "gain"),
+    ({"ewrc": {"alpha": float("nan")}}, "finite"),
+    ({"ewrc": {"alpha": 0.7, "horizon": object()}}, "finite"),
 ])
 def test_bad_ewrc_settings_raise_config_error(kwargs: dict, names: str) -> None:
     kwargs = {"obs_mode": "ffpm_ewrc", **kwargs}

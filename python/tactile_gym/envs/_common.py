@@ -141,6 +141,11 @@ class EnvParams:
             unknown = sorted(set(map(str, ewrc)) - set(EWRC_FIELDS))
             if unknown:
                 raise config_error("ewrc", f"unknown EWRC setting(s) {unknown}; expected some of {list(EWRC_FIELDS)}")
+            ewrc = {str(k): v.item() if isinstance(v, np.generic) else v for k, v in ewrc.items()}
+            try:
+                json.dumps(ewrc, allow_nan=False)
+            except (TypeError, ValueError) as exc:
+                raise config_error("ewrc", f"settings must be finite numbers or booleans: {exc}") from None
         dr = (randomization or DomainRandomization()) if domain_randomization else None
         if dr is not None:
             dr.check()
@@ -180,7 +185,7 @@ class EnvParams:
             force_source=force_source,
             image_shape=probe.image_shape,
             ffpm_model=None if ffpm_model is None else os.fspath(ffpm_model),
-            ewrc_json=None if ewrc is None or obs_mode != "ffpm_ewrc" else json.dumps(dict(ewrc)),
+            ewrc_json=None if ewrc is None or obs_mode != "ffpm_ewrc" else json.dumps(dict(ewrc), allow_nan=False),
         )
 
     def state_space(self) -> spaces.Box:
