@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from tactile_gym.config import default_config
+from tactile_gym.errors import ConfigError
 from tactile_gym.ffpm import ewrc_shift as S
 from tactile_gym.ffpm.dataset import load_dataset
 
@@ -22,8 +23,16 @@ def test_skin_overrides_scale_normal_and_shear_stiffness() -> None:
     for k in S.SCALED_FIELDS:
         assert got[k] == pytest.approx(1.15 * nominal[k])
     assert S.skin_overrides(0.0)["tactip"] == {k: float(nominal[k]) for k in S.SCALED_FIELDS}
-    with pytest.raises(ValueError, match="shift=-0.6"):
+    with pytest.raises(ConfigError, match="shift"):
         S.skin_overrides(-0.6)
+
+
+def test_bad_study_arguments_fail_before_recording(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="episodes"):
+        S.shift_study(TINY, tmp_path, [0.0], episodes=2)
+    with pytest.raises(ConfigError, match="shift"):
+        S.shift_study(TINY, tmp_path, [0.0, 2.0])
+    assert not any(tmp_path.iterdir())
 
 
 def test_cli_parses_and_refuses_bad_shifts() -> None:

@@ -33,6 +33,8 @@ from typing import Any
 
 import numpy as np
 
+from tactile_gym.errors import config_error
+
 from . import ewrc_eval as E
 from .dataset import TRAJECTORIES, manifest_sha256
 from .record import DEFAULT_SPEEDS_MM_S, record_dataset
@@ -49,7 +51,7 @@ def skin_overrides(shift: float) -> dict[str, Any]:
     from tactile_gym.config import default_config
 
     if not -0.5 < shift < 1.0:
-        raise ValueError(f"shift={shift}: must be in (-0.5, 1.0) (a skin 1 + shift times as stiff)")
+        raise config_error("shift", f"{shift} is outside (-0.5, 1.0) (a skin 1 + shift times as stiff)")
     tactip = default_config()["tactip"]
     return {"tactip": {k: float(tactip[k]) * (1.0 + shift) for k in SCALED_FIELDS}}
 
@@ -92,6 +94,11 @@ def shift_study(model_path: str | os.PathLike[str], work_dir: str | os.PathLike[
                 say: Callable[[str], None] = lambda msg: None, progress: bool = False) -> list[dict[str, Any]]:
     """One row per shift (see the module docstring); datasets go to ``work_dir/unit_<shift>``."""
     from tqdm.auto import tqdm
+
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 3:
+        raise config_error("episodes", f"{episodes!r}: need >= 3 (one val and one test episode per speed)")
+    for shift in shifts:
+        skin_overrides(shift)  # every shift checked before the first unit is recorded
 
     rows = []
     for shift in tqdm(list(shifts), desc="sensor units", unit="unit", disable=not progress):
@@ -269,8 +276,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.episodes < 3:
-        raise SystemExit("tactile-gym ewrc-shift: --episodes must be >= 3 (one val and one test episode per speed)")
     build_report(args.model, args.out, args.work_dir, shifts=args.shifts, episodes=args.episodes, seed=args.seed,
                  threads=args.threads, command=getattr(args, "command_line", None) or shlex.join(sys.argv),
                  progress=not args.quiet)
