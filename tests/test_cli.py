@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+import tactile_gym
 from tactile_gym import cli
 
 REQUIRED = {"rmse_n", "mae_n", "max_abs_err_n", "contact_loss_s"}
@@ -113,3 +114,24 @@ def test_lazy_command_runs_its_module(monkeypatch: pytest.MonkeyPatch) -> None:
     # Its --help and argument errors come from the module's own parser.
     with pytest.raises(SystemExit):
         cli.main(["fake"])
+
+
+def test_module_main_records_the_command_and_maps_errors(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    seen: dict[str, object] = {}
+
+    def run(args: argparse.Namespace) -> int:
+        seen["line"] = getattr(args, "command_line", None)
+        if args.n < 0:
+            raise tactile_gym.ConfigError("invalid config field `n`: negative")
+        return 0
+
+    def add_arguments(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--n", type=int, default=1)
+        p.set_defaults(func=run)
+
+    monkeypatch.setattr(sys, "argv", ["x.py", "--n", "3"])
+    assert cli.module_main("pkg.mod", add_arguments, None, "doc") == 0
+    assert seen["line"] == "python -m pkg.mod --n 3"
+    assert cli.module_main("pkg.mod", add_arguments, ["--n", "-1"], "doc") == 2
+    assert seen["line"] is None  # called with argv: no shell command line to record
+    assert capsys.readouterr().err.strip() == "python -m pkg.mod: error: invalid config field `n`: negative"

@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import shlex
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-__all__ = ["main", "run_command"]
+__all__ = ["main", "module_main", "run_command"]
 
 #: Mounted eagerly: cheap to import, no optional dependencies.
 EAGER = ("tactile_gym.commands.run", "tactile_gym.commands.bench")
@@ -86,6 +87,19 @@ def run_command(name: str, func: Callable[[argparse.Namespace], int], args: argp
     except TactileGymError as exc:
         print(f"{name}: error: {exc}", file=sys.stderr)
         return 2
+
+
+def module_main(module: str, add_arguments: Callable[[argparse.ArgumentParser], None], argv: Sequence[str] | None,
+                description: str | None) -> int:
+    """A module's own ``python -m MODULE`` entry point: its arguments, the command line it records
+    in its report (when run from a shell), and :func:`run_command`'s error handling."""
+    parser = argparse.ArgumentParser(prog=f"python -m {module}", description=description,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_arguments(parser)
+    args = parser.parse_args(argv)
+    if not argv and len(sys.argv) > 0:
+        args.command_line = shlex.join(["python", "-m", module, *sys.argv[1:]])
+    return run_command(parser.prog, args.func, args)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

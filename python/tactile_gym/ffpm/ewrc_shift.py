@@ -284,15 +284,9 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m tactile_gym.ffpm.ewrc_shift --model models/ffpm_t4.onnx``."""
-    parser = argparse.ArgumentParser(prog="python -m tactile_gym.ffpm.ewrc_shift", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    _add_arguments(parser)
-    args = parser.parse_args(argv)
-    if not argv and len(sys.argv) > 0:
-        args.command_line = shlex.join(["python", "-m", "tactile_gym.ffpm.ewrc_shift", *sys.argv[1:]])
-    from tactile_gym.cli import run_command
+    from tactile_gym.cli import module_main
 
-    return run_command(parser.prog, args.func, args)
+    return module_main("tactile_gym.ffpm.ewrc_shift", _add_arguments, argv, __doc__)
 
 
 if __name__ == "__main__":
