@@ -764,18 +764,22 @@ def build_report(
     return out_md
 
 
+def _made_for(header: Mapping[str, Any], model: Path) -> bool:
+    """Whether a result's header names this very model file (by sha256)."""
+    import hashlib
+
+    return model.exists() and header.get("model_sha256") == hashlib.sha256(model.read_bytes()).hexdigest()
+
+
 def _ewrc_section(summary_json: Path, model: Path) -> list[str]:
     """EWRC against raw FFPM on the test split, from ``ewrc-eval``'s summary (``ewrc.json``), if it
     is for this model file (by sha256); the full analysis stays in ``ewrc.md``."""
-    import hashlib
-
     L = ["", "## EWRC (Eq. 13–21) on the test split", ""]
     if not summary_json.exists():
         return L + [f"Not measured yet: run `tactile-gym ewrc-eval --data DATA --model {model}` (writes "
                     f"`{summary_json.with_suffix('.md').name}` and `{summary_json.name}`), then this report again."]
     s = json.loads(summary_json.read_text())
-    sha = hashlib.sha256(model.read_bytes()).hexdigest() if model.exists() else None
-    if s["header"].get("model_sha256") != sha:
+    if not _made_for(s["header"], model):
         return L + [f"⚠ `{summary_json.name}` was made for another model file than the current `{model.name}` "
                     "(sha256 differs): rerun `tactile-gym ewrc-eval` before quoting it."]
     h = s["header"]
@@ -806,15 +810,12 @@ def _ewrc_section(summary_json: Path, model: Path) -> list[str]:
 def _ewrc_shift_section(result_json: Path, model: Path) -> list[str]:
     """EWRC on other sensor units, from ``ewrc-shift``'s result (``ewrc_shift.json``), if it is for
     this model file; nothing if the study was not run."""
-    import hashlib
-
     if not result_json.exists():
         return []
     r = json.loads(result_json.read_text())
     h = r["header"]
     L = ["", "### EWRC on other sensor units (skin stiffness shifted)", ""]
-    sha = hashlib.sha256(model.read_bytes()).hexdigest() if model.exists() else None
-    if h.get("model_sha256") != sha:
+    if not _made_for(h, model):
         return L + [f"⚠ `{result_json.name}` was made for another model file than the current `{model.name}`: "
                     "rerun `tactile-gym ewrc-shift` before quoting it."]
     L += [f"From `{h['command']}` ({h['date']}); details in [{result_json.with_suffix('.md').name}]"
