@@ -5,6 +5,7 @@
 #   make develop   (re)build the extension into .venv, editable
 #   make stubtest  check python/tactile_gym/_core.pyi against the built extension
 #   make bench     steps/s table (single env, vector envs, raw Rust)
+#   make lint      cargo fmt --check, clippy -D warnings, ruff check + format --check, mypy
 
 PYTHON ?= python3
 VENV ?= .venv
@@ -40,8 +41,12 @@ stubtest: develop
 bench: develop
 	$(VENV)/bin/tactile-gym bench
 
+# Style is checked by machines: rustfmt, clippy (warnings are errors), ruff (lint and format), mypy.
 lint: develop
-	cargo clippy --workspace --all-targets
+	cargo fmt --all -- --check
+	cargo clippy --workspace --all-targets -- -D warnings
+	$(PY) -m ruff check python tests scripts examples
+	$(PY) -m ruff format --check python tests scripts examples
 	$(PY) -m mypy
 
 clean:

@@ -34,7 +34,9 @@ def main() -> None:
     errors = []
     while True:
         command = law.command(float(obs[2]), fd, dt)  # obs[2]: the observed normal force, N
-        obs, reward, terminated, truncated, info = env.step(np.array([np.clip(command / v_max, -1.0, 1.0)]))
+        obs, reward, terminated, truncated, info = env.step(
+            np.array([np.clip(command / v_max, -1.0, 1.0)])
+        )
         errors.append(abs(info["force_true"][2] - fd))
         if terminated or truncated:
             break

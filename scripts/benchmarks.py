@@ -30,9 +30,18 @@ from tactile_gym.machine import cpu_model
 ROOT = Path(__file__).resolve().parents[1]
 CRITERION = ROOT / "target" / "criterion"
 
+
 def _verdict(bench: dict, mode: str, target: float) -> str:
-    rate = next(r["steps_per_s"] for r in bench["results"] if r["envs"] == 1 and r["obs"] == mode and r["target"].startswith("single"))
-    return f"{rate:,.0f}: met" if rate >= target else f"{rate:,.0f}: missed, {target / rate:.2f}× short"
+    rate = next(
+        r["steps_per_s"]
+        for r in bench["results"]
+        if r["envs"] == 1 and r["obs"] == mode and r["target"].startswith("single")
+    )
+    return (
+        f"{rate:,.0f}: met"
+        if rate >= target
+        else f"{rate:,.0f}: missed, {target / rate:.2f}× short"
+    )
 
 
 def criterion_median_us(*path: str) -> float:
@@ -43,7 +52,12 @@ def criterion_median_us(*path: str) -> float:
 def run_criterion(quick: bool) -> None:
     times = ["--warm-up-time", "1", "--measurement-time", "2" if quick else "5"]
     for bench in ("scene", "camera"):
-        subprocess.run(["cargo", "bench", "-p", "env_core", "--bench", bench, "--", *times], cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
+        subprocess.run(
+            ["cargo", "bench", "-p", "env_core", "--bench", bench, "--", *times],
+            cwd=ROOT,
+            check=True,
+            stdout=subprocess.DEVNULL,
+        )
 
 
 def rss_mib() -> float:
@@ -72,22 +86,43 @@ def soak(steps: int, n: int = 64) -> tuple[float, float, float]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--quick", action="store_true", help="shorter measurements, 10^5 soak steps")
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--quick", action="store_true", help="shorter measurements, 10^5 soak steps"
+    )
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "benchmarks.md")
     args = parser.parse_args()
     load0 = os.getloadavg()[0]
     run_criterion(args.quick)
     py = subprocess.run(
-        [sys.executable, "-m", "tactile_gym", "bench", "--json", "--steps", "2000" if args.quick else "9000"],
-        cwd=ROOT, check=True, capture_output=True, text=True,
+        [
+            sys.executable,
+            "-m",
+            "tactile_gym",
+            "bench",
+            "--json",
+            "--steps",
+            "2000" if args.quick else "9000",
+        ],
+        cwd=ROOT,
+        check=True,
+        capture_output=True,
+        text=True,
     )
     bench = json.loads(py.stdout.strip().splitlines()[-1])
     soak_steps = 100_000 if args.quick else 1_000_000
     rss0, rss1, soak_rate = soak(soak_steps)
 
-    step = {k: criterion_median_us("control_step", k) for k in ("flat_no_camera", "nut_track_no_camera", "nut_track_with_camera")}
-    frame = {k: criterion_median_us(k) for k in ("render_64x64_127pins", "render_128x128_127pins", "render_64x64_331pins")}
+    step = {
+        k: criterion_median_us("control_step", k)
+        for k in ("flat_no_camera", "nut_track_no_camera", "nut_track_with_camera")
+    }
+    frame = {
+        k: criterion_median_us(k)
+        for k in ("render_64x64_127pins", "render_128x128_127pins", "render_64x64_331pins")
+    }
     vec = {n: criterion_median_us("vec_env_step", str(n)) for n in (1, 8, 64)}
 
     flat = step["flat_no_camera"]
@@ -129,7 +164,10 @@ def main() -> None:
         "",
         "| target | obs | envs | steps/s |",
         "|---|---|---:|---:|",
-        *[f"| {r['target']} | {r['obs']} | {r['envs']} | {r['steps_per_s']:,.0f} |" for r in bench["results"]],
+        *[
+            f"| {r['target']} | {r['obs']} | {r['envs']} | {r['steps_per_s']:,.0f} |"
+            for r in bench["results"]
+        ],
         "",
         "Every env runs PID-VA (residual action mode, zero residual) so the sensor stays in contact",
         "along the whole 2 % nut track, and episodes reset when they end.",

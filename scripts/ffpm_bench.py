@@ -44,6 +44,7 @@ TARGET_STREAM_MS = 0.5
 TARGET_VEC_64 = 5000.0
 PAPER_MS = 4.17  # the paper's FFPM latency on an RTX 3090
 
+
 def median_ms_per_frame(fn, n: int, repeats: int) -> tuple[float, list[float]]:
     """fn() processes n frames; median over repeats of its wall time / n, in ms. The process
     CPU time / n of each run goes to CPU_RUNS (the caller files it under its name)."""
@@ -78,7 +79,9 @@ def training_graph_head(model: Path, tmp: Path) -> Path:
     net = load_checkpoint(model.with_suffix(".pt"))
     copy = tmp / model.name
     shutil.copyfile(model, copy)
-    shutil.copyfile(model.with_name(model.stem + ".encoder.onnx"), tmp / (model.stem + ".encoder.onnx"))
+    shutil.copyfile(
+        model.with_name(model.stem + ".encoder.onnx"), tmp / (model.stem + ".encoder.onnx")
+    )
     feats = torch.zeros(1, net.config.frames, net.feature_dim)
     _export(net.head, (feats,), tmp / (model.stem + ".head.onnx"), "features", "force_n")
     return copy
@@ -97,11 +100,15 @@ def encoder_without_layout_rewrite(model: Path, tmp: Path) -> Path:
     folder = tmp / "no_layout_rewrite"
     folder.mkdir(exist_ok=True)
     export_onnx(net, folder / model.name, layout_rewrite=False)
-    shutil.copyfile(model.with_name(model.stem + ".head.onnx"), folder / (model.stem + ".head.onnx"))
+    shutil.copyfile(
+        model.with_name(model.stem + ".head.onnx"), folder / (model.stem + ".head.onnx")
+    )
     return folder / model.name
 
 
-def bench_rust(model: Path, frames: np.ndarray, ft: np.ndarray, repeats: int, tmp: Path) -> dict[str, float]:
+def bench_rust(
+    model: Path, frames: np.ndarray, ft: np.ndarray, repeats: int, tmp: Path
+) -> dict[str, float]:
     """The Rust estimators, their runs interleaved (A, B, C, A, B, C, ...) so that a load change
     on the shared machine hits every row alike."""
     from tactile_gym import _core
@@ -114,7 +121,10 @@ def bench_rust(model: Path, frames: np.ndarray, ft: np.ndarray, repeats: int, tm
         "rust_streaming_training_head": (training_graph_head(model, tmp), True),
         "rust_streaming_no_layout_rewrite": (encoder_without_layout_rewrite(model, tmp), True),
     }
-    ests = {k: _core.FfpmEstimator(str(p), 1, lib, correction="ewrc", streaming=s, threads=1) for k, (p, s) in variants.items()}
+    ests = {
+        k: _core.FfpmEstimator(str(p), 1, lib, correction="ewrc", streaming=s, threads=1)
+        for k, (p, s) in variants.items()
+    }
     wall: dict[str, list[float]] = {k: [] for k in ests}
     cpu: dict[str, list[float]] = {k: [] for k in ests}
     for est in ests.values():
@@ -206,10 +216,14 @@ def kernel_counts(path: Path, tmp: Path, batch_of_one: bool = True) -> dict[str,
     if batch_of_one:
         so.add_free_dimension_override_by_name("batch", 1)
     ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
-    return dict(collections.Counter(n.op_type for n in onnx.load(so.optimized_model_filepath).graph.node))
+    return dict(
+        collections.Counter(n.op_type for n in onnx.load(so.optimized_model_filepath).graph.node)
+    )
 
 
-def bench_batched_encoder(encoder: Path, plain_encoder: Path, frames: np.ndarray, repeats: int) -> dict[int, tuple[float, float]]:
+def bench_batched_encoder(
+    encoder: Path, plain_encoder: Path, frames: np.ndarray, repeats: int
+) -> dict[int, tuple[float, float]]:
     """Python onnxruntime, dynamic-batch sessions (what the vector env runs): ms per frame pair
     at batch 8 and 64 for the shipped encoder and the one without the layout rewrite,
     interleaved; returns {batch: (rewritten, plain)} medians of process CPU time."""
@@ -218,7 +232,10 @@ def bench_batched_encoder(encoder: Path, plain_encoder: Path, frames: np.ndarray
     so = ort.SessionOptions()
     so.intra_op_num_threads = 1
     so.log_severity_level = 3
-    sess = [ort.InferenceSession(str(p), so, providers=["CPUExecutionProvider"]) for p in (encoder, plain_encoder)]
+    sess = [
+        ort.InferenceSession(str(p), so, providers=["CPUExecutionProvider"])
+        for p in (encoder, plain_encoder)
+    ]
     out = {}
     for b in (8, 64):
         cur = frames[1 : b + 1]
@@ -292,11 +309,15 @@ def bench_vector(n_envs: int, mode: str, steps: int, repeats: int) -> tuple[floa
 
 
 def main() -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--model", type=Path, default=ROOT / "models" / "ffpm_t4.onnx")
     p.add_argument("--data", type=Path, default=ROOT / "data" / "ffpm_sim64")
     p.add_argument("--out", type=Path, default=ROOT / "docs" / "results" / "ffpm_bench.md")
-    p.add_argument("--frames", type=int, default=400, help="frames per timed run (Rust, onnxruntime)")
+    p.add_argument(
+        "--frames", type=int, default=400, help="frames per timed run (Rust, onnxruntime)"
+    )
     p.add_argument("--torch-frames", type=int, default=100, help="frames per timed PyTorch run")
     p.add_argument("--repeats", type=int, default=15)
     p.add_argument("--vec-steps", type=int, default=200, help="vector steps per timed run")
@@ -318,17 +339,31 @@ def main() -> int:
     per_frame = {}
     with tempfile.TemporaryDirectory() as tmp:
         per_frame.update(bench_rust(args.model, frames, ft, args.repeats, Path(tmp)))
-        kernels = {role: kernel_counts(args.model.with_name(args.model.stem + f".{role}.onnx"), Path(tmp))
-                   for role in ("encoder", "head")}
-        kernels["training_head"] = kernel_counts(Path(tmp) / (args.model.stem + ".head.onnx"), Path(tmp))
-        kernels["encoder_dynamic"] = kernel_counts(args.model.with_name(args.model.stem + ".encoder.onnx"), Path(tmp), False)
-        kernels["encoder_no_rewrite"] = kernel_counts(Path(tmp) / "no_layout_rewrite" / (args.model.stem + ".encoder.onnx"), Path(tmp))
-        batched = bench_batched_encoder(args.model.with_name(args.model.stem + ".encoder.onnx"),
-                                        Path(tmp) / "no_layout_rewrite" / (args.model.stem + ".encoder.onnx"), frames, args.repeats)
+        kernels = {
+            role: kernel_counts(args.model.with_name(args.model.stem + f".{role}.onnx"), Path(tmp))
+            for role in ("encoder", "head")
+        }
+        kernels["training_head"] = kernel_counts(
+            Path(tmp) / (args.model.stem + ".head.onnx"), Path(tmp)
+        )
+        kernels["encoder_dynamic"] = kernel_counts(
+            args.model.with_name(args.model.stem + ".encoder.onnx"), Path(tmp), False
+        )
+        kernels["encoder_no_rewrite"] = kernel_counts(
+            Path(tmp) / "no_layout_rewrite" / (args.model.stem + ".encoder.onnx"), Path(tmp)
+        )
+        batched = bench_batched_encoder(
+            args.model.with_name(args.model.stem + ".encoder.onnx"),
+            Path(tmp) / "no_layout_rewrite" / (args.model.stem + ".encoder.onnx"),
+            frames,
+            args.repeats,
+        )
     print("rust", per_frame, file=sys.stderr)
     per_frame.update(bench_ort(args.model, frames, args.repeats))
     print("ort", per_frame, file=sys.stderr)
-    torch_res = bench_torch(args.model, np.ascontiguousarray(frames[: args.torch_frames]), args.repeats)
+    torch_res = bench_torch(
+        args.model, np.ascontiguousarray(frames[: args.torch_frames]), args.repeats
+    )
     per_frame["torch_eager"] = torch_res["torch_eager"]
     print("torch", per_frame, file=sys.stderr)
 
@@ -369,10 +404,22 @@ def main() -> int:
         "| path | median ms / frame (wall) | frames / s | × Rust streaming | fastest run, ms / frame | median CPU ms / frame |",
         "|---|---:|---:|---:|---:|---:|",
     ]
-    for k in ("rust_streaming", "rust_streaming_training_head", "rust_streaming_no_layout_rewrite", "rust_full", "ort_streaming", "ort_encoder", "ort_head", "ort_full", "torch_eager"):
+    for k in (
+        "rust_streaming",
+        "rust_streaming_training_head",
+        "rust_streaming_no_layout_rewrite",
+        "rust_full",
+        "ort_streaming",
+        "ort_encoder",
+        "ort_head",
+        "ort_full",
+        "torch_eager",
+    ):
         if k in per_frame:
             v = per_frame[k]
-            L.append(f"| {names[k]} | {v:.3f} | {1000 / v:,.0f} | {v / ref:.2f} | {MINS.get(k, float('nan')):.3f} | {CPU.get(k, float('nan')):.3f} |")
+            L.append(
+                f"| {names[k]} | {v:.3f} | {1000 / v:,.0f} | {v / ref:.2f} | {MINS.get(k, float('nan')):.3f} | {CPU.get(k, float('nan')):.3f} |"
+            )
     L += [
         f"| paper: FFPM on an RTX 3090 | {PAPER_MS:.2f} | {1000 / PAPER_MS:,.0f} | {PAPER_MS / ref:.2f} | | |",
         "",
@@ -387,7 +434,13 @@ def main() -> int:
         f"**{'met' if ref <= TARGET_STREAM_MS else 'missed'}** (median {ref:.3f} ms"
         + ("" if ref <= TARGET_STREAM_MS else f", {ref / TARGET_STREAM_MS:.2f}× the target")
         + f"; fastest run {MINS['rust_streaming']:.3f} ms; CPU time {CPU['rust_streaming']:.3f} ms per frame, "
-        + ("within" if CPU["rust_streaming"] <= TARGET_STREAM_MS else "also above" if ref > TARGET_STREAM_MS else "above")
+        + (
+            "within"
+            if CPU["rust_streaming"] <= TARGET_STREAM_MS
+            else "also above"
+            if ref > TARGET_STREAM_MS
+            else "above"
+        )
         + " the target). This shared machine's load moves the median by several per cent between runs of this "
         "command, so a result within a few per cent of the target is not a robust pass or miss.",
         f"- Streaming vs full stack (Rust): {per_frame['rust_full'] / ref:.2f}× faster.",
@@ -419,7 +472,9 @@ def main() -> int:
         "|---|---:|---:|---:|---:|",
     ]
     for mode in ("ffpm_ewrc", "ft"):
-        L.append(f"| `{mode}` | {vec[(mode, 8)][0]:,.0f} | {vec[(mode, 64)][0]:,.0f} | {vec[(mode, 8)][1]:.1f} | {vec[(mode, 64)][1]:.1f} |")
+        L.append(
+            f"| `{mode}` | {vec[(mode, 8)][0]:,.0f} | {vec[(mode, 64)][0]:,.0f} | {vec[(mode, 8)][1]:.1f} | {vec[(mode, 64)][1]:.1f} |"
+        )
     v64 = vec[("ffpm_ewrc", 64)][0]
     cpu64 = vec[("ffpm_ewrc", 64)][1]
     L += [
@@ -438,9 +493,16 @@ def main() -> int:
     ]
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text("\n".join(L))
-    print(json.dumps({"per_frame_ms": per_frame, "per_frame_cpu_ms": CPU,
-                      "vector_steps_per_s": {f"{m}/{n}": v[0] for (m, n), v in vec.items()},
-                      "vector_cpu_us_per_step": {f"{m}/{n}": v[1] for (m, n), v in vec.items()}}))
+    print(
+        json.dumps(
+            {
+                "per_frame_ms": per_frame,
+                "per_frame_cpu_ms": CPU,
+                "vector_steps_per_s": {f"{m}/{n}": v[0] for (m, n), v in vec.items()},
+                "vector_cpu_us_per_step": {f"{m}/{n}": v[1] for (m, n), v in vec.items()},
+            }
+        )
+    )
     print(f"wrote {args.out}", file=sys.stderr)
     return 0
 

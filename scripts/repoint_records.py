@@ -57,7 +57,10 @@ def repoint(models: Path, data: Path, *, dry_run: bool = False) -> list[str]:
                 continue
             if e.get("content_sha256"):
                 if e["content_sha256"] != content:
-                    print(f"warning: {path}: names {data} with another content hash; left alone", file=sys.stderr)
+                    print(
+                        f"warning: {path}: names {data} with another content hash; left alone",
+                        file=sys.stderr,
+                    )
                 continue
             e.setdefault("manifest_sha256_at_training", e.get("manifest_sha256"))
             e["manifest_sha256"], e["content_sha256"] = manifest, content
@@ -78,8 +81,15 @@ def repoint(models: Path, data: Path, *, dry_run: bool = False) -> list[str]:
 
 
 def main() -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--data", type=Path, required=True, help="the re-recorded dataset folder, as the records name it")
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    p.add_argument(
+        "--data",
+        type=Path,
+        required=True,
+        help="the re-recorded dataset folder, as the records name it",
+    )
     p.add_argument("--models", type=Path, default=Path("models"))
     p.add_argument("--dry-run", action="store_true")
     args = p.parse_args()

@@ -36,7 +36,9 @@ def make_env(speed_mm_s: float, initial_force_n: float, nuts: bool = True) -> _c
     return env
 
 
-def collect(env: _core.Env, seed: int, policy, keep, every: int = 1) -> list[tuple[np.ndarray, dict]]:
+def collect(
+    env: _core.Env, seed: int, policy, keep, every: int = 1
+) -> list[tuple[np.ndarray, dict]]:
     """Steps `env` with `policy(obs, info) -> action` and keeps every `every`-th camera frame
     where `keep(info)`."""
     obs, info = env.reset(seed)
@@ -54,7 +56,9 @@ def collect(env: _core.Env, seed: int, policy, keep, every: int = 1) -> list[tup
 
 def pid(desired: float = 2.0):
     law = _core.Controller("pid-va")
-    return lambda obs, info: float(np.clip(law.command(info["force_true"][2], desired, 0.005) / 0.1, -1, 1))
+    return lambda obs, info: float(
+        np.clip(law.command(info["force_true"][2], desired, 0.005) / 0.1, -1, 1)
+    )
 
 
 def strip(frames: list[tuple[np.ndarray, dict]], title: str, path: Path) -> None:
@@ -82,12 +86,20 @@ def main() -> None:
     strip(rest, "at rest: out of contact", args.out / "sequence_rest.png")
 
     press = collect(make_env(1.0, 0.3, nuts=False), s, lambda o, i: -0.04, lambda i: True, every=6)
-    strip(press, "pressing at 4 mm/s while creeping along at 1 mm/s", args.out / "sequence_pressing.png")
+    strip(
+        press,
+        "pressing at 4 mm/s while creeping along at 1 mm/s",
+        args.out / "sequence_pressing.png",
+    )
 
     for speed in (20.0, 150.0):
         env = make_env(speed, 2.0, nuts=False)
         frames = collect(env, s, pid(), lambda i: i["progress"] > 0.3)
-        strip(frames, f"sliding at {speed:.0f} mm/s, PID-VA holding 2 N", args.out / f"sequence_sliding_{speed:.0f}mm_s.png")
+        strip(
+            frames,
+            f"sliding at {speed:.0f} mm/s, PID-VA holding 2 N",
+            args.out / f"sequence_sliding_{speed:.0f}mm_s.png",
+        )
 
     env = make_env(50.0, 2.0)
     frames = collect(env, s, pid(), lambda i: i["in_nut_region"], every=4)

@@ -14,8 +14,12 @@ import tactile_gym
 def test_ids_are_registered_lazily() -> None:
     for env_id in tactile_gym.ENV_IDS:
         spec = gym.spec(env_id)
-        assert isinstance(spec.entry_point, str) and spec.entry_point.startswith("tactile_gym.envs.")
-        assert isinstance(spec.vector_entry_point, str) and spec.vector_entry_point.startswith("tactile_gym.vector:")
+        assert isinstance(spec.entry_point, str) and spec.entry_point.startswith(
+            "tactile_gym.envs."
+        )
+        assert isinstance(spec.vector_entry_point, str) and spec.vector_entry_point.startswith(
+            "tactile_gym.vector:"
+        )
         assert spec.max_episode_steps is None
 
 
@@ -61,7 +65,15 @@ def test_spaces(obs_mode: str) -> None:
         assert obs["tactile"].shape == (3, 3, 64, 64) and obs["tactile"].dtype.name == "uint8"
         # At reset every slot of the stack holds the reset frame.
         assert (obs["tactile"] == obs["tactile"][0]).all()
-    for key in ("force_true", "force_estimate", "progress", "reward_tracking", "reward_contact_loss", "reward_safety", "reward_unfinished"):
+    for key in (
+        "force_true",
+        "force_estimate",
+        "progress",
+        "reward_tracking",
+        "reward_contact_loss",
+        "reward_safety",
+        "reward_unfinished",
+    ):
         assert key in info
     assert info["force_true"].shape == (3,) and info["force_estimate"].shape == (3,)
 
@@ -70,8 +82,10 @@ def test_import_is_light_and_classes_load_on_use() -> None:
     import subprocess
     import sys
 
-    code = ("import sys, tactile_gym; heavy = [m for m in ('tactile_gym.envs.nut_track', 'tactile_gym.vector', "
-            "'matplotlib') if m in sys.modules]; assert not heavy, heavy; "
-            "from tactile_gym.envs import TactileForceEnv; assert tactile_gym.TactileForceEnv is TactileForceEnv; print('ok')")
+    code = (
+        "import sys, tactile_gym; heavy = [m for m in ('tactile_gym.envs.nut_track', 'tactile_gym.vector', "
+        "'matplotlib') if m in sys.modules]; assert not heavy, heavy; "
+        "from tactile_gym.envs import TactileForceEnv; assert tactile_gym.TactileForceEnv is TactileForceEnv; print('ok')"
+    )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr

@@ -18,13 +18,25 @@ REQUIRED = {"rmse_n", "mae_n", "max_abs_err_n", "contact_loss_s"}
 
 
 def run_cli(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "tactile_gym", *args], capture_output=True, text=True, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "tactile_gym", *args], capture_output=True, text=True, timeout=300
+    )
 
 
 def test_help_lists_every_command() -> None:
     proc = run_cli("--help")
     assert proc.returncode == 0, proc.stderr
-    for name in ("run", "bench", "compare", "train-policy", "train-ffpm", "eval-ffpm", "dataset", "ewrc-eval", "ewrc-shift"):
+    for name in (
+        "run",
+        "bench",
+        "compare",
+        "train-policy",
+        "train-ffpm",
+        "eval-ffpm",
+        "dataset",
+        "ewrc-eval",
+        "ewrc-shift",
+    ):
         assert name in proc.stdout
 
 
@@ -37,12 +49,30 @@ def test_console_script_is_installed() -> None:
 
 def test_run_json_and_plot(tmp_path: Path) -> None:
     plot = tmp_path / "force.png"
-    proc = run_cli("run", "--controller", "admittance", "--env", "NutTrack-v0", "--speed-pct", "5",
-                   "--obs", "ft", "--seed", "1", "--json", "--plot", str(plot))
+    proc = run_cli(
+        "run",
+        "--controller",
+        "admittance",
+        "--env",
+        "NutTrack-v0",
+        "--speed-pct",
+        "5",
+        "--obs",
+        "ft",
+        "--seed",
+        "1",
+        "--json",
+        "--plot",
+        str(plot),
+    )
     assert proc.returncode == 0, proc.stderr
     record = json.loads(proc.stdout.strip().splitlines()[-1])
     assert REQUIRED <= record.keys()
-    assert record["controller"] == "admittance" and record["speed_mm_s"] == 50.0 and record["obs"] == "ft"
+    assert (
+        record["controller"] == "admittance"
+        and record["speed_mm_s"] == 50.0
+        and record["obs"] == "ft"
+    )
     assert all(isinstance(record[k], float) for k in REQUIRED)
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
@@ -50,7 +80,16 @@ def test_run_json_and_plot(tmp_path: Path) -> None:
 def test_run_engines_agree() -> None:
     lines = []
     for engine in ("rust", "python"):
-        proc = run_cli("run", "--env", "tactile_gym/CircleSlide-v0", "--speed-pct", "15", "--json", "--engine", engine)
+        proc = run_cli(
+            "run",
+            "--env",
+            "tactile_gym/CircleSlide-v0",
+            "--speed-pct",
+            "15",
+            "--json",
+            "--engine",
+            engine,
+        )
         assert proc.returncode == 0, proc.stderr
         lines.append(json.loads(proc.stdout.strip().splitlines()[-1]))
     for key in REQUIRED | {"steps", "within_band_share"}:
@@ -65,19 +104,42 @@ def test_run_reports_bad_arguments() -> None:
 
 
 def test_project_errors_become_one_line(tmp_path: Path) -> None:
-    proc = run_cli("dataset", "--out", str(tmp_path / "d"), "--val-frac", "0.5", "--test-frac", "0.6")
+    proc = run_cli(
+        "dataset", "--out", str(tmp_path / "d"), "--val-frac", "0.5", "--test-frac", "0.6"
+    )
     assert proc.returncode == 2, proc.stderr
-    assert proc.stderr.strip() == "tactile-gym dataset: error: val_frac=0.5, test_frac=0.6: each in [0, 1), sum < 1"
+    assert (
+        proc.stderr.strip()
+        == "tactile-gym dataset: error: val_frac=0.5, test_frac=0.6: each in [0, 1), sum < 1"
+    )
     assert not (tmp_path / "d").exists()
     # The module's own entry point (what scripts/ffpm_runs.sh calls) does the same.
-    proc = subprocess.run([sys.executable, "-m", "tactile_gym.ffpm.record", "--out", str(tmp_path / "d"), "--val-frac", "0.5",
-                           "--test-frac", "0.6"], capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 2 and proc.stderr.strip().startswith("python -m tactile_gym.ffpm.record: error: val_frac=0.5")
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "tactile_gym.ffpm.record",
+            "--out",
+            str(tmp_path / "d"),
+            "--val-frac",
+            "0.5",
+            "--test-frac",
+            "0.6",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 2 and proc.stderr.strip().startswith(
+        "python -m tactile_gym.ffpm.record: error: val_frac=0.5"
+    )
 
 
 def test_bench_json(tmp_path: Path) -> None:
     out = tmp_path / "bench.md"
-    proc = run_cli("bench", "--steps", "40", "--sizes", "2", "--modes", "ft", "--json", "--out", str(out))
+    proc = run_cli(
+        "bench", "--steps", "40", "--sizes", "2", "--modes", "ft", "--json", "--out", str(out)
+    )
     assert proc.returncode == 0, proc.stderr
     assert "| Target | Obs | Envs | Steps/s |" in proc.stdout
     assert "| vector env (TactileForceVectorEnv) | ft | 2 |" in out.read_text()
@@ -87,8 +149,12 @@ def test_bench_json(tmp_path: Path) -> None:
     assert all(r["steps_per_s"] > 0 for r in record["results"])
 
 
-def test_lazy_command_missing_module(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
-    ghost = cli.LazyCommand("ghost", "tactile_gym.no_such_module", "a command whose module is missing")
+def test_lazy_command_missing_module(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    ghost = cli.LazyCommand(
+        "ghost", "tactile_gym.no_such_module", "a command whose module is missing"
+    )
     monkeypatch.setattr(cli, "LAZY", (*cli.LAZY, ghost))
     assert cli.main(["ghost", "--anything"]) == 2
     assert "not available" in capsys.readouterr().err
@@ -109,14 +175,18 @@ def test_lazy_command_runs_its_module(monkeypatch: pytest.MonkeyPatch) -> None:
 
     mod.add_parser, mod.run = add_parser, run  # type: ignore[attr-defined]
     monkeypatch.setitem(sys.modules, "tactile_gym_fake_cmd", mod)
-    monkeypatch.setattr(cli, "LAZY", (*cli.LAZY, cli.LazyCommand("fake", "tactile_gym_fake_cmd", "fake")))
+    monkeypatch.setattr(
+        cli, "LAZY", (*cli.LAZY, cli.LazyCommand("fake", "tactile_gym_fake_cmd", "fake"))
+    )
     assert cli.main(["fake", "--n", "3"]) == 0 and seen == {"n": 3}
     # Its --help and argument errors come from the module's own parser.
     with pytest.raises(SystemExit):
         cli.main(["fake"])
 
 
-def test_module_main_records_the_command_and_maps_errors(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+def test_module_main_records_the_command_and_maps_errors(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
     seen: dict[str, object] = {}
 
     def run(args: argparse.Namespace) -> int:
@@ -134,4 +204,7 @@ def test_module_main_records_the_command_and_maps_errors(monkeypatch: pytest.Mon
     assert seen["line"] == "python -m pkg.mod --n 3"
     assert cli.module_main("pkg.mod", add_arguments, ["--n", "-1"], "doc") == 2
     assert seen["line"] is None  # called with argv: no shell command line to record
-    assert capsys.readouterr().err.strip() == "python -m pkg.mod: error: invalid config field `n`: negative"
+    assert (
+        capsys.readouterr().err.strip()
+        == "python -m pkg.mod: error: invalid config field `n`: negative"
+    )

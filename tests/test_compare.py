@@ -17,7 +17,9 @@ from tactile_gym.rl.policies import OBS_DIM
 DT = 0.005
 
 
-def _trace(force: list[float], nut: list[bool], progress_end: float = 1.0, terminated: bool = False) -> dict:
+def _trace(
+    force: list[float], nut: list[bool], progress_end: float = 1.0, terminated: bool = False
+) -> dict:
     n = len(force)
     fz = np.asarray(force, dtype=np.float64)
     return {
@@ -80,25 +82,48 @@ def _linear_policy(path: Path, gain: float) -> None:
     w = np.zeros((OBS_DIM, 1), np.float32)
     w[3, 0] = gain
     graph = helper.make_graph(
-        [helper.make_node("MatMul", ["obs", "w"], ["z"]),
-         helper.make_node("Clip", ["z", "lo", "hi"], ["action"])],
+        [
+            helper.make_node("MatMul", ["obs", "w"], ["z"]),
+            helper.make_node("Clip", ["z", "lo", "hi"], ["action"]),
+        ],
         "linear",
         [helper.make_tensor_value_info("obs", TensorProto.FLOAT, ["batch", OBS_DIM])],
         [helper.make_tensor_value_info("action", TensorProto.FLOAT, ["batch", 1])],
-        [numpy_helper.from_array(w, "w"), numpy_helper.from_array(np.array(-1.0, np.float32), "lo"),
-         numpy_helper.from_array(np.array(1.0, np.float32), "hi")],
+        [
+            numpy_helper.from_array(w, "w"),
+            numpy_helper.from_array(np.array(-1.0, np.float32), "lo"),
+            numpy_helper.from_array(np.array(1.0, np.float32), "hi"),
+        ],
     )
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
     model.ir_version = 8
     onnx.save(model, str(path))
-    path.with_suffix(".json").write_text(json.dumps({"policy": {"algo": "linear", "action_mode": "residual", "obs_mode": "oracle", "obs_dim": OBS_DIM}}))
+    path.with_suffix(".json").write_text(
+        json.dumps(
+            {
+                "policy": {
+                    "algo": "linear",
+                    "action_mode": "residual",
+                    "obs_mode": "oracle",
+                    "obs_dim": OBS_DIM,
+                }
+            }
+        )
+    )
 
 
 def test_tiny_compare_writes_md_csv_png(tmp_path: Path) -> None:
     policy = tmp_path / "lin-residual.onnx"
     _linear_policy(policy, 0.1)
-    res = run_compare(["pid-va", "admittance", str(policy)], speeds=[15.0], obs_modes=["oracle", "ffpm_ewrc"],
-                      episodes=1, seed=3, progress=False, log=lambda m: None)
+    res = run_compare(
+        ["pid-va", "admittance", str(policy)],
+        speeds=[15.0],
+        obs_modes=["oracle", "ffpm_ewrc"],
+        episodes=1,
+        seed=3,
+        progress=False,
+        log=lambda m: None,
+    )
     paths = write_outputs(res, tmp_path / "out")
     md = paths["md"].read_text()
     for name in ("pid-va", "admittance", "lin-residual"):
@@ -122,18 +147,35 @@ def test_same_scoring_path_for_builtin_and_policy() -> None:
     from tactile_gym.rl.evaluate import run_episode
 
     a = run_episode("pid-va", speed_pct=15.0, obs_mode="ft", seed=1)
-    b = run_controller("tactile_gym/NutTrack-v0", "pid-va", seed=1, obs_mode="ft", engine="python", speed_pct=15.0)
+    b = run_controller(
+        "tactile_gym/NutTrack-v0", "pid-va", seed=1, obs_mode="ft", engine="python", speed_pct=15.0
+    )
     assert score_trace(a) == score_trace(b)
 
 
 def test_cli_main(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from tactile_gym.commands.compare import main
 
-    rc = main(["--controllers", "pid-va,force-pi", "--speeds", "15", "--obs", "ft", "--episodes", "1",
-               "--out", str(tmp_path), "--no-progress"])
+    rc = main(
+        [
+            "--controllers",
+            "pid-va,force-pi",
+            "--speeds",
+            "15",
+            "--obs",
+            "ft",
+            "--episodes",
+            "1",
+            "--out",
+            str(tmp_path),
+            "--no-progress",
+        ]
+    )
     assert rc == 0
     assert "compare: 2 rows" in capsys.readouterr().out
-    assert "tactile-gym compare --controllers pid-va,force-pi" in (tmp_path / "compare.md").read_text()
+    assert (
+        "tactile-gym compare --controllers pid-va,force-pi" in (tmp_path / "compare.md").read_text()
+    )
     assert main(["--controllers", "no-such-policy", "--out", str(tmp_path), "--no-progress"]) == 2
 
 
@@ -148,7 +190,14 @@ def test_batched_policy_episodes_equal_single_ones(tmp_path: Path) -> None:
     for seed, tr in zip((5, 6), batch):
         single = run_episode(ctrl, speed_pct=15.0, obs_mode="ft", seed=seed)
         assert tr["steps"] == single["steps"] and tr["terminated"] == single["terminated"]
-        for key in ("time_s", "force_true", "force_estimate", "in_nut_region", "progress", "reward"):
+        for key in (
+            "time_s",
+            "force_true",
+            "force_estimate",
+            "in_nut_region",
+            "progress",
+            "reward",
+        ):
             np.testing.assert_array_equal(tr[key], single[key], err_msg=key)
 
 
@@ -156,7 +205,17 @@ def test_cli_env_kwargs_move_the_nuts(tmp_path: Path, capsys: pytest.CaptureFixt
     """``--env-kwargs``: a track no policy was selected on; bad JSON or keys fail with a message."""
     from tactile_gym.commands.compare import main
 
-    base = ["--controllers", "pid-va", "--speeds", "15", "--obs", "oracle", "--episodes", "1", "--no-progress"]
+    base = [
+        "--controllers",
+        "pid-va",
+        "--speeds",
+        "15",
+        "--obs",
+        "oracle",
+        "--episodes",
+        "1",
+        "--no-progress",
+    ]
     moved = '{"nut_positions_m": [[-0.09, 0.0], [0.08, 0.0]]}'
     assert main([*base, "--env-kwargs", moved, "--out", str(tmp_path / "moved")]) == 0
     assert main([*base, "--out", str(tmp_path / "default")]) == 0
@@ -175,6 +234,8 @@ def test_cli_env_kwargs_move_the_nuts(tmp_path: Path, capsys: pytest.CaptureFixt
     with pytest.raises(SystemExit):
         main([*base, "--env-kwargs", "[1, 2]", "--out", str(tmp_path / "bad")])
     assert "must be a JSON object" in capsys.readouterr().err
-    assert main([*base, "--env-kwargs", '{"no_such_option": 1}', "--out", str(tmp_path / "bad")]) == 2
+    assert (
+        main([*base, "--env-kwargs", '{"no_such_option": 1}', "--out", str(tmp_path / "bad")]) == 2
+    )
     err = capsys.readouterr().err
     assert "env_kwargs" in err and "no_such_option" in err

@@ -46,7 +46,11 @@ def test_pid_va_holds_two_newtons_off_the_nuts() -> None:
 
 def test_controller_class() -> None:
     law = _core.Controller("pid-va")
-    assert law.name == "pid-va" and set(_core.Controller.names()) == {"pid-va", "admittance", "force-pi"}
+    assert law.name == "pid-va" and set(_core.Controller.names()) == {
+        "pid-va",
+        "admittance",
+        "force-pi",
+    }
     # Too much force lifts (positive command), too little presses.
     assert law.command(3.0, 2.0, 0.005) > 0
     law.reset()

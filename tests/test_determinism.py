@@ -9,8 +9,19 @@ import numpy as np
 
 from conftest import same, short_kwargs
 
-PHYSICS_KEYS = ("force_true", "position_m", "normal_velocity_m_s", "time_s", "progress", "in_nut_region",
-                "reward_tracking", "reward_contact_loss", "reward_safety", "reward_unfinished", "command_m_s")
+PHYSICS_KEYS = (
+    "force_true",
+    "position_m",
+    "normal_velocity_m_s",
+    "time_s",
+    "progress",
+    "in_nut_region",
+    "reward_tracking",
+    "reward_contact_loss",
+    "reward_safety",
+    "reward_unfinished",
+    "command_m_s",
+)
 
 
 def rollout(env_id: str, seed: int, steps: int, actions_seed: int = 0, **kwargs: Any) -> list[Any]:
@@ -48,7 +59,10 @@ def test_seed_changes_the_noise() -> None:
 
 
 def test_obs_mode_never_changes_the_physics(env_id: str) -> None:
-    runs = {m: rollout(env_id, 3, 70, obs_mode=m, **short_kwargs(env_id)) for m in ("oracle", "ft", "image")}
+    runs = {
+        m: rollout(env_id, 3, 70, obs_mode=m, **short_kwargs(env_id))
+        for m in ("oracle", "ft", "image")
+    }
     ref = runs["oracle"]
     for mode, run in runs.items():
         assert len(run) == len(ref), mode

@@ -10,8 +10,16 @@ from tactile_gym.config import default_config
 from tactile_gym.envs import CircleSlideEnv, TactileForceEnv
 from tactile_gym.envs._common import OBS_HIGH, OBS_LOW, OBS_NAMES
 
-SECTIONS = ("## Description", "## Action Space", "## Observation Space", "## Rewards", "## Starting State",
-            "## Episode End", "## Arguments", "## Version History")
+SECTIONS = (
+    "## Description",
+    "## Action Space",
+    "## Observation Space",
+    "## Rewards",
+    "## Starting State",
+    "## Episode End",
+    "## Arguments",
+    "## Version History",
+)
 
 
 def test_sections_in_order() -> None:
@@ -24,7 +32,9 @@ def test_sections_in_order() -> None:
 def test_observation_table_lists_every_entry_with_bounds_and_unit() -> None:
     doc = TactileForceEnv.__doc__ or ""
     for i, (name, lo, hi) in enumerate(zip(OBS_NAMES, OBS_LOW, OBS_HIGH)):
-        row = re.search(rf"^\s*\| {i} \| ``{name}``[^|]*\| ([^|]+) \| ([^|]+) \| ([^|]+) \|$", doc, re.M)
+        row = re.search(
+            rf"^\s*\| {i} \| ``{name}``[^|]*\| ([^|]+) \| ([^|]+) \| ([^|]+) \|$", doc, re.M
+        )
         assert row, name
         assert np.float32(row.group(1)) == lo and np.float32(row.group(2)) == hi, name
         assert row.group(3).strip(), name

@@ -9,8 +9,8 @@ import pytest
 import tactile_gym
 from conftest import same
 from tactile_gym import _core
-from tactile_gym.errors import ActionError, ConfigError, ModelError, StateError, TactileGymError
 from tactile_gym.envs import TactileForceEnv
+from tactile_gym.errors import ActionError, ConfigError, ModelError, StateError, TactileGymError
 
 
 def test_exception_tree() -> None:
@@ -77,15 +77,27 @@ def test_step_after_the_episode_ended() -> None:
         ({"frames": 0}, "frames", "outside"),
         ({"track": "zigzag"}, "track", "zigzag"),
         ({"tactile_layout": "hwc"}, "tactile_layout", "hwc"),
-        ({"desired_force_n": 50.0}, "task.desired_force_n", r"outside the allowed range \[0.1, 10\]"),
+        (
+            {"desired_force_n": 50.0},
+            "task.desired_force_n",
+            r"outside the allowed range \[0.1, 10\]",
+        ),
         ({"roughness_rms_m": 0.01}, "plate.roughness_rms_m", "outside"),
         ({"nut_positions_m": [(5.0, 0.0)]}, "nuts.nuts[0].position_m[0]", "outside"),
-        ({"config": {"plate": {"roughnes_rms_m": 1e-4}}}, "plate.roughnes_rms_m", "unknown config key"),
+        (
+            {"config": {"plate": {"roughnes_rms_m": 1e-4}}},
+            "plate.roughnes_rms_m",
+            "unknown config key",
+        ),
         ({"config": {"bogus": 1}}, "bogus", "unknown config key"),
         ({"config": {"plate": 3}}, "plate", "section"),
         ({"config": {"camera": {"width_px": 1000}}}, "camera.width_px", r"1000 is outside"),
         ({"config": {"task": {"safety_force_n": "high"}}}, "task.safety_force_n", "invalid type"),
-        ({"config": {"nuts": {"nuts": [{"position_m": [0.0, 0.0], "height": 1}]}}}, "nuts.nuts[0].height", "unknown field"),
+        (
+            {"config": {"nuts": {"nuts": [{"position_m": [0.0, 0.0], "height": 1}]}}},
+            "nuts.nuts[0].height",
+            "unknown field",
+        ),
         ({"config": {"rates": {"control_hz": 300}}}, "rates.control_hz", "must divide"),
     ],
 )
@@ -100,7 +112,12 @@ def test_bad_config_through_make_and_vector() -> None:
     with pytest.raises(ConfigError, match="obs_mode"):
         gym.make("tactile_gym/NutTrack-v0", obs_mode="sonar")
     with pytest.raises(ConfigError, match="speed_pct"):
-        gym.make_vec("tactile_gym/CircleSlide-v0", num_envs=2, vectorization_mode="vector_entry_point", speed_pct=99)
+        gym.make_vec(
+            "tactile_gym/CircleSlide-v0",
+            num_envs=2,
+            vectorization_mode="vector_entry_point",
+            speed_pct=99,
+        )
     with pytest.raises(ConfigError, match="num_envs"):
         gym.make_vec("tactile_gym/NutTrack-v0", num_envs=0, vectorization_mode="vector_entry_point")
 

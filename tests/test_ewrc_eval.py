@@ -55,7 +55,9 @@ def test_constant_bias_is_added_back(episode: dict, bias: float) -> None:
     assert abs(full - bias) <= 0.001 * max(bias, 1e-9) + 1e-12  # Σ 0.8^k = 0.9994: ~the whole bias
     # Partial sums while the residual history fills.
     for t in range(D, D + K):
-        np.testing.assert_allclose(shift[t], bias * sum(ALPHA ** (D + j) for j in range(t - D + 1)), atol=1e-9)
+        np.testing.assert_allclose(
+            shift[t], bias * sum(ALPHA ** (D + j) for j in range(t - D + 1)), atol=1e-9
+        )
     # The numpy copy agrees with Rust.
     rep, s = E.ewrc_correct_np(fp, ft, ALPHA, D, K)
     np.testing.assert_allclose(rep, fc, atol=1e-9)
@@ -64,8 +66,12 @@ def test_constant_bias_is_added_back(episode: dict, bias: float) -> None:
 
 def test_prediction_gains() -> None:
     p = np.arange(6)
-    np.testing.assert_allclose(E.prediction_gain(p, 0.9, 3, False), [0, 0.1, 0.19, 0.271, 0.271, 0.271], atol=1e-12)
-    np.testing.assert_allclose(E.prediction_gain(p, 0.2, 3, True), [0, -1.2, -1.24, -1.248, -1.248, -1.248], atol=1e-12)
+    np.testing.assert_allclose(
+        E.prediction_gain(p, 0.9, 3, False), [0, 0.1, 0.19, 0.271, 0.271, 0.271], atol=1e-12
+    )
+    np.testing.assert_allclose(
+        E.prediction_gain(p, 0.2, 3, True), [0, -1.2, -1.24, -1.248, -1.248, -1.248], atol=1e-12
+    )
     np.testing.assert_allclose(E.prediction_gain(p, 0.5, 0, False), 0.0)
 
 
@@ -99,10 +105,18 @@ def test_control_rate_copy_matches_rust() -> None:
     text = json.dumps(cfg)
     raw = E.rollout(text, E.make_estimator(TINY, "raw"), 7, "true")
     assert raw["ticked"][0] and raw["steps"] == len(raw["true"]) - 1
-    for ewrc in (E.ewrc_config(), E.ewrc_config(beta=0.2, printed_form=True), E.ewrc_config(prediction_steps=0)):
+    for ewrc in (
+        E.ewrc_config(),
+        E.ewrc_config(beta=0.2, printed_form=True),
+        E.ewrc_config(prediction_steps=0),
+    ):
         r = E.rollout(text, E.make_estimator(TINY, "ewrc", ewrc), 7, "true")
         np.testing.assert_array_equal(r["true"], raw["true"])  # paired: same trajectory
-        np.testing.assert_allclose(E.ewrc_predict_np(raw["ticked"], raw["estimate"], raw["measured"], ewrc), r["estimate"], atol=1e-9)
+        np.testing.assert_allclose(
+            E.ewrc_predict_np(raw["ticked"], raw["estimate"], raw["measured"], ewrc),
+            r["estimate"],
+            atol=1e-9,
+        )
 
 
 def test_cli_parsers() -> None:
@@ -111,19 +125,27 @@ def test_cli_parsers() -> None:
     E.add_parser(sub)
     report = sub.add_parser("report").add_subparsers(dest="report")
     E.add_report_parser(report)
-    a = parser.parse_args(["ewrc-eval", "--data", "d", "--model", "m.onnx", "--speeds", "20,150", "--horizons", "0,2"])
+    a = parser.parse_args(
+        ["ewrc-eval", "--data", "d", "--model", "m.onnx", "--speeds", "20,150", "--horizons", "0,2"]
+    )
     assert a.func is E.run and a.speeds == [20.0, 150.0] and a.horizons == [0, 2]
     b = parser.parse_args(["report", "ewrc", "--data", "d", "--model", "m.onnx"])
     assert b.func is E.run and b.out == Path("docs/results/ewrc.md")
 
 
-def _ceiling_episodes(rng: np.random.Generator, kind: str, n_eps: int = 6, n: int = 200) -> tuple[list, list]:
+def _ceiling_episodes(
+    rng: np.random.Generator, kind: str, n_eps: int = 6, n: int = 200
+) -> tuple[list, list]:
     """Synthetic (F_p, episode) pairs: FFPM error a per-episode bias (slow) or white noise (fast);
     the F/T reading is the true force 4 frames late."""
     raws, eps = [], []
     for _ in range(n_eps):
         true = rng.normal(2.0, 1.0, size=(n, 3))
-        err = np.broadcast_to(rng.normal(0.0, 0.5, size=3), (n, 3)) if kind == "bias" else rng.normal(0.0, 0.5, size=(n, 3))
+        err = (
+            np.broadcast_to(rng.normal(0.0, 0.5, size=3), (n, 3))
+            if kind == "bias"
+            else rng.normal(0.0, 0.5, size=(n, 3))
+        )
         ft = np.empty_like(true)
         ft[D:], ft[:D] = true[:-D], true[0]
         raws.append(true - err)
@@ -154,17 +176,33 @@ def test_python_mirror_of_the_rust_default_config(episode: dict) -> None:
     rust_default = E.make_estimator(TINY, "ewrc", None).run_sequence(episode["frames"], ft)
     mirror = E.make_estimator(TINY, "ewrc", E.DEFAULT_EWRC).run_sequence(episode["frames"], ft)
     np.testing.assert_array_equal(np.asarray(rust_default), np.asarray(mirror))
-    other = E.make_estimator(TINY, "ewrc", E.ewrc_config(alpha=0.8)).run_sequence(episode["frames"], ft)
+    other = E.make_estimator(TINY, "ewrc", E.ewrc_config(alpha=0.8)).run_sequence(
+        episode["frames"], ft
+    )
     assert np.abs(np.asarray(other) - np.asarray(rust_default)).max() > 1e-6  # the test can fail
 
 
 def test_build_report_writes_markdown_and_summary(data_dir: Path, tmp_path: Path) -> None:
     out = tmp_path / "ewrc.md"
-    r = E.build_report(data_dir, TINY, out, control=False, progress=False, command="test", alphas=[0.5, 0.8], horizons=[0, 2])
+    r = E.build_report(
+        data_dir,
+        TINY,
+        out,
+        control=False,
+        progress=False,
+        command="test",
+        alphas=[0.5, 0.8],
+        horizons=[0, 2],
+    )
     text = out.read_text()
-    assert "## 1. Frame rate (Eq. 14), test split" in text and "## 2. Tuning α and K on the validation split" in text
+    assert (
+        "## 1. Frame rate (Eq. 14), test split" in text
+        and "## 2. Tuning α and K on the validation split" in text
+    )
     best = r["tuning"]["best"]
-    assert f'ewrc={{"alpha": {best["alpha"]:g}, "horizon": {best["horizon"]}}}' in text  # the env kwarg to use them
+    assert (
+        f'ewrc={{"alpha": {best["alpha"]:g}, "horizon": {best["horizon"]}}}' in text
+    )  # the env kwarg to use them
     s = json.loads(out.with_suffix(".json").read_text())
     assert s["tuned"]["config"]["alpha"] == best["alpha"] and s["raw"]["n_frames"] > 0
     assert all((tmp_path / f).exists() for f in s["figures"])

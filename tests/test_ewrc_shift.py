@@ -39,7 +39,11 @@ def test_cli_parses_and_refuses_bad_shifts() -> None:
     parser = argparse.ArgumentParser()
     S.add_parser(parser.add_subparsers(dest="cmd"))
     a = parser.parse_args(["ewrc-shift", "--shifts=-0.1,0,0.2"])  # = : the list starts with a minus
-    assert a.func is S.run and a.shifts == [-0.1, 0.0, 0.2] and a.out == Path("docs/results/ewrc_shift.md")
+    assert (
+        a.func is S.run
+        and a.shifts == [-0.1, 0.0, 0.2]
+        and a.out == Path("docs/results/ewrc_shift.md")
+    )
     for bad in ("x", "0.1,2", ""):
         with pytest.raises(SystemExit):
             parser.parse_args(["ewrc-shift", "--shifts", bad])
@@ -47,14 +51,26 @@ def test_cli_parses_and_refuses_bad_shifts() -> None:
 
 def test_small_study_records_each_unit_and_writes_the_report(tmp_path: Path) -> None:
     out = tmp_path / "ewrc_shift.md"
-    result = S.build_report(TINY, out, tmp_path / "units", shifts=[0.0, 0.2], episodes=3, seed=4,
-                            trajectories=("line",), speeds_mm_s=(150.0,), progress=False, command="test")
+    result = S.build_report(
+        TINY,
+        out,
+        tmp_path / "units",
+        shifts=[0.0, 0.2],
+        episodes=3,
+        seed=4,
+        trajectories=("line",),
+        speeds_mm_s=(150.0,),
+        progress=False,
+        command="test",
+    )
     rows = result["rows"]
     assert [r["shift"] for r in rows] == [0.0, 0.2]
     nominal = default_config()["tactip"]["calib_force_n"]
     for r in rows:
         ds = load_dataset(r["data"])
-        assert ds.manifest["config"]["tactip"]["calib_force_n"] == pytest.approx(nominal * (1 + r["shift"]))
+        assert ds.manifest["config"]["tactip"]["calib_force_n"] == pytest.approx(
+            nominal * (1 + r["shift"])
+        )
         assert len(list(ds.episodes("val"))) >= 1 and len(list(ds.episodes("test"))) >= 1
         assert r["n_test_frames"] > 0 and len(r["default"]["cut_pct"]) == 3
     # Same seed for every unit: the same episodes (force profiles), so only the skin differs.

@@ -35,7 +35,9 @@ def test_round_trip(tmp_path):
     config = {"rates": {"camera_hz": 50}, "plate": {"roughness_rms_m": 1e-4}}
     eps = [_episode(rng, n) for n in (5, 9, 3)]
     meta = [(20.0, "line", 11), (150.0, "circle", 12), (50.0, "line", 13)]
-    with DatasetWriter(tmp_path / "d", config, seed=7, command="tactile-gym dataset --seed 7", episodes_per_shard=2) as w:
+    with DatasetWriter(
+        tmp_path / "d", config, seed=7, command="tactile-gym dataset --seed 7", episodes_per_shard=2
+    ) as w:
         for (frames, force, ft, t), (speed, traj, seed) in zip(eps, meta):
             w.add_episode(frames, force, ft, t, speed_mm_s=speed, trajectory=traj, seed=seed)
     ds = load_dataset(tmp_path / "d", verify=True)
@@ -48,7 +50,11 @@ def test_round_trip(tmp_path):
         e = ds.episode(eid)
         assert e.frames.dtype == np.uint8 and np.array_equal(e.frames, frames)
         assert e.force_true.dtype == np.float32 and np.array_equal(e.force_true, force)
-        assert np.array_equal(e.ft_measured, ft) and e.time_s.dtype == np.float64 and np.array_equal(e.time_s, t)
+        assert (
+            np.array_equal(e.ft_measured, ft)
+            and e.time_s.dtype == np.float64
+            and np.array_equal(e.time_s, t)
+        )
         assert (e.speed_mm_s, e.trajectory, e.seed) == (speed, traj, seed)
         assert e.split in ("train", "val", "test")
     # Shards hold plain arrays only (readable without pickle), with per-episode scalars.
@@ -80,7 +86,9 @@ def test_writer_validates(tmp_path):
     w = DatasetWriter(tmp_path / "d", {}, seed=0, command="x")
     frames, force, ft, t = _episode(rng, 4)
     with pytest.raises(DatasetError, match="uint8"):
-        w.add_episode(frames.astype(np.float32), force, ft, t, speed_mm_s=20.0, trajectory="line", seed=0)
+        w.add_episode(
+            frames.astype(np.float32), force, ft, t, speed_mm_s=20.0, trajectory="line", seed=0
+        )
     with pytest.raises(DatasetError, match="ft_measured"):
         w.add_episode(frames, force, ft[:, :3], t, speed_mm_s=20.0, trajectory="line", seed=0)
     with pytest.raises(DatasetError, match="increasing"):
@@ -102,7 +110,14 @@ def _fake_manifest(n: int, shared_seeds: bool = False) -> dict:
     eps = []
     for i in range(n):
         seed = i // 2 if shared_seeds else 1000 + i
-        eps.append({"episode_id": i, "seed": seed, "speed_mm_s": speeds[i % 4], "trajectory": ("line", "circle")[(i // 4) % 2]})
+        eps.append(
+            {
+                "episode_id": i,
+                "seed": seed,
+                "speed_mm_s": speeds[i % 4],
+                "trajectory": ("line", "circle")[(i // 4) % 2],
+            }
+        )
     return {"episodes": eps}
 
 
@@ -134,14 +149,20 @@ def test_split_episodes_small_and_invalid():
 
 
 def test_default_split_is_stored_and_used(tmp_path):
-    make_synthetic_dataset(tmp_path / "d", n_episodes=10, frames_per_episode=6, val_frac=0.2, test_frac=0.2, seed=4)
+    make_synthetic_dataset(
+        tmp_path / "d", n_episodes=10, frames_per_episode=6, val_frac=0.2, test_frac=0.2, seed=4
+    )
     ds = load_dataset(tmp_path / "d")
     split = ds.manifest["split"]
     assert split["seed"] == 4 and split["val_frac"] == 0.2
     for s in ("train", "val", "test"):
         assert split[s] == ds.episode_ids(s)
-        assert split[s] == sorted(e["episode_id"] for e in ds.manifest["episodes"] if e["split"] == s)
-    assert split_episodes(ds.manifest, 0.2, 0.2, 4) == {s: split[s] for s in ("train", "val", "test")}
+        assert split[s] == sorted(
+            e["episode_id"] for e in ds.manifest["episodes"] if e["split"] == s
+        )
+    assert split_episodes(ds.manifest, 0.2, 0.2, 4) == {
+        s: split[s] for s in ("train", "val", "test")
+    }
     assert len(split["test"]) == 2 and len(split["val"]) == 2 and len(split["train"]) == 6
     arrays = ds.load_split("test")
     assert list(arrays.episode_ids) == split["test"] and len(arrays) == 12
@@ -199,8 +220,23 @@ def test_import_recording_by_index(tmp_path):
     names = [f"frame_{i}.png" for i in range(0, 12, 2)]
     _write_recording(tmp_path / "frames", names, None)
     _write_csv(tmp_path / "ft.csv", np.arange(5, 61) / 100.0)  # 0.05 ... 0.60 s
-    rc = dsmod.main(["import-recording", "--frames", str(tmp_path / "frames"), "--csv", str(tmp_path / "ft.csv"),
-                     "--out", str(tmp_path / "out"), "--resolution", "32", "--fps", "20", "--speed-mm-s", "50"])
+    rc = dsmod.main(
+        [
+            "import-recording",
+            "--frames",
+            str(tmp_path / "frames"),
+            "--csv",
+            str(tmp_path / "ft.csv"),
+            "--out",
+            str(tmp_path / "out"),
+            "--resolution",
+            "32",
+            "--fps",
+            "20",
+            "--speed-mm-s",
+            "50",
+        ]
+    )
     assert rc == 0
     ds = load_dataset(tmp_path / "out", verify=True)
     m = ds.manifest
@@ -209,8 +245,12 @@ def test_import_recording_by_index(tmp_path):
     e = ds.episode(0)
     assert e.split == "test" and e.speed_mm_s == 50.0 and e.frames.shape == (5, 3, 32, 32)
     assert np.allclose(e.time_s, [0.0, 0.1, 0.2, 0.3, 0.4])
-    assert np.allclose(e.force_true[:, 0], 10 * (np.array([0.1, 0.2, 0.3, 0.4, 0.5]) - 0.05), atol=1e-5)
-    assert np.allclose(e.force_true[:, 2], 2.0) and np.array_equal(e.ft_measured[:, :3], e.force_true)
+    assert np.allclose(
+        e.force_true[:, 0], 10 * (np.array([0.1, 0.2, 0.3, 0.4, 0.5]) - 0.05), atol=1e-5
+    )
+    assert np.allclose(e.force_true[:, 2], 2.0) and np.array_equal(
+        e.ft_measured[:, :3], e.force_true
+    )
     assert np.allclose(e.ft_measured[:, 3:], [0.1, 0.2, 0.3])
     # Numeric order, not text order: kept frames are k = 1..5, red = 30 ... 70 everywhere.
     assert [int(v) for v in e.frames[:, 0, 16, 16]] == [30, 40, 50, 60, 70]
@@ -223,8 +263,17 @@ def test_import_recording_by_timestamp_in_chunks(tmp_path):
     names = [f"{round(t * 1000)}.png" for t in times]  # milliseconds
     _write_recording(tmp_path / "frames", names, times)
     _write_csv(tmp_path / "ft.csv", t0 - 0.1 + np.arange(100) * 0.01)
-    path = import_recording(tmp_path / "frames", tmp_path / "ft.csv", tmp_path / "out", resolution=32,
-                            time_unit="ms", chunk_s=0.149, split="auto", trajectory="circle", command="test")
+    path = import_recording(
+        tmp_path / "frames",
+        tmp_path / "ft.csv",
+        tmp_path / "out",
+        resolution=32,
+        time_unit="ms",
+        chunk_s=0.149,
+        split="auto",
+        trajectory="circle",
+        command="test",
+    )
     m = json.loads(path.read_text())
     assert m["n_samples"] == 12 and len(m["episodes"]) == 4 and m["command"] == "test"
     assert abs(m["fps"] - 20.0) < 1e-3
@@ -234,7 +283,13 @@ def test_import_recording_by_timestamp_in_chunks(tmp_path):
     assert e.trajectory == "circle" and np.allclose(e.time_s, [0.0, 0.05, 0.1], atol=1e-6)
     assert np.allclose(e.force_true[:, 0], 10 * (times[3:6] - (t0 - 0.1)), atol=1e-3)
     with pytest.raises(DatasetError, match="no frame time"):
-        import_recording(tmp_path / "frames", tmp_path / "ft.csv", tmp_path / "out2", resolution=32, time_unit="s")
+        import_recording(
+            tmp_path / "frames",
+            tmp_path / "ft.csv",
+            tmp_path / "out2",
+            resolution=32,
+            time_unit="s",
+        )
 
 
 def test_content_hash_ignores_the_creation_time(tmp_path):
@@ -245,20 +300,31 @@ def test_content_hash_ignores_the_creation_time(tmp_path):
     b = tmp_path / "b"
     shutil.copytree(a, b)
     m = json.loads((b / "manifest.json").read_text())
-    m["created_utc"] = "2000-01-01T00:00:00+00:00"  # a re-recording of the same data, at another time
+    m["created_utc"] = (
+        "2000-01-01T00:00:00+00:00"  # a re-recording of the same data, at another time
+    )
     (b / "manifest.json").write_text(json.dumps(m, indent=1))
     assert dsmod.manifest_sha256(a) != dsmod.manifest_sha256(b)
     assert dsmod.content_sha256(a) == dsmod.content_sha256(b)
-    new_record = {"manifest_sha256": dsmod.manifest_sha256(a), "content_sha256": dsmod.content_sha256(a)}
+    new_record = {
+        "manifest_sha256": dsmod.manifest_sha256(a),
+        "content_sha256": dsmod.content_sha256(a),
+    }
     old_record = {"manifest_sha256": dsmod.manifest_sha256(a)}
-    assert dsmod.same_dataset(new_record, b) and not dsmod.same_dataset(old_record, b) and dsmod.same_dataset(old_record, a)
+    assert (
+        dsmod.same_dataset(new_record, b)
+        and not dsmod.same_dataset(old_record, b)
+        and dsmod.same_dataset(old_record, a)
+    )
     m["seed"] = 99  # a different dataset
     (b / "manifest.json").write_text(json.dumps(m, indent=1))
     assert not dsmod.same_dataset(new_record, b)
 
 
 def test_sample_windows_takes_the_first_split_with_windows(tmp_path):
-    make_synthetic_dataset(tmp_path / "d", n_episodes=5, frames_per_episode=10, resolution=16, seed=2)
+    make_synthetic_dataset(
+        tmp_path / "d", n_episodes=5, frames_per_episode=10, resolution=16, seed=2
+    )
     ds = dsmod.load_dataset(tmp_path / "d")
     test = ds.load_split("test")
     got = dsmod.sample_windows([ds.load_split("test"), ds.load_split("train")], 4, n=3)

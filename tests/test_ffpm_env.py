@@ -33,7 +33,9 @@ def test_ffpm_modes_pass_check_env(mode: str) -> None:
         obs, _, _, _, info = env.step(np.zeros(1, np.float32))
     # The observation carries the estimate (clipped to the space), the info the same numbers.
     assert np.allclose(obs[:3], np.clip(info["force_estimate"], -50, 50), atol=1e-5)
-    assert not np.allclose(info["force_estimate"], info["force_true"]), "the estimate is not the truth"
+    assert not np.allclose(info["force_estimate"], info["force_true"]), (
+        "the estimate is not the truth"
+    )
 
 
 def test_vector_rows_equal_single_envs_in_ffpm_ewrc() -> None:
@@ -72,7 +74,11 @@ def test_misshaped_models_are_refused_at_load(tmp_path: Path, bad: str) -> None:
 
 def test_resolution_mismatch_is_refused() -> None:
     with pytest.raises(ModelError, match="camera"):
-        TactileForceEnv(obs_mode="ffpm", ffpm_model=str(TINY), config={"camera": {"width_px": 32, "height_px": 32}})
+        TactileForceEnv(
+            obs_mode="ffpm",
+            ffpm_model=str(TINY),
+            config={"camera": {"width_px": 32, "height_px": 32}},
+        )
 
 
 def test_missing_onnxruntime_library_is_a_model_error() -> None:
@@ -85,9 +91,13 @@ def test_missing_onnxruntime_library_is_a_model_error() -> None:
         "    print('ModelError:', e)\n"
     )
     env = {**os.environ, "TACTILE_GYM_ORT_LIB": "/nonexistent/libonnxruntime.so"}
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120
+    )
     assert out.returncode == 0, out.stderr
-    assert out.stdout.startswith("ModelError:") and "/nonexistent/libonnxruntime.so" in out.stdout, out.stdout
+    assert (
+        out.stdout.startswith("ModelError:") and "/nonexistent/libonnxruntime.so" in out.stdout
+    ), out.stdout
 
 
 def test_rust_path_matches_python_onnxruntime() -> None:
@@ -117,31 +127,45 @@ def _estimates(env: gym.Env, steps: int = 40) -> np.ndarray:
 
 def test_ewrc_settings_reach_the_estimator() -> None:
     """``ewrc=`` sets the Rust EwrcConfig: the defaults spelt out change nothing, others do."""
-    make = lambda **kw: gym.make("tactile_gym/NutTrack-v0", obs_mode="ffpm_ewrc", ffpm_model=str(TINY), speed_pct=15, **kw)  # noqa: E731
+    make = lambda **kw: gym.make(
+        "tactile_gym/NutTrack-v0", obs_mode="ffpm_ewrc", ffpm_model=str(TINY), speed_pct=15, **kw
+    )  # noqa: E731
     default = _estimates(make())
-    from tactile_gym.ffpm.ewrc_eval import DEFAULT_EWRC
-
     from tactile_gym.envs._common import EWRC_FIELDS
+    from tactile_gym.ffpm.ewrc_eval import DEFAULT_EWRC
 
     assert set(EWRC_FIELDS) == set(DEFAULT_EWRC)  # the Python check knows every Rust field
     np.testing.assert_array_equal(_estimates(make(ewrc=dict(DEFAULT_EWRC))), default)
     tuned = _estimates(make(ewrc={"alpha": 0.9, "horizon": 6}))
     assert np.abs(tuned - default).max() > 1e-4
-    np.testing.assert_array_equal(_estimates(make(ewrc={"alpha": np.float64(0.9), "horizon": np.int64(6)})), tuned)
-    vec = TactileForceVectorEnv(2, obs_mode="ffpm_ewrc", ffpm_model=str(TINY), speed_pct=15, ewrc={"alpha": 0.9, "horizon": 6})
+    np.testing.assert_array_equal(
+        _estimates(make(ewrc={"alpha": np.float64(0.9), "horizon": np.int64(6)})), tuned
+    )
+    vec = TactileForceVectorEnv(
+        2,
+        obs_mode="ffpm_ewrc",
+        ffpm_model=str(TINY),
+        speed_pct=15,
+        ewrc={"alpha": 0.9, "horizon": 6},
+    )
     vec.reset(seed=[5, 6])
-    row = np.array([vec.step(np.zeros((2, 1), np.float32))[4]["force_estimate"][0] for _ in range(40)])
+    row = np.array(
+        [vec.step(np.zeros((2, 1), np.float32))[4]["force_estimate"][0] for _ in range(40)]
+    )
     np.testing.assert_array_equal(row, tuned)
 
 
-@pytest.mark.parametrize(("kwargs", "names"), [
-    ({"ewrc": {"alpha": 1.5}}, "alpha"),
-    ({"ewrc": {"alpha": 0.7, "gain": 2}}, "gain"),
-    ({"ewrc": "alpha=0.7"}, "ewrc"),
-    ({"ewrc": {"alpha": 0.7, "gain": 2}, "obs_mode": "ft"}, "gain"),
-    ({"ewrc": {"alpha": float("nan")}}, "finite"),
-    ({"ewrc": {"alpha": 0.7, "horizon": object()}}, "finite"),
-])
+@pytest.mark.parametrize(
+    ("kwargs", "names"),
+    [
+        ({"ewrc": {"alpha": 1.5}}, "alpha"),
+        ({"ewrc": {"alpha": 0.7, "gain": 2}}, "gain"),
+        ({"ewrc": "alpha=0.7"}, "ewrc"),
+        ({"ewrc": {"alpha": 0.7, "gain": 2}, "obs_mode": "ft"}, "gain"),
+        ({"ewrc": {"alpha": float("nan")}}, "finite"),
+        ({"ewrc": {"alpha": 0.7, "horizon": object()}}, "finite"),
+    ],
+)
 def test_bad_ewrc_settings_raise_config_error(kwargs: dict, names: str) -> None:
     kwargs = {"obs_mode": "ffpm_ewrc", **kwargs}
     with pytest.raises(tactile_gym.ConfigError, match=names):
@@ -150,6 +174,9 @@ def test_bad_ewrc_settings_raise_config_error(kwargs: dict, names: str) -> None:
 
 def test_ewrc_settings_are_ignored_by_modes_without_ewrc() -> None:
     """Like ``ffpm_model``: one set of env kwargs can serve every mode (as ``compare --env-kwargs`` does)."""
-    plain, with_ewrc = TactileForceEnv(obs_mode="ft"), TactileForceEnv(obs_mode="ft", ewrc={"alpha": 0.75})
+    plain, with_ewrc = (
+        TactileForceEnv(obs_mode="ft"),
+        TactileForceEnv(obs_mode="ft", ewrc={"alpha": 0.75}),
+    )
     assert with_ewrc.params.ewrc_json is None
     np.testing.assert_array_equal(plain.reset(seed=2)[0], with_ewrc.reset(seed=2)[0])

@@ -61,7 +61,11 @@ def test_force_metrics_overall_and_per_axis():
     assert m["mae_n"] == pytest.approx(1.85 / 6) and m["mape_pct"] == pytest.approx(10.0)
     assert (m["mape_pairs_used"], m["mape_pairs_excluded"]) == (4, 2)
     x, y, z = (m["per_axis"][a] for a in "xyz")
-    assert x["mae_n"] == pytest.approx((0.45 + 1.0) / 2) and x["mape_pairs_used"] == 0 and math.isnan(x["mape_pct"])
+    assert (
+        x["mae_n"] == pytest.approx((0.45 + 1.0) / 2)
+        and x["mape_pairs_used"] == 0
+        and math.isnan(x["mape_pct"])
+    )
     assert y["mape_pct"] == pytest.approx(15.0) and y["mape_pairs_used"] == 2
     assert z["mae_n"] == pytest.approx(0.1) and z["mape_pct"] == pytest.approx(5.0)
     # y: true 1.0, 0.5 (mean 0.75, SS_tot 0.125); errors 0.1, -0.1 (SS_res 0.02).

@@ -75,7 +75,9 @@ def test_eq1_in_the_model(ffpm4):
         assert torch.allclose(ffpm4.encoder(torch.stack([a, b], dim=1))[:, 576:], feat, atol=1e-6)
         # Slot 0 is the current frame: the CNN branch sees it, not slot 1.
         pair = _frames(2, 2, seed=9)
-        cnn = ffpm4.encoder.cnn(ffpm4.encoder.pixels.normalise(ffpm4.encoder.pixels.unit(pair[:, 0])))
+        cnn = ffpm4.encoder.cnn(
+            ffpm4.encoder.pixels.normalise(ffpm4.encoder.pixels.unit(pair[:, 0]))
+        )
         assert torch.allclose(ffpm4.encoder(pair)[:, :576], cnn, atol=1e-6)
     torch.manual_seed(1)
     m1 = build_model("ffpm", 1, H, W).eval()
@@ -96,7 +98,10 @@ def test_temporal_attention_is_causal():
         out2 = att(g)
         assert torch.allclose(out2[:, :k], out[:, :k], atol=1e-6)
         assert not torch.allclose(out2[:, k], out[:, k], atol=1e-4)
-    assert torch.allclose(causal_mean_matrix(3) @ torch.tensor([[3.0], [6.0], [0.0]]), torch.tensor([[3.0], [4.5], [3.0]]))
+    assert torch.allclose(
+        causal_mean_matrix(3) @ torch.tensor([[3.0], [6.0], [0.0]]),
+        torch.tensor([[3.0], [4.5], [3.0]]),
+    )
 
 
 @pytest.mark.parametrize("arch", ["ffpm", "cnn", "cnn-gru", "cnn-vit", "efficientvit"])
@@ -111,7 +116,9 @@ def test_later_frames_do_not_change_earlier_outputs(arch):
             x2 = x.clone()
             x2[:, k] = 255 - x2[:, k]
             y2 = m(x2)
-            assert torch.allclose(y2[:, :k], y[:, :k], atol=1e-6), f"frame {k} changed an earlier output"
+            assert torch.allclose(y2[:, :k], y[:, :k], atol=1e-6), (
+                f"frame {k} changed an earlier output"
+            )
             assert (y2[:, k] - y[:, k]).abs().max() > 1e-4
         x2 = x.clone()
         x2[:, 1] = 255 - x2[:, 1]
@@ -127,7 +134,13 @@ def test_later_frames_do_not_change_earlier_outputs(arch):
 
 @pytest.mark.parametrize(
     "frames, flags",
-    [(4, {}), (3, {"use_extractor": False}), (4, {"use_attention": False}), (1, {}), (4, {"cnn_width": 0.5})],
+    [
+        (4, {}),
+        (3, {"use_extractor": False}),
+        (4, {"use_attention": False}),
+        (1, {}),
+        (4, {"cnn_width": 0.5}),
+    ],
 )
 def test_streaming_encoder_head_equals_full_model(frames, flags):
     torch.manual_seed(4)
@@ -154,7 +167,13 @@ def test_streaming_encoder_head_equals_full_model(frames, flags):
 
 @pytest.mark.parametrize(
     "frames, flags",
-    [(4, {}), (3, {"use_extractor": False}), (4, {"use_attention": False}), (1, {}), (2, {"cnn_width": 0.5})],
+    [
+        (4, {}),
+        (3, {"use_extractor": False}),
+        (4, {"use_attention": False}),
+        (1, {}),
+        (2, {"cnn_width": 0.5}),
+    ],
 )
 def test_exported_streaming_head_equals_training_head(frames, flags):
     """The head file's re-parameterisation (weights composed, force scale folded) is the same function."""
@@ -176,7 +195,9 @@ def test_cnn_width_scales_the_cnn_branch():
     full = build_model("ffpm", 4, H, W)
     assert full.encoder.cnn_dim == 576 and half.encoder.cnn_dim == 288
     assert half.feature_dim == 288 + half.encoder.flow_dim
-    assert sum(p.numel() for p in half.encoder.cnn.parameters()) < 0.5 * sum(p.numel() for p in full.encoder.cnn.parameters())
+    assert sum(p.numel() for p in half.encoder.cnn.parameters()) < 0.5 * sum(
+        p.numel() for p in full.encoder.cnn.parameters()
+    )
     assert build_model("cnn-gru", 4, H, W, cnn_width=0.5)(_frames(1, 4)).shape == (1, 4, 3)
     with pytest.raises(ValueError, match="cnn_width"):
         build_model("ffpm", 4, H, W, cnn_width=0.1)
@@ -192,7 +213,9 @@ def test_ablation_flags_and_inputs():
     with torch.no_grad():
         _, f = m.features(x)
         _, f2 = m.features(x2)
-    assert torch.allclose(f[:, 1:], f2[:, 1:], atol=1e-6)  # raw frames: no dependence on the previous one
+    assert torch.allclose(
+        f[:, 1:], f2[:, 1:], atol=1e-6
+    )  # raw frames: no dependence on the previous one
     with pytest.raises(ValueError):
         build_model("cnn", 4, H, W, use_attention=False)
     with pytest.raises(ValueError):
@@ -208,7 +231,9 @@ def test_output_is_in_newtons(ffpm4):
     with torch.no_grad():
         z, _ = ffpm4.forward_train(x)
         y = ffpm4(x)
-    assert torch.allclose(y, z * torch.tensor([0.5, 0.4, 1.5]) + torch.tensor([0.1, -0.2, -2.0]), atol=1e-6)
+    assert torch.allclose(
+        y, z * torch.tensor([0.5, 0.4, 1.5]) + torch.tensor([0.1, -0.2, -2.0]), atol=1e-6
+    )
 
 
 def test_losses_match_hand_computation():
@@ -217,12 +242,16 @@ def test_losses_match_hand_computation():
     assert force_loss(pred, target).item() == pytest.approx((1.0 + 4.0) / 2)  # Eq. 9
     assert temporal_loss(pred, target).item() == pytest.approx(1.0)  # Eq. 10: Δŷ = (1, 0, 0)
     flow = torch.tensor([[[3.0, 4.0], [0.0, 0.0]]])
-    assert flow_loss(flow).item() == pytest.approx(5.0 + 0.1 * 2.5)  # Eq. 11: ‖Δ‖ = 5, mean ‖F‖ = 2.5
+    assert flow_loss(flow).item() == pytest.approx(
+        5.0 + 0.1 * 2.5
+    )  # Eq. 11: ‖Δ‖ = 5, mean ‖F‖ = 2.5
     total, parts = total_loss(pred, target, flow)
     assert total.item() == pytest.approx(2.5 + 0.001 * 1.0 + 0.005 * 5.25)  # Eq. 12
     assert parts["force"] == pytest.approx(2.5) and parts["flow"] == pytest.approx(5.25)
     # Two samples, three frames: means over A·T and A·(T − 1).
-    p2 = torch.tensor([[[1.0, 0, 0], [1.0, 0, 0], [1.0, 0, 0]], [[0.0, 0, 0], [0.0, 2, 0], [0.0, 0, 0]]])
+    p2 = torch.tensor(
+        [[[1.0, 0, 0], [1.0, 0, 0], [1.0, 0, 0]], [[0.0, 0, 0], [0.0, 2, 0], [0.0, 0, 0]]]
+    )
     t2 = torch.zeros(2, 3, 3)
     assert force_loss(p2, t2).item() == pytest.approx((1 + 1 + 1 + 0 + 4 + 0) / 6)
     assert temporal_loss(p2, t2).item() == pytest.approx((0 + 0 + 4 + 4) / 4)
@@ -232,7 +261,9 @@ def test_losses_match_hand_computation():
 
 def test_efficientvit_baseline_config_is_checked():
     m = build_model("efficientvit", 1, H, W)
-    assert m.cnn.dim == 192 and m.config.efficientvit == "efficientvit_m0"  # timm's EfficientViT-M0 features
+    assert (
+        m.cnn.dim == 192 and m.config.efficientvit == "efficientvit_m0"
+    )  # timm's EfficientViT-M0 features
     with pytest.raises(ValueError, match="timm EfficientViT"):
         build_model("efficientvit", 1, H, W, efficientvit="resnet18")
     with pytest.raises(ValueError, match="square"):

@@ -21,8 +21,15 @@ SHORT = {"trajectory": {"line_length_m": 0.12, "line_start_m": [-0.06, 0.0]}}
 def recorded(tmp_path_factory):
     out = tmp_path_factory.mktemp("rec") / "d"
     path = record.record_dataset(
-        out, trajectories=("line",), speeds_mm_s=(150,), episodes=3, seed=5, resolution=32,
-        config=SHORT, command="tactile-gym dataset --test", progress=False,
+        out,
+        trajectories=("line",),
+        speeds_mm_s=(150,),
+        episodes=3,
+        seed=5,
+        resolution=32,
+        config=SHORT,
+        command="tactile-gym dataset --test",
+        progress=False,
     )
     return out, path
 
@@ -32,16 +39,27 @@ def test_round_trip_through_load_dataset(recorded):
     assert path == out / "manifest.json"
     ds = load_dataset(out, verify=True)
     m = ds.manifest
-    assert m["source"] == "simulator" and m["seed"] == 5 and m["command"] == "tactile-gym dataset --test"
+    assert (
+        m["source"] == "simulator"
+        and m["seed"] == 5
+        and m["command"] == "tactile-gym dataset --test"
+    )
     assert m["resolution"] == [32, 32] and m["fps"] == 50.0
     # The manifest's config is a complete, valid Rust config, and so is each episode's.
     assert set(m["config"]) == set(json.loads(_core.Env.default_config_json()))
-    assert m["config"]["camera"]["width_px"] == 32 and m["config"]["trajectory"]["line_length_m"] == 0.12
+    assert (
+        m["config"]["camera"]["width_px"] == 32
+        and m["config"]["trajectory"]["line_length_m"] == 0.12
+    )
     for e in m["episodes"]:
         cfg = record.episode_config(m, e)
-        assert cfg["plate"]["surface_seed"] == e["seed"] and cfg["trajectory"]["speed_mm_s"] == 150.0
+        assert (
+            cfg["plate"]["surface_seed"] == e["seed"] and cfg["trajectory"]["speed_mm_s"] == 150.0
+        )
         _core.Env(json.dumps(cfg))
-    assert m["extra"]["recorder"]["episodes_per_condition"] == {"line": {"150": {"train": 1, "val": 1, "test": 1}}}
+    assert m["extra"]["recorder"]["episodes_per_condition"] == {
+        "line": {"150": {"train": 1, "val": 1, "test": 1}}
+    }
     for eid in ds.episode_ids():
         ep = ds.episode(eid)
         assert ep.frames.dtype == np.uint8 and ep.frames.shape[1:] == (3, 32, 32) and len(ep) > 20
@@ -70,7 +88,11 @@ def test_balanced_counts_scale_with_speed():
     c = record.episode_counts((20, 50, 100, 150), 4)
     assert c[20.0] == {"train": 2, "val": 1, "test": 1}
     assert sum(c[150.0].values()) == 30 and c[150.0]["test"] == c[150.0]["val"] == 8
-    assert record.episode_counts((20, 150), 4, balance=False)[150.0] == {"train": 2, "val": 1, "test": 1}
+    assert record.episode_counts((20, 150), 4, balance=False)[150.0] == {
+        "train": 2,
+        "val": 1,
+        "test": 1,
+    }
     # Too few episodes for three splits: everything trains.
     assert record.episode_counts((150,), 2) == {150.0: {"train": 2, "val": 0, "test": 0}}
 
@@ -82,9 +104,30 @@ def _parse(argv: list[str]) -> argparse.Namespace:
 
 
 def test_cli_parses_record_and_import_recording(tmp_path):
-    a = _parse(["dataset", "--out", "d", "--trajectory", "line", "--trajectory", "circle",
-                "--speed-mm-s", "20,150", "--episodes", "2", "--seed", "3", "--resolution", "32"])
-    assert a.func is record.run and a.trajectory == [["line"], ["circle"]] and a.speed_mm_s == [[20.0, 150.0]]
+    a = _parse(
+        [
+            "dataset",
+            "--out",
+            "d",
+            "--trajectory",
+            "line",
+            "--trajectory",
+            "circle",
+            "--speed-mm-s",
+            "20,150",
+            "--episodes",
+            "2",
+            "--seed",
+            "3",
+            "--resolution",
+            "32",
+        ]
+    )
+    assert (
+        a.func is record.run
+        and a.trajectory == [["line"], ["circle"]]
+        and a.speed_mm_s == [[20.0, 150.0]]
+    )
     assert (a.episodes, a.seed, a.resolution, a.frames_per_second) == (2, 3, 32, 50)
     b = _parse(["dataset", "record", "--out", "d", "--trajectory", "line,circle"])
     assert b.func is record.run and b.trajectory == [["line", "circle"]]
@@ -98,8 +141,23 @@ def test_cli_parses_record_and_import_recording(tmp_path):
 
 def test_main_records_with_its_command_line(tmp_path, capsys):
     out = tmp_path / "m"
-    rc = record.main(["--out", str(out), "--trajectory", "line", "--speed-mm-s", "150", "--episodes", "1",
-                      "--resolution", "32", "--config", json.dumps(SHORT), "--quiet"])
+    rc = record.main(
+        [
+            "--out",
+            str(out),
+            "--trajectory",
+            "line",
+            "--speed-mm-s",
+            "150",
+            "--episodes",
+            "1",
+            "--resolution",
+            "32",
+            "--config",
+            json.dumps(SHORT),
+            "--quiet",
+        ]
+    )
     assert rc == 0 and "1 episodes" in capsys.readouterr().out
     m = load_dataset(out).manifest
     assert m["command"].startswith("python -m tactile_gym.ffpm.record --out ")
@@ -130,17 +188,52 @@ def test_report_from_exported_models(recorded, tmp_path):
         m = build_model(arch, t, 32, 32)
         m.set_normalisation([0.5] * 3, [0.2] * 3, [0.0, 0.0, 2.0], [1.0, 1.0, 1.0])
         export_onnx(m.eval(), models / f"{key}.onnx")
-        rec = {"command": f"test {key}", "args": {"frames": t, "seed": 0}, "epochs_run": 1, "epochs_requested": 1,
-               "train_time_s": 1.0, "wall_time_s": 1.0, "machine": {}, "normalisation": {"force_scale_n": [1.0, 1.0, 1.0]},
-               "dataset": {"manifest_sha256": sha, "path": str(data)}}
+        rec = {
+            "command": f"test {key}",
+            "args": {"frames": t, "seed": 0},
+            "epochs_run": 1,
+            "epochs_requested": 1,
+            "train_time_s": 1.0,
+            "wall_time_s": 1.0,
+            "machine": {},
+            "normalisation": {"force_scale_n": [1.0, 1.0, 1.0]},
+            "dataset": {"manifest_sha256": sha, "path": str(data)},
+        }
         (models / f"{key}.json").write_text(json.dumps(rec))
     out = tmp_path / "docs" / "ffpm.md"
-    assert report_main(["ffpm", "--models", str(models), "--data", str(data), "--table2-data", str(data),
-                        "--out", str(out), "--latency-runs", "3", "--quiet"]) == 0
+    assert (
+        report_main(
+            [
+                "ffpm",
+                "--models",
+                str(models),
+                "--data",
+                str(data),
+                "--table2-data",
+                str(data),
+                "--out",
+                str(out),
+                "--latency-runs",
+                "3",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     md = out.read_text()
-    for heading in ("## Table I", "## Fig. 1c", "## Table II", "## Table III", "## Not run", "## EWRC"):
+    for heading in (
+        "## Table I",
+        "## Fig. 1c",
+        "## Table II",
+        "## Table III",
+        "## Not run",
+        "## EWRC",
+    ):
         assert heading in md
-    assert "Not measured yet: run `tactile-gym ewrc-eval" in md and "`baselines/cnn_gru`: not run" in md
+    assert (
+        "Not measured yet: run `tactile-gym ewrc-eval" in md
+        and "`baselines/cnn_gru`: not run" in md
+    )
     assert "python -m tactile_gym.ffpm.report ffpm --models" in md
     assert (tmp_path / "docs" / "ffpm" / "per_speed.png").stat().st_size > 0
     assert (tmp_path / "docs" / "ffpm" / "trace_150mm_s.png").exists()
@@ -153,19 +246,44 @@ def test_report_embeds_the_ewrc_summary_of_the_same_model(tmp_path):
 
     model = tmp_path / "ffpm_t4.onnx"
     model.write_bytes(b"model bytes")
-    axes = {"mae_n": 0.1, "per_axis_mae_n": [0.1, 0.08, 0.2], "per_axis_max_abs_n": [2.0, 2.0, 4.0], "n_frames": 10}
-    ewrc = {**axes, "config": {"alpha": 0.65, "horizon": 12}, "reduction_pct": {"per_axis": [1.0, 2.0, 12.0]},
-            "max_abs_change_n": [0.0, 0.0, 0.1], "target_met": False}
-    summary = {"header": {"model_sha256": hashlib.sha256(b"model bytes").hexdigest(), "command": "ewrc-eval", "date": "d",
-                          "machine": "m"},
-               "paper_mae_n": {"ffpm": [0.15, 0.12, 0.16], "ewrc": [0.13, 0.10, 0.15]}, "raw": axes, "default": ewrc,
-               "tuned": ewrc, "target_mae_cut_pct": 10.0,
-               "ceiling": {"measured": {"mae_cut_pct": [0.3, 1.0, 12.3]}, "autocorr_lag_d": [0.06, 0.18, 0.32]},
-               "figures": ["ewrc/fig6_forces.png", "ewrc/fig7_errors.png", "ewrc/control.png"]}
+    axes = {
+        "mae_n": 0.1,
+        "per_axis_mae_n": [0.1, 0.08, 0.2],
+        "per_axis_max_abs_n": [2.0, 2.0, 4.0],
+        "n_frames": 10,
+    }
+    ewrc = {
+        **axes,
+        "config": {"alpha": 0.65, "horizon": 12},
+        "reduction_pct": {"per_axis": [1.0, 2.0, 12.0]},
+        "max_abs_change_n": [0.0, 0.0, 0.1],
+        "target_met": False,
+    }
+    summary = {
+        "header": {
+            "model_sha256": hashlib.sha256(b"model bytes").hexdigest(),
+            "command": "ewrc-eval",
+            "date": "d",
+            "machine": "m",
+        },
+        "paper_mae_n": {"ffpm": [0.15, 0.12, 0.16], "ewrc": [0.13, 0.10, 0.15]},
+        "raw": axes,
+        "default": ewrc,
+        "tuned": ewrc,
+        "target_mae_cut_pct": 10.0,
+        "ceiling": {
+            "measured": {"mae_cut_pct": [0.3, 1.0, 12.3]},
+            "autocorr_lag_d": [0.06, 0.18, 0.32],
+        },
+        "figures": ["ewrc/fig6_forces.png", "ewrc/fig7_errors.png", "ewrc/control.png"],
+    }
     js = tmp_path / "ewrc.json"
     js.write_text(json.dumps(summary))
     md = "\n".join(_ewrc_section(js, model))
-    assert "| EWRC tuned (α 0.65, K 12) | 0.100 | 0.080 | 0.200 | -1.0 % / -2.0 % / -12.0 % | no |" in md
+    assert (
+        "| EWRC tuned (α 0.65, K 12) | 0.100 | 0.080 | 0.200 | -1.0 % / -2.0 % / -12.0 % | no |"
+        in md
+    )
     assert "![fig6_forces](ewrc/fig6_forces.png)" in md and "control.png" not in md
     assert "-0.3 % / -1.0 % / -12.3 %" in md
     model.write_bytes(b"another model")
@@ -188,12 +306,26 @@ def test_report_follows_a_fine_tuned_models_lineage():
     from tactile_gym.ffpm import report
 
     def rec(cmd, data, extra, epochs, windows, parent=None):
-        return {"command": cmd, "args": {"lr": 1e-3, "max_minutes": 10}, "epochs_run": epochs, "epochs_requested": 40,
-                "train_time_s": 60.0, "wall_time_s": 70.0, "windows_seen": windows,
-                "windows_seen_total": windows + (parent["windows_seen"] if parent else 0),
-                "dataset": {"path": data, "manifest_sha256": data, "train_samples": 10,
-                            "extra_train": [{"path": e, "manifest_sha256": e, "train_episodes": [1], "train_samples": 5} for e in extra]},
-                "init_from": {"checkpoint": "p.pt", "parent_record": parent} if parent else None}
+        return {
+            "command": cmd,
+            "args": {"lr": 1e-3, "max_minutes": 10},
+            "epochs_run": epochs,
+            "epochs_requested": 40,
+            "train_time_s": 60.0,
+            "wall_time_s": 70.0,
+            "windows_seen": windows,
+            "windows_seen_total": windows + (parent["windows_seen"] if parent else 0),
+            "dataset": {
+                "path": data,
+                "manifest_sha256": data,
+                "train_samples": 10,
+                "extra_train": [
+                    {"path": e, "manifest_sha256": e, "train_episodes": [1], "train_samples": 5}
+                    for e in extra
+                ],
+            },
+            "init_from": {"checkpoint": "p.pt", "parent_record": parent} if parent else None,
+        }
 
     parent = rec("train A", "base", ["x1"], 16, 700)
     child = rec("train B", "base", ["x1", "x2"], 7, 500, parent)

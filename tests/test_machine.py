@@ -18,7 +18,9 @@ model name\t: Something else
 
 def test_describes_family_model_and_widest_simd() -> None:
     assert describe_cpuinfo(XEON) == "Intel(R) Xeon(R) Processor (family 6 model 106, AVX-512)"
-    epyc = "cpu family\t: 23\nmodel\t\t: 1\nmodel name\t: AMD EPYC\nflags\t\t: sse4_2 avx fma avx2\n"
+    epyc = (
+        "cpu family\t: 23\nmodel\t\t: 1\nmodel name\t: AMD EPYC\nflags\t\t: sse4_2 avx fma avx2\n"
+    )
     assert describe_cpuinfo(epyc) == "AMD EPYC (family 23 model 1, AVX2)"
 
 

@@ -41,7 +41,11 @@ def test_perfect_tracking_and_no_nuts() -> None:
 
 
 def test_trace_input_and_errors() -> None:
-    trace = {"time_s": [0.0, 0.1], "force_true": [[0.0, 0.0, 2.5], [0.0, 0.0, 1.5]], "in_nut_region": [True, False]}
+    trace = {
+        "time_s": [0.0, 0.1],
+        "force_true": [[0.0, 0.0, 2.5], [0.0, 0.0, 1.5]],
+        "in_nut_region": [True, False],
+    }
     m = metrics_from_trace(trace, 2.0)
     assert m["mae_n"] == pytest.approx(0.5) and m["nut_max_overshoot_n"] == pytest.approx(0.5)
     with pytest.raises(ValueError, match="samples"):

@@ -54,10 +54,16 @@ def test_rewrite_is_exact_on_a_broadcast_multiply():
     x = helper_model()
     rewritten = onnx.load_from_string(x.SerializeToString())
     assert broadcast_channel_scales(rewritten) == 1
-    feed = {"x": np.random.default_rng(1).standard_normal((3, 5, 4, 6)).astype(np.float32),
-            "s": np.random.default_rng(2).standard_normal((3, 5, 1, 1)).astype(np.float32)}
-    a = ort.InferenceSession(x.SerializeToString(), providers=["CPUExecutionProvider"]).run(None, feed)[0]
-    b = ort.InferenceSession(rewritten.SerializeToString(), providers=["CPUExecutionProvider"]).run(None, feed)[0]
+    feed = {
+        "x": np.random.default_rng(1).standard_normal((3, 5, 4, 6)).astype(np.float32),
+        "s": np.random.default_rng(2).standard_normal((3, 5, 1, 1)).astype(np.float32),
+    }
+    a = ort.InferenceSession(x.SerializeToString(), providers=["CPUExecutionProvider"]).run(
+        None, feed
+    )[0]
+    b = ort.InferenceSession(rewritten.SerializeToString(), providers=["CPUExecutionProvider"]).run(
+        None, feed
+    )[0]
     np.testing.assert_array_equal(a, b)
 
 
@@ -65,10 +71,14 @@ def helper_model() -> onnx.ModelProto:
     from onnx import TensorProto, helper
 
     g = helper.make_graph(
-        [helper.make_node("Mul", ["s", "x"], ["y"], name="se")], "g",
-        [helper.make_tensor_value_info("x", TensorProto.FLOAT, ["batch", 5, 4, 6]),
-         helper.make_tensor_value_info("s", TensorProto.FLOAT, ["batch", 5, 1, 1])],
-        [helper.make_tensor_value_info("y", TensorProto.FLOAT, ["batch", 5, 4, 6])])
+        [helper.make_node("Mul", ["s", "x"], ["y"], name="se")],
+        "g",
+        [
+            helper.make_tensor_value_info("x", TensorProto.FLOAT, ["batch", 5, 4, 6]),
+            helper.make_tensor_value_info("s", TensorProto.FLOAT, ["batch", 5, 1, 1]),
+        ],
+        [helper.make_tensor_value_info("y", TensorProto.FLOAT, ["batch", 5, 4, 6])],
+    )
     return helper.make_model(g, opset_imports=[helper.make_opsetid("", 17)])
 
 

@@ -30,7 +30,9 @@ def _real_features(n_steps: int = 150) -> np.ndarray:
         obs, _ = env.reset(seed=k)
         rng = np.random.default_rng(k)
         for _ in range(n_steps):
-            rows.append(policy_features(obs, speed * 10.0, [r[0] for r in env.unwrapped.nut_regions()], 0.3))
+            rows.append(
+                policy_features(obs, speed * 10.0, [r[0] for r in env.unwrapped.nut_regions()], 0.3)
+            )
             a = np.clip(0.5 * obs[3] + rng.normal(0.0, 0.2), -1.0, 1.0)
             obs, _, term, trunc, _ = env.step(np.array([a], np.float32))
             if term or trunc:
@@ -45,8 +47,9 @@ def real_obs() -> np.ndarray:
 
 
 @pytest.mark.parametrize(("algo", "mode"), [("ppo", "velocity"), ("sac", "residual")])
-def test_onnx_actor_matches_sb3(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, real_obs: np.ndarray,
-                                algo: str, mode: str) -> None:
+def test_onnx_actor_matches_sb3(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, real_obs: np.ndarray, algo: str, mode: str
+) -> None:
     import onnxruntime as ort
     from stable_baselines3 import PPO, SAC
 
@@ -54,8 +57,20 @@ def test_onnx_actor_matches_sb3(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
 
     monkeypatch.chdir(tmp_path)
     out = tmp_path / "policies" / f"tiny-{algo}"
-    rec = train(algo, "NutTrack-v0", "ft", mode, 1000, 0, out, n_envs=4, eval_freq=10**9, tensorboard_log=None,
-                progress=False, run_dir=tmp_path / "run")
+    rec = train(
+        algo,
+        "NutTrack-v0",
+        "ft",
+        mode,
+        1000,
+        0,
+        out,
+        n_envs=4,
+        eval_freq=10**9,
+        tensorboard_log=None,
+        progress=False,
+        run_dir=tmp_path / "run",
+    )
     assert rec["policy"]["obs_dim"] == OBS_DIM and rec["policy"]["onnx_max_abs_diff"] <= 1e-5
     model = {"ppo": PPO, "sac": SAC}[algo].load(str(out.with_suffix(".zip")), device="cpu")
     with (out.parent / f"tiny-{algo}_vecnormalize.pkl").open("rb") as f:
@@ -64,7 +79,9 @@ def test_onnx_actor_matches_sb3(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
     assert not np.allclose(vecnorm.obs_rms.mean, 0.0)
     expected, _ = model.predict(vecnorm.normalize_obs(real_obs), deterministic=True)
     sess = ort.InferenceSession(str(out.with_suffix(".onnx")), providers=["CPUExecutionProvider"])
-    assert [i.name for i in sess.get_inputs()] == ["obs"] and [o.name for o in sess.get_outputs()] == ["action"]
+    assert [i.name for i in sess.get_inputs()] == ["obs"] and [
+        o.name for o in sess.get_outputs()
+    ] == ["action"]
     (got,) = sess.run(["action"], {"obs": real_obs})
     assert got.dtype == np.float32 and got.shape == (len(real_obs), 1)
     np.testing.assert_allclose(got, expected, atol=1e-5, rtol=0)
@@ -72,7 +89,9 @@ def test_onnx_actor_matches_sb3(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
     # The controller API gives the same actions, on the env's 8-entry observation plus the speed.
     ctrl = load_controller(out.with_suffix(".onnx"))
     assert ctrl.action_mode == mode and ctrl.trained_obs_mode == "ft"
-    ctrl.reset(speed_mm_s=real_obs[0, 8] * 100.0)  # the nut layout: the benchmark track's, from the JSON
+    ctrl.reset(
+        speed_mm_s=real_obs[0, 8] * 100.0
+    )  # the nut layout: the benchmark track's, from the JSON
     np.testing.assert_allclose(ctrl(real_obs[0, :8]), expected[0], atol=1e-5, rtol=0)
     batch = ctrl.act(real_obs)
     np.testing.assert_allclose(batch, expected, atol=1e-5, rtol=0)
@@ -90,7 +109,12 @@ def test_speed_estimate_without_reset(tmp_path: Path) -> None:
         def run(self, _names: list[str], feeds: dict[str, np.ndarray]) -> list[np.ndarray]:
             return [feeds["obs"][:, 8:9].copy()]
 
-    ctrl = PolicyController("echo", tmp_path / "echo.onnx", {"policy": {"track_length_m": 0.3, "control_dt": 0.005}}, Echo())
+    ctrl = PolicyController(
+        "echo",
+        tmp_path / "echo.onnx",
+        {"policy": {"track_length_m": 0.3, "control_dt": 0.005}},
+        Echo(),
+    )
     obs = np.zeros(8, np.float32)
     assert ctrl(obs)[0] == pytest.approx(0.5)  # the default 50 mm/s before any motion
     step = 0.1 * 0.005 / 0.3  # 100 mm/s
@@ -146,7 +170,11 @@ def test_nut_timing() -> None:
     np.testing.assert_allclose(t[3], [TIMING_CLIP_S, TIMING_CLIP_S])
     assert nut_timing([0.5], 100.0, [], 0.3).tolist() == [[TIMING_CLIP_S, TIMING_CLIP_S]]
     # Per-row starts with NaN padding.
-    rows = nut_timing([0.1, 0.1], [100.0, 100.0], np.array([[0.2, np.nan], [np.nan, np.nan]]), [0.3, 0.3])
+    rows = nut_timing(
+        [0.1, 0.1], [100.0, 100.0], np.array([[0.2, np.nan], [np.nan, np.nan]]), [0.3, 0.3]
+    )
     np.testing.assert_allclose(rows, [[0.3, TIMING_CLIP_S], [TIMING_CLIP_S, TIMING_CLIP_S]])
     # A policy may record a longer clip (slow speeds spend seconds on a nut).
-    np.testing.assert_allclose(nut_timing([0.30], 20.0, [0.26, 0.59], 0.3, clip_s=5.0), [[4.35, 0.6]])
+    np.testing.assert_allclose(
+        nut_timing([0.30], 20.0, [0.26, 0.59], 0.3, clip_s=5.0), [[4.35, 0.6]]
+    )

@@ -20,7 +20,9 @@ def test_render_rgb_array() -> None:
     for _ in range(50):
         env.step(np.zeros(1, np.float32))
     frame = env.render()
-    assert isinstance(frame, np.ndarray) and frame.shape == (256, 640, 3) and frame.dtype == np.uint8
+    assert (
+        isinstance(frame, np.ndarray) and frame.shape == (256, 640, 3) and frame.dtype == np.uint8
+    )
     tactile, chart = frame[:, :256], frame[:, 256:]
     assert tactile.std() > 5  # pins on a dark background
     assert (chart == [31, 119, 180]).all(axis=-1).sum() > 50  # the true-force line is drawn

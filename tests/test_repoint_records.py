@@ -25,7 +25,10 @@ def test_repoint_adds_the_content_hash_once(tmp_path: Path) -> None:
     make_synthetic_dataset(data, n_episodes=3, frames_per_episode=6, resolution=16, seed=1)
     models = tmp_path / "models"
     (models / "sub").mkdir(parents=True)
-    old = {"dataset": {"path": str(data), "manifest_sha256": "0" * 64}, "test_metrics": {"mae_n": 0.1}}
+    old = {
+        "dataset": {"path": str(data), "manifest_sha256": "0" * 64},
+        "test_metrics": {"mae_n": 0.1},
+    }
     other = {"dataset": {"path": str(tmp_path / "elsewhere"), "manifest_sha256": "1" * 64}}
     (models / "sub" / "old.json").write_text(json.dumps(old, indent=2) + "\n")
     (models / "other.json").write_text(json.dumps(other, indent=1) + "\n")
@@ -39,7 +42,9 @@ def test_repoint_adds_the_content_hash_once(tmp_path: Path) -> None:
     text = (models / "sub" / "old.json").read_text()
     new = json.loads(text)["dataset"]
     assert text.startswith('{\n  "dataset"')  # the file's own indent kept
-    assert new["content_sha256"] == content_sha256(data) and new["manifest_sha256"] == manifest_sha256(data)
+    assert new["content_sha256"] == content_sha256(data) and new[
+        "manifest_sha256"
+    ] == manifest_sha256(data)
     assert new["manifest_sha256_at_training"] == "0" * 64 and "re-recorded" in new["repointed"]
     assert same_dataset(new, data)
     assert json.loads((models / "other.json").read_text()) == other

@@ -11,7 +11,10 @@ from tactile_gym.rl.train import EVAL_SPEEDS_MM_S, pid_va_reference, selection_k
 
 def _rows(*rmse: float, terminated: tuple[bool, ...] | None = None) -> list[dict]:
     term = terminated or (False,) * len(rmse)
-    return [{"speed_mm_s": s, "rmse_track_n": r, "terminated": t} for s, r, t in zip(EVAL_SPEEDS_MM_S, rmse, term)]
+    return [
+        {"speed_mm_s": s, "rmse_track_n": r, "terminated": t}
+        for s, r, t in zip(EVAL_SPEEDS_MM_S, rmse, term)
+    ]
 
 
 def test_mean_selection_is_the_old_criterion() -> None:
@@ -21,7 +24,7 @@ def test_mean_selection_is_the_old_criterion() -> None:
 
 def test_worst_ratio_does_not_trade_the_slowest_speed() -> None:
     ref = _rows(0.5, 1.0, 2.0, 4.0)
-    slow_bad = _rows(1.0, 0.5, 0.5, 0.5)   # lower mean, twice PID-VA at the slowest speed
+    slow_bad = _rows(1.0, 0.5, 0.5, 0.5)  # lower mean, twice PID-VA at the slowest speed
     balanced = _rows(0.45, 0.8, 0.9, 1.0)  # higher mean, better than PID-VA everywhere
     assert selection_key(slow_bad)[1] < selection_key(balanced)[1]
     assert selection_key(balanced, "worst-ratio", ref) < selection_key(slow_bad, "worst-ratio", ref)
@@ -78,7 +81,13 @@ def test_overshoot_penalty_is_the_squared_relative_overshoot() -> None:
         def step(self, action):
             fz = forces[self.t]
             self.t += 1
-            return np.zeros(1, np.float32), -1.0, False, False, {"force_true": np.array([0.0, 0.0, fz])}
+            return (
+                np.zeros(1, np.float32),
+                -1.0,
+                False,
+                False,
+                {"force_true": np.array([0.0, 0.0, fz])},
+            )
 
     got = {}
     for w in (0.0, 0.5):

@@ -41,7 +41,9 @@ def test_matches_dummy_vec_env(env_id: str, mode: str) -> None:
 
 
 def test_terminal_observation_and_time_limit() -> None:
-    venv = TactileForceSB3VecEnv("tactile_gym/NutTrack-v0", 2, **short_kwargs("tactile_gym/NutTrack-v0"))
+    venv = TactileForceSB3VecEnv(
+        "tactile_gym/NutTrack-v0", 2, **short_kwargs("tactile_gym/NutTrack-v0")
+    )
     venv.seed(0)
     venv.reset()
     for _ in range(200):
@@ -51,7 +53,9 @@ def test_terminal_observation_and_time_limit() -> None:
     i = int(np.flatnonzero(done)[0])
     assert infos[i]["terminal_observation"].shape == (8,)
     assert infos[i]["TimeLimit.truncated"] is True  # the track ran out: truncated, not terminated
-    assert infos[i]["progress"] == pytest.approx(1.0) and obs[i][6] == 0.0  # the returned obs is the reset one
+    assert (
+        infos[i]["progress"] == pytest.approx(1.0) and obs[i][6] == 0.0
+    )  # the returned obs is the reset one
     assert all("terminal_observation" not in infos[j] for j in range(2) if not done[j])
 
 
@@ -69,8 +73,10 @@ def test_attr_and_method_plumbing() -> None:
     assert venv.has_attr("desired_force_n") and not venv.has_attr("no_such_attr")
     venv.seed(5)
     venv.reset()
-    assert [r.bit_generator.state == gym.utils.seeding.np_random(s)[0].bit_generator.state
-            for r, s in zip(venv.get_attr("np_random"), (5, 6))] == [False, False]  # advanced by the reset
+    assert [
+        r.bit_generator.state == gym.utils.seeding.np_random(s)[0].bit_generator.state
+        for r, s in zip(venv.get_attr("np_random"), (5, 6))
+    ] == [False, False]  # advanced by the reset
 
 
 @pytest.mark.expensive
@@ -93,4 +99,3 @@ def test_ppo_smoke_run_on_images() -> None:
     model = PPO("MultiInputPolicy", venv, n_steps=8, batch_size=8, n_epochs=1, seed=0, device="cpu")
     model.learn(total_timesteps=16)
     assert model.num_timesteps >= 16
-

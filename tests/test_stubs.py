@@ -13,7 +13,10 @@ def test_stubtest_passes(tmp_path: Path) -> None:
     # Run from a scratch folder: mypy writes its cache to the working directory.
     proc = subprocess.run(
         [sys.executable, "-m", "mypy.stubtest", "tactile_gym._core"],
-        capture_output=True, text=True, timeout=240, cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=240,
+        cwd=tmp_path,
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "Success" in proc.stdout

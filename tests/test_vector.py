@@ -17,10 +17,16 @@ from tactile_gym.vector import TactileForceVectorEnv
 N = 3
 
 
-def pair(env_id: str, mode: str, autoreset: AutoresetMode = AutoresetMode.NEXT_STEP, **extra: Any) -> tuple[Any, Any]:
+def pair(
+    env_id: str, mode: str, autoreset: AutoresetMode = AutoresetMode.NEXT_STEP, **extra: Any
+) -> tuple[Any, Any]:
     kw = short_kwargs(env_id, obs_mode=mode, **extra)
-    venv = gym.make_vec(env_id, num_envs=N, vectorization_mode="vector_entry_point", autoreset_mode=autoreset, **kw)
-    sync = gym.vector.SyncVectorEnv([lambda: gym.make(env_id, **kw) for _ in range(N)], autoreset_mode=autoreset)
+    venv = gym.make_vec(
+        env_id, num_envs=N, vectorization_mode="vector_entry_point", autoreset_mode=autoreset, **kw
+    )
+    sync = gym.vector.SyncVectorEnv(
+        [lambda: gym.make(env_id, **kw) for _ in range(N)], autoreset_mode=autoreset
+    )
     return venv, sync
 
 
@@ -74,7 +80,9 @@ def test_step_after_the_end_returns_the_reset_row() -> None:
 
 
 def test_disabled_autoreset_needs_a_masked_reset() -> None:
-    venv = TactileForceVectorEnv(2, autoreset_mode="disabled", **short_kwargs("tactile_gym/NutTrack-v0"))
+    venv = TactileForceVectorEnv(
+        2, autoreset_mode="disabled", **short_kwargs("tactile_gym/NutTrack-v0")
+    )
     venv.reset(seed=0)
     zero = np.zeros((2, 1), np.float32)
     done = np.zeros(2, bool)
@@ -112,7 +120,10 @@ def test_vector_step_before_reset() -> None:
 def test_raw_core_vecenv_mask_and_threads() -> None:
     """The Rust VecEnv: masked steps leave envs out; the pool and inline paths agree."""
     cfg = '{"trajectory": {"speed_mm_s": 100.0}}'
-    pooled, inline = _core.VecEnv(cfg, 4, "ft", "velocity", 2), _core.VecEnv(cfg, 4, "ft", "velocity", 1)
+    pooled, inline = (
+        _core.VecEnv(cfg, 4, "ft", "velocity", 2),
+        _core.VecEnv(cfg, 4, "ft", "velocity", 1),
+    )
     for v in (pooled, inline):
         for i in range(4):
             v.reset_one(i, 10 + i)

@@ -31,22 +31,54 @@ class LazyCommand:
 
 
 LAZY = (
-    LazyCommand("compare", "tactile_gym.commands.compare", "compare controllers and learned policies across speeds"),
-    LazyCommand("train-policy", "tactile_gym.commands.train_policy", "train an SB3 policy and export it to ONNX (needs [train])"),
+    LazyCommand(
+        "compare",
+        "tactile_gym.commands.compare",
+        "compare controllers and learned policies across speeds",
+    ),
+    LazyCommand(
+        "train-policy",
+        "tactile_gym.commands.train_policy",
+        "train an SB3 policy and export it to ONNX (needs [train])",
+    ),
     LazyCommand("train-ffpm", "tactile_gym.ffpm.train", "train FFPM (needs the [train] extra)"),
-    LazyCommand("export-ffpm", "tactile_gym.ffpm.reexport", "re-export a trained FFPM checkpoint to ONNX (needs [train])"),
-    LazyCommand("eval-ffpm", "tactile_gym.ffpm.evaluate", "score an exported FFPM ONNX model on a dataset"),
-    LazyCommand("dataset", "tactile_gym.ffpm.record", "record an FFPM dataset from the simulator, or import a real recording"),
-    LazyCommand("report", "tactile_gym.ffpm.report", "write docs/results/ffpm.md from the trained models (report ffpm)"),
-    LazyCommand("ewrc-eval", "tactile_gym.ffpm.ewrc_eval", "evaluate EWRC against raw FFPM (frame and control rate) and write docs/results/ewrc.md"),
-    LazyCommand("ewrc-shift", "tactile_gym.ffpm.ewrc_shift", "EWRC on other sensor units (skin stiffness shifted); write docs/results/ewrc_shift.md"),
+    LazyCommand(
+        "export-ffpm",
+        "tactile_gym.ffpm.reexport",
+        "re-export a trained FFPM checkpoint to ONNX (needs [train])",
+    ),
+    LazyCommand(
+        "eval-ffpm", "tactile_gym.ffpm.evaluate", "score an exported FFPM ONNX model on a dataset"
+    ),
+    LazyCommand(
+        "dataset",
+        "tactile_gym.ffpm.record",
+        "record an FFPM dataset from the simulator, or import a real recording",
+    ),
+    LazyCommand(
+        "report",
+        "tactile_gym.ffpm.report",
+        "write docs/results/ffpm.md from the trained models (report ffpm)",
+    ),
+    LazyCommand(
+        "ewrc-eval",
+        "tactile_gym.ffpm.ewrc_eval",
+        "evaluate EWRC against raw FFPM (frame and control rate) and write docs/results/ewrc.md",
+    ),
+    LazyCommand(
+        "ewrc-shift",
+        "tactile_gym.ffpm.ewrc_shift",
+        "EWRC on other sensor units (skin stiffness shifted); write docs/results/ewrc_shift.md",
+    ),
 )
 
 
 def _parser() -> argparse.ArgumentParser:
     from tactile_gym import __version__
 
-    parser = argparse.ArgumentParser(prog="tactile-gym", description="tactile_gym: TacTip force-tracking benchmark")
+    parser = argparse.ArgumentParser(
+        prog="tactile-gym", description="tactile_gym: TacTip force-tracking benchmark"
+    )
     parser.add_argument("--version", action="version", version=f"tactile_gym {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for module in EAGER:
@@ -61,8 +93,15 @@ def _run_lazy(cmd: LazyCommand, argv: Sequence[str]) -> int:
         module = importlib.import_module(cmd.module)
     except ImportError as exc:
         missing = getattr(exc, "name", None) or str(exc)
-        hint = " (pip install 'tactile_gym[train]')" if missing and missing.split(".")[0] in ("torch", "torchvision", "onnx", "tensorboard") else ""
-        print(f"tactile-gym {cmd.name}: not available: cannot import {cmd.module}: {exc}{hint}", file=sys.stderr)
+        hint = (
+            " (pip install 'tactile_gym[train]')"
+            if missing and missing.split(".")[0] in ("torch", "torchvision", "onnx", "tensorboard")
+            else ""
+        )
+        print(
+            f"tactile-gym {cmd.name}: not available: cannot import {cmd.module}: {exc}{hint}",
+            file=sys.stderr,
+        )
         return 2
     parser = argparse.ArgumentParser(prog="tactile-gym")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -76,7 +115,9 @@ def _run_lazy(cmd: LazyCommand, argv: Sequence[str]) -> int:
     return run_command(f"tactile-gym {cmd.name}", func, args)
 
 
-def run_command(name: str, func: Callable[[argparse.Namespace], int], args: argparse.Namespace) -> int:
+def run_command(
+    name: str, func: Callable[[argparse.Namespace], int], args: argparse.Namespace
+) -> int:
     """Runs a command; the project's own errors (bad values, files, models) become one line and rc 2.
 
     Also used by the modules' own ``python -m`` entry points."""
@@ -89,12 +130,19 @@ def run_command(name: str, func: Callable[[argparse.Namespace], int], args: argp
         return 2
 
 
-def module_main(module: str, add_arguments: Callable[[argparse.ArgumentParser], None], argv: Sequence[str] | None,
-                description: str | None) -> int:
+def module_main(
+    module: str,
+    add_arguments: Callable[[argparse.ArgumentParser], None],
+    argv: Sequence[str] | None,
+    description: str | None,
+) -> int:
     """A module's own ``python -m MODULE`` entry point: its arguments, the command line it records
     in its report (when run from a shell), and :func:`run_command`'s error handling."""
-    parser = argparse.ArgumentParser(prog=f"python -m {module}", description=description,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog=f"python -m {module}",
+        description=description,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     add_arguments(parser)
     args = parser.parse_args(argv)
     if not argv and len(sys.argv) > 0:

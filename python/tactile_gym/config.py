@@ -24,6 +24,7 @@ from tactile_gym.errors import config_error
 __all__ = [
     "ROBOT_MAX_SPEED_MM_S",
     "DomainRandomization",
+    "deep_merge",
     "default_config",
     "merge_config",
     "randomized_config",
@@ -46,14 +47,18 @@ def default_config() -> dict[str, Any]:
     return json.loads(_default_config_json())
 
 
-def merge_config(base: dict[str, Any], overrides: Mapping[str, Any], _path: str = "") -> dict[str, Any]:
+def merge_config(
+    base: dict[str, Any], overrides: Mapping[str, Any], _path: str = ""
+) -> dict[str, Any]:
     """``base`` with ``overrides`` merged in, section by section (lists are replaced whole).
 
     A key that ``base`` does not have raises ``ConfigError`` naming its dotted path; the values
     themselves are checked by the Rust side when the env is built.
     """
     if not isinstance(overrides, Mapping):
-        raise config_error(_path.rstrip(".") or "config", f"expected a dict, got {type(overrides).__name__}")
+        raise config_error(
+            _path.rstrip(".") or "config", f"expected a dict, got {type(overrides).__name__}"
+        )
     out = copy.deepcopy(base)
     for key, value in overrides.items():
         path = f"{_path}{key}"
@@ -66,6 +71,21 @@ def merge_config(base: dict[str, Any], overrides: Mapping[str, Any], _path: str 
             raise config_error(path, f"is a section; expected a dict, got {type(value).__name__}")
         else:
             out[key] = copy.deepcopy(value)
+    return out
+
+
+def deep_merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    """``base`` with ``over`` merged in, recursively for nested dicts (neither is modified).
+
+    Unlike :func:`merge_config` it accepts new keys: it is the one merge for hyperparameter
+    files, dataset manifests and policy cards, whose keys are not the env config's.
+    """
+    out = copy.deepcopy(dict(base))
+    for k, v in over.items():
+        if isinstance(v, Mapping) and isinstance(out.get(k), Mapping):
+            out[k] = deep_merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
     return out
 
 
@@ -91,7 +111,10 @@ def speed_mm_s_from(speed_pct: float | None, speed_mm_s: float | None) -> float:
     pct = 2.0 if speed_pct is None else _finite("speed_pct", speed_pct)
     lo, hi = SPEED_PCT_RANGE
     if not lo <= pct <= hi:
-        raise config_error("speed_pct", f"{pct} is outside the allowed range [{lo}, {hi}] % of {ROBOT_MAX_SPEED_MM_S:g} mm/s")
+        raise config_error(
+            "speed_pct",
+            f"{pct} is outside the allowed range [{lo}, {hi}] % of {ROBOT_MAX_SPEED_MM_S:g} mm/s",
+        )
     return pct * ROBOT_MAX_SPEED_MM_S / 100.0
 
 
@@ -122,14 +145,18 @@ class DomainRandomization:
             if r is not None:
                 lo, hi = (_finite(f"randomization.{name}", v) for v in r)
                 if lo > hi:
-                    raise config_error(f"randomization.{name}", f"range ({lo}, {hi}) has low > high")
+                    raise config_error(
+                        f"randomization.{name}", f"range ({lo}, {hi}) has low > high"
+                    )
         if self.nut_jitter_m is not None:
             for v in self.nut_jitter_m:
                 if _finite("randomization.nut_jitter_m", v) < 0:
                     raise config_error("randomization.nut_jitter_m", "jitter must be >= 0")
 
 
-def randomized_config(base: dict[str, Any], dr: DomainRandomization, rng: np.random.Generator) -> dict[str, Any]:
+def randomized_config(
+    base: dict[str, Any], dr: DomainRandomization, rng: np.random.Generator
+) -> dict[str, Any]:
     """One draw of ``dr`` applied to ``base``; always draws the same numbers in the same order."""
     cfg = copy.deepcopy(base)
 
@@ -149,7 +176,10 @@ def randomized_config(base: dict[str, Any], dr: DomainRandomization, rng: np.ran
     for nut in cfg["nuts"]["nuts"]:
         dx, dy = rng.uniform(-1.0, 1.0, size=2)
         x, y = nut["position_m"]
-        nut["position_m"] = [float(np.clip(x + dx * jx, -half_len, half_len)), float(np.clip(y + dy * jy, -half_wid, half_wid))]
+        nut["position_m"] = [
+            float(np.clip(x + dx * jx, -half_len, half_len)),
+            float(np.clip(y + dy * jy, -half_wid, half_wid)),
+        ]
         nut["yaw_rad"] = draw(dr.nut_yaw_rad, nut["yaw_rad"])
     return cfg
 
@@ -160,5 +190,13 @@ def nuts_at(positions_m: Sequence[Sequence[float]]) -> list[dict[str, Any]]:
     for i, p in enumerate(positions_m):
         if len(p) != 2:
             raise config_error(f"nut_positions_m[{i}]", f"expected (x, y), got {p!r}")
-        out.append({"position_m": [_finite(f"nut_positions_m[{i}][0]", p[0]), _finite(f"nut_positions_m[{i}][1]", p[1])], "yaw_rad": 0.0})
+        out.append(
+            {
+                "position_m": [
+                    _finite(f"nut_positions_m[{i}][0]", p[0]),
+                    _finite(f"nut_positions_m[{i}][1]", p[1]),
+                ],
+                "yaw_rad": 0.0,
+            }
+        )
     return out

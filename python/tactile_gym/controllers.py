@@ -24,8 +24,15 @@ __all__ = ["CONTROLLER_NAMES", "TRACE_KEYS", "Controller", "run_controller"]
 
 #: Per-sample arrays of a trace (row 0 is the reset state).
 TRACE_KEYS = (
-    "time_s", "force_true", "force_measured", "force_estimate", "position_m",
-    "in_nut_region", "progress", "command_m_s", "reward",
+    "time_s",
+    "force_true",
+    "force_measured",
+    "force_estimate",
+    "position_m",
+    "in_nut_region",
+    "progress",
+    "command_m_s",
+    "reward",
 )
 
 
@@ -50,14 +57,22 @@ def run_controller(
     ``engine``: ``"rust"``, ``"python"`` or ``"auto"`` (Rust where the mode allows).
     """
     if controller not in CONTROLLER_NAMES:
-        raise ConfigError(f"invalid config field `controller`: {controller!r} is not one of {list(CONTROLLER_NAMES)}")
+        raise ConfigError(
+            f"invalid config field `controller`: {controller!r} is not one of {list(CONTROLLER_NAMES)}"
+        )
     if engine not in ("auto", "rust", "python"):
-        raise ConfigError(f"invalid config field `engine`: {engine!r} is not one of 'auto', 'rust', 'python'")
+        raise ConfigError(
+            f"invalid config field `engine`: {engine!r} is not one of 'auto', 'rust', 'python'"
+        )
     if env_kwargs.get("action_mode", "velocity") != "velocity":
-        raise ConfigError("invalid config field `action_mode`: a built-in controller drives the velocity action mode")
+        raise ConfigError(
+            "invalid config field `action_mode`: a built-in controller drives the velocity action mode"
+        )
     rust_ok = obs_mode in ("oracle", "ft")
     if engine == "rust" and not rust_ok:
-        raise ConfigError(f"invalid config field `engine`: 'rust' runs obs_mode 'oracle' or 'ft', not {obs_mode!r}")
+        raise ConfigError(
+            f"invalid config field `engine`: 'rust' runs obs_mode 'oracle' or 'ft', not {obs_mode!r}"
+        )
     use_rust = rust_ok and engine != "python"
 
     import tactile_gym  # noqa: F401  (registers the ids)
@@ -71,12 +86,18 @@ def run_controller(
     dt = 1.0 / float(cfg["rates"]["control_hz"])
     if use_rust:
         # The env's reset drew the episode (randomisation, seed); the same episode runs in Rust.
-        trace = _core.rollout_controller(json.dumps(cfg), controller, base.episode_seed, obs_mode, max_steps)  # type: ignore[attr-defined]
+        trace = _core.rollout_controller(
+            json.dumps(cfg), controller, base.episode_seed, obs_mode, max_steps
+        )  # type: ignore[attr-defined]
     else:
         trace = _python_loop(env, controller, info, task, fd, vmax, dt, max_steps)
     env.close()
-    trace.update(desired_force_n=fd, control_dt=dt, speed_mm_s=float(cfg["trajectory"]["speed_mm_s"]),
-                 engine="rust" if use_rust else "python")
+    trace.update(
+        desired_force_n=fd,
+        control_dt=dt,
+        speed_mm_s=float(cfg["trajectory"]["speed_mm_s"]),
+        engine="rust" if use_rust else "python",
+    )
     return trace
 
 
@@ -99,13 +120,24 @@ class TraceRecorder:
         r["reward"].append(reward)
 
     def arrays(self, nut_regions: Any) -> dict[str, Any]:
-        out: dict[str, Any] = {k: np.array(v, dtype=bool if k == "in_nut_region" else np.float64) for k, v in self.rows.items()}
+        out: dict[str, Any] = {
+            k: np.array(v, dtype=bool if k == "in_nut_region" else np.float64)
+            for k, v in self.rows.items()
+        }
         out["nut_regions"] = np.array(nut_regions, dtype=np.float64).reshape(-1, 2)
         return out
 
 
-def _python_loop(env: gym.Env[Any, Any], controller: str, info: dict[str, Any], task: dict[str, Any],
-                 fd: float, vmax: float, dt: float, max_steps: int | None) -> dict[str, Any]:
+def _python_loop(
+    env: gym.Env[Any, Any],
+    controller: str,
+    info: dict[str, Any],
+    task: dict[str, Any],
+    fd: float,
+    vmax: float,
+    dt: float,
+    max_steps: int | None,
+) -> dict[str, Any]:
     law = Controller(controller, json.dumps(task["controller"]))
     rec = TraceRecorder()
     record = rec.record

@@ -30,11 +30,15 @@ __all__ = [
 class ForceEstimator(Protocol):
     """Estimates the contact force [fx, fy, fz] (N) from camera frames and F/T readings."""
 
-    def reset(self, frame: npt.NDArray[np.uint8], wrench_measured: npt.NDArray[np.float64]) -> npt.ArrayLike:
+    def reset(
+        self, frame: npt.NDArray[np.uint8], wrench_measured: npt.NDArray[np.float64]
+    ) -> npt.ArrayLike:
         """A new episode: ``frame`` is the reset frame (3, H, W), ``wrench_measured`` (6,)."""
         ...
 
-    def update(self, frame: npt.NDArray[np.uint8], wrench_measured: npt.NDArray[np.float64]) -> npt.ArrayLike:
+    def update(
+        self, frame: npt.NDArray[np.uint8], wrench_measured: npt.NDArray[np.float64]
+    ) -> npt.ArrayLike:
         """A new camera frame; returns the estimate that holds until the next frame."""
         ...
 
@@ -63,7 +67,9 @@ ESTIMATOR_OBS_MODES: tuple[str, ...] = tuple(_FACTORIES)
 def register_estimator(obs_mode: str, factory: EstimatorFactory | None) -> None:
     """Makes ``obs_mode`` use estimators from ``factory`` (None: back to the built-in FFPM)."""
     if obs_mode not in _FACTORIES:
-        raise ConfigError(f"obs_mode {obs_mode!r} does not take an estimator; known: {sorted(_FACTORIES)}")
+        raise ConfigError(
+            f"obs_mode {obs_mode!r} does not take an estimator; known: {sorted(_FACTORIES)}"
+        )
     _FACTORIES[obs_mode] = factory
 
 
@@ -79,7 +85,9 @@ def make_estimator(ctx: EstimatorContext) -> ForceEstimator | None:
         return None
     est = factory(ctx)
     if not isinstance(est, ForceEstimator):
-        raise ConfigError(f"the estimator factory for {ctx.obs_mode!r} returned {type(est).__name__}, not a ForceEstimator")
+        raise ConfigError(
+            f"the estimator factory for {ctx.obs_mode!r} returned {type(est).__name__}, not a ForceEstimator"
+        )
     return est
 
 
@@ -87,5 +95,7 @@ def as_estimate(value: npt.ArrayLike) -> list[float]:
     """An estimator's output as the three finite floats the Rust side takes."""
     a = np.asarray(value, dtype=np.float64).reshape(-1)
     if a.shape != (3,) or not np.all(np.isfinite(a)):
-        raise ModelError(f"a force estimator must return three finite numbers [fx, fy, fz], got {value!r}")
+        raise ModelError(
+            f"a force estimator must return three finite numbers [fx, fy, fz], got {value!r}"
+        )
     return [float(a[0]), float(a[1]), float(a[2])]

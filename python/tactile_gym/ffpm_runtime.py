@@ -2,8 +2,7 @@
 the ``ffpm`` and ``ffpm_ewrc`` observation modes plug into the env (no torch needed).
 
 The model: the ``ffpm_model=`` argument, else ``$TACTILE_GYM_FFPM_MODEL``, else
-``models/ffpm_t4.onnx`` in the working directory, else the one beside the package sources (a
-checkout). Its streaming parts ``X.encoder.onnx`` and ``X.head.onnx`` must sit beside it.
+``models/ffpm_t4.onnx`` in the working directory, else the one shipped inside the package. Its streaming parts ``X.encoder.onnx`` and ``X.head.onnx`` must sit beside it.
 ONNX Runtime: the shared library inside the installed ``onnxruntime`` wheel, or
 ``$TACTILE_GYM_ORT_LIB``.
 """
@@ -16,6 +15,7 @@ from pathlib import Path
 
 from tactile_gym import _core
 from tactile_gym.errors import ModelError
+from tactile_gym.shipped import shipped_models_dir
 
 __all__ = ["DEFAULT_MODEL", "default_model_path", "make_ffpm_estimator", "onnxruntime_library"]
 
@@ -34,8 +34,7 @@ def default_model_path() -> Path:
     here = Path.cwd() / DEFAULT_MODEL
     if here.exists():
         return here
-    checkout = Path(__file__).resolve().parents[2] / DEFAULT_MODEL
-    return checkout if checkout.exists() else here
+    return shipped_models_dir() / DEFAULT_MODEL.name
 
 
 def onnxruntime_library() -> str:
@@ -50,17 +49,35 @@ def onnxruntime_library() -> str:
     capi = Path(onnxruntime.__file__).parent / "capi"
     libs = sorted(glob.glob(str(capi / "libonnxruntime.so*")))
     if not libs:
-        raise ModelError(f"no libonnxruntime.so* in {capi}; set {ORT_ENV} to the ONNX Runtime library")
+        raise ModelError(
+            f"no libonnxruntime.so* in {capi}; set {ORT_ENV} to the ONNX Runtime library"
+        )
     return libs[-1]
 
 
-def make_ffpm_estimator(obs_mode: str, num_envs: int, model_path: str | os.PathLike[str] | None = None, *, streaming: bool = True,
-                        threads: int = 1, ewrc_json: str | None = None) -> _core.FfpmEstimator:
+def make_ffpm_estimator(
+    obs_mode: str,
+    num_envs: int,
+    model_path: str | os.PathLike[str] | None = None,
+    *,
+    streaming: bool = True,
+    threads: int = 1,
+    ewrc_json: str | None = None,
+) -> _core.FfpmEstimator:
     """The Rust FFPM estimator for ``num_envs`` envs in ``obs_mode`` ("ffpm" or "ffpm_ewrc"), on
     ``threads`` ONNX Runtime threads (0: one per core); ``ewrc_json``: EWRC settings over the
     Rust defaults (bad ones raise ``ConfigError`` naming the field)."""
     path = Path(model_path) if model_path is not None else default_model_path()
     if not path.exists():
-        raise ModelError(f"FFPM model `{path}` does not exist (train one with `tactile-gym train-ffpm`, or pass ffpm_model=)")
-    return _core.FfpmEstimator(str(path), num_envs, onnxruntime_library(), correction=CORRECTIONS[obs_mode], streaming=streaming,
-                                ewrc_json=ewrc_json, threads=threads)
+        raise ModelError(
+            f"FFPM model `{path}` does not exist (train one with `tactile-gym train-ffpm`, or pass ffpm_model=)"
+        )
+    return _core.FfpmEstimator(
+        str(path),
+        num_envs,
+        onnxruntime_library(),
+        correction=CORRECTIONS[obs_mode],
+        streaming=streaming,
+        ewrc_json=ewrc_json,
+        threads=threads,
+    )

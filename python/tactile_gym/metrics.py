@@ -66,7 +66,11 @@ def force_metrics(
         raise ValueError(f"time_s has {t.size} samples but force_n has {f.size}")
     if f.size == 0:
         raise ValueError("an empty trace has no metrics")
-    nut = np.zeros(f.shape, dtype=bool) if in_nut_region is None else np.asarray(in_nut_region, dtype=bool).reshape(-1)
+    nut = (
+        np.zeros(f.shape, dtype=bool)
+        if in_nut_region is None
+        else np.asarray(in_nut_region, dtype=bool).reshape(-1)
+    )
     if nut.shape != f.shape:
         raise ValueError(f"in_nut_region has {nut.size} samples but force_n has {f.size}")
     e = f - desired_n

@@ -11,7 +11,9 @@ import numpy as np
 __all__ = ["plot_force_trace"]
 
 
-def plot_force_trace(trace: Mapping[str, Any], path: str | Path, *, title: str | None = None) -> Path:
+def plot_force_trace(
+    trace: Mapping[str, Any], path: str | Path, *, title: str | None = None
+) -> Path:
     """Normal force vs time: true, measured (F/T) and the controller's estimate, the desired force
     dashed, the nut regions shaded. Writes ``path`` (PNG, PDF, ... by its suffix)."""
     import matplotlib
@@ -26,13 +28,25 @@ def plot_force_trace(trace: Mapping[str, Any], path: str | Path, *, title: str |
     if nut.any():
         edges = np.flatnonzero(np.diff(np.concatenate([[0], nut.astype(int), [0]])))
         for k, (a, b) in enumerate(zip(edges[::2], edges[1::2])):
-            ax.axvspan(t[a], t[min(b, len(t) - 1)], color="tab:orange", alpha=0.15, lw=0,
-                       label="nut region" if k == 0 else None)
+            ax.axvspan(
+                t[a],
+                t[min(b, len(t) - 1)],
+                color="tab:orange",
+                alpha=0.15,
+                lw=0,
+                label="nut region" if k == 0 else None,
+            )
     ax.plot(t, np.asarray(trace["force_measured"])[:, 2], color="0.6", lw=0.8, label="F/T sensor")
     if not np.array_equal(trace["force_estimate"], trace["force_true"]) and not np.array_equal(
         trace["force_estimate"], trace["force_measured"]
     ):
-        ax.plot(t, np.asarray(trace["force_estimate"])[:, 2], color="tab:green", lw=0.9, label="estimate")
+        ax.plot(
+            t,
+            np.asarray(trace["force_estimate"])[:, 2],
+            color="tab:green",
+            lw=0.9,
+            label="estimate",
+        )
     ax.plot(t, np.asarray(trace["force_true"])[:, 2], color="tab:blue", lw=1.2, label="true force")
     ax.axhline(fd, color="tab:red", ls="--", lw=1.2, label=f"desired {fd:g} N")
     ax.set_xlabel("time (s)")

@@ -29,7 +29,12 @@ import numpy.typing as npt
 from gymnasium.vector import AutoresetMode
 
 try:
-    from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
+    from stable_baselines3.common.vec_env.base_vec_env import (
+        VecEnv,
+        VecEnvIndices,
+        VecEnvObs,
+        VecEnvStepReturn,
+    )
 except ImportError as exc:  # pragma: no cover - exercised only without the extra
     raise ImportError(
         "tactile_gym.sb3 needs Stable-Baselines3: pip install 'tactile_gym[train]' (or stable-baselines3)"
@@ -91,24 +96,32 @@ class TactileForceSB3VecEnv(VecEnv):
     the image layout SB3's CNN feature extractors take.
     """
 
-    def __init__(self, env_id: str = "tactile_gym/NutTrack-v0", num_envs: int = 1, **env_kwargs: Any) -> None:
+    def __init__(
+        self, env_id: str = "tactile_gym/NutTrack-v0", num_envs: int = 1, **env_kwargs: Any
+    ) -> None:
         import tactile_gym  # noqa: F401  (registers the ids)
 
         spec = gym.spec(env_id)
         entry = spec.vector_entry_point
         if entry is None or not isinstance(entry, str) or not entry.startswith("tactile_gym."):
-            raise ConfigError(f"invalid config field `env_id`: {env_id!r} is not a tactile_gym env with a native vector env")
+            raise ConfigError(
+                f"invalid config field `env_id`: {env_id!r} is not a tactile_gym env with a native vector env"
+            )
         creator = gym.envs.registration.load_env_creator(entry)
         kwargs = {**spec.kwargs, **env_kwargs}
         kwargs.setdefault("tactile_layout", "channels")
         venv = creator(num_envs=num_envs, autoreset_mode=AutoresetMode.SAME_STEP, **kwargs)
         if not isinstance(venv, TactileForceVectorEnv):
-            raise ConfigError(f"invalid config field `env_id`: {env_id!r} does not make a TactileForceVectorEnv")
+            raise ConfigError(
+                f"invalid config field `env_id`: {env_id!r} does not make a TactileForceVectorEnv"
+            )
         self.venv = venv
         self._views = [_SubEnv(self.venv, i) for i in range(num_envs)]
         self._actions: npt.NDArray[np.float32] | None = None
         self.env_id = env_id
-        super().__init__(num_envs, self.venv.single_observation_space, self.venv.single_action_space)
+        super().__init__(
+            num_envs, self.venv.single_observation_space, self.venv.single_action_space
+        )
 
     # -- SB3 API --------------------------------------------------------------------------------
 
@@ -150,16 +163,30 @@ class TactileForceSB3VecEnv(VecEnv):
         for i in self._get_indices(indices):
             setattr(self._views[i], attr_name, value)
 
-    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any) -> list[Any]:
-        return [getattr(self._views[i], method_name)(*method_args, **method_kwargs) for i in self._get_indices(indices)]
+    def env_method(
+        self,
+        method_name: str,
+        *method_args: Any,
+        indices: VecEnvIndices = None,
+        **method_kwargs: Any,
+    ) -> list[Any]:
+        return [
+            getattr(self._views[i], method_name)(*method_args, **method_kwargs)
+            for i in self._get_indices(indices)
+        ]
 
-    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
+    def env_is_wrapped(
+        self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None
+    ) -> list[bool]:
         # The envs are rows of one Rust VecEnv: no gymnasium wrappers sit on them.
         return [False for _ in self._get_indices(indices)]
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         if self.render_mode != "rgb_array":
-            warnings.warn(f"The render mode is {self.render_mode}, but get_images() needs 'rgb_array'.", stacklevel=2)
+            warnings.warn(
+                f"The render mode is {self.render_mode}, but get_images() needs 'rgb_array'.",
+                stacklevel=2,
+            )
             return [None] * self.num_envs
         frames = self.venv.render()
         return list(frames) if frames is not None else [None] * self.num_envs

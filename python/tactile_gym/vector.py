@@ -9,7 +9,6 @@ of a single env reset with that seed and fed the same actions, autoresets includ
 from __future__ import annotations
 
 import os
-
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -35,7 +34,9 @@ def _autoreset_mode(value: AutoresetMode | str) -> AutoresetMode:
     for mode in AutoresetMode:
         if value in (mode.value, mode.name, mode.name.lower()):
             return mode
-    raise ConfigError(f"invalid config field `autoreset_mode`: {value!r} is not one of {[m.name.lower() for m in AutoresetMode]}")
+    raise ConfigError(
+        f"invalid config field `autoreset_mode`: {value!r} is not one of {[m.name.lower() for m in AutoresetMode]}"
+    )
 
 
 class TactileForceVectorEnv(VectorEnv[Any, npt.NDArray[np.float32], Any]):
@@ -88,14 +89,34 @@ class TactileForceVectorEnv(VectorEnv[Any, npt.NDArray[np.float32], Any]):
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
     ) -> None:
         env_kwargs: dict[str, Any] = dict(
-            speed_pct=speed_pct, speed_mm_s=speed_mm_s, desired_force_n=desired_force_n, obs_mode=obs_mode,
-            action_mode=action_mode, render_mode=render_mode, roughness_rms_m=roughness_rms_m,
-            nut_positions_m=nut_positions_m, domain_randomization=domain_randomization,
-            randomization=randomization, frames=frames, tactile_layout=tactile_layout, config=config, track=track,
-            ffpm_model=ffpm_model, ewrc=ewrc,
+            speed_pct=speed_pct,
+            speed_mm_s=speed_mm_s,
+            desired_force_n=desired_force_n,
+            obs_mode=obs_mode,
+            action_mode=action_mode,
+            render_mode=render_mode,
+            roughness_rms_m=roughness_rms_m,
+            nut_positions_m=nut_positions_m,
+            domain_randomization=domain_randomization,
+            randomization=randomization,
+            frames=frames,
+            tactile_layout=tactile_layout,
+            config=config,
+            track=track,
+            ffpm_model=ffpm_model,
+            ewrc=ewrc,
         )
-        self._init_kwargs = {**env_kwargs, "num_envs": num_envs, "threads": threads, "autoreset_mode": autoreset_mode}
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or not 1 <= num_envs <= 4096:
+        self._init_kwargs = {
+            **env_kwargs,
+            "num_envs": num_envs,
+            "threads": threads,
+            "autoreset_mode": autoreset_mode,
+        }
+        if (
+            isinstance(num_envs, bool)
+            or not isinstance(num_envs, (int, np.integer))
+            or not 1 <= num_envs <= 4096
+        ):
             raise ConfigError(f"invalid config field `num_envs`: {num_envs!r} is outside [1, 4096]")
         if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 0:
             raise ConfigError(f"invalid config field `threads`: {threads!r} must be an int >= 0")
@@ -125,13 +146,17 @@ class TactileForceVectorEnv(VectorEnv[Any, npt.NDArray[np.float32], Any]):
             self._core.attach_estimator(ffpm)
         self._rngs: list[np.random.Generator | None] = [None] * n
         self.episode_configs: list[dict[str, Any]] = [p.config] * n
-        self._frames = BatchFrameStack(n, p.frames, p.image_shape, p.tactile_layout) if p.image_obs else None
+        self._frames = (
+            BatchFrameStack(n, p.frames, p.image_shape, p.tactile_layout) if p.image_obs else None
+        )
         self._estimators: list[ForceEstimator] | None = None
         if ffpm is None and p.uses_estimator:
             # Registered Python estimators, one per env.
             self._estimators = [est for est in (p.estimator() for _ in range(n)) if est is not None]
         self._estimates = np.zeros((n, 3))
-        self._histories = [ForceHistory(p.control_dt) for _ in range(n)] if render_mode is not None else None
+        self._histories = (
+            [ForceHistory(p.control_dt) for _ in range(n)] if render_mode is not None else None
+        )
         self._autoreset = np.zeros(n, dtype=np.bool_)
         self._ready = np.zeros(n, dtype=np.bool_)
 
@@ -157,7 +182,9 @@ class TactileForceVectorEnv(VectorEnv[Any, npt.NDArray[np.float32], Any]):
         if options and "reset_mask" in options:
             mask = np.asarray(options["reset_mask"], dtype=np.bool_)
             if mask.shape != (n,):
-                raise ConfigError(f"invalid config field `reset_mask`: shape {mask.shape}, expected ({n},)")
+                raise ConfigError(
+                    f"invalid config field `reset_mask`: shape {mask.shape}, expected ({n},)"
+                )
         rows: dict[int, tuple[npt.NDArray[np.float64], dict[str, Any]]] = {}
         for i in np.flatnonzero(mask):
             if seeds[i] is not None or self._rngs[i] is None:
@@ -169,7 +196,11 @@ class TactileForceVectorEnv(VectorEnv[Any, npt.NDArray[np.float32], Any]):
         info = self._batched_infos([rows[i][1] for i in sorted(rows)], np.flatnonzero(mask))
         return self._observation(obs64), info
 
-    def step(self, actions: Any) -> tuple[Any, npt.NDArray[np.float64], npt.NDArray[np.bool_], npt.NDArray[np.bool_], dict[str, Any]]:
+    def step(
+        self, actions: Any
+    ) -> tuple[
+        Any, npt.NDArray[np.float64], npt.NDArray[np.bool_], npt.NDArray[np.bool_], dict[str, Any]
+    ]:
         a = batch_actions(actions, self.num_envs)
         if not self._ready.all():
             raise StateError("call reset() before step(): some envs have never been reset")
@@ -197,7 +228,10 @@ class TactileForceVectorEnv(VectorEnv[Any, npt.NDArray[np.float32], Any]):
         if self._histories is None:
             return None
         images = self._core.images()
-        return tuple(render_frame(images[i], h, self.params.desired_force_n) for i, h in enumerate(self._histories))
+        return tuple(
+            render_frame(images[i], h, self.params.desired_force_n)
+            for i, h in enumerate(self._histories)
+        )
 
     def close_extras(self, **kwargs: Any) -> None:
         pass
@@ -214,7 +248,9 @@ class TactileForceVectorEnv(VectorEnv[Any, npt.NDArray[np.float32], Any]):
         self.episode_configs[i] = cfg
         if self._estimators is not None:
             frame = self._core.image(i)
-            self._estimates[i] = as_estimate(self._estimators[i].reset(frame, info["wrench_measured"]))
+            self._estimates[i] = as_estimate(
+                self._estimators[i].reset(frame, info["wrench_measured"])
+            )
             self._core.set_external_estimates(self._estimates)
             info["force_estimate"] = self._estimates[i].copy()
             obs64 = self._core.observations()[i]
@@ -222,10 +258,17 @@ class TactileForceVectorEnv(VectorEnv[Any, npt.NDArray[np.float32], Any]):
             self._frames.reset(i, self._core.image(i))
         if self._histories is not None:
             self._histories[i].clear()
-            self._histories[i].push(info["time_s"], info["force_true"][2], info["force_estimate"][2], info["in_nut_region"])
+            self._histories[i].push(
+                info["time_s"],
+                info["force_true"][2],
+                info["force_estimate"][2],
+                info["in_nut_region"],
+            )
         return obs64, info
 
-    def _after_step(self, obs64: npt.NDArray[np.float64], info: dict[str, Any], ticked: npt.NDArray[np.bool_]) -> npt.NDArray[np.float64]:
+    def _after_step(
+        self, obs64: npt.NDArray[np.float64], info: dict[str, Any], ticked: npt.NDArray[np.bool_]
+    ) -> npt.NDArray[np.float64]:
         """Feeds new camera frames to the frame stacks and estimators."""
         if self._estimators is not None:
             info["force_estimate"] = self._estimates.copy()
@@ -244,13 +287,17 @@ class TactileForceVectorEnv(VectorEnv[Any, npt.NDArray[np.float32], Any]):
             obs64 = self._core.observations()
         return obs64
 
-    def _reset_within_step(self, obs64: npt.NDArray[np.float64], info: dict[str, Any], done: npt.NDArray[np.bool_]) -> dict[str, Any]:
+    def _reset_within_step(
+        self, obs64: npt.NDArray[np.float64], info: dict[str, Any], done: npt.NDArray[np.bool_]
+    ) -> dict[str, Any]:
         final_obs = np.full(self.num_envs, None, dtype=object)
         final_info = {k: v.copy() for k, v in info.items()}
         self._add_masks(final_info, done)
         finals = self._observation(obs64)
         for i in np.flatnonzero(done):
-            final_obs[i] = {k: v[i] for k, v in finals.items()} if isinstance(finals, dict) else finals[i]
+            final_obs[i] = (
+                {k: v[i] for k, v in finals.items()} if isinstance(finals, dict) else finals[i]
+            )
             row, reset_info = self._reset_env(int(i))
             obs64[i] = row
             for k, v in reset_info.items():
@@ -266,7 +313,9 @@ class TactileForceVectorEnv(VectorEnv[Any, npt.NDArray[np.float32], Any]):
             return state
         return {"tactile": self._frames.get(), "state": state}
 
-    def _batched_infos(self, infos: list[dict[str, Any]], idx: npt.NDArray[np.intp]) -> dict[str, Any]:
+    def _batched_infos(
+        self, infos: list[dict[str, Any]], idx: npt.NDArray[np.intp]
+    ) -> dict[str, Any]:
         out: dict[str, Any] = {}
         mask = np.zeros(self.num_envs, dtype=np.bool_)
         mask[idx] = True
@@ -286,7 +335,12 @@ class TactileForceVectorEnv(VectorEnv[Any, npt.NDArray[np.float32], Any]):
     def _record(self, info: dict[str, Any], stepped: npt.NDArray[np.bool_]) -> None:
         if self._histories is None:
             return
-        ft, fe, t, nut = info["force_true"], info["force_estimate"], info["time_s"], info["in_nut_region"]
+        ft, fe, t, nut = (
+            info["force_true"],
+            info["force_estimate"],
+            info["time_s"],
+            info["in_nut_region"],
+        )
         for i in np.flatnonzero(stepped):
             self._histories[i].push(float(t[i]), float(ft[i, 2]), float(fe[i, 2]), bool(nut[i]))
 

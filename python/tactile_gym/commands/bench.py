@@ -31,15 +31,40 @@ ENV_ID = "tactile_gym/NutTrack-v0"
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
     p = subparsers.add_parser(
-        "bench", help="measure env steps per second (single, vector, raw Rust)", description=__doc__,
+        "bench",
+        help="measure env steps per second (single, vector, raw Rust)",
+        description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--steps", type=int, default=3000, help="env steps per measurement (default 3000)")
-    p.add_argument("--modes", nargs="+", choices=MODES, default=list(MODES), help="observation modes to measure")
-    p.add_argument("--sizes", nargs="+", type=int, default=list(VECTOR_SIZES), help="vector env sizes (default 8 64)")
-    p.add_argument("--threads", type=int, default=0, help="Rust pool threads of the vector envs (0: one per core)")
-    p.add_argument("--out", type=Path, default=None, help="also write the markdown table to this file")
-    p.add_argument("--json", action="store_true", help="print the results as one JSON object on the last line")
+    p.add_argument(
+        "--steps", type=int, default=3000, help="env steps per measurement (default 3000)"
+    )
+    p.add_argument(
+        "--modes",
+        nargs="+",
+        choices=MODES,
+        default=list(MODES),
+        help="observation modes to measure",
+    )
+    p.add_argument(
+        "--sizes",
+        nargs="+",
+        type=int,
+        default=list(VECTOR_SIZES),
+        help="vector env sizes (default 8 64)",
+    )
+    p.add_argument(
+        "--threads",
+        type=int,
+        default=0,
+        help="Rust pool threads of the vector envs (0: one per core)",
+    )
+    p.add_argument(
+        "--out", type=Path, default=None, help="also write the markdown table to this file"
+    )
+    p.add_argument(
+        "--json", action="store_true", help="print the results as one JSON object on the last line"
+    )
     p.set_defaults(func=run)
     return p
 
@@ -130,26 +155,48 @@ def run(args: argparse.Namespace) -> int:
     rows: list[dict[str, Any]] = []
 
     def add(target: str, mode: str, envs: int, rate: float) -> None:
-        rows.append({"target": target, "obs": mode, "envs": envs, "steps_per_s": rate, "us_per_step": 1e6 / rate})
+        rows.append(
+            {
+                "target": target,
+                "obs": mode,
+                "envs": envs,
+                "steps_per_s": rate,
+                "us_per_step": 1e6 / rate,
+            }
+        )
         print(f"  {target:<32} {mode:<7} {envs:>3} envs: {rate:>10.0f} steps/s", flush=True)
 
-    print(f"tactile-gym bench on {platform.machine()} with {os.cpu_count()} CPUs, {args.steps} env steps each")
+    print(
+        f"tactile-gym bench on {platform.machine()} with {os.cpu_count()} CPUs, {args.steps} env steps each"
+    )
     for mode in args.modes:
         add("single env (gymnasium.make)", mode, 1, bench_single(mode, args.steps))
     for n in args.sizes:
         for mode in args.modes:
-            add("vector env (TactileForceVectorEnv)", mode, n, bench_vector(mode, n, args.steps, args.threads))
+            add(
+                "vector env (TactileForceVectorEnv)",
+                mode,
+                n,
+                bench_vector(mode, n, args.steps, args.threads),
+            )
     for n in args.sizes:
         add("raw Rust VecEnv (_core.VecEnv)", "ft", n, bench_raw(n, args.steps, args.threads))
     add("Rust PID-VA rollout (one episode)", "ft", 1, bench_rollout(args.steps))
 
     table = ["| Target | Obs | Envs | Steps/s | µs/step |", "|---|---|---:|---:|---:|"]
-    table += [f"| {r['target']} | {r['obs']} | {r['envs']} | {r['steps_per_s']:.0f} | {r['us_per_step']:.1f} |" for r in rows]
+    table += [
+        f"| {r['target']} | {r['obs']} | {r['envs']} | {r['steps_per_s']:.0f} | {r['us_per_step']:.1f} |"
+        for r in rows
+    ]
     print()
     print("\n".join(table))
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(f"{os.cpu_count()} CPUs, {platform.machine()}, {args.steps} env steps each\n\n" + "\n".join(table) + "\n")
+        args.out.write_text(
+            f"{os.cpu_count()} CPUs, {platform.machine()}, {args.steps} env steps each\n\n"
+            + "\n".join(table)
+            + "\n"
+        )
         print(f"wrote {args.out}")
     if args.json:
         print(json.dumps({"cpu_count": os.cpu_count(), "steps": args.steps, "results": rows}))

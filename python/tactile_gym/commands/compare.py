@@ -36,26 +36,55 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     from tactile_gym.rl.evaluate import DEFAULT_OBS, DEFAULT_SPEEDS
 
     p = subparsers.add_parser(
-        "compare", help="compare controllers and learned policies across speeds and observation sources",
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
+        "compare",
+        help="compare controllers and learned policies across speeds and observation sources",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--controllers", type=_names, default=["all"],
-                   help="comma list: built-ins, shipped policy names, .onnx paths, 'policies' or 'all' "
-                        "(default all: pid-va, admittance, force-pi and every shipped policy)")
-    p.add_argument("--speeds", type=_floats, default=list(DEFAULT_SPEEDS),
-                   help="speeds in %% of 1000 mm/s (default 2,5,10,15)")
-    p.add_argument("--obs", type=_names, default=list(DEFAULT_OBS),
-                   help="observation modes, best first (default ffpm_ewrc,ft,oracle; unavailable ones are skipped)")
+    p.add_argument(
+        "--controllers",
+        type=_names,
+        default=["all"],
+        help="comma list: built-ins, shipped policy names, .onnx paths, 'policies' or 'all' "
+        "(default all: pid-va, admittance, force-pi and every shipped policy)",
+    )
+    p.add_argument(
+        "--speeds",
+        type=_floats,
+        default=list(DEFAULT_SPEEDS),
+        help="speeds in %% of 1000 mm/s (default 2,5,10,15)",
+    )
+    p.add_argument(
+        "--obs",
+        type=_names,
+        default=list(DEFAULT_OBS),
+        help="observation modes, best first (default ffpm_ewrc,ft,oracle; unavailable ones are skipped)",
+    )
     p.add_argument("--episodes", type=int, default=3, help="episodes (seeds) per row (default 3)")
     p.add_argument("--seed", type=int, default=0, help="env seed of the first episode (default 0)")
-    p.add_argument("--env", default="NutTrack-v0", help="env id, with or without 'tactile_gym/' (default NutTrack-v0)")
-    p.add_argument("--env-kwargs", type=_json_object, default=None, metavar="JSON",
-                   help="extra gymnasium.make keyword arguments as a JSON object, the same for every row, e.g. "
-                        "'{\"nut_positions_m\": [[-0.09, 0.0], [0.08, 0.0]], \"roughness_rms_m\": 1.5e-4}' for a track "
-                        "no policy was selected on")
-    p.add_argument("--out", type=Path, default=Path("results"), help="output folder (default results/)")
+    p.add_argument(
+        "--env",
+        default="NutTrack-v0",
+        help="env id, with or without 'tactile_gym/' (default NutTrack-v0)",
+    )
+    p.add_argument(
+        "--env-kwargs",
+        type=_json_object,
+        default=None,
+        metavar="JSON",
+        help="extra gymnasium.make keyword arguments as a JSON object, the same for every row, e.g. "
+        '\'{"nut_positions_m": [[-0.09, 0.0], [0.08, 0.0]], "roughness_rms_m": 1.5e-4}\' for a track '
+        "no policy was selected on",
+    )
+    p.add_argument(
+        "--out", type=Path, default=Path("results"), help="output folder (default results/)"
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--json", action="store_true", help="print the aggregate rows as one JSON object on the last line")
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="print the aggregate rows as one JSON object on the last line",
+    )
     p.set_defaults(func=run)
     return p
 
@@ -67,7 +96,9 @@ def _json_object(text: str) -> dict[str, Any]:
     except json.JSONDecodeError as exc:
         raise argparse.ArgumentTypeError(f"--env-kwargs is not valid JSON ({exc})") from None
     if not isinstance(value, dict):
-        raise argparse.ArgumentTypeError(f"--env-kwargs must be a JSON object, not {type(value).__name__}")
+        raise argparse.ArgumentTypeError(
+            f"--env-kwargs must be a JSON object, not {type(value).__name__}"
+        )
     return value
 
 
@@ -75,19 +106,30 @@ def run(args: argparse.Namespace) -> int:
     from tactile_gym.errors import TactileGymError
     from tactile_gym.rl.evaluate import result_json, run_compare, write_outputs
 
-    command = "tactile-gym compare " + " ".join(shlex.quote(a) for a in getattr(args, "argv", sys.argv[1:])
-                                                if a != "compare")
+    command = "tactile-gym compare " + " ".join(
+        shlex.quote(a) for a in getattr(args, "argv", sys.argv[1:]) if a != "compare"
+    )
     try:
-        res = run_compare(args.controllers, args.speeds, args.obs, episodes=args.episodes, seed=args.seed,
-                          env_id=args.env, progress=not args.no_progress, env_kwargs=args.env_kwargs,
-                          log=lambda m: print(m, file=sys.stderr))
+        res = run_compare(
+            args.controllers,
+            args.speeds,
+            args.obs,
+            episodes=args.episodes,
+            seed=args.seed,
+            env_id=args.env,
+            progress=not args.no_progress,
+            env_kwargs=args.env_kwargs,
+            log=lambda m: print(m, file=sys.stderr),
+        )
         res.command = command.strip()
         paths = write_outputs(res, args.out)
     except (TactileGymError, ValueError, OSError) as exc:
         print(f"tactile-gym compare: error: {exc}", file=sys.stderr)
         return 2
-    print(f"compare: {len(res.rows)} rows ({len(res.controllers)} controllers x {len(res.speeds)} speeds x "
-          f"{len(res.obs_modes)} obs, {res.episodes} episodes each) in {res.wall_s:.1f} s")
+    print(
+        f"compare: {len(res.rows)} rows ({len(res.controllers)} controllers x {len(res.speeds)} speeds x "
+        f"{len(res.obs_modes)} obs, {res.episodes} episodes each) in {res.wall_s:.1f} s"
+    )
     for kind, path in paths.items():
         print(f"  {kind}: {path}")
     if args.json:

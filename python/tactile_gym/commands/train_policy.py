@@ -19,42 +19,100 @@ __all__ = ["add_parser", "main", "run"]
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
     p = subparsers.add_parser(
-        "train-policy", help="train an SB3 force-tracking policy and export it to ONNX (needs [train])",
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
+        "train-policy",
+        help="train an SB3 force-tracking policy and export it to ONNX (needs [train])",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--algo", choices=("ppo", "sac", "td3"), required=True)
-    p.add_argument("--env", default="NutTrack-v0", help="env id, with or without 'tactile_gym/' (default NutTrack-v0)")
-    p.add_argument("--obs", default="ft",
-                   help="observation mode to train on: oracle, ft, ffpm_ewrc, or a comma list (each speed stratum's "
-                        "envs split evenly over them) (default ft)")
-    p.add_argument("--action-mode", choices=("velocity", "residual"), default="velocity",
-                   help="velocity: a*0.1 m/s; residual: PID-VA + a*0.02 m/s (default velocity)")
-    p.add_argument("--timesteps", type=int, default=None, help="env steps (default: n_timesteps of the hyperparams)")
+    p.add_argument(
+        "--env",
+        default="NutTrack-v0",
+        help="env id, with or without 'tactile_gym/' (default NutTrack-v0)",
+    )
+    p.add_argument(
+        "--obs",
+        default="ft",
+        help="observation mode to train on: oracle, ft, ffpm_ewrc, or a comma list (each speed stratum's "
+        "envs split evenly over them) (default ft)",
+    )
+    p.add_argument(
+        "--action-mode",
+        choices=("velocity", "residual"),
+        default="velocity",
+        help="velocity: a*0.1 m/s; residual: PID-VA + a*0.02 m/s (default velocity)",
+    )
+    p.add_argument(
+        "--timesteps",
+        type=int,
+        default=None,
+        help="env steps (default: n_timesteps of the hyperparams)",
+    )
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", type=Path, default=None,
-                   help="output path without suffix (default models/policies/<algo>[-residual])")
-    p.add_argument("--hyperparams", type=Path, default=None, help="hyperparameter file (default hyperparams/<algo>.yml)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="output path without suffix (default models/policies/<algo>[-residual])",
+    )
+    p.add_argument(
+        "--hyperparams",
+        type=Path,
+        default=None,
+        help="hyperparameter file (default hyperparams/<algo>.yml)",
+    )
     p.add_argument("--n-envs", type=int, default=None, help="override n_envs of the hyperparams")
-    p.add_argument("--eval-freq", type=int, default=50_000, help="env steps between evaluations (default 50000)")
+    p.add_argument(
+        "--eval-freq",
+        type=int,
+        default=50_000,
+        help="env steps between evaluations (default 50000)",
+    )
     p.add_argument("--tensorboard-log", type=Path, default=Path("runs/tb"))
-    p.add_argument("--ship", choices=("best", "last"), default="best",
-                   help="export the best evaluated checkpoint or the last one (default best)")
-    p.add_argument("--residual-velocity-m-s", type=float, default=None,
-                   help="residual mode: the velocity of |a| = 1, m/s (default: the env's task.residual_velocity_m_s, "
-                        "0.02); recorded with the policy and applied wherever it runs")
-    p.add_argument("--init-from", type=Path, default=None,
-                   help="continue from a checkpoint: runs/NAME/last or runs/NAME/best (its _model.zip and "
-                        "_vecnormalize.pkl); --timesteps more steps")
-    p.add_argument("--timing-clip-s", type=float, default=None,
-                   help="clip of the nut timing inputs, s (default: timing_clip_s of the hyperparams, else 1)")
-    p.add_argument("--eval-obs", default=None,
-                   help="observation mode(s) of the checkpoint evaluations, a comma list (default: --obs)")
-    p.add_argument("--select", choices=("mean", "worst-ratio"), default="mean",
-                   help="best checkpoint: lowest mean RMSE track over the eval speeds, or lowest worst per-speed "
-                        "ratio to PID-VA's RMSE track (default mean); fewest early-ended episodes first either way")
-    p.add_argument("--select-obs", default=None,
-                   help="worst-ratio: the eval obs modes the ratio is taken over, a comma list (default all of "
-                        "--eval-obs; early-ended episodes count on all)")
+    p.add_argument(
+        "--ship",
+        choices=("best", "last"),
+        default="best",
+        help="export the best evaluated checkpoint or the last one (default best)",
+    )
+    p.add_argument(
+        "--residual-velocity-m-s",
+        type=float,
+        default=None,
+        help="residual mode: the velocity of |a| = 1, m/s (default: the env's task.residual_velocity_m_s, "
+        "0.02); recorded with the policy and applied wherever it runs",
+    )
+    p.add_argument(
+        "--init-from",
+        type=Path,
+        default=None,
+        help="continue from a checkpoint: runs/NAME/last or runs/NAME/best (its _model.zip and "
+        "_vecnormalize.pkl); --timesteps more steps",
+    )
+    p.add_argument(
+        "--timing-clip-s",
+        type=float,
+        default=None,
+        help="clip of the nut timing inputs, s (default: timing_clip_s of the hyperparams, else 1)",
+    )
+    p.add_argument(
+        "--eval-obs",
+        default=None,
+        help="observation mode(s) of the checkpoint evaluations, a comma list (default: --obs)",
+    )
+    p.add_argument(
+        "--select",
+        choices=("mean", "worst-ratio"),
+        default="mean",
+        help="best checkpoint: lowest mean RMSE track over the eval speeds, or lowest worst per-speed "
+        "ratio to PID-VA's RMSE track (default mean); fewest early-ended episodes first either way",
+    )
+    p.add_argument(
+        "--select-obs",
+        default=None,
+        help="worst-ratio: the eval obs modes the ratio is taken over, a comma list (default all of "
+        "--eval-obs; early-ended episodes count on all)",
+    )
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=run)
@@ -67,23 +125,46 @@ def run(args: argparse.Namespace) -> int:
     except ImportError as exc:
         print(f"tactile-gym train-policy: needs the [train] extra: {exc}", file=sys.stderr)
         return 2
-    out = args.out or Path("models/policies") / (args.algo + ("-residual" if args.action_mode == "residual" else ""))
-    record_args = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items() if k != "func"}
+    out = args.out or Path("models/policies") / (
+        args.algo + ("-residual" if args.action_mode == "residual" else "")
+    )
+    record_args = {
+        k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items() if k != "func"
+    }
     try:
-        rec = train(args.algo, args.env, args.obs, args.action_mode, args.timesteps, args.seed, out,
-                    hyperparams=args.hyperparams, n_envs=args.n_envs, eval_freq=args.eval_freq,
-                    tensorboard_log=args.tensorboard_log, ship=args.ship,
-                    residual_velocity_m_s=args.residual_velocity_m_s, init_from=args.init_from, timing_clip_s=args.timing_clip_s,
-                    eval_obs_mode=args.eval_obs, select=args.select, select_obs=args.select_obs, progress=not args.no_progress,
-                    torch_threads=args.threads, args=record_args)
+        rec = train(
+            args.algo,
+            args.env,
+            args.obs,
+            args.action_mode,
+            args.timesteps,
+            args.seed,
+            out,
+            hyperparams=args.hyperparams,
+            n_envs=args.n_envs,
+            eval_freq=args.eval_freq,
+            tensorboard_log=args.tensorboard_log,
+            ship=args.ship,
+            residual_velocity_m_s=args.residual_velocity_m_s,
+            init_from=args.init_from,
+            timing_clip_s=args.timing_clip_s,
+            eval_obs_mode=args.eval_obs,
+            select=args.select,
+            select_obs=args.select_obs,
+            progress=not args.no_progress,
+            torch_threads=args.threads,
+            args=record_args,
+        )
     except (ValueError, KeyError, FileNotFoundError) as exc:
         print(f"tactile-gym train-policy: error: {exc}", file=sys.stderr)
         return 2
     t = rec["train"]
-    print(f"train-policy: {rec['name']}: {args.algo} {args.action_mode} on obs {args.obs}, {t['timesteps']:,} steps "
-          f"in {t['wall_s']:.0f} s ({t['steps_per_s']:.0f} steps/s); shipped the {rec['policy']['shipped_checkpoint']} "
-          f"checkpoint; ONNX {rec['policy']['onnx_bytes'] / 1024:.0f} KiB, max |onnx - sb3| "
-          f"{rec['policy']['onnx_max_abs_diff']:.2g}")
+    print(
+        f"train-policy: {rec['name']}: {args.algo} {args.action_mode} on obs {args.obs}, {t['timesteps']:,} steps "
+        f"in {t['wall_s']:.0f} s ({t['steps_per_s']:.0f} steps/s); shipped the {rec['policy']['shipped_checkpoint']} "
+        f"checkpoint; ONNX {rec['policy']['onnx_bytes'] / 1024:.0f} KiB, max |onnx - sb3| "
+        f"{rec['policy']['onnx_max_abs_diff']:.2g}"
+    )
     print(f"  {out}.onnx, {out}.json")
     return 0
 

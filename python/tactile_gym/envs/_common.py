@@ -24,7 +24,13 @@ from tactile_gym.config import (
     speed_mm_s_from,
 )
 from tactile_gym.errors import ActionError, config_error
-from tactile_gym.estimators import ESTIMATOR_OBS_MODES, EstimatorContext, ForceEstimator, has_custom_estimator, make_estimator
+from tactile_gym.estimators import (
+    ESTIMATOR_OBS_MODES,
+    EstimatorContext,
+    ForceEstimator,
+    has_custom_estimator,
+    make_estimator,
+)
 
 ObsMode = Literal["oracle", "ft", "image", "ffpm", "ffpm_ewrc"]
 ActionMode = Literal["velocity", "residual"]
@@ -127,31 +133,55 @@ class EnvParams:
         tactile_layout = _choice("tactile_layout", tactile_layout, TACTILE_LAYOUTS)
         if render_mode is not None:
             _choice("render_mode", render_mode, RENDER_MODES)
-        if isinstance(frames, bool) or not isinstance(frames, (int, np.integer)) or not 1 <= int(frames) <= MAX_FRAMES:
-            raise config_error("frames", f"{frames!r} is outside the allowed range [1, {MAX_FRAMES}]")
+        if (
+            isinstance(frames, bool)
+            or not isinstance(frames, (int, np.integer))
+            or not 1 <= int(frames) <= MAX_FRAMES
+        ):
+            raise config_error(
+                "frames", f"{frames!r} is outside the allowed range [1, {MAX_FRAMES}]"
+            )
         if not isinstance(domain_randomization, (bool, np.bool_)):
-            raise config_error("domain_randomization", f"expected True or False, got {domain_randomization!r}")
+            raise config_error(
+                "domain_randomization", f"expected True or False, got {domain_randomization!r}"
+            )
         if randomization is not None and not isinstance(randomization, DomainRandomization):
-            raise config_error("randomization", f"expected a DomainRandomization, got {type(randomization).__name__}")
+            raise config_error(
+                "randomization",
+                f"expected a DomainRandomization, got {type(randomization).__name__}",
+            )
         if ewrc is not None:
             # Checked here for every mode (like ffpm_model, only ffpm_ewrc uses them); the values'
             # ranges are checked by the Rust EwrcConfig when the estimator is built.
             if not isinstance(ewrc, Mapping):
-                raise config_error("ewrc", f"expected a dict of EWRC settings, got {type(ewrc).__name__}")
+                raise config_error(
+                    "ewrc", f"expected a dict of EWRC settings, got {type(ewrc).__name__}"
+                )
             unknown = sorted(set(map(str, ewrc)) - set(EWRC_FIELDS))
             if unknown:
-                raise config_error("ewrc", f"unknown EWRC setting(s) {unknown}; expected some of {list(EWRC_FIELDS)}")
+                raise config_error(
+                    "ewrc",
+                    f"unknown EWRC setting(s) {unknown}; expected some of {list(EWRC_FIELDS)}",
+                )
             ewrc = {str(k): v.item() if isinstance(v, np.generic) else v for k, v in ewrc.items()}
             try:
                 json.dumps(ewrc, allow_nan=False)
             except (TypeError, ValueError) as exc:
-                raise config_error("ewrc", f"settings must be finite numbers or booleans: {exc}") from None
+                raise config_error(
+                    "ewrc", f"settings must be finite numbers or booleans: {exc}"
+                ) from None
         dr = (randomization or DomainRandomization()) if domain_randomization else None
         if dr is not None:
             dr.check()
         speed = speed_mm_s_from(speed_pct, speed_mm_s)
-        if isinstance(desired_force_n, bool) or not isinstance(desired_force_n, (int, float, np.integer, np.floating)) or not math.isfinite(desired_force_n):
-            raise config_error("desired_force_n", f"expected a finite number of newtons, got {desired_force_n!r}")
+        if (
+            isinstance(desired_force_n, bool)
+            or not isinstance(desired_force_n, (int, float, np.integer, np.floating))
+            or not math.isfinite(desired_force_n)
+        ):
+            raise config_error(
+                "desired_force_n", f"expected a finite number of newtons, got {desired_force_n!r}"
+            )
 
         cfg = default_config()
         cfg["trajectory"]["kind"] = track
@@ -169,7 +199,11 @@ class EnvParams:
         # Building one Rust env validates every field (the error names it) and fills in defaults.
         probe = _core.Env(text, "oracle", action_mode)
         full = json.loads(probe.config_json())
-        force_source = "oracle" if obs_mode == "oracle" else ("ft" if obs_mode == "image" or obs_mode == "ft" else "external")
+        force_source = (
+            "oracle"
+            if obs_mode == "oracle"
+            else ("ft" if obs_mode == "image" or obs_mode == "ft" else "external")
+        )
         return cls(
             track=track,
             speed_mm_s=float(full["trajectory"]["speed_mm_s"]),
@@ -185,7 +219,9 @@ class EnvParams:
             force_source=force_source,
             image_shape=probe.image_shape,
             ffpm_model=None if ffpm_model is None else os.fspath(ffpm_model),
-            ewrc_json=None if ewrc is None or obs_mode != "ffpm_ewrc" else json.dumps(dict(ewrc), allow_nan=False),
+            ewrc_json=None
+            if ewrc is None or obs_mode != "ffpm_ewrc"
+            else json.dumps(dict(ewrc), allow_nan=False),
         )
 
     def state_space(self) -> spaces.Box:
@@ -193,7 +229,9 @@ class EnvParams:
 
     def tactile_shape(self) -> tuple[int, ...]:
         c, h, w = self.image_shape
-        return (self.frames, c, h, w) if self.tactile_layout == "frames" else (self.frames * c, h, w)
+        return (
+            (self.frames, c, h, w) if self.tactile_layout == "frames" else (self.frames * c, h, w)
+        )
 
     def observation_space(self) -> spaces.Space[Any]:
         if not self.image_obs:
@@ -230,7 +268,9 @@ class EnvParams:
             return None
         from tactile_gym.ffpm_runtime import make_ffpm_estimator
 
-        return make_ffpm_estimator(self.obs_mode, num_envs, self.ffpm_model, threads=threads, ewrc_json=self.ewrc_json)
+        return make_ffpm_estimator(
+            self.obs_mode, num_envs, self.ffpm_model, threads=threads, ewrc_json=self.ewrc_json
+        )
 
 
 def state_obs(obs64: npt.NDArray[np.float64]) -> npt.NDArray[np.float32]:
@@ -247,9 +287,15 @@ def action_value(action: Any) -> float:
         if action.dtype.kind not in "fiu":
             raise ActionError(f"action has dtype {action.dtype}; expected a float array")
         value = float(action.reshape(-1)[0])
-    elif isinstance(action, (float, int, np.floating, np.integer)) and not isinstance(action, (bool, np.bool_)):
+    elif isinstance(action, (float, int, np.floating, np.integer)) and not isinstance(
+        action, (bool, np.bool_)
+    ):
         value = float(action)
-    elif isinstance(action, (list, tuple)) and len(action) == 1 and isinstance(action[0], (float, int, np.floating, np.integer)):
+    elif (
+        isinstance(action, (list, tuple))
+        and len(action) == 1
+        and isinstance(action[0], (float, int, np.floating, np.integer))
+    ):
         value = float(action[0])
     else:
         shape = np.shape(action) if isinstance(action, (list, tuple)) else type(action).__name__
@@ -269,7 +315,9 @@ def batch_actions(actions: Any, n: int) -> npt.NDArray[np.float64]:
     out = a.reshape(n).astype(np.float64)
     bad = np.flatnonzero(~np.isfinite(out))
     if bad.size:
-        raise ActionError(f"action of env {int(bad[0])} is {out[bad[0]]}; actions must be finite numbers in [-1, 1]")
+        raise ActionError(
+            f"action of env {int(bad[0])} is {out[bad[0]]}; actions must be finite numbers in [-1, 1]"
+        )
     return out
 
 

@@ -21,9 +21,16 @@ _DESIRED = np.array([214, 39, 40], np.uint8)
 
 # 3x5 digits for the force axis labels (newtons).
 _DIGITS = {
-    "0": "111101101101111", "1": "010110010010111", "2": "111001111100111", "3": "111001111001111",
-    "4": "101101111001001", "5": "111100111001111", "6": "111100111101111", "7": "111001001001001",
-    "8": "111101111101111", "9": "111101111001111",
+    "0": "111101101101111",
+    "1": "010110010010111",
+    "2": "111001111100111",
+    "3": "111001111001111",
+    "4": "101101111001001",
+    "5": "111100111001111",
+    "6": "111100111101111",
+    "7": "111001001001001",
+    "8": "111101111101111",
+    "9": "111101111001111",
 }
 
 
@@ -51,19 +58,33 @@ class ForceHistory:
         return np.roll(self._data, -self._head, axis=0)
 
 
-def _text(canvas: npt.NDArray[np.uint8], s: str, row: int, col: int, color: npt.NDArray[np.uint8], scale: int = 2) -> None:
+def _text(
+    canvas: npt.NDArray[np.uint8],
+    s: str,
+    row: int,
+    col: int,
+    color: npt.NDArray[np.uint8],
+    scale: int = 2,
+) -> None:
     for k, ch in enumerate(s):
         bits = _DIGITS.get(ch)
         if bits is None:
             continue
-        glyph = np.array([int(b) for b in bits], bool).reshape(5, 3).repeat(scale, 0).repeat(scale, 1)
+        glyph = (
+            np.array([int(b) for b in bits], bool).reshape(5, 3).repeat(scale, 0).repeat(scale, 1)
+        )
         r0, c0 = row, col + k * 4 * scale
         h, w = glyph.shape
         if 0 <= r0 and r0 + h <= canvas.shape[0] and 0 <= c0 and c0 + w <= canvas.shape[1]:
             canvas[r0 : r0 + h, c0 : c0 + w][glyph] = color
 
 
-def _polyline(canvas: npt.NDArray[np.uint8], rows: npt.NDArray[np.float64], cols: npt.NDArray[np.float64], color: npt.NDArray[np.uint8]) -> None:
+def _polyline(
+    canvas: npt.NDArray[np.uint8],
+    rows: npt.NDArray[np.float64],
+    cols: npt.NDArray[np.float64],
+    color: npt.NDArray[np.uint8],
+) -> None:
     """Draws a line through (row, col) points, two pixels wide, by dense sampling."""
     if len(rows) < 2:
         return
@@ -80,7 +101,9 @@ def _polyline(canvas: npt.NDArray[np.uint8], rows: npt.NDArray[np.float64], cols
         canvas[ri, ci] = color
 
 
-def render_frame(image_chw: npt.NDArray[np.uint8], history: ForceHistory, desired_n: float) -> npt.NDArray[np.uint8]:
+def render_frame(
+    image_chw: npt.NDArray[np.uint8], history: ForceHistory, desired_n: float
+) -> npt.NDArray[np.uint8]:
     """The picture, (256, 640, 3) uint8."""
     out = np.empty((PANEL, PANEL + CHART_W, 3), np.uint8)
     # Tactile panel: nearest-neighbour upscale of the CHW frame.

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -50,9 +49,20 @@ class CircleSlideEnv(TactileForceEnv):
         ewrc: Mapping[str, Any] | None = None,
     ) -> None:
         super().__init__(
-            speed_pct=speed_pct, speed_mm_s=speed_mm_s, desired_force_n=desired_force_n, obs_mode=obs_mode,
-            action_mode=action_mode, render_mode=render_mode, roughness_rms_m=roughness_rms_m,
-            nut_positions_m=nut_positions_m, domain_randomization=domain_randomization,
-            randomization=randomization, frames=frames, tactile_layout=tactile_layout, config=config, track=track,
-            ffpm_model=ffpm_model, ewrc=ewrc,
+            speed_pct=speed_pct,
+            speed_mm_s=speed_mm_s,
+            desired_force_n=desired_force_n,
+            obs_mode=obs_mode,
+            action_mode=action_mode,
+            render_mode=render_mode,
+            roughness_rms_m=roughness_rms_m,
+            nut_positions_m=nut_positions_m,
+            domain_randomization=domain_randomization,
+            randomization=randomization,
+            frames=frames,
+            tactile_layout=tactile_layout,
+            config=config,
+            track=track,
+            ffpm_model=ffpm_model,
+            ewrc=ewrc,
         )

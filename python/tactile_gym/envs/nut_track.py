@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-
 from collections.abc import Mapping, Sequence
 from typing import Any, SupportsFloat
 
@@ -182,11 +181,22 @@ class TactileForceEnv(gym.Env[Any, Any]):
         ewrc: Mapping[str, Any] | None = None,
     ) -> None:
         self._init_kwargs: dict[str, Any] = dict(
-            speed_pct=speed_pct, speed_mm_s=speed_mm_s, desired_force_n=desired_force_n, obs_mode=obs_mode,
-            action_mode=action_mode, render_mode=render_mode, roughness_rms_m=roughness_rms_m,
-            nut_positions_m=nut_positions_m, domain_randomization=domain_randomization,
-            randomization=randomization, frames=frames, tactile_layout=tactile_layout, config=config, track=track,
-            ffpm_model=ffpm_model, ewrc=ewrc,
+            speed_pct=speed_pct,
+            speed_mm_s=speed_mm_s,
+            desired_force_n=desired_force_n,
+            obs_mode=obs_mode,
+            action_mode=action_mode,
+            render_mode=render_mode,
+            roughness_rms_m=roughness_rms_m,
+            nut_positions_m=nut_positions_m,
+            domain_randomization=domain_randomization,
+            randomization=randomization,
+            frames=frames,
+            tactile_layout=tactile_layout,
+            config=config,
+            track=track,
+            ffpm_model=ffpm_model,
+            ewrc=ewrc,
         )
         self.params = EnvParams.build(**self._init_kwargs)
         p = self.params
@@ -201,7 +211,9 @@ class TactileForceEnv(gym.Env[Any, Any]):
         #: randomisation) and the seed its Rust env was reset with.
         self.episode_config: dict[str, Any] = p.config
         self.episode_seed: int | None = None
-        self._frames = FrameStack(p.frames, p.image_shape, p.tactile_layout) if p.image_obs else None
+        self._frames = (
+            FrameStack(p.frames, p.image_shape, p.tactile_layout) if p.image_obs else None
+        )
         self._history = ForceHistory(p.control_dt) if render_mode is not None else None
 
     def _new_core(self, config_json: str) -> _core.Env:
@@ -214,7 +226,9 @@ class TactileForceEnv(gym.Env[Any, Any]):
 
     # -- the Gymnasium API --------------------------------------------------------------------
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
         super().reset(seed=seed)
         cfg, text, core_seed = self.params.episode_config(self.np_random)
         if text is not None:
@@ -244,7 +258,9 @@ class TactileForceEnv(gym.Env[Any, Any]):
 
     def render(self) -> npt.NDArray[np.uint8] | None:
         if self.render_mode is None or self._history is None:
-            gym.logger.warn("render() was called without a render_mode; make the env with render_mode='rgb_array'")
+            gym.logger.warn(
+                "render() was called without a render_mode; make the env with render_mode='rgb_array'"
+            )
             return None
         return render_frame(self._core.image(), self._history, self.params.desired_force_n)
 
@@ -267,7 +283,9 @@ class TactileForceEnv(gym.Env[Any, Any]):
 
     def _record(self, info: dict[str, Any]) -> None:
         assert self._history is not None
-        self._history.push(info["time_s"], info["force_true"][2], info["force_estimate"][2], info["in_nut_region"])
+        self._history.push(
+            info["time_s"], info["force_true"][2], info["force_estimate"][2], info["in_nut_region"]
+        )
 
     # -- extras ---------------------------------------------------------------------------------
 

@@ -24,4 +24,15 @@ handles it; building the parsers imports no torch. ``record.add_parser`` registe
 ``dataset`` command, ``import-recording`` (from ``dataset.add_parser``) included.
 """
 
-__all__ = ["dataset", "evaluate", "export", "losses", "metrics", "model", "record", "report", "synthetic", "train"]
+__all__ = [
+    "dataset",
+    "evaluate",
+    "export",
+    "losses",
+    "metrics",
+    "model",
+    "record",
+    "report",
+    "synthetic",
+    "train",
+]

@@ -179,7 +179,9 @@ def sample_windows(candidates: Iterable[SplitArrays], frames: int, n: int = 8) -
     for arrays in candidates:
         index = arrays.index(frames)
         if len(index):
-            pick = np.unique(np.linspace(0, len(index) - 1, num=min(n, len(index))).round().astype(np.int64))
+            pick = np.unique(
+                np.linspace(0, len(index) - 1, num=min(n, len(index))).round().astype(np.int64)
+            )
             return arrays.frames[index.frame_indices(pick)]
     raise DatasetError(f"no split has a window of {frames} frames")
 
@@ -292,7 +294,9 @@ def split_episodes(
         key = ("seed", ep["seed"]) if ep.get("seed") is not None else ("episode", ep["episode_id"])
         units.setdefault(key, []).append(int(ep["episode_id"]))
         speed = ep.get("speed_mm_s")
-        cond_of.setdefault(key, (str(ep.get("trajectory")), "nan" if speed is None else f"{speed:.6g}"))
+        cond_of.setdefault(
+            key, (str(ep.get("trajectory")), "nan" if speed is None else f"{speed:.6g}")
+        )
     rng = np.random.default_rng(seed)
     by_cond: dict[tuple[str, str], list[tuple[str, Any]]] = {}
     for key in sorted(units, key=lambda k: (k[0], str(k[1]))):
@@ -383,7 +387,11 @@ class DatasetWriter:
         self.command = str(command)
         self.fps = None if fps is None else float(fps)
         if self.fps is None:
-            camera_hz = self.config.get("rates", {}).get("camera_hz") if isinstance(self.config.get("rates"), dict) else None
+            camera_hz = (
+                self.config.get("rates", {}).get("camera_hz")
+                if isinstance(self.config.get("rates"), dict)
+                else None
+            )
             if camera_hz is not None:
                 self.fps = float(camera_hz)
         self.episodes_per_shard = int(episodes_per_shard)
@@ -426,12 +434,16 @@ class DatasetWriter:
         """Adds one episode (arrays as in the module docstring); returns its episode id."""
         if self._closed:
             raise DatasetError("the writer is closed")
-        frames, force_true, ft_measured, time_s = _check_episode_arrays(frames, force_true, ft_measured, time_s)
+        frames, force_true, ft_measured, time_s = _check_episode_arrays(
+            frames, force_true, ft_measured, time_s
+        )
         res = (int(frames.shape[2]), int(frames.shape[3]))
         if self.resolution is None:
             self.resolution = res
         elif res != self.resolution:
-            raise DatasetError(f"frames are {res[0]}x{res[1]}; this dataset is {self.resolution[0]}x{self.resolution[1]}")
+            raise DatasetError(
+                f"frames are {res[0]}x{res[1]}; this dataset is {self.resolution[0]}x{self.resolution[1]}"
+            )
         if trajectory is not None and trajectory not in TRAJECTORIES:
             raise DatasetError(f"trajectory={trajectory!r}: must be one of {TRAJECTORIES} or None")
         if split is not None and split not in SPLITS:
@@ -457,7 +469,17 @@ class DatasetWriter:
         }
         self._episodes.append(meta)
         self._pending.append(
-            Episode(eid, meta["seed"], meta["speed_mm_s"], trajectory, split or "", frames, force_true, ft_measured, time_s)
+            Episode(
+                eid,
+                meta["seed"],
+                meta["speed_mm_s"],
+                trajectory,
+                split or "",
+                frames,
+                force_true,
+                ft_measured,
+                time_s,
+            )
         )
         if len(self._pending) >= self.episodes_per_shard:
             self._flush()
@@ -476,7 +498,9 @@ class DatasetWriter:
             "time_s": np.concatenate([e.time_s for e in eps]),
             "episode_id": np.concatenate([np.full(len(e), e.episode_id, np.int64) for e in eps]),
             "episodes_id": np.array([e.episode_id for e in eps], np.int64),
-            "episodes_speed_mm_s": np.array([np.nan if e.speed_mm_s is None else e.speed_mm_s for e in eps], np.float64),
+            "episodes_speed_mm_s": np.array(
+                [np.nan if e.speed_mm_s is None else e.speed_mm_s for e in eps], np.float64
+            ),
             "episodes_trajectory": np.array([e.trajectory or "" for e in eps], dtype="<U16"),
             "episodes_offset": offsets,
         }
@@ -485,7 +509,14 @@ class DatasetWriter:
         np.savez_compressed(tmp, **arrays)  # type: ignore[arg-type]
         os.replace(tmp, path)
         ids = [e.episode_id for e in eps]
-        self._shards.append({"file": name, "episode_ids": ids, "n_samples": int(offsets[-1]), "sha256": _sha256_file(path)})
+        self._shards.append(
+            {
+                "file": name,
+                "episode_ids": ids,
+                "n_samples": int(offsets[-1]),
+                "sha256": _sha256_file(path),
+            }
+        )
         for meta in self._episodes:
             if meta["episode_id"] in ids:
                 meta["shard"] = name
@@ -500,18 +531,25 @@ class DatasetWriter:
             raise DatasetError("no episodes were added")
         free = [e for e in self._episodes if e["split"] is None]
         if free:
-            parts = split_episodes({"episodes": free}, self.val_frac, self.test_frac, self.split_seed)
+            parts = split_episodes(
+                {"episodes": free}, self.val_frac, self.test_frac, self.split_seed
+            )
             for s, ids in parts.items():
                 for e in free:
                     if e["episode_id"] in ids:
                         e["split"] = s
         fixed = len(self._episodes) - len(free)
         split = {
-            "method": "split_episodes" if not fixed else f"split_episodes ({fixed} episodes fixed by the caller)",
+            "method": "split_episodes"
+            if not fixed
+            else f"split_episodes ({fixed} episodes fixed by the caller)",
             "seed": self.split_seed,
             "val_frac": self.val_frac,
             "test_frac": self.test_frac,
-            **{s: sorted(e["episode_id"] for e in self._episodes if e["split"] == s) for s in SPLITS},
+            **{
+                s: sorted(e["episode_id"] for e in self._episodes if e["split"] == s)
+                for s in SPLITS
+            },
         }
         _check_seed_disjoint(self._episodes)
         assert self.resolution is not None
@@ -544,7 +582,9 @@ def _check_seed_disjoint(episodes: Sequence[Mapping[str, Any]]) -> None:
             continue
         prev = split_of_seed.setdefault(e["seed"], e["split"])
         if prev != e["split"]:
-            raise DatasetError(f"seed {e['seed']} appears in both the {prev!r} and {e['split']!r} splits")
+            raise DatasetError(
+                f"seed {e['seed']} appears in both the {prev!r} and {e['split']!r} splits"
+            )
 
 
 # ----------------------------------------------------------------------------------------------
@@ -611,23 +651,43 @@ class TactileDataset:
         for eid in ids:
             yield self.episode(eid)
 
-    def load_split(self, split: str | None, episode_ids: Sequence[int] | None = None) -> SplitArrays:
+    def load_split(
+        self, split: str | None, episode_ids: Sequence[int] | None = None
+    ) -> SplitArrays:
         """Concatenates the episodes of ``split`` (or the given ids) into memory, in id order.
 
         Memory: N × 3 × H × W bytes of frames (12 KiB a frame at 64 × 64).
         """
-        ids = sorted(int(i) for i in episode_ids) if episode_ids is not None else self.episode_ids(split)
-        eps = sorted((self.episode(i) for i in sorted(ids, key=lambda i: (self._meta[i]["shard"], i))), key=lambda e: e.episode_id)
+        ids = (
+            sorted(int(i) for i in episode_ids)
+            if episode_ids is not None
+            else self.episode_ids(split)
+        )
+        eps = sorted(
+            (self.episode(i) for i in sorted(ids, key=lambda i: (self._meta[i]["shard"], i))),
+            key=lambda e: e.episode_id,
+        )
         h, w = self.resolution
         if not eps:
             z3 = np.zeros((0, 3), np.float32)
-            return SplitArrays(split or "all", np.zeros(0, np.int64), np.zeros(1, np.int64), np.zeros(0), np.zeros(0, "<U16"),
-                               np.zeros((0, 3, h, w), np.uint8), z3, np.zeros((0, 6), np.float32), np.zeros(0))
+            return SplitArrays(
+                split or "all",
+                np.zeros(0, np.int64),
+                np.zeros(1, np.int64),
+                np.zeros(0),
+                np.zeros(0, "<U16"),
+                np.zeros((0, 3, h, w), np.uint8),
+                z3,
+                np.zeros((0, 6), np.float32),
+                np.zeros(0),
+            )
         return SplitArrays(
             split=split or "all",
             episode_ids=np.array([e.episode_id for e in eps], np.int64),
             offsets=np.concatenate([[0], np.cumsum([len(e) for e in eps])]).astype(np.int64),
-            speed_mm_s=np.array([np.nan if e.speed_mm_s is None else e.speed_mm_s for e in eps], np.float64),
+            speed_mm_s=np.array(
+                [np.nan if e.speed_mm_s is None else e.speed_mm_s for e in eps], np.float64
+            ),
             trajectory=np.array([e.trajectory or "" for e in eps], dtype="<U16"),
             frames=np.concatenate([e.frames for e in eps]),
             force_true=np.concatenate([e.force_true for e in eps]),
@@ -649,7 +709,9 @@ def load_dataset(data_dir: str | os.PathLike[str], verify: bool = False) -> Tact
     if manifest.get("format") != FORMAT_NAME:
         raise DatasetError(f"{path}: format {manifest.get('format')!r}, expected {FORMAT_NAME!r}")
     if manifest.get("format_version") != FORMAT_VERSION:
-        raise DatasetError(f"{path}: format_version {manifest.get('format_version')}, this code reads {FORMAT_VERSION}")
+        raise DatasetError(
+            f"{path}: format_version {manifest.get('format_version')}, this code reads {FORMAT_VERSION}"
+        )
     for key in ("resolution", "shards", "episodes", "split"):
         if key not in manifest:
             raise DatasetError(f"{path}: missing key {key!r}")
@@ -657,7 +719,9 @@ def load_dataset(data_dir: str | os.PathLike[str], verify: bool = False) -> Tact
         for shard in manifest["shards"]:
             digest = _sha256_file(root / shard["file"])
             if digest != shard["sha256"]:
-                raise DatasetError(f"shard {shard['file']}: sha256 {digest} != manifest's {shard['sha256']}")
+                raise DatasetError(
+                    f"shard {shard['file']}: sha256 {digest} != manifest's {shard['sha256']}"
+                )
     return TactileDataset(root, manifest)
 
 
@@ -675,10 +739,16 @@ class SequenceIndex:
     and the first ``frames - 1`` samples of each episode are never a window's last frame.
     """
 
-    def __init__(self, episodes: Sequence[tuple[int, int]] | Mapping[int, int], frames: int, stride: int = 1) -> None:
+    def __init__(
+        self, episodes: Sequence[tuple[int, int]] | Mapping[int, int], frames: int, stride: int = 1
+    ) -> None:
         if frames < 1 or stride < 1:
             raise DatasetError(f"frames={frames}, stride={stride}: both must be >= 1")
-        items = list(episodes.items()) if isinstance(episodes, Mapping) else [tuple(x) for x in episodes]
+        items = (
+            list(episodes.items())
+            if isinstance(episodes, Mapping)
+            else [tuple(x) for x in episodes]
+        )
         self.frames = int(frames)
         self.stride = int(stride)
         ep_ids, starts, gstarts = [], [], []
@@ -704,11 +774,19 @@ class SequenceIndex:
 
     def last_indices(self, windows: np.ndarray | Sequence[int] | None = None) -> np.ndarray:
         """Global index of each window's last (current) frame."""
-        g = self.global_starts if windows is None else self.global_starts[np.asarray(windows, np.int64)]
+        g = (
+            self.global_starts
+            if windows is None
+            else self.global_starts[np.asarray(windows, np.int64)]
+        )
         return g + self.frames - 1
 
     def batches(
-        self, batch_size: int, shuffle: bool = False, seed: int | np.random.Generator | None = None, drop_last: bool = False
+        self,
+        batch_size: int,
+        shuffle: bool = False,
+        seed: int | np.random.Generator | None = None,
+        drop_last: bool = False,
     ) -> Iterator[np.ndarray]:
         """Yields arrays of window numbers; shuffled with ``seed`` (an int or a Generator)."""
         if batch_size < 1:
@@ -860,7 +938,9 @@ def import_recording(
         )
     files = [f for f, k in zip(files, keep) if k]
     t_frames = t_frames[keep]
-    ft = np.stack([np.interp(t_frames, t_ft, wrench[:, j].astype(np.float64)) for j in range(6)], axis=1).astype(np.float32)
+    ft = np.stack(
+        [np.interp(t_frames, t_ft, wrench[:, j].astype(np.float64)) for j in range(6)], axis=1
+    ).astype(np.float32)
     frames = np.stack([_load_frame(p, resolution) for p in files])
     if fps is None:
         fps = float(1.0 / np.median(np.diff(t_frames))) if len(t_frames) > 1 else None
@@ -890,7 +970,14 @@ def import_recording(
         cuts = [0, *edges.tolist(), len(t_frames)]
         bounds = list(zip(cuts[:-1], cuts[1:]))
     writer = DatasetWriter(
-        out_dir, options, seed, command, fps=fps, source="recording", overwrite=overwrite, split_seed=seed
+        out_dir,
+        options,
+        seed,
+        command,
+        fps=fps,
+        source="recording",
+        overwrite=overwrite,
+        split_seed=seed,
     )
     for i, (a, b) in enumerate(bounds):
         writer.add_episode(
@@ -902,7 +989,10 @@ def import_recording(
             trajectory=trajectory,
             seed=seed * 1_000_003 + i,
             split=None if split == "auto" else split,
-            extra={"time_origin_s": float(t_frames[a]), "files": [files[a].name, files[b - 1].name]},
+            extra={
+                "time_origin_s": float(t_frames[a]),
+                "files": [files[a].name, files[b - 1].name],
+            },
         )
     return writer.close()
 
@@ -919,20 +1009,39 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         description=import_recording.__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--frames", required=True, type=Path, help="folder of frames named by timestamp or index")
+    p.add_argument(
+        "--frames", required=True, type=Path, help="folder of frames named by timestamp or index"
+    )
     p.add_argument("--csv", required=True, type=Path, help="CSV with columns t,fx,fy,fz,tx,ty,tz")
     p.add_argument("--out", required=True, type=Path, help="output dataset folder")
     p.add_argument("--resolution", type=int, default=64, help="square frame size, px (default 64)")
-    p.add_argument("--names", choices=("auto", "time", "index"), default="auto",
-                   help="what the number in a frame's name is (auto: index if --fps, else time)")
+    p.add_argument(
+        "--names",
+        choices=("auto", "time", "index"),
+        default="auto",
+        help="what the number in a frame's name is (auto: index if --fps, else time)",
+    )
     p.add_argument("--fps", type=float, default=None, help="frame rate, for frames named by index")
-    p.add_argument("--time-unit", choices=sorted(_TIME_UNITS), default="s", help="unit of timestamps in names")
-    p.add_argument("--time-offset-s", type=float, default=0.0, help="added to frame times before matching the CSV")
+    p.add_argument(
+        "--time-unit", choices=sorted(_TIME_UNITS), default="s", help="unit of timestamps in names"
+    )
+    p.add_argument(
+        "--time-offset-s",
+        type=float,
+        default=0.0,
+        help="added to frame times before matching the CSV",
+    )
     p.add_argument("--speed-mm-s", type=float, default=None, help="the sliding speed, if known")
     p.add_argument("--trajectory", choices=TRAJECTORIES, default=None, help="the path, if known")
-    p.add_argument("--split", choices=(*SPLITS, "auto"), default="test",
-                   help="split of the episode(s); auto needs --chunk-s (default test)")
-    p.add_argument("--chunk-s", type=float, default=None, help="cut the recording into episodes this long")
+    p.add_argument(
+        "--split",
+        choices=(*SPLITS, "auto"),
+        default="test",
+        help="split of the episode(s); auto needs --chunk-s (default test)",
+    )
+    p.add_argument(
+        "--chunk-s", type=float, default=None, help="cut the recording into episodes this long"
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--overwrite", action="store_true", help="replace an existing dataset in --out")
     p.set_defaults(func=run)
@@ -941,14 +1050,26 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 def run(args: argparse.Namespace) -> int:
     path = import_recording(
-        args.frames, args.csv, args.out,
-        resolution=args.resolution, names=args.names, fps=args.fps, time_unit=args.time_unit,
-        time_offset_s=args.time_offset_s, speed_mm_s=args.speed_mm_s, trajectory=args.trajectory,
-        split=args.split, chunk_s=args.chunk_s, seed=args.seed, overwrite=args.overwrite,
+        args.frames,
+        args.csv,
+        args.out,
+        resolution=args.resolution,
+        names=args.names,
+        fps=args.fps,
+        time_unit=args.time_unit,
+        time_offset_s=args.time_offset_s,
+        speed_mm_s=args.speed_mm_s,
+        trajectory=args.trajectory,
+        split=args.split,
+        chunk_s=args.chunk_s,
+        seed=args.seed,
+        overwrite=args.overwrite,
     )
     m = json.loads(path.read_text())
-    print(f"wrote {path}: {len(m['episodes'])} episode(s), {m['n_samples']} frames at "
-          f"{m['resolution'][0]}x{m['resolution'][1]}, {m['config']['frames_dropped_outside_csv']} dropped")
+    print(
+        f"wrote {path}: {len(m['episodes'])} episode(s), {m['n_samples']} frames at "
+        f"{m['resolution'][0]}x{m['resolution'][1]}, {m['config']['frames_dropped_outside_csv']} dropped"
+    )
     return 0
 
 

@@ -27,7 +27,9 @@ from .dataset import DatasetError, SplitArrays, content_sha256, load_dataset, ma
 from .metrics import force_metrics, grouped_metrics, json_safe, per_speed_metrics
 
 
-def open_session(model_path: str | os.PathLike[str], threads: int | None = None) -> ort.InferenceSession:
+def open_session(
+    model_path: str | os.PathLike[str], threads: int | None = None
+) -> ort.InferenceSession:
     so = ort.SessionOptions()
     so.log_severity_level = 3
     if threads:
@@ -39,10 +41,14 @@ def model_window_shape(session: ort.InferenceSession) -> tuple[int, int, int]:
     """(T, H, W) of a full model's ``frames`` input [batch, T, 3, H, W]."""
     inputs = {i.name: i for i in session.get_inputs()}
     if "frames" not in inputs or [o.name for o in session.get_outputs()] != ["force_n"]:
-        raise ValueError("expected a full FFPM model: input 'frames' → output 'force_n' (not an encoder/head file)")
+        raise ValueError(
+            "expected a full FFPM model: input 'frames' → output 'force_n' (not an encoder/head file)"
+        )
     shape = inputs["frames"].shape
     if len(shape) != 5 or not all(isinstance(s, int) for s in shape[1:]) or shape[2] != 3:
-        raise ValueError(f"'frames' input shape {shape}: expected [batch, T, 3, H, W] with T, H, W fixed")
+        raise ValueError(
+            f"'frames' input shape {shape}: expected [batch, T, 3, H, W] with T, H, W fixed"
+        )
     return int(shape[1]), int(shape[3]), int(shape[4])
 
 
@@ -71,7 +77,9 @@ def eval_ffpm(
     session = open_session(model_path, threads)
     t_frames, h, w = model_window_shape(session)
     if (h, w) != ds.resolution:
-        raise DatasetError(f"model takes {h}x{w} frames; dataset {data_dir} is {ds.resolution[0]}x{ds.resolution[1]}")
+        raise DatasetError(
+            f"model takes {h}x{w} frames; dataset {data_dir} is {ds.resolution[0]}x{ds.resolution[1]}"
+        )
     arrays = ds.load_split(split)
     if len(arrays.episode_ids) == 0:
         raise DatasetError(f"split {split!r} of {data_dir} has no episodes")
@@ -113,9 +121,13 @@ def format_summary(r: dict[str, Any]) -> str:
         f"|F| MAPE {r['mape_magnitude_pct']:.2f}%",
     ]
     for axis, m in r["per_axis"].items():
-        lines.append(f"  {axis}: MAE {m['mae_n']:.4f} N  R2 {m['r2']:.4f}  MAPE {m['mape_pct']:.2f}%")
+        lines.append(
+            f"  {axis}: MAE {m['mae_n']:.4f} N  R2 {m['r2']:.4f}  MAPE {m['mape_pct']:.2f}%"
+        )
     for speed, m in r["per_speed"].items():
-        lines.append(f"  {speed} mm/s: n={m['n_samples']}  MAE {m['mae_n']:.4f} N  MAPE {m['mape_pct']:.2f}%")
+        lines.append(
+            f"  {speed} mm/s: n={m['n_samples']}  MAE {m['mae_n']:.4f} N  MAPE {m['mape_pct']:.2f}%"
+        )
     return "\n".join(lines)
 
 
@@ -125,7 +137,9 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--split", choices=("train", "val", "test"), default="test")
     p.add_argument("--batch-size", type=int, default=64)
     p.add_argument("--threads", type=int, default=None, help="onnxruntime intra-op threads")
-    p.add_argument("--json", action="store_true", help="print the result as one JSON object on the last line")
+    p.add_argument(
+        "--json", action="store_true", help="print the result as one JSON object on the last line"
+    )
     p.set_defaults(func=run)
 
 
@@ -142,7 +156,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 
 def run(args: argparse.Namespace) -> int:
-    r = eval_ffpm(args.data, args.model, args.split, batch_size=args.batch_size, threads=args.threads)
+    r = eval_ffpm(
+        args.data, args.model, args.split, batch_size=args.batch_size, threads=args.threads
+    )
     print(format_summary(r))
     if args.json:
         print(json.dumps(json_safe(r), allow_nan=False))
@@ -151,7 +167,9 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m tactile_gym.ffpm.evaluate --data DIR --model PATH [--json]``."""
-    parser = argparse.ArgumentParser(prog="python -m tactile_gym.ffpm.evaluate", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="python -m tactile_gym.ffpm.evaluate", description=__doc__
+    )
     _add_arguments(parser)
     args = parser.parse_args(argv)
     from tactile_gym.cli import run_command

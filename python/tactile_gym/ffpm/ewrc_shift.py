@@ -39,7 +39,14 @@ from . import ewrc_eval as E
 from .dataset import TRAJECTORIES, manifest_sha256
 from .record import DEFAULT_SPEEDS_MM_S, record_dataset
 
-__all__ = ["DEFAULT_SHIFTS", "skin_overrides", "record_unit", "shift_study", "format_report", "main"]
+__all__ = [
+    "DEFAULT_SHIFTS",
+    "skin_overrides",
+    "record_unit",
+    "shift_study",
+    "format_report",
+    "main",
+]
 
 DEFAULT_SHIFTS = (-0.15, -0.10, -0.05, 0.0, 0.05, 0.10, 0.15)
 #: The skin stiffnesses a shift scales (normal: the calibration force at the calibration depth).
@@ -51,21 +58,42 @@ def skin_overrides(shift: float) -> dict[str, Any]:
     from tactile_gym.config import default_config
 
     if not -0.5 < shift < 1.0:
-        raise config_error("shift", f"{shift} is outside (-0.5, 1.0) (a skin 1 + shift times as stiff)")
+        raise config_error(
+            "shift", f"{shift} is outside (-0.5, 1.0) (a skin 1 + shift times as stiff)"
+        )
     tactip = default_config()["tactip"]
     return {"tactip": {k: float(tactip[k]) * (1.0 + shift) for k in SCALED_FIELDS}}
 
 
-def record_unit(out_dir: str | os.PathLike[str], shift: float, *, episodes: int = 3, seed: int = 10,
-                resolution: int = 64, trajectories: Sequence[str] = TRAJECTORIES,
-                speeds_mm_s: Sequence[float] = DEFAULT_SPEEDS_MM_S, progress: bool = False) -> Path:
+def record_unit(
+    out_dir: str | os.PathLike[str],
+    shift: float,
+    *,
+    episodes: int = 3,
+    seed: int = 10,
+    resolution: int = 64,
+    trajectories: Sequence[str] = TRAJECTORIES,
+    speeds_mm_s: Sequence[float] = DEFAULT_SPEEDS_MM_S,
+    progress: bool = False,
+) -> Path:
     """Records (or re-records) one unit's dataset into ``out_dir``; returns the folder.
 
     Val and test get a third of the episodes each (at least one per speed and trajectory)."""
-    record_dataset(out_dir, trajectories, speeds_mm_s, episodes=episodes, seed=seed, resolution=resolution, fps=50,
-                   config=skin_overrides(shift),
-                   val_frac=1 / 3, test_frac=1 / 3, overwrite=True, progress=progress,
-                   command=f"ewrc_shift.record_unit(shift={shift:+.3f}, episodes={episodes}, seed={seed})")
+    record_dataset(
+        out_dir,
+        trajectories,
+        speeds_mm_s,
+        episodes=episodes,
+        seed=seed,
+        resolution=resolution,
+        fps=50,
+        config=skin_overrides(shift),
+        val_frac=1 / 3,
+        test_frac=1 / 3,
+        overwrite=True,
+        progress=progress,
+        command=f"ewrc_shift.record_unit(shift={shift:+.3f}, episodes={episodes}, seed={seed})",
+    )
     return Path(out_dir)
 
 
@@ -78,37 +106,65 @@ def _row(shift: float, study: Mapping[str, Any], data_dir: Path) -> dict[str, An
         "n_test_frames": fd["raw"]["n_frames"],
         "raw_mae_n": fd["raw"]["per_axis_mae_n"],
         "raw_max_n": fd["raw"]["per_axis_max_abs_n"],
-        "default": {"mae_n": fd["ewrc"]["per_axis_mae_n"], "cut_pct": fd["reduction_pct"]["per_axis"],
-                    "max_change_n": fd["max_abs_change_n"], "target_met": fd["target_met"]},
-        "tuned": {"alpha": ft["ewrc_config"]["alpha"], "horizon": ft["ewrc_config"]["horizon"],
-                  "mae_n": ft["ewrc"]["per_axis_mae_n"], "cut_pct": ft["reduction_pct"]["per_axis"],
-                  "max_change_n": ft["max_abs_change_n"], "target_met": ft["target_met"]},
+        "default": {
+            "mae_n": fd["ewrc"]["per_axis_mae_n"],
+            "cut_pct": fd["reduction_pct"]["per_axis"],
+            "max_change_n": fd["max_abs_change_n"],
+            "target_met": fd["target_met"],
+        },
+        "tuned": {
+            "alpha": ft["ewrc_config"]["alpha"],
+            "horizon": ft["ewrc_config"]["horizon"],
+            "mae_n": ft["ewrc"]["per_axis_mae_n"],
+            "cut_pct": ft["reduction_pct"]["per_axis"],
+            "max_change_n": ft["max_abs_change_n"],
+            "target_met": ft["target_met"],
+        },
         "ceiling_cut_pct": ceil["measured"]["mae_cut_pct"],
         "autocorr_lag_d": ceil["autocorr_lag_d"],
     }
 
 
-def shift_study(model_path: str | os.PathLike[str], work_dir: str | os.PathLike[str],
-                shifts: Sequence[float] = DEFAULT_SHIFTS, *, episodes: int = 3, seed: int = 10, threads: int = 1,
-                trajectories: Sequence[str] = TRAJECTORIES, speeds_mm_s: Sequence[float] = DEFAULT_SPEEDS_MM_S,
-                say: Callable[[str], None] = lambda msg: None, progress: bool = False) -> list[dict[str, Any]]:
+def shift_study(
+    model_path: str | os.PathLike[str],
+    work_dir: str | os.PathLike[str],
+    shifts: Sequence[float] = DEFAULT_SHIFTS,
+    *,
+    episodes: int = 3,
+    seed: int = 10,
+    threads: int = 1,
+    trajectories: Sequence[str] = TRAJECTORIES,
+    speeds_mm_s: Sequence[float] = DEFAULT_SPEEDS_MM_S,
+    say: Callable[[str], None] = lambda msg: None,
+    progress: bool = False,
+) -> list[dict[str, Any]]:
     """One row per shift (see the module docstring); datasets go to ``work_dir/unit_<shift>``."""
     from tqdm.auto import tqdm
 
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 3:
-        raise config_error("episodes", f"{episodes!r}: need >= 3 (one val and one test episode per speed)")
+        raise config_error(
+            "episodes", f"{episodes!r}: need >= 3 (one val and one test episode per speed)"
+        )
     for shift in shifts:
         skin_overrides(shift)  # every shift checked before the first unit is recorded
 
     rows = []
     for shift in tqdm(list(shifts), desc="sensor units", unit="unit", disable=not progress):
-        data_dir = record_unit(Path(work_dir) / f"unit_{shift:+.3f}", shift, episodes=episodes, seed=seed,
-                               trajectories=trajectories, speeds_mm_s=speeds_mm_s)
+        data_dir = record_unit(
+            Path(work_dir) / f"unit_{shift:+.3f}",
+            shift,
+            episodes=episodes,
+            seed=seed,
+            trajectories=trajectories,
+            speeds_mm_s=speeds_mm_s,
+        )
         study = E.frame_rate_study(data_dir, model_path, threads=threads)
         rows.append(_row(shift, study, data_dir))
         r = rows[-1]
-        say(f"shift {shift:+.2f}: raw MAE {'/'.join(f'{x:.3f}' for x in r['raw_mae_n'])} N, default EWRC cut "
-            f"{'/'.join(f'{x:.1f}' for x in r['default']['cut_pct'])} %")
+        say(
+            f"shift {shift:+.2f}: raw MAE {'/'.join(f'{x:.3f}' for x in r['raw_mae_n'])} N, default EWRC cut "
+            f"{'/'.join(f'{x:.1f}' for x in r['default']['cut_pct'])} %"
+        )
     return rows
 
 
@@ -121,14 +177,43 @@ def _plot(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
     shifts = [100.0 * r["shift"] for r in rows]
     fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(10, 3.8))
     for a, (name, colour) in enumerate(zip("xyz", ("tab:blue", "tab:orange", "tab:green"))):
-        ax0.plot(shifts, [r["raw_mae_n"][a] for r in rows], "o-", color=colour, label=f"raw FFPM, {name}")
-        ax0.plot(shifts, [r["default"]["mae_n"][a] for r in rows], "s--", color=colour, alpha=0.7, label=f"default EWRC, {name}")
-        ax1.plot(shifts, [r["default"]["cut_pct"][a] for r in rows], "s-", color=colour, label=f"default EWRC, {name}")
-        ax1.plot(shifts, [r["tuned"]["cut_pct"][a] for r in rows], "^:", color=colour, label=f"tuned on val, {name}")
+        ax0.plot(
+            shifts, [r["raw_mae_n"][a] for r in rows], "o-", color=colour, label=f"raw FFPM, {name}"
+        )
+        ax0.plot(
+            shifts,
+            [r["default"]["mae_n"][a] for r in rows],
+            "s--",
+            color=colour,
+            alpha=0.7,
+            label=f"default EWRC, {name}",
+        )
+        ax1.plot(
+            shifts,
+            [r["default"]["cut_pct"][a] for r in rows],
+            "s-",
+            color=colour,
+            label=f"default EWRC, {name}",
+        )
+        ax1.plot(
+            shifts,
+            [r["tuned"]["cut_pct"][a] for r in rows],
+            "^:",
+            color=colour,
+            label=f"tuned on val, {name}",
+        )
     ax1.axhline(E.TARGET_CUT_PCT, color="k", lw=0.8, ls="--")
     ax1.text(shifts[0], E.TARGET_CUT_PCT + 1, "target: 10 % cut", fontsize=8)
-    ax0.set(xlabel="skin stiffness vs training sensor (%)", ylabel="test MAE (N)", title="FFPM on another sensor unit")
-    ax1.set(xlabel="skin stiffness vs training sensor (%)", ylabel="MAE cut by EWRC (%)", title="EWRC (Eq. 14) MAE cut")
+    ax0.set(
+        xlabel="skin stiffness vs training sensor (%)",
+        ylabel="test MAE (N)",
+        title="FFPM on another sensor unit",
+    )
+    ax1.set(
+        xlabel="skin stiffness vs training sensor (%)",
+        ylabel="MAE cut by EWRC (%)",
+        title="EWRC (Eq. 14) MAE cut",
+    )
     ax0.legend(fontsize=7, ncol=2)
     ax1.legend(fontsize=7, ncol=2)
     for ax in (ax0, ax1):
@@ -150,9 +235,11 @@ def _reading(rows: Sequence[Mapping[str, Any]]) -> str:
         return "- Too few units to relate the EWRC cut to the error's autocorrelation."
     r = float(np.corrcoef(ac, cut)[0, 1])
     lo, hi = int(np.argmin(ac)), int(np.argmax(ac))
-    return (f"- Over the {len(rows)} units × 3 axes, the default EWRC cut and the raw error's lag-d autocorrelation "
-            f"correlate with r = {r:.2f}: from {cut[lo]:+.1f} % at autocorrelation {ac[lo]:.2f} to {cut[hi]:+.1f} % at "
-            f"{ac[hi]:.2f}. EWRC removes the part of FFPM's error that persists over the F/T sensor's delay.")
+    return (
+        f"- Over the {len(rows)} units × 3 axes, the default EWRC cut and the raw error's lag-d autocorrelation "
+        f"correlate with r = {r:.2f}: from {cut[lo]:+.1f} % at autocorrelation {ac[lo]:.2f} to {cut[hi]:+.1f} % at "
+        f"{ac[hi]:.2f}. EWRC removes the part of FFPM's error that persists over the F/T sensor's delay."
+    )
 
 
 def format_report(result: Mapping[str, Any]) -> str:
@@ -203,24 +290,38 @@ def format_report(result: Mapping[str, Any]) -> str:
         "|---|---|---|---|",
     ]
     for r in rows:
-        lines.append(f"| {100 * r['shift']:+.0f} % | {_xyz(r['raw_max_n'], '.2f')} | {_xyz(r['default']['max_change_n'], '+.2f')} | "
-                     f"{_xyz(r['tuned']['max_change_n'], '+.2f')} |")
+        lines.append(
+            f"| {100 * r['shift']:+.0f} % | {_xyz(r['raw_max_n'], '.2f')} | {_xyz(r['default']['max_change_n'], '+.2f')} | "
+            f"{_xyz(r['tuned']['max_change_n'], '+.2f')} |"
+        )
     met = [f"{100 * r['shift']:+.0f} %" for r in rows if r["default"]["target_met"]]
     lines += [
         "",
         f"![FFPM and EWRC on other sensor units]({result['figure']})",
         "",
-        "- Default EWRC meets the target on the units: " + (", ".join(met) if met else "none") + ".",
+        "- Default EWRC meets the target on the units: "
+        + (", ".join(met) if met else "none")
+        + ".",
         _reading(rows),
         "",
     ]
     return "\n".join(lines)
 
 
-def build_report(model_path: str | os.PathLike[str], out: str | os.PathLike[str], work_dir: str | os.PathLike[str], *,
-                 shifts: Sequence[float] = DEFAULT_SHIFTS, episodes: int = 3, seed: int = 10, threads: int = 1,
-                 trajectories: Sequence[str] = TRAJECTORIES, speeds_mm_s: Sequence[float] = DEFAULT_SPEEDS_MM_S,
-                 command: str | None = None, progress: bool = True) -> dict[str, Any]:
+def build_report(
+    model_path: str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    work_dir: str | os.PathLike[str],
+    *,
+    shifts: Sequence[float] = DEFAULT_SHIFTS,
+    episodes: int = 3,
+    seed: int = 10,
+    threads: int = 1,
+    trajectories: Sequence[str] = TRAJECTORIES,
+    speeds_mm_s: Sequence[float] = DEFAULT_SPEEDS_MM_S,
+    command: str | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
     """Runs :func:`shift_study` and writes ``out`` (markdown), ``out``'s ``.json`` and ``<out stem>/ewrc_shift.png``."""
     t0 = time.perf_counter()
     say = (lambda msg: print(msg, file=sys.stderr, flush=True)) if progress else (lambda msg: None)
@@ -228,15 +329,37 @@ def build_report(model_path: str | os.PathLike[str], out: str | os.PathLike[str]
     fig_dir = out.parent / out.stem
     fig_dir.mkdir(parents=True, exist_ok=True)
     header = {
-        "command": command or shlex.join(sys.argv), "seed": seed, "episodes": episodes, "model": str(model_path),
-        "model_sha256": E._sha256(Path(model_path)), "machine": E.machine_description(),
-        "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"), "loadavg_start": list(os.getloadavg()),
-        "threads": threads, "trajectories": list(trajectories), "speeds_mm_s": [float(v) for v in speeds_mm_s],
+        "command": command or shlex.join(sys.argv),
+        "seed": seed,
+        "episodes": episodes,
+        "model": str(model_path),
+        "model_sha256": E._sha256(Path(model_path)),
+        "machine": E.machine_description(),
+        "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "loadavg_start": list(os.getloadavg()),
+        "threads": threads,
+        "trajectories": list(trajectories),
+        "speeds_mm_s": [float(v) for v in speeds_mm_s],
     }
-    rows = shift_study(model_path, work_dir, shifts, episodes=episodes, seed=seed, threads=threads,
-                       trajectories=trajectories, speeds_mm_s=speeds_mm_s, say=say, progress=progress)
+    rows = shift_study(
+        model_path,
+        work_dir,
+        shifts,
+        episodes=episodes,
+        seed=seed,
+        threads=threads,
+        trajectories=trajectories,
+        speeds_mm_s=speeds_mm_s,
+        say=say,
+        progress=progress,
+    )
     _plot(rows, fig_dir / "ewrc_shift.png")
-    result = {"header": header, "rows": rows, "figure": f"{fig_dir.name}/ewrc_shift.png", "wall_s": time.perf_counter() - t0}
+    result = {
+        "header": header,
+        "rows": rows,
+        "figure": f"{fig_dir.name}/ewrc_shift.png",
+        "wall_s": time.perf_counter() - t0,
+    }
     out.write_text(format_report(result))
     out.with_suffix(".json").write_text(json.dumps(result, indent=1, allow_nan=False) + "\n")
     say(f"wrote {out} ({result['wall_s']:.0f} s)")
@@ -247,7 +370,9 @@ def _shifts(text: str) -> list[float]:
     try:
         values = [float(x) for x in text.split(",") if x.strip()]
     except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"{text!r}: comma-separated numbers, e.g. -0.1,0,0.1") from exc
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: comma-separated numbers, e.g. -0.1,0,0.1"
+        ) from exc
     bad = [v for v in values if not -0.5 < v < 1.0]
     if not values or bad:
         raise argparse.ArgumentTypeError(f"{text!r}: each shift must be in (-0.5, 1.0)")
@@ -255,30 +380,70 @@ def _shifts(text: str) -> list[float]:
 
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--model", type=Path, default=Path("models/ffpm_t4.onnx"), help="full model NAME.onnx (parts beside it)")
-    p.add_argument("--out", type=Path, default=Path("docs/results/ewrc_shift.md"), help="report (figure goes to <stem>/)")
-    p.add_argument("--work-dir", type=Path, default=Path("data/ewrc_shift"), help="where the units' datasets are recorded")
-    p.add_argument("--shifts", type=_shifts, default=list(DEFAULT_SHIFTS),
-                   help="skin stiffness shifts, comma separated (0.1: 10 %% stiffer; a list that starts with a minus needs --shifts=...; default -0.15 … 0.15)")
-    p.add_argument("--episodes", type=int, default=3, help="episodes per trajectory at 20 mm/s (>= 3; default 3)")
-    p.add_argument("--seed", type=int, default=10, help="master seed of every unit's episodes (default 10)")
-    p.add_argument("--threads", type=int, default=1, help="ONNX Runtime intra-op threads (default 1)")
+    p.add_argument(
+        "--model",
+        type=Path,
+        default=Path("models/ffpm_t4.onnx"),
+        help="full model NAME.onnx (parts beside it)",
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("docs/results/ewrc_shift.md"),
+        help="report (figure goes to <stem>/)",
+    )
+    p.add_argument(
+        "--work-dir",
+        type=Path,
+        default=Path("data/ewrc_shift"),
+        help="where the units' datasets are recorded",
+    )
+    p.add_argument(
+        "--shifts",
+        type=_shifts,
+        default=list(DEFAULT_SHIFTS),
+        help="skin stiffness shifts, comma separated (0.1: 10 %% stiffer; a list that starts with a minus needs --shifts=...; default -0.15 … 0.15)",
+    )
+    p.add_argument(
+        "--episodes",
+        type=int,
+        default=3,
+        help="episodes per trajectory at 20 mm/s (>= 3; default 3)",
+    )
+    p.add_argument(
+        "--seed", type=int, default=10, help="master seed of every unit's episodes (default 10)"
+    )
+    p.add_argument(
+        "--threads", type=int, default=1, help="ONNX Runtime intra-op threads (default 1)"
+    )
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=run)
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
     """Adds ``ewrc-shift`` to ``subparsers``; imports no torch."""
-    p = subparsers.add_parser("ewrc-shift", help="EWRC on other sensor units (skin stiffness shifted); writes docs/results/ewrc_shift.md",
-                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = subparsers.add_parser(
+        "ewrc-shift",
+        help="EWRC on other sensor units (skin stiffness shifted); writes docs/results/ewrc_shift.md",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     _add_arguments(p)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
-    build_report(args.model, args.out, args.work_dir, shifts=args.shifts, episodes=args.episodes, seed=args.seed,
-                 threads=args.threads, command=getattr(args, "command_line", None) or shlex.join(sys.argv),
-                 progress=not args.quiet)
+    build_report(
+        args.model,
+        args.out,
+        args.work_dir,
+        shifts=args.shifts,
+        episodes=args.episodes,
+        seed=args.seed,
+        threads=args.threads,
+        command=getattr(args, "command_line", None) or shlex.join(sys.argv),
+        progress=not args.quiet,
+    )
     return 0
 
 

@@ -65,7 +65,13 @@ def streaming_paths(out_onnx: str | os.PathLike[str]) -> tuple[Path, Path]:
     return p.with_name(stem + ".encoder.onnx"), p.with_name(stem + ".head.onnx")
 
 
-def _export(module: torch.nn.Module, args: tuple[torch.Tensor, ...], path: Path, input_name: str, output_name: str) -> None:
+def _export(
+    module: torch.nn.Module,
+    args: tuple[torch.Tensor, ...],
+    path: Path,
+    input_name: str,
+    output_name: str,
+) -> None:
     with warnings.catch_warnings():
         # The legacy exporter warns about itself and about LSTM/GRU batch sizes; neither applies.
         warnings.simplefilter("ignore")
@@ -139,10 +145,14 @@ def export_onnx(
     m = copy.deepcopy(model).cpu().eval()
     if sample_frames is None:
         g = np.random.default_rng(seed)
-        sample_frames = g.integers(0, 256, size=(4, cfg.frames, 3, cfg.height, cfg.width), dtype=np.uint8)
+        sample_frames = g.integers(
+            0, 256, size=(4, cfg.frames, 3, cfg.height, cfg.width), dtype=np.uint8
+        )
     x = torch.as_tensor(np.asarray(sample_frames)).to(torch.uint8).cpu()
     if x.dim() != 5 or tuple(x.shape[1:]) != (cfg.frames, 3, cfg.height, cfg.width):
-        raise ValueError(f"sample_frames must be uint8 [B, {cfg.frames}, 3, {cfg.height}, {cfg.width}]; got {tuple(x.shape)}")
+        raise ValueError(
+            f"sample_frames must be uint8 [B, {cfg.frames}, 3, {cfg.height}, {cfg.width}]; got {tuple(x.shape)}"
+        )
     out = Path(out_onnx)
     out.parent.mkdir(parents=True, exist_ok=True)
     base_meta = {
@@ -163,12 +173,28 @@ def export_onnx(
         ref_full = m(x).numpy()
     _export(m, (x,), out, "frames", "force_n")
     rewrites = {"full": rewrite(out)}
-    _add_metadata(out, {**base_meta, "tactile_gym.role": "full", "tactile_gym.layout_rewrites": str(rewrites["full"])})
-    report: dict[str, Any] = {"opset": OPSET, "atol_n": atol_n, "files": {"full": str(out)}, "max_abs_diff": {},
-                              "layout_rewrites": rewrites}
+    _add_metadata(
+        out,
+        {
+            **base_meta,
+            "tactile_gym.role": "full",
+            "tactile_gym.layout_rewrites": str(rewrites["full"]),
+        },
+    )
+    report: dict[str, Any] = {
+        "opset": OPSET,
+        "atol_n": atol_n,
+        "files": {"full": str(out)},
+        "max_abs_diff": {},
+        "layout_rewrites": rewrites,
+    }
     full = _session(out)
-    report["max_abs_diff"]["full"] = _max_diff(full.run(["force_n"], {"frames": x.numpy()})[0], ref_full)
-    report["max_abs_diff"]["full_batch1"] = _max_diff(full.run(["force_n"], {"frames": x[:1].numpy()})[0], ref_full[:1])
+    report["max_abs_diff"]["full"] = _max_diff(
+        full.run(["force_n"], {"frames": x.numpy()})[0], ref_full
+    )
+    report["max_abs_diff"]["full_batch1"] = _max_diff(
+        full.run(["force_n"], {"frames": x[:1].numpy()})[0], ref_full[:1]
+    )
 
     if isinstance(m, FFPM):
         enc_path, head_path = streaming_paths(out)
@@ -183,28 +209,50 @@ def export_onnx(
             ref_head = m.head(ref_feat.view(b, t, -1)).numpy()
         _export(m.encoder, (flat_pairs,), enc_path, "frame_pair", "features")
         rewrites["encoder"] = rewrite(enc_path)
-        _add_metadata(enc_path, {**base_meta, "tactile_gym.role": "encoder", "tactile_gym.layout_rewrites": str(rewrites["encoder"])})
+        _add_metadata(
+            enc_path,
+            {
+                **base_meta,
+                "tactile_gym.role": "encoder",
+                "tactile_gym.layout_rewrites": str(rewrites["encoder"]),
+            },
+        )
         lean = StreamingHead(m)
         with torch.no_grad():
             lean_head = lean(ref_feat.view(b, t, -1)).numpy()
         _export(lean, (ref_feat.view(b, t, -1),), head_path, "features", "force_n")
         _implicit_lstm_state(head_path, "features", "force_n")
-        _add_metadata(head_path, {**base_meta, "tactile_gym.role": "head", "tactile_gym.head_form": "streaming_export.StreamingHead"})
+        _add_metadata(
+            head_path,
+            {
+                **base_meta,
+                "tactile_gym.role": "head",
+                "tactile_gym.head_form": "streaming_export.StreamingHead",
+            },
+        )
         report["files"].update({"encoder": str(enc_path), "head": str(head_path)})
         enc, head = _session(enc_path), _session(head_path)
         feat_ort = enc.run(["features"], {"frame_pair": flat_pairs.numpy()})[0]
         d = report["max_abs_diff"]
         d["encoder"] = _max_diff(feat_ort, ref_feat.numpy())
         d["streaming_head_torch"] = _max_diff(lean_head, ref_head)
-        d["head"] = _max_diff(head.run(["force_n"], {"features": ref_feat.view(b, t, -1).numpy()})[0], ref_head)
+        d["head"] = _max_diff(
+            head.run(["force_n"], {"features": ref_feat.view(b, t, -1).numpy()})[0], ref_head
+        )
         stream = head.run(["force_n"], {"features": feat_ort.reshape(b, t, -1)})[0]
         d["streaming_vs_full_torch"] = _max_diff(ref_head, ref_full)
-        d["streaming_vs_full_onnx"] = _max_diff(stream, full.run(["force_n"], {"frames": x.numpy()})[0])
-        d["head_batch1"] = _max_diff(head.run(["force_n"], {"features": feat_ort.reshape(b, t, -1)[:1]})[0], stream[:1])
+        d["streaming_vs_full_onnx"] = _max_diff(
+            stream, full.run(["force_n"], {"frames": x.numpy()})[0]
+        )
+        d["head_batch1"] = _max_diff(
+            head.run(["force_n"], {"features": feat_ort.reshape(b, t, -1)[:1]})[0], stream[:1]
+        )
 
     bad = {k: v for k, v in report["max_abs_diff"].items() if not v <= atol_n}
     if bad:
-        raise ExportParityError(f"ONNX export of {out} differs from PyTorch by more than {atol_n}: {bad}")
+        raise ExportParityError(
+            f"ONNX export of {out} differs from PyTorch by more than {atol_n}: {bad}"
+        )
     return report
 
 
@@ -212,7 +260,11 @@ def onnx_io(path: str | os.PathLike[str]) -> dict[str, Any]:
     """Names, element types and shapes of a model's inputs and outputs (for reports and tests)."""
     s = _session(Path(path))
     return {
-        "inputs": [{"name": i.name, "type": i.type, "shape": list(i.shape)} for i in s.get_inputs()],
-        "outputs": [{"name": o.name, "type": o.type, "shape": list(o.shape)} for o in s.get_outputs()],
+        "inputs": [
+            {"name": i.name, "type": i.type, "shape": list(i.shape)} for i in s.get_inputs()
+        ],
+        "outputs": [
+            {"name": o.name, "type": o.type, "shape": list(o.shape)} for o in s.get_outputs()
+        ],
         "metadata": dict(s.get_modelmeta().custom_metadata_map),
     }

@@ -58,4 +58,9 @@ def total_loss(
     lt = temporal_loss(pred, target)
     lfl = flow_loss(flow, lam) if flow is not None else pred.new_zeros(())
     total = lf + eta * lt + theta * lfl
-    return total, {"force": float(lf.detach()), "temporal": float(lt.detach()), "flow": float(lfl.detach()), "total": float(total.detach())}
+    return total, {
+        "force": float(lf.detach()),
+        "temporal": float(lt.detach()),
+        "flow": float(lfl.detach()),
+        "total": float(total.detach()),
+    }

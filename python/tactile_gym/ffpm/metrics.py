@@ -64,7 +64,9 @@ def r2(pred: np.ndarray, true: np.ndarray) -> float:
     return 1.0 - float(np.sum((p - t) ** 2)) / ss_tot
 
 
-def mape(pred: np.ndarray, true: np.ndarray, threshold_n: float = MAPE_THRESHOLD_N) -> tuple[float, int, int]:
+def mape(
+    pred: np.ndarray, true: np.ndarray, threshold_n: float = MAPE_THRESHOLD_N
+) -> tuple[float, int, int]:
     """(MAPE %, pairs used, pairs excluded) over pairs with |true| ≥ ``threshold_n``."""
     p, t = _as_pair(pred, true)
     keep = np.abs(t) >= threshold_n
@@ -75,7 +77,9 @@ def mape(pred: np.ndarray, true: np.ndarray, threshold_n: float = MAPE_THRESHOLD
     return float(np.mean(np.abs(p[keep] - t[keep]) / np.abs(t[keep])) * 100.0), used, excluded
 
 
-def mape_magnitude(pred: np.ndarray, true: np.ndarray, threshold_n: float = MAPE_THRESHOLD_N) -> tuple[float, int, int]:
+def mape_magnitude(
+    pred: np.ndarray, true: np.ndarray, threshold_n: float = MAPE_THRESHOLD_N
+) -> tuple[float, int, int]:
     """(MAPE % of |F|, samples used, samples excluded) over samples with |F_true| ≥ threshold."""
     p, t = _as_pair(pred, true)
     mp, mt = np.linalg.norm(p, axis=1), np.linalg.norm(t, axis=1)
@@ -83,10 +87,16 @@ def mape_magnitude(pred: np.ndarray, true: np.ndarray, threshold_n: float = MAPE
     used = int(keep.sum())
     if used == 0:
         return float("nan"), 0, int(keep.size)
-    return float(np.mean(np.abs(mp[keep] - mt[keep]) / mt[keep]) * 100.0), used, int(keep.size - used)
+    return (
+        float(np.mean(np.abs(mp[keep] - mt[keep]) / mt[keep]) * 100.0),
+        used,
+        int(keep.size - used),
+    )
 
 
-def force_metrics(pred: np.ndarray, true: np.ndarray, threshold_n: float = MAPE_THRESHOLD_N) -> dict[str, Any]:
+def force_metrics(
+    pred: np.ndarray, true: np.ndarray, threshold_n: float = MAPE_THRESHOLD_N
+) -> dict[str, Any]:
     """All metrics of the module docstring, overall and per axis, for [N, 3] arrays in N."""
     p, t = _as_pair(pred, true)
     if p.shape[1] != 3:
@@ -133,7 +143,10 @@ def group_label(value: Any) -> str:
 
 
 def grouped_metrics(
-    pred: np.ndarray, true: np.ndarray, groups: Sequence[Any] | np.ndarray, threshold_n: float = MAPE_THRESHOLD_N
+    pred: np.ndarray,
+    true: np.ndarray,
+    groups: Sequence[Any] | np.ndarray,
+    threshold_n: float = MAPE_THRESHOLD_N,
 ) -> dict[str, dict[str, Any]]:
     """``force_metrics`` per group (one label per sample), keyed by :func:`group_label`,
     without the nested per-axis block. Keys are sorted numerically where they are numbers."""
@@ -158,7 +171,10 @@ def grouped_metrics(
 
 
 def per_speed_metrics(
-    pred: np.ndarray, true: np.ndarray, speed_mm_s: Sequence[float] | np.ndarray, threshold_n: float = MAPE_THRESHOLD_N
+    pred: np.ndarray,
+    true: np.ndarray,
+    speed_mm_s: Sequence[float] | np.ndarray,
+    threshold_n: float = MAPE_THRESHOLD_N,
 ) -> dict[str, dict[str, Any]]:
     """Metrics per sliding speed (mm/s), keyed like ``"20"``, ``"150"`` (``"unknown"``: NaN)."""
     return grouped_metrics(pred, true, np.asarray(speed_mm_s, dtype=np.float64), threshold_n)

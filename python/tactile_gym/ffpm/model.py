@@ -101,7 +101,9 @@ class ModelConfig:
     use_extractor: bool = True
     use_attention: bool = True
     crop_px: int = 0  # pixels trimmed from every border before both branches (the paper's I → I')
-    cnn_width: float = 1.0  # MobileNetV3-Small's width multiplier (1.0: the paper's; 0.5 halves the channels)
+    cnn_width: float = (
+        1.0  # MobileNetV3-Small's width multiplier (1.0: the paper's; 0.5 halves the channels)
+    )
     flow_channels: tuple[int, ...] = (16, 32, 64, 128)
     latent_dim: int = 128  # P: projection size in the fusion
     hidden_dim: int = 128  # LSTM / GRU / transformer width
@@ -119,16 +121,24 @@ class ModelConfig:
         if not 0.25 <= self.cnn_width <= 1.0:
             raise ValueError(f"cnn_width={self.cnn_width}: must be in [0.25, 1.0]")
         if h < 32 or w < 32:
-            raise ValueError(f"{self.height}x{self.width} with crop_px={self.crop_px} leaves {h}x{w}; at least 32x32 is needed")
+            raise ValueError(
+                f"{self.height}x{self.width} with crop_px={self.crop_px} leaves {h}x{w}; at least 32x32 is needed"
+            )
         if self.arch != "ffpm" and not (self.use_extractor and self.use_attention):
-            raise ValueError(f"use_extractor / use_attention are FFPM's ablation flags; arch={self.arch!r} has neither")
+            raise ValueError(
+                f"use_extractor / use_attention are FFPM's ablation flags; arch={self.arch!r} has neither"
+            )
         if self.arch == "efficientvit":
             if not self.efficientvit.startswith("efficientvit_"):
-                raise ValueError(f"efficientvit={self.efficientvit!r}: must name a timm EfficientViT (efficientvit_m0 ... m5, b0 ...)")
+                raise ValueError(
+                    f"efficientvit={self.efficientvit!r}: must name a timm EfficientViT (efficientvit_m0 ... m5, b0 ...)"
+                )
             if self.efficientvit.startswith("efficientvit_m") and h != w:
                 raise ValueError(f"{self.efficientvit} needs square frames; got {h}x{w}")
         if self.arch == "cnn-vit" and self.hidden_dim % self.vit_heads:
-            raise ValueError(f"hidden_dim={self.hidden_dim} must be divisible by vit_heads={self.vit_heads}")
+            raise ValueError(
+                f"hidden_dim={self.hidden_dim} must be divisible by vit_heads={self.vit_heads}"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -257,11 +267,20 @@ class FlowEncoder(nn.Module):
         layers: list[nn.Module] = []
         c_in = 3
         for c in channels:
-            layers += [nn.Conv2d(c_in, c, 3, stride=2, padding=1, bias=False), nn.BatchNorm2d(c), nn.ReLU(inplace=True)]
+            layers += [
+                nn.Conv2d(c_in, c, 3, stride=2, padding=1, bias=False),
+                nn.BatchNorm2d(c),
+                nn.ReLU(inplace=True),
+            ]
             c_in = c
         self.cbr = nn.Sequential(*layers)
         self.dim = c_in
-        self.bottleneck = nn.Sequential(nn.Linear(c_in, 2 * c_in), nn.ReLU(inplace=True), nn.Linear(2 * c_in, c_in), nn.Sigmoid())
+        self.bottleneck = nn.Sequential(
+            nn.Linear(c_in, 2 * c_in),
+            nn.ReLU(inplace=True),
+            nn.Linear(2 * c_in, c_in),
+            nn.Sigmoid(),
+        )
 
     def forward(self, x: Tensor) -> Tensor:
         z = self.cbr(x).mean(dim=(-2, -1))  # Eq. 2–3: F_flow^t
@@ -322,14 +341,24 @@ class ForceEstimator(nn.Module):
     def force_norm(self) -> ForceScale:
         raise NotImplementedError
 
-    def set_normalisation(self, pixel_mean: Any, pixel_std: Any, force_offset: Any, force_scale: Any) -> None:
+    def set_normalisation(
+        self, pixel_mean: Any, pixel_std: Any, force_offset: Any, force_scale: Any
+    ) -> None:
         self.pixel_norm.set(pixel_mean, pixel_std)
         self.force_norm.set(force_offset, force_scale)
 
     def _check(self, frames: Tensor) -> None:
         c = self.config
-        if frames.dim() != 5 or frames.shape[1] != c.frames or frames.shape[2] != 3 or frames.shape[3] != c.height or frames.shape[4] != c.width:
-            raise ValueError(f"frames must be uint8 [B, {c.frames}, 3, {c.height}, {c.width}]; got {tuple(frames.shape)}")
+        if (
+            frames.dim() != 5
+            or frames.shape[1] != c.frames
+            or frames.shape[2] != 3
+            or frames.shape[3] != c.height
+            or frames.shape[4] != c.width
+        ):
+            raise ValueError(
+                f"frames must be uint8 [B, {c.frames}, 3, {c.height}, {c.width}]; got {tuple(frames.shape)}"
+            )
 
     def forward_train(self, frames: Tensor) -> tuple[Tensor, Tensor | None]:
         raise NotImplementedError
@@ -353,7 +382,9 @@ class FfpmEncoder(nn.Module):
 
     def forward(self, frame_pair: Tensor) -> Tensor:
         if frame_pair.dim() != 5 or frame_pair.shape[1] != 2:
-            raise ValueError(f"frame_pair must be uint8 [B, 2, 3, H, W]; got {tuple(frame_pair.shape)}")
+            raise ValueError(
+                f"frame_pair must be uint8 [B, 2, 3, H, W]; got {tuple(frame_pair.shape)}"
+            )
         x = self.pixels.unit(frame_pair)
         cur, prev = x[:, 0], x[:, 1]  # FRAME_PAIR_ORDER
         cur_n = self.pixels.normalise(cur)
@@ -396,8 +427,14 @@ class FfpmHead(nn.Module):
         return self.out(s)
 
     def forward(self, features: Tensor) -> Tensor:
-        if features.dim() != 3 or features.shape[1] != self.frames or features.shape[2] != self.cnn_dim + self.flow_dim:
-            raise ValueError(f"features must be [B, {self.frames}, {self.cnn_dim + self.flow_dim}]; got {tuple(features.shape)}")
+        if (
+            features.dim() != 3
+            or features.shape[1] != self.frames
+            or features.shape[2] != self.cnn_dim + self.flow_dim
+        ):
+            raise ValueError(
+                f"features must be [B, {self.frames}, {self.cnn_dim + self.flow_dim}]; got {tuple(features.shape)}"
+            )
         c, f = features[..., : self.cnn_dim], features[..., self.cnn_dim :]
         if self.use_extractor:
             if self.frames > 1:
@@ -478,8 +515,15 @@ class CnnBaseline(ForceEstimator):
         self.pixels = PixelNorm(cfg.crop_px)
         self.force = ForceScale()
         self.cnn: CnnBranch | EfficientVitBranch = (
-            EfficientVitBranch(cfg.efficientvit, cfg.height - 2 * cfg.crop_px) if cfg.arch == "efficientvit" else CnnBranch(cfg.cnn_width))
-        self.out = nn.Sequential(nn.Linear(self.cnn.dim, cfg.hidden_dim), nn.ReLU(inplace=True), _mlp_head(cfg.hidden_dim))
+            EfficientVitBranch(cfg.efficientvit, cfg.height - 2 * cfg.crop_px)
+            if cfg.arch == "efficientvit"
+            else CnnBranch(cfg.cnn_width)
+        )
+        self.out = nn.Sequential(
+            nn.Linear(self.cnn.dim, cfg.hidden_dim),
+            nn.ReLU(inplace=True),
+            _mlp_head(cfg.hidden_dim),
+        )
 
     @property
     def pixel_norm(self) -> PixelNorm:
@@ -547,7 +591,9 @@ class CnnVit(CnnBaseline):
         self.embed = nn.Linear(self.cnn.dim, d)
         self.position = nn.Parameter(torch.zeros(cfg.frames, d))
         nn.init.normal_(self.position, std=0.02)
-        self.blocks = nn.Sequential(*[_CausalBlock(d, cfg.vit_heads, cfg.frames) for _ in range(cfg.vit_layers)])
+        self.blocks = nn.Sequential(
+            *[_CausalBlock(d, cfg.vit_heads, cfg.frames) for _ in range(cfg.vit_layers)]
+        )
         self.norm = nn.LayerNorm(d)
         self.out = _mlp_head(d)
 
@@ -556,7 +602,9 @@ class CnnVit(CnnBaseline):
         return self.out(self.norm(self.blocks(x))), None
 
 
-def build_model(arch: str = "ffpm", frames: int = 4, height: int = 64, width: int = 64, **flags: Any) -> ForceEstimator:
+def build_model(
+    arch: str = "ffpm", frames: int = 4, height: int = 64, width: int = 64, **flags: Any
+) -> ForceEstimator:
     """Builds ``arch`` ∈ :data:`ARCHS` for T = ``frames`` and H × W frames.
 
     ``flags`` are further :class:`ModelConfig` fields (``use_extractor``, ``use_attention``,
@@ -568,7 +616,13 @@ def build_model(arch: str = "ffpm", frames: int = 4, height: int = 64, width: in
 
 def build_from_config(cfg: ModelConfig) -> ForceEstimator:
     cfg.validate()
-    cls = {"ffpm": FFPM, "cnn": CnnBaseline, "cnn-gru": CnnGru, "cnn-vit": CnnVit, "efficientvit": CnnBaseline}[cfg.arch]
+    cls = {
+        "ffpm": FFPM,
+        "cnn": CnnBaseline,
+        "cnn-gru": CnnGru,
+        "cnn-vit": CnnVit,
+        "efficientvit": CnnBaseline,
+    }[cfg.arch]
     return cls(cfg)
 
 

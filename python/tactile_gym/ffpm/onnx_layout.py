@@ -25,6 +25,7 @@ import numpy as np
 import onnx
 from onnx import helper, numpy_helper, shape_inference
 
+
 def _static_shapes(model: onnx.ModelProto) -> dict[str, list[int | None]]:
     inferred = shape_inference.infer_shapes(model)
     shapes: dict[str, list[int | None]] = {}
@@ -59,11 +60,21 @@ def broadcast_channel_scales(model: onnx.ModelProto) -> int:
             if _is_map(a) and _is_scale_for(b, a):  # type: ignore[arg-type]
                 h, w = a[2], a[3]  # type: ignore[index]
                 scales = f"{node.name or node.output[0]}/broadcast_scales"
-                graph.initializer.append(numpy_helper.from_array(np.array([1.0, 1.0, h, w], np.float32), scales))
+                graph.initializer.append(
+                    numpy_helper.from_array(np.array([1.0, 1.0, h, w], np.float32), scales)
+                )
                 wide = f"{node.input[1]}/broadcast"
-                nodes.append(helper.make_node(
-                    "Resize", [node.input[1], "", scales], [wide], name=f"{node.name or node.output[0]}/broadcast",
-                    mode="nearest", coordinate_transformation_mode="asymmetric", nearest_mode="floor"))
+                nodes.append(
+                    helper.make_node(
+                        "Resize",
+                        [node.input[1], "", scales],
+                        [wide],
+                        name=f"{node.name or node.output[0]}/broadcast",
+                        mode="nearest",
+                        coordinate_transformation_mode="asymmetric",
+                        nearest_mode="floor",
+                    )
+                )
                 node.input[1] = wide
                 rewritten += 1
         nodes.append(node)

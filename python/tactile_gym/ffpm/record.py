@@ -104,7 +104,12 @@ def _quota(n: int, frac: float) -> int:
 
 
 def episode_counts(
-    speeds_mm_s: Sequence[float], episodes: int, *, balance: bool = True, val_frac: float = 0.15, test_frac: float = 0.15
+    speeds_mm_s: Sequence[float],
+    episodes: int,
+    *,
+    balance: bool = True,
+    val_frac: float = 0.15,
+    test_frac: float = 0.15,
 ) -> dict[float, dict[str, int]]:
     """Episodes per split for each speed of one trajectory: ``{speed: {"train", "val", "test"}}``.
 
@@ -153,7 +158,13 @@ def base_config(
 
     cfg = json.loads(_core.Env.default_config_json())
     cfg = deep_merge(cfg, overrides or {})
-    cfg = deep_merge(cfg, {"camera": {"width_px": int(resolution), "height_px": int(resolution)}, "rates": {"camera_hz": int(fps)}})
+    cfg = deep_merge(
+        cfg,
+        {
+            "camera": {"width_px": int(resolution), "height_px": int(resolution)},
+            "rates": {"camera_hz": int(fps)},
+        },
+    )
     return cfg
 
 
@@ -199,11 +210,15 @@ def record_dataset(
         raise DatasetError("need at least one trajectory and one speed")
     if any(not (np.isfinite(v) and v > 0) for v in speeds):
         raise DatasetError(f"speeds {speeds}: each must be > 0 mm/s")
-    counts = episode_counts(speeds, episodes, balance=balance, val_frac=val_frac, test_frac=test_frac)
+    counts = episode_counts(
+        speeds, episodes, balance=balance, val_frac=val_frac, test_frac=test_frac
+    )
     cfg = base_config(config, resolution=resolution, fps=fps)
     # Validate the config once, before the writer makes the folder: the Rust side names bad fields.
     for v in (speeds[0], speeds[-1]):
-        _core.Env(json.dumps(deep_merge(cfg, {"trajectory": {"kind": trajectories[0], "speed_mm_s": v}})))
+        _core.Env(
+            json.dumps(deep_merge(cfg, {"trajectory": {"kind": trajectories[0], "speed_mm_s": v}}))
+        )
 
     rng = np.random.default_rng(seed)
     plan: list[tuple[str, float, str]] = []
@@ -213,49 +228,81 @@ def record_dataset(
             plan.extend((traj, v, labels[i]) for i in rng.permutation(len(labels)))
     recorder = {
         "recorder": "tactile_gym.ffpm.record.record_dataset",
-        "record_episode": {"min_force_n": min_force_n, "max_force_n": max_force_n, "segment_s": segment_s},
+        "record_episode": {
+            "min_force_n": min_force_n,
+            "max_force_n": max_force_n,
+            "segment_s": segment_s,
+        },
         "trajectories": trajectories,
         "speeds_mm_s": speeds,
         "episodes_at_slowest_speed": int(episodes),
         "balance": (
             "episodes per (trajectory, speed) = round(episodes * speed / min speed), so each speed has about "
             "the same number of frames (the track is the same at every speed); the split counts are scaled likewise"
-            if balance else "none: the same number of episodes at every speed"
+            if balance
+            else "none: the same number of episodes at every speed"
         ),
         "episodes_per_condition": {
             traj: {f"{v:g}": counts[v] for v in speeds} for traj in trajectories
         },
         "seed_rule": f"episode k (recording order) has seed = master_seed * {SEED_STRIDE} + k, also its plate.surface_seed",
         "split_rule": "by episode, counts per (trajectory, speed) fixed by the recorder (see episodes_per_condition), "
-                      "episodes drawn into splits with numpy default_rng(master_seed)",
+        "episodes drawn into splits with numpy default_rng(master_seed)",
     }
     if command is None:
         command = shlex.join(sys.argv)
 
     per_speed: dict[str, dict[str, int]] = {}
     with DatasetWriter(
-        out_dir, cfg, seed, command, fps=float(fps), episodes_per_shard=episodes_per_shard,
-        val_frac=val_frac, test_frac=test_frac, overwrite=overwrite, extra={"recorder": recorder},
+        out_dir,
+        cfg,
+        seed,
+        command,
+        fps=float(fps),
+        episodes_per_shard=episodes_per_shard,
+        val_frac=val_frac,
+        test_frac=test_frac,
+        overwrite=overwrite,
+        extra={"recorder": recorder},
     ) as writer:
-        for k, (traj, v, split) in enumerate(tqdm(plan, desc="recording", unit="episode", disable=not progress, file=sys.stderr)):
+        for k, (traj, v, split) in enumerate(
+            tqdm(plan, desc="recording", unit="episode", disable=not progress, file=sys.stderr)
+        ):
             ep_seed = episode_seed(seed, k)
-            over = {"trajectory": {"kind": traj, "speed_mm_s": v}, "plate": {"surface_seed": ep_seed}}
+            over = {
+                "trajectory": {"kind": traj, "speed_mm_s": v},
+                "plate": {"surface_seed": ep_seed},
+            }
             d = _core.record_episode(
-                json.dumps(deep_merge(cfg, over)), ep_seed,
-                min_force_n=min_force_n, max_force_n=max_force_n, segment_s=segment_s,
+                json.dumps(deep_merge(cfg, over)),
+                ep_seed,
+                min_force_n=min_force_n,
+                max_force_n=max_force_n,
+                segment_s=segment_s,
             )
             frames = np.asarray(d["frames"])
             if frames.shape[2:] != (resolution, resolution):
-                raise DatasetError(f"the recorder gave {frames.shape[2:]} frames; asked for {resolution}x{resolution}")
+                raise DatasetError(
+                    f"the recorder gave {frames.shape[2:]} frames; asked for {resolution}x{resolution}"
+                )
             force = np.asarray(d["force_true"])
             writer.add_episode(
-                frames, force, d["ft_measured"], d["time_s"],
-                speed_mm_s=v, trajectory=traj, seed=ep_seed, split=split,
+                frames,
+                force,
+                d["ft_measured"],
+                d["time_s"],
+                speed_mm_s=v,
+                trajectory=traj,
+                seed=ep_seed,
+                split=split,
                 extra={
                     "config_overrides": over,
                     "in_nut_region_runs": _runs(d["in_nut_region"]),
                     "in_nut_region_frac": float(np.mean(d["in_nut_region"])),
-                    "desired_n_range": [float(np.min(d["desired_n"])), float(np.max(d["desired_n"]))],
+                    "desired_n_range": [
+                        float(np.min(d["desired_n"])),
+                        float(np.max(d["desired_n"])),
+                    ],
                     "force_z_range_n": [float(force[:, 2].min()), float(force[:, 2].max())],
                 },
             )
@@ -303,21 +350,57 @@ def _config_arg(text: str) -> dict[str, Any]:
 def _add_record_arguments(p: argparse.ArgumentParser, *, top_level: bool) -> None:
     # At the `dataset` level --out is optional to argparse (so that `dataset import-recording`
     # parses); `run` insists on it.
-    p.add_argument("--out", type=Path, required=not top_level, default=None, help="output dataset folder")
-    p.add_argument("--trajectory", action="append", type=_list_of(str, TRAJECTORIES), default=None,
-                   help="line, circle or a comma list; repeatable (default both)")
-    p.add_argument("--speed-mm-s", action="append", type=_list_of(float), default=None,
-                   help="sliding speeds, mm/s, comma list; repeatable (default 20,50,100,150)")
-    p.add_argument("--episodes", type=int, default=4,
-                   help="episodes per trajectory at the slowest speed; faster speeds get more (default 4)")
-    p.add_argument("--no-balance", action="store_true", help="record --episodes at every speed (unbalanced frames)")
-    p.add_argument("--seed", type=int, default=0, help="master seed; episode k gets seed*1000003+k (default 0)")
+    p.add_argument(
+        "--out", type=Path, required=not top_level, default=None, help="output dataset folder"
+    )
+    p.add_argument(
+        "--trajectory",
+        action="append",
+        type=_list_of(str, TRAJECTORIES),
+        default=None,
+        help="line, circle or a comma list; repeatable (default both)",
+    )
+    p.add_argument(
+        "--speed-mm-s",
+        action="append",
+        type=_list_of(float),
+        default=None,
+        help="sliding speeds, mm/s, comma list; repeatable (default 20,50,100,150)",
+    )
+    p.add_argument(
+        "--episodes",
+        type=int,
+        default=4,
+        help="episodes per trajectory at the slowest speed; faster speeds get more (default 4)",
+    )
+    p.add_argument(
+        "--no-balance",
+        action="store_true",
+        help="record --episodes at every speed (unbalanced frames)",
+    )
+    p.add_argument(
+        "--seed", type=int, default=0, help="master seed; episode k gets seed*1000003+k (default 0)"
+    )
     p.add_argument("--frames-per-second", type=int, default=50, help="camera rate, Hz (default 50)")
     p.add_argument("--resolution", type=int, default=64, help="square frame size, px (default 64)")
-    p.add_argument("--config", type=_config_arg, default=None, help="Rust config overrides: a JSON object or a .json file")
-    p.add_argument("--min-force-n", type=float, default=0.5, help="lowest target force, N (default 0.5)")
-    p.add_argument("--max-force-n", type=float, default=6.0, help="highest target force, N (default 6)")
-    p.add_argument("--segment-s", type=float, default=0.6, help="time between target-force knots, s (default 0.6)")
+    p.add_argument(
+        "--config",
+        type=_config_arg,
+        default=None,
+        help="Rust config overrides: a JSON object or a .json file",
+    )
+    p.add_argument(
+        "--min-force-n", type=float, default=0.5, help="lowest target force, N (default 0.5)"
+    )
+    p.add_argument(
+        "--max-force-n", type=float, default=6.0, help="highest target force, N (default 6)"
+    )
+    p.add_argument(
+        "--segment-s",
+        type=float,
+        default=0.6,
+        help="time between target-force knots, s (default 0.6)",
+    )
     p.add_argument("--val-frac", type=float, default=0.15)
     p.add_argument("--test-frac", type=float, default=0.15)
     p.add_argument("--episodes-per-shard", type=int, default=1)
@@ -341,8 +424,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     _add_record_arguments(p, top_level=True)
     p.set_defaults(func=run)
     actions = p.add_subparsers(dest="dataset_action", metavar="{record,import-recording}")
-    rec = actions.add_parser("record", help="record a simulated dataset (the default action)", description=__doc__,
-                             formatter_class=argparse.RawDescriptionHelpFormatter)
+    rec = actions.add_parser(
+        "record",
+        help="record a simulated dataset (the default action)",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     _add_record_arguments(rec, top_level=False)
     rec.set_defaults(func=run)
     _dataset.add_parser(actions)  # import-recording, with func=dataset.run
@@ -352,16 +439,30 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 def run(args: argparse.Namespace) -> int:
     """Records the dataset that ``args`` describe and prints frames per speed and split."""
     if args.out is None:
-        raise SystemExit("tactile-gym dataset: --out is required (or use `dataset import-recording ...`)")
+        raise SystemExit(
+            "tactile-gym dataset: --out is required (or use `dataset import-recording ...`)"
+        )
     trajectories = [t for group in (args.trajectory or [list(TRAJECTORIES)]) for t in group]
     speeds = [v for group in (args.speed_mm_s or [list(DEFAULT_SPEEDS_MM_S)]) for v in group]
     path = record_dataset(
-        args.out, trajectories, speeds, episodes=args.episodes, seed=args.seed,
-        resolution=args.resolution, fps=args.frames_per_second, balance=not args.no_balance,
-        config=args.config, min_force_n=args.min_force_n, max_force_n=args.max_force_n,
-        segment_s=args.segment_s, val_frac=args.val_frac, test_frac=args.test_frac,
-        episodes_per_shard=args.episodes_per_shard, command=getattr(args, "command_line", None) or shlex.join(sys.argv),
-        overwrite=args.overwrite, progress=not args.quiet,
+        args.out,
+        trajectories,
+        speeds,
+        episodes=args.episodes,
+        seed=args.seed,
+        resolution=args.resolution,
+        fps=args.frames_per_second,
+        balance=not args.no_balance,
+        config=args.config,
+        min_force_n=args.min_force_n,
+        max_force_n=args.max_force_n,
+        segment_s=args.segment_s,
+        val_frac=args.val_frac,
+        test_frac=args.test_frac,
+        episodes_per_shard=args.episodes_per_shard,
+        command=getattr(args, "command_line", None) or shlex.join(sys.argv),
+        overwrite=args.overwrite,
+        progress=not args.quiet,
     )
     print(summary(path))
     return 0
@@ -376,11 +477,16 @@ def summary(manifest_path: str | os.PathLike[str]) -> str:
         cell = rows.setdefault(key, {s: [0, 0] for s in SPLITS})
         cell[e["split"]][0] += 1
         cell[e["split"]][1] += e["n_samples"]
-    lines = [f"wrote {manifest_path}: {len(m['episodes'])} episodes, {m['n_samples']} frames at "
-             f"{m['resolution'][0]}x{m['resolution'][1]}, {m['fps']:g} fps",
-             "trajectory speed_mm_s  train(ep/frames)  val(ep/frames)  test(ep/frames)"]
+    lines = [
+        f"wrote {manifest_path}: {len(m['episodes'])} episodes, {m['n_samples']} frames at "
+        f"{m['resolution'][0]}x{m['resolution'][1]}, {m['fps']:g} fps",
+        "trajectory speed_mm_s  train(ep/frames)  val(ep/frames)  test(ep/frames)",
+    ]
     for (traj, v), cell in sorted(rows.items(), key=lambda kv: (kv[0][0], float(kv[0][1]))):
-        lines.append(f"{traj:10s} {v:>10s}  " + "  ".join(f"{cell[s][0]:>5d}/{cell[s][1]:<8d}" for s in SPLITS))
+        lines.append(
+            f"{traj:10s} {v:>10s}  "
+            + "  ".join(f"{cell[s][0]:>5d}/{cell[s][1]:<8d}" for s in SPLITS)
+        )
     return "\n".join(lines)
 
 

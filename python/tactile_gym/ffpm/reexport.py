@@ -20,7 +20,9 @@ from pathlib import Path
 from typing import Any
 
 
-def reexport(checkpoint: Path, out_onnx: Path, data_dir: Path | None = None, command: str | None = None) -> dict[str, Any]:
+def reexport(
+    checkpoint: Path, out_onnx: Path, data_dir: Path | None = None, command: str | None = None
+) -> dict[str, Any]:
     """Exports the checkpoint's model to ``out_onnx`` (and its parts); returns the export report."""
     import torch
 
@@ -33,7 +35,9 @@ def reexport(checkpoint: Path, out_onnx: Path, data_dir: Path | None = None, com
     sample = None
     if data_dir is not None:
         ds = load_dataset(data_dir)
-        sample = sample_windows((ds.load_split(s) for s in ("test", "val", "train")), model.config.frames)
+        sample = sample_windows(
+            (ds.load_split(s) for s in ("test", "val", "train")), model.config.frames
+        )
     json_path = out_onnx.with_suffix(".json")
     record = json.loads(json_path.read_text()) if json_path.exists() else None
     meta = None
@@ -42,21 +46,32 @@ def reexport(checkpoint: Path, out_onnx: Path, data_dir: Path | None = None, com
     report = export_onnx(model, out_onnx, sample, metadata=meta)
     if record is not None:
         record["export"] = report
-        record.setdefault("reexports", []).append({
-            "command": command,
-            "checkpoint": str(checkpoint),
-            "date_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-            "torch": torch.__version__,
-            "sample": f"8 windows of {data_dir}" if data_dir is not None else "random frames",
-        })
+        record.setdefault("reexports", []).append(
+            {
+                "command": command,
+                "checkpoint": str(checkpoint),
+                "date_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+                "torch": torch.__version__,
+                "sample": f"8 windows of {data_dir}" if data_dir is not None else "random frames",
+            }
+        )
         json_path.write_text(json.dumps(json_safe(record), indent=1, allow_nan=False) + "\n")
     return report
 
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--checkpoint", required=True, type=Path, help="the NAME.pt written by train-ffpm")
-    p.add_argument("--out", required=True, type=Path, help="models/NAME.onnx (parts and NAME.json beside it)")
-    p.add_argument("--data", type=Path, default=None, help="dataset whose windows the parity check uses (default: random frames)")
+    p.add_argument(
+        "--checkpoint", required=True, type=Path, help="the NAME.pt written by train-ffpm"
+    )
+    p.add_argument(
+        "--out", required=True, type=Path, help="models/NAME.onnx (parts and NAME.json beside it)"
+    )
+    p.add_argument(
+        "--data",
+        type=Path,
+        default=None,
+        help="dataset whose windows the parity check uses (default: random frames)",
+    )
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
@@ -73,9 +88,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 def run(args: argparse.Namespace) -> int:
     if not args.checkpoint.is_file():
-        print(f"tactile-gym export-ffpm: checkpoint {args.checkpoint} does not exist", file=sys.stderr)
+        print(
+            f"tactile-gym export-ffpm: checkpoint {args.checkpoint} does not exist", file=sys.stderr
+        )
         return 2
     report = reexport(args.checkpoint, args.out, args.data, command=shlex.join(sys.argv))
     worst = max(report["max_abs_diff"].values())
-    print(f"wrote {', '.join(report['files'].values())}; largest difference from PyTorch {worst:.2e} N")
+    print(
+        f"wrote {', '.join(report['files'].values())}; largest difference from PyTorch {worst:.2e} N"
+    )
     return 0

@@ -50,7 +50,12 @@ def _branch_linears(model: FFPM) -> tuple[nn.Linear, nn.Linear]:
     att = head.attention
     if att is not None:
         wv = att.v.weight.detach().double()
-        rows = [att.q.weight.detach().double() * att.scale, att.k.weight.detach().double(), wf[:, :fd] @ wv, wf[:, fd:] @ wv]
+        rows = [
+            att.q.weight.detach().double() * att.scale,
+            att.k.weight.detach().double(),
+            wf[:, :fd] @ wv,
+            wf[:, fd:] @ wv,
+        ]
     else:
         rows = [wf[:, :fd], wf[:, fd:]]
     return _linear(torch.cat([wc[:, :cd], wc[:, cd:]], dim=0)), _linear(torch.cat(rows, dim=0))
@@ -75,7 +80,11 @@ class StreamingHead(nn.Module):
         self.cnn_linear, self.flow_linear = _branch_linears(model)
         self.register_buffer("seq_mean", causal_mean_matrix(cfg.frames), persistent=False)
         mask = torch.zeros(cfg.frames, cfg.frames)
-        self.register_buffer("attn_mask", mask.masked_fill(torch.triu(torch.ones_like(mask, dtype=torch.bool), 1), float("-inf")), persistent=False)
+        self.register_buffer(
+            "attn_mask",
+            mask.masked_fill(torch.triu(torch.ones_like(mask, dtype=torch.bool), 1), float("-inf")),
+            persistent=False,
+        )
         idx = [1] + list(range(1, cfg.frames)) if cfg.frames > 1 else [0]
         self.register_buffer("slot_index", torch.tensor(idx, dtype=torch.long), persistent=False)
         # Eq. 1 with T = 1: the flow features of a zero difference image.
@@ -84,14 +93,23 @@ class StreamingHead(nn.Module):
         self.proj_bias = nn.Parameter(bias.float(), requires_grad=False)
         fus = head.fusion
         self.gate = _linear(fus.gate.weight.detach().double(), fus.gate.bias.detach().double())
-        self.mlp_in = _linear(fus.mlp[0].weight.detach().double(), fus.mlp[0].bias.detach().double())
-        self.mlp_out = _linear(fus.mlp[2].weight.detach().double(), fus.mlp[2].bias.detach().double())
+        self.mlp_in = _linear(
+            fus.mlp[0].weight.detach().double(), fus.mlp[0].bias.detach().double()
+        )
+        self.mlp_out = _linear(
+            fus.mlp[2].weight.detach().double(), fus.mlp[2].bias.detach().double()
+        )
         self.lstm = nn.LSTM(2 * p, cfg.hidden_dim)  # time-major: ONNX's LSTM layout
         self.lstm.load_state_dict(head.lstm.state_dict())
         scale = head.force.scale.detach().double()
         offset = head.force.offset.detach().double()
-        self.out_in = _linear(head.out[0].weight.detach().double(), head.out[0].bias.detach().double())
-        self.out_force = _linear(head.out[2].weight.detach().double() * scale[:, None], head.out[2].bias.detach().double() * scale + offset)
+        self.out_in = _linear(
+            head.out[0].weight.detach().double(), head.out[0].bias.detach().double()
+        )
+        self.out_force = _linear(
+            head.out[2].weight.detach().double() * scale[:, None],
+            head.out[2].bias.detach().double() * scale + offset,
+        )
         self.eval()
 
     def forward(self, features: Tensor) -> Tensor:
@@ -109,8 +127,14 @@ class StreamingHead(nn.Module):
         u, w = uw.split([p, p], dim=-1)
         fc, fd = flow_cd.split([p, p], dim=-1)
         # (projected c_t ‖ projected A_t) + running means of the second halves + biases: Eq. 7's input.
-        x = torch.cat([u, fc], dim=-1) + torch.matmul(self.seq_mean, torch.cat([w, fd], dim=-1)) + self.proj_bias
-        x = x.transpose(0, 1).reshape(-1, 2 * p)  # time-major rows for the LSTM; -1: no shape arithmetic in the graph
+        x = (
+            torch.cat([u, fc], dim=-1)
+            + torch.matmul(self.seq_mean, torch.cat([w, fd], dim=-1))
+            + self.proj_bias
+        )
+        x = x.transpose(0, 1).reshape(
+            -1, 2 * p
+        )  # time-major rows for the LSTM; -1: no shape arithmetic in the graph
         j = torch.sigmoid(self.gate(x))
         x = j * (self.mlp_out(torch.relu(self.mlp_in(x))) - x) + x
         s, _ = self.lstm(x.view(t, -1, 2 * p))

@@ -19,7 +19,12 @@ from .dataset import DatasetWriter
 
 
 def synthetic_episode(
-    rng: np.random.Generator, n: int, resolution: int, speed_mm_s: float, trajectory: str, fps: float
+    rng: np.random.Generator,
+    n: int,
+    resolution: int,
+    speed_mm_s: float,
+    trajectory: str,
+    fps: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(frames uint8 [n,3,R,R], force_true [n,3], ft_measured [n,6], time_s [n]) for one episode."""
     t = np.arange(n) / fps
@@ -43,7 +48,10 @@ def synthetic_episode(
         blob = np.exp(-((xx - cx) ** 2 + (yy - cy) ** 2) / (2 * sigma**2))
         amp = 90.0 + 40.0 * (-force[k, 2])
         base = 30.0 + 40.0 * yy
-        img = base[None] * tint[:, None, None] + amp * blob[None] * np.array([1.0, 0.8, 0.6])[:, None, None]
+        img = (
+            base[None] * tint[:, None, None]
+            + amp * blob[None] * np.array([1.0, 0.8, 0.6])[:, None, None]
+        )
         img += rng.normal(0.0, 2.0, size=img.shape)
         frames[k] = np.clip(np.rint(img), 0, 255).astype(np.uint8)
 
@@ -81,13 +89,29 @@ def make_synthetic_dataset(
         f"resolution={resolution}, fps={fps}, seed={seed})"
     )
     with DatasetWriter(
-        out_dir, config, seed, command, fps=fps, episodes_per_shard=episodes_per_shard,
-        val_frac=val_frac, test_frac=test_frac, overwrite=overwrite,
+        out_dir,
+        config,
+        seed,
+        command,
+        fps=fps,
+        episodes_per_shard=episodes_per_shard,
+        val_frac=val_frac,
+        test_frac=test_frac,
+        overwrite=overwrite,
     ) as writer:
         for k in range(n_episodes):
             speed = float(speeds_mm_s[k % len(speeds_mm_s)])
             trajectory = ("line", "circle")[(k // len(speeds_mm_s)) % 2]
             ep_seed = seed * 100_003 + k
-            frames, force, ft, t = synthetic_episode(np.random.default_rng(ep_seed), frames_per_episode, resolution, speed, trajectory, fps)
-            writer.add_episode(frames, force, ft, t, speed_mm_s=speed, trajectory=trajectory, seed=ep_seed)
+            frames, force, ft, t = synthetic_episode(
+                np.random.default_rng(ep_seed),
+                frames_per_episode,
+                resolution,
+                speed,
+                trajectory,
+                fps,
+            )
+            writer.add_episode(
+                frames, force, ft, t, speed_mm_s=speed, trajectory=trajectory, seed=ep_seed
+            )
     return Path(out_dir) / "manifest.json"

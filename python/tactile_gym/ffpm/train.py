@@ -50,7 +50,15 @@ from typing import Any
 
 import numpy as np
 
-from .dataset import DatasetError, SplitArrays, concat_splits, content_sha256, load_dataset, manifest_sha256, sample_windows
+from .dataset import (
+    DatasetError,
+    SplitArrays,
+    concat_splits,
+    content_sha256,
+    load_dataset,
+    manifest_sha256,
+    sample_windows,
+)
 from .metrics import json_safe
 
 ARCH_CHOICES = ("ffpm", "cnn", "cnn-gru", "cnn-vit", "efficientvit")
@@ -99,16 +107,22 @@ def _load_parent(checkpoint: Path, model: Any) -> tuple[Any, dict[str, Any] | No
         raise FileNotFoundError(f"--init-from {checkpoint}: no such checkpoint")
     parent_model = load_checkpoint(checkpoint)
     asked = model.config.to_dict()
-    differ = {k: (asked[k], v) for k, v in parent_model.config.to_dict().items() if asked.get(k) != v}
+    differ = {
+        k: (asked[k], v) for k, v in parent_model.config.to_dict().items() if asked.get(k) != v
+    }
     if differ:
         detail = ", ".join(f"{k}: asked {a!r}, checkpoint {c!r}" for k, (a, c) in differ.items())
-        raise ValueError(f"--init-from {checkpoint}: the checkpoint's model differs from the one asked for ({detail})")
+        raise ValueError(
+            f"--init-from {checkpoint}: the checkpoint's model differs from the one asked for ({detail})"
+        )
     json_path = checkpoint.with_suffix(".json")
     parent = json.loads(json_path.read_text()) if json_path.is_file() else None
     return parent_model, parent
 
 
-def _predict_last(model: Any, arrays: SplitArrays, frames: int, batch_size: int, device: Any) -> tuple[np.ndarray, np.ndarray, float]:
+def _predict_last(
+    model: Any, arrays: SplitArrays, frames: int, batch_size: int, device: Any
+) -> tuple[np.ndarray, np.ndarray, float]:
     """(pred N [W, 3], true N [W, 3], mean normalised L_force over all frames) for every window."""
     import torch
 
@@ -128,7 +142,11 @@ def _predict_last(model: Any, arrays: SplitArrays, frames: int, batch_size: int,
             preds.append(model.force_norm.to_newtons(z)[:, -1].cpu().numpy())
     if not preds:
         return np.zeros((0, 3), np.float32), np.zeros((0, 3), np.float32), float("nan")
-    return np.concatenate(preds), arrays.force_true[index.last_indices()], float(np.average(losses, weights=weights))
+    return (
+        np.concatenate(preds),
+        arrays.force_true[index.last_indices()],
+        float(np.average(losses, weights=weights)),
+    )
 
 
 def train_ffpm(
@@ -167,10 +185,23 @@ def train_ffpm(
 
     t_start = time.perf_counter()
     args = {
-        "data_dir": str(data_dir), "out_onnx": str(out_onnx), "frames": frames, "epochs": epochs, "arch": arch,
-        "use_extractor": use_extractor, "use_attention": use_attention, "seed": seed, "batch_size": batch_size,
-        "max_minutes": max_minutes, "device": device, "tensorboard_dir": None if tensorboard_dir is None else str(tensorboard_dir),
-        "lr": lr, "lr_min": lr_min, "weight_decay": weight_decay, "threads": threads, "model_flags": model_flags or {},
+        "data_dir": str(data_dir),
+        "out_onnx": str(out_onnx),
+        "frames": frames,
+        "epochs": epochs,
+        "arch": arch,
+        "use_extractor": use_extractor,
+        "use_attention": use_attention,
+        "seed": seed,
+        "batch_size": batch_size,
+        "max_minutes": max_minutes,
+        "device": device,
+        "tensorboard_dir": None if tensorboard_dir is None else str(tensorboard_dir),
+        "lr": lr,
+        "lr_min": lr_min,
+        "weight_decay": weight_decay,
+        "threads": threads,
+        "model_flags": model_flags or {},
         "extra_train": [str(d) for d in extra_train],
         "init_from": None if init_from is None else str(init_from),
     }
@@ -200,11 +231,19 @@ def train_ffpm(
     for extra_dir in extra_train:
         extra = load_dataset(extra_dir)
         if tuple(extra.resolution) != tuple(ds.resolution):
-            raise DatasetError(f"--extra-train {extra_dir}: resolution {extra.resolution} != {data_dir}'s {ds.resolution}")
+            raise DatasetError(
+                f"--extra-train {extra_dir}: resolution {extra.resolution} != {data_dir}'s {ds.resolution}"
+            )
         part = extra.load_split("train")
-        extra_records.append({"path": str(extra_dir), "manifest_sha256": manifest_sha256(extra_dir),
-                              "content_sha256": content_sha256(extra_dir),
-                              "train_episodes": part.episode_ids.tolist(), "train_samples": len(part)})
+        extra_records.append(
+            {
+                "path": str(extra_dir),
+                "manifest_sha256": manifest_sha256(extra_dir),
+                "content_sha256": content_sha256(extra_dir),
+                "train_episodes": part.episode_ids.tolist(),
+                "train_samples": len(part),
+            }
+        )
         parts.append(part)
     train = concat_splits(parts)
     val = ds.load_split("val")
@@ -213,12 +252,26 @@ def train_ffpm(
         raise DatasetError(f"the train split of {data_dir} has no window of {frames} frames")
     val_windows = len(val.index(frames))
 
-    model = build_model(arch, frames, h, w, use_extractor=use_extractor, use_attention=use_attention, **(model_flags or {}))
+    model = build_model(
+        arch,
+        frames,
+        h,
+        w,
+        use_extractor=use_extractor,
+        use_attention=use_attention,
+        **(model_flags or {}),
+    )
     parent = None
     if init_from is not None:
         model, parent = _load_parent(Path(init_from), model)
-        pix_mean, pix_std = model.pixel_norm.mean.numpy().copy(), model.pixel_norm.std.numpy().copy()
-        f_off, f_scale = model.force_norm.offset.numpy().copy(), model.force_norm.scale.numpy().copy()
+        pix_mean, pix_std = (
+            model.pixel_norm.mean.numpy().copy(),
+            model.pixel_norm.std.numpy().copy(),
+        )
+        f_off, f_scale = (
+            model.force_norm.offset.numpy().copy(),
+            model.force_norm.scale.numpy().copy(),
+        )
     else:
         pix_mean, pix_std = _pixel_stats(train.frames)
         f_off = train.force_true.mean(axis=0)
@@ -253,7 +306,13 @@ def train_ffpm(
         model.train()
         sums = {"total": 0.0, "force": 0.0, "temporal": 0.0, "flow": 0.0}
         n_batches = 0
-        bar = tqdm(total=steps_per_epoch, desc=f"epoch {epoch + 1}/{epochs}", disable=not progress, leave=False, file=sys.stderr)
+        bar = tqdm(
+            total=steps_per_epoch,
+            desc=f"epoch {epoch + 1}/{epochs}",
+            disable=not progress,
+            leave=False,
+            file=sys.stderr,
+        )
         for wins in train_index.batches(batch_size, shuffle=True, seed=rng):
             if len(wins) * frames < 2:
                 continue  # BatchNorm needs two values per channel
@@ -267,7 +326,9 @@ def train_ffpm(
                 g["lr"] = cur_lr
             idx = train_index.frame_indices(wins)
             x = torch.from_numpy(train.frames[idx]).to(dev, non_blocking=True)
-            y = model.force_norm.normalise(torch.from_numpy(train.force_true[idx]).to(dev, non_blocking=True))
+            y = model.force_norm.normalise(
+                torch.from_numpy(train.force_true[idx]).to(dev, non_blocking=True)
+            )
             z, flow = model.forward_train(x)
             loss, parts = total_loss(z, y, flow)
             opt.zero_grad(set_to_none=True)
@@ -289,7 +350,12 @@ def train_ffpm(
                 stopped_early = True
                 break
         bar.close()
-        row: dict[str, Any] = {"epoch": epoch + 1, "steps": n_batches, "lr": cur_lr, "partial": stopped_early}
+        row: dict[str, Any] = {
+            "epoch": epoch + 1,
+            "steps": n_batches,
+            "lr": cur_lr,
+            "partial": stopped_early,
+        }
         row.update({f"train_loss_{k}": v / max(n_batches, 1) for k, v in sums.items()})
         if val_windows:
             vp, vt, vloss = _predict_last(model, val, frames, 2 * batch_size, dev)
@@ -307,7 +373,15 @@ def train_ffpm(
         if is_best:
             best = {"epoch": epoch + 1, "val_mae_n": row.get("val_mae_n", float("nan"))}
             best_state = {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}
-            torch.save({"model_config": model.config.to_dict(), "state_dict": best_state, "epoch": epoch + 1, "val_mae_n": best["val_mae_n"]}, ckpt_path)
+            torch.save(
+                {
+                    "model_config": model.config.to_dict(),
+                    "state_dict": best_state,
+                    "epoch": epoch + 1,
+                    "val_mae_n": best["val_mae_n"],
+                },
+                ckpt_path,
+            )
         if progress:
             msg = f"epoch {epoch + 1}: loss {row['train_loss_total']:.4f}"
             if "val_mae_n" in row:
@@ -325,7 +399,9 @@ def train_ffpm(
     # Parity is checked on real windows: from the test split if it has any, else val, else train.
     sample = sample_windows((ds.load_split("test"), val, train), frames)
     export_report = export_onnx(
-        copy.deepcopy(model).cpu(), out_onnx, sample,
+        copy.deepcopy(model).cpu(),
+        out_onnx,
+        sample,
         metadata={"tactile_gym.dataset_manifest_sha256": manifest_sha256(data_dir)},
     )
 
@@ -338,11 +414,18 @@ def train_ffpm(
     record = {
         "format_version": 1,
         "kind": "tactile_gym.ffpm.train",
-        "command": command if command is not None else f"train_ffpm({', '.join(f'{k}={v!r}' for k, v in args.items())})",
+        "command": command
+        if command is not None
+        else f"train_ffpm({', '.join(f'{k}={v!r}' for k, v in args.items())})",
         "args": args,
         "model_config": model.config.to_dict(),
         "parameters": count_parameters(model),
-        "normalisation": {"pixel_mean": pix_mean, "pixel_std": pix_std, "force_offset_n": f_off, "force_scale_n": f_scale},
+        "normalisation": {
+            "pixel_mean": pix_mean,
+            "pixel_std": pix_std,
+            "force_offset_n": f_off,
+            "force_scale_n": f_scale,
+        },
         "dataset": {
             "path": str(data_dir),
             "manifest_sha256": manifest_sha256(data_dir),
@@ -363,10 +446,15 @@ def train_ffpm(
         "history": history,
         "train_time_s": train_time_s,
         "windows_seen": windows_seen,
-        "windows_seen_total": windows_seen + (int(parent.get("windows_seen_total", parent.get("windows_seen", 0))) if parent else 0),
-        "init_from": None if init_from is None else {"checkpoint": str(init_from), "parent_record": parent},
+        "windows_seen_total": windows_seen
+        + (int(parent.get("windows_seen_total", parent.get("windows_seen", 0))) if parent else 0),
+        "init_from": None
+        if init_from is None
+        else {"checkpoint": str(init_from), "parent_record": parent},
         "step_time_s": step_time_s,
-        "seconds_per_1000_train_windows": step_time_s / windows_seen * 1000.0 if windows_seen else None,
+        "seconds_per_1000_train_windows": step_time_s / windows_seen * 1000.0
+        if windows_seen
+        else None,
         "wall_time_s": time.perf_counter() - t_start,
         "machine": _machine(str(dev)),
         "files": {**export_report["files"], "checkpoint": str(ckpt_path)},
@@ -386,31 +474,73 @@ def train_ffpm(
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data", required=True, type=Path, help="dataset folder (with manifest.json)")
-    p.add_argument("--out", required=True, type=Path, help="output models/NAME.onnx (NAME.json etc. beside it)")
-    p.add_argument("--extra-train", action="append", type=Path, default=[], metavar="DIR",
-                   help="also train on DIR's train split (repeatable); val and test stay --data's")
-    p.add_argument("--frames", type=int, default=4, help="T, frames per window (default 4, Table II)")
+    p.add_argument(
+        "--out", required=True, type=Path, help="output models/NAME.onnx (NAME.json etc. beside it)"
+    )
+    p.add_argument(
+        "--extra-train",
+        action="append",
+        type=Path,
+        default=[],
+        metavar="DIR",
+        help="also train on DIR's train split (repeatable); val and test stay --data's",
+    )
+    p.add_argument(
+        "--frames", type=int, default=4, help="T, frames per window (default 4, Table II)"
+    )
     p.add_argument("--epochs", type=int, default=200, help="epochs (default 200, Sec. IV-A)")
     p.add_argument("--arch", choices=ARCH_CHOICES, default="ffpm")
-    p.add_argument("--no-extractor", action="store_true", help="ablation: flow branch sees raw frames, not Eq. 1 differences")
-    p.add_argument("--no-attention", action="store_true", help="ablation: no temporal attention (Eq. 5–6)")
+    p.add_argument(
+        "--no-extractor",
+        action="store_true",
+        help="ablation: flow branch sees raw frames, not Eq. 1 differences",
+    )
+    p.add_argument(
+        "--no-attention", action="store_true", help="ablation: no temporal attention (Eq. 5–6)"
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--batch-size", type=int, default=32)
-    p.add_argument("--max-minutes", type=float, default=DEFAULT_MAX_MINUTES,
-                   help=f"stop training after this wall time, minutes; the cosine schedule follows it (default "
-                        f"{DEFAULT_MAX_MINUTES:g}, so the default run fits a 2-core CPU; 0: no cap, all --epochs)")
+    p.add_argument(
+        "--max-minutes",
+        type=float,
+        default=DEFAULT_MAX_MINUTES,
+        help=f"stop training after this wall time, minutes; the cosine schedule follows it (default "
+        f"{DEFAULT_MAX_MINUTES:g}, so the default run fits a 2-core CPU; 0: no cap, all --epochs)",
+    )
     p.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N")
     p.add_argument("--tensorboard", type=Path, default=None, help="TensorBoard log folder")
     p.add_argument("--lr", type=float, default=1e-3)
-    p.add_argument("--crop-px", type=int, default=0, help="pixels trimmed from each border inside the model (Sec. III-A's I -> I')")
-    p.add_argument("--cnn-width", type=float, default=1.0,
-                   help="MobileNetV3-Small width multiplier (default 1.0, the paper's; 0.5 runs the encoder in about 60 %% of the time)")
-    p.add_argument("--efficientvit", default=None, metavar="NAME",
-                   help="timm model for --arch efficientvit (default efficientvit_m0; the paper's size matches efficientvit_m5)")
-    p.add_argument("--threads", type=int, default=None,
-                   help="torch CPU threads (on a shared machine 1 can be many times faster than the default)")
-    p.add_argument("--init-from", type=Path, default=None, metavar="NAME.pt",
-                   help="start from this train-ffpm checkpoint (its config and normalisation) instead of fresh weights")
+    p.add_argument(
+        "--crop-px",
+        type=int,
+        default=0,
+        help="pixels trimmed from each border inside the model (Sec. III-A's I -> I')",
+    )
+    p.add_argument(
+        "--cnn-width",
+        type=float,
+        default=1.0,
+        help="MobileNetV3-Small width multiplier (default 1.0, the paper's; 0.5 runs the encoder in about 60 %% of the time)",
+    )
+    p.add_argument(
+        "--efficientvit",
+        default=None,
+        metavar="NAME",
+        help="timm model for --arch efficientvit (default efficientvit_m0; the paper's size matches efficientvit_m5)",
+    )
+    p.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        help="torch CPU threads (on a shared machine 1 can be many times faster than the default)",
+    )
+    p.add_argument(
+        "--init-from",
+        type=Path,
+        default=None,
+        metavar="NAME.pt",
+        help="start from this train-ffpm checkpoint (its config and normalisation) instead of fresh weights",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
@@ -443,21 +573,41 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 def run(args: argparse.Namespace) -> int:
     if args.init_from is not None and not args.init_from.is_file():
-        print(f"tactile-gym train-ffpm: --init-from {args.init_from}: no such checkpoint", file=sys.stderr)
+        print(
+            f"tactile-gym train-ffpm: --init-from {args.init_from}: no such checkpoint",
+            file=sys.stderr,
+        )
         return 2
     record = train_ffpm(
-        args.data, args.out, frames=args.frames, epochs=args.epochs, arch=args.arch,
-        use_extractor=not args.no_extractor, use_attention=not args.no_attention, seed=args.seed,
-        batch_size=args.batch_size, max_minutes=args.max_minutes or None, device=args.device,
-        tensorboard_dir=args.tensorboard, lr=args.lr, threads=args.threads, progress=not args.quiet,
-        command=shlex.join(sys.argv), model_flags=_model_flags(args), extra_train=args.extra_train,
+        args.data,
+        args.out,
+        frames=args.frames,
+        epochs=args.epochs,
+        arch=args.arch,
+        use_extractor=not args.no_extractor,
+        use_attention=not args.no_attention,
+        seed=args.seed,
+        batch_size=args.batch_size,
+        max_minutes=args.max_minutes or None,
+        device=args.device,
+        tensorboard_dir=args.tensorboard,
+        lr=args.lr,
+        threads=args.threads,
+        progress=not args.quiet,
+        command=shlex.join(sys.argv),
+        model_flags=_model_flags(args),
+        extra_train=args.extra_train,
         init_from=args.init_from,
     )
     t = record["test_metrics"]
-    print(f"wrote {record['files']['full']} and {Path(record['files']['full']).with_suffix('.json')}; "
-          f"{record['epochs_run']} epochs in {record['train_time_s']:.0f} s, best epoch {record['best_epoch']}")
+    print(
+        f"wrote {record['files']['full']} and {Path(record['files']['full']).with_suffix('.json')}; "
+        f"{record['epochs_run']} epochs in {record['train_time_s']:.0f} s, best epoch {record['best_epoch']}"
+    )
     if "mae_n" in t:
-        print(f"test (ONNX, last frame): MAE {t['mae_n']:.4f} N  MSE {t['mse_n2']:.4f}  MAPE {t['mape_pct']}%  R2 {t['r2']}")
+        print(
+            f"test (ONNX, last frame): MAE {t['mae_n']:.4f} N  MSE {t['mse_n2']:.4f}  MAPE {t['mape_pct']}%  R2 {t['r2']}"
+        )
     else:
         print(f"test: {t.get('error')}")
     return 0

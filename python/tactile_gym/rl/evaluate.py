@@ -56,9 +56,22 @@ PLOT_OBS_PREFERENCE: tuple[str, ...] = ("ffpm_ewrc", "ffpm", "ft", "oracle", "im
 
 #: What ``score_trace`` returns (``tactile_gym.metrics.METRIC_KEYS`` plus the episode's end).
 SCORE_KEYS: tuple[str, ...] = (
-    "rmse_track_n", "rmse_n", "mae_n", "rmse_nut_n", "mae_nut_n", "rmse_off_nut_n", "mae_off_nut_n",
-    "nut_max_overshoot_n", "nut_deepest_drop_n", "contact_loss_s", "within_band_share",
-    "max_abs_err_n", "track_done", "terminated", "duration_s", "samples",
+    "rmse_track_n",
+    "rmse_n",
+    "mae_n",
+    "rmse_nut_n",
+    "mae_nut_n",
+    "rmse_off_nut_n",
+    "mae_off_nut_n",
+    "nut_max_overshoot_n",
+    "nut_deepest_drop_n",
+    "contact_loss_s",
+    "within_band_share",
+    "max_abs_err_n",
+    "track_done",
+    "terminated",
+    "duration_s",
+    "samples",
 )
 
 
@@ -114,13 +127,23 @@ def _state(obs: Any) -> np.ndarray:
     return np.asarray(obs["state"] if isinstance(obs, dict) else obs)
 
 
-def _policy_episode(policy: Any, env_id: str, seed: int, obs_mode: str, max_steps: int | None,
-                    env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
+def _policy_episode(
+    policy: Any,
+    env_id: str,
+    seed: int,
+    obs_mode: str,
+    max_steps: int | None,
+    env_kwargs: Mapping[str, Any],
+) -> dict[str, Any]:
     import gymnasium as gym
 
     import tactile_gym  # noqa: F401
 
-    kwargs = policy.env_kwargs(**env_kwargs) if hasattr(policy, "env_kwargs") else {**env_kwargs, "action_mode": policy.action_mode}
+    kwargs = (
+        policy.env_kwargs(**env_kwargs)
+        if hasattr(policy, "env_kwargs")
+        else {**env_kwargs, "action_mode": policy.action_mode}
+    )
     env = gym.make(_env_id(env_id), obs_mode=obs_mode, **kwargs)
     base = env.unwrapped
     obs, info = env.reset(seed=seed)
@@ -128,7 +151,9 @@ def _policy_episode(policy: Any, env_id: str, seed: int, obs_mode: str, max_step
     speed = float(cfg["trajectory"]["speed_mm_s"])
     from tactile_gym.rl.policies import track_length_m
 
-    policy.reset(speed_mm_s=speed, nut_regions=base.nut_regions(), track_length_m=track_length_m(cfg))  # type: ignore[attr-defined]
+    policy.reset(
+        speed_mm_s=speed, nut_regions=base.nut_regions(), track_length_m=track_length_m(cfg)
+    )  # type: ignore[attr-defined]
     from tactile_gym.controllers import TraceRecorder
 
     rec = TraceRecorder()
@@ -142,16 +167,29 @@ def _policy_episode(policy: Any, env_id: str, seed: int, obs_mode: str, max_step
         record(info, float(reward))
         steps += 1
     trace = rec.arrays(base.nut_regions())  # type: ignore[attr-defined]
-    trace.update(terminated=bool(terminated), truncated=bool(truncated), steps=steps,
-                 desired_force_n=float(cfg["task"]["desired_force_n"]),
-                 control_dt=1.0 / float(cfg["rates"]["control_hz"]), speed_mm_s=speed, engine="onnx")
+    trace.update(
+        terminated=bool(terminated),
+        truncated=bool(truncated),
+        steps=steps,
+        desired_force_n=float(cfg["task"]["desired_force_n"]),
+        control_dt=1.0 / float(cfg["rates"]["control_hz"]),
+        speed_mm_s=speed,
+        engine="onnx",
+    )
     env.close()
     return trace
 
 
-def policy_episodes(policy: Any, seeds: Sequence[int], *, env_id: str = "tactile_gym/NutTrack-v0",
-                    speed_pct: float | None = 2.0, obs_mode: str = "oracle", max_steps: int | None = None,
-                    **env_kwargs: Any) -> list[dict[str, Any]]:
+def policy_episodes(
+    policy: Any,
+    seeds: Sequence[int],
+    *,
+    env_id: str = "tactile_gym/NutTrack-v0",
+    speed_pct: float | None = 2.0,
+    obs_mode: str = "oracle",
+    max_steps: int | None = None,
+    **env_kwargs: Any,
+) -> list[dict[str, Any]]:
     """Episodes of a policy for each seed, stepped together in one natively batched env (one
     Rust call and one actor call per step); trace ``k`` equals ``run_episode(policy, seed=seeds[k])``."""
     import gymnasium as gym
@@ -201,7 +239,9 @@ def policy_episodes(policy: Any, seeds: Sequence[int], *, env_id: str = "tactile
     steps = 0
     limit = int(max_steps) if max_steps is not None else 2**62
     while active.any() and steps < limit:
-        actions = policy.act(policy_features(_state(obs), speeds, starts, lengths, policy.timing_clip_s)).astype(np.float64)
+        actions = policy.act(
+            policy_features(_state(obs), speeds, starts, lengths, policy.timing_clip_s)
+        ).astype(np.float64)
         obs, reward, terminated, truncated, info = venv.step(actions)
         steps += 1
         for j in np.flatnonzero(active):
@@ -213,20 +253,34 @@ def policy_episodes(policy: Any, seeds: Sequence[int], *, env_id: str = "tactile
     venv.close()
     out = []
     for i in range(n):
-        trace: dict[str, Any] = {key: np.array(v, dtype=bool if key == "in_nut_region" else np.float64)
-                                 for key, v in rows[i].items()}
+        trace: dict[str, Any] = {
+            key: np.array(v, dtype=bool if key == "in_nut_region" else np.float64)
+            for key, v in rows[i].items()
+        }
         trace["nut_regions"] = np.array(regions[i], dtype=np.float64).reshape(-1, 2)
-        trace.update(terminated=ends[i][0], truncated=ends[i][1], steps=ends[i][2],
-                     desired_force_n=float(cfgs[i]["task"]["desired_force_n"]),
-                     control_dt=1.0 / float(cfgs[i]["rates"]["control_hz"]), speed_mm_s=float(speeds[i]),
-                     engine="onnx-batched")
+        trace.update(
+            terminated=ends[i][0],
+            truncated=ends[i][1],
+            steps=ends[i][2],
+            desired_force_n=float(cfgs[i]["task"]["desired_force_n"]),
+            control_dt=1.0 / float(cfgs[i]["rates"]["control_hz"]),
+            speed_mm_s=float(speeds[i]),
+            engine="onnx-batched",
+        )
         out.append(trace)
     return out
 
 
-def run_episode(controller: str | Any, *, env_id: str = "tactile_gym/NutTrack-v0", speed_pct: float | None = 2.0,
-                obs_mode: str = "oracle", seed: int = 0, max_steps: int | None = None,
-                **env_kwargs: Any) -> dict[str, Any]:
+def run_episode(
+    controller: str | Any,
+    *,
+    env_id: str = "tactile_gym/NutTrack-v0",
+    speed_pct: float | None = 2.0,
+    obs_mode: str = "oracle",
+    seed: int = 0,
+    max_steps: int | None = None,
+    **env_kwargs: Any,
+) -> dict[str, Any]:
     """One episode of a built-in law (by name) or a policy (a ``PolicyController``, a shipped
     name or an ``.onnx`` path); the trace has ``TRACE_KEYS`` and the episode's settings.
 
@@ -237,7 +291,9 @@ def run_episode(controller: str | Any, *, env_id: str = "tactile_gym/NutTrack-v0
     if speed_pct is not None:
         kw["speed_pct"] = speed_pct
     if isinstance(controller, str) and controller in CONTROLLER_NAMES:
-        return run_controller(env_id, controller, seed=seed, obs_mode=obs_mode, max_steps=max_steps, **kw)
+        return run_controller(
+            env_id, controller, seed=seed, obs_mode=obs_mode, max_steps=max_steps, **kw
+        )
     if isinstance(controller, (str, os.PathLike)):
         from tactile_gym.rl.policies import load_controller
 
@@ -260,7 +316,10 @@ def _mean_std(values: Iterable[Any]) -> tuple[float, float]:
 def aggregate(scores: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """Mean and (population) std over episodes of each score; ``None`` entries (no nut samples)
     are left out; ``terminated`` becomes a count."""
-    out: dict[str, Any] = {"episodes": len(scores), "terminated": int(sum(bool(s["terminated"]) for s in scores))}
+    out: dict[str, Any] = {
+        "episodes": len(scores),
+        "terminated": int(sum(bool(s["terminated"]) for s in scores)),
+    }
     for k in SCORE_KEYS:
         if k in ("terminated", "samples"):
             continue
@@ -315,9 +374,11 @@ def resolve_controllers(spec: str | Sequence[str]) -> list[str]:
 
 def _describe(name: str, policy: Any | None) -> str:
     if policy is None:
-        return {"pid-va": "PID variable admittance (Eq. 25-26), Rust",
-                "admittance": "fixed-gain admittance v = dF/B, Rust",
-                "force-pi": "force PI loop, Rust"}.get(name, "built-in law")
+        return {
+            "pid-va": "PID variable admittance (Eq. 25-26), Rust",
+            "admittance": "fixed-gain admittance v = dF/B, Rust",
+            "force-pi": "force PI loop, Rust",
+        }.get(name, "built-in law")
     meta = policy.meta
     train = meta.get("train", {})
     parts = [f"{policy.algo.upper()} policy (ONNX actor), action mode `{policy.action_mode}`"]
@@ -386,8 +447,15 @@ def run_compare(
     names = [labels[n] for n in names]
     if env_kwargs:
         _check_env_kwargs(env_id, env_kwargs)
-    res = CompareResult(env_id, names, [float(s) for s in speeds], [], episodes, seed,
-                        env_kwargs=dict(env_kwargs) if env_kwargs else None)
+    res = CompareResult(
+        env_id,
+        names,
+        [float(s) for s in speeds],
+        [],
+        episodes,
+        seed,
+        env_kwargs=dict(env_kwargs) if env_kwargs else None,
+    )
     for mode in obs_modes:
         why = obs_mode_available(env_id, mode)
         if why is None:
@@ -398,22 +466,58 @@ def run_compare(
     res.described = {n: _describe(n, p) for n, p in policies.items()}
     jobs = [(n, o, s) for o in res.obs_modes for s in res.speeds for n in names]
     t0 = time.perf_counter()
-    bar = tqdm(total=len(jobs) * episodes, desc="compare", unit="ep", disable=not progress, dynamic_ncols=True)
+    bar = tqdm(
+        total=len(jobs) * episodes,
+        desc="compare",
+        unit="ep",
+        disable=not progress,
+        dynamic_ncols=True,
+    )
     for name, obs, speed in jobs:
         bar.set_postfix_str(f"{name} {obs} {speed:g}%")
         scores = []
         policy = policies[name]
-        batch = (policy_episodes(policy, [seed + k for k in range(episodes)], env_id=env_id, speed_pct=speed,
-                                 obs_mode=obs, **dict(env_kwargs or {})) if policy is not None else None)
+        batch = (
+            policy_episodes(
+                policy,
+                [seed + k for k in range(episodes)],
+                env_id=env_id,
+                speed_pct=speed,
+                obs_mode=obs,
+                **dict(env_kwargs or {}),
+            )
+            if policy is not None
+            else None
+        )
         for k in range(episodes):
-            trace = batch[k] if batch is not None else run_episode(name, env_id=env_id, speed_pct=speed, obs_mode=obs,
-                                                                   seed=seed + k, **dict(env_kwargs or {}))
+            trace = (
+                batch[k]
+                if batch is not None
+                else run_episode(
+                    name,
+                    env_id=env_id,
+                    speed_pct=speed,
+                    obs_mode=obs,
+                    seed=seed + k,
+                    **dict(env_kwargs or {}),
+                )
+            )
             sc = score_trace(trace)
             scores.append(sc)
-            res.episode_scores.append({"controller": name, "obs": obs, "speed_pct": speed, "seed": seed + k, **sc})
+            res.episode_scores.append(
+                {"controller": name, "obs": obs, "speed_pct": speed, "seed": seed + k, **sc}
+            )
             if k == 0:
-                res.traces[(name, obs, speed)] = {key: trace[key] for key in
-                                                  ("time_s", "force_true", "in_nut_region", "desired_force_n", "terminated")}
+                res.traces[(name, obs, speed)] = {
+                    key: trace[key]
+                    for key in (
+                        "time_s",
+                        "force_true",
+                        "in_nut_region",
+                        "desired_force_n",
+                        "terminated",
+                    )
+                }
             bar.update(1)
         res.rows[(name, obs, speed)] = aggregate(scores)
     bar.close()
@@ -455,10 +559,20 @@ def _git_commit() -> str:
     # The working directory first: a non-editable install (``make compare``) lives in site-packages.
     for root in (Path.cwd(), Path(__file__).resolve().parents[3]):
         try:
-            sha = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
-                                 text=True, timeout=5, check=True).stdout.strip()
-            dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-                                   capture_output=True, text=True, timeout=5, check=True).stdout.strip()
+            sha = subprocess.run(
+                ["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
+                capture_output=True,
+                text=True,
+                timeout=5,
+                check=True,
+            ).stdout.strip()
+            dirty = subprocess.run(
+                ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                capture_output=True,
+                text=True,
+                timeout=5,
+                check=True,
+            ).stdout.strip()
             return sha + ("-dirty" if dirty else "")
         except Exception:
             continue
@@ -477,15 +591,37 @@ def write_outputs(res: CompareResult, out_dir: str | Path) -> dict[str, Path]:
     under ``out_dir``; returns their paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    paths = {"csv": out / "compare.csv", "episodes_csv": out / "compare_episodes.csv", "md": out / "compare.md"}
+    paths = {
+        "csv": out / "compare.csv",
+        "episodes_csv": out / "compare_episodes.csv",
+        "md": out / "compare.md",
+    }
     stat_keys = [k for k in SCORE_KEYS if k not in ("terminated", "samples")]
     with paths["csv"].open("w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["controller", "obs", "speed_pct", "speed_mm_s", "episodes", "terminated",
-                    *[f"{k}_{s}" for k in stat_keys for s in ("mean", "std")]])
+        w.writerow(
+            [
+                "controller",
+                "obs",
+                "speed_pct",
+                "speed_mm_s",
+                "episodes",
+                "terminated",
+                *[f"{k}_{s}" for k in stat_keys for s in ("mean", "std")],
+            ]
+        )
         for (name, obs, speed), row in res.rows.items():
-            w.writerow([name, obs, f"{speed:g}", f"{speed * 10:g}", row["episodes"], row["terminated"],
-                        *[_num(row[f"{k}_{s}"]) for k in stat_keys for s in ("mean", "std")]])
+            w.writerow(
+                [
+                    name,
+                    obs,
+                    f"{speed:g}",
+                    f"{speed * 10:g}",
+                    row["episodes"],
+                    row["terminated"],
+                    *[_num(row[f"{k}_{s}"]) for k in stat_keys for s in ("mean", "std")],
+                ]
+            )
     with paths["episodes_csv"].open("w", newline="") as f:
         keys = ["controller", "obs", "speed_pct", "seed", *SCORE_KEYS]
         w = csv.writer(f)
@@ -513,7 +649,11 @@ def _versions() -> str:
 
     import tactile_gym
 
-    parts = [f"tactile_gym {tactile_gym.__version__}", f"gymnasium {gymnasium.__version__}", f"numpy {np.__version__}"]
+    parts = [
+        f"tactile_gym {tactile_gym.__version__}",
+        f"gymnasium {gymnasium.__version__}",
+        f"numpy {np.__version__}",
+    ]
     try:
         import onnxruntime
 
@@ -564,8 +704,12 @@ def markdown(res: CompareResult, figures: Mapping[str, Path]) -> str:
     lines += ["## Results", ""]
     header = ["Controller", "Obs", "Speed (%)", *[c[0] for c in MD_COLUMNS], "terminated"]
     for obs in res.obs_modes:
-        lines += [f"### obs `{obs}`", "", "| " + " | ".join(header) + " |",
-                  "|" + "|".join(["---"] * 3 + ["---:"] * (len(header) - 3)) + "|"]
+        lines += [
+            f"### obs `{obs}`",
+            "",
+            "| " + " | ".join(header) + " |",
+            "|" + "|".join(["---"] * 3 + ["---:"] * (len(header) - 3)) + "|",
+        ]
         for speed in res.speeds:
             for name in res.controllers:
                 row = res.rows.get((name, obs, speed))
@@ -573,14 +717,25 @@ def markdown(res: CompareResult, figures: Mapping[str, Path]) -> str:
                     continue
                 cells = [_cell(row, key, fmt) for _, key, fmt in MD_COLUMNS]
                 term = f"{row['terminated']}/{row['episodes']}"
-                lines.append(f"| `{name}` | {obs} | {speed:g} | " + " | ".join(cells) + f" | {term} |")
+                lines.append(
+                    f"| `{name}` | {obs} | {speed:g} | " + " | ".join(cells) + f" | {term} |"
+                )
         lines.append("")
     if figures:
-        lines += ["## Force vs time (Fig. 8 style)", "",
-                  "First episode (seed {}) of each controller; nut regions shaded, desired force dashed.".format(res.seed), ""]
+        lines += [
+            "## Force vs time (Fig. 8 style)",
+            "",
+            f"First episode (seed {res.seed}) of each controller; nut regions shaded, desired force dashed.",
+            "",
+        ]
         best = plot_obs(res)
         for obs in sorted(figures, key=lambda o: (o != best, o)):
-            lines += [f"obs `{obs}`:", "", f"![force vs time, obs {obs}]({figures[obs].as_posix()})", ""]
+            lines += [
+                f"obs `{obs}`:",
+                "",
+                f"![force vs time, obs {obs}]({figures[obs].as_posix()})",
+                "",
+            ]
     return "\n".join(lines)
 
 
@@ -610,10 +765,13 @@ def summary_lines(res: CompareResult) -> list[str]:
     learned = [n for n in res.controllers if n not in CONTROLLER_NAMES]
     if "pid-va" not in res.controllers or not learned:
         return []
-    lines = ["Best learned policy by RMSE over the whole track (lower is better; the part of the track an "
-             "early-ended episode missed counts as lost contact).", "",
-             "| Obs | Speed (%) | PID-VA RMSE track (N) | PID-VA RMSE nuts (N) | PID-VA track done (%) | best policy | its RMSE track (N) | its RMSE nuts (N) | its track done (%) | beats PID-VA |",
-             "|---|---:|---:|---:|---:|---|---:|---:|---:|---|"]
+    lines = [
+        "Best learned policy by RMSE over the whole track (lower is better; the part of the track an "
+        "early-ended episode missed counts as lost contact).",
+        "",
+        "| Obs | Speed (%) | PID-VA RMSE track (N) | PID-VA RMSE nuts (N) | PID-VA track done (%) | best policy | its RMSE track (N) | its RMSE nuts (N) | its track done (%) | beats PID-VA |",
+        "|---|---:|---:|---:|---:|---|---:|---:|---:|---|",
+    ]
     for obs in res.obs_modes:
         for speed in res.speeds:
             pid = res.rows.get(("pid-va", obs, speed))
@@ -622,9 +780,11 @@ def summary_lines(res: CompareResult) -> list[str]:
                 continue
             row, name = min(cands, key=lambda c: c[0]["rmse_track_n_mean"])
             better = row["rmse_track_n_mean"] < pid["rmse_track_n_mean"]
-            lines.append(f"| {obs} | {speed:g} | {pid['rmse_track_n_mean']:.3f} | {_fmt(pid['rmse_nut_n_mean'])} | "
-                         f"{100 * pid['track_done_mean']:.0f} | `{name}` | {row['rmse_track_n_mean']:.3f} | "
-                         f"{_fmt(row['rmse_nut_n_mean'])} | {100 * row['track_done_mean']:.0f} | {'yes' if better else 'no'} |")
+            lines.append(
+                f"| {obs} | {speed:g} | {pid['rmse_track_n_mean']:.3f} | {_fmt(pid['rmse_nut_n_mean'])} | "
+                f"{100 * pid['track_done_mean']:.0f} | `{name}` | {row['rmse_track_n_mean']:.3f} | "
+                f"{_fmt(row['rmse_nut_n_mean'])} | {100 * row['track_done_mean']:.0f} | {'yes' if better else 'no'} |"
+            )
     return lines
 
 
@@ -646,18 +806,32 @@ def plot_compare(res: CompareResult, out_dir: Path) -> dict[str, Path]:
         speeds = [s for s in res.speeds if any((n, obs, s) in res.traces for n in res.controllers)]
         if not speeds:
             continue
-        fig, axes = plt.subplots(len(speeds), 1, figsize=(10, 2.6 * len(speeds) + 0.6), dpi=110, squeeze=False)
+        fig, axes = plt.subplots(
+            len(speeds), 1, figsize=(10, 2.6 * len(speeds) + 0.6), dpi=110, squeeze=False
+        )
         for ax, speed in zip(axes[:, 0], speeds):
-            traces = [res.traces[(n, obs, speed)] for n in res.controllers if (n, obs, speed) in res.traces]
+            traces = [
+                res.traces[(n, obs, speed)]
+                for n in res.controllers
+                if (n, obs, speed) in res.traces
+            ]
             # The nut regions of the longest episode (an early-ended one may not reach them all).
             longest = max(traces, key=lambda tr: len(tr["time_s"]))
             t = np.asarray(longest["time_s"])
             nut = np.asarray(longest["in_nut_region"], dtype=bool)
             edges = np.flatnonzero(np.diff(np.concatenate([[0], nut.astype(int), [0]])))
             for k, (a, b) in enumerate(zip(edges[::2], edges[1::2])):
-                ax.axvspan(t[a], t[min(b, len(t) - 1)], color="tab:red", alpha=0.10, lw=0,
-                           label="nut region" if k == 0 else None)
-            ax.axhline(float(longest["desired_force_n"]), color="k", ls="--", lw=1.1, label="desired")
+                ax.axvspan(
+                    t[a],
+                    t[min(b, len(t) - 1)],
+                    color="tab:red",
+                    alpha=0.10,
+                    lw=0,
+                    label="nut region" if k == 0 else None,
+                )
+            ax.axhline(
+                float(longest["desired_force_n"]), color="k", ls="--", lw=1.1, label="desired"
+            )
             ax.set_xlim(t[0], t[-1])
             for i, name in enumerate(res.controllers):
                 tr = res.traces.get((name, obs, speed))
@@ -665,7 +839,13 @@ def plot_compare(res: CompareResult, out_dir: Path) -> dict[str, Path]:
                     continue
                 t = np.asarray(tr["time_s"])
                 end = " (terminated)" if tr["terminated"] else ""
-                ax.plot(t, np.asarray(tr["force_true"])[:, 2], lw=1.0, color=colors[i % len(colors)], label=f"{name}{end}")
+                ax.plot(
+                    t,
+                    np.asarray(tr["force_true"])[:, 2],
+                    lw=1.0,
+                    color=colors[i % len(colors)],
+                    label=f"{name}{end}",
+                )
             ax.set_title(f"{speed:g} % ({speed * 10:g} mm/s), obs {obs}", fontsize=10)
             ax.set_ylabel("true Fz (N)")
             ax.grid(alpha=0.3)
@@ -682,6 +862,7 @@ def plot_compare(res: CompareResult, out_dir: Path) -> dict[str, Path]:
 
 def result_json(res: CompareResult) -> str:
     """The aggregate rows as JSON (for ``--json``)."""
+
     def clean(v: Any) -> Any:
         if isinstance(v, float) and not math.isfinite(v):
             return None
@@ -692,5 +873,16 @@ def result_json(res: CompareResult) -> str:
         return v
 
     rows = [{"controller": n, "obs": o, "speed_pct": s, **r} for (n, o, s), r in res.rows.items()]
-    return json.dumps(clean({"env": res.env_id, "seed": res.seed, "episodes": res.episodes, "wall_s": res.wall_s,
-                             "skipped_obs": res.skipped_obs, "rows": rows}), allow_nan=False)
+    return json.dumps(
+        clean(
+            {
+                "env": res.env_id,
+                "seed": res.seed,
+                "episodes": res.episodes,
+                "wall_s": res.wall_s,
+                "skipped_obs": res.skipped_obs,
+                "rows": rows,
+            }
+        ),
+        allow_nan=False,
+    )

@@ -51,7 +51,9 @@ class OnnxActor(nn.Module):
         self.inv_std: torch.Tensor
         self.register_buffer("mean", torch.as_tensor(mean, dtype=torch.float32))
         # 1/sqrt(var + eps) is computed in float64 then rounded, as close as float32 gets to SB3.
-        self.register_buffer("inv_std", torch.as_tensor(1.0 / np.sqrt(var + epsilon), dtype=torch.float32))
+        self.register_buffer(
+            "inv_std", torch.as_tensor(1.0 / np.sqrt(var + epsilon), dtype=torch.float32)
+        )
         self.clip_obs = float(clip_obs)
         low, high = model.action_space.low, model.action_space.high
         if not (np.allclose(low, -1.0) and np.allclose(high, 1.0)):
@@ -90,7 +92,9 @@ def _ort_actions(path: Path, obs: np.ndarray) -> np.ndarray:
     return np.asarray(a)
 
 
-def check_parity(model: Any, vecnorm: Any | None, path: str | Path, obs: np.ndarray, atol: float = ATOL) -> float:
+def check_parity(
+    model: Any, vecnorm: Any | None, path: str | Path, obs: np.ndarray, atol: float = ATOL
+) -> float:
     """Max |onnx - sb3| action difference on ``obs`` (N, obs_dim); raises above ``atol``."""
     obs = np.asarray(obs, dtype=np.float32)
     diff = float(np.max(np.abs(_ort_actions(Path(path), obs) - _sb3_actions(model, vecnorm, obs))))
@@ -99,8 +103,14 @@ def check_parity(model: Any, vecnorm: Any | None, path: str | Path, obs: np.ndar
     return diff
 
 
-def export_actor(model: Any, vecnorm: Any | None, path: str | Path, *, sample_obs: np.ndarray | None = None,
-                 metadata: dict[str, Any] | None = None) -> dict[str, Any]:
+def export_actor(
+    model: Any,
+    vecnorm: Any | None,
+    path: str | Path,
+    *,
+    sample_obs: np.ndarray | None = None,
+    metadata: dict[str, Any] | None = None,
+) -> dict[str, Any]:
     """Writes the actor to ``path`` (ONNX) and checks it against SB3 on ``sample_obs``;
     returns {"path", "bytes", "max_abs_diff"}."""
     import onnx
@@ -117,9 +127,17 @@ def export_actor(model: Any, vecnorm: Any | None, path: str | Path, *, sample_ob
     dummy = torch.zeros(2, dim, dtype=torch.float32)
     with warnings.catch_warnings(), torch.no_grad():
         warnings.simplefilter("ignore")  # the legacy exporter warns about itself
-        torch.onnx.export(actor, (dummy,), str(path), input_names=["obs"], output_names=["action"],
-                          dynamic_axes={"obs": {0: "batch"}, "action": {0: "batch"}},
-                          opset_version=OPSET, do_constant_folding=True, dynamo=False)
+        torch.onnx.export(
+            actor,
+            (dummy,),
+            str(path),
+            input_names=["obs"],
+            output_names=["action"],
+            dynamic_axes={"obs": {0: "batch"}, "action": {0: "batch"}},
+            opset_version=OPSET,
+            do_constant_folding=True,
+            dynamo=False,
+        )
     m = onnx.load(str(path))
     for k, v in (metadata or {}).items():
         entry = m.metadata_props.add()

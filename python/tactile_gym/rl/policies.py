@@ -16,7 +16,7 @@ principle, but the timing makes it learnable in minutes of training). The built-
 none of this.
 
 Policy folders, searched in order: ``$TACTILE_GYM_POLICY_DIR``, ``./models/policies`` and the
-source tree's ``models/policies``.
+``models/policies`` shipped inside the package.
 """
 
 from __future__ import annotations
@@ -31,6 +31,7 @@ import numpy as np
 import numpy.typing as npt
 
 from tactile_gym.errors import ConfigError, ModelError
+from tactile_gym.shipped import shipped_models_dir
 
 __all__ = [
     "OBS_DIM",
@@ -64,8 +65,13 @@ def track_length_m(config: dict[str, Any]) -> float:
     return float(traj["line_length_m"])
 
 
-def nut_timing(progress: npt.ArrayLike, speed_mm_s: npt.ArrayLike, nut_starts: npt.ArrayLike,
-               track_length_m: npt.ArrayLike, clip_s: float = TIMING_CLIP_S) -> npt.NDArray[np.float64]:
+def nut_timing(
+    progress: npt.ArrayLike,
+    speed_mm_s: npt.ArrayLike,
+    nut_starts: npt.ArrayLike,
+    track_length_m: npt.ArrayLike,
+    clip_s: float = TIMING_CLIP_S,
+) -> npt.NDArray[np.float64]:
     """(N, 2): seconds until the next nut region starts and since the last one started, each
     clipped to [0, clip_s]. ``nut_starts``: (K,) progress values shared by all rows, or
     (N, K) with NaN padding."""
@@ -73,7 +79,11 @@ def nut_timing(progress: npt.ArrayLike, speed_mm_s: npt.ArrayLike, nut_starts: n
     v = np.broadcast_to(np.asarray(speed_mm_s, dtype=np.float64).reshape(-1), p.shape) / 1000.0
     length = np.broadcast_to(np.asarray(track_length_m, dtype=np.float64).reshape(-1), p.shape)
     starts = np.asarray(nut_starts, dtype=np.float64)
-    starts = np.broadcast_to(starts.reshape(1, -1), (p.size, starts.size)) if starts.ndim <= 1 else starts
+    starts = (
+        np.broadcast_to(starts.reshape(1, -1), (p.size, starts.size))
+        if starts.ndim <= 1
+        else starts
+    )
     out = np.full((p.size, 2), float(clip_s))
     if starts.shape[1] == 0:
         return out
@@ -86,15 +96,22 @@ def nut_timing(progress: npt.ArrayLike, speed_mm_s: npt.ArrayLike, nut_starts: n
     return out
 
 
-def policy_features(state: npt.ArrayLike, speed_mm_s: npt.ArrayLike, nut_starts: npt.ArrayLike = (),
-                    track_length_m: npt.ArrayLike = 0.3, clip_s: float = TIMING_CLIP_S) -> npt.NDArray[np.float32]:
+def policy_features(
+    state: npt.ArrayLike,
+    speed_mm_s: npt.ArrayLike,
+    nut_starts: npt.ArrayLike = (),
+    track_length_m: npt.ArrayLike = 0.3,
+    clip_s: float = TIMING_CLIP_S,
+) -> npt.NDArray[np.float32]:
     """The actor's input: the state observation(s) (8,) or (N, 8), the speed, the nut timing."""
     s = np.asarray(state, dtype=np.float32)
     batched = s.ndim == 2
     s = s.reshape(-1, STATE_DIM)
     v = np.broadcast_to(np.asarray(speed_mm_s, dtype=np.float64).reshape(-1, 1), (s.shape[0], 1))
     timing = nut_timing(s[:, _PROGRESS], v[:, 0], nut_starts, track_length_m, clip_s)
-    out = np.concatenate([s, (v / SPEED_SCALE_MM_S).astype(np.float32), timing.astype(np.float32)], axis=1)
+    out = np.concatenate(
+        [s, (v / SPEED_SCALE_MM_S).astype(np.float32), timing.astype(np.float32)], axis=1
+    )
     return out if batched else out[0]
 
 
@@ -105,8 +122,7 @@ def policy_dirs() -> list[Path]:
     if env:
         dirs.append(Path(env))
     dirs.append(Path.cwd() / "models" / "policies")
-    # python/tactile_gym/rl/policies.py -> the repository root (an editable or source install).
-    dirs.append(Path(__file__).resolve().parents[3] / "models" / "policies")
+    dirs.append(shipped_models_dir() / "policies")
     seen: list[Path] = []
     for d in dirs:
         r = d.resolve()
@@ -136,7 +152,9 @@ def resolve_policy(name_or_path: str | Path) -> Path:
     if str(name_or_path) in shipped:
         return shipped[str(name_or_path)]
     known = ", ".join(shipped) or "none shipped"
-    raise ConfigError(f"invalid config field `controller`: {str(name_or_path)!r} is not a shipped policy ({known}) or an .onnx path")
+    raise ConfigError(
+        f"invalid config field `controller`: {str(name_or_path)!r} is not a shipped policy ({known}) or an .onnx path"
+    )
 
 
 @dataclass
@@ -194,10 +212,16 @@ class PolicyController:
             out["config"] = _deep_merge(out.get("config") or {}, self.env_config)
         return out
 
-    def reset(self, speed_mm_s: float | None = None, nut_regions: Any | None = None,
-              track_length_m: float | None = None) -> None:
+    def reset(
+        self,
+        speed_mm_s: float | None = None,
+        nut_regions: Any | None = None,
+        track_length_m: float | None = None,
+    ) -> None:
         self.speed_mm_s = None if speed_mm_s is None else float(speed_mm_s)
-        self.nut_regions = None if nut_regions is None else [(float(a), float(b)) for a, b in nut_regions]
+        self.nut_regions = (
+            None if nut_regions is None else [(float(a), float(b)) for a, b in nut_regions]
+        )
         self.track_length_m = None if track_length_m is None else float(track_length_m)
         self._last_progress = None
         self._max_step = 0.0
@@ -211,12 +235,22 @@ class PolicyController:
     def __call__(self, obs: npt.ArrayLike) -> npt.NDArray[np.float32]:
         s = np.asarray(obs, dtype=np.float32)
         batched = s.ndim == 2
-        speed = self.speed_mm_s if self.speed_mm_s is not None else self._estimate_speed(s.reshape(-1, STATE_DIM)[0])
+        speed = (
+            self.speed_mm_s
+            if self.speed_mm_s is not None
+            else self._estimate_speed(s.reshape(-1, STATE_DIM)[0])
+        )
         info = self.meta.get("policy", {})
         regions = self.nut_regions if self.nut_regions is not None else info.get("nut_regions", [])
-        length = self.track_length_m if self.track_length_m is not None else float(info.get("track_length_m", 0.3))
+        length = (
+            self.track_length_m
+            if self.track_length_m is not None
+            else float(info.get("track_length_m", 0.3))
+        )
         starts = [float(r[0]) for r in regions]
-        a = self.act(policy_features(s.reshape(-1, STATE_DIM), speed, starts, length, self.timing_clip_s))
+        a = self.act(
+            policy_features(s.reshape(-1, STATE_DIM), speed, starts, length, self.timing_clip_s)
+        )
         return a if batched else a[0]
 
     def _estimate_speed(self, state: npt.NDArray[np.float32]) -> float:
@@ -236,7 +270,9 @@ class PolicyController:
 def _deep_merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
     out = dict(base)
     for k, v in over.items():
-        out[k] = _deep_merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+        out[k] = (
+            _deep_merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+        )
     return out
 
 
@@ -253,7 +289,9 @@ def _session(path: Path) -> Any:
         raise ModelError(f"cannot load the policy {path}: {exc}") from exc
 
 
-def load_controller(name_or_path: str | Path, *, speed_mm_s: float | None = None) -> PolicyController:
+def load_controller(
+    name_or_path: str | Path, *, speed_mm_s: float | None = None
+) -> PolicyController:
     """A shipped policy by name (see ``list_policies()``) or an exported actor by path, as a
     callable controller ``ctrl(obs) -> action``; its JSON record is read from beside the file."""
     path = resolve_policy(name_or_path)
@@ -261,7 +299,9 @@ def load_controller(name_or_path: str | Path, *, speed_mm_s: float | None = None
     meta: dict[str, Any] = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
     dim = int(meta.get("policy", {}).get("obs_dim", OBS_DIM))
     if dim != OBS_DIM:
-        raise ModelError(f"{path}: the actor takes {dim} inputs; this version feeds {OBS_DIM} ({FEATURES})")
+        raise ModelError(
+            f"{path}: the actor takes {dim} inputs; this version feeds {OBS_DIM} ({FEATURES})"
+        )
     ctrl = PolicyController(name=path.stem, path=path, meta=meta, session=_session(path))
     ctrl.reset(speed_mm_s)
     return ctrl

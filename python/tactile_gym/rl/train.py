@@ -40,14 +40,32 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ALGOS", "EVAL_SPEEDS_MM_S", "load_hyperparams", "make_eval_env", "make_train_env", "obs_modes_of",
-           "pid_va_reference", "selection_key", "train"]
+__all__ = [
+    "ALGOS",
+    "EVAL_SPEEDS_MM_S",
+    "load_hyperparams",
+    "make_eval_env",
+    "make_train_env",
+    "obs_modes_of",
+    "pid_va_reference",
+    "selection_key",
+    "train",
+]
 
 ALGOS = ("ppo", "sac", "td3")
 EVAL_SPEEDS_MM_S = (20.0, 50.0, 100.0, 150.0)
 #: The project's hyperparameter keys (rl-zoo's own: n_envs, n_timesteps, policy, normalize).
-_META_KEYS = ("n_envs", "n_timesteps", "policy", "normalize", "env_kwargs", "speed_strata_mm_s", "randomization",
-              "timing_clip_s", "overshoot_penalty")
+_META_KEYS = (
+    "n_envs",
+    "n_timesteps",
+    "policy",
+    "normalize",
+    "env_kwargs",
+    "speed_strata_mm_s",
+    "randomization",
+    "timing_clip_s",
+    "overshoot_penalty",
+)
 
 
 def _repo_root() -> Path:
@@ -59,7 +77,9 @@ def hyperparams_path(algo: str) -> Path:
         p = base / "hyperparams" / f"{algo}.yml"
         if p.is_file():
             return p
-    raise FileNotFoundError(f"hyperparams/{algo}.yml not found (looked in {Path.cwd()} and {_repo_root()})")
+    raise FileNotFoundError(
+        f"hyperparams/{algo}.yml not found (looked in {Path.cwd()} and {_repo_root()})"
+    )
 
 
 def load_hyperparams(algo: str, env_id: str, path: str | Path | None = None) -> dict[str, Any]:
@@ -78,7 +98,11 @@ def deep_merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, An
     """``base`` with ``over`` merged in, section by section."""
     out = dict(base)
     for k, v in over.items():
-        out[k] = deep_merge(out[k], v) if isinstance(v, Mapping) and isinstance(out.get(k), Mapping) else v
+        out[k] = (
+            deep_merge(out[k], v)
+            if isinstance(v, Mapping) and isinstance(out.get(k), Mapping)
+            else v
+        )
     return out
 
 
@@ -95,7 +119,11 @@ def _parse_value(value: Any) -> Any:
     if isinstance(value, str) and (value.startswith("dict(") or value.startswith("{")):
         import torch
 
-        return eval(value, {"__builtins__": {}}, {"dict": dict, "nn": torch.nn, "True": True, "False": False})  # noqa: S307
+        return eval(
+            value,
+            {"__builtins__": {}},
+            {"dict": dict, "nn": torch.nn, "True": True, "False": False},
+        )  # noqa: S307
     return value
 
 
@@ -123,21 +151,35 @@ TRAIN_OBS_MODES = ("oracle", "ft", "ffpm_ewrc")
 
 def obs_modes_of(obs_mode: str | Sequence[str]) -> list[str]:
     """``"ft"``, ``"oracle,ffpm_ewrc"`` or a sequence -> the list of observation modes (checked)."""
-    modes = [m.strip() for m in (obs_mode.split(",") if isinstance(obs_mode, str) else obs_mode) if m.strip()]
+    modes = [
+        m.strip()
+        for m in (obs_mode.split(",") if isinstance(obs_mode, str) else obs_mode)
+        if m.strip()
+    ]
     if not modes:
         raise ValueError("no observation mode given")
     for m in modes:
         if m not in TRAIN_OBS_MODES:
-            raise ValueError(f"obs mode {m!r} is not one of {TRAIN_OBS_MODES} (the image modes are too slow to train on)")
+            raise ValueError(
+                f"obs mode {m!r} is not one of {TRAIN_OBS_MODES} (the image modes are too slow to train on)"
+            )
     if len(set(modes)) != len(modes):
         raise ValueError(f"obs modes repeat: {obs_mode!r}")
     return modes
 
 
-def make_train_env(env_id: str, n_envs: int, obs_mode: str | Sequence[str], action_mode: str,
-                   strata: list[tuple[float, float]], env_kwargs: Mapping[str, Any] | None = None,
-                   threads: int = 1, randomization: Mapping[str, Any] | None = None,
-                   timing_clip_s: float = 1.0, overshoot_penalty: float = 0.0) -> Any:
+def make_train_env(
+    env_id: str,
+    n_envs: int,
+    obs_mode: str | Sequence[str],
+    action_mode: str,
+    strata: list[tuple[float, float]],
+    env_kwargs: Mapping[str, Any] | None = None,
+    threads: int = 1,
+    randomization: Mapping[str, Any] | None = None,
+    timing_clip_s: float = 1.0,
+    overshoot_penalty: float = 0.0,
+) -> Any:
     """The training env: ``n_envs`` randomised envs split over the speed ``strata`` and, within
     each stratum, over the observation modes ``obs_mode`` (one, or several: sensing randomised
     across envs, so that one policy works on each), with the policies' extra inputs appended
@@ -150,25 +192,43 @@ def make_train_env(env_id: str, n_envs: int, obs_mode: str | Sequence[str], acti
 
     modes = obs_modes_of(obs_mode)
     if n_envs % (len(strata) * len(modes)):
-        raise ValueError(f"n_envs={n_envs} is not a multiple of the {len(strata)} speed strata x {len(modes)} obs modes")
+        raise ValueError(
+            f"n_envs={n_envs} is not a multiple of the {len(strata)} speed strata x {len(modes)} obs modes"
+        )
     per = n_envs // (len(strata) * len(modes))
     parts = [
-        _sb3_env(env_id, per, threads, obs_mode=mode, action_mode=action_mode, domain_randomization=True,
-                 randomization=DomainRandomization(**{**dict(randomization or {}), "speed_mm_s": (float(lo), float(hi))}),
-                 **dict(env_kwargs or {}))
-        for lo, hi in strata for mode in modes
+        _sb3_env(
+            env_id,
+            per,
+            threads,
+            obs_mode=mode,
+            action_mode=action_mode,
+            domain_randomization=True,
+            randomization=DomainRandomization(
+                **{**dict(randomization or {}), "speed_mm_s": (float(lo), float(hi))}
+            ),
+            **dict(env_kwargs or {}),
+        )
+        for lo, hi in strata
+        for mode in modes
     ]
     venv: Any = ConcatVecEnv(parts)
     if overshoot_penalty > 0:
-        task = ((dict(env_kwargs or {}).get("config") or {}).get("task") or {})
+        task = (dict(env_kwargs or {}).get("config") or {}).get("task") or {}
         venv = OvershootPenalty(venv, overshoot_penalty, float(task.get("desired_force_n", 2.0)))
     return PolicyFeatures(VecMonitor(venv), timing_clip_s=timing_clip_s)
 
 
-def make_eval_env(env_id: str, obs_mode: str | Sequence[str], action_mode: str,
-                  speeds_mm_s: tuple[float, ...] = EVAL_SPEEDS_MM_S, threads: int = 1,
-                  config: Mapping[str, Any] | None = None, timing_clip_s: float = 1.0,
-                  like_shaped: bool = False) -> Any:
+def make_eval_env(
+    env_id: str,
+    obs_mode: str | Sequence[str],
+    action_mode: str,
+    speeds_mm_s: tuple[float, ...] = EVAL_SPEEDS_MM_S,
+    threads: int = 1,
+    config: Mapping[str, Any] | None = None,
+    timing_clip_s: float = 1.0,
+    like_shaped: bool = False,
+) -> Any:
     """The benchmark track at each speed (one env each, no randomisation, the default reward),
     for each observation mode in turn. ``like_shaped``: wrapped like a training env with an
     ``overshoot_penalty`` (at weight 0: the reward unchanged), as SB3's normalisation sync needs."""
@@ -176,8 +236,13 @@ def make_eval_env(env_id: str, obs_mode: str | Sequence[str], action_mode: str,
 
     from tactile_gym.rl.vec import ConcatVecEnv, OvershootPenalty, PolicyFeatures
 
-    parts = [_sb3_env(env_id, 1, threads, obs_mode=mode, action_mode=action_mode, speed_mm_s=s, config=config)
-             for mode in obs_modes_of(obs_mode) for s in speeds_mm_s]
+    parts = [
+        _sb3_env(
+            env_id, 1, threads, obs_mode=mode, action_mode=action_mode, speed_mm_s=s, config=config
+        )
+        for mode in obs_modes_of(obs_mode)
+        for s in speeds_mm_s
+    ]
     venv: Any = ConcatVecEnv(parts)
     if like_shaped:
         venv = OvershootPenalty(venv, 0.0)
@@ -207,7 +272,9 @@ def _callbacks(total: int, progress: bool) -> list[Any]:
     return [TqdmCallback()] if progress else []
 
 
-def evaluate_tracking(model: Any, env: Any, desired_n: float = 2.0, control_dt: float = 0.005) -> list[dict[str, Any]]:
+def evaluate_tracking(
+    model: Any, env: Any, desired_n: float = 2.0, control_dt: float = 0.005
+) -> list[dict[str, Any]]:
     """One deterministic episode per env of ``env`` (the eval env: one speed each), scored like
     ``tactile-gym compare`` (``score_trace``) plus ``return`` (the env's reward summed)."""
     from tactile_gym.rl.evaluate import score_trace
@@ -237,11 +304,22 @@ def evaluate_tracking(model: Any, env: Any, desired_n: float = 2.0, control_dt: 
     out = []
     for j in range(n):
         f = np.asarray(fz[j])
-        trace = {"time_s": np.arange(f.size) * control_dt, "force_true": np.stack([0 * f, 0 * f, f], axis=1),
-                 "in_nut_region": np.asarray(nut[j]), "progress": np.array([progress[j]]),
-                 "terminated": bool(terminated[j]), "desired_force_n": desired_n}
-        out.append({"speed_mm_s": float(speeds[j]), "obs_mode": str(modes[j]), "return": float(returns[j]),
-                    **score_trace(trace)})
+        trace = {
+            "time_s": np.arange(f.size) * control_dt,
+            "force_true": np.stack([0 * f, 0 * f, f], axis=1),
+            "in_nut_region": np.asarray(nut[j]),
+            "progress": np.array([progress[j]]),
+            "terminated": bool(terminated[j]),
+            "desired_force_n": desired_n,
+        }
+        out.append(
+            {
+                "speed_mm_s": float(speeds[j]),
+                "obs_mode": str(modes[j]),
+                "return": float(returns[j]),
+                **score_trace(trace),
+            }
+        )
     return out
 
 
@@ -252,8 +330,12 @@ class _ZeroPolicy:
         return np.zeros((np.asarray(obs).shape[0], 1), dtype=np.float32), None
 
 
-def pid_va_reference(env_id: str, obs_mode: str | Sequence[str], config: Mapping[str, Any] | None = None,
-                     speeds_mm_s: tuple[float, ...] = EVAL_SPEEDS_MM_S) -> list[dict[str, Any]]:
+def pid_va_reference(
+    env_id: str,
+    obs_mode: str | Sequence[str],
+    config: Mapping[str, Any] | None = None,
+    speeds_mm_s: tuple[float, ...] = EVAL_SPEEDS_MM_S,
+) -> list[dict[str, Any]]:
     """The PID-VA law on the eval track (the residual mode with a = 0), scored like the eval."""
     env = make_eval_env(env_id, obs_mode, "residual", speeds_mm_s, config=config)
     try:
@@ -262,9 +344,12 @@ def pid_va_reference(env_id: str, obs_mode: str | Sequence[str], config: Mapping
         env.close()
 
 
-def selection_key(rows: list[dict[str, Any]], select: str = "mean",
-                  reference: list[dict[str, Any]] | None = None,
-                  select_obs: Sequence[str] | None = None) -> tuple[int, float, float]:
+def selection_key(
+    rows: list[dict[str, Any]],
+    select: str = "mean",
+    reference: list[dict[str, Any]] | None = None,
+    select_obs: Sequence[str] | None = None,
+) -> tuple[int, float, float]:
     """How an evaluation ranks (lower is better): (early-ended episodes, primary, mean RMSE).
 
     ``select="mean"``: primary = the mean ``rmse_track_n`` over the eval speeds;
@@ -279,14 +364,22 @@ def selection_key(rows: list[dict[str, Any]], select: str = "mean",
         raise ValueError(f"select must be 'mean' or 'worst-ratio', not {select!r}")
     if reference is None or len(reference) != len(rows):
         raise ValueError("select='worst-ratio' needs a reference row per eval speed")
-    ratio = max(r["rmse_track_n"] / max(ref["rmse_track_n"], 1e-9) for r, ref in zip(rows, reference)
-                if select_obs is None or r.get("obs_mode") in select_obs)
+    ratio = max(
+        r["rmse_track_n"] / max(ref["rmse_track_n"], 1e-9)
+        for r, ref in zip(rows, reference)
+        if select_obs is None or r.get("obs_mode") in select_obs
+    )
     return terminated, float(ratio), mean_rmse
 
 
-def _tracking_eval_callback(eval_env: Any, eval_freq: int, run_dir: Path, select: str = "mean",
-                            reference: list[dict[str, Any]] | None = None,
-                            select_obs: Sequence[str] | None = None) -> Any:
+def _tracking_eval_callback(
+    eval_env: Any,
+    eval_freq: int,
+    run_dir: Path,
+    select: str = "mean",
+    reference: list[dict[str, Any]] | None = None,
+    select_obs: Sequence[str] | None = None,
+) -> Any:
     """An ``EvalCallback`` that ranks checkpoints by force tracking, not by the summed reward.
 
     The env's reward is a sum of per-step costs, so an episode that ends early at a nut (a
@@ -302,8 +395,15 @@ def _tracking_eval_callback(eval_env: Any, eval_freq: int, run_dir: Path, select
 
     class TrackingEvalCallback(EvalCallback):
         def __init__(self) -> None:
-            super().__init__(eval_env, n_eval_episodes=eval_env.num_envs, eval_freq=eval_freq,
-                             best_model_save_path=str(run_dir), log_path=None, deterministic=True, verbose=0)
+            super().__init__(
+                eval_env,
+                n_eval_episodes=eval_env.num_envs,
+                eval_freq=eval_freq,
+                best_model_save_path=str(run_dir),
+                log_path=None,
+                deterministic=True,
+                verbose=0,
+            )
             self.history: list[dict[str, Any]] = []
             self.best_key: tuple[int, float, float] = (2**31, float("inf"), float("inf"))
 
@@ -314,13 +414,19 @@ def _tracking_eval_callback(eval_env: Any, eval_freq: int, run_dir: Path, select
                 sync_envs_normalization(self.training_env, self.eval_env)
             rows = evaluate_tracking(self.model, self.eval_env)
             mean_rmse = float(np.mean([r["rmse_track_n"] for r in rows]))
-            entry = {"timesteps": int(self.num_timesteps), "mean_rmse_track_n": mean_rmse, "per_speed": rows}
+            entry = {
+                "timesteps": int(self.num_timesteps),
+                "mean_rmse_track_n": mean_rmse,
+                "per_speed": rows,
+            }
             self.history.append(entry)
             self.logger.record("eval/mean_rmse_track_n", mean_rmse)
             self.logger.record("eval/mean_return", float(np.mean([r["return"] for r in rows])))
             self.logger.record("eval/completed", int(sum(not r["terminated"] for r in rows)))
             for r in rows:
-                self.logger.record(f"eval/rmse_track_n_{r['obs_mode']}_{r['speed_mm_s']:g}mm_s", r["rmse_track_n"])
+                self.logger.record(
+                    f"eval/rmse_track_n_{r['obs_mode']}_{r['speed_mm_s']:g}mm_s", r["rmse_track_n"]
+                )
             self.last_mean_reward = -mean_rmse
             key = selection_key(rows, select, reference, select_obs)
             entry["terminated"] = key[0]
@@ -346,10 +452,20 @@ def _git_commit() -> str:
     import subprocess
 
     try:
-        sha = subprocess.run(["git", "-C", str(_repo_root()), "rev-parse", "HEAD"], capture_output=True, text=True,
-                             timeout=5, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(_repo_root()), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, timeout=5, check=True).stdout.strip()
+        sha = subprocess.run(
+            ["git", "-C", str(_repo_root()), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(_repo_root()), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
+        ).stdout.strip()
         return sha + ("-dirty" if dirty else "")
     except Exception:
         return "unknown"
@@ -362,9 +478,14 @@ def _versions() -> dict[str, str]:
 
     import tactile_gym
 
-    out = {"tactile_gym": tactile_gym.__version__, "stable_baselines3": stable_baselines3.__version__,
-           "torch": torch.__version__, "gymnasium": gymnasium.__version__, "numpy": np.__version__,
-           "python": platform.python_version()}
+    out = {
+        "tactile_gym": tactile_gym.__version__,
+        "stable_baselines3": stable_baselines3.__version__,
+        "torch": torch.__version__,
+        "gymnasium": gymnasium.__version__,
+        "numpy": np.__version__,
+        "python": platform.python_version(),
+    }
     try:
         import onnxruntime
 
@@ -374,8 +495,16 @@ def _versions() -> dict[str, str]:
     return out
 
 
-def _sample_obs(model: Any, vn: Any | None, env_id: str, obs_mode: str, action_mode: str,
-                config: Mapping[str, Any] | None = None, steps: int = 120, timing_clip_s: float = 1.0) -> np.ndarray:
+def _sample_obs(
+    model: Any,
+    vn: Any | None,
+    env_id: str,
+    obs_mode: str,
+    action_mode: str,
+    config: Mapping[str, Any] | None = None,
+    steps: int = 120,
+    timing_clip_s: float = 1.0,
+) -> np.ndarray:
     """Raw actor inputs from short rollouts of the model on the benchmark track (4 speeds)."""
     venv = make_eval_env(env_id, obs_mode, action_mode, config=config, timing_clip_s=timing_clip_s)
     venv.seed(123)
@@ -417,6 +546,7 @@ def train(
 ) -> dict[str, Any]:
     """Trains ``algo`` and writes the policy files at ``out`` (``out`` + .zip/.onnx/.json);
     returns the run record (what ``NAME.json`` holds)."""
+    import gymnasium as gym
     import torch
     from stable_baselines3 import PPO, SAC, TD3
     from stable_baselines3.common.noise import NormalActionNoise
@@ -425,8 +555,6 @@ def train(
     import tactile_gym  # noqa: F401
     from tactile_gym.config import default_config
     from tactile_gym.rl.export import export_actor
-    import gymnasium as gym
-
     from tactile_gym.rl.policies import FEATURES, OBS_DIM, SPEED_SCALE_MM_S, track_length_m
 
     if algo not in ALGOS:
@@ -477,12 +605,31 @@ def train(
     if noise_type == "normal" and noise_std is not None:
         kwargs["action_noise"] = NormalActionNoise(np.zeros(1), float(noise_std) * np.ones(1))
 
-    venv = make_train_env(env_id, n_envs, train_obs, action_mode, strata, env_kwargs, randomization=randomization,
-                          timing_clip_s=clip_s, overshoot_penalty=overshoot_penalty)
-    eval_env = make_eval_env(env_id, eval_obs, action_mode, config=controller_config or None, timing_clip_s=clip_s,
-                             like_shaped=overshoot_penalty > 0)
+    venv = make_train_env(
+        env_id,
+        n_envs,
+        train_obs,
+        action_mode,
+        strata,
+        env_kwargs,
+        randomization=randomization,
+        timing_clip_s=clip_s,
+        overshoot_penalty=overshoot_penalty,
+    )
+    eval_env = make_eval_env(
+        env_id,
+        eval_obs,
+        action_mode,
+        config=controller_config or None,
+        timing_clip_s=clip_s,
+        like_shaped=overshoot_penalty > 0,
+    )
     # PID-VA on the same eval track and obs: what "worst-ratio" ranks checkpoints against.
-    reference = pid_va_reference(env_id, eval_obs, controller_config or None) if select == "worst-ratio" else None
+    reference = (
+        pid_va_reference(env_id, eval_obs, controller_config or None)
+        if select == "worst-ratio"
+        else None
+    )
     init = Path(init_from) if init_from is not None else None
     if norm is not None and init is not None:
         # Continue from a checkpoint: its normalisation statistics go on updating.
@@ -491,21 +638,40 @@ def train(
     elif norm is not None:
         venv = VecNormalize(venv, **norm)
     if norm is not None:
-        eval_env = VecNormalize(eval_env, training=False, norm_obs=norm.get("norm_obs", True), norm_reward=False,
-                                clip_obs=norm.get("clip_obs", 10.0), gamma=gamma)
+        eval_env = VecNormalize(
+            eval_env,
+            training=False,
+            norm_obs=norm.get("norm_obs", True),
+            norm_reward=False,
+            clip_obs=norm.get("clip_obs", 10.0),
+            gamma=gamma,
+        )
 
-    eval_cb = _tracking_eval_callback(eval_env, max(eval_freq // n_envs, 1), run_dir, select, reference, sel_obs)
+    eval_cb = _tracking_eval_callback(
+        eval_env, max(eval_freq // n_envs, 1), run_dir, select, reference, sel_obs
+    )
     cls: Any = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
     tb = str(tensorboard_log) if tensorboard_log is not None else None
     if init is not None:
-        model = cls.load(str(init.parent / f"{init.name}_model.zip"), env=venv, device="cpu", tensorboard_log=tb,
-                         custom_objects={k: v for k, v in kwargs.items() if k in ("learning_rate", "clip_range")})
+        model = cls.load(
+            str(init.parent / f"{init.name}_model.zip"),
+            env=venv,
+            device="cpu",
+            tensorboard_log=tb,
+            custom_objects={
+                k: v for k, v in kwargs.items() if k in ("learning_rate", "clip_range")
+            },
+        )
         model.set_random_seed(seed)
     else:
         model = cls(policy, venv, seed=seed, device="cpu", verbose=0, tensorboard_log=tb, **kwargs)
     t0 = time.perf_counter()
-    model.learn(total_timesteps=total, callback=[eval_cb, *_callbacks(total, progress)], tb_log_name=name,
-                progress_bar=False)
+    model.learn(
+        total_timesteps=total,
+        callback=[eval_cb, *_callbacks(total, progress)],
+        tb_log_name=name,
+        progress_bar=False,
+    )
     wall = time.perf_counter() - t0
     model.save(str(run_dir / "last_model.zip"))
     if model.get_vec_normalize_env() is not None:
@@ -514,7 +680,12 @@ def train(
     shipped = "last"
     best_zip = run_dir / "best_model.zip"
     # A stale best model of an earlier run in the same folder must not be shipped.
-    if ship == "best" and eval_cb.history and best_zip.is_file() and (norm is None or (run_dir / "best_vecnormalize.pkl").is_file()):
+    if (
+        ship == "best"
+        and eval_cb.history
+        and best_zip.is_file()
+        and (norm is None or (run_dir / "best_vecnormalize.pkl").is_file())
+    ):
         shipped = "best"
         model = cls.load(str(best_zip), device="cpu")
     vecnorm = None
@@ -525,47 +696,94 @@ def train(
             vecnorm = pickle.load(f)  # the statistics only (VecNormalize pickles without its venv)
         vecnorm.training = False
     model.save(str(out.with_suffix(".zip")))
-    sample = _sample_obs(model, vecnorm, env_id, train_obs[0], action_mode, config=controller_config or None,
-                         timing_clip_s=clip_s)
+    sample = _sample_obs(
+        model,
+        vecnorm,
+        env_id,
+        train_obs[0],
+        action_mode,
+        config=controller_config or None,
+        timing_clip_s=clip_s,
+    )
     cfg = default_config()
     probe = gym.make(env_id)
     probe.reset(seed=0)
     nominal_regions = [list(r) for r in probe.unwrapped.nut_regions()]  # type: ignore[attr-defined]
     probe.close()
-    exported = export_actor(model, vecnorm, out.with_suffix(".onnx"), sample_obs=sample,
-                            metadata={"tactile_gym.policy": name, "algo": algo, "action_mode": action_mode,
-                                      "obs_mode": "+".join(train_obs), "features": FEATURES})
-    criterion = ("fewest terminated eval episodes, then the lowest worst per-speed ratio of rmse_track_n to PID-VA's"
-                 if select == "worst-ratio" else
-                 "fewest terminated eval episodes, then the lowest mean rmse_track_n over the eval speeds")
+    exported = export_actor(
+        model,
+        vecnorm,
+        out.with_suffix(".onnx"),
+        sample_obs=sample,
+        metadata={
+            "tactile_gym.policy": name,
+            "algo": algo,
+            "action_mode": action_mode,
+            "obs_mode": "+".join(train_obs),
+            "features": FEATURES,
+        },
+    )
+    criterion = (
+        "fewest terminated eval episodes, then the lowest worst per-speed ratio of rmse_track_n to PID-VA's"
+        if select == "worst-ratio"
+        else "fewest terminated eval episodes, then the lowest mean rmse_track_n over the eval speeds"
+    )
     if sel_obs is not None and select == "worst-ratio":
         criterion += f" on obs {'+'.join(sel_obs)}"
-    evaluations: dict[str, Any] = {"criterion": criterion, "select": select, "eval_obs_mode": "+".join(eval_obs),
-                                   "history": eval_cb.history}
+    evaluations: dict[str, Any] = {
+        "criterion": criterion,
+        "select": select,
+        "eval_obs_mode": "+".join(eval_obs),
+        "history": eval_cb.history,
+    }
     if reference is not None:
-        evaluations["pid_va_reference"] = [{k: r[k] for k in ("obs_mode", "speed_mm_s", "rmse_track_n", "rmse_nut_n")}
-                                           for r in reference]
+        evaluations["pid_va_reference"] = [
+            {k: r[k] for k in ("obs_mode", "speed_mm_s", "rmse_track_n", "rmse_nut_n")}
+            for r in reference
+        ]
     best = [e for e in eval_cb.history if e.get("best")]
     if best:
-        evaluations.update(best_mean_rmse_track_n=best[-1]["mean_rmse_track_n"], best_at_timesteps=best[-1]["timesteps"])
+        evaluations.update(
+            best_mean_rmse_track_n=best[-1]["mean_rmse_track_n"],
+            best_at_timesteps=best[-1]["timesteps"],
+        )
     record: dict[str, Any] = {
         "name": name,
         "policy": {
-            "algo": algo, "action_mode": action_mode, "obs_mode": "+".join(train_obs), "obs_dim": OBS_DIM, "act_dim": 1,
-            "features": FEATURES, "speed_scale_mm_s": SPEED_SCALE_MM_S, "timing_clip_s": clip_s, "env_id": env_id,
+            "algo": algo,
+            "action_mode": action_mode,
+            "obs_mode": "+".join(train_obs),
+            "obs_dim": OBS_DIM,
+            "act_dim": 1,
+            "features": FEATURES,
+            "speed_scale_mm_s": SPEED_SCALE_MM_S,
+            "timing_clip_s": clip_s,
+            "env_id": env_id,
             "track_length_m": track_length_m(probe.unwrapped.params.config),  # type: ignore[attr-defined]
             "nut_regions": nominal_regions,
             "control_dt": 1.0 / float(cfg["rates"]["control_hz"]),
-            "onnx": exported["path"], "onnx_bytes": exported["bytes"], "onnx_max_abs_diff": exported["max_abs_diff"],
+            "onnx": exported["path"],
+            "onnx_bytes": exported["bytes"],
+            "onnx_max_abs_diff": exported["max_abs_diff"],
             "shipped_checkpoint": shipped,
             # Env config the policy must run with (its action scale); applied by compare / run.
             "env_config": controller_config,
         },
         "train": {
-            "timesteps": total, "n_envs": n_envs, "seed": seed, "wall_s": wall, "steps_per_s": total / wall,
-            "speed_strata_mm_s": [list(s) for s in strata], "domain_randomization": True,
-            "env_kwargs": env_kwargs, "randomization": randomization, "overshoot_penalty": overshoot_penalty, "normalize": norm, "eval_speeds_mm_s": list(EVAL_SPEEDS_MM_S),
-            "eval_freq": eval_freq, "torch_threads": torch_threads,
+            "timesteps": total,
+            "n_envs": n_envs,
+            "seed": seed,
+            "wall_s": wall,
+            "steps_per_s": total / wall,
+            "speed_strata_mm_s": [list(s) for s in strata],
+            "domain_randomization": True,
+            "env_kwargs": env_kwargs,
+            "randomization": randomization,
+            "overshoot_penalty": overshoot_penalty,
+            "normalize": norm,
+            "eval_speeds_mm_s": list(EVAL_SPEEDS_MM_S),
+            "eval_freq": eval_freq,
+            "torch_threads": torch_threads,
             "init_from": None if init is None else str(init),
         },
         "evaluations": evaluations,
@@ -574,15 +792,22 @@ def train(
         "args": dict(args or {}),
         "git_commit": _git_commit(),
         "versions": _versions(),
-        "machine": {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
-                    "cpu_count": os.cpu_count()},
+        "machine": {
+            "platform": platform.platform(),
+            "processor": platform.processor() or platform.machine(),
+            "cpu_count": os.cpu_count(),
+        },
         "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
     if init is not None and (init.parent / "record.json").is_file():
         # The run this one continued (its own parent included): the policy's full lineage.
         parent = json.loads((init.parent / "record.json").read_text())
-        record["parent"] = {k: parent.get(k) for k in ("name", "train", "args", "git_commit", "date", "parent")}
-        record["parent"]["evaluations"] = {k: v for k, v in parent.get("evaluations", {}).items() if k != "history"}
+        record["parent"] = {
+            k: parent.get(k) for k in ("name", "train", "args", "git_commit", "date", "parent")
+        }
+        record["parent"]["evaluations"] = {
+            k: v for k, v in parent.get("evaluations", {}).items() if k != "history"
+        }
     text = json.dumps(record, indent=2, default=str) + "\n"
     out.with_suffix(".json").write_text(text)
     (run_dir / "record.json").write_text(text)

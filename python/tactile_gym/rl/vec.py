@@ -11,9 +11,22 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn, VecEnvWrapper
+from stable_baselines3.common.vec_env.base_vec_env import (
+    VecEnv,
+    VecEnvIndices,
+    VecEnvObs,
+    VecEnvStepReturn,
+    VecEnvWrapper,
+)
 
-from tactile_gym.rl.policies import OBS_DIM, SPEED_SCALE_MM_S, STATE_DIM, TIMING_CLIP_S, policy_features, track_length_m
+from tactile_gym.rl.policies import (
+    OBS_DIM,
+    SPEED_SCALE_MM_S,
+    STATE_DIM,
+    TIMING_CLIP_S,
+    policy_features,
+    track_length_m,
+)
 
 __all__ = ["ConcatVecEnv", "OvershootPenalty", "PolicyFeatures"]
 
@@ -34,14 +47,27 @@ class ConcatVecEnv(VecEnv):
         self.venvs = list(venvs)
         first = self.venvs[0]
         for v in self.venvs[1:]:
-            if v.observation_space != first.observation_space or v.action_space != first.action_space:
-                raise ValueError("ConcatVecEnv parts must have the same observation and action spaces")
+            if (
+                v.observation_space != first.observation_space
+                or v.action_space != first.action_space
+            ):
+                raise ValueError(
+                    "ConcatVecEnv parts must have the same observation and action spaces"
+                )
         self._sizes = [v.num_envs for v in self.venvs]
         self._offsets = np.concatenate([[0], np.cumsum(self._sizes)]).astype(int)
         super().__init__(int(sum(self._sizes)), first.observation_space, first.action_space)
 
     def _locate(self, indices: VecEnvIndices) -> list[tuple[int, int]]:
-        idx = range(self.num_envs) if indices is None else ([int(indices)] if isinstance(indices, (int, np.integer)) else [int(i) for i in indices])
+        idx = (
+            range(self.num_envs)
+            if indices is None
+            else (
+                [int(indices)]
+                if isinstance(indices, (int, np.integer))
+                else [int(i) for i in indices]
+            )
+        )
         out = []
         for i in idx:
             k = int(np.searchsorted(self._offsets, i, side="right") - 1)
@@ -67,7 +93,7 @@ class ConcatVecEnv(VecEnv):
 
     def step_async(self, actions: np.ndarray) -> None:
         for k, v in enumerate(self.venvs):
-            v.step_async(actions[self._offsets[k]:self._offsets[k + 1]])
+            v.step_async(actions[self._offsets[k] : self._offsets[k + 1]])
 
     def step_wait(self) -> VecEnvStepReturn:
         parts = [v.step_wait() for v in self.venvs]
@@ -89,8 +115,17 @@ class ConcatVecEnv(VecEnv):
         for k, j in self._locate(indices):
             self.venvs[k].set_attr(attr_name, value, j)
 
-    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any) -> list[Any]:
-        return [self.venvs[k].env_method(method_name, *method_args, indices=j, **method_kwargs)[0] for k, j in self._locate(indices)]
+    def env_method(
+        self,
+        method_name: str,
+        *method_args: Any,
+        indices: VecEnvIndices = None,
+        **method_kwargs: Any,
+    ) -> list[Any]:
+        return [
+            self.venvs[k].env_method(method_name, *method_args, indices=j, **method_kwargs)[0]
+            for k, j in self._locate(indices)
+        ]
 
     def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
         return [self.venvs[k].env_is_wrapped(wrapper_class, j)[0] for k, j in self._locate(indices)]
@@ -104,13 +139,19 @@ class PolicyFeatures(VecEnvWrapper):
     observation with its episode's speed and nut timing appended, terminal observations
     included (with the episode that ended)."""
 
-    def __init__(self, venv: VecEnv, max_speed_mm_s: float = 300.0, timing_clip_s: float = TIMING_CLIP_S) -> None:
+    def __init__(
+        self, venv: VecEnv, max_speed_mm_s: float = 300.0, timing_clip_s: float = TIMING_CLIP_S
+    ) -> None:
         self.timing_clip_s = float(timing_clip_s)
         box = venv.observation_space
         if not isinstance(box, spaces.Box) or box.shape != (STATE_DIM,):
-            raise ValueError(f"PolicyFeatures needs the {STATE_DIM}-entry state observation, got {box}")
+            raise ValueError(
+                f"PolicyFeatures needs the {STATE_DIM}-entry state observation, got {box}"
+            )
         low = np.concatenate([box.low, [0.0, 0.0, 0.0]]).astype(np.float32)
-        high = np.concatenate([box.high, [max_speed_mm_s / SPEED_SCALE_MM_S, self.timing_clip_s, self.timing_clip_s]]).astype(np.float32)
+        high = np.concatenate(
+            [box.high, [max_speed_mm_s / SPEED_SCALE_MM_S, self.timing_clip_s, self.timing_clip_s]]
+        ).astype(np.float32)
         assert low.shape == (OBS_DIM,)
         super().__init__(venv, observation_space=spaces.Box(low, high, dtype=np.float32))
         n = venv.num_envs
@@ -134,7 +175,9 @@ class PolicyFeatures(VecEnvWrapper):
             self._starts[i, : len(r)] = [float(a) for a, _ in r]
 
     def _features(self, obs: np.ndarray, rows: np.ndarray | slice = slice(None)) -> np.ndarray:
-        return policy_features(obs, self._speeds[rows], self._starts[rows], self._lengths[rows], self.timing_clip_s)
+        return policy_features(
+            obs, self._speeds[rows], self._starts[rows], self._lengths[rows], self.timing_clip_s
+        )
 
     def reset(self) -> VecEnvObs:
         obs = self.venv.reset()
@@ -147,7 +190,9 @@ class PolicyFeatures(VecEnvWrapper):
         for k in ended:
             term = infos[k].get("terminal_observation")
             if term is not None:
-                infos[k]["terminal_observation"] = self._features(np.asarray(term).reshape(1, -1), np.array([k]))[0]
+                infos[k]["terminal_observation"] = self._features(
+                    np.asarray(term).reshape(1, -1), np.array([k])
+                )[0]
         self._refresh(ended)
         return self._features(np.asarray(obs)), rewards, dones, infos
 

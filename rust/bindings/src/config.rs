@@ -29,7 +29,8 @@ impl EnvConfig {
     /// Parses `{<scene sections>..., "task": {...}}`; missing keys take the paper's defaults,
     /// unknown keys are errors that name them.
     pub fn from_json(text: &str) -> Result<Self, ConfigError> {
-        let value: Value = serde_json::from_str(text).map_err(|e| ConfigError::new("config", format!("not valid JSON: {e}")))?;
+        let value: Value = serde_json::from_str(text)
+            .map_err(|e| ConfigError::new("config", format!("not valid JSON: {e}")))?;
         let Value::Object(mut obj) = value else {
             return Err(ConfigError::new("config", "must be a JSON object"));
         };
@@ -59,7 +60,10 @@ pub fn parse_source(name: &str) -> Result<ForceSource, ConfigError> {
         "oracle" => Ok(ForceSource::Oracle),
         "ft" => Ok(ForceSource::Ft),
         "external" => Ok(ForceSource::External),
-        other => Err(ConfigError::new("force_source", format!("`{other}` is not one of \"oracle\", \"ft\", \"external\""))),
+        other => Err(ConfigError::new(
+            "force_source",
+            format!("`{other}` is not one of \"oracle\", \"ft\", \"external\""),
+        )),
     }
 }
 
@@ -75,7 +79,10 @@ pub fn parse_mode(name: &str) -> Result<ActionMode, ConfigError> {
     match name {
         "velocity" => Ok(ActionMode::Velocity),
         "residual" => Ok(ActionMode::Residual),
-        other => Err(ConfigError::new("action_mode", format!("`{other}` is not one of \"velocity\", \"residual\""))),
+        other => Err(ConfigError::new(
+            "action_mode",
+            format!("`{other}` is not one of \"velocity\", \"residual\""),
+        )),
     }
 }
 

@@ -12,7 +12,11 @@ use crate::ffpm_estimator::FfpmEstimator;
 use crate::info::transition_info;
 
 /// Builds an episode from a JSON config (missing keys: the paper's defaults).
-pub fn build_episode(config_json: Option<&str>, force_source: &str, action_mode: &str) -> PyResult<(Episode, EnvConfig, ForceSource, ActionMode)> {
+pub fn build_episode(
+    config_json: Option<&str>,
+    force_source: &str,
+    action_mode: &str,
+) -> PyResult<(Episode, EnvConfig, ForceSource, ActionMode)> {
     let config = match config_json {
         Some(text) => EnvConfig::from_json(text).map_err(|e| to_pyerr(e.into()))?,
         None => EnvConfig { scene: Default::default(), task: Default::default() },
@@ -23,7 +27,10 @@ pub fn build_episode(config_json: Option<&str>, force_source: &str, action_mode:
     Ok((episode, config, source, mode))
 }
 
-pub fn observation_array<'py>(py: Python<'py>, ep: &Episode) -> PyResult<Bound<'py, PyArray1<f64>>> {
+pub fn observation_array<'py>(
+    py: Python<'py>,
+    ep: &Episode,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let mut obs = [0.0; OBS_DIM];
     ep.observation(&mut obs).py_err()?;
     Ok(PyArray1::from_slice(py, &obs))
@@ -32,8 +39,9 @@ pub fn observation_array<'py>(py: Python<'py>, ep: &Episode) -> PyResult<Bound<'
 pub fn image_array<'py>(py: Python<'py>, ep: &Episode) -> PyResult<Bound<'py, PyArray3<u8>>> {
     let cam = &ep.scene().config().camera;
     let shape = (3, cam.height_px as usize, cam.width_px as usize);
-    let view = ArrayView3::from_shape(shape, ep.scene().image())
-        .map_err(|e| crate::error::TactileGymError::new_err(format!("internal error: image buffer: {e}")))?;
+    let view = ArrayView3::from_shape(shape, ep.scene().image()).map_err(|e| {
+        crate::error::TactileGymError::new_err(format!("internal error: image buffer: {e}"))
+    })?;
     Ok(view.to_pyarray(py))
 }
 
@@ -61,13 +69,26 @@ impl Env {
     #[pyo3(signature = (config_json = None, force_source = "oracle", action_mode = "velocity"))]
     fn new(config_json: Option<&str>, force_source: &str, action_mode: &str) -> PyResult<Self> {
         guard_stateless(|| {
-            let (episode, config, source, mode) = build_episode(config_json, force_source, action_mode)?;
-            Ok(Self { episode, estimator: None, config, source, mode, render_camera: false, poisoned: false })
+            let (episode, config, source, mode) =
+                build_episode(config_json, force_source, action_mode)?;
+            Ok(Self {
+                episode,
+                estimator: None,
+                config,
+                source,
+                mode,
+                render_camera: false,
+                poisoned: false,
+            })
         })
     }
 
     /// Starts an episode; returns `(observation, info)`.
-    fn reset<'py>(&mut self, py: Python<'py>, seed: u64) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyDict>)> {
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        seed: u64,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyDict>)> {
         let episode = &mut self.episode;
         let est = self.estimator.as_ref().map(|e| e.get());
         guard(&mut self.poisoned, || {
@@ -92,7 +113,10 @@ impl Env {
     /// next reset on, every camera frame goes through FFPM (and EWRC) inside `step`.
     fn attach_estimator(&mut self, estimator: Py<FfpmEstimator>) -> PyResult<()> {
         if self.source != ForceSource::External {
-            return Err(crate::error::config_error("force_source", "an estimator needs force_source=\"external\""));
+            return Err(crate::error::config_error(
+                "force_source",
+                "an estimator needs force_source=\"external\"",
+            ));
         }
         let cam = &self.config.scene.camera;
         estimator.get().check_fits(1, 3 * cam.width_px as usize * cam.height_px as usize)?;
@@ -103,7 +127,11 @@ impl Env {
 
     /// Applies `action` in [-1, 1] (clipped); returns `(obs, reward, terminated, truncated, info)`.
     #[allow(clippy::type_complexity)]
-    fn step<'py>(&mut self, py: Python<'py>, action: f64) -> PyResult<(Bound<'py, PyArray1<f64>>, f64, bool, bool, Bound<'py, PyDict>)> {
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        action: f64,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, f64, bool, bool, Bound<'py, PyDict>)> {
         let episode = &mut self.episode;
         let est = self.estimator.as_ref().map(|e| e.get());
         guard(&mut self.poisoned, || {
@@ -120,7 +148,13 @@ impl Env {
                     }
                 })
                 .py_err()?;
-            Ok((observation_array(py, episode)?, t.reward, t.terminated, t.truncated, transition_info(py, &t)?))
+            Ok((
+                observation_array(py, episode)?,
+                t.reward,
+                t.terminated,
+                t.truncated,
+                transition_info(py, &t)?,
+            ))
         })
     }
 
@@ -157,7 +191,9 @@ impl Env {
     /// source is "external".
     fn set_external_estimate(&mut self, force_n: [f64; 3]) -> PyResult<()> {
         if force_n.iter().any(|f| !f.is_finite()) {
-            return Err(Kind::Action.err(format!("external force estimate {force_n:?} is not finite")));
+            return Err(
+                Kind::Action.err(format!("external force estimate {force_n:?} is not finite"))
+            );
         }
         let episode = &mut self.episode;
         guard(&mut self.poisoned, || {
@@ -213,10 +249,15 @@ impl Env {
     }
 
     /// Pickling gives a fresh env with the same config, which must be reset.
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+    fn __reduce__<'py>(
+        slf: &Bound<'py, Self>,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
         let py = slf.py();
         let me = slf.borrow();
-        let args = PyTuple::new(py, [me.config.to_json(), source_name(me.source).to_owned(), mode_name(me.mode).to_owned()])?;
+        let args = PyTuple::new(
+            py,
+            [me.config.to_json(), source_name(me.source).to_owned(), mode_name(me.mode).to_owned()],
+        )?;
         Ok((slf.get_type().into_any(), args))
     }
 

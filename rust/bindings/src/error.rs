@@ -55,7 +55,8 @@ impl Kind {
     }
 
     fn cell(self) -> &'static PyOnceLock<Py<PyType>> {
-        static CELLS: [PyOnceLock<Py<PyType>>; 4] = [PyOnceLock::new(), PyOnceLock::new(), PyOnceLock::new(), PyOnceLock::new()];
+        static CELLS: [PyOnceLock<Py<PyType>>; 4] =
+            [PyOnceLock::new(), PyOnceLock::new(), PyOnceLock::new(), PyOnceLock::new()];
         &CELLS[self as usize]
     }
 
@@ -64,7 +65,9 @@ impl Kind {
         let ty = self.cell().get_or_try_init(py, || -> PyResult<Py<PyType>> {
             let base = py.get_type::<TactileGymError>();
             let bases = match self {
-                Kind::Config | Kind::Action => PyTuple::new(py, [base, py.get_type::<PyValueError>()])?,
+                Kind::Config | Kind::Action => {
+                    PyTuple::new(py, [base, py.get_type::<PyValueError>()])?
+                }
                 Kind::State => PyTuple::new(py, [base, py.get_type::<PyRuntimeError>()])?,
                 Kind::Model => PyTuple::new(py, [base])?,
             };
@@ -132,7 +135,9 @@ impl<T> IntoPy<T> for Result<T, EnvError> {
 /// object refuses further use: a panic may have left its state half-updated.
 pub fn guard<T>(poisoned: &mut bool, f: impl FnOnce() -> PyResult<T>) -> PyResult<T> {
     if *poisoned {
-        return Err(Kind::State.err("this env was broken by an earlier internal error; create a new one"));
+        return Err(
+            Kind::State.err("this env was broken by an earlier internal error; create a new one")
+        );
     }
     match catch_unwind(AssertUnwindSafe(f)) {
         Ok(r) => r,

@@ -6,7 +6,10 @@ use std::path::Path;
 use std::sync::Mutex;
 
 use env_core::ExternalEstimator;
-use ffpm::{BatchEstimator, Correction, EwrcConfig, FfpmError, ForceEstimator, ForceObserver, ModelOptions, StreamingEstimator};
+use ffpm::{
+    BatchEstimator, Correction, EwrcConfig, FfpmError, ForceEstimator, ForceObserver, ModelOptions,
+    StreamingEstimator,
+};
 use pyo3::prelude::*;
 
 use crate::error::{guard_stateless, Kind};
@@ -23,7 +26,12 @@ pub fn model_error(e: FfpmError) -> PyErr {
 pub struct Observer(pub ForceObserver);
 
 impl ExternalEstimator for Observer {
-    fn observe(&mut self, env_ids: &[usize], frames: &[u8], ft_delayed: &[[f64; 3]]) -> Result<(), String> {
+    fn observe(
+        &mut self,
+        env_ids: &[usize],
+        frames: &[u8],
+        ft_delayed: &[[f64; 3]],
+    ) -> Result<(), String> {
         let ft: Vec<Option<[f64; 3]>> = ft_delayed.iter().map(|f| Some(*f)).collect();
         self.0.on_step(env_ids, frames, &ft).map_err(|e| e.to_string())
     }
@@ -53,14 +61,24 @@ pub struct FfpmEstimator {
 
 impl std::fmt::Debug for FfpmEstimator {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("FfpmEstimator").field("model_path", &self.model_path).field("correction", &self.correction).finish_non_exhaustive()
+        f.debug_struct("FfpmEstimator")
+            .field("model_path", &self.model_path)
+            .field("correction", &self.correction)
+            .finish_non_exhaustive()
     }
 }
 
 impl FfpmEstimator {
     /// Runs `f` on the observer; a poisoned lock (a panic mid-inference) is an error.
-    pub fn with<T>(&self, f: impl FnOnce(&mut Observer) -> env_core::error::Result<T>) -> env_core::error::Result<T> {
-        let mut g = self.observer.lock().map_err(|_| env_core::EnvError::Estimator("the FFPM estimator was broken by an earlier error".into()))?;
+    pub fn with<T>(
+        &self,
+        f: impl FnOnce(&mut Observer) -> env_core::error::Result<T>,
+    ) -> env_core::error::Result<T> {
+        let mut g = self.observer.lock().map_err(|_| {
+            env_core::EnvError::Estimator(
+                "the FFPM estimator was broken by an earlier error".into(),
+            )
+        })?;
         f(&mut g)
     }
 
@@ -68,7 +86,10 @@ impl FfpmEstimator {
     pub fn check_fits(&self, num_envs: usize, frame_len: usize) -> PyResult<()> {
         let own = self.frame_len()?;
         if self.num_envs != num_envs {
-            return Err(crate::error::config_error("ffpm_model", format!("the estimator serves {} envs, the env has {num_envs}", self.num_envs)));
+            return Err(crate::error::config_error(
+                "ffpm_model",
+                format!("the estimator serves {} envs, the env has {num_envs}", self.num_envs),
+            ));
         }
         if own != frame_len {
             return Err(Kind::Model.err(format!("`{}` expects frames of {own} bytes (3 x H x W) but the camera gives {frame_len}: set camera.width_px/height_px to the model's resolution", self.model_path)));
@@ -81,37 +102,58 @@ impl FfpmEstimator {
 impl FfpmEstimator {
     #[new]
     #[pyo3(signature = (model_path, num_envs, runtime_path, correction = "ewrc", streaming = true, ewrc_json = None, threads = 1))]
-    fn new(model_path: &str, num_envs: usize, runtime_path: &str, correction: &str, streaming: bool, ewrc_json: Option<&str>, threads: usize) -> PyResult<Self> {
+    fn new(
+        model_path: &str,
+        num_envs: usize,
+        runtime_path: &str,
+        correction: &str,
+        streaming: bool,
+        ewrc_json: Option<&str>,
+        threads: usize,
+    ) -> PyResult<Self> {
         guard_stateless(|| {
             let correction = match correction {
                 "raw" => Correction::Raw,
                 "ewrc" => Correction::Ewrc,
-                other => return Err(crate::error::config_error("correction", format!("`{other}` is not \"raw\" or \"ewrc\""))),
+                other => {
+                    return Err(crate::error::config_error(
+                        "correction",
+                        format!("`{other}` is not \"raw\" or \"ewrc\""),
+                    ))
+                }
             };
             let ewrc: EwrcConfig = match ewrc_json {
                 None => EwrcConfig::default(),
-                Some(text) => serde_json::from_str(text).map_err(|e| crate::error::config_error("ewrc", e.to_string()))?,
+                Some(text) => serde_json::from_str(text)
+                    .map_err(|e| crate::error::config_error("ewrc", e.to_string()))?,
             };
             ewrc.validate().map_err(model_error)?;
             ffpm::init_runtime(Path::new(runtime_path)).map_err(model_error)?;
-            let opts = ModelOptions {
-                intra_threads: threads,
-                ..ModelOptions::default()
-            };
+            let opts = ModelOptions { intra_threads: threads, ..ModelOptions::default() };
             let estimator: Box<dyn ForceEstimator + Send> = if streaming {
                 // The named file is checked too, so a bad model is reported as itself; then
                 // its streaming parts do the work.
                 let full = ffpm::FfpmModel::load(model_path, &opts).map_err(model_error)?;
-                let parts = StreamingEstimator::load(model_path, num_envs, &opts).map_err(model_error)?;
+                let parts =
+                    StreamingEstimator::load(model_path, num_envs, &opts).map_err(model_error)?;
                 if parts.frames() != full.frames() {
-                    return Err(Kind::Model.err(format!("`{model_path}` takes T = {} frames but its streaming head takes T = {}", full.frames(), parts.frames())));
+                    return Err(Kind::Model.err(format!(
+                        "`{model_path}` takes T = {} frames but its streaming head takes T = {}",
+                        full.frames(),
+                        parts.frames()
+                    )));
                 }
                 Box::new(parts)
             } else {
                 Box::new(BatchEstimator::load(model_path, num_envs, &opts).map_err(model_error)?)
             };
             let observer = ForceObserver::new(estimator, correction, ewrc).map_err(model_error)?;
-            Ok(Self { observer: Mutex::new(Observer(observer)), model_path: model_path.to_owned(), correction, num_envs })
+            Ok(Self {
+                observer: Mutex::new(Observer(observer)),
+                model_path: model_path.to_owned(),
+                correction,
+                num_envs,
+            })
         })
     }
 
@@ -137,22 +179,34 @@ impl FfpmEstimator {
     /// each camera frame: `frames` (N, 3, H, W) uint8 and `ft_delayed` (N, 3), the F/T force that
     /// arrived with each frame. Returns the estimate after each frame, (N, 3) N. For evaluating
     /// the Rust path against the Python one on the same data.
-    fn run_sequence<'py>(&self, py: Python<'py>, frames: numpy::PyReadonlyArray4<'py, u8>, ft_delayed: numpy::PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+    fn run_sequence<'py>(
+        &self,
+        py: Python<'py>,
+        frames: numpy::PyReadonlyArray4<'py, u8>,
+        ft_delayed: numpy::PyReadonlyArray2<'py, f64>,
+    ) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
         let (fr, ft) = (frames.as_array(), ft_delayed.as_array());
         let n = fr.shape()[0];
         if ft.shape() != [n, 3] {
-            return Err(Kind::Action.err(format!("ft_delayed has shape {:?}; expected ({n}, 3)", ft.shape())));
+            return Err(Kind::Action
+                .err(format!("ft_delayed has shape {:?}; expected ({n}, 3)", ft.shape())));
         }
         let frame_len = fr.shape()[1] * fr.shape()[2] * fr.shape()[3];
         let flat: Vec<u8> = fr.iter().copied().collect();
-        let readings: Vec<[f64; 3]> = (0..n).map(|i| [ft[[i, 0]], ft[[i, 1]], ft[[i, 2]]]).collect();
+        let readings: Vec<[f64; 3]> =
+            (0..n).map(|i| [ft[[i, 0]], ft[[i, 1]], ft[[i, 2]]]).collect();
         let out = guard_stateless(|| {
             py.detach(|| {
                 self.with(|o| {
                     o.reset_env(0).map_err(env_core::EnvError::Estimator)?;
                     let mut out = Vec::with_capacity(n * 3);
                     for i in 0..n {
-                        o.observe(&[0], &flat[i * frame_len..(i + 1) * frame_len], &readings[i..i + 1]).map_err(env_core::EnvError::Estimator)?;
+                        o.observe(
+                            &[0],
+                            &flat[i * frame_len..(i + 1) * frame_len],
+                            &readings[i..i + 1],
+                        )
+                        .map_err(env_core::EnvError::Estimator)?;
                         out.extend(o.estimate(0).unwrap_or([f64::NAN; 3]));
                     }
                     Ok(out)
@@ -160,13 +214,19 @@ impl FfpmEstimator {
             })
             .map_err(crate::error::to_pyerr)
         })?;
-        let arr = numpy::ndarray::Array2::from_shape_vec((n, 3), out).map_err(|e| Kind::Model.err(e.to_string()))?;
+        let arr = numpy::ndarray::Array2::from_shape_vec((n, 3), out)
+            .map_err(|e| Kind::Model.err(e.to_string()))?;
         Ok(numpy::IntoPyArray::into_pyarray(arr, py))
     }
 
     /// Bytes of one CHW uint8 frame the model expects (3 · H · W).
     #[getter]
     fn frame_len(&self) -> PyResult<usize> {
-        Ok(self.observer.lock().map_err(|_| Kind::State.err("estimator lock poisoned"))?.0.frame_len())
+        Ok(self
+            .observer
+            .lock()
+            .map_err(|_| Kind::State.err("estimator lock poisoned"))?
+            .0
+            .frame_len())
     }
 }

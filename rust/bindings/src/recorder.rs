@@ -16,7 +16,14 @@ use crate::error::{guard_stateless, to_pyerr, IntoPy};
 /// `in_nut_region` bool (N,).
 #[pyfunction]
 #[pyo3(signature = (config_json, seed, min_force_n = 0.5, max_force_n = 6.0, segment_s = 0.6))]
-pub fn record_episode<'py>(py: Python<'py>, config_json: Option<&str>, seed: u64, min_force_n: f64, max_force_n: f64, segment_s: f64) -> PyResult<Bound<'py, PyDict>> {
+pub fn record_episode<'py>(
+    py: Python<'py>,
+    config_json: Option<&str>,
+    seed: u64,
+    min_force_n: f64,
+    max_force_n: f64,
+    segment_s: f64,
+) -> PyResult<Bound<'py, PyDict>> {
     guard_stateless(|| {
         let scene = match config_json {
             Some(text) => EnvConfig::from_json(text).map_err(|e| to_pyerr(e.into()))?.scene,
@@ -25,12 +32,16 @@ pub fn record_episode<'py>(py: Python<'py>, config_json: Option<&str>, seed: u64
         let opts = RecordOptions { min_force_n, max_force_n, segment_s };
         let ep = py.detach(|| record(scene, seed, &opts)).py_err()?;
         let n = ep.len();
-        let frames = Array4::from_shape_vec((n, 3, ep.height, ep.width), ep.frames).map_err(|e| crate::error::config_error("record", e.to_string()))?;
+        let frames = Array4::from_shape_vec((n, 3, ep.height, ep.width), ep.frames)
+            .map_err(|e| crate::error::config_error("record", e.to_string()))?;
         let rows = |v: &[[f64; 3]]| Array2::from_shape_fn((v.len(), 3), |(i, k)| v[i][k]);
         let d = PyDict::new(py);
         d.set_item("frames", frames.into_pyarray(py))?;
         d.set_item("force_true", rows(&ep.force_true).into_pyarray(py))?;
-        d.set_item("ft_measured", Array2::from_shape_fn((n, 6), |(i, k)| ep.ft_measured[i][k]).into_pyarray(py))?;
+        d.set_item(
+            "ft_measured",
+            Array2::from_shape_fn((n, 6), |(i, k)| ep.ft_measured[i][k]).into_pyarray(py),
+        )?;
         d.set_item("time_s", PyArray1::from_slice(py, &ep.time_s))?;
         d.set_item("desired_n", PyArray1::from_slice(py, &ep.desired_n))?;
         d.set_item("in_nut_region", PyArray1::from_slice(py, &ep.in_nut_region))?;

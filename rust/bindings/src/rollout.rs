@@ -16,17 +16,27 @@ use crate::error::{config_error, guard_stateless, to_pyerr, IntoPy, Kind};
 pub const CONTROLLER_NAMES: [&str; 3] = ["pid-va", "admittance", "force-pi"];
 
 fn parse_kind(name: &str) -> PyResult<ControllerKind> {
-    ControllerKind::parse(name).ok_or_else(|| config_error("controller", format!("`{name}` is not one of {CONTROLLER_NAMES:?}")))
+    ControllerKind::parse(name).ok_or_else(|| {
+        config_error("controller", format!("`{name}` is not one of {CONTROLLER_NAMES:?}"))
+    })
 }
 
 fn parse_va(va_config_json: Option<&str>) -> PyResult<VariableAdmittanceConfig> {
     match va_config_json {
         None => Ok(VariableAdmittanceConfig::default()),
         Some(text) => {
-            let cfg: VariableAdmittanceConfig = serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_str(text)).map_err(|e| {
-                let path = e.path().to_string();
-                config_error(&format!("task.controller{}", if path == "." { String::new() } else { format!(".{path}") }), e.into_inner().to_string())
-            })?;
+            let cfg: VariableAdmittanceConfig =
+                serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_str(text))
+                    .map_err(|e| {
+                        let path = e.path().to_string();
+                        config_error(
+                            &format!(
+                                "task.controller{}",
+                                if path == "." { String::new() } else { format!(".{path}") }
+                            ),
+                            e.into_inner().to_string(),
+                        )
+                    })?;
             cfg.validate().map_err(|e| to_pyerr(e.into()))?;
             Ok(cfg)
         }
@@ -74,9 +84,17 @@ impl Controller {
     /// One control tick: the normal velocity command for the observed normal force.
     fn command(&self, force_n: f64, desired_n: f64, dt: f64) -> PyResult<f64> {
         if !(force_n.is_finite() && desired_n.is_finite() && dt.is_finite() && dt > 0.0) {
-            return Err(Kind::Action.err(format!("command({force_n}, {desired_n}, {dt}): inputs must be finite and dt > 0")));
+            return Err(Kind::Action.err(format!(
+                "command({force_n}, {desired_n}, {dt}): inputs must be finite and dt > 0"
+            )));
         }
-        guard_stateless(|| Ok(self.law.lock().map_err(|_| Kind::State.err("controller lock poisoned"))?.command(force_n, desired_n, dt)))
+        guard_stateless(|| {
+            Ok(self
+                .law
+                .lock()
+                .map_err(|_| Kind::State.err("controller lock poisoned"))?
+                .command(force_n, desired_n, dt))
+        })
     }
 
     #[getter]
@@ -125,8 +143,9 @@ impl Trace {
 }
 
 fn cols3<'py>(py: Python<'py>, v: &[f64]) -> PyResult<Bound<'py, PyAny>> {
-    let view = ArrayView2::from_shape((v.len() / 3, 3), v)
-        .map_err(|e| crate::error::TactileGymError::new_err(format!("internal error: trace shape: {e}")))?;
+    let view = ArrayView2::from_shape((v.len() / 3, 3), v).map_err(|e| {
+        crate::error::TactileGymError::new_err(format!("internal error: trace shape: {e}"))
+    })?;
     Ok(view.to_pyarray(py).into_any())
 }
 
@@ -161,8 +180,14 @@ pub fn rollout_controller<'py>(
         }
         let kind = parse_kind(controller)?;
         let mut law = kind.build(&cfg.task.controller).map_err(|e| to_pyerr(e.into()))?;
-        let mut ep = Episode::new(cfg.scene.clone(), cfg.task.clone(), source, ActionMode::Velocity).py_err()?;
-        let (fd, vmax, dt) = (cfg.task.desired_force_n, cfg.task.max_action_velocity_m_s, cfg.scene.rates.control_dt());
+        let mut ep =
+            Episode::new(cfg.scene.clone(), cfg.task.clone(), source, ActionMode::Velocity)
+                .py_err()?;
+        let (fd, vmax, dt) = (
+            cfg.task.desired_force_n,
+            cfg.task.max_action_velocity_m_s,
+            cfg.scene.rates.control_dt(),
+        );
         let limit = max_steps.unwrap_or(u64::MAX);
         let (trace, last, steps) = py
             .detach(|| -> env_core::error::Result<(Trace, Transition, u64)> {
@@ -190,7 +215,8 @@ pub fn rollout_controller<'py>(
         d.set_item("progress", PyArray1::from_slice(py, &trace.progress))?;
         d.set_item("command_m_s", PyArray1::from_slice(py, &trace.command_m_s))?;
         d.set_item("reward", PyArray1::from_slice(py, &trace.reward))?;
-        let regions: Vec<f64> = ep.scene().nut_regions().into_iter().flat_map(|(a, b)| [a, b]).collect();
+        let regions: Vec<f64> =
+            ep.scene().nut_regions().into_iter().flat_map(|(a, b)| [a, b]).collect();
         let regions = ArrayView2::from_shape((regions.len() / 2, 2), &regions)
             .map_err(|e| crate::error::TactileGymError::new_err(format!("internal error: {e}")))?
             .to_pyarray(py);

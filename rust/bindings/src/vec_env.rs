@@ -3,7 +3,10 @@
 
 use env_core::{ActionMode, Episode, ForceSource, StepBuffers, Transition, OBS_DIM};
 use numpy::ndarray::{ArrayView2, ArrayView4};
-use numpy::{PyArray1, PyArray2, PyArray3, PyArray4, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods, ToPyArray};
+use numpy::{
+    PyArray1, PyArray2, PyArray3, PyArray4, PyReadonlyArray1, PyReadonlyArray2,
+    PyUntypedArrayMethods, ToPyArray,
+};
 use pyo3::exceptions::PyIndexError;
 use pyo3::intern;
 use pyo3::prelude::*;
@@ -133,9 +136,14 @@ fn arr1<'py, T: numpy::Element + Copy>(py: Python<'py>, v: &[T]) -> Bound<'py, P
     PyArray1::from_slice(py, v)
 }
 
-fn arr2<'py, T: numpy::Element + Copy>(py: Python<'py>, v: &[T], cols: usize) -> PyResult<Bound<'py, PyArray2<T>>> {
-    let view = ArrayView2::from_shape((v.len() / cols, cols), v)
-        .map_err(|e| crate::error::TactileGymError::new_err(format!("internal error: buffer shape: {e}")))?;
+fn arr2<'py, T: numpy::Element + Copy>(
+    py: Python<'py>,
+    v: &[T],
+    cols: usize,
+) -> PyResult<Bound<'py, PyArray2<T>>> {
+    let view = ArrayView2::from_shape((v.len() / cols, cols), v).map_err(|e| {
+        crate::error::TactileGymError::new_err(format!("internal error: buffer shape: {e}"))
+    })?;
     Ok(view.to_pyarray(py))
 }
 
@@ -178,7 +186,13 @@ impl VecEnv {
 impl VecEnv {
     #[new]
     #[pyo3(signature = (config_json = None, num_envs = 1, force_source = "oracle", action_mode = "velocity", threads = 0))]
-    fn new(config_json: Option<&str>, num_envs: usize, force_source: &str, action_mode: &str, threads: usize) -> PyResult<Self> {
+    fn new(
+        config_json: Option<&str>,
+        num_envs: usize,
+        force_source: &str,
+        action_mode: &str,
+        threads: usize,
+    ) -> PyResult<Self> {
         guard_stateless(|| {
             let config = match config_json {
                 Some(text) => EnvConfig::from_json(text).map_err(|e| to_pyerr(e.into()))?,
@@ -186,7 +200,15 @@ impl VecEnv {
             };
             let source = parse_source(force_source).map_err(|e| to_pyerr(e.into()))?;
             let mode = parse_mode(action_mode).map_err(|e| to_pyerr(e.into()))?;
-            let inner = env_core::VecEnv::new(num_envs, config.scene.clone(), config.task.clone(), source, mode, threads).py_err()?;
+            let inner = env_core::VecEnv::new(
+                num_envs,
+                config.scene.clone(),
+                config.task.clone(),
+                source,
+                mode,
+                threads,
+            )
+            .py_err()?;
             Ok(Self {
                 inner,
                 config,
@@ -215,7 +237,13 @@ impl VecEnv {
     /// Resets env `i` with `seed`; with `config_json`, env `i` is first rebuilt with that config
     /// (domain randomisation). Returns `(observation, info)` of that env.
     #[pyo3(signature = (i, seed, config_json = None))]
-    fn reset_one<'py>(&mut self, py: Python<'py>, i: usize, seed: u64, config_json: Option<&str>) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyDict>)> {
+    fn reset_one<'py>(
+        &mut self,
+        py: Python<'py>,
+        i: usize,
+        seed: u64,
+        config_json: Option<&str>,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyDict>)> {
         self.check_index(i)?;
         let (source, mode, render) = (self.source, self.mode, self.render_camera);
         let est = self.estimator.as_ref().map(|e| e.get());
@@ -251,18 +279,31 @@ impl VecEnv {
         py: Python<'py>,
         actions: PyReadonlyArray1<'py, f64>,
         mask: Option<PyReadonlyArray1<'py, bool>>,
-    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyArray1<bool>>, Bound<'py, PyDict>)> {
+    ) -> PyResult<(
+        Bound<'py, PyArray2<f64>>,
+        Bound<'py, PyArray1<f64>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyDict>,
+    )> {
         let n = self.inner.len();
         if actions.len() != n {
-            return Err(Kind::Action.err(format!("actions has shape {:?}; expected ({n},), one per env", actions.shape())));
+            return Err(Kind::Action.err(format!(
+                "actions has shape {:?}; expected ({n},), one per env",
+                actions.shape()
+            )));
         }
         let actions: Vec<f64> = actions.as_array().to_vec();
         if let Some((i, a)) = actions.iter().enumerate().find(|(_, a)| !a.is_finite()) {
-            return Err(Kind::Action.err(format!("action of env {i} is {a}; actions must be finite numbers in [-1, 1]")));
+            return Err(Kind::Action.err(format!(
+                "action of env {i} is {a}; actions must be finite numbers in [-1, 1]"
+            )));
         }
         let mask: Option<Vec<bool>> = match mask {
             Some(m) if m.len() != n => {
-                return Err(Kind::Action.err(format!("mask has shape {:?}; expected ({n},)", m.shape())));
+                return Err(
+                    Kind::Action.err(format!("mask has shape {:?}; expected ({n},)", m.shape()))
+                );
             }
             Some(m) => {
                 let m: Vec<bool> = m.as_array().to_vec();
@@ -287,8 +328,30 @@ impl VecEnv {
                 let parallel = n > 1 && threads != 1;
                 match &mask {
                     None if parallel => {
-                        let Buffers { obs, reward, terminated, truncated, force_true, force_estimate, progress, camera_ticked, .. } = bufs;
-                        inner.step(&actions, StepBuffers { obs, reward, terminated, truncated, force_true, force_estimate, progress, camera_ticked })?;
+                        let Buffers {
+                            obs,
+                            reward,
+                            terminated,
+                            truncated,
+                            force_true,
+                            force_estimate,
+                            progress,
+                            camera_ticked,
+                            ..
+                        } = bufs;
+                        inner.step(
+                            &actions,
+                            StepBuffers {
+                                obs,
+                                reward,
+                                terminated,
+                                truncated,
+                                force_true,
+                                force_estimate,
+                                progress,
+                                camera_ticked,
+                            },
+                        )?;
                         for (i, ep) in inner.envs().iter().enumerate() {
                             bufs.fill_extras(i, ep.last());
                         }
@@ -306,7 +369,9 @@ impl VecEnv {
                 }
                 if let Some(est) = est {
                     // One batched inference over the envs whose camera ticked.
-                    est.with(|o| inner.update_estimates(o, scratch, &mut bufs.obs, &mut bufs.force_estimate))?;
+                    est.with(|o| {
+                        inner.update_estimates(o, scratch, &mut bufs.obs, &mut bufs.force_estimate)
+                    })?;
                 }
                 Ok(())
             })
@@ -319,7 +384,13 @@ impl VecEnv {
             Ok(())
         })?;
         let b = &self.bufs;
-        Ok((arr2(py, &b.obs, OBS_DIM)?, arr1(py, &b.reward), arr1(py, &b.terminated), arr1(py, &b.truncated), self.info_dict(py)?))
+        Ok((
+            arr2(py, &b.obs, OBS_DIM)?,
+            arr1(py, &b.reward),
+            arr1(py, &b.terminated),
+            arr1(py, &b.truncated),
+            self.info_dict(py)?,
+        ))
     }
 
     /// Feeds the "external" force source of all envs from one Rust `FfpmEstimator` built for
@@ -327,10 +398,15 @@ impl VecEnv {
     /// `step`. Takes effect from each env's next reset.
     fn attach_estimator(&mut self, estimator: Py<FfpmEstimator>) -> PyResult<()> {
         if self.source != ForceSource::External {
-            return Err(crate::error::config_error("force_source", "an estimator needs force_source=\"external\""));
+            return Err(crate::error::config_error(
+                "force_source",
+                "an estimator needs force_source=\"external\"",
+            ));
         }
         let cam = &self.config.scene.camera;
-        estimator.get().check_fits(self.inner.len(), 3 * cam.width_px as usize * cam.height_px as usize)?;
+        estimator
+            .get()
+            .check_fits(self.inner.len(), 3 * cam.width_px as usize * cam.height_px as usize)?;
         self.set_render_camera(true)?;
         self.estimator = Some(estimator);
         Ok(())
@@ -356,8 +432,9 @@ impl VecEnv {
         guard(poisoned, || {
             let mut out = vec![0u8; shape.0 * shape.1 * shape.2 * shape.3];
             inner.images(&mut out).py_err()?;
-            let view = ArrayView4::from_shape(shape, &out)
-                .map_err(|e| crate::error::TactileGymError::new_err(format!("internal error: images: {e}")))?;
+            let view = ArrayView4::from_shape(shape, &out).map_err(|e| {
+                crate::error::TactileGymError::new_err(format!("internal error: images: {e}"))
+            })?;
             Ok(view.to_pyarray(py))
         })
     }
@@ -391,7 +468,8 @@ impl VecEnv {
     fn set_external_estimates(&mut self, forces_n: PyReadonlyArray2<'_, f64>) -> PyResult<()> {
         let n = self.inner.len();
         if forces_n.shape() != [n, 3] {
-            return Err(Kind::Action.err(format!("forces_n has shape {:?}; expected ({n}, 3)", forces_n.shape())));
+            return Err(Kind::Action
+                .err(format!("forces_n has shape {:?}; expected ({n}, 3)", forces_n.shape())));
         }
         let f = forces_n.as_array();
         if f.iter().any(|v| !v.is_finite()) {
@@ -428,7 +506,8 @@ impl VecEnv {
             Some(i) => {
                 self.check_index(i)?;
                 let ep = &self.inner.envs()[i];
-                Ok(EnvConfig { scene: ep.scene().config().clone(), task: ep.task().clone() }.to_json())
+                Ok(EnvConfig { scene: ep.scene().config().clone(), task: ep.task().clone() }
+                    .to_json())
             }
         }
     }
@@ -460,14 +539,28 @@ impl VecEnv {
     }
 
     /// Pickling gives a fresh VecEnv with the construction config, whose envs must be reset.
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+    fn __reduce__<'py>(
+        slf: &Bound<'py, Self>,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
         let py = slf.py();
         let me = slf.borrow();
-        let args = (me.config.to_json(), me.inner.len(), source_name(me.source), mode_name(me.mode), me.threads).into_pyobject(py)?;
+        let args = (
+            me.config.to_json(),
+            me.inner.len(),
+            source_name(me.source),
+            mode_name(me.mode),
+            me.threads,
+        )
+            .into_pyobject(py)?;
         Ok((slf.get_type().into_any(), args))
     }
 
     fn __repr__(&self) -> String {
-        format!("VecEnv(num_envs={}, force_source={:?}, action_mode={:?})", self.inner.len(), source_name(self.source), mode_name(self.mode))
+        format!(
+            "VecEnv(num_envs={}, force_source={:?}, action_mode={:?})",
+            self.inner.len(),
+            source_name(self.source),
+            mode_name(self.mode)
+        )
     }
 }

@@ -14,11 +14,7 @@ fn render(c: &mut Criterion) {
         (64, PinLayout::Pins331),
         (128, PinLayout::Pins331),
     ] {
-        let cfg = CameraConfig {
-            width_px: side,
-            height_px: side,
-            ..CameraConfig::default()
-        };
+        let cfg = CameraConfig { width_px: side, height_px: side, ..CameraConfig::default() };
         let mut cam = TactileCamera::new(&cfg, dome_radius_m, layout);
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         cam.new_episode(&mut rng);
@@ -31,12 +27,9 @@ fn render(c: &mut Criterion) {
             })
             .collect();
         let mut out = vec![0u8; cam.frame_len()];
-        c.bench_function(
-            &format!("render_{side}x{side}_{}pins", layout.count()),
-            |b| {
-                b.iter(|| cam.render(std::hint::black_box(&pins), &mut rng, &mut out));
-            },
-        );
+        c.bench_function(&format!("render_{side}x{side}_{}pins", layout.count()), |b| {
+            b.iter(|| cam.render(std::hint::black_box(&pins), &mut rng, &mut out));
+        });
     }
 }
 

@@ -2,11 +2,17 @@
 //! VecEnv throughput at N = 1, 8, 64 on all cores.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use env_core::{ActionMode, ForceSource, Scene, SceneConfig, StepBuffers, TaskConfig, VecEnv, OBS_DIM};
+use env_core::{
+    ActionMode, ForceSource, Scene, SceneConfig, StepBuffers, TaskConfig, VecEnv, OBS_DIM,
+};
 
 fn control_step(c: &mut Criterion) {
     let mut g = c.benchmark_group("control_step");
-    for (name, render, nuts) in [("flat_no_camera", false, false), ("nut_track_no_camera", false, true), ("nut_track_with_camera", true, true)] {
+    for (name, render, nuts) in [
+        ("flat_no_camera", false, false),
+        ("nut_track_no_camera", false, true),
+        ("nut_track_with_camera", true, true),
+    ] {
         let mut cfg = SceneConfig::default();
         cfg.trajectory.speed_mm_s = 50.0;
         if !nuts {
@@ -34,7 +40,9 @@ fn vec_env(c: &mut Criterion) {
     for n in [1usize, 8, 64] {
         let mut cfg = SceneConfig::default();
         cfg.trajectory.speed_mm_s = 50.0;
-        let mut v = VecEnv::new(n, cfg, TaskConfig::default(), ForceSource::Ft, ActionMode::Residual, 0).expect("vec");
+        let mut v =
+            VecEnv::new(n, cfg, TaskConfig::default(), ForceSource::Ft, ActionMode::Residual, 0)
+                .expect("vec");
         for i in 0..n {
             v.reset_one(i, i as u64).expect("reset");
         }
@@ -45,7 +53,16 @@ fn vec_env(c: &mut Criterion) {
         g.throughput(Throughput::Elements(n as u64));
         g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
             b.iter(|| {
-                let buf = StepBuffers { obs: &mut obs, reward: &mut rew, terminated: &mut te, truncated: &mut tr, force_true: &mut ft, force_estimate: &mut fe, progress: &mut pr, camera_ticked: &mut ct };
+                let buf = StepBuffers {
+                    obs: &mut obs,
+                    reward: &mut rew,
+                    terminated: &mut te,
+                    truncated: &mut tr,
+                    force_true: &mut ft,
+                    force_estimate: &mut fe,
+                    progress: &mut pr,
+                    camera_ticked: &mut ct,
+                };
                 v.step(&actions, buf).expect("step");
                 for i in 0..n {
                     if te[i] || tr[i] {

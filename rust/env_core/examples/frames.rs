@@ -8,9 +8,16 @@ fn main() {
     for f in [0.5, 2.0, 4.0, 8.0] {
         let mut s = Scene::new(cfg.clone()).expect("scene");
         s.reset(9, f).expect("reset");
-        for _ in 0..4 { s.step(0.0).expect("step"); }
+        for _ in 0..4 {
+            s.step(0.0).expect("step");
+        }
         std::fs::write(format!("/tmp/frames_{f}.bin"), s.image()).expect("write");
         let o = s.last();
-        println!("{f} N: Fz {:.2} apex z {:.2} mm, contact pts {}", o.wrench_true[2], o.position_m[2]*1e3, o.contact.points_in_contact);
+        println!(
+            "{f} N: Fz {:.2} apex z {:.2} mm, contact pts {}",
+            o.wrench_true[2],
+            o.position_m[2] * 1e3,
+            o.contact.points_in_contact
+        );
     }
 }

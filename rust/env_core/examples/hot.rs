@@ -18,7 +18,13 @@ fn best_of_5(mut run: impl FnMut() -> f64) -> (f64, f64) {
 
 fn main() {
     let (best, acc) = if std::env::args().any(|a| a == "nuts") {
-        let mut e = Episode::new(SceneConfig::default(), TaskConfig::default(), ForceSource::Ft, ActionMode::Residual).expect("episode");
+        let mut e = Episode::new(
+            SceneConfig::default(),
+            TaskConfig::default(),
+            ForceSource::Ft,
+            ActionMode::Residual,
+        )
+        .expect("episode");
         e.set_render_camera(false);
         best_of_5(|| {
             e.reset(0).expect("reset");

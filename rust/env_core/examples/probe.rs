@@ -47,10 +47,19 @@ fn main() {
         while !o.track_done {
             let v = law.command(o.wrench_true[2], 2.0, 0.005);
             o = s.step(v).expect("step");
-            if o.in_nut_region { peak = peak.max(o.wrench_true[2]); low = low.min(o.wrench_true[2]); }
-            if k % 40 == 0 { print!("{:.2}{} ", o.wrench_true[2], if o.in_nut_region {"*"} else {""}); }
+            if o.in_nut_region {
+                peak = peak.max(o.wrench_true[2]);
+                low = low.min(o.wrench_true[2]);
+            }
+            if k % 40 == 0 {
+                print!("{:.2}{} ", o.wrench_true[2], if o.in_nut_region { "*" } else { "" });
+            }
             k += 1;
         }
-        println!("\nspeed {speed}: steps {k} peak {peak:.2} low {low:.2} final {:.2}  {:.1} us/step", o.wrench_true[2], t0.elapsed().as_secs_f64() / k as f64 * 1e6);
+        println!(
+            "\nspeed {speed}: steps {k} peak {peak:.2} low {low:.2} final {:.2}  {:.1} us/step",
+            o.wrench_true[2],
+            t0.elapsed().as_secs_f64() / k as f64 * 1e6
+        );
     }
 }

@@ -208,11 +208,7 @@ impl TactileCamera {
             0.5 * self.width as f64 + shift * normal(),
             0.5 * self.height as f64 + shift * normal(),
         ];
-        self.set_lighting(Lighting {
-            gain,
-            tint,
-            centre_px,
-        });
+        self.set_lighting(Lighting { gain, tint, centre_px });
     }
 
     /// Where a sensor-frame point appears, or `None` if it is not in front of the camera.
@@ -229,11 +225,7 @@ impl TactileCamera {
         let distance_m = (depth * depth + lateral * lateral).sqrt();
         let (sin_a, cos_a) = (lateral / distance_m, depth / distance_m);
         let radius_px = self.focal_px * sin_a;
-        let (ux, uy) = if lateral > 0.0 {
-            (p[0] / lateral, p[1] / lateral)
-        } else {
-            (0.0, 0.0)
-        };
+        let (ux, uy) = if lateral > 0.0 { (p[0] / lateral, p[1] / lateral) } else { (0.0, 0.0) };
         Some(Projection {
             col: 0.5 * self.width as f64 + radius_px * ux,
             row: 0.5 * self.height as f64 - radius_px * uy,
@@ -248,11 +240,7 @@ impl TactileCamera {
     ///
     /// Draws exactly one `u64` from `rng` per frame (the noise seed), whatever the resolution.
     pub fn render<R: Rng>(&mut self, pins_m: &[[f64; 3]], rng: &mut R, out: &mut [u8]) {
-        assert_eq!(
-            out.len(),
-            self.frame_len(),
-            "camera frame buffer has the wrong length"
-        );
+        assert_eq!(out.len(), self.frame_len(), "camera frame buffer has the wrong length");
         let seed: u64 = rng.random();
         self.splat_pins(pins_m);
         self.compose(seed, out);
@@ -287,19 +275,12 @@ impl TactileCamera {
             let brightness = whiteness
                 * (1.0 + INDENT_BRIGHTNESS_PER_M * (self.inner_radius - centre_dist))
                     .clamp(0.6, 1.6);
-            let (u, v, r, b) = (
-                proj.col as f32,
-                proj.row as f32,
-                radius as f32,
-                brightness as f32,
-            );
+            let (u, v, r, b) = (proj.col as f32, proj.row as f32, radius as f32, brightness as f32);
             // Pixels whose centres lie within reach: x + ½ ∈ [col − reach, col + reach]. `as`
             // truncates (no libm floor/ceil); where that differs from floor it only widens the box.
             let reach = radius + 0.5 * f64::from(blur);
             let x0 = (proj.col - reach - 0.5).max(0.0) as i64;
-            let x1 = ((proj.col + reach - 0.5) as i64)
-                .min(w - 1)
-                .min(x0 + MAX_BOX_PX as i64 - 1);
+            let x1 = ((proj.col + reach - 0.5) as i64).min(w - 1).min(x0 + MAX_BOX_PX as i64 - 1);
             let y0 = (proj.row - reach - 0.5).max(0.0) as i64;
             let y1 = ((proj.row + reach - 0.5) as i64).min(h - 1);
             if x1 < x0 || y1 < y0 {
@@ -355,9 +336,8 @@ impl TactileCamera {
         let offset = -30.0 * scale;
         let n = self.width * self.height;
         for c in 0..3 {
-            let planes = self.background[c * n..(c + 1) * n]
-                .iter()
-                .zip(&self.pin_level[c * n..(c + 1) * n]);
+            let planes =
+                self.background[c * n..(c + 1) * n].iter().zip(&self.pin_level[c * n..(c + 1) * n]);
             let pixels = self.coverage.iter().zip(&self.noise[c * n..(c + 1) * n]);
             for ((o, (&bg, &pin)), (&cov, &noise)) in
                 out[c * n..(c + 1) * n].iter_mut().zip(planes).zip(pixels)

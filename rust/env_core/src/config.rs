@@ -118,15 +118,25 @@ impl Default for NutsConfig {
     fn default() -> Self {
         let track = TrajectoryConfig::default();
         let x0 = track.line_start_m[0];
-        let nut_at = |f: f64| NutConfig { position_m: [x0 + f * track.line_length_m, track.line_start_m[1]], yaw_rad: 0.0 };
-        Self { nuts: vec![nut_at(1.0 / 3.0), nut_at(2.0 / 3.0)], across_flats_m: 0.013, height_m: 0.0065 }
+        let nut_at = |f: f64| NutConfig {
+            position_m: [x0 + f * track.line_length_m, track.line_start_m[1]],
+            yaw_rad: 0.0,
+        };
+        Self {
+            nuts: vec![nut_at(1.0 / 3.0), nut_at(2.0 / 3.0)],
+            across_flats_m: 0.013,
+            height_m: 0.0065,
+        }
     }
 }
 
 impl NutsConfig {
     fn validate(&self, plate: &PlateConfig) -> Result<(), ConfigError> {
         if self.nuts.len() > 16 {
-            return Err(ConfigError::new("nuts.nuts", format!("{} nuts; at most 16 are allowed", self.nuts.len())));
+            return Err(ConfigError::new(
+                "nuts.nuts",
+                format!("{} nuts; at most 16 are allowed", self.nuts.len()),
+            ));
         }
         check_range("nuts.across_flats_m", self.across_flats_m, 2.0e-3, 0.05)?;
         check_range("nuts.height_m", self.height_m, 0.5e-3, 0.02)?;
@@ -258,8 +268,18 @@ impl FrictionConfig {
         check_range("tactip.friction.mu_kinetic", self.mu_kinetic, 0.0, 2.0)?;
         check_range("tactip.friction.mu_static", self.mu_static, self.mu_kinetic, 3.0)?;
         check_range("tactip.friction.stribeck_speed_m_s", self.stribeck_speed_m_s, 1.0e-4, 1.0)?;
-        check_range("tactip.friction.bristle_stiffness_per_m", self.bristle_stiffness_per_m, 10.0, 1.0e6)?;
-        check_range("tactip.friction.bristle_damping_s_per_m", self.bristle_damping_s_per_m, 0.0, 1.0e3)?;
+        check_range(
+            "tactip.friction.bristle_stiffness_per_m",
+            self.bristle_stiffness_per_m,
+            10.0,
+            1.0e6,
+        )?;
+        check_range(
+            "tactip.friction.bristle_damping_s_per_m",
+            self.bristle_damping_s_per_m,
+            0.0,
+            1.0e3,
+        )?;
         check_range("tactip.friction.viscous_s_per_m", self.viscous_s_per_m, 0.0, 1.0e3)?;
         Ok(())
     }
@@ -352,7 +372,12 @@ impl TactipConfig {
     fn validate(&self) -> Result<(), ConfigError> {
         check_range("tactip.dome_radius_m", self.dome_radius_m, 0.005, 0.05)?;
         check_range("tactip.contact_spacing_m", self.contact_spacing_m, 3.0e-4, 3.0e-3)?;
-        check_range("tactip.contact_max_polar_rad", self.contact_max_polar_rad, 0.3, std::f64::consts::FRAC_PI_2)?;
+        check_range(
+            "tactip.contact_max_polar_rad",
+            self.contact_max_polar_rad,
+            0.3,
+            std::f64::consts::FRAC_PI_2,
+        )?;
         check_range("tactip.calib_force_n", self.calib_force_n, 0.1, 50.0)?;
         check_range("tactip.calib_depth_m", self.calib_depth_m, 2.0e-4, 0.01)?;
         check_range("tactip.stiffening_depth_m", self.stiffening_depth_m, 2.0e-4, 0.1)?;
@@ -382,7 +407,12 @@ pub struct ServoConfig {
 
 impl Default for ServoConfig {
     fn default() -> Self {
-        Self { latency_ticks: 2, time_constant_s: 0.025, max_velocity_m_s: 0.1, max_accel_m_s2: 3.0 }
+        Self {
+            latency_ticks: 2,
+            time_constant_s: 0.025,
+            max_velocity_m_s: 0.1,
+            max_accel_m_s2: 3.0,
+        }
     }
 }
 
@@ -440,7 +470,13 @@ pub struct CameraConfig {
 
 impl Default for CameraConfig {
     fn default() -> Self {
-        Self { width_px: 64, height_px: 64, noise_std: 2.0, vignetting: 0.45, lighting_variation: 0.08 }
+        Self {
+            width_px: 64,
+            height_px: 64,
+            noise_std: 2.0,
+            vignetting: 0.45,
+            lighting_variation: 0.08,
+        }
     }
 }
 
@@ -536,7 +572,8 @@ impl SceneConfig {
 
     /// Parses a JSON config (missing fields take their defaults) and validates it.
     pub fn from_json(text: &str) -> Result<Self, EnvError> {
-        let cfg: SceneConfig = serde_json::from_str(text).map_err(|e| ConfigError::new("config", e.to_string()))?;
+        let cfg: SceneConfig =
+            serde_json::from_str(text).map_err(|e| ConfigError::new("config", e.to_string()))?;
         cfg.validate()?;
         Ok(cfg)
     }

@@ -42,7 +42,15 @@ pub struct VariableAdmittanceConfig {
 
 impl Default for VariableAdmittanceConfig {
     fn default() -> Self {
-        Self { kp: 0.2, ki: 0.5, kd: 0.01, damping_n_s_m: 150.0, derivative_cutoff_hz: 15.0, integral_limit_n: 1.0, printed_eq26: false }
+        Self {
+            kp: 0.2,
+            ki: 0.5,
+            kd: 0.01,
+            damping_n_s_m: 150.0,
+            derivative_cutoff_hz: 15.0,
+            integral_limit_n: 1.0,
+            printed_eq26: false,
+        }
     }
 }
 
@@ -164,7 +172,10 @@ impl ControllerKind {
         }
     }
 
-    pub fn build(self, va: &VariableAdmittanceConfig) -> Result<Box<dyn ForceController>, ConfigError> {
+    pub fn build(
+        self,
+        va: &VariableAdmittanceConfig,
+    ) -> Result<Box<dyn ForceController>, ConfigError> {
         Ok(match self {
             Self::PidVa => Box::new(VariableAdmittance::new(va.clone())?),
             Self::Admittance => Box::new(Admittance::default()),

@@ -85,13 +85,20 @@ impl TaskConfig {
         check_range("task.max_action_velocity_m_s", self.max_action_velocity_m_s, 1.0e-4, 1.0)?;
         check_range("task.residual_velocity_m_s", self.residual_velocity_m_s, 0.0, 1.0)?;
         check_range("task.safety_force_n", self.safety_force_n, self.desired_force_n, 100.0)?;
-        check_range("task.contact_threshold_n", self.contact_threshold_n, 0.0, self.desired_force_n)?;
+        check_range(
+            "task.contact_threshold_n",
+            self.contact_threshold_n,
+            0.0,
+            self.desired_force_n,
+        )?;
         check_range("task.max_contact_loss_s", self.max_contact_loss_s, 0.0, 100.0)?;
         check_range("task.contact_loss_penalty", self.contact_loss_penalty, 0.0, 1.0e3)?;
         check_range("task.safety_penalty", self.safety_penalty, 0.0, 1.0e4)?;
         check_range("task.unfinished_step_penalty", self.unfinished_step_penalty, 0.0, 1.0e3)?;
         check_range("task.initial_force_n", self.initial_force_n, 0.0, 20.0)?;
-        self.controller.validate().map_err(|e| ConfigError::new(format!("task.{}", e.field), e.message))
+        self.controller
+            .validate()
+            .map_err(|e| ConfigError::new(format!("task.{}", e.field), e.message))
     }
 }
 
@@ -144,7 +151,12 @@ pub struct Episode {
 }
 
 impl Episode {
-    pub fn new(scene_cfg: SceneConfig, task: TaskConfig, source: ForceSource, action_mode: ActionMode) -> Result<Self> {
+    pub fn new(
+        scene_cfg: SceneConfig,
+        task: TaskConfig,
+        source: ForceSource,
+        action_mode: ActionMode,
+    ) -> Result<Self> {
         task.validate()?;
         let mut scene = Scene::new(scene_cfg)?;
         scene.set_render_camera(false);
@@ -203,7 +215,11 @@ impl Episode {
     /// Feeds this env's new camera frame (if it took one) to `estimator` as env `index` and
     /// takes its estimate: the per-step hook of an `External` source, for an estimator that
     /// serves this env alone (a `VecEnv` batches with `update_estimates` instead).
-    pub fn update_from(&mut self, index: usize, estimator: &mut dyn ExternalEstimator) -> Result<()> {
+    pub fn update_from(
+        &mut self,
+        index: usize,
+        estimator: &mut dyn ExternalEstimator,
+    ) -> Result<()> {
         let s = &self.last.scene;
         if s.camera_ticked {
             let ft = [s.wrench_measured[0], s.wrench_measured[1], s.wrench_measured[2]];
@@ -226,14 +242,21 @@ impl Episode {
         self.ended = false;
         self.estimate = self.observed_force(&out);
         let f = &out.wrench_true;
-        self.last = Transition { force_true: [f[0], f[1], f[2]], force_estimate: self.estimate, scene: out, ..Transition::default() };
+        self.last = Transition {
+            force_true: [f[0], f[1], f[2]],
+            force_estimate: self.estimate,
+            scene: out,
+            ..Transition::default()
+        };
         Ok(self.last)
     }
 
     fn observed_force(&self, out: &StepOutput) -> [f64; 3] {
         match self.source {
             ForceSource::Oracle => [out.wrench_true[0], out.wrench_true[1], out.wrench_true[2]],
-            ForceSource::Ft => [out.wrench_measured[0], out.wrench_measured[1], out.wrench_measured[2]],
+            ForceSource::Ft => {
+                [out.wrench_measured[0], out.wrench_measured[1], out.wrench_measured[2]]
+            }
             ForceSource::External => self.external,
         }
     }
@@ -244,14 +267,17 @@ impl Episode {
             return Err(EnvError::NeedsReset);
         }
         if !action.is_finite() {
-            return Err(EnvError::InvalidAction(format!("action is {action}; it must be a finite number in [-1, 1]")));
+            return Err(EnvError::InvalidAction(format!(
+                "action is {action}; it must be a finite number in [-1, 1]"
+            )));
         }
         let a = action.clamp(-1.0, 1.0);
         let dt = self.scene.config().rates.control_dt();
         let command = match self.action_mode {
             ActionMode::Velocity => a * self.task.max_action_velocity_m_s,
             ActionMode::Residual => {
-                self.base_law.command(self.estimate[2], self.task.desired_force_n, dt) + a * self.task.residual_velocity_m_s
+                self.base_law.command(self.estimate[2], self.task.desired_force_n, dt)
+                    + a * self.task.residual_velocity_m_s
             }
         };
         let out = self.scene.step(command)?;
@@ -267,7 +293,11 @@ impl Episode {
         let reward_safety = if breach { -self.task.safety_penalty } else { 0.0 };
         let terminated = breach || self.out_of_contact_s > self.task.max_contact_loss_s;
         let truncated = !terminated && out.track_done;
-        let reward_unfinished = if terminated { -self.task.unfinished_step_penalty * self.steps_left(out.time_s) } else { 0.0 };
+        let reward_unfinished = if terminated {
+            -self.task.unfinished_step_penalty * self.steps_left(out.time_s)
+        } else {
+            0.0
+        };
         self.ended = terminated || truncated;
         let f = &out.wrench_true;
         self.last = Transition {
@@ -295,7 +325,11 @@ impl Episode {
     /// Writes the observation vector (see `OBS_NAMES`) into `out`.
     pub fn observation(&self, out: &mut [f64]) -> Result<()> {
         if out.len() != OBS_DIM {
-            return Err(EnvError::BufferShape { name: "observation", got: out.len(), expected: OBS_DIM });
+            return Err(EnvError::BufferShape {
+                name: "observation",
+                got: out.len(),
+                expected: OBS_DIM,
+            });
         }
         let s = &self.last.scene;
         let e = self.estimate;

@@ -8,7 +8,12 @@ pub trait ExternalEstimator {
     /// concatenated in `frames` (CHW uint8 each) and `ft_delayed` holds the F/T force that
     /// arrived with each (the sensor's delayed reading). Every other env advanced one
     /// control step without a frame.
-    fn observe(&mut self, env_ids: &[usize], frames: &[u8], ft_delayed: &[[f64; 3]]) -> Result<(), String>;
+    fn observe(
+        &mut self,
+        env_ids: &[usize],
+        frames: &[u8],
+        ft_delayed: &[[f64; 3]],
+    ) -> Result<(), String>;
     /// The current estimate of `env`, N; `None` when it has none yet.
     fn estimate(&self, env: usize) -> Option<[f64; 3]>;
     /// Forgets `env`'s history (its episode was reset).

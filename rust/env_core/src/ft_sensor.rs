@@ -24,7 +24,13 @@ impl FtSensor {
     /// `delay_ticks`: the measurement delay in physics ticks.
     pub fn new(cfg: &FtSensorConfig, physics_dt: f64, delay_ticks: usize) -> Self {
         let blend = 1.0 - (-2.0 * std::f64::consts::PI * cfg.bandwidth_hz * physics_dt).exp();
-        Self { noise_std_n: cfg.noise_std_n, blend, filtered: [0.0; 6], history: vec![[0.0; 6]; delay_ticks + 1], head: 0 }
+        Self {
+            noise_std_n: cfg.noise_std_n,
+            blend,
+            filtered: [0.0; 6],
+            history: vec![[0.0; 6]; delay_ticks + 1],
+            head: 0,
+        }
     }
 
     /// Starts from a sensor that has long been reading `wrench` (a settled, pre-loaded state).

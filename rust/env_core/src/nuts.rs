@@ -43,7 +43,11 @@ impl Nut {
         for z in [-NUT_EMBED_M, cfg.height_m] {
             for k in 0..6 {
                 let a = yaw_rad + k as f64 * std::f64::consts::FRAC_PI_3;
-                pts.push(Vector::new(centre[0] + circumradius_m * a.cos(), centre[1] + circumradius_m * a.sin(), z));
+                pts.push(Vector::new(
+                    centre[0] + circumradius_m * a.cos(),
+                    centre[1] + circumradius_m * a.sin(),
+                    z,
+                ));
             }
         }
         let shape = ConvexPolyhedron::from_convex_hull(&pts)?;
@@ -88,7 +92,10 @@ impl Nut {
     /// True when (x, y) is within `margin` of the nut's footprint bounding box.
     #[inline]
     pub fn near_xy(&self, x: f64, y: f64, margin: f64) -> bool {
-        x >= self.aabb_min[0] - margin && x <= self.aabb_max[0] + margin && y >= self.aabb_min[1] - margin && y <= self.aabb_max[1] + margin
+        x >= self.aabb_min[0] - margin
+            && x <= self.aabb_max[0] + margin
+            && y >= self.aabb_min[1] - margin
+            && y <= self.aabb_max[1] + margin
     }
 
     /// Horizontal distance from (x, y) to the nut's footprint bounding box (0 inside it), m.
@@ -122,7 +129,12 @@ impl Nut {
     /// distance `radius`: `radius − t` where the ray first enters the nut at t < radius. The
     /// normal is that of the face the ray enters through (what the rigid face pushes along).
     #[inline]
-    pub fn radial_penetration(&self, centre: [f64; 3], dir: [f64; 3], radius: f64) -> Option<Penetration> {
+    pub fn radial_penetration(
+        &self,
+        centre: [f64; 3],
+        dir: [f64; 3],
+        radius: f64,
+    ) -> Option<Penetration> {
         let (mut t_in, mut t_out) = (f64::NEG_INFINITY, radius);
         let mut normal = [0.0, 0.0, 1.0];
         for (n, d) in &self.planes {
@@ -161,9 +173,17 @@ impl Nut {
     }
 
     /// The radial query through parry's general ray cast (the reference for tests).
-    pub fn radial_penetration_parry(&self, centre: [f64; 3], dir: [f64; 3], radius: f64) -> Option<Penetration> {
+    pub fn radial_penetration_parry(
+        &self,
+        centre: [f64; 3],
+        dir: [f64; 3],
+        radius: f64,
+    ) -> Option<Penetration> {
         use rapier3d_f64::parry::query::{Ray, RayCast};
-        let ray = Ray::new(Vector::new(centre[0], centre[1], centre[2]), Vector::new(dir[0], dir[1], dir[2]));
+        let ray = Ray::new(
+            Vector::new(centre[0], centre[1], centre[2]),
+            Vector::new(dir[0], dir[1], dir[2]),
+        );
         let hit = self.shape.cast_local_ray_and_get_normal(&ray, radius, true)?;
         if hit.time_of_impact >= radius {
             return None;

@@ -62,7 +62,9 @@ impl Plate {
 
     /// A collider for the plate body, in the world's z-up frame.
     pub fn collider(&self) -> Collider {
-        ColliderBuilder::new(SharedShape::new(self.field.clone())).rotation(plate_rotation()).build()
+        ColliderBuilder::new(SharedShape::new(self.field.clone()))
+            .rotation(plate_rotation())
+            .build()
     }
 
     pub fn max_height_m(&self) -> f64 {
@@ -100,7 +102,10 @@ impl Plate {
         // Local normal (−dy/dx, 1, −dy/dz); world = (lx, lz_up → world z, −lz → world y).
         let (nx, ny_local, nz_local) = (-dydx, 1.0, -dydz);
         let inv = 1.0 / (nx * nx + ny_local * ny_local + nz_local * nz_local).sqrt();
-        Some(SurfaceSample { height_m: height, normal: [nx * inv, -nz_local * inv, ny_local * inv] })
+        Some(SurfaceSample {
+            height_m: height,
+            normal: [nx * inv, -nz_local * inv, ny_local * inv],
+        })
     }
 }
 
@@ -113,7 +118,8 @@ fn roughness<R: Rng>(nrows: usize, ncols: usize, cfg: &PlateConfig, rng: &mut R)
     let mut a: Vec<f64> = (0..n).map(|_| StandardNormal.sample(rng)).collect();
     let sigma = (cfg.roughness_correlation_m / cfg.cell_m).max(0.3);
     let radius = (3.0 * sigma).ceil() as isize;
-    let kernel: Vec<f64> = (-radius..=radius).map(|k| (-(k * k) as f64 / (2.0 * sigma * sigma)).exp()).collect();
+    let kernel: Vec<f64> =
+        (-radius..=radius).map(|k| (-(k * k) as f64 / (2.0 * sigma * sigma)).exp()).collect();
     let mut b = vec![0.0; n];
     // Along rows (i, column-major: stride 1), then along columns (stride nrows); clamped edges.
     blur(&a, &mut b, nrows, ncols, &kernel, radius, true);
@@ -125,12 +131,24 @@ fn roughness<R: Rng>(nrows: usize, ncols: usize, cfg: &PlateConfig, rng: &mut R)
     a
 }
 
-fn blur(src: &[f64], dst: &mut [f64], nrows: usize, ncols: usize, kernel: &[f64], radius: isize, along_i: bool) {
+fn blur(
+    src: &[f64],
+    dst: &mut [f64],
+    nrows: usize,
+    ncols: usize,
+    kernel: &[f64],
+    radius: isize,
+    along_i: bool,
+) {
     for j in 0..ncols {
         for i in 0..nrows {
             let (mut acc, mut wsum) = (0.0, 0.0);
             for (k, w) in (-radius..=radius).zip(kernel) {
-                let (ii, jj) = if along_i { (i as isize + k, j as isize) } else { (i as isize, j as isize + k) };
+                let (ii, jj) = if along_i {
+                    (i as isize + k, j as isize)
+                } else {
+                    (i as isize, j as isize + k)
+                };
                 if ii < 0 || jj < 0 || ii >= nrows as isize || jj >= ncols as isize {
                     continue;
                 }
@@ -143,7 +161,13 @@ fn blur(src: &[f64], dst: &mut [f64], nrows: usize, ncols: usize, kernel: &[f64]
 }
 
 /// Shallow round pits (a paraboloid profile) at Poisson-distributed places.
-fn add_pores<R: Rng>(heights: &mut [f64], nrows: usize, ncols: usize, cfg: &PlateConfig, rng: &mut R) {
+fn add_pores<R: Rng>(
+    heights: &mut [f64],
+    nrows: usize,
+    ncols: usize,
+    cfg: &PlateConfig,
+    rng: &mut R,
+) {
     if cfg.pore_radius_m <= 0.0 || cfg.pore_depth_m <= 0.0 || cfg.pore_density_per_m2 <= 0.0 {
         return;
     }

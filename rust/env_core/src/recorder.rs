@@ -18,7 +18,13 @@ pub struct ForceProfile {
 }
 
 impl ForceProfile {
-    pub fn random<R: Rng>(rng: &mut R, duration_s: f64, min_n: f64, max_n: f64, segment_s: f64) -> Self {
+    pub fn random<R: Rng>(
+        rng: &mut R,
+        duration_s: f64,
+        min_n: f64,
+        max_n: f64,
+        segment_s: f64,
+    ) -> Self {
         let count = (duration_s / segment_s).ceil() as usize + 2;
         Self { segment_s, knots_n: (0..count).map(|_| rng.random_range(min_n..=max_n)).collect() }
     }
@@ -71,7 +77,11 @@ impl RecordedEpisode {
 }
 
 /// Runs one episode of `cfg` from `seed` and keeps every camera frame.
-pub fn record_episode(cfg: SceneConfig, seed: u64, opts: &RecordOptions) -> Result<RecordedEpisode> {
+pub fn record_episode(
+    cfg: SceneConfig,
+    seed: u64,
+    opts: &RecordOptions,
+) -> Result<RecordedEpisode> {
     check_range("record.min_force_n", opts.min_force_n, 0.1, 20.0)?;
     check_range("record.max_force_n", opts.max_force_n, opts.min_force_n, 20.0)?;
     check_range("record.segment_s", opts.segment_s, 0.05, 100.0)?;
@@ -81,7 +91,13 @@ pub fn record_episode(cfg: SceneConfig, seed: u64, opts: &RecordOptions) -> Resu
     // The profile has a stream of its own, apart from the scene's.
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed_f0ce_0000_0001);
     let duration = scene.trajectory().duration_s();
-    let profile = ForceProfile::random(&mut rng, duration, opts.min_force_n, opts.max_force_n, opts.segment_s);
+    let profile = ForceProfile::random(
+        &mut rng,
+        duration,
+        opts.min_force_n,
+        opts.max_force_n,
+        opts.segment_s,
+    );
     let mut law = VariableAdmittance::new(VariableAdmittanceConfig::default())?;
     let mut out = scene.reset(seed, profile.at(0.0))?;
     let mut ep = RecordedEpisode { height, width, ..RecordedEpisode::default() };

@@ -18,7 +18,12 @@ pub struct NormalServo {
 
 impl NormalServo {
     pub fn new(cfg: &ServoConfig) -> Self {
-        let mut s = Self { cfg: cfg.clone(), pending: VecDeque::with_capacity(cfg.latency_ticks as usize + 1), active_command: 0.0, velocity: 0.0 };
+        let mut s = Self {
+            cfg: cfg.clone(),
+            pending: VecDeque::with_capacity(cfg.latency_ticks as usize + 1),
+            active_command: 0.0,
+            velocity: 0.0,
+        };
         s.reset();
         s
     }
@@ -44,10 +49,12 @@ impl NormalServo {
         let target = self.active_command;
         let tau = self.cfg.time_constant_s;
         // Exact discretisation of the first-order loop, then the acceleration limit.
-        let wanted = if tau > 0.0 { target + (self.velocity - target) * (-dt / tau).exp() } else { target };
+        let wanted =
+            if tau > 0.0 { target + (self.velocity - target) * (-dt / tau).exp() } else { target };
         let max_dv = self.cfg.max_accel_m_s2 * dt;
         let dv = (wanted - self.velocity).clamp(-max_dv, max_dv);
-        self.velocity = (self.velocity + dv).clamp(-self.cfg.max_velocity_m_s, self.cfg.max_velocity_m_s);
+        self.velocity =
+            (self.velocity + dv).clamp(-self.cfg.max_velocity_m_s, self.cfg.max_velocity_m_s);
         self.velocity
     }
 

@@ -73,7 +73,10 @@ pub struct Scene {
 
 impl std::fmt::Debug for Scene {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Scene").field("cfg", &self.cfg).field("tick", &self.tick).finish_non_exhaustive()
+        f.debug_struct("Scene")
+            .field("cfg", &self.cfg)
+            .field("tick", &self.tick)
+            .finish_non_exhaustive()
     }
 }
 
@@ -101,7 +104,8 @@ impl Scene {
         let tactip = Tactip::new(&cfg.tactip, dt);
         let r = cfg.tactip.dome_radius_m;
         let h = cfg.nuts.height_m.min(r);
-        let nut_reach_m = cfg.nuts.across_flats_m / 3f64.sqrt() + (r * r - (r - h) * (r - h)).sqrt();
+        let nut_reach_m =
+            cfg.nuts.across_flats_m / 3f64.sqrt() + (r * r - (r - h) * (r - h)).sqrt();
         let pins = vec![[0.0; 3]; tactip.num_pins()];
         Ok(Self {
             image: vec![0; camera.frame_len()],
@@ -169,7 +173,9 @@ impl Scene {
     /// on the plate (relaxed), or `FREE_START_GAP_M` above it when that is 0.
     pub fn reset(&mut self, seed: u64, initial_force_n: f64) -> Result<StepOutput> {
         if !(initial_force_n.is_finite() && (0.0..=20.0).contains(&initial_force_n)) {
-            return Err(EnvError::InvalidAction(format!("initial force {initial_force_n} N is outside [0, 20] N")));
+            return Err(EnvError::InvalidAction(format!(
+                "initial force {initial_force_n} N is outside [0, 20] N"
+            )));
         }
         let mut master = ChaCha8Rng::seed_from_u64(seed);
         if self.cfg.plate.surface_seed.is_none() {
@@ -178,14 +184,19 @@ impl Scene {
             if let Some(h) = self.plate_collider.take() {
                 self.world.remove_collider(h);
             }
-            self.plate_collider = Some(self.world.insert_collider(self.plate.collider(), Some(self.plate_body)));
+            self.plate_collider =
+                Some(self.world.insert_collider(self.plate.collider(), Some(self.plate_body)));
         }
         self.ft_rng = ChaCha8Rng::from_rng(&mut master);
         self.camera_rng = ChaCha8Rng::from_rng(&mut master);
 
         let [x, y] = self.trajectory.point_at(0.0);
         let ground = self.plate.surface_at(x, y).map_or(0.0, |s| s.height_m);
-        let z = if initial_force_n > 0.0 { ground - self.tactip.static_flat_depth(initial_force_n) } else { ground + FREE_START_GAP_M };
+        let z = if initial_force_n > 0.0 {
+            ground - self.tactip.static_flat_depth(initial_force_n)
+        } else {
+            ground + FREE_START_GAP_M
+        };
         let apex = [x, y, z];
         if let Some(body) = self.world.bodies.get_mut(self.ee) {
             body.set_translation(Vector::new(x, y, z), true);
@@ -215,7 +226,9 @@ impl Scene {
     /// One control step with the normal velocity command `velocity_m_s` (positive lifts).
     pub fn step(&mut self, velocity_m_s: f64) -> Result<StepOutput> {
         if !velocity_m_s.is_finite() {
-            return Err(EnvError::InvalidAction(format!("normal velocity command is {velocity_m_s}")));
+            return Err(EnvError::InvalidAction(format!(
+                "normal velocity command is {velocity_m_s}"
+            )));
         }
         let dt = self.cfg.rates.physics_dt();
         self.servo.command(velocity_m_s);

@@ -134,7 +134,11 @@ impl Tactip {
             stiffness: 1.0,
             relax_decay: (-physics_dt / cfg.relax_time_s).exp(),
             relax_gain: 0.0,
-            skin_blend: if cfg.skin_lag_s > 0.0 { 1.0 - (-physics_dt / cfg.skin_lag_s).exp() } else { 1.0 },
+            skin_blend: if cfg.skin_lag_s > 0.0 {
+                1.0 - (-physics_dt / cfg.skin_lag_s).exp()
+            } else {
+                1.0
+            },
             elastic_prev: vec![0.0; points.len()],
             maxwell: vec![0.0; points.len()],
             visible_depth: vec![0.0; points.len()],
@@ -160,7 +164,10 @@ impl Tactip {
             pins: Vec::new(),
             last: ContactState::default(),
             dt: physics_dt,
-            ring_radius: ring_height.iter().map(|&h| (h * (2.0 * cfg.dome_radius_m - h)).max(0.0).sqrt()).collect(),
+            ring_radius: ring_height
+                .iter()
+                .map(|&h| (h * (2.0 * cfg.dome_radius_m - h)).max(0.0).sqrt())
+                .collect(),
             points,
             ring_start,
             ring_height,
@@ -190,12 +197,17 @@ impl Tactip {
         let p15 = |x: f64| x * x.sqrt();
         let p35 = |x: f64| x * x * x * x.sqrt();
         let s = self.cfg.stiffening_depth_m;
-        ((2.0 / 3.0) * (p15(hi) - p15(lo)) + (2.0 / 7.0) * (p35(hi) - p35(lo)) / (s * s)) / (2.0 * w)
+        ((2.0 / 3.0) * (p15(hi) - p15(lo)) + (2.0 / 7.0) * (p35(hi) - p35(lo)) / (s * s))
+            / (2.0 * w)
     }
 
     /// Relaxed normal force of a press `depth` into a flat plane with stiffness `k`.
     fn relaxed_flat_force(&self, depth: f64, k: f64) -> f64 {
-        let f: f64 = self.points.iter().map(|p| self.shape_law(depth - p.offset[2], p.band_m) * p.area_m2 * (-p.dir[2])).sum();
+        let f: f64 = self
+            .points
+            .iter()
+            .map(|p| self.shape_law(depth - p.offset[2], p.band_m) * p.area_m2 * (-p.dir[2]))
+            .sum();
         (1.0 - self.cfg.relax_share) * k * f
     }
 
@@ -258,7 +270,14 @@ impl Tactip {
     /// plate's heightfield, radial from the dome's centre against the nuts. The depth may be
     /// slightly negative (down to −band) for the plate, where the point's band starts to touch.
     #[inline(always)] // an out-of-line Option return stalls on store forwarding in `tick`
-    fn penetration(&self, i: usize, apex: [f64; 3], plate: &Plate, nuts: &[Nut], near: &[usize]) -> Option<(f64, [f64; 3])> {
+    fn penetration(
+        &self,
+        i: usize,
+        apex: [f64; 3],
+        plate: &Plate,
+        nuts: &[Nut],
+        near: &[usize],
+    ) -> Option<(f64, [f64; 3])> {
         let pt = &self.points[i];
         let o = pt.offset;
         let p = [apex[0] + o[0], apex[1] + o[1], apex[2] + o[2]];
@@ -311,12 +330,15 @@ impl Tactip {
     /// Whether ring `r` must be visited this tick (see `reach_rings`).
     #[inline]
     fn ring_in_reach(&self, r: usize, plate_rings: usize) -> bool {
-        r < plate_rings.max(self.live_rings) || self.nut_rings.iter().any(|&(a, b)| (a..b).contains(&r))
+        r < plate_rings.max(self.live_rings)
+            || self.nut_rings.iter().any(|&(a, b)| (a..b).contains(&r))
     }
 
     fn update_live_rings(&mut self) {
         let last = self.elastic_prev.iter().rposition(|&e| e > 0.0);
-        self.live_rings = last.map_or(0, |i| self.ring_start.partition_point(|&st| st <= i).min(self.ring_height.len()));
+        self.live_rings = last.map_or(0, |i| {
+            self.ring_start.partition_point(|&st| st <= i).min(self.ring_height.len())
+        });
     }
 
     /// Applies the decay that point `i` skipped while it was untouched (see `stamp`), flushing
@@ -339,12 +361,19 @@ impl Tactip {
     /// Three passes: the geometric queries over the rings that can touch, which also collect the
     /// active points (touched, or still relaxing); the viscoelastic law over those; the sums in
     /// point order.
-    pub fn tick(&mut self, apex: [f64; 3], base_vel: [f64; 3], plate: &Plate, nuts: &[Nut]) -> ContactState {
+    pub fn tick(
+        &mut self,
+        apex: [f64; 3],
+        base_vel: [f64; 3],
+        plate: &Plate,
+        nuts: &[Nut],
+    ) -> ContactState {
         let plate_rings = self.reach_rings(apex, plate, nuts);
         self.ticks += 1;
         // State is current up to the previous tick; `tick_law` then advances it to this one.
         let prev_tick = self.ticks - 1;
-        let rings = self.nut_rings.iter().fold(plate_rings.max(self.live_rings), |m, &(_, b)| m.max(b));
+        let rings =
+            self.nut_rings.iter().fold(plate_rings.max(self.live_rings), |m, &(_, b)| m.max(b));
         self.active.clear();
         self.scratch_depth.clear();
         self.scratch_normal.clear();
@@ -365,7 +394,9 @@ impl Tactip {
                 self.active.push(i as u32);
                 self.scratch_depth.push(depth);
                 self.scratch_normal.push(normal);
-                self.scratch_projected.push((-(dir[0] * normal[0] + dir[1] * normal[1] + dir[2] * normal[2])).max(0.0));
+                self.scratch_projected.push(
+                    (-(dir[0] * normal[0] + dir[1] * normal[1] + dir[2] * normal[2])).max(0.0),
+                );
             }
         }
         self.near_nuts = near;
@@ -403,7 +434,8 @@ impl Tactip {
                 live = i;
             }
         }
-        self.live_rings = self.ring_start.partition_point(|&st| st <= live).min(self.ring_height.len());
+        self.live_rings =
+            self.ring_start.partition_point(|&st| st <= live).min(self.ring_height.len());
 
         let friction = self.tick_patch(load, [base_vel[0], base_vel[1]]);
         // The skin pulls the base back with the patch's shear force, applied at the load centroid.
@@ -429,7 +461,8 @@ impl Tactip {
     /// The per point law over the active points: elastic pressure (`shape_law` with the stiffness
     /// folded in), its Maxwell relaxation, the lagged visible depth and the normal force.
     fn tick_law(&mut self) {
-        let (decay, gain, blend, s) = (self.relax_decay, self.relax_gain, self.skin_blend, self.cfg.relax_share);
+        let (decay, gain, blend, s) =
+            (self.relax_decay, self.relax_gain, self.skin_blend, self.cfg.relax_share);
         self.scratch_force.clear();
         for (k, &i) in self.active.iter().enumerate() {
             let (i, d) = (i as usize, self.scratch_depth[k]);
@@ -441,7 +474,11 @@ impl Tactip {
             let v = self.visible_depth[i] + blend * (d.max(0.0) - self.visible_depth[i]);
             self.visible_depth[i] = if v > TINY { v } else { 0.0 };
             let pressure = ((1.0 - s) * elastic + q).max(0.0);
-            let f = if elastic > 0.0 { pressure * self.area[i] * self.scratch_projected[k] } else { 0.0 };
+            let f = if elastic > 0.0 {
+                pressure * self.area[i] * self.scratch_projected[k]
+            } else {
+                0.0
+            };
             self.scratch_force.push(f);
             self.stamp[i] = self.ticks;
         }
@@ -471,7 +508,10 @@ impl Tactip {
                 let z_new = (self.bristle_m[k] + v[k] * h) * implicit;
                 let z_dot = (z_new - self.bristle_m[k]) * inv_h;
                 self.bristle_m[k] = z_new;
-                friction[k] = load * (sigma0 * z_new + fr.bristle_damping_s_per_m * z_dot + fr.viscous_s_per_m * v[k]);
+                friction[k] = load
+                    * (sigma0 * z_new
+                        + fr.bristle_damping_s_per_m * z_dot
+                        + fr.viscous_s_per_m * v[k]);
                 let rel = base_vel[k] - v[k];
                 skin[k] = ks * self.shear_m[k] + cs * rel;
                 self.patch_vel[k] = v[k] + h_over_m * (skin[k] - friction[k]);
@@ -479,7 +519,8 @@ impl Tactip {
             }
         }
         for k in 0..2 {
-            self.visible_shear_m[k] += self.skin_blend * (self.shear_m[k] - self.visible_shear_m[k]);
+            self.visible_shear_m[k] +=
+                self.skin_blend * (self.shear_m[k] - self.visible_shear_m[k]);
         }
         skin
     }
@@ -493,7 +534,11 @@ impl Tactip {
         let keep = 1.0 - self.skin_blend;
         for i in 0..self.points.len() {
             let (v, skipped) = (self.visible_depth[i], self.ticks - self.stamp[i]);
-            self.visible_now[i] = if v != 0.0 && skipped > 0 { v * keep.powi(skipped.min(i32::MAX as u64) as i32) } else { v };
+            self.visible_now[i] = if v != 0.0 && skipped > 0 {
+                v * keep.powi(skipped.min(i32::MAX as u64) as i32)
+            } else {
+                v
+            };
         }
         for (pin, o) in self.pins.iter().zip(out.iter_mut()) {
             let (mut depth, mut grad) = (0.0, [0.0f64; 3]);
@@ -507,10 +552,13 @@ impl Tactip {
             let inward = PIN_INDENT_GAIN * depth;
             // `grad` ≈ ℓ² ∇depth points towards deeper skin; the pin moves the other way.
             let norm = (grad[0] * grad[0] + grad[1] * grad[1] + grad[2] * grad[2]).sqrt();
-            let spread = PIN_SPREAD_GAIN * depth / (norm + SPREAD_FADE_SLOPE * SKIN_SMOOTHING_M * SKIN_SMOOTHING_M);
+            let spread = PIN_SPREAD_GAIN * depth
+                / (norm + SPREAD_FADE_SLOPE * SKIN_SMOOTHING_M * SKIN_SMOOTHING_M);
             let sh = pin.shear_share;
-            o[0] = pin.rest[0] - inward * pin.dir[0] - spread * grad[0] - sh * self.visible_shear_m[0];
-            o[1] = pin.rest[1] - inward * pin.dir[1] - spread * grad[1] - sh * self.visible_shear_m[1];
+            o[0] =
+                pin.rest[0] - inward * pin.dir[0] - spread * grad[0] - sh * self.visible_shear_m[0];
+            o[1] =
+                pin.rest[1] - inward * pin.dir[1] - spread * grad[1] - sh * self.visible_shear_m[1];
             o[2] = pin.rest[2] - inward * pin.dir[2] - spread * grad[2];
         }
     }
@@ -536,7 +584,11 @@ fn sample_dome(cfg: &TactipConfig) -> (Vec<DomePoint>, Vec<usize>, Vec<f64>) {
         let theta = k as f64 * dtheta;
         let (lo, hi) = ((theta - 0.5 * dtheta).max(0.0), theta + 0.5 * dtheta);
         let band = 2.0 * std::f64::consts::PI * r * r * (lo.cos() - hi.cos());
-        let n = if k == 0 { 1 } else { ((2.0 * std::f64::consts::PI * theta.sin() / dtheta).round() as usize).max(6) };
+        let n = if k == 0 {
+            1
+        } else {
+            ((2.0 * std::f64::consts::PI * theta.sin() / dtheta).round() as usize).max(6)
+        };
         starts.push(points.len());
         heights.push(r * (1.0 - theta.cos()));
         // Stagger alternate rings by half a spacing so points do not line up radially.
@@ -545,7 +597,12 @@ fn sample_dome(cfg: &TactipConfig) -> (Vec<DomePoint>, Vec<usize>, Vec<f64>) {
             let phi = phase + 2.0 * std::f64::consts::PI * m as f64 / n as f64;
             let dir = [theta.sin() * phi.cos(), theta.sin() * phi.sin(), -theta.cos()];
             let band_m = (0.5 * r * theta.sin() * dtheta).max(r * (1.0 - (0.5 * dtheta).cos()));
-            points.push(DomePoint { offset: [r * dir[0], r * dir[1], r + r * dir[2]], dir, area_m2: band / n as f64, band_m });
+            points.push(DomePoint {
+                offset: [r * dir[0], r * dir[1], r + r * dir[2]],
+                dir,
+                area_m2: band / n as f64,
+                band_m,
+            });
         }
     }
     starts.push(points.len());

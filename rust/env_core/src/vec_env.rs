@@ -58,11 +58,24 @@ fn check_len(name: &'static str, got: usize, expected: usize) -> Result<()> {
 
 impl VecEnv {
     /// `threads`: worker threads (0: one per core).
-    pub fn new(n: usize, scene: SceneConfig, task: TaskConfig, source: ForceSource, mode: ActionMode, threads: usize) -> Result<Self> {
+    pub fn new(
+        n: usize,
+        scene: SceneConfig,
+        task: TaskConfig,
+        source: ForceSource,
+        mode: ActionMode,
+        threads: usize,
+    ) -> Result<Self> {
         if n == 0 || n > 4096 {
-            return Err(crate::error::ConfigError::new("num_envs", format!("{n} is outside [1, 4096]")).into());
+            return Err(crate::error::ConfigError::new(
+                "num_envs",
+                format!("{n} is outside [1, 4096]"),
+            )
+            .into());
         }
-        let envs = (0..n).map(|_| Episode::new(scene.clone(), task.clone(), source, mode)).collect::<Result<Vec<_>>>()?;
+        let envs = (0..n)
+            .map(|_| Episode::new(scene.clone(), task.clone(), source, mode))
+            .collect::<Result<Vec<_>>>()?;
         Ok(Self { slots: vec![StepSlot::default(); n], envs, threads, pool: None })
     }
 
@@ -93,7 +106,10 @@ impl VecEnv {
 
     pub fn reset_one(&mut self, i: usize, seed: u64) -> Result<Transition> {
         let n = self.envs.len();
-        self.envs.get_mut(i).ok_or(EnvError::BufferShape { name: "env index", got: i, expected: n })?.reset(seed)
+        self.envs
+            .get_mut(i)
+            .ok_or(EnvError::BufferShape { name: "env index", got: i, expected: n })?
+            .reset(seed)
     }
 
     /// Steps every env with its action; an env whose action is not finite leaves all untouched.
@@ -129,9 +145,16 @@ impl VecEnv {
         let mut envs = std::mem::take(&mut self.envs);
         let result = match if inline { None } else { self.pool() } {
             Some(pool) => pool.install(|| {
-                envs.par_iter_mut().zip(actions.par_iter()).zip(slots.par_iter_mut()).try_for_each(|((env, &a), slot)| step_one(env, a, slot))
+                envs.par_iter_mut()
+                    .zip(actions.par_iter())
+                    .zip(slots.par_iter_mut())
+                    .try_for_each(|((env, &a), slot)| step_one(env, a, slot))
             }),
-            None => envs.iter_mut().zip(actions).zip(slots.iter_mut()).try_for_each(|((env, &a), slot)| step_one(env, a, slot)),
+            None => envs
+                .iter_mut()
+                .zip(actions)
+                .zip(slots.iter_mut())
+                .try_for_each(|((env, &a), slot)| step_one(env, a, slot)),
         };
         self.envs = envs;
         for (i, slot) in slots.iter().enumerate() {
@@ -152,7 +175,13 @@ impl VecEnv {
     /// After a `step`: hands the new camera frames of all envs that took one to `estimator` in
     /// one batch, then gives every env its estimate and rewrites its rows of `obs` and
     /// `force_estimate` (the physics does not depend on it, so this order is exact).
-    pub fn update_estimates(&mut self, estimator: &mut dyn ExternalEstimator, scratch: &mut EstimateScratch, obs: &mut [f64], force_estimate: &mut [f64]) -> Result<()> {
+    pub fn update_estimates(
+        &mut self,
+        estimator: &mut dyn ExternalEstimator,
+        scratch: &mut EstimateScratch,
+        obs: &mut [f64],
+        force_estimate: &mut [f64],
+    ) -> Result<()> {
         let n = self.envs.len();
         check_len("obs", obs.len(), n * OBS_DIM)?;
         check_len("force_estimate", force_estimate.len(), n * 3)?;
@@ -167,8 +196,16 @@ impl VecEnv {
                 scratch.ft.push([s.wrench_measured[0], s.wrench_measured[1], s.wrench_measured[2]]);
             }
         }
-        estimator.observe(&scratch.ids, &scratch.frames, &scratch.ft).map_err(EnvError::Estimator)?;
-        for (i, ((env, row), fe)) in self.envs.iter_mut().zip(obs.chunks_mut(OBS_DIM)).zip(force_estimate.chunks_mut(3)).enumerate() {
+        estimator
+            .observe(&scratch.ids, &scratch.frames, &scratch.ft)
+            .map_err(EnvError::Estimator)?;
+        for (i, ((env, row), fe)) in self
+            .envs
+            .iter_mut()
+            .zip(obs.chunks_mut(OBS_DIM))
+            .zip(force_estimate.chunks_mut(3))
+            .enumerate()
+        {
             if let Some(f) = estimator.estimate(i) {
                 env.set_external_estimate(f);
                 env.observation(row)?;
@@ -179,7 +216,12 @@ impl VecEnv {
     }
 
     /// Resets env `i` and starts `estimator` on its reset frame.
-    pub fn reset_one_with(&mut self, i: usize, seed: u64, estimator: &mut dyn ExternalEstimator) -> Result<Transition> {
+    pub fn reset_one_with(
+        &mut self,
+        i: usize,
+        seed: u64,
+        estimator: &mut dyn ExternalEstimator,
+    ) -> Result<Transition> {
         self.reset_one(i, seed)?;
         estimator.reset_env(i).map_err(EnvError::Estimator)?;
         let env = &mut self.envs[i];

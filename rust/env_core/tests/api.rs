@@ -2,7 +2,10 @@
 
 use env_core::config::{SceneConfig, TrajectoryKind};
 use env_core::recorder::{record_episode, RecordOptions};
-use env_core::{ActionMode, EnvError, Episode, ExternalEstimator, ForceSource, Scene, StepBuffers, TaskConfig, VecEnv, OBS_DIM};
+use env_core::{
+    ActionMode, EnvError, Episode, ExternalEstimator, ForceSource, Scene, StepBuffers, TaskConfig,
+    VecEnv, OBS_DIM,
+};
 
 fn bits(v: &[f64]) -> Vec<u64> {
     v.iter().map(|x| x.to_bits()).collect()
@@ -70,10 +73,13 @@ fn config_errors_name_the_field() {
         ("trajectory.speed_mm_s", Box::new(|c| c.trajectory.speed_mm_s = 0.5)),
         ("trajectory.speed_mm_s", Box::new(|c| c.trajectory.speed_mm_s = 301.0)),
         ("trajectory.line_length_m", Box::new(|c| c.trajectory.line_length_m = 0.6)),
-        ("trajectory.circle_radius_m", Box::new(|c| {
-            c.trajectory.kind = TrajectoryKind::Circle;
-            c.trajectory.circle_radius_m = 0.07;
-        })),
+        (
+            "trajectory.circle_radius_m",
+            Box::new(|c| {
+                c.trajectory.kind = TrajectoryKind::Circle;
+                c.trajectory.circle_radius_m = 0.07;
+            }),
+        ),
         ("tactip.dome_radius_m", Box::new(|c| c.tactip.dome_radius_m = 1.0)),
         ("tactip.friction.mu_static", Box::new(|c| c.tactip.friction.mu_static = 0.1)),
         ("tactip.relax_share", Box::new(|c| c.tactip.relax_share = 1.0)),
@@ -95,7 +101,10 @@ fn config_errors_name_the_field() {
         }
     }
     let bad_json = SceneConfig::from_json(r#"{"camera": {"width_px": 64, "colour": true}}"#);
-    assert!(matches!(bad_json, Err(EnvError::Config(ref e)) if e.message.contains("colour")), "{bad_json:?}");
+    assert!(
+        matches!(bad_json, Err(EnvError::Config(ref e)) if e.message.contains("colour")),
+        "{bad_json:?}"
+    );
     let round = SceneConfig::from_json(&SceneConfig::default().to_json()).expect("round trip");
     assert_eq!(round, SceneConfig::default());
     let task = TaskConfig { desired_force_n: 50.0, ..TaskConfig::default() };
@@ -107,7 +116,8 @@ fn config_errors_name_the_field() {
 
 /// Share of pixel values that changed by more than 25 grey levels (> 10 σ of the sensor noise).
 fn changed_share(a: &[u8], b: &[u8]) -> f64 {
-    a.iter().zip(b).filter(|(x, y)| (**x as i32 - **y as i32).abs() > 25).count() as f64 / a.len() as f64
+    a.iter().zip(b).filter(|(x, y)| (**x as i32 - **y as i32).abs() > 25).count() as f64
+        / a.len() as f64
 }
 
 #[test]
@@ -146,7 +156,13 @@ fn camera_frames_follow_force_and_slip_and_rest_is_stable() {
 
 #[test]
 fn nan_action_is_an_error_and_changes_nothing() {
-    let mut e = Episode::new(SceneConfig::default(), TaskConfig::default(), ForceSource::Ft, ActionMode::Velocity).expect("episode");
+    let mut e = Episode::new(
+        SceneConfig::default(),
+        TaskConfig::default(),
+        ForceSource::Ft,
+        ActionMode::Velocity,
+    )
+    .expect("episode");
     assert!(matches!(e.step(0.0), Err(EnvError::NeedsReset)));
     e.reset(1).expect("reset");
     let before = *e.last();
@@ -162,9 +178,25 @@ fn nan_action_is_an_error_and_changes_nothing() {
 #[test]
 fn vec_env_rows_equal_single_envs() {
     let n = 4;
-    let mut v = VecEnv::new(n, SceneConfig::default(), TaskConfig::default(), ForceSource::Ft, ActionMode::Residual, 2).expect("vec");
+    let mut v = VecEnv::new(
+        n,
+        SceneConfig::default(),
+        TaskConfig::default(),
+        ForceSource::Ft,
+        ActionMode::Residual,
+        2,
+    )
+    .expect("vec");
     let mut singles: Vec<Episode> = (0..n)
-        .map(|_| Episode::new(SceneConfig::default(), TaskConfig::default(), ForceSource::Ft, ActionMode::Residual).expect("ep"))
+        .map(|_| {
+            Episode::new(
+                SceneConfig::default(),
+                TaskConfig::default(),
+                ForceSource::Ft,
+                ActionMode::Residual,
+            )
+            .expect("ep")
+        })
         .collect();
     for (i, e) in singles.iter_mut().enumerate() {
         v.reset_one(i, 100 + i as u64).expect("reset");
@@ -175,21 +207,52 @@ fn vec_env_rows_equal_single_envs() {
     let (mut ft, mut fe, mut pr) = (vec![0.0; n * 3], vec![0.0; n * 3], vec![0.0; n]);
     for k in 0..50 {
         let actions: Vec<f64> = (0..n).map(|i| 0.3 * ((k + i) as f64 * 0.2).sin()).collect();
-        let buf = StepBuffers { obs: &mut obs, reward: &mut rew, terminated: &mut te, truncated: &mut tr, force_true: &mut ft, force_estimate: &mut fe, progress: &mut pr, camera_ticked: &mut ct };
+        let buf = StepBuffers {
+            obs: &mut obs,
+            reward: &mut rew,
+            terminated: &mut te,
+            truncated: &mut tr,
+            force_true: &mut ft,
+            force_estimate: &mut fe,
+            progress: &mut pr,
+            camera_ticked: &mut ct,
+        };
         v.step(&actions, buf).expect("vec step");
         for (i, e) in singles.iter_mut().enumerate() {
             let t = e.step(actions[i]).expect("step");
             let mut o = [0.0; OBS_DIM];
             e.observation(&mut o).expect("obs");
-            assert_eq!(bits(&o), bits(&obs[i * OBS_DIM..(i + 1) * OBS_DIM]), "obs row {i} at step {k}");
+            assert_eq!(
+                bits(&o),
+                bits(&obs[i * OBS_DIM..(i + 1) * OBS_DIM]),
+                "obs row {i} at step {k}"
+            );
             assert_eq!(t.reward.to_bits(), rew[i].to_bits());
         }
     }
     let bad = vec![f64::NAN; n];
-    let buf = StepBuffers { obs: &mut obs, reward: &mut rew, terminated: &mut te, truncated: &mut tr, force_true: &mut ft, force_estimate: &mut fe, progress: &mut pr, camera_ticked: &mut ct };
+    let buf = StepBuffers {
+        obs: &mut obs,
+        reward: &mut rew,
+        terminated: &mut te,
+        truncated: &mut tr,
+        force_true: &mut ft,
+        force_estimate: &mut fe,
+        progress: &mut pr,
+        camera_ticked: &mut ct,
+    };
     assert!(matches!(v.step(&bad, buf), Err(EnvError::InvalidAction(_))));
     let mut short = vec![0.0; 3];
-    let buf = StepBuffers { obs: &mut short, reward: &mut rew, terminated: &mut te, truncated: &mut tr, force_true: &mut ft, force_estimate: &mut fe, progress: &mut pr, camera_ticked: &mut ct };
+    let buf = StepBuffers {
+        obs: &mut short,
+        reward: &mut rew,
+        terminated: &mut te,
+        truncated: &mut tr,
+        force_true: &mut ft,
+        force_estimate: &mut fe,
+        progress: &mut pr,
+        camera_ticked: &mut ct,
+    };
     assert!(matches!(v.step(&[0.0; 4], buf), Err(EnvError::BufferShape { .. })));
 }
 
@@ -199,7 +262,8 @@ fn recorder_covers_the_force_range_with_frames_at_camera_rate() {
     cfg.trajectory.speed_mm_s = 100.0;
     let ep = record_episode(cfg.clone(), 4, &RecordOptions::default()).expect("record");
     let fz: Vec<f64> = ep.force_true.iter().map(|f| f[2]).collect();
-    let (lo, hi) = (fz.iter().copied().fold(f64::MAX, f64::min), fz.iter().copied().fold(0.0, f64::max));
+    let (lo, hi) =
+        (fz.iter().copied().fold(f64::MAX, f64::min), fz.iter().copied().fold(0.0, f64::max));
     println!("{} frames, Fz {lo:.2}..{hi:.2} N", ep.len());
     assert_eq!(ep.frames.len(), ep.len() * 3 * ep.height * ep.width);
     assert!(ep.time_s.windows(2).all(|w| (w[1] - w[0] - 0.02).abs() < 1e-9), "frames not at 50 Hz");
@@ -220,7 +284,12 @@ impl ExternalEstimator for EchoEstimator {
     fn observe(&mut self, ids: &[usize], frames: &[u8], ft: &[[f64; 3]]) -> Result<(), String> {
         self.calls += 1;
         if frames.len() != ids.len() * self.frame_len || ft.len() != ids.len() {
-            return Err(format!("{} ids, {} bytes, {} readings", ids.len(), frames.len(), ft.len()));
+            return Err(format!(
+                "{} ids, {} bytes, {} readings",
+                ids.len(),
+                frames.len(),
+                ft.len()
+            ));
         }
         for (k, &i) in ids.iter().enumerate() {
             let f = &frames[k * self.frame_len..(k + 1) * self.frame_len];
@@ -241,7 +310,15 @@ impl ExternalEstimator for EchoEstimator {
 #[test]
 fn external_estimates_reach_the_observation_once_per_frame() {
     let n = 3;
-    let mut v = VecEnv::new(n, SceneConfig::default(), TaskConfig::default(), ForceSource::External, ActionMode::Velocity, 1).expect("vec");
+    let mut v = VecEnv::new(
+        n,
+        SceneConfig::default(),
+        TaskConfig::default(),
+        ForceSource::External,
+        ActionMode::Velocity,
+        1,
+    )
+    .expect("vec");
     for e in v.envs_mut() {
         e.set_render_camera(true);
     }
@@ -249,23 +326,43 @@ fn external_estimates_reach_the_observation_once_per_frame() {
     let mut scratch = env_core::EstimateScratch::default();
     for i in 0..n {
         let t = v.reset_one_with(i, i as u64, &mut est).expect("reset");
-        assert!(t.force_estimate[2] > 1.5, "the reset frame starts the estimator: {:?}", t.force_estimate);
+        assert!(
+            t.force_estimate[2] > 1.5,
+            "the reset frame starts the estimator: {:?}",
+            t.force_estimate
+        );
     }
     let (mut obs, mut rew) = (vec![0.0; n * OBS_DIM], vec![0.0; n]);
     let (mut te, mut tr, mut ct) = (vec![false; n], vec![false; n], vec![false; n]);
     let (mut ft, mut fe, mut pr) = (vec![0.0; n * 3], vec![0.0; n * 3], vec![0.0; n]);
     for step in 1..=12 {
-        let buf = StepBuffers { obs: &mut obs, reward: &mut rew, terminated: &mut te, truncated: &mut tr, force_true: &mut ft, force_estimate: &mut fe, progress: &mut pr, camera_ticked: &mut ct };
+        let buf = StepBuffers {
+            obs: &mut obs,
+            reward: &mut rew,
+            terminated: &mut te,
+            truncated: &mut tr,
+            force_true: &mut ft,
+            force_estimate: &mut fe,
+            progress: &mut pr,
+            camera_ticked: &mut ct,
+        };
         v.step(&vec![0.0; n], buf).expect("step");
         v.update_estimates(&mut est, &mut scratch, &mut obs, &mut fe).expect("estimates");
         for i in 0..n {
             let want = est.estimate(i).expect("estimate");
-            assert_eq!(obs[i * OBS_DIM + 2].to_bits(), want[2].to_bits(), "obs row {i} carries the estimate");
+            assert_eq!(
+                obs[i * OBS_DIM + 2].to_bits(),
+                want[2].to_bits(),
+                "obs row {i} carries the estimate"
+            );
             assert_eq!(v.envs()[i].last().force_estimate, want);
             assert_eq!(ct[i], step % 4 == 0, "camera ticks every 4th control step");
             if ct[i] {
                 let m = v.envs()[i].last().scene.wrench_measured;
-                assert!((want[0] - m[0]).abs() < 1e-12, "the delayed F/T reading is passed with the frame");
+                assert!(
+                    (want[0] - m[0]).abs() < 1e-12,
+                    "the delayed F/T reading is passed with the frame"
+                );
             }
         }
     }
@@ -275,7 +372,13 @@ fn external_estimates_reach_the_observation_once_per_frame() {
 #[test]
 fn an_early_end_costs_the_unfinished_track_and_a_finished_track_nothing() {
     // Lift off at full speed: contact is lost, and after 0.5 s the episode terminates.
-    let mut e = Episode::new(SceneConfig::default(), TaskConfig::default(), ForceSource::Oracle, ActionMode::Velocity).expect("episode");
+    let mut e = Episode::new(
+        SceneConfig::default(),
+        TaskConfig::default(),
+        ForceSource::Oracle,
+        ActionMode::Velocity,
+    )
+    .expect("episode");
     e.reset(0).expect("reset");
     let dt = e.scene().config().rates.control_dt();
     let duration = e.scene().trajectory().duration_s();
@@ -291,13 +394,24 @@ fn an_early_end_costs_the_unfinished_track_and_a_finished_track_nothing() {
     assert!(left > 100.0, "the test needs most of the track left, {left} steps");
     let expected = -TaskConfig::default().unfinished_step_penalty * left;
     assert!((t.reward_unfinished - expected).abs() < 1e-9, "{} vs {expected}", t.reward_unfinished);
-    assert!((t.reward - (t.reward_tracking + t.reward_contact_loss + t.reward_safety + t.reward_unfinished)).abs() < 1e-12);
+    assert!(
+        (t.reward
+            - (t.reward_tracking + t.reward_contact_loss + t.reward_safety + t.reward_unfinished))
+            .abs()
+            < 1e-12
+    );
     // Riding out the rest out of contact would have cost at least as much as ending early.
     let per_step_out_of_contact = -(1.0 + TaskConfig::default().contact_loss_penalty);
     assert!(t.reward_unfinished <= per_step_out_of_contact * left + 1e-9);
 
     // A completed track (PID-VA on the true force) truncates with no such penalty.
-    let mut e = Episode::new(SceneConfig::default(), TaskConfig::default(), ForceSource::Oracle, ActionMode::Residual).expect("episode");
+    let mut e = Episode::new(
+        SceneConfig::default(),
+        TaskConfig::default(),
+        ForceSource::Oracle,
+        ActionMode::Residual,
+    )
+    .expect("episode");
     e.reset(0).expect("reset");
     let t = loop {
         let t = e.step(0.0).expect("step");

@@ -8,12 +8,7 @@ use rand_chacha::ChaCha8Rng;
 const R: f64 = 0.020;
 
 fn cfg(w: u32, h: u32, noise_std: f64) -> CameraConfig {
-    CameraConfig {
-        width_px: w,
-        height_px: h,
-        noise_std,
-        ..CameraConfig::default()
-    }
+    CameraConfig { width_px: w, height_px: h, noise_std, ..CameraConfig::default() }
 }
 
 fn frame(cam: &mut TactileCamera, pins: &[[f64; 3]], seed: u64) -> Vec<u8> {
@@ -26,10 +21,7 @@ fn frame(cam: &mut TactileCamera, pins: &[[f64; 3]], seed: u64) -> Vec<u8> {
 fn excess(a: &[u8], b: &[u8], n: usize) -> Vec<f64> {
     (0..n)
         .map(|i| {
-            (0..3)
-                .map(|c| f64::from(a[c * n + i]) - f64::from(b[c * n + i]))
-                .sum::<f64>()
-                .max(0.0)
+            (0..3).map(|c| f64::from(a[c * n + i]) - f64::from(b[c * n + i])).sum::<f64>().max(0.0)
         })
         .collect()
 }
@@ -57,17 +49,12 @@ fn frame_length_and_chw_layout() {
     let pin = pin_rest_positions(PinLayout::Pins127, R)[91]; // first pin of ring 6
     assert!(pin[0] > 0.015 && pin[1].abs() < 1e-12, "{pin:?}");
     let proj = cam.project(pin).expect("in view");
-    assert!(
-        proj.col > 64.0 && (proj.row - 24.0).abs() < 1e-9,
-        "{proj:?}"
-    );
+    assert!(proj.col > 64.0 && (proj.row - 24.0).abs() < 1e-9, "{proj:?}");
     let (img, empty) = (frame(&mut cam, &[pin], 0), frame(&mut cam, &[], 0));
     for c in 0..3 {
         let plane = |f: &[u8]| f[c * n..(c + 1) * n].to_vec();
         let (a, b) = (plane(&img), plane(&empty));
-        let best = (0..n)
-            .max_by_key(|&i| i32::from(a[i]) - i32::from(b[i]))
-            .expect("pixels");
+        let best = (0..n).max_by_key(|&i| i32::from(a[i]) - i32::from(b[i])).expect("pixels");
         let (col, row) = ((best % w) as f64 + 0.5, (best / w) as f64 + 0.5);
         assert!(
             (col - proj.col).abs() <= 1.0 && (row - proj.row).abs() <= 1.0,
@@ -75,11 +62,7 @@ fn frame_length_and_chw_layout() {
         );
     }
     // Under a pure red tint only the first H·W block lights up.
-    cam.set_lighting(Lighting {
-        gain: 1.0,
-        tint: [1.0, 0.0, 0.0],
-        centre_px: [48.0, 24.0],
-    });
+    cam.set_lighting(Lighting { gain: 1.0, tint: [1.0, 0.0, 0.0], centre_px: [48.0, 24.0] });
     let red = frame(&mut cam, &pin_rest_positions(PinLayout::Pins127, R), 0);
     assert!(red[..n].iter().filter(|&&v| v > 150).count() > 127);
     assert!(red[n..].iter().all(|&v| v == 0));
@@ -89,19 +72,11 @@ fn frame_length_and_chw_layout() {
 fn rest_frame_is_stable() {
     let pins = pin_rest_positions(PinLayout::Pins127, R);
     let mut cam = TactileCamera::new(&cfg(64, 64, 0.0), R, PinLayout::Pins127);
-    assert_eq!(
-        frame(&mut cam, &pins, 1),
-        frame(&mut cam, &pins, 2),
-        "noise-free frames differ"
-    );
+    assert_eq!(frame(&mut cam, &pins, 1), frame(&mut cam, &pins, 2), "noise-free frames differ");
 
     let mut cam = TactileCamera::new(&cfg(64, 64, 2.0), R, PinLayout::Pins127);
     let (a, b) = (frame(&mut cam, &pins, 1), frame(&mut cam, &pins, 2));
-    let mad = a
-        .iter()
-        .zip(&b)
-        .map(|(&x, &y)| (f64::from(x) - f64::from(y)).abs())
-        .sum::<f64>()
+    let mad = a.iter().zip(&b).map(|(&x, &y)| (f64::from(x) - f64::from(y)).abs()).sum::<f64>()
         / a.len() as f64;
     // Two independent N(0, 2) draws: E|x − y| = 2·2/√π ≈ 2.3 (less where clamped at 255).
     assert!(mad > 1.0 && mad < 3.0, "mean abs diff {mad}");
@@ -124,10 +99,7 @@ fn noise_has_the_configured_std_and_zero_mean() {
     assert!(diffs.len() > 20_000);
     assert!(mean.abs() < 0.1, "mean {mean}");
     // Quantisation adds 1/12 grey level² on top of σ².
-    assert!(
-        (std - (16.0f64 + 1.0 / 12.0).sqrt()).abs() < 0.15,
-        "std {std}"
-    );
+    assert!((std - (16.0f64 + 1.0 / 12.0).sqrt()).abs() < 0.15, "std {std}");
 }
 
 /// Shear: the skin slides over the dome, rotating every pin about the dome centre (y axis) by
@@ -153,41 +125,16 @@ fn shear_moves_the_image_the_right_way() {
     let mut cam = TactileCamera::new(&cfg(64, 64, 0.0), R, PinLayout::Pins127);
     let empty = frame(&mut cam, &[], 0);
     let (c0, r0) = centroid(&frame(&mut cam, &rest, 0), &empty, 64, 64);
-    assert!(
-        (c0 - 32.0).abs() < 0.05 && (r0 - 32.0).abs() < 0.05,
-        "rest centroid ({c0}, {r0})"
-    );
+    assert!((c0 - 32.0).abs() < 0.05 && (r0 - 32.0).abs() < 0.05, "rest centroid ({c0}, {r0})");
 
     // 1 mm of shear in +x: about f / distance ≈ 1.2 px at the centre, less on the flank.
-    let (c1, r1) = centroid(
-        &frame(&mut cam, &sheared(&rest, 0.001, true), 0),
-        &empty,
-        64,
-        64,
-    );
-    assert!(
-        c1 - c0 > 0.5 && c1 - c0 < 2.0,
-        "x shear moved the centroid by {} px",
-        c1 - c0
-    );
-    assert!(
-        (r1 - r0).abs() < 0.05,
-        "x shear moved the rows by {}",
-        r1 - r0
-    );
+    let (c1, r1) = centroid(&frame(&mut cam, &sheared(&rest, 0.001, true), 0), &empty, 64, 64);
+    assert!(c1 - c0 > 0.5 && c1 - c0 < 2.0, "x shear moved the centroid by {} px", c1 - c0);
+    assert!((r1 - r0).abs() < 0.05, "x shear moved the rows by {}", r1 - r0);
 
     // +y is up in the image: rows decrease.
-    let (c2, r2) = centroid(
-        &frame(&mut cam, &sheared(&rest, 0.001, false), 0),
-        &empty,
-        64,
-        64,
-    );
-    assert!(
-        r0 - r2 > 0.5 && r0 - r2 < 2.0,
-        "y shear moved the centroid by {} rows",
-        r2 - r0
-    );
+    let (c2, r2) = centroid(&frame(&mut cam, &sheared(&rest, 0.001, false), 0), &empty, 64, 64);
+    assert!(r0 - r2 > 0.5 && r0 - r2 < 2.0, "y shear moved the centroid by {} rows", r2 - r0);
     assert!((c2 - c0).abs() < 0.05);
 }
 
@@ -199,34 +146,18 @@ fn translated_pins_move_in_the_image() {
     let moved: Vec<[f64; 3]> = rest.iter().map(|p| [p[0] + 0.001, p[1], p[2]]).collect();
     let mut cam = TactileCamera::new(&cfg(64, 64, 0.0), R, PinLayout::Pins127);
     let central = |pins: &[[f64; 3]]| {
-        pins.iter()
-            .filter(|p| p[0].hypot(p[1]) < 0.006)
-            .copied()
-            .collect::<Vec<_>>()
+        pins.iter().filter(|p| p[0].hypot(p[1]) < 0.006).copied().collect::<Vec<_>>()
     };
     let empty = frame(&mut cam, &[], 0);
     let (c0, r0) = centroid(&frame(&mut cam, &central(&rest), 0), &empty, 64, 64);
-    let moved_central: Vec<[f64; 3]> = central(&rest)
-        .iter()
-        .map(|p| [p[0] + 0.001, p[1], p[2]])
-        .collect();
+    let moved_central: Vec<[f64; 3]> =
+        central(&rest).iter().map(|p| [p[0] + 0.001, p[1], p[2]]).collect();
     let (c1, r1) = centroid(&frame(&mut cam, &moved_central, 0), &empty, 64, 64);
-    assert!(
-        c1 - c0 > 0.9 && c1 - c0 < 1.5,
-        "centroid moved by {} px",
-        c1 - c0
-    );
+    assert!(c1 - c0 > 0.9 && c1 - c0 < 1.5, "centroid moved by {} px", c1 - c0);
     assert!((r1 - r0).abs() < 0.05);
     for (a, b) in rest.iter().zip(&moved) {
-        let (pa, pb) = (
-            cam.project(*a).expect("in view"),
-            cam.project(*b).expect("in view"),
-        );
-        assert!(
-            pb.col - pa.col > 0.6 && pb.col - pa.col < 1.5,
-            "{a:?}: {} px",
-            pb.col - pa.col
-        );
+        let (pa, pb) = (cam.project(*a).expect("in view"), cam.project(*b).expect("in view"));
+        assert!(pb.col - pa.col > 0.6 && pb.col - pa.col < 1.5, "{a:?}: {} px", pb.col - pa.col);
     }
 }
 
@@ -237,13 +168,7 @@ fn pins_pushed_towards_the_camera_look_larger_and_brighter() {
     // a tenth closer to the camera (33.5 mm → 30.5 mm), so about a fifth more area.
     let pressed: Vec<[f64; 3]> = rest
         .iter()
-        .map(|p| {
-            if p[0].hypot(p[1]) < 0.006 {
-                [p[0], p[1], p[2] + 0.003]
-            } else {
-                *p
-            }
-        })
+        .map(|p| if p[0].hypot(p[1]) < 0.006 { [p[0], p[1], p[2] + 0.003] } else { *p })
         .collect();
     let mut cam = TactileCamera::new(&cfg(128, 128, 0.0), R, PinLayout::Pins127);
     let empty = frame(&mut cam, &[], 0);
@@ -253,10 +178,7 @@ fn pins_pushed_towards_the_camera_look_larger_and_brighter() {
         let idx =
             (0..n).filter(|i| ((i % 128) as f64 - 63.5).hypot((i / 128) as f64 - 63.5) < 20.0);
         let px: Vec<f64> = idx.map(|i| e[i]).collect();
-        (
-            px.iter().filter(|&&v| v > 3.0 * 100.0).count(),
-            px.iter().sum(),
-        )
+        (px.iter().filter(|&&v| v > 3.0 * 100.0).count(), px.iter().sum())
     };
     let (bright_rest, sum_rest) = central(&frame(&mut cam, &rest, 0));
     let (bright_pressed, sum_pressed) = central(&frame(&mut cam, &pressed, 0));
@@ -264,10 +186,7 @@ fn pins_pushed_towards_the_camera_look_larger_and_brighter() {
         bright_pressed as f64 > 1.12 * bright_rest as f64,
         "bright pixels {bright_rest} -> {bright_pressed}"
     );
-    assert!(
-        sum_pressed > 1.12 * sum_rest,
-        "light {sum_rest} -> {sum_pressed}"
-    );
+    assert!(sum_pressed > 1.12 * sum_rest, "light {sum_rest} -> {sum_pressed}");
 }
 
 #[test]
@@ -300,11 +219,7 @@ fn lighting_varies_per_episode_only_when_asked() {
         out.iter().map(|&v| f64::from(v)).sum::<f64>() / out.len() as f64
     };
     let mut fixed = TactileCamera::new(
-        &CameraConfig {
-            lighting_variation: 0.0,
-            noise_std: 0.0,
-            ..cfg(64, 64, 0.0)
-        },
+        &CameraConfig { lighting_variation: 0.0, noise_std: 0.0, ..cfg(64, 64, 0.0) },
         R,
         PinLayout::Pins127,
     );
@@ -314,11 +229,7 @@ fn lighting_varies_per_episode_only_when_asked() {
     assert_eq!(fixed.lighting(), nominal);
 
     let mut varied = TactileCamera::new(
-        &CameraConfig {
-            lighting_variation: 0.3,
-            noise_std: 0.0,
-            ..cfg(64, 64, 0.0)
-        },
+        &CameraConfig { lighting_variation: 0.3, noise_std: 0.0, ..cfg(64, 64, 0.0) },
         R,
         PinLayout::Pins127,
     );
@@ -339,10 +250,7 @@ fn rest_layouts_lie_on_the_inner_skin() {
         let mut max_polar: f64 = 0.0;
         for (i, p) in pins.iter().enumerate() {
             let d = (p[0].powi(2) + p[1].powi(2) + (p[2] - R).powi(2)).sqrt();
-            assert!(
-                (d - (R - SKIN_THICKNESS_M)).abs() < 1e-12,
-                "pin {i} at {d} from the centre"
-            );
+            assert!((d - (R - SKIN_THICKNESS_M)).abs() < 1e-12, "pin {i} at {d} from the centre");
             assert!(p[2] < R, "pin {i} above the dome centre");
             max_polar = max_polar.max(p[0].hypot(p[1]).atan2(R - p[2]));
             for q in &pins[..i] {
@@ -383,16 +291,9 @@ fn extreme_resolutions_render_a_dome() {
             })
             .min()
             .expect("3 channels");
-        assert!(
-            centre > 100 && img[0] < 20,
-            "{w}×{h}: centre {centre}, corner {}",
-            img[0]
-        );
+        assert!(centre > 100 && img[0] < 20, "{w}×{h}: centre {centre}, corner {}", img[0]);
         let lit = img[..n].iter().filter(|&&v| v > 100).count();
-        assert!(
-            lit > n / 40 && lit < n / 2,
-            "{w}×{h}: {lit} of {n} pixels lit"
-        );
+        assert!(lit > n / 40 && lit < n / 2, "{w}×{h}: {lit} of {n} pixels lit");
     }
 }
 
@@ -450,11 +351,7 @@ fn png(width: usize, height: usize, rgb: &[u8]) -> Vec<u8> {
         for &b in bytes {
             crc ^= u32::from(b);
             for _ in 0..8 {
-                crc = if crc & 1 == 1 {
-                    (crc >> 1) ^ 0xEDB8_8320
-                } else {
-                    crc >> 1
-                };
+                crc = if crc & 1 == 1 { (crc >> 1) ^ 0xEDB8_8320 } else { crc >> 1 };
             }
         }
         !crc

@@ -16,13 +16,22 @@ fn nut_plane_projection_matches_parry() {
     for nut in &nuts {
         let c = nut.centre();
         for _ in 0..20_000 {
-            let p = [c[0] + rng.random_range(-0.009..0.009), c[1] + rng.random_range(-0.009..0.009), rng.random_range(-0.002..0.008)];
+            let p = [
+                c[0] + rng.random_range(-0.009..0.009),
+                c[1] + rng.random_range(-0.009..0.009),
+                rng.random_range(-0.002..0.008),
+            ];
             let fast = nut.penetration(p);
             let slow = nut.penetration_parry(p);
             match (fast, slow) {
                 (Some(a), Some(b)) => {
                     inside += 1;
-                    assert!((a.depth_m - b.depth_m).abs() < 1e-9, "depth {} vs {} at {p:?}", a.depth_m, b.depth_m);
+                    assert!(
+                        (a.depth_m - b.depth_m).abs() < 1e-9,
+                        "depth {} vs {} at {p:?}",
+                        a.depth_m,
+                        b.depth_m
+                    );
                 }
                 (None, None) => {}
                 (a, b) => {
@@ -51,7 +60,12 @@ fn plate_surface_matches_parry_ray_casts() {
         let toi = plate.shape().cast_ray(pose, &ray, 1.0, true).expect("ray hits the plate");
         let hit = ray.point_at(toi);
         let s_hit = plate.surface_at(hit.x, hit.y).expect("on the plate");
-        assert!((s_hit.height_m - hit.z).abs() < 1e-10, "surface {} vs ray {} at ({x}, {y})", s_hit.height_m, hit.z);
+        assert!(
+            (s_hit.height_m - hit.z).abs() < 1e-10,
+            "surface {} vs ray {} at ({x}, {y})",
+            s_hit.height_m,
+            hit.z
+        );
         assert!(s.normal[2] > 0.9);
     }
 }
@@ -65,17 +79,32 @@ fn nut_radial_ray_matches_parry() {
     for nut in &nuts {
         let c0 = nut.centre();
         for _ in 0..20_000 {
-            let centre = [c0[0] + rng.random_range(-0.02..0.02), c0[1] + rng.random_range(-0.01..0.01), rng.random_range(0.012..0.026)];
-            let (th, ph): (f64, f64) = (rng.random_range(0.0..1.1), rng.random_range(0.0..std::f64::consts::TAU));
+            let centre = [
+                c0[0] + rng.random_range(-0.02..0.02),
+                c0[1] + rng.random_range(-0.01..0.01),
+                rng.random_range(0.012..0.026),
+            ];
+            let (th, ph): (f64, f64) =
+                (rng.random_range(0.0..1.1), rng.random_range(0.0..std::f64::consts::TAU));
             let dir = [th.sin() * ph.cos(), th.sin() * ph.sin(), -th.cos()];
             let fast = nut.radial_penetration(centre, dir, r);
             let slow = nut.radial_penetration_parry(centre, dir, r);
             match (fast, slow) {
                 (Some(a), Some(b)) => {
                     hits += 1;
-                    assert!((a.depth_m - b.depth_m).abs() < 1e-9, "depth {} vs {}", a.depth_m, b.depth_m);
+                    assert!(
+                        (a.depth_m - b.depth_m).abs() < 1e-9,
+                        "depth {} vs {}",
+                        a.depth_m,
+                        b.depth_m
+                    );
                     let dot: f64 = (0..3).map(|k| a.normal[k] * b.normal[k]).sum();
-                    assert!(dot > 0.999 || a.depth_m < 1e-6, "normals {:?} vs {:?}", a.normal, b.normal);
+                    assert!(
+                        dot > 0.999 || a.depth_m < 1e-6,
+                        "normals {:?} vs {:?}",
+                        a.normal,
+                        b.normal
+                    );
                 }
                 (None, None) => {}
                 (a, b) => {

@@ -49,12 +49,20 @@ fn static_press_is_monotonic_and_matches_the_law() {
         let out = (0..40).map(|_| held.step(0.0).expect("step")).last().expect("steps");
         let fz = out.wrench_true[2];
         assert!(fz > previous, "Fz {fz} N at {depth} m is not above {previous} N");
-        assert!((fz - force).abs() < 0.02 * force, "static press of {depth} m: Fz {fz} N, law {force} N");
+        assert!(
+            (fz - force).abs() < 0.02 * force,
+            "static press of {depth} m: Fz {fz} N, law {force} N"
+        );
         previous = fz;
     }
     // Smooth up to 10 N: past the first few rings of sample points the slope never jumps.
-    let forces: Vec<f64> = (5..=60).map(|k| s.tactip().static_flat_force(k as f64 * 1e-4)).collect();
-    assert!(forces[forces.len() - 1] > 10.0, "the law is only checked up to {} N", forces[forces.len() - 1]);
+    let forces: Vec<f64> =
+        (5..=60).map(|k| s.tactip().static_flat_force(k as f64 * 1e-4)).collect();
+    assert!(
+        forces[forces.len() - 1] > 10.0,
+        "the law is only checked up to {} N",
+        forces[forces.len() - 1]
+    );
     for w in forces.windows(3) {
         // Rising, convex-ish, and no kink: each value within 2 % of its neighbours' mean.
         assert!(w[1] > w[0] && w[2] > w[1], "law not monotonic: {w:?}");
@@ -67,9 +75,12 @@ fn static_press_is_monotonic_and_matches_the_law() {
 fn steady_sliding_tracks_kinetic_friction() {
     let cfg = SceneConfig::default().tactip.friction;
     let out = slide(150.0, 100, 350);
-    let ratio: Vec<f64> = out.iter().map(|o| o.wrench_true[0].hypot(o.wrench_true[1]) / o.wrench_true[2]).collect();
+    let ratio: Vec<f64> =
+        out.iter().map(|o| o.wrench_true[0].hypot(o.wrench_true[1]) / o.wrench_true[2]).collect();
     let v = 0.150;
-    let g = cfg.mu_kinetic + (cfg.mu_static - cfg.mu_kinetic) * (-v / cfg.stribeck_speed_m_s).exp() + cfg.viscous_s_per_m * v;
+    let g = cfg.mu_kinetic
+        + (cfg.mu_static - cfg.mu_kinetic) * (-v / cfg.stribeck_speed_m_s).exp()
+        + cfg.viscous_s_per_m * v;
     let r = mean(&ratio);
     println!("|Ft|/Fz at 150 mm/s: {r:.3} (configured {g:.3})");
     assert!((r - g).abs() < 0.05 * g, "|Ft|/Fz {r} vs configured {g}");
@@ -78,7 +89,9 @@ fn steady_sliding_tracks_kinetic_friction() {
 
 #[test]
 fn stick_slip_shows_at_low_speed_only() {
-    let stuck = |out: &[StepOutput], v: f64| out.iter().filter(|o| o.contact.slip_speed_m_s < 0.2 * v).count() as f64 / out.len() as f64;
+    let stuck = |out: &[StepOutput], v: f64| {
+        out.iter().filter(|o| o.contact.slip_speed_m_s < 0.2 * v).count() as f64 / out.len() as f64
+    };
     let slow = slide(5.0, 200, 600);
     let fast = slide(150.0, 100, 350);
     let fx = |o: &[StepOutput]| o.iter().map(|s| s.wrench_true[0]).collect::<Vec<_>>();
@@ -95,7 +108,9 @@ fn slip_speed_changes_shear_much_more_than_normal_force() {
     // Fig. 1b: between 20 and 150 mm/s, at the same commanded depth.
     let a = slide(20.0, 100, 1000);
     let b = slide(150.0, 100, 350);
-    let m = |o: &[StepOutput], k: usize| mean(&o.iter().map(|s| s.wrench_true[k].abs()).collect::<Vec<_>>());
+    let m = |o: &[StepOutput], k: usize| {
+        mean(&o.iter().map(|s| s.wrench_true[k].abs()).collect::<Vec<_>>())
+    };
     let dx = (m(&b, 0) - m(&a, 0)).abs() / m(&a, 0) * 100.0;
     let dz = (m(&b, 2) - m(&a, 2)).abs() / m(&a, 2) * 100.0;
     println!("20 -> 150 mm/s: |Fx| changes {dx:.1} %, Fz {dz:.1} %");
@@ -108,7 +123,8 @@ fn pid_va_on(mut c: SceneConfig, speed_mm_s: f64, printed: bool) -> Vec<StepOutp
     c.trajectory.speed_mm_s = speed_mm_s;
     let mut s = Scene::new(c).expect("scene");
     s.set_render_camera(false);
-    let va = VariableAdmittanceConfig { printed_eq26: printed, ..VariableAdmittanceConfig::default() };
+    let va =
+        VariableAdmittanceConfig { printed_eq26: printed, ..VariableAdmittanceConfig::default() };
     let mut law = VariableAdmittance::new(va).expect("law");
     let mut o = s.reset(3, 2.0).expect("reset");
     let mut out = Vec::new();
@@ -135,11 +151,15 @@ fn nut_crossing_at_150_mm_s_spikes_then_recovers() {
     c.nuts.nuts.truncate(1);
     c.nuts.nuts[0].position_m[0] = -0.08;
     let out = pid_va_on(c, 150.0, false);
-    let at_nut: Vec<f64> = out.iter().filter(|o| o.in_nut_region).map(|o| o.wrench_true[2]).collect();
+    let at_nut: Vec<f64> =
+        out.iter().filter(|o| o.in_nut_region).map(|o| o.wrench_true[2]).collect();
     let peak = at_nut.iter().copied().fold(0.0, f64::max);
     let low = at_nut.iter().copied().fold(f64::MAX, f64::min);
     let left = out.iter().rposition(|o| o.in_nut_region).expect("the track crosses the nut");
-    let settled = out.iter().rposition(|o| (o.wrench_true[2] - 2.0).abs() >= 0.3).map_or(left, |k| k.max(left));
+    let settled = out
+        .iter()
+        .rposition(|o| (o.wrench_true[2] - 2.0).abs() >= 0.3)
+        .map_or(left, |k| k.max(left));
     let recovery_s = out[settled].time_s - out[left].time_s;
     let tail: Vec<f64> = out[settled + 1..].iter().map(|o| o.wrench_true[2]).collect();
     println!("150 mm/s: peak {peak:.2} N, lowest {low:.2} N at the nut, back within 2 ± 0.3 N {recovery_s:.2} s after it, then {:.3} ± {:.3} N", mean(&tail), std(&tail));
@@ -151,7 +171,13 @@ fn nut_crossing_at_150_mm_s_spikes_then_recovers() {
 
 #[test]
 fn nut_effect_grows_with_speed() {
-    let peak = |v: f64| pid_va_run(v, false, true).iter().filter(|o| o.in_nut_region).map(|o| o.wrench_true[2]).fold(0.0, f64::max);
+    let peak = |v: f64| {
+        pid_va_run(v, false, true)
+            .iter()
+            .filter(|o| o.in_nut_region)
+            .map(|o| o.wrench_true[2])
+            .fold(0.0, f64::max)
+    };
     let peaks: Vec<f64> = [20.0, 50.0, 100.0, 150.0].iter().map(|&v| peak(v)).collect();
     println!("peaks at the nuts for 20/50/100/150 mm/s: {peaks:?}");
     assert!(peaks.windows(2).all(|w| w[1] > w[0]), "peaks do not grow with speed: {peaks:?}");
@@ -159,7 +185,9 @@ fn nut_effect_grows_with_speed() {
 
 #[test]
 fn consistent_eq26_holds_2_n_and_printed_form_drifts() {
-    let tail = |out: &[StepOutput]| mean(&out[out.len() / 2..].iter().map(|o| o.wrench_true[2]).collect::<Vec<_>>());
+    let tail = |out: &[StepOutput]| {
+        mean(&out[out.len() / 2..].iter().map(|o| o.wrench_true[2]).collect::<Vec<_>>())
+    };
     let consistent = tail(&pid_va_run(20.0, false, false));
     let printed = tail(&pid_va_run(20.0, true, false));
     println!("flat plate, 20 mm/s: consistent form {consistent:.3} N, printed form {printed:.3} N");

@@ -25,13 +25,7 @@ fn frames(frame_len: usize, envs: usize) -> Vec<Vec<u8>> {
     (0..8)
         .map(|_| {
             (0..envs)
-                .flat_map(|_| {
-                    rng.frame()
-                        .into_iter()
-                        .cycle()
-                        .take(frame_len)
-                        .collect::<Vec<_>>()
-                })
+                .flat_map(|_| rng.frame().into_iter().cycle().take(frame_len).collect::<Vec<_>>())
                 .collect()
         })
         .collect()
@@ -57,11 +51,7 @@ fn ffpm(c: &mut Criterion) {
     }
     let path = model_path();
     let opts = ModelOptions::default();
-    println!(
-        "model: {} (intra_threads = {})",
-        path.display(),
-        opts.intra_threads
-    );
+    println!("model: {} (intra_threads = {})", path.display(), opts.intra_threads);
     for envs in [1, 16] {
         match BatchEstimator::load(&path, envs, &opts) {
             Ok(mut full) => bench_tick(c, &format!("full_stack/{envs}_env"), &mut full),

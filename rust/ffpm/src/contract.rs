@@ -29,20 +29,14 @@ pub struct ModelOptions {
 
 impl Default for ModelOptions {
     fn default() -> Self {
-        Self {
-            intra_threads: 1,
-            batch_of_one: false,
-        }
+        Self { intra_threads: 1, batch_of_one: false }
     }
 }
 
 impl ModelOptions {
     /// These options for an estimator of `n_envs` envs: `batch_of_one` is turned on for one env.
     pub fn for_envs(&self, n_envs: usize) -> Self {
-        Self {
-            batch_of_one: self.batch_of_one || n_envs == 1,
-            ..*self
-        }
+        Self { batch_of_one: self.batch_of_one || n_envs == 1, ..*self }
     }
 }
 
@@ -98,9 +92,9 @@ pub(crate) fn open_checked(
     }
     // The contract guarantees a dynamic batch; a file that left it unnamed keeps it dynamic.
     let symbol = session.inputs().first().and_then(|i| match i.dtype() {
-        ValueType::Tensor {
-            dimension_symbols, ..
-        } => dimension_symbols.first().filter(|s| !s.is_empty()).cloned(),
+        ValueType::Tensor { dimension_symbols, .. } => {
+            dimension_symbols.first().filter(|s| !s.is_empty()).cloned()
+        }
         _ => None,
     });
     match symbol {
@@ -113,10 +107,7 @@ pub(crate) fn open_checked(
 pub(crate) fn check_batch(batch_of_one: bool, path: &Path, batch: usize) -> Result<()> {
     if batch_of_one && batch != 1 {
         return Err(FfpmError::shape(
-            format!(
-                "batch 1 (`{}` was loaded with batch_of_one)",
-                path.display()
-            ),
+            format!("batch 1 (`{}` was loaded with batch_of_one)", path.display()),
             format!("batch {batch}"),
         ));
     }
@@ -146,13 +137,10 @@ fn open_session(path: &Path, opts: &ModelOptions, batch_symbol: Option<&str>) ->
         .with_intra_op_spinning(false)
         .map_err(|e| load_err(e.to_string()))?;
     if let Some(symbol) = batch_symbol {
-        builder = builder
-            .with_dimension_override(symbol, 1)
-            .map_err(|e| load_err(e.to_string()))?;
+        builder =
+            builder.with_dimension_override(symbol, 1).map_err(|e| load_err(e.to_string()))?;
     }
-    builder
-        .commit_from_file(path)
-        .map_err(|e| load_err(e.to_string()))
+    builder.commit_from_file(path).map_err(|e| load_err(e.to_string()))
 }
 
 /// Checks that the session has exactly the given inputs and outputs, in order, and returns
@@ -193,11 +181,7 @@ fn check_side(
         if !fits(outlet, spec, role == "input", bound) {
             let static_batch = matches!(spec.dims.first(), Some(Dim::Batch))
                 && matches!(outlet.dtype(), ValueType::Tensor { shape, .. } if shape.first().is_some_and(|&d| d >= 0));
-            let hint = if static_batch {
-                " (the batch dimension must be dynamic)"
-            } else {
-                ""
-            };
+            let hint = if static_batch { " (the batch dimension must be dynamic)" } else { "" };
             return Err(FfpmError::model(
                 path,
                 format!(
@@ -258,23 +242,14 @@ fn describe_spec(spec: &TensorSpec, bound: &Bound) -> String {
             },
         })
         .collect();
-    format!(
-        "`{}` [{}] {}",
-        spec.name,
-        dims.join(", "),
-        type_name(spec.ty)
-    )
+    format!("`{}` [{}] {}", spec.name, dims.join(", "), type_name(spec.ty))
 }
 
 /// How a file's input or output reads in an error message, e.g. `` `frames` [batch, 3, 64, 64] float32``.
 pub(crate) fn describe_outlet(outlet: &Outlet) -> String {
     let mut s = format!("`{}` ", outlet.name());
     match outlet.dtype() {
-        ValueType::Tensor {
-            ty,
-            shape,
-            dimension_symbols,
-        } => {
+        ValueType::Tensor { ty, shape, dimension_symbols } => {
             let dims: Vec<String> = shape
                 .iter()
                 .enumerate()
@@ -329,10 +304,7 @@ where
         .ok_or_else(|| FfpmError::model(path, format!("the run returned no output `{output}`")))?;
     let (got, values) = value.try_extract_tensor::<f32>().map_err(run_err)?;
     let same = got.len() == out_shape.len()
-        && got
-            .iter()
-            .zip(out_shape)
-            .all(|(&g, &w)| usize::try_from(g).is_ok_and(|g| g == w));
+        && got.iter().zip(out_shape).all(|(&g, &w)| usize::try_from(g).is_ok_and(|g| g == w));
     if !same || values.len() != out.len() {
         return Err(FfpmError::shape(
             format!("output `{output}` {out_shape:?}"),

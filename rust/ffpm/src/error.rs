@@ -22,24 +22,15 @@ pub enum FfpmError {
 
 impl FfpmError {
     pub(crate) fn model(path: impl Into<PathBuf>, reason: impl Into<String>) -> Self {
-        Self::Model {
-            path: path.into(),
-            reason: reason.into(),
-        }
+        Self::Model { path: path.into(), reason: reason.into() }
     }
 
     pub(crate) fn shape(expected: impl Into<String>, got: impl Into<String>) -> Self {
-        Self::Shape {
-            expected: expected.into(),
-            got: got.into(),
-        }
+        Self::Shape { expected: expected.into(), got: got.into() }
     }
 
     pub(crate) fn config(field: impl Into<String>, message: impl Into<String>) -> Self {
-        Self::Config {
-            field: field.into(),
-            message: message.into(),
-        }
+        Self::Config { field: field.into(), message: message.into() }
     }
 }
 

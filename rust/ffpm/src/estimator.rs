@@ -35,10 +35,7 @@ pub(crate) struct TickCheck {
 
 impl TickCheck {
     pub fn new(n_envs: usize) -> Self {
-        Self {
-            seen: vec![0; n_envs],
-            tick: 0,
-        }
+        Self { seen: vec![0; n_envs], tick: 0 }
     }
 
     pub fn check(&mut self, env_ids: &[usize], frames: &[u8], frame_len: usize) -> Result<()> {
@@ -78,10 +75,7 @@ pub(crate) fn check_env(env: usize, n_envs: usize) -> Result<()> {
     if env < n_envs {
         Ok(())
     } else {
-        Err(FfpmError::shape(
-            format!("env id < {n_envs}"),
-            format!("env id {env}"),
-        ))
+        Err(FfpmError::shape(format!("env id < {n_envs}"), format!("env id {env}")))
     }
 }
 
@@ -116,9 +110,8 @@ impl BatchEstimator {
             ));
         }
         let (t, frame_len) = (model.frames(), model.frame_len());
-        let stacks = (0..n_envs)
-            .map(|_| FrameStack::new(t, frame_len))
-            .collect::<Result<Vec<_>>>()?;
+        let stacks =
+            (0..n_envs).map(|_| FrameStack::new(t, frame_len)).collect::<Result<Vec<_>>>()?;
         Ok(Self {
             stacks,
             estimates: vec![None; n_envs],
@@ -164,28 +157,17 @@ impl ForceEstimator for BatchEstimator {
         }
         let t = self.model.frames();
         let stack_len = t * frame_len;
-        for (j, (&env, frame)) in env_ids
-            .iter()
-            .zip(frames.chunks_exact(frame_len))
-            .enumerate()
-        {
+        for (j, (&env, frame)) in env_ids.iter().zip(frames.chunks_exact(frame_len)).enumerate() {
             let stack = &mut self.stacks[env];
             stack.push(frame)?;
             stack.stack_into(&mut self.input[j * stack_len..(j + 1) * stack_len])?;
         }
         let n = env_ids.len();
-        self.model.run_into(
-            &self.input[..n * stack_len],
-            n,
-            &mut self.output[..n * t * 3],
-        )?;
+        self.model.run_into(&self.input[..n * stack_len], n, &mut self.output[..n * t * 3])?;
         for (j, &env) in env_ids.iter().enumerate() {
             let last = (j * t + t - 1) * 3;
-            self.estimates[env] = Some([
-                self.output[last],
-                self.output[last + 1],
-                self.output[last + 2],
-            ]);
+            self.estimates[env] =
+                Some([self.output[last], self.output[last + 1], self.output[last + 2]]);
         }
         Ok(())
     }

@@ -111,10 +111,7 @@ impl EwrcConfig {
             ));
         }
         if !(self.beta >= 0.0 && self.beta < 1.0) {
-            return Err(FfpmError::config(
-                "beta",
-                format!("must be in [0, 1), got {}", self.beta),
-            ));
+            return Err(FfpmError::config("beta", format!("must be in [0, 1), got {}", self.beta)));
         }
         if self.delay_frames == 0 {
             return Err(FfpmError::config(
@@ -159,9 +156,7 @@ impl Ewrc {
     pub fn new(cfg: EwrcConfig) -> Result<Self> {
         cfg.validate()?;
         let d = cfg.delay_frames;
-        let weights = (0..=cfg.horizon)
-            .map(|j| cfg.alpha.powi(pow_exp(d + j)))
-            .collect();
+        let weights = (0..=cfg.horizon).map(|j| cfg.alpha.powi(pow_exp(d + j))).collect();
         Ok(Self {
             cfg,
             weights,
@@ -207,10 +202,7 @@ impl Ewrc {
         self.frames += 1;
         // The ring now holds F_p(t − d) … F_p(t); the oldest is at `fp_next`.
         let fp_delayed = (self.frames > d).then(|| self.fp_hist[self.fp_next]);
-        let residual = match (
-            fr_delayed.filter(|r| r.iter().all(|v| v.is_finite())),
-            fp_delayed,
-        ) {
+        let residual = match (fr_delayed.filter(|r| r.iter().all(|v| v.is_finite())), fp_delayed) {
             (Some(fr), Some(fp_d)) => Some([fr[0] - fp_d[0], fr[1] - fp_d[1], fr[2] - fp_d[2]]),
             _ => None,
         };
@@ -263,11 +255,7 @@ impl Ewrc {
 }
 
 fn add(a: [f64; 3], b: [f64; 3], scale: f64) -> [f64; 3] {
-    [
-        a[0] + scale * b[0],
-        a[1] + scale * b[1],
-        a[2] + scale * b[2],
-    ]
+    [a[0] + scale * b[0], a[1] + scale * b[1], a[2] + scale * b[2]]
 }
 
 /// Exponents here are bounded by `MAX_HISTORY`, far inside `i32`.
@@ -310,11 +298,8 @@ pub fn ewrc_mae(fp: &[[f64; 3]], fr: &[[f64; 3]], cfg: &EwrcConfig) -> Result<f6
         ));
     }
     let mut ewrc = Ewrc::new(*cfg)?;
-    let (d, warmup, ticks) = (
-        cfg.delay_frames,
-        cfg.delay_frames + cfg.horizon,
-        cfg.prediction_steps + 1,
-    );
+    let (d, warmup, ticks) =
+        (cfg.delay_frames, cfg.delay_frames + cfg.horizon, cfg.prediction_steps + 1);
     let (mut sum, mut n) = (0.0, 0usize);
     for t in 0..fp.len() {
         ewrc.update_frame(fp[t], t.checked_sub(d).map(|i| fr[i]))?;
@@ -364,11 +349,7 @@ pub fn tune_alpha_beta(
     let mut best: Option<(f64, f64, f64)> = None;
     for &alpha in &grid.alphas {
         for &beta in &grid.betas {
-            let cfg = EwrcConfig {
-                alpha,
-                beta,
-                ..grid.base
-            };
+            let cfg = EwrcConfig { alpha, beta, ..grid.base };
             cfg.validate().map_err(|e| match e {
                 FfpmError::Config { field, message } => {
                     FfpmError::config(format!("grid.{field}"), message)

@@ -32,24 +32,12 @@ impl<E: Copy + Default> FrameStack<E> {
     /// A stack of `frames` (T) items of `item_len` elements (3 · H · W for camera frames).
     pub fn new(frames: usize, item_len: usize) -> Result<Self> {
         if frames == 0 {
-            return Err(FfpmError::config(
-                "frames",
-                "the stack needs at least 1 frame",
-            ));
+            return Err(FfpmError::config("frames", "the stack needs at least 1 frame"));
         }
         if item_len == 0 {
-            return Err(FfpmError::config(
-                "item_len",
-                "a frame needs at least 1 element",
-            ));
+            return Err(FfpmError::config("item_len", "a frame needs at least 1 element"));
         }
-        Ok(Self {
-            frames,
-            item_len,
-            buf: vec![E::default(); frames * item_len],
-            next: 0,
-            len: 0,
-        })
+        Ok(Self { frames, item_len, buf: vec![E::default(); frames * item_len], next: 0, len: 0 })
     }
 
     /// T, the number of items a full stack holds.
@@ -107,10 +95,7 @@ impl<E: Copy + Default> FrameStack<E> {
             ));
         }
         if self.len == 0 {
-            return Err(FfpmError::shape(
-                "a stack with at least 1 frame",
-                "0 frames since reset",
-            ));
+            return Err(FfpmError::shape("a stack with at least 1 frame", "0 frames since reset"));
         }
         let oldest = (self.next + self.frames - self.len) % self.frames;
         let pad = self.frames - self.len;

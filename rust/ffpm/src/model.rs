@@ -17,13 +17,7 @@ pub const FORCE_OUTPUT: &str = "force_n";
 
 const INPUT_SPEC: TensorSpec = TensorSpec {
     name: FRAMES_INPUT,
-    dims: &[
-        Dim::Batch,
-        Dim::Sym("T"),
-        Dim::Fixed(3),
-        Dim::Sym("H"),
-        Dim::Sym("W"),
-    ],
+    dims: &[Dim::Batch, Dim::Sym("T"), Dim::Fixed(3), Dim::Sym("H"), Dim::Sym("W")],
     ty: TensorElementType::Uint8,
 };
 const OUTPUT_SPEC: TensorSpec = TensorSpec {
@@ -95,10 +89,7 @@ impl FfpmModel {
         let (b, t, c, h, w) = frames.dim();
         if (t, c, h, w) != (self.frames, 3, self.height, self.width) || b == 0 {
             return Err(FfpmError::shape(
-                format!(
-                    "frames [batch >= 1, {}, 3, {}, {}]",
-                    self.frames, self.height, self.width
-                ),
+                format!("frames [batch >= 1, {}, 3, {}, {}]", self.frames, self.height, self.width),
                 format!("{:?}", frames.shape()),
             ));
         }

@@ -46,15 +46,8 @@ impl ForceObserver {
         ewrc: EwrcConfig,
     ) -> Result<Self> {
         let n = estimator.num_envs();
-        let ewrc = (0..n)
-            .map(|_| Ewrc::new(ewrc))
-            .collect::<Result<Vec<_>>>()?;
-        Ok(Self {
-            estimator,
-            ewrc,
-            correction,
-            ticks_since_frame: vec![0; n],
-        })
+        let ewrc = (0..n).map(|_| Ewrc::new(ewrc)).collect::<Result<Vec<_>>>()?;
+        Ok(Self { estimator, ewrc, correction, ticks_since_frame: vec![0; n] })
     }
 
     pub fn num_envs(&self) -> usize {

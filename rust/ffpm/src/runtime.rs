@@ -55,35 +55,20 @@ pub fn init_runtime(lib_path: &Path) -> Result<()> {
             return Ok(());
         }
     }
-    let built = catch_unwind(AssertUnwindSafe(|| -> Result<Environment> {
-        let builder = ort::init_from(&path).map_err(|e| {
-            let hint = if path.exists() {
-                ""
-            } else {
-                "the file does not exist; "
-            };
-            runtime_err(lib_path, format!("{hint}{e}"))
-        })?;
-        *loaded = Some(path.clone());
-        builder
-            .with_name("tactile_gym_ffpm")
-            .with_telemetry(false)
-            .build()
-            .map_err(|e| {
-                runtime_err(
-                    lib_path,
-                    format!("creating the ort environment failed: {e}"),
-                )
+    let built =
+        catch_unwind(AssertUnwindSafe(|| -> Result<Environment> {
+            let builder = ort::init_from(&path).map_err(|e| {
+                let hint = if path.exists() { "" } else { "the file does not exist; " };
+                runtime_err(lib_path, format!("{hint}{e}"))
+            })?;
+            *loaded = Some(path.clone());
+            builder.with_name("tactile_gym_ffpm").with_telemetry(false).build().map_err(|e| {
+                runtime_err(lib_path, format!("creating the ort environment failed: {e}"))
             })
-    }));
+        }));
     let env = match built {
         Ok(result) => result?,
-        Err(_) => {
-            return Err(runtime_err(
-                lib_path,
-                "ort panicked while loading the library",
-            ))
-        }
+        Err(_) => return Err(runtime_err(lib_path, "ort panicked while loading the library")),
     };
     // Only this function sets ENVIRONMENT, under the LOADED_LIB lock, so it is still empty.
     let _ = ENVIRONMENT.set(env);
@@ -93,17 +78,12 @@ pub fn init_runtime(lib_path: &Path) -> Result<()> {
 /// The ONNX Runtime library named by [`ORT_LIB_ENV`], if the variable is set and not empty.
 /// The path is not checked here; [`init_runtime`] does that.
 pub fn find_runtime_from_env() -> Option<PathBuf> {
-    std::env::var_os(ORT_LIB_ENV)
-        .filter(|v| !v.is_empty())
-        .map(PathBuf::from)
+    std::env::var_os(ORT_LIB_ENV).filter(|v| !v.is_empty()).map(PathBuf::from)
 }
 
 /// The library this process loaded, if any.
 pub fn runtime_path() -> Option<PathBuf> {
-    LOADED_LIB
-        .lock()
-        .unwrap_or_else(PoisonError::into_inner)
-        .clone()
+    LOADED_LIB.lock().unwrap_or_else(PoisonError::into_inner).clone()
 }
 
 /// The ort environment, initialising it from [`ORT_LIB_ENV`] if [`init_runtime`] was not
@@ -131,8 +111,5 @@ pub(crate) fn environment() -> Result<&'static Environment> {
 }
 
 fn runtime_err(path: &Path, reason: impl Into<String>) -> FfpmError {
-    FfpmError::Runtime {
-        path: path.to_path_buf(),
-        reason: reason.into(),
-    }
+    FfpmError::Runtime { path: path.to_path_buf(), reason: reason.into() }
 }

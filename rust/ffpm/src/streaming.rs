@@ -32,13 +32,7 @@ pub const FEATURES: &str = "features";
 
 const PAIR_SPEC: TensorSpec = TensorSpec {
     name: FRAME_PAIR_INPUT,
-    dims: &[
-        Dim::Batch,
-        Dim::Fixed(2),
-        Dim::Fixed(3),
-        Dim::Sym("H"),
-        Dim::Sym("W"),
-    ],
+    dims: &[Dim::Batch, Dim::Fixed(2), Dim::Fixed(3), Dim::Sym("H"), Dim::Sym("W")],
     ty: TensorElementType::Uint8,
 };
 const FEATURES_OUT_SPEC: TensorSpec = TensorSpec {
@@ -79,10 +73,7 @@ impl StreamingPaths {
             s.push(suffix);
             PathBuf::from(s)
         };
-        Self {
-            encoder: with(".encoder.onnx"),
-            head: with(".head.onnx"),
-        }
+        Self { encoder: with(".encoder.onnx"), head: with(".head.onnx") }
     }
 }
 
@@ -268,11 +259,7 @@ impl StreamingEstimator {
             return Err(FfpmError::config("n_envs", "needs at least 1 env"));
         }
         let opts = opts.for_envs(n_envs);
-        Self::new(
-            FrameEncoder::load(encoder, &opts)?,
-            TemporalHead::load(head, &opts)?,
-            n_envs,
-        )
+        Self::new(FrameEncoder::load(encoder, &opts)?, TemporalHead::load(head, &opts)?, n_envs)
     }
 
     /// Joins a loaded encoder and head; their feature widths D must agree.
@@ -300,12 +287,8 @@ impl StreamingEstimator {
         let (t, d) = (head.frames(), head.features());
         let frame_len = 3 * encoder.height() * encoder.width();
         Ok(Self {
-            prev: (0..n_envs)
-                .map(|_| FrameStack::new(1, frame_len))
-                .collect::<Result<_>>()?,
-            rings: (0..n_envs)
-                .map(|_| FrameStack::new(t, d))
-                .collect::<Result<_>>()?,
+            prev: (0..n_envs).map(|_| FrameStack::new(1, frame_len)).collect::<Result<_>>()?,
+            rings: (0..n_envs).map(|_| FrameStack::new(t, d)).collect::<Result<_>>()?,
             estimates: vec![None; n_envs],
             check: TickCheck::new(n_envs),
             pairs: vec![0; n_envs * 2 * frame_len],
@@ -348,36 +331,24 @@ impl ForceEstimator for StreamingEstimator {
         }
         let n = env_ids.len();
         let (t, d) = (self.head.frames(), self.head.features());
-        for (j, (&env, frame)) in env_ids
-            .iter()
-            .zip(frames.chunks_exact(frame_len))
-            .enumerate()
-        {
+        for (j, (&env, frame)) in env_ids.iter().zip(frames.chunks_exact(frame_len)).enumerate() {
             let pair = &mut self.pairs[j * 2 * frame_len..(j + 1) * 2 * frame_len];
             let (cur, prev) = pair.split_at_mut(frame_len);
             cur.copy_from_slice(frame);
             prev.copy_from_slice(self.prev[env].latest().unwrap_or(frame));
             self.prev[env].push(frame)?;
         }
-        self.encoder.run_into(
-            &self.pairs[..n * 2 * frame_len],
-            n,
-            &mut self.feats[..n * d],
-        )?;
+        self.encoder.run_into(&self.pairs[..n * 2 * frame_len], n, &mut self.feats[..n * d])?;
         for (j, &env) in env_ids.iter().enumerate() {
             let ring = &mut self.rings[env];
             ring.push(&self.feats[j * d..(j + 1) * d])?;
             ring.stack_into(&mut self.window[j * t * d..(j + 1) * t * d])?;
         }
-        self.head
-            .run_into(&self.window[..n * t * d], n, &mut self.output[..n * t * 3])?;
+        self.head.run_into(&self.window[..n * t * d], n, &mut self.output[..n * t * 3])?;
         for (j, &env) in env_ids.iter().enumerate() {
             let last = (j * t + t - 1) * 3;
-            self.estimates[env] = Some([
-                self.output[last],
-                self.output[last + 1],
-                self.output[last + 2],
-            ]);
+            self.estimates[env] =
+                Some([self.output[last], self.output[last + 1], self.output[last + 2]]);
         }
         Ok(())
     }

@@ -31,10 +31,7 @@ fn naming_convention() {
     let q = StreamingPaths::for_model(Path::new("/m/v1.2/model"));
     assert_eq!(
         (q.encoder, q.head),
-        (
-            PathBuf::from("/m/v1.2/model.encoder.onnx"),
-            PathBuf::from("/m/v1.2/model.head.onnx")
-        )
+        (PathBuf::from("/m/v1.2/model.encoder.onnx"), PathBuf::from("/m/v1.2/model.head.onnx"))
     );
 }
 
@@ -47,9 +44,8 @@ fn full_and_streaming_forms_agree() {
     let (mut a, mut b) = (full(n), streaming(n));
     let mut reference =
         FfpmModel::load(fixture("ffpm_t4.onnx"), &ModelOptions::default()).expect("reference");
-    let mut ref_stacks: Vec<FrameStack> = (0..n)
-        .map(|_| FrameStack::new(T, FRAME_LEN).expect("stack"))
-        .collect();
+    let mut ref_stacks: Vec<FrameStack> =
+        (0..n).map(|_| FrameStack::new(T, FRAME_LEN).expect("stack")).collect();
     let mut rng = Rng::new(7);
     let (mut worst, mut compared) = (0.0f64, 0);
     for tick in 0..14 {
@@ -81,10 +77,7 @@ fn full_and_streaming_forms_agree() {
                 "full estimator vs reference at tick {tick} env {env}"
             );
             let diff = max_abs_diff(fa, fb);
-            assert!(
-                diff <= TOL_N,
-                "tick {tick} env {env}: full {fa:?} vs streaming {fb:?}"
-            );
+            assert!(diff <= TOL_N, "tick {tick} env {env}: full {fa:?} vs streaming {fb:?}");
             worst = worst.max(diff);
             compared += 1;
         }
@@ -108,9 +101,7 @@ fn batched_and_one_by_one_agree() {
         let ids: Vec<usize> = (0..n).collect();
         let frames: Vec<u8> = ids.iter().flat_map(|_| rng.frame()).collect();
         batched.on_frames(&ids, &frames).expect("batched");
-        s_batched
-            .on_frames(&ids, &frames)
-            .expect("batched streaming");
+        s_batched.on_frames(&ids, &frames).expect("batched streaming");
         for (&env, frame) in ids.iter().zip(frames.chunks_exact(FRAME_LEN)) {
             single.on_frames(&[env], frame).expect("single");
             s_single.on_frames(&[env], frame).expect("single streaming");
@@ -141,9 +132,7 @@ fn head_ignores_the_pair_partner_of_slot_0() {
         TemporalHead::load(fixture("ffpm_t4.head.onnx"), &ModelOptions::default()).expect("head");
     let d = head.features();
     let mut rng = Rng::new(3);
-    let mut feats: Vec<f32> = (0..T * d)
-        .map(|_| (rng.next_u64() % 1000) as f32 / 1000.0)
-        .collect();
+    let mut feats: Vec<f32> = (0..T * d).map(|_| (rng.next_u64() % 1000) as f32 / 1000.0).collect();
     let (mut y0, mut y1) = (vec![0.0; T * 3], vec![0.0; T * 3]);
     head.run_into(&feats, 1, &mut y0).expect("run");
     for v in &mut feats[d / 2..d] {
@@ -169,11 +158,9 @@ fn bad_ticks_are_refused_without_changing_state() {
         est.on_frames(&[0], &f0).expect("tick");
         let before = est.estimate(0);
         let two: Vec<u8> = [rng.frame(), rng.frame()].concat();
-        for (ids, frames) in [
-            (&[0, 0][..], &two[..]),
-            (&[0, 2][..], &two[..]),
-            (&[0, 1][..], &two[1..]),
-        ] {
+        for (ids, frames) in
+            [(&[0, 0][..], &two[..]), (&[0, 2][..], &two[..]), (&[0, 1][..], &two[1..])]
+        {
             let err = est.on_frames(ids, frames).expect_err("should be refused");
             assert!(matches!(err, FfpmError::Shape { .. }), "{err}");
         }
@@ -199,10 +186,7 @@ fn mismatched_streaming_parts_are_refused() {
         &opts,
     )
     .expect_err("should be refused");
-    assert!(
-        err.to_string().contains("has D = 17 but the encoder"),
-        "{err}"
-    );
+    assert!(err.to_string().contains("has D = 17 but the encoder"), "{err}");
     let err = StreamingEstimator::load(fixture("bad_rank.onnx"), 1, &opts)
         .expect_err("should be refused");
     assert!(err.to_string().contains("bad_rank.encoder.onnx"), "{err}");
@@ -225,13 +209,9 @@ fn single_env_sessions_are_compiled_for_batch_one_and_agree_with_batched_ones() 
     for _ in 0..6 {
         let frame = rng.frame();
         one_full.on_frames(&[0], &frame).expect("one env, full");
-        one_stream
-            .on_frames(&[0], &frame)
-            .expect("one env, streaming");
+        one_stream.on_frames(&[0], &frame).expect("one env, streaming");
         wide_full.on_frames(&[0], &frame).expect("two envs, full");
-        wide_stream
-            .on_frames(&[0], &frame)
-            .expect("two envs, streaming");
+        wide_stream.on_frames(&[0], &frame).expect("two envs, streaming");
         for (a, b) in [
             (one_full.estimate(0), wide_full.estimate(0)),
             (one_stream.estimate(0), wide_stream.estimate(0)),
@@ -244,25 +224,17 @@ fn single_env_sessions_are_compiled_for_batch_one_and_agree_with_batched_ones() 
     println!("batch-1 vs dynamic sessions: max |diff| = {worst:.2e} N");
 
     // A batch-1 session refuses larger batches with a shape error, and cannot serve 2 envs.
-    let opts = ModelOptions {
-        batch_of_one: true,
-        ..ModelOptions::default()
-    };
+    let opts = ModelOptions { batch_of_one: true, ..ModelOptions::default() };
     let mut model = FfpmModel::load(fixture("ffpm_t4.onnx"), &opts).expect("batch-1 model");
     let frames = vec![0u8; 2 * T * FRAME_LEN];
     let mut out = vec![0.0f32; 2 * T * 3];
-    let err = model
-        .run_into(&frames, 2, &mut out)
-        .expect_err("batch 2 on a batch-1 session");
+    let err = model.run_into(&frames, 2, &mut out).expect_err("batch 2 on a batch-1 session");
     assert!(
         matches!(&err, FfpmError::Shape { expected, got } if expected.contains("batch_of_one") && got == "batch 2"),
         "{err}"
     );
     let err = BatchEstimator::new(model, 2).expect_err("2 envs on a batch-1 session");
-    assert!(
-        matches!(&err, FfpmError::Config { field, .. } if field == "n_envs"),
-        "{err}"
-    );
+    assert!(matches!(&err, FfpmError::Config { field, .. } if field == "n_envs"), "{err}");
     let err = StreamingEstimator::load(fixture("ffpm_t4.onnx"), 2, &opts)
         .expect_err("2 envs, batch_of_one");
     assert!(err.to_string().contains("batch_of_one"), "{err}");

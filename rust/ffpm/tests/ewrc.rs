@@ -10,10 +10,7 @@ const CAMERA_HZ: f64 = 50.0;
 const TICKS: usize = 4; // 200 Hz control / 50 Hz camera
 
 fn printed() -> EwrcConfig {
-    EwrcConfig {
-        printed_form: true,
-        ..EwrcConfig::default()
-    }
+    EwrcConfig { printed_form: true, ..EwrcConfig::default() }
 }
 
 /// Runs `ewrc` over frame-rate series, feeding frame t the reading of frame t − d.
@@ -22,8 +19,7 @@ fn run(cfg: EwrcConfig, fp: &[[f64; 3]], fr: &[Option<[f64; 3]>]) -> Vec<[[f64; 
     let d = cfg.delay_frames;
     (0..fp.len())
         .map(|t| {
-            e.update_frame(fp[t], t.checked_sub(d).and_then(|i| fr[i]))
-                .expect("update");
+            e.update_frame(fp[t], t.checked_sub(d).and_then(|i| fr[i])).expect("update");
             [0, 1, 2, 3].map(|p| e.predict(p))
         })
         .collect()
@@ -59,16 +55,10 @@ fn constant_bias_is_removed() {
     let fp: Vec<[f64; 3]> = fr.iter().map(|f| f.map(|v| v + bias)).collect();
     let fr_opt: Vec<_> = fr.iter().copied().map(Some).collect();
     for alpha in [0.8, 0.5] {
-        let cfg = EwrcConfig {
-            alpha,
-            beta: 1.0 - alpha,
-            ..EwrcConfig::default()
-        };
+        let cfg = EwrcConfig { alpha, beta: 1.0 - alpha, ..EwrcConfig::default() };
         let out = run(cfg, &fp, &fr_opt);
         let warm = cfg.delay_frames + cfg.horizon;
-        let left = (warm..n)
-            .map(|t| max_abs_diff(out[t][0], fr[t]))
-            .fold(0.0, f64::max);
+        let left = (warm..n).map(|t| max_abs_diff(out[t][0], fr[t])).fold(0.0, f64::max);
         let removed = 1.0 - left / bias;
         println!(
             "alpha = {alpha}: {:.2} % of a {bias} N bias removed from frame {warm} on",
@@ -101,17 +91,10 @@ fn output_never_uses_readings_that_have_not_arrived() {
                 "frame {t}: the reading of frame {spike_at} arrives only at frame {arrives}"
             );
         }
-        assert_ne!(
-            a[arrives][0], b[arrives][0],
-            "once it has arrived the reading is used"
-        );
+        assert_ne!(a[arrives][0], b[arrives][0], "once it has arrived the reading is used");
         let last = arrives + cfg.horizon;
         assert_ne!(a[last][0], b[last][0]);
-        assert_eq!(
-            a[last + 1],
-            b[last + 1],
-            "and it leaves the window after K + 1 frames"
-        );
+        assert_eq!(a[last + 1], b[last + 1], "and it leaves the window after K + 1 frames");
     }
 }
 
@@ -122,8 +105,7 @@ fn missing_and_non_finite_readings_contribute_nothing() {
         e.update_frame([1.0, 2.0, 3.0], None).expect("update");
     }
     assert_eq!(e.correct(), [1.0, 2.0, 3.0]);
-    e.update_frame([1.0, 2.0, 3.0], Some([f64::NAN, 0.0, 0.0]))
-        .expect("update");
+    e.update_frame([1.0, 2.0, 3.0], Some([f64::NAN, 0.0, 0.0])).expect("update");
     assert_eq!(e.correction(), [0.0; 3]);
     assert!(matches!(
         e.update_frame([f64::INFINITY, 0.0, 0.0], None),
@@ -168,22 +150,14 @@ fn tick_mae(frames: usize, preds: &dyn Fn(usize, usize) -> [f64; 3]) -> f64 {
 #[test]
 fn printed_vs_consistent_on_a_lagging_noisy_ffpm() {
     let frames = 1500;
-    let scenarios = [
-        ("lag 2 frames + bias", [0.1, -0.1, 0.2]),
-        ("lag 2 frames, no bias", [0.0; 3]),
-    ];
+    let scenarios =
+        [("lag 2 frames + bias", [0.1, -0.1, 0.2]), ("lag 2 frames, no bias", [0.0; 3])];
     for (name, bias) in scenarios {
         let (fp, fr) = lagging_ffpm(2.0, bias, frames);
         let hold = run(EwrcConfig::default(), &fp, &fr);
         println!("{name}: MAE over 200 Hz ticks (1 Hz sinusoids, noise 0.08 N), default alpha {}, default beta {}", EwrcConfig::default().alpha, EwrcConfig::default().beta);
-        println!(
-            "  raw FFPM F_p held   {:.4} N",
-            tick_mae(frames, &|t, _| fp[t])
-        );
-        println!(
-            "  F_c (Eq. 14) held   {:.4} N",
-            tick_mae(frames, &|t, _| hold[t][0])
-        );
+        println!("  raw FFPM F_p held   {:.4} N", tick_mae(frames, &|t, _| fp[t]));
+        println!("  F_c (Eq. 14) held   {:.4} N", tick_mae(frames, &|t, _| hold[t][0]));
         let mut results = Vec::new();
         // The grid always holds the default beta, whatever it is set to.
         let mut betas = vec![0.2, 0.5, 0.8, 0.85, 0.9, 0.95];
@@ -191,19 +165,9 @@ fn printed_vs_consistent_on_a_lagging_noisy_ffpm() {
             betas.push(EwrcConfig::default().beta);
         }
         for beta in betas {
-            let c = run(
-                EwrcConfig {
-                    beta,
-                    ..EwrcConfig::default()
-                },
-                &fp,
-                &fr,
-            );
+            let c = run(EwrcConfig { beta, ..EwrcConfig::default() }, &fp, &fr);
             let p = run(EwrcConfig { beta, ..printed() }, &fp, &fr);
-            let (mc, mp) = (
-                tick_mae(frames, &|t, j| c[t][j]),
-                tick_mae(frames, &|t, j| p[t][j]),
-            );
+            let (mc, mp) = (tick_mae(frames, &|t, j| c[t][j]), tick_mae(frames, &|t, j| p[t][j]));
             println!("  beta = {beta:<4}  consistent {mc:.4} N   printed {mp:.4} N");
             results.push((beta, mc, mp));
         }
@@ -211,21 +175,12 @@ fn printed_vs_consistent_on_a_lagging_noisy_ffpm() {
         let mae_hold = tick_mae(frames, &|t, _| hold[t][0]);
         assert!(mae_hold < mae_fp, "Eq. 14 improves on the raw FFPM");
         for &(beta, mc, mp) in &results {
-            assert!(
-                mc < mp,
-                "{name}, beta = {beta}: the consistent form beats the printed one"
-            );
+            assert!(mc < mp, "{name}, beta = {beta}: the consistent form beats the printed one");
         }
         let default_beta = EwrcConfig::default().beta;
-        let (_, mc, _) = results
-            .iter()
-            .copied()
-            .find(|r| r.0 == default_beta)
-            .unwrap_or((0.0, f64::NAN, 0.0));
-        assert!(
-            mc < mae_fp,
-            "{name}: with the default beta, prediction beats the raw FFPM"
-        );
+        let (_, mc, _) =
+            results.iter().copied().find(|r| r.0 == default_beta).unwrap_or((0.0, f64::NAN, 0.0));
+        assert!(mc < mae_fp, "{name}: with the default beta, prediction beats the raw FFPM");
         assert!(
             mc < 1.1 * mae_hold,
             "{name}: with the default beta, prediction stays within 10 % of holding F_c"
@@ -237,41 +192,11 @@ fn printed_vs_consistent_on_a_lagging_noisy_ffpm() {
 fn config_validation_names_the_field() {
     assert!(EwrcConfig::default().validate().is_ok());
     let bad = [
-        (
-            EwrcConfig {
-                alpha: 1.0,
-                ..Default::default()
-            },
-            "alpha",
-        ),
-        (
-            EwrcConfig {
-                alpha: f64::NAN,
-                ..Default::default()
-            },
-            "alpha",
-        ),
-        (
-            EwrcConfig {
-                beta: -0.1,
-                ..Default::default()
-            },
-            "beta",
-        ),
-        (
-            EwrcConfig {
-                delay_frames: 0,
-                ..Default::default()
-            },
-            "delay_frames",
-        ),
-        (
-            EwrcConfig {
-                horizon: usize::MAX,
-                ..Default::default()
-            },
-            "horizon",
-        ),
+        (EwrcConfig { alpha: 1.0, ..Default::default() }, "alpha"),
+        (EwrcConfig { alpha: f64::NAN, ..Default::default() }, "alpha"),
+        (EwrcConfig { beta: -0.1, ..Default::default() }, "beta"),
+        (EwrcConfig { delay_frames: 0, ..Default::default() }, "delay_frames"),
+        (EwrcConfig { horizon: usize::MAX, ..Default::default() }, "horizon"),
     ];
     for (cfg, name) in bad {
         match Ewrc::new(cfg) {
@@ -284,14 +209,7 @@ fn config_validation_names_the_field() {
     }
     let cfg: EwrcConfig =
         serde_json::from_str(r#"{"alpha": 0.7, "printed_form": true}"#).expect("json");
-    assert_eq!(
-        cfg,
-        EwrcConfig {
-            alpha: 0.7,
-            printed_form: true,
-            ..Default::default()
-        }
-    );
+    assert_eq!(cfg, EwrcConfig { alpha: 0.7, printed_form: true, ..Default::default() });
     assert!(serde_json::from_str::<EwrcConfig>(r#"{"alpah": 0.7}"#).is_err());
 }
 
@@ -304,26 +222,14 @@ fn grid_search_finds_the_bias_removing_alpha() {
     let default_mae = ewrc_mae(&fp, &fr, &EwrcConfig::default()).expect("mae");
     println!("bias data: tuned alpha = {alpha:.2}, beta = {beta:.2}, MAE {mae:.4} N (defaults: {default_mae:.4} N)");
     assert!(mae <= default_mae);
-    assert!(
-        (alpha - 0.8).abs() < 0.051,
-        "sum of alpha^k, k = 4..6, is 1 near alpha = 0.8"
-    );
+    assert!((alpha - 0.8).abs() < 0.051, "sum of alpha^k, k = 4..6, is 1 near alpha = 0.8");
 
-    assert!(matches!(
-        tune_alpha_beta(&fp, &fr[1..], &grid),
-        Err(FfpmError::Shape { .. })
-    ));
-    let empty = TuneGrid {
-        alphas: vec![],
-        ..TuneGrid::default()
-    };
+    assert!(matches!(tune_alpha_beta(&fp, &fr[1..], &grid), Err(FfpmError::Shape { .. })));
+    let empty = TuneGrid { alphas: vec![], ..TuneGrid::default() };
     assert!(
         matches!(tune_alpha_beta(&fp, &fr, &empty), Err(FfpmError::Config { field, .. }) if field == "grid.alphas")
     );
-    let out_of_range = TuneGrid {
-        alphas: vec![1.5],
-        ..TuneGrid::default()
-    };
+    let out_of_range = TuneGrid { alphas: vec![1.5], ..TuneGrid::default() };
     assert!(
         matches!(tune_alpha_beta(&fp, &fr, &out_of_range), Err(FfpmError::Config { field, .. }) if field == "grid.alpha")
     );

@@ -42,11 +42,7 @@ fn ring_keeps_the_latest_t_frames_oldest_first() {
     s.reset();
     assert!(s.is_empty());
     s.push(&[42]).expect("push");
-    assert_eq!(
-        read(&s),
-        [42, 42, 42],
-        "reset starts a new episode: no frames from before it"
-    );
+    assert_eq!(read(&s), [42, 42, 42], "reset starts a new episode: no frames from before it");
 }
 
 #[test]
@@ -58,10 +54,7 @@ fn single_frame_stack_and_bad_input() {
     assert_eq!(read(&s), [4, 5, 6]);
 
     assert!(matches!(s.push(&[1, 2]), Err(FfpmError::Shape { .. })));
-    assert!(matches!(
-        s.stack_into(&mut [0; 4]),
-        Err(FfpmError::Shape { .. })
-    ));
+    assert!(matches!(s.stack_into(&mut [0; 4]), Err(FfpmError::Shape { .. })));
     assert!(
         matches!(FrameStack::<u8>::new(0, 3), Err(FfpmError::Config { field, .. }) if field == "frames")
     );

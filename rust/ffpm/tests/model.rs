@@ -28,12 +28,7 @@ fn good_model_loads_and_reports_its_shape() {
     }
     let model = FfpmModel::load(fixture("ffpm_t4.onnx"), &ModelOptions::default()).expect("load");
     assert_eq!(
-        (
-            model.frames(),
-            model.height(),
-            model.width(),
-            model.frame_len()
-        ),
+        (model.frames(), model.height(), model.width(), model.frame_len()),
         (T, H, W, FRAME_LEN)
     );
     let enc = FrameEncoder::load(fixture("ffpm_t4.encoder.onnx"), &ModelOptions::default())
@@ -41,10 +36,7 @@ fn good_model_loads_and_reports_its_shape() {
     assert_eq!((enc.height(), enc.width(), enc.features()), (H, W, 16));
     let head = TemporalHead::load(
         fixture("ffpm_t4.head.onnx"),
-        &ModelOptions {
-            intra_threads: 2,
-            ..ModelOptions::default()
-        },
+        &ModelOptions { intra_threads: 2, ..ModelOptions::default() },
     )
     .expect("head");
     assert_eq!((head.frames(), head.features()), (T, 16));
@@ -83,10 +75,7 @@ fn bad_models_are_refused_with_what_was_expected() {
     let err = TemporalHead::load(fixture("ffpm_t4.encoder.onnx"), &ModelOptions::default())
         .expect_err("should be refused")
         .to_string();
-    assert!(
-        err.contains("expected input `features` [batch, T, D] float32"),
-        "{err}"
-    );
+    assert!(err.contains("expected input `features` [batch, T, D] float32"), "{err}");
 }
 
 #[test]
@@ -115,14 +104,8 @@ fn run_checks_shapes_and_returns_forces() {
     let err = model.run(wrong.view()).expect_err("should be refused");
     assert!(matches!(err, FfpmError::Shape { .. }), "{err}");
     assert!(err.to_string().contains("[1, 4, 3, 64, 32]"), "{err}");
-    assert!(matches!(
-        model.run_into(&data[1..], 2, &mut out),
-        Err(FfpmError::Shape { .. })
-    ));
-    assert!(matches!(
-        model.run_into(&[], 0, &mut []),
-        Err(FfpmError::Shape { .. })
-    ));
+    assert!(matches!(model.run_into(&data[1..], 2, &mut out), Err(FfpmError::Shape { .. })));
+    assert!(matches!(model.run_into(&[], 0, &mut []), Err(FfpmError::Shape { .. })));
 
     // A non-contiguous view is copied, not refused.
     let big = Array5::from_shape_vec((2, T, 3, H, W), data).expect("shape");

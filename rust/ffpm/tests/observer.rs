@@ -15,10 +15,7 @@ fn observer(correction: Correction, n: usize) -> ForceObserver {
     ForceObserver::new(
         Box::new(est),
         correction,
-        EwrcConfig {
-            alpha: 0.8,
-            ..EwrcConfig::default()
-        },
+        EwrcConfig { alpha: 0.8, ..EwrcConfig::default() },
     )
     .expect("observer")
 }
@@ -33,38 +30,25 @@ fn raw_matches_the_estimator_and_ewrc_without_readings_adds_nothing() {
     let mut reference =
         BatchEstimator::load(fixture("ffpm_t4.onnx"), 2, &ModelOptions::default()).expect("model");
     let mut rng = Rng::new(3);
-    assert!(
-        raw.estimate(0).is_none(),
-        "no estimate before the first frame"
-    );
+    assert!(raw.estimate(0).is_none(), "no estimate before the first frame");
     for step in 0..24 {
         // Env 0 ticks every 4th step, env 1 every 2nd.
-        let ids: Vec<usize> = [0usize, 1]
-            .into_iter()
-            .filter(|&e| step % (4 - 2 * e) == 0)
-            .collect();
+        let ids: Vec<usize> =
+            [0usize, 1].into_iter().filter(|&e| step % (4 - 2 * e) == 0).collect();
         let frames: Vec<u8> = ids.iter().flat_map(|_| rng.frame()).collect();
-        raw.on_step(&ids, &frames, &vec![None; ids.len()])
-            .expect("step");
-        ewrc.on_step(&ids, &frames, &vec![None; ids.len()])
-            .expect("step");
+        raw.on_step(&ids, &frames, &vec![None; ids.len()]).expect("step");
+        ewrc.on_step(&ids, &frames, &vec![None; ids.len()]).expect("step");
         reference.on_frames(&ids, &frames).expect("reference");
         for e in 0..2 {
             let (a, b, c) = (raw.estimate(e), ewrc.estimate(e), reference.estimate(e));
             let (a, b, c) = (a.expect("raw"), b.expect("ewrc"), c.expect("reference"));
             for k in 0..3 {
                 assert!((a[k] - c[k]).abs() < 1e-5, "raw {a:?} vs full model {c:?}");
-                assert!(
-                    (b[k] - a[k]).abs() < 1e-12,
-                    "EWRC changed the estimate with no readings"
-                );
+                assert!((b[k] - a[k]).abs() < 1e-12, "EWRC changed the estimate with no readings");
             }
         }
     }
-    assert!(
-        raw.on_step(&[0], &vec![0; FRAME_LEN], &[]).is_err(),
-        "a missing F/T slot is an error"
-    );
+    assert!(raw.on_step(&[0], &vec![0; FRAME_LEN], &[]).is_err(), "a missing F/T slot is an error");
 }
 
 #[test]
@@ -85,9 +69,6 @@ fn ewrc_removes_a_constant_offset_between_readings_and_model() {
     let (fp, fc) = (fp.expect("fp"), obs.estimate(0).expect("fc"));
     println!("FFPM {fp:?} -> corrected {fc:?}");
     for k in 0..3 {
-        assert!(
-            (fc[k] - fp[k] - 0.5).abs() < 0.01,
-            "offset not removed: {fp:?} -> {fc:?}"
-        );
+        assert!((fc[k] - fp[k] - 0.5).abs() < 0.01, "offset not removed: {fp:?} -> {fc:?}");
     }
 }

@@ -19,15 +19,8 @@ fn runtime_loading_sequence() {
 
     let missing = Path::new("/nonexistent/libonnxruntime.so.1.32.0");
     let err = init_runtime(missing).expect_err("should be refused");
-    assert!(
-        matches!(&err, FfpmError::Runtime { path, .. } if path == missing),
-        "{err}"
-    );
-    assert!(
-        err.to_string()
-            .contains("/nonexistent/libonnxruntime.so.1.32.0"),
-        "{err}"
-    );
+    assert!(matches!(&err, FfpmError::Runtime { path, .. } if path == missing), "{err}");
+    assert!(err.to_string().contains("/nonexistent/libonnxruntime.so.1.32.0"), "{err}");
     println!("missing library: {err}");
 
     let not_a_library = Path::new(env!("CARGO_MANIFEST_DIR")).join("Cargo.toml");

@@ -47,10 +47,7 @@ pub fn runtime() -> bool {
     match find_runtime() {
         Some(path) => match ffpm::init_runtime(&path) {
             Ok(()) => true,
-            Err(e) => panic!(
-                "found ONNX Runtime at {} but could not load it: {e}",
-                path.display()
-            ),
+            Err(e) => panic!("found ONNX Runtime at {} but could not load it: {e}", path.display()),
         },
         None => {
             eprintln!(
