@@ -62,9 +62,12 @@ fn rendering_never_changes_the_physics() {
     assert_eq!(run(true), run(false));
 }
 
+/// A field's dotted name and a change that makes it invalid.
+type BreakCase = (&'static str, Box<dyn Fn(&mut SceneConfig)>);
+
 #[test]
 fn config_errors_name_the_field() {
-    let cases: Vec<(&str, Box<dyn Fn(&mut SceneConfig)>)> = vec![
+    let cases: Vec<BreakCase> = vec![
         ("plate.roughness_rms_m", Box::new(|c| c.plate.roughness_rms_m = 1e-3)),
         ("plate.cell_m", Box::new(|c| c.plate.cell_m = 0.0)),
         ("plate.length_m", Box::new(|c| c.plate.length_m = f64::NAN)),
