@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tactile_gym.machine import cpu_model
+from tactile_gym.reporting import cpu_model
 
 ROOT = Path(__file__).resolve().parents[1]
 CRITERION = ROOT / "target" / "criterion"

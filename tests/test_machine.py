@@ -1,8 +1,8 @@
-"""The CPU description every report's provenance line uses (tactile_gym.machine)."""
+"""The CPU description every report's provenance line uses (tactile_gym.reporting)."""
 
 from __future__ import annotations
 
-from tactile_gym.machine import cpu_model, describe_cpuinfo
+from tactile_gym.reporting import cpu_model, describe_cpuinfo
 
 XEON = """processor\t: 0
 vendor_id\t: GenuineIntel

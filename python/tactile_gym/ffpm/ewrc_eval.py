@@ -54,10 +54,8 @@ to the same keys without ``per_speed``). :func:`build_report` returns the whole 
 from __future__ import annotations
 
 import argparse
-import datetime as _dt
 import json
 import os
-import platform
 import shlex
 import sys
 import time
@@ -66,6 +64,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from tactile_gym.reporting import command_line, machine_info, sha256_file, utc_now
 
 from .dataset import load_dataset, manifest_sha256
 from .metrics import group_label
@@ -975,20 +975,8 @@ def _plot_control(control: Mapping[str, Any], out_dir: Path) -> list[str]:
 
 
 def machine_description() -> str:
-    from tactile_gym.machine import cpu_model
-
-    cpu = cpu_model()
-    return f"{cpu}, {os.cpu_count()} logical cores, {platform.platform()}"
-
-
-def _sha256(path: Path) -> str:
-    import hashlib
-
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
+    m = machine_info()
+    return f"{m.cpu}, {m.logical_cores} logical cores, {m.platform}"
 
 
 def build_report(
@@ -1014,14 +1002,14 @@ def build_report(
     fig_dir = out.parent / out.stem
     fig_dir.mkdir(parents=True, exist_ok=True)
     header = {
-        "command": command or shlex.join(sys.argv),
+        "command": command or command_line(),
         "seed": seed,
         "data": str(data_dir),
         "manifest_sha256": manifest_sha256(data_dir),
         "model": str(model_path),
-        "model_sha256": _sha256(Path(model_path)),
+        "model_sha256": sha256_file(model_path),
         "machine": machine_description(),
-        "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "date": utc_now().isoformat(timespec="seconds"),
         "loadavg_start": list(os.getloadavg()),
         "threads": threads,
     }

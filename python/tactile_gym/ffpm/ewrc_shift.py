@@ -21,7 +21,6 @@ sensor on fresh episodes. The train split of each unit is recorded but not used.
 from __future__ import annotations
 
 import argparse
-import datetime as _dt
 import json
 import os
 import shlex
@@ -34,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from tactile_gym.errors import config_error
+from tactile_gym.reporting import command_line, sha256_file, utc_now
 
 from . import ewrc_eval as E
 from .dataset import TRAJECTORIES, manifest_sha256
@@ -329,13 +329,13 @@ def build_report(
     fig_dir = out.parent / out.stem
     fig_dir.mkdir(parents=True, exist_ok=True)
     header = {
-        "command": command or shlex.join(sys.argv),
+        "command": command or command_line(),
         "seed": seed,
         "episodes": episodes,
         "model": str(model_path),
-        "model_sha256": E._sha256(Path(model_path)),
+        "model_sha256": sha256_file(model_path),
         "machine": E.machine_description(),
-        "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "date": utc_now().isoformat(timespec="seconds"),
         "loadavg_start": list(os.getloadavg()),
         "threads": threads,
         "trajectories": list(trajectories),

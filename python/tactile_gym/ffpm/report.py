@@ -41,7 +41,6 @@ import argparse
 import datetime as _dt
 import json
 import os
-import platform
 import shlex
 import sys
 import time
@@ -51,6 +50,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from tactile_gym.reporting import fixed, machine_info, package_versions, table
 
 from .dataset import (
     SPLITS,
@@ -160,16 +161,13 @@ def _median_latency_ms(
 
 def cpu_description() -> dict[str, Any]:
     """CPU model (from /proc/cpuinfo), logical cores, and the platform."""
-    import onnxruntime
-
-    from tactile_gym.machine import cpu_model
-
+    m = machine_info()
     return {
-        "cpu_model": cpu_model(),
-        "logical_cores": os.cpu_count(),
-        "platform": platform.platform(),
-        "python": platform.python_version(),
-        "onnxruntime": onnxruntime.__version__,
+        "cpu_model": m.cpu,
+        "logical_cores": m.logical_cores,
+        "platform": m.platform,
+        "python": m.python,
+        "onnxruntime": package_versions(["onnxruntime"]).get("onnxruntime", "not installed"),
     }
 
 
@@ -413,19 +411,10 @@ def _plot_per_speed(cmp: dict[str, dict[str, Any]], a: Scored, b: Scored, path: 
 
 
 def _f(x: Any, digits: int = 4) -> str:
-    if x is None:
-        return "—"
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        return str(x)
-    return "—" if not np.isfinite(v) else f"{v:.{digits}f}"
+    return fixed(x, digits, missing="—")
 
 
-def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
-    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    out += ["| " + " | ".join(r) + " |" for r in rows]
-    return out
+_table = table
 
 
 def _lineage(record: Mapping[str, Any]) -> list[Mapping[str, Any]]:

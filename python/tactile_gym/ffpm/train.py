@@ -39,7 +39,6 @@ import copy
 import json
 import math
 import os
-import platform
 import random
 import shlex
 import sys
@@ -49,6 +48,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from tactile_gym.reporting import machine_info, package_versions
 
 from .dataset import (
     DatasetError,
@@ -80,17 +81,17 @@ def _pixel_stats(frames: np.ndarray, max_frames: int = 2000) -> tuple[np.ndarray
 
 
 def _machine(device: str) -> dict[str, Any]:
-    import onnxruntime
     import torch
 
+    m = machine_info()
     info = {
-        "platform": platform.platform(),
-        "processor": platform.processor() or platform.machine(),
-        "python": platform.python_version(),
-        "cpu_count": os.cpu_count(),
+        "platform": m.platform,
+        "processor": m.processor,
+        "python": m.python,
+        "cpu_count": m.logical_cores,
         "torch": torch.__version__,
         "torch_threads": torch.get_num_threads(),
-        "onnxruntime": onnxruntime.__version__,
+        **package_versions(["onnxruntime"]),
         "device": device,
     }
     if device.startswith("cuda") and torch.cuda.is_available():

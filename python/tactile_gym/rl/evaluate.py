@@ -16,8 +16,6 @@ import csv
 import json
 import math
 import os
-import platform
-import subprocess
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -31,6 +29,7 @@ from tactile_gym._core import CONTROLLER_NAMES
 from tactile_gym.controllers import TRACE_KEYS, run_controller
 from tactile_gym.errors import ConfigError, TactileGymError
 from tactile_gym.metrics import metrics_from_trace
+from tactile_gym.reporting import git_commit, machine_info, package_versions
 
 __all__ = [
     "DEFAULT_CONTROLLERS",
@@ -555,35 +554,9 @@ def _cell(row: Mapping[str, Any], key: str, fmt: str) -> str:
     return fmt.format(m * scale)
 
 
-def _git_commit() -> str:
-    # The working directory first: a non-editable install (``make compare``) lives in site-packages.
-    for root in (Path.cwd(), Path(__file__).resolve().parents[3]):
-        try:
-            sha = subprocess.run(
-                ["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
-                capture_output=True,
-                text=True,
-                timeout=5,
-                check=True,
-            ).stdout.strip()
-            dirty = subprocess.run(
-                ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-                capture_output=True,
-                text=True,
-                timeout=5,
-                check=True,
-            ).stdout.strip()
-            return sha + ("-dirty" if dirty else "")
-        except Exception:
-            continue
-    return "unknown"
-
-
 def machine_description() -> str:
-    from tactile_gym.machine import cpu_model
-
-    cpu = cpu_model()
-    return f"{cpu}, {os.cpu_count()} CPUs, {platform.system()} {platform.release()}, Python {platform.python_version()}"
+    m = machine_info()
+    return f"{m.cpu}, {m.logical_cores} CPUs, {m.system} {m.release}, Python {m.python}"
 
 
 def write_outputs(res: CompareResult, out_dir: str | Path) -> dict[str, Path]:
@@ -645,22 +618,8 @@ def _num(v: Any) -> str:
 
 
 def _versions() -> str:
-    import gymnasium
-
-    import tactile_gym
-
-    parts = [
-        f"tactile_gym {tactile_gym.__version__}",
-        f"gymnasium {gymnasium.__version__}",
-        f"numpy {np.__version__}",
-    ]
-    try:
-        import onnxruntime
-
-        parts.append(f"onnxruntime {onnxruntime.__version__}")
-    except ImportError:
-        pass
-    return ", ".join(parts)
+    names = ("tactile_gym", "gymnasium", "numpy", "onnxruntime")
+    return ", ".join(f"{k} {v}" for k, v in package_versions(names).items())
 
 
 def plot_obs(res: CompareResult) -> str | None:
@@ -682,7 +641,7 @@ def markdown(res: CompareResult, figures: Mapping[str, Path]) -> str:
         f"{res.episodes} episode(s) per row, env seeds {seeds} (the same for every controller)"
         + (f"; env kwargs `{json.dumps(res.env_kwargs)}`" if res.env_kwargs else ""),
         f"- Machine: {machine_description()}",
-        f"- Software: {_versions()}; git {_git_commit()}",
+        f"- Software: {_versions()}; git {git_commit()}",
         f"- Date: {now}; wall time {res.wall_s:.1f} s",
         "",
         "Every controller acts on the force of the row's observation mode (`oracle`: the true "

@@ -29,9 +29,7 @@ TensorBoard logs go to ``runs/tb/``, checkpoints of the best evaluation to ``run
 from __future__ import annotations
 
 import json
-import os
 import pickle
-import platform
 import shutil
 import time
 from collections.abc import Mapping, Sequence
@@ -39,6 +37,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from tactile_gym.reporting import git_commit, machine_info, package_versions
 
 __all__ = [
     "ALGOS",
@@ -448,50 +448,16 @@ def _tracking_eval_callback(
     return TrackingEvalCallback()
 
 
-def _git_commit() -> str:
-    import subprocess
-
-    try:
-        sha = subprocess.run(
-            ["git", "-C", str(_repo_root()), "rev-parse", "HEAD"],
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=True,
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "-C", str(_repo_root()), "status", "--porcelain", "--untracked-files=no"],
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=True,
-        ).stdout.strip()
-        return sha + ("-dirty" if dirty else "")
-    except Exception:
-        return "unknown"
+def _machine() -> dict[str, Any]:
+    m = machine_info()
+    return {"platform": m.platform, "processor": m.processor, "cpu_count": m.logical_cores}
 
 
 def _versions() -> dict[str, str]:
-    import gymnasium
-    import stable_baselines3
-    import torch
-
-    import tactile_gym
-
-    out = {
-        "tactile_gym": tactile_gym.__version__,
-        "stable_baselines3": stable_baselines3.__version__,
-        "torch": torch.__version__,
-        "gymnasium": gymnasium.__version__,
-        "numpy": np.__version__,
-        "python": platform.python_version(),
-    }
-    try:
-        import onnxruntime
-
-        out["onnxruntime"] = onnxruntime.__version__
-    except ImportError:
-        pass
+    names = ("tactile_gym", "stable_baselines3", "torch", "gymnasium", "numpy")
+    out = package_versions(names)
+    out["python"] = machine_info().python
+    out.update(package_versions(["onnxruntime"]))
     return out
 
 
@@ -790,13 +756,9 @@ def train(
         "hyperparams_file": str(hp_file),
         "hyperparams": hp_raw,
         "args": dict(args or {}),
-        "git_commit": _git_commit(),
+        "git_commit": git_commit(short=False),
         "versions": _versions(),
-        "machine": {
-            "platform": platform.platform(),
-            "processor": platform.processor() or platform.machine(),
-            "cpu_count": os.cpu_count(),
-        },
+        "machine": _machine(),
         "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
     if init is not None and (init.parent / "record.json").is_file():
