@@ -1,0 +1,143 @@
+"""Running entrants on tracks: one episode each, scored on the true force, spread over cores.
+
+An episode's score is the same set of metrics as ``tactile-gym compare`` (RMSE over the track
+with an early stop counted as lost contact, RMSE at and off the nuts, overshoot, drop, share of
+time within ±0.2 N). Built-in laws on ``oracle``/``ft`` run wholly in Rust; everything else runs
+through ``gymnasium.make`` and the entrant's ``act``, exactly as a user's own loop would.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from tqdm import tqdm
+
+from tactile_gym.benchmarks.entrants import (
+    Entrant,
+    OnnxActor,
+    card_entrant,
+    load_card,
+    resolve_entrant,
+)
+from tactile_gym.benchmarks.suite import Track
+from tactile_gym.controllers import TraceRecorder, run_controller
+
+__all__ = ["EpisodeResult", "SCORE_FIELDS", "run_episode", "run_episodes"]
+
+#: The per-episode metrics a benchmark reports, in order.
+SCORE_FIELDS = (
+    "rmse_track_n",
+    "rmse_nut_n",
+    "rmse_off_nut_n",
+    "nut_max_overshoot_n",
+    "nut_deepest_drop_n",
+    "within_band_share",
+    "track_done",
+    "terminated",
+)
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    """One entrant on one track: its scores and, when asked for, its force trace."""
+
+    entrant: str
+    obs_mode: str
+    track: Track
+    scores: dict[str, Any]
+    trace: dict[str, np.ndarray] | None = None
+
+
+def _policy_trace(entrant: Entrant, track: Track) -> dict[str, Any]:
+    env: gym.Env[Any, Any] = gym.make(track.env_id, **entrant.env_kwargs(track.env_kwargs))
+    if entrant.frame_stack > 1:
+        env = gym.wrappers.FrameStackObservation(env, entrant.frame_stack)
+    act = entrant.act
+    if act is None:
+        assert entrant.spec is not None
+        act = OnnxActor(load_card(entrant.spec), env.observation_space)
+    obs, info = env.reset(seed=track.episode_seed)
+    rec = TraceRecorder()
+    rec.record(info, 0.0)
+    terminated = truncated = False
+    while not (terminated or truncated):
+        obs, reward, terminated, truncated, info = env.step(act(obs))
+        rec.record(info, float(reward))
+    trace = rec.arrays(env.unwrapped.nut_regions())  # type: ignore[attr-defined]
+    trace.update(
+        terminated=bool(terminated),
+        desired_force_n=float(track.env_kwargs.get("desired_force_n", 2.0)),
+    )
+    env.close()
+    return trace
+
+
+def run_episode(entrant: Entrant, track: Track, keep_trace: bool = False) -> EpisodeResult:
+    """``entrant`` on ``track`` from its reset seed; scored as ``tactile-gym compare`` scores."""
+    from tactile_gym.rl.evaluate import score_trace
+
+    if entrant.law is not None:
+        kw = entrant.env_kwargs(track.env_kwargs)
+        obs_mode = kw.pop("obs_mode")
+        trace = run_controller(
+            track.env_id, entrant.law, seed=track.episode_seed, obs_mode=obs_mode, **kw
+        )
+    else:
+        trace = _policy_trace(entrant, track)
+    full = score_trace(trace)
+    scores = {k: full.get(k) for k in SCORE_FIELDS}
+    kept = None
+    if keep_trace:
+        kept = {k: np.asarray(trace[k]) for k in ("time_s", "force_true", "in_nut_region")}
+    return EpisodeResult(entrant.name, entrant.obs_mode, track, scores, kept)
+
+
+def _worker(job: tuple[str | None, str, Track, bool]) -> EpisodeResult:
+    spec, obs_mode, track, keep = job
+    assert spec is not None
+    entrant = (
+        resolve_entrant(spec, obs_mode)
+        if not spec.endswith(".json")
+        else card_entrant(load_card(spec))
+    )
+    return run_episode(entrant, track, keep)
+
+
+def run_episodes(
+    entrants: Sequence[Entrant],
+    tracks: Sequence[Track],
+    *,
+    jobs: int | None = None,
+    keep_trace: Iterable[str] = (),
+    progress: bool = True,
+) -> list[EpisodeResult]:
+    """Every entrant on every track, in ``jobs`` worker processes (default: one per core);
+    entrants that cannot be rebuilt in a worker (Python callables) run in this process. The
+    result order is entrants × tracks whatever the scheduling, so reports are reproducible."""
+    keep = set(keep_trace)
+    jobs = max(1, jobs if jobs is not None else (os.cpu_count() or 1))
+    pairs = [(e, t) for e in entrants for t in tracks]
+    bar = tqdm(total=len(pairs), desc="benchmark episodes", unit="ep", disable=not progress)
+    local = [(i, e, t) for i, (e, t) in enumerate(pairs) if e.spec is None or jobs == 1]
+    remote = [(i, e, t) for i, (e, t) in enumerate(pairs) if not (e.spec is None or jobs == 1)]
+    out: list[EpisodeResult | None] = [None] * len(pairs)
+    if remote:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            futures = {
+                pool.submit(_worker, (e.spec, e.obs_mode, t, t.track_id in keep)): i
+                for i, e, t in remote
+            }
+            for fut in as_completed(futures):
+                out[futures[fut]] = fut.result()
+                bar.update()
+    for i, e, t in local:
+        out[i] = run_episode(e, t, t.track_id in keep)
+        bar.update()
+    bar.close()
+    return [r for r in out if r is not None]
