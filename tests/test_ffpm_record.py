@@ -11,7 +11,7 @@ import pytest
 from tactile_gym import _core
 from tactile_gym.ffpm import dataset as dsmod
 from tactile_gym.ffpm import record
-from tactile_gym.ffpm.dataset import SPLITS, load_dataset
+from tactile_gym.ffpm.dataset import SPLITS, DatasetError, load_dataset
 
 #: A short line (~40 frames at 150 mm/s) keeps the whole module to a few seconds.
 SHORT = {"trajectory": {"line_length_m": 0.12, "line_start_m": [-0.06, 0.0]}}
@@ -135,7 +135,7 @@ def test_cli_parses_record_and_import_recording(tmp_path):
     assert c.func is dsmod.run and c.dataset_action == "import-recording"
     with pytest.raises(SystemExit):
         _parse(["dataset", "--out", "d", "--trajectory", "spiral"])
-    with pytest.raises(SystemExit, match="--out"):
+    with pytest.raises(DatasetError, match="--out is required"):
         record.run(_parse(["dataset"]))
 
 

@@ -9,14 +9,16 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from tactile_gym.errors import TactileGymError
 
 __all__ = [
     "OutputError",
+    "StagedDir",
     "atomic_path",
     "atomic_write_bytes",
     "atomic_write_text",
@@ -35,16 +37,36 @@ def check_writable(path: str | os.PathLike[str], what: str = "output") -> Path:
     p = Path(path)
     if p.is_dir():
         raise OutputError(f"{what} `{p}` is a folder, not a file")
-    parent = p.parent
+    reason = _unwritable_folder(p.parent)
+    if reason:
+        raise OutputError(f"{what} `{p}` cannot be written: {reason}")
+    return p
+
+
+def _unwritable_folder(folder: Path) -> str | None:
+    """Why no file could be made in ``folder`` (or the folders it would need), else None."""
+    parent = folder
     while not parent.exists():
         if parent == parent.parent:
             break
         parent = parent.parent
     if not parent.is_dir():
-        raise OutputError(f"{what} `{p}` cannot be written: `{parent}` is not a folder")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise OutputError(f"{what} `{p}` cannot be written: `{parent}` is not writable")
-    return p
+        return f"`{parent}` is not a folder"
+    if not os.access(parent, os.W_OK | os.X_OK) or not _can_create_in(parent):
+        return f"`{parent}` is not writable"
+    return None
+
+
+def _can_create_in(folder: Path) -> bool:
+    # os.access says yes to root everywhere; creating (and removing) a file is the real test
+    # (read-only mounts, /proc, folders made immutable).
+    try:
+        fd, name = tempfile.mkstemp(prefix=".tactile_gym-probe.", dir=folder)
+    except OSError:
+        return False
+    os.close(fd)
+    os.unlink(name)
+    return True
 
 
 @contextlib.contextmanager
@@ -87,3 +109,56 @@ def path_inside(base: str | os.PathLike[str], relative: str, what: str = "path")
     if not target.is_relative_to(root):
         raise OutputError(f"{what} `{relative}` leaves `{root}`")
     return target
+
+
+class StagedDir:
+    """A new version of folder ``dest``, built in a temporary folder beside it and swapped in by
+    :meth:`commit` only when complete; until then (and after :meth:`abort`, or a crash) ``dest``
+    is as it was.
+
+    ``owned(name)`` says which entries of the old ``dest`` the new version replaces (a dataset's
+    manifest and shards); the others (a user's notes, other outputs) are moved over into the new
+    folder. Commit is two renames and the moves: a crash inside it leaves the old folder's
+    entries in ``.NAME.old-*`` beside ``dest``, never deleted.
+    """
+
+    def __init__(self, dest: str | os.PathLike[str], owned: Callable[[str], bool]) -> None:
+        dest = Path(dest)
+        # A link to a folder: replace the folder it points to, keep the link.
+        self.dest = dest.resolve() if dest.is_symlink() else dest
+        if self.dest.exists() and not self.dest.is_dir():
+            raise OutputError(f"output folder `{self.dest}` is a file")
+        reason = _unwritable_folder(self.dest.parent)
+        if reason:
+            raise OutputError(f"output folder `{self.dest}` cannot be written: {reason}")
+        self.dest.parent.mkdir(parents=True, exist_ok=True)
+        self.owned = owned
+        self.path = Path(
+            tempfile.mkdtemp(prefix=f".{self.dest.name}.staging-", dir=self.dest.parent)
+        )
+        if self.dest.is_dir():
+            shutil.copymode(self.dest, self.path)
+        else:  # mkdtemp makes 0o700; a new folder gets the usual mode.
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(self.path, 0o777 & ~umask)
+
+    def commit(self) -> Path:
+        """Puts the staged folder at ``dest``; returns ``dest``."""
+        if self.dest.is_dir() and not any(self.dest.iterdir()):
+            self.dest.rmdir()
+        if not self.dest.exists():
+            os.rename(self.path, self.dest)
+            return self.dest
+        old = Path(tempfile.mkdtemp(prefix=f".{self.dest.name}.old-", dir=self.dest.parent))
+        os.rename(self.dest, old)  # onto the empty folder mkdtemp made
+        os.rename(self.path, self.dest)
+        for entry in old.iterdir():
+            if not self.owned(entry.name):
+                os.rename(entry, self.dest / entry.name)
+        shutil.rmtree(old)
+        return self.dest
+
+    def abort(self) -> None:
+        """Removes the staged folder; ``dest`` is untouched."""
+        shutil.rmtree(self.path, ignore_errors=True)

@@ -82,6 +82,8 @@ import os
 import re
 import shlex
 import sys
+import zipfile
+import zlib
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -90,6 +92,7 @@ from typing import Any
 import numpy as np
 
 from tactile_gym.errors import TactileGymError
+from tactile_gym.fileio import StagedDir, path_inside
 
 FORMAT_NAME = "tactile_gym.ffpm.dataset"
 FORMAT_VERSION = 1
@@ -104,7 +107,7 @@ class DatasetError(TactileGymError, ValueError):
 
 
 @dataclass(frozen=True)
-class Episode:
+class EpisodeRecord:
     """One episode's samples and metadata (arrays as stored, see the module docstring)."""
 
     episode_id: int
@@ -142,7 +145,8 @@ class SplitArrays:
     def index(self, frames: int, stride: int = 1) -> SequenceIndex:
         """The T-frame windows of these episodes, addressing these concatenated arrays."""
         lengths = np.diff(self.offsets)
-        return SequenceIndex(list(zip(self.episode_ids.tolist(), lengths.tolist())), frames, stride)
+        pairs = list(zip(self.episode_ids.tolist(), lengths.tolist(), strict=True))
+        return SequenceIndex(pairs, frames, stride)
 
 
 def concat_splits(parts: Sequence[SplitArrays], id_stride: int = 1_000_000) -> SplitArrays:
@@ -263,10 +267,12 @@ def _json_default(o: Any) -> Any:
     raise TypeError(f"{type(o).__name__} is not JSON serialisable")
 
 
-def _atomic_write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+_SHARD_NAME = re.compile(r"shard_\d+\.npz")
+
+
+def is_dataset_file(name: str) -> bool:
+    """Whether a file name in a dataset folder is the dataset's own (its manifest or a shard)."""
+    return name == MANIFEST or _SHARD_NAME.fullmatch(name) is not None
 
 
 # ----------------------------------------------------------------------------------------------
@@ -378,10 +384,9 @@ class DatasetWriter:
         self.out_dir = Path(out_dir)
         if (self.out_dir / MANIFEST).exists() and not overwrite:
             raise DatasetError(f"{self.out_dir} already holds a dataset (pass overwrite=True)")
-        self.out_dir.mkdir(parents=True, exist_ok=True)
-        if overwrite:
-            for old in list(self.out_dir.glob("shard_*.npz")) + [self.out_dir / MANIFEST]:
-                old.unlink(missing_ok=True)
+        # Written beside out_dir and swapped in by close(): a failed or killed run leaves the
+        # dataset that was there as it was.
+        self._stage = StagedDir(self.out_dir, is_dataset_file)
         self.config = json.loads(json.dumps(dict(config), default=_json_default))
         self.seed = int(seed)
         self.command = str(command)
@@ -400,7 +405,7 @@ class DatasetWriter:
         self.source = source
         self.extra = json.loads(json.dumps(dict(extra or {}), default=_json_default))
         self.resolution: tuple[int, int] | None = None
-        self._pending: list[Episode] = []
+        self._pending: list[EpisodeRecord] = []
         self._episodes: list[dict[str, Any]] = []
         self._shards: list[dict[str, Any]] = []
         self._next_id = 0
@@ -412,6 +417,13 @@ class DatasetWriter:
     def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
         if exc_type is None:
             self.close()
+        else:
+            self.abort()
+
+    def abort(self) -> None:
+        """Drops what was written so far; ``out_dir`` keeps what it held before."""
+        self._closed = True
+        self._stage.abort()
 
     @property
     def n_episodes(self) -> int:
@@ -442,7 +454,8 @@ class DatasetWriter:
             self.resolution = res
         elif res != self.resolution:
             raise DatasetError(
-                f"frames are {res[0]}x{res[1]}; this dataset is {self.resolution[0]}x{self.resolution[1]}"
+                f"frames are {res[0]}x{res[1]}; this dataset is "
+                f"{self.resolution[0]}x{self.resolution[1]}"
             )
         if trajectory is not None and trajectory not in TRAJECTORIES:
             raise DatasetError(f"trajectory={trajectory!r}: must be one of {TRAJECTORIES} or None")
@@ -469,7 +482,7 @@ class DatasetWriter:
         }
         self._episodes.append(meta)
         self._pending.append(
-            Episode(
+            EpisodeRecord(
                 eid,
                 meta["seed"],
                 meta["speed_mm_s"],
@@ -504,10 +517,8 @@ class DatasetWriter:
             "episodes_trajectory": np.array([e.trajectory or "" for e in eps], dtype="<U16"),
             "episodes_offset": offsets,
         }
-        path = self.out_dir / name
-        tmp = self.out_dir / (name + ".tmp.npz")
-        np.savez_compressed(tmp, **arrays)  # type: ignore[arg-type]
-        os.replace(tmp, path)
+        path = self._stage.path / name
+        np.savez_compressed(path, **arrays)  # type: ignore[arg-type]
         ids = [e.episode_id for e in eps]
         self._shards.append(
             {
@@ -526,6 +537,16 @@ class DatasetWriter:
         """Writes pending shards and the manifest (with the default split); returns its path."""
         if self._closed:
             return self.out_dir / MANIFEST
+        try:
+            self._write_manifest()
+        except BaseException:
+            self.abort()
+            raise
+        self._stage.commit()
+        self._closed = True
+        return self.out_dir / MANIFEST
+
+    def _write_manifest(self) -> None:
         self._flush()
         if not self._episodes:
             raise DatasetError("no episodes were added")
@@ -569,10 +590,8 @@ class DatasetWriter:
             "split": split,
             "extra": self.extra,
         }
-        path = self.out_dir / MANIFEST
-        _atomic_write_text(path, json.dumps(manifest, indent=1, default=_json_default) + "\n")
-        self._closed = True
-        return path
+        text = json.dumps(manifest, indent=1, default=_json_default) + "\n"
+        (self._stage.path / MANIFEST).write_text(text, encoding="utf-8")
 
 
 def _check_seed_disjoint(episodes: Sequence[Mapping[str, Any]]) -> None:
@@ -617,21 +636,25 @@ class TactileDataset:
 
     def _shard(self, name: str) -> dict[str, np.ndarray]:
         if self._cached is None or self._cached[0] != name:
-            path = self.root / name
-            if not path.exists():
-                raise DatasetError(f"shard {path} is missing")
-            with np.load(path, allow_pickle=False) as z:
-                self._cached = (name, {k: z[k] for k in z.files})
+            self._cached = (name, read_shard(self.root, name))
         return self._cached[1]
 
-    def episode(self, episode_id: int) -> Episode:
+    def episode(self, episode_id: int) -> EpisodeRecord:
         meta = self._meta.get(int(episode_id))
         if meta is None:
             raise DatasetError(f"no episode {episode_id} in {self.root}")
-        z = self._shard(meta["shard"])
-        k = int(np.flatnonzero(z["episodes_id"] == int(episode_id))[0])
+        shard = meta.get("shard")
+        if not isinstance(shard, str):
+            raise DatasetError(
+                f"{self.root / MANIFEST}: episode {episode_id} has no shard file name"
+            )
+        z = self._shard(shard)
+        hits = np.flatnonzero(z["episodes_id"] == int(episode_id))
+        if len(hits) != 1:
+            raise DatasetError(f"shard {self.root / shard} does not hold episode {episode_id}")
+        k = int(hits[0])
         a, b = int(z["episodes_offset"][k]), int(z["episodes_offset"][k + 1])
-        return Episode(
+        return EpisodeRecord(
             episode_id=int(episode_id),
             seed=meta["seed"],
             speed_mm_s=meta["speed_mm_s"],
@@ -644,7 +667,7 @@ class TactileDataset:
             extra=dict(meta.get("extra") or {}),
         )
 
-    def episodes(self, split: str | None = None) -> Iterator[Episode]:
+    def episodes(self, split: str | None = None) -> Iterator[EpisodeRecord]:
         # Shard order keeps the one-shard cache effective.
         ids = self.episode_ids(split)
         ids.sort(key=lambda i: (self._meta[i]["shard"], i))
@@ -696,6 +719,39 @@ class TactileDataset:
         )
 
 
+#: What every shard holds, with its element kind and rank (see the module docstring).
+_SHARD_ARRAYS = {
+    "frames": ("u", 4),
+    "force_true": ("f", 2),
+    "ft_measured": ("f", 2),
+    "time_s": ("f", 1),
+    "episodes_id": ("i", 1),
+    "episodes_offset": ("i", 1),
+}
+
+
+def read_shard(root: Path, name: str) -> dict[str, np.ndarray]:
+    """The arrays of shard ``name`` of the dataset in ``root`` (which it may not leave); a
+    missing, corrupt, truncated or mis-shaped shard is a ``DatasetError`` naming it."""
+    path = path_inside(root, name, "shard")
+    if not path.is_file():
+        raise DatasetError(f"shard {path} is missing")
+    try:
+        # Opened here: np.load leaks its own handle when the zip cannot be parsed.
+        with open(path, "rb") as f, np.load(f, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as e:
+        raise DatasetError(f"shard {path} cannot be read (corrupt or truncated?): {e}") from e
+    for key, (kind, ndim) in _SHARD_ARRAYS.items():
+        a = arrays.get(key)
+        if a is None or a.dtype.kind != kind or a.ndim != ndim:
+            raise DatasetError(f"shard {path}: {key!r} is missing or not a {ndim}-D {kind} array")
+    offsets = arrays["episodes_offset"]
+    if len(offsets) != len(arrays["episodes_id"]) + 1 or offsets[-1] != len(arrays["frames"]):
+        raise DatasetError(f"shard {path}: episodes_offset does not match its episodes and frames")
+    return arrays
+
+
 def load_dataset(data_dir: str | os.PathLike[str], verify: bool = False) -> TactileDataset:
     """Opens a dataset directory; ``verify`` also checks every shard's sha256."""
     root = Path(data_dir)
@@ -703,26 +759,48 @@ def load_dataset(data_dir: str | os.PathLike[str], verify: bool = False) -> Tact
     if not path.exists():
         raise DatasetError(f"{path} does not exist (not a dataset, or its writer never closed)")
     try:
-        manifest = json.loads(path.read_text())
-    except json.JSONDecodeError as e:
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise DatasetError(f"{path} is not valid JSON: {e}") from e
+    if not isinstance(manifest, dict):
+        raise DatasetError(f"{path}: not a JSON object")
     if manifest.get("format") != FORMAT_NAME:
         raise DatasetError(f"{path}: format {manifest.get('format')!r}, expected {FORMAT_NAME!r}")
     if manifest.get("format_version") != FORMAT_VERSION:
         raise DatasetError(
-            f"{path}: format_version {manifest.get('format_version')}, this code reads {FORMAT_VERSION}"
+            f"{path}: format_version {manifest.get('format_version')}, "
+            f"this code reads {FORMAT_VERSION}"
         )
     for key in ("resolution", "shards", "episodes", "split"):
         if key not in manifest:
             raise DatasetError(f"{path}: missing key {key!r}")
+    _check_manifest_files(path, manifest)
     if verify:
         for shard in manifest["shards"]:
-            digest = _sha256_file(root / shard["file"])
+            digest = _sha256_file(path_inside(root, shard["file"], "shard"))
             if digest != shard["sha256"]:
                 raise DatasetError(
                     f"shard {shard['file']}: sha256 {digest} != manifest's {shard['sha256']}"
                 )
     return TactileDataset(root, manifest)
+
+
+def _check_manifest_files(path: Path, manifest: Mapping[str, Any]) -> None:
+    """Every episode names a shard, and every shard name stays inside the dataset's folder."""
+    root = path.parent
+    episodes, shards = manifest["episodes"], manifest["shards"]
+    if not isinstance(episodes, list) or not isinstance(shards, list):
+        raise DatasetError(f"{path}: 'episodes' and 'shards' must be lists")
+    for e in episodes:
+        if not isinstance(e, dict) or "episode_id" not in e:
+            raise DatasetError(f"{path}: an episode entry without an episode_id: {e!r:.80}")
+        if not isinstance(e.get("shard"), str):
+            raise DatasetError(f"{path}: episode {e['episode_id']} has no 'shard' file name")
+        path_inside(root, e["shard"], f"{path}: episode {e['episode_id']}'s shard")
+    for sh in shards:
+        if not isinstance(sh, dict) or not isinstance(sh.get("file"), str):
+            raise DatasetError(f"{path}: a shard entry without a 'file' name: {sh!r:.80}")
+        path_inside(root, sh["file"], f"{path}: shard")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -809,6 +887,7 @@ class SequenceIndex:
 
 _NUMBER = re.compile(r"\d+(?:\.\d+)?")
 _TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+_FT_COLUMNS = ("t", "fx", "fy", "fz", "tx", "ty", "tz")
 
 
 def _frame_number(name: str) -> float:
@@ -818,30 +897,54 @@ def _frame_number(name: str) -> float:
     return float(nums[-1])
 
 
+def _csv_rows(csv_path: str | os.PathLike[str]) -> list[list[float]]:
+    """The t, fx, ..., tz numbers of every non-blank row; every one must be finite."""
+    try:
+        with open(csv_path, newline="", encoding="utf-8") as f:
+            reader = csv.reader(f)
+            try:
+                header = [h.strip().lower() for h in next(reader)]
+            except StopIteration:
+                raise DatasetError(f"{csv_path} is empty") from None
+            missing = [c for c in _FT_COLUMNS if c not in header]
+            if missing:
+                raise DatasetError(f"{csv_path}: missing columns {missing}; header is {header}")
+            cols = [header.index(c) for c in _FT_COLUMNS]
+            rows = []
+            for line_no, row in enumerate(reader, start=2):
+                if row and any(c.strip() for c in row):
+                    rows.append(_csv_numbers(csv_path, line_no, row, cols))
+    except UnicodeDecodeError as e:
+        raise DatasetError(f"{csv_path} is not UTF-8 text ({e.reason} at byte {e.start})") from e
+    except OSError as e:
+        raise DatasetError(f"cannot read the F/T CSV {csv_path}: {e.strerror or e}") from e
+    return rows
+
+
+def _csv_numbers(path: Any, line_no: int, row: list[str], cols: list[int]) -> list[float]:
+    values = []
+    for name, c in zip(_FT_COLUMNS, cols, strict=True):
+        try:
+            v = float(row[c])
+        except IndexError:
+            raise DatasetError(f"{path}:{line_no}: no value in column {name!r}") from None
+        except ValueError:
+            raise DatasetError(
+                f"{path}:{line_no}: column {name!r} is {row[c]!r}, not a number"
+            ) from None
+        if not np.isfinite(v):
+            raise DatasetError(f"{path}:{line_no}: column {name!r} is {row[c].strip()}, not finite")
+        values.append(v)
+    return values
+
+
 def read_ft_csv(csv_path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
     """Reads a CSV with a header holding (any order, any case) t, fx, fy, fz, tx, ty, tz.
 
-    Returns (t [M] float64, wrench [M, 6] float32) sorted by t; duplicate times are an error.
+    Returns (t [M] float64, wrench [M, 6] float32) sorted by t; duplicate times, non-numbers and
+    non-finite numbers (in any row, used or not) are errors naming the row and column.
     """
-    want = ("t", "fx", "fy", "fz", "tx", "ty", "tz")
-    with open(csv_path, newline="") as f:
-        reader = csv.reader(f)
-        try:
-            header = [h.strip().lower() for h in next(reader)]
-        except StopIteration:
-            raise DatasetError(f"{csv_path} is empty") from None
-        missing = [c for c in want if c not in header]
-        if missing:
-            raise DatasetError(f"{csv_path}: missing columns {missing}; header is {header}")
-        cols = [header.index(c) for c in want]
-        rows = []
-        for line_no, row in enumerate(reader, start=2):
-            if not row or all(not c.strip() for c in row):
-                continue
-            try:
-                rows.append([float(row[c]) for c in cols])
-            except (ValueError, IndexError) as e:
-                raise DatasetError(f"{csv_path}:{line_no}: {e}") from e
+    rows = _csv_rows(csv_path)
     if len(rows) < 2:
         raise DatasetError(f"{csv_path}: needs at least two F/T readings")
     data = np.array(rows, dtype=np.float64)
@@ -852,10 +955,20 @@ def read_ft_csv(csv_path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarra
 
 
 def _load_frame(path: Path, resolution: int) -> np.ndarray:
-    from PIL import Image  # Pillow ships with matplotlib; only the importer needs it.
+    from PIL import Image, UnidentifiedImageError  # Pillow ships with matplotlib.
 
-    with Image.open(path) as f:
-        im = f.convert("RGB")
+    try:
+        with Image.open(path) as f:
+            im = f.convert("RGB")
+    except (
+        UnidentifiedImageError,
+        Image.DecompressionBombError,
+        OSError,
+        SyntaxError,
+        ValueError,
+    ) as e:
+        # Pillow reports truncated or corrupt files as any of these.
+        raise DatasetError(f"frame {path} is not a readable image: {e}") from e
     w, h = im.size
     side = min(w, h)
     left, top = (w - side) // 2, (h - side) // 2
@@ -863,6 +976,101 @@ def _load_frame(path: Path, resolution: int) -> np.ndarray:
     if side != resolution:
         im = im.resize((resolution, resolution), Image.Resampling.BILINEAR)
     return np.asarray(im, dtype=np.uint8).transpose(2, 0, 1).copy()
+
+
+def _finite_or_none(name: str, value: float | None, *, positive: bool = False) -> None:
+    if value is None:
+        return
+    if not np.isfinite(value) or (positive and value <= 0):
+        raise DatasetError(
+            f"{name}={value}: must be a finite number" + (" > 0" if positive else "")
+        )
+
+
+def _check_import_options(
+    resolution: int, names: str, fps: float | None, time_unit: str, split: str, **numbers: Any
+) -> str:
+    """Refuses bad import options before anything is read; returns ``names`` resolved."""
+    if not 8 <= resolution <= 1024:
+        raise DatasetError(f"resolution={resolution}: must be in [8, 1024]")
+    if time_unit not in _TIME_UNITS:
+        raise DatasetError(f"time_unit={time_unit!r}: must be one of {sorted(_TIME_UNITS)}")
+    if names not in ("auto", "time", "index"):
+        raise DatasetError(f"names={names!r}: must be 'auto', 'time' or 'index'")
+    if split not in (*SPLITS, "auto"):
+        raise DatasetError(f"split={split!r}: must be one of {SPLITS} or 'auto'")
+    if split == "auto" and numbers["chunk_s"] is None:
+        raise DatasetError("split='auto' needs chunk_s (a single episode cannot be split)")
+    _finite_or_none("fps", fps, positive=True)
+    _finite_or_none("chunk_s", numbers["chunk_s"], positive=True)
+    _finite_or_none("time_offset_s", numbers["time_offset_s"])
+    _finite_or_none("speed_mm_s", numbers["speed_mm_s"])
+    if numbers["seed"] < 0:
+        raise DatasetError(f"seed={numbers['seed']}: must be >= 0")
+    if names == "auto":
+        names = "index" if fps is not None else "time"
+    if names == "index" and fps is None:
+        raise DatasetError("frames named by index need fps > 0")
+    return names
+
+
+def _frame_files(frames_dir: Path) -> tuple[list[Path], np.ndarray]:
+    """The image files of ``frames_dir`` in the order of the numbers in their names."""
+    if not frames_dir.is_dir():
+        raise DatasetError(f"{frames_dir} is not a directory")
+    files = [p for p in frames_dir.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file()]
+    if not files:
+        raise DatasetError(f"{frames_dir} has no image files ({', '.join(IMAGE_SUFFIXES)})")
+    numbers = np.array([_frame_number(p.name) for p in files])
+    order = np.argsort(numbers, kind="stable")
+    numbers = numbers[order]
+    if np.any(np.diff(numbers) <= 0):
+        raise DatasetError(f"{frames_dir}: two frames share the number in their names")
+    return [files[i] for i in order], numbers
+
+
+def _episode_bounds(t_frames: np.ndarray, chunk_s: float | None) -> list[tuple[int, int]]:
+    """``[start, stop)`` frame ranges: the whole recording, or consecutive ``chunk_s`` pieces."""
+    if chunk_s is None:
+        return [(0, len(t_frames))]
+    k = np.floor((t_frames - t_frames[0]) / chunk_s).astype(np.int64)
+    cuts = [0, *(np.flatnonzero(np.diff(k)) + 1).tolist(), len(t_frames)]
+    return list(zip(cuts[:-1], cuts[1:], strict=True))
+
+
+@dataclass(frozen=True)
+class _Recording:
+    """The frames of a recording that fall inside its F/T CSV's span, with their wrenches."""
+
+    files: list[Path]
+    t_frames: np.ndarray  # float64 [N], s
+    ft: np.ndarray  # float32 [N, 6], interpolated at t_frames
+    frames_found: int
+    frames_dropped: int
+
+
+def _match_recording(
+    files: list[Path], t_frames: np.ndarray, csv_path: str | os.PathLike[str]
+) -> _Recording:
+    t_ft, wrench = read_ft_csv(csv_path)
+    keep = (t_frames >= t_ft[0]) & (t_frames <= t_ft[-1])
+    if not keep.any():
+        raise DatasetError(
+            f"no frame time falls inside the CSV's span [{t_ft[0]:.6g}, {t_ft[-1]:.6g}] s "
+            f"(frames span [{t_frames[0]:.6g}, {t_frames[-1]:.6g}] s); "
+            "check names/time_unit/time_offset_s"
+        )
+    kept = t_frames[keep]
+    ft = np.stack(
+        [np.interp(kept, t_ft, wrench[:, j].astype(np.float64)) for j in range(6)], axis=1
+    ).astype(np.float32)
+    return _Recording(
+        [f for f, k in zip(files, keep, strict=True) if k],
+        kept,
+        ft,
+        frames_found=len(files),
+        frames_dropped=int((~keep).sum()),
+    )
 
 
 def import_recording(
@@ -889,7 +1097,8 @@ def import_recording(
     (``names="time"``, in ``time_unit``) or a frame index (``names="index"``, at ``fps`` frames
     per second, index 0 at t = 0). ``names="auto"`` means index if ``fps`` is given, else time.
     ``csv_path`` has columns t, fx, fy, fz, tx, ty, tz (t in seconds, on the frames' clock
-    after adding ``time_offset_s`` to each frame time, e.g. to undo a known F/T latency).
+    after adding ``time_offset_s`` to each frame time, e.g. to undo a known F/T latency); every
+    number in it must be finite.
 
     Each frame gets the F/T reading linearly interpolated at its time: the force as
     ``force_true`` (on a real bench the F/T sensor is the reference) and the whole wrench as
@@ -898,52 +1107,22 @@ def import_recording(
 
     The recording is one episode in ``split``, or, with ``chunk_s``, consecutive episodes of
     ``chunk_s`` seconds (each its own seed unit) that ``split="auto"`` spreads over train / val /
-    test with :func:`split_episodes`.
+    test with :func:`split_episodes`. A dataset already in ``out_dir`` (replaced only with
+    ``overwrite``) stays as it was unless the import succeeds.
     """
-    frames_dir, out_dir = Path(frames_dir), Path(out_dir)
-    if not frames_dir.is_dir():
-        raise DatasetError(f"{frames_dir} is not a directory")
-    if not 8 <= resolution <= 1024:
-        raise DatasetError(f"resolution={resolution}: must be in [8, 1024]")
-    if time_unit not in _TIME_UNITS:
-        raise DatasetError(f"time_unit={time_unit!r}: must be one of {sorted(_TIME_UNITS)}")
-    if names not in ("auto", "time", "index"):
-        raise DatasetError(f"names={names!r}: must be 'auto', 'time' or 'index'")
-    if split not in (*SPLITS, "auto"):
-        raise DatasetError(f"split={split!r}: must be one of {SPLITS} or 'auto'")
-    if split == "auto" and chunk_s is None:
-        raise DatasetError("split='auto' needs chunk_s (a single episode cannot be split)")
-    if names == "auto":
-        names = "index" if fps is not None else "time"
-    if names == "index" and (fps is None or fps <= 0):
-        raise DatasetError("frames named by index need fps > 0")
-    files = [p for p in frames_dir.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file()]
-    if not files:
-        raise DatasetError(f"{frames_dir} has no image files ({', '.join(IMAGE_SUFFIXES)})")
-    numbers = np.array([_frame_number(p.name) for p in files])
-    order = np.argsort(numbers, kind="stable")
-    files = [files[i] for i in order]
-    numbers = numbers[order]
-    if np.any(np.diff(numbers) <= 0):
-        raise DatasetError(f"{frames_dir}: two frames share the number in their names")
-    t_frames = numbers / fps if names == "index" else numbers * _TIME_UNITS[time_unit]
-    t_frames = t_frames + float(time_offset_s)
-    t_ft, wrench = read_ft_csv(csv_path)
-    keep = (t_frames >= t_ft[0]) & (t_frames <= t_ft[-1])
-    n_dropped = int((~keep).sum())
-    if not keep.any():
-        raise DatasetError(
-            f"no frame time falls inside the CSV's span [{t_ft[0]:.6g}, {t_ft[-1]:.6g}] s "
-            f"(frames span [{t_frames[0]:.6g}, {t_frames[-1]:.6g}] s); check names/time_unit/time_offset_s"
-        )
-    files = [f for f, k in zip(files, keep) if k]
-    t_frames = t_frames[keep]
-    ft = np.stack(
-        [np.interp(t_frames, t_ft, wrench[:, j].astype(np.float64)) for j in range(6)], axis=1
-    ).astype(np.float32)
-    frames = np.stack([_load_frame(p, resolution) for p in files])
+    frames_dir = Path(frames_dir)
+    names = _check_import_options(
+        resolution, names, fps, time_unit, split,
+        chunk_s=chunk_s, time_offset_s=time_offset_s, speed_mm_s=speed_mm_s, seed=seed,
+    )  # fmt: skip
+    files, numbers = _frame_files(frames_dir)
+    t_frames = (numbers / fps if names == "index" else numbers * _TIME_UNITS[time_unit]) + float(
+        time_offset_s
+    )
+    rec = _match_recording(files, t_frames, csv_path)
+    frames = np.stack([_load_frame(p, resolution) for p in rec.files])
     if fps is None:
-        fps = float(1.0 / np.median(np.diff(t_frames))) if len(t_frames) > 1 else None
+        fps = float(1.0 / np.median(np.diff(rec.t_frames))) if len(rec.t_frames) > 1 else None
     options = {
         "source": "recording",
         "frames_dir": str(frames_dir),
@@ -955,46 +1134,35 @@ def import_recording(
         "chunk_s": chunk_s,
         "crop": "centre square",
         "resize": "bilinear",
-        "frames_found": len(numbers),
-        "frames_dropped_outside_csv": n_dropped,
+        "frames_found": rec.frames_found,
+        "frames_dropped_outside_csv": rec.frames_dropped,
     }
-    if command is None:
-        command = shlex.join(sys.argv)
-    if chunk_s is None:
-        bounds = [(0, len(t_frames))]
-    else:
-        if chunk_s <= 0:
-            raise DatasetError(f"chunk_s={chunk_s}: must be > 0")
-        k = np.floor((t_frames - t_frames[0]) / chunk_s).astype(np.int64)
-        edges = np.flatnonzero(np.diff(k)) + 1
-        cuts = [0, *edges.tolist(), len(t_frames)]
-        bounds = list(zip(cuts[:-1], cuts[1:]))
-    writer = DatasetWriter(
+    with DatasetWriter(
         out_dir,
         options,
         seed,
-        command,
+        shlex.join(sys.argv) if command is None else command,
         fps=fps,
         source="recording",
         overwrite=overwrite,
         split_seed=seed,
-    )
-    for i, (a, b) in enumerate(bounds):
-        writer.add_episode(
-            frames[a:b],
-            ft[a:b, :3],
-            ft[a:b],
-            t_frames[a:b] - t_frames[a],
-            speed_mm_s=speed_mm_s,
-            trajectory=trajectory,
-            seed=seed * 1_000_003 + i,
-            split=None if split == "auto" else split,
-            extra={
-                "time_origin_s": float(t_frames[a]),
-                "files": [files[a].name, files[b - 1].name],
-            },
-        )
-    return writer.close()
+    ) as writer:
+        for i, (a, b) in enumerate(_episode_bounds(rec.t_frames, chunk_s)):
+            writer.add_episode(
+                frames[a:b],
+                rec.ft[a:b, :3],
+                rec.ft[a:b],
+                rec.t_frames[a:b] - rec.t_frames[a],
+                speed_mm_s=speed_mm_s,
+                trajectory=trajectory,
+                seed=seed * 1_000_003 + i,
+                split=None if split == "auto" else split,
+                extra={
+                    "time_origin_s": float(rec.t_frames[a]),
+                    "files": [rec.files[a].name, rec.files[b - 1].name],
+                },
+            )
+    return writer.out_dir / MANIFEST
 
 
 # ----------------------------------------------------------------------------------------------
@@ -1003,11 +1171,13 @@ def import_recording(
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
     """Adds ``import-recording`` to the ``tactile-gym dataset`` group's sub-parsers."""
-    p = subparsers.add_parser(
+    from tactile_gym.commands.options import add_command, finite_float, positive_float, seed
+
+    p = add_command(
+        subparsers,
         "import-recording",
-        help="convert a real TacTip recording (image frames + F/T CSV) into an FFPM dataset",
-        description=import_recording.__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        "convert a real TacTip recording (image frames + F/T CSV) into an FFPM dataset",
+        import_recording.__doc__,
     )
     p.add_argument(
         "--frames", required=True, type=Path, help="folder of frames named by timestamp or index"
@@ -1021,17 +1191,21 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         default="auto",
         help="what the number in a frame's name is (auto: index if --fps, else time)",
     )
-    p.add_argument("--fps", type=float, default=None, help="frame rate, for frames named by index")
+    p.add_argument(
+        "--fps", type=positive_float, default=None, help="frame rate, for frames named by index"
+    )
     p.add_argument(
         "--time-unit", choices=sorted(_TIME_UNITS), default="s", help="unit of timestamps in names"
     )
     p.add_argument(
         "--time-offset-s",
-        type=float,
+        type=finite_float,
         default=0.0,
         help="added to frame times before matching the CSV",
     )
-    p.add_argument("--speed-mm-s", type=float, default=None, help="the sliding speed, if known")
+    p.add_argument(
+        "--speed-mm-s", type=finite_float, default=None, help="the sliding speed, if known"
+    )
     p.add_argument("--trajectory", choices=TRAJECTORIES, default=None, help="the path, if known")
     p.add_argument(
         "--split",
@@ -1040,46 +1214,42 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         help="split of the episode(s); auto needs --chunk-s (default test)",
     )
     p.add_argument(
-        "--chunk-s", type=float, default=None, help="cut the recording into episodes this long"
+        "--chunk-s",
+        type=positive_float,
+        default=None,
+        help="cut the recording into episodes this long",
     )
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--overwrite", action="store_true", help="replace an existing dataset in --out")
     p.set_defaults(func=run)
     return p
 
 
+#: ``import_recording`` keywords taken from the options of the same names.
+_IMPORT_OPTIONS = (
+    "resolution", "names", "fps", "time_unit", "time_offset_s", "speed_mm_s", "trajectory",
+    "split", "chunk_s", "seed", "overwrite",
+)  # fmt: skip
+
+
 def run(args: argparse.Namespace) -> int:
-    path = import_recording(
-        args.frames,
-        args.csv,
-        args.out,
-        resolution=args.resolution,
-        names=args.names,
-        fps=args.fps,
-        time_unit=args.time_unit,
-        time_offset_s=args.time_offset_s,
-        speed_mm_s=args.speed_mm_s,
-        trajectory=args.trajectory,
-        split=args.split,
-        chunk_s=args.chunk_s,
-        seed=args.seed,
-        overwrite=args.overwrite,
-    )
+    options = {k: getattr(args, k) for k in _IMPORT_OPTIONS}
+    path = import_recording(args.frames, args.csv, args.out, **options)
     m = json.loads(path.read_text())
     print(
         f"wrote {path}: {len(m['episodes'])} episode(s), {m['n_samples']} frames at "
-        f"{m['resolution'][0]}x{m['resolution'][1]}, {m['config']['frames_dropped_outside_csv']} dropped"
+        f"{m['resolution'][0]}x{m['resolution'][1]}, "
+        f"{m['config']['frames_dropped_outside_csv']} dropped"
     )
     return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m tactile_gym.ffpm.dataset")
-    sub = parser.add_subparsers(dest="command", required=True)
-    add_parser(sub)
-    args = parser.parse_args(argv)
-    from tactile_gym.cli import run_command
+    from tactile_gym.cli import Parser, run_command
 
+    parser = Parser(prog="python -m tactile_gym.ffpm.dataset")
+    add_parser(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
     return run_command(parser.prog, args.func, args)
 
 

@@ -1,4 +1,4 @@
-"""Records simulated FFPM datasets (``tactile-gym dataset``), and mounts the whole ``dataset`` command.
+"""Records simulated FFPM datasets (``tactile-gym dataset``); mounts the whole ``dataset`` command.
 
 Each episode is one run of the Rust recorder, :func:`tactile_gym._core.record_episode`: the
 sensor slides once along the configured track (line or circle) at one speed while a PID
@@ -44,17 +44,28 @@ seed.
 from __future__ import annotations
 
 import argparse
-import copy
 import json
 import math
 import os
 import shlex
 import sys
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from tactile_gym.commands.options import (
+    add_command,
+    comma_list,
+    finite_float,
+    json_object,
+    positive_float,
+    positive_int,
+    seed,
+)
+from tactile_gym.config import deep_merge
 
 from . import dataset as _dataset
 from .dataset import SPLITS, TRAJECTORIES, DatasetError, DatasetWriter
@@ -78,17 +89,6 @@ def episode_seed(master_seed: int, k: int) -> int:
     if not 0 <= s < 2**64:
         raise DatasetError(f"seed {master_seed}: episode seeds must fit in u64")
     return s
-
-
-def deep_merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
-    """``base`` with ``over`` merged in, recursively for nested dicts (neither is modified)."""
-    out = copy.deepcopy(dict(base))
-    for k, v in over.items():
-        if isinstance(v, Mapping) and isinstance(out.get(k), Mapping):
-            out[k] = deep_merge(out[k], v)
-        else:
-            out[k] = copy.deepcopy(v)
-    return out
 
 
 def episode_config(manifest: Mapping[str, Any], episode: Mapping[str, Any]) -> dict[str, Any]:
@@ -147,7 +147,7 @@ def _runs(mask: np.ndarray) -> list[list[int]]:
     """``[start, stop)`` index runs where ``mask`` is true."""
     m = np.concatenate([[False], np.asarray(mask, bool), [False]])
     edges = np.flatnonzero(np.diff(m.astype(np.int8)))
-    return [[int(a), int(b)] for a, b in zip(edges[0::2], edges[1::2])]
+    return [[int(a), int(b)] for a, b in zip(edges[0::2], edges[1::2], strict=True)]
 
 
 def base_config(
@@ -166,6 +166,130 @@ def base_config(
         },
     )
     return cfg
+
+
+@dataclass(frozen=True)
+class RecordingPlan:
+    """What :func:`record_dataset` will record, checked before anything is written."""
+
+    trajectories: list[str]
+    speeds: list[float]
+    counts: dict[float, dict[str, int]]
+    config: dict[str, Any]
+    #: (trajectory, speed, split) of each episode, in recording order.
+    episodes: list[tuple[str, float, str]]
+
+
+def plan_recording(
+    trajectories: Sequence[str],
+    speeds_mm_s: Sequence[float],
+    episodes: int,
+    seed: int,
+    resolution: int,
+    fps: int,
+    *,
+    balance: bool,
+    config: Mapping[str, Any] | None,
+    val_frac: float,
+    test_frac: float,
+) -> RecordingPlan:
+    """Checks every option (the Rust side names bad config fields) and draws the split of each
+    episode; nothing is written."""
+    from tactile_gym import _core
+
+    trajectories = list(dict.fromkeys(trajectories))
+    speeds = sorted(dict.fromkeys(float(v) for v in speeds_mm_s))
+    for t in trajectories:
+        if t not in TRAJECTORIES:
+            raise DatasetError(f"trajectory {t!r}: must be one of {TRAJECTORIES}")
+    if not trajectories or not speeds:
+        raise DatasetError("need at least one trajectory and one speed")
+    if any(not (np.isfinite(v) and v > 0) for v in speeds):
+        raise DatasetError(f"speeds {speeds}: each must be > 0 mm/s")
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise DatasetError(f"seed={seed}: must be an integer >= 0")
+    counts = episode_counts(
+        speeds, episodes, balance=balance, val_frac=val_frac, test_frac=test_frac
+    )
+    cfg = base_config(config, resolution=resolution, fps=fps)
+    for v in (speeds[0], speeds[-1]):
+        _core.Env(
+            json.dumps(deep_merge(cfg, {"trajectory": {"kind": trajectories[0], "speed_mm_s": v}}))
+        )
+    rng = np.random.default_rng(seed)
+    plan: list[tuple[str, float, str]] = []
+    for traj in trajectories:
+        for v in speeds:
+            labels = [s for s in SPLITS for _ in range(counts[v][s])]
+            plan.extend((traj, v, labels[i]) for i in rng.permutation(len(labels)))
+    episode_seed(seed, len(plan) - 1)  # the last episode's seed must fit too
+    return RecordingPlan(trajectories, speeds, counts, cfg, plan)
+
+
+def _recorder_record(
+    plan: RecordingPlan, episodes: int, balance: bool, profile: Mapping[str, float]
+) -> dict[str, Any]:
+    """The manifest's ``extra["recorder"]``: how the dataset was recorded."""
+    return {
+        "recorder": "tactile_gym.ffpm.record.record_dataset",
+        "record_episode": dict(profile),
+        "trajectories": plan.trajectories,
+        "speeds_mm_s": plan.speeds,
+        "episodes_at_slowest_speed": int(episodes),
+        "balance": (
+            "episodes per (trajectory, speed) = round(episodes * speed / min speed), so each "
+            "speed has about the same number of frames (the track is the same at every speed); "
+            "the split counts are scaled likewise"
+            if balance
+            else "none: the same number of episodes at every speed"
+        ),
+        "episodes_per_condition": {
+            traj: {f"{v:g}": plan.counts[v] for v in plan.speeds} for traj in plan.trajectories
+        },
+        "seed_rule": f"episode k (recording order) has seed = master_seed * {SEED_STRIDE} + k, "
+        "also its plate.surface_seed",
+        "split_rule": "by episode, counts per (trajectory, speed) fixed by the recorder (see "
+        "episodes_per_condition), episodes drawn into splits with numpy default_rng(master_seed)",
+    }
+
+
+def _record_episode(
+    writer: DatasetWriter,
+    cfg: Mapping[str, Any],
+    episode: tuple[str, float, str],
+    ep_seed: int,
+    resolution: int,
+    profile: Mapping[str, float],
+) -> None:
+    """Runs the Rust recorder for one episode and adds it to ``writer``."""
+    from tactile_gym import _core
+
+    traj, v, split = episode
+    over = {"trajectory": {"kind": traj, "speed_mm_s": v}, "plate": {"surface_seed": ep_seed}}
+    d = _core.record_episode(json.dumps(deep_merge(cfg, over)), ep_seed, **profile)
+    frames = np.asarray(d["frames"])
+    if frames.shape[2:] != (resolution, resolution):
+        raise DatasetError(
+            f"the recorder gave {frames.shape[2:]} frames; asked for {resolution}x{resolution}"
+        )
+    force = np.asarray(d["force_true"])
+    writer.add_episode(
+        frames,
+        force,
+        d["ft_measured"],
+        d["time_s"],
+        speed_mm_s=v,
+        trajectory=traj,
+        seed=ep_seed,
+        split=split,
+        extra={
+            "config_overrides": over,
+            "in_nut_region_runs": _runs(d["in_nut_region"]),
+            "in_nut_region_frac": float(np.mean(d["in_nut_region"])),
+            "desired_n_range": [float(np.min(d["desired_n"])), float(np.max(d["desired_n"]))],
+            "force_z_range_n": [float(force[:, 2].min()), float(force[:, 2].max())],
+        },
+    )
 
 
 def record_dataset(
@@ -196,118 +320,35 @@ def record_dataset(
     overrides (any section; unknown keys are the Rust config's errors). ``resolution`` (px,
     square) and ``fps`` set ``camera.width_px/height_px`` and ``rates.camera_hz``.
     ``min_force_n``, ``max_force_n`` and ``segment_s`` shape the random target-force profile.
+    A dataset already in ``out_dir`` (replaced only with ``overwrite``) stays as it was unless
+    the whole recording succeeds (:class:`~tactile_gym.ffpm.dataset.DatasetWriter`).
     """
     from tqdm.auto import tqdm
 
-    from tactile_gym import _core
-
-    trajectories = list(dict.fromkeys(trajectories))
-    speeds = sorted(dict.fromkeys(float(v) for v in speeds_mm_s))
-    for t in trajectories:
-        if t not in TRAJECTORIES:
-            raise DatasetError(f"trajectory {t!r}: must be one of {TRAJECTORIES}")
-    if not trajectories or not speeds:
-        raise DatasetError("need at least one trajectory and one speed")
-    if any(not (np.isfinite(v) and v > 0) for v in speeds):
-        raise DatasetError(f"speeds {speeds}: each must be > 0 mm/s")
-    counts = episode_counts(
-        speeds, episodes, balance=balance, val_frac=val_frac, test_frac=test_frac
-    )
-    cfg = base_config(config, resolution=resolution, fps=fps)
-    # Validate the config once, before the writer makes the folder: the Rust side names bad fields.
-    for v in (speeds[0], speeds[-1]):
-        _core.Env(
-            json.dumps(deep_merge(cfg, {"trajectory": {"kind": trajectories[0], "speed_mm_s": v}}))
-        )
-
-    rng = np.random.default_rng(seed)
-    plan: list[tuple[str, float, str]] = []
-    for traj in trajectories:
-        for v in speeds:
-            labels = [s for s in SPLITS for _ in range(counts[v][s])]
-            plan.extend((traj, v, labels[i]) for i in rng.permutation(len(labels)))
-    recorder = {
-        "recorder": "tactile_gym.ffpm.record.record_dataset",
-        "record_episode": {
-            "min_force_n": min_force_n,
-            "max_force_n": max_force_n,
-            "segment_s": segment_s,
-        },
-        "trajectories": trajectories,
-        "speeds_mm_s": speeds,
-        "episodes_at_slowest_speed": int(episodes),
-        "balance": (
-            "episodes per (trajectory, speed) = round(episodes * speed / min speed), so each speed has about "
-            "the same number of frames (the track is the same at every speed); the split counts are scaled likewise"
-            if balance
-            else "none: the same number of episodes at every speed"
-        ),
-        "episodes_per_condition": {
-            traj: {f"{v:g}": counts[v] for v in speeds} for traj in trajectories
-        },
-        "seed_rule": f"episode k (recording order) has seed = master_seed * {SEED_STRIDE} + k, also its plate.surface_seed",
-        "split_rule": "by episode, counts per (trajectory, speed) fixed by the recorder (see episodes_per_condition), "
-        "episodes drawn into splits with numpy default_rng(master_seed)",
-    }
-    if command is None:
-        command = shlex.join(sys.argv)
-
-    per_speed: dict[str, dict[str, int]] = {}
+    plan = plan_recording(
+        trajectories, speeds_mm_s, episodes, seed, resolution, fps,
+        balance=balance, config=config, val_frac=val_frac, test_frac=test_frac,
+    )  # fmt: skip
+    profile = {"min_force_n": min_force_n, "max_force_n": max_force_n, "segment_s": segment_s}
     with DatasetWriter(
         out_dir,
-        cfg,
+        plan.config,
         seed,
-        command,
+        shlex.join(sys.argv) if command is None else command,
         fps=float(fps),
         episodes_per_shard=episodes_per_shard,
         val_frac=val_frac,
         test_frac=test_frac,
         overwrite=overwrite,
-        extra={"recorder": recorder},
+        extra={"recorder": _recorder_record(plan, episodes, balance, profile)},
     ) as writer:
-        for k, (traj, v, split) in enumerate(
-            tqdm(plan, desc="recording", unit="episode", disable=not progress, file=sys.stderr)
-        ):
-            ep_seed = episode_seed(seed, k)
-            over = {
-                "trajectory": {"kind": traj, "speed_mm_s": v},
-                "plate": {"surface_seed": ep_seed},
-            }
-            d = _core.record_episode(
-                json.dumps(deep_merge(cfg, over)),
-                ep_seed,
-                min_force_n=min_force_n,
-                max_force_n=max_force_n,
-                segment_s=segment_s,
+        bar = tqdm(
+            plan.episodes, desc="recording", unit="episode", disable=not progress, file=sys.stderr
+        )
+        for k, episode in enumerate(bar):
+            _record_episode(
+                writer, plan.config, episode, episode_seed(seed, k), resolution, profile
             )
-            frames = np.asarray(d["frames"])
-            if frames.shape[2:] != (resolution, resolution):
-                raise DatasetError(
-                    f"the recorder gave {frames.shape[2:]} frames; asked for {resolution}x{resolution}"
-                )
-            force = np.asarray(d["force_true"])
-            writer.add_episode(
-                frames,
-                force,
-                d["ft_measured"],
-                d["time_s"],
-                speed_mm_s=v,
-                trajectory=traj,
-                seed=ep_seed,
-                split=split,
-                extra={
-                    "config_overrides": over,
-                    "in_nut_region_runs": _runs(d["in_nut_region"]),
-                    "in_nut_region_frac": float(np.mean(d["in_nut_region"])),
-                    "desired_n_range": [
-                        float(np.min(d["desired_n"])),
-                        float(np.max(d["desired_n"])),
-                    ],
-                    "force_z_range_n": [float(force[:, 2].min()), float(force[:, 2].max())],
-                },
-            )
-            row = per_speed.setdefault(f"{v:g}", {s: 0 for s in SPLITS})
-            row[split] += len(frames)
     return Path(out_dir) / _dataset.MANIFEST
 
 
@@ -315,61 +356,34 @@ def record_dataset(
 # CLI: `tactile-gym dataset [record] --out DIR ...` and `tactile-gym dataset import-recording ...`
 
 
-def _list_of(kind: type, choices: Sequence[str] | None = None) -> Any:
-    """argparse type for comma lists (``20,50``); with action='append' the lists are joined."""
-
-    def parse(text: str) -> list[Any]:
-        items = [s.strip() for s in text.split(",") if s.strip()]
-        if not items:
-            raise argparse.ArgumentTypeError("empty list")
-        try:
-            values = [kind(s) for s in items]
-        except ValueError as e:
-            raise argparse.ArgumentTypeError(str(e)) from None
-        if choices is not None:
-            bad = [s for s in values if s not in choices]
-            if bad:
-                raise argparse.ArgumentTypeError(f"{bad}: choose from {', '.join(choices)}")
-        return values
-
-    return parse
-
-
-def _config_arg(text: str) -> dict[str, Any]:
-    path = Path(text)
-    raw = path.read_text() if path.suffix == ".json" and path.exists() else text
-    try:
-        value = json.loads(raw)
-    except json.JSONDecodeError as e:
-        raise argparse.ArgumentTypeError(f"--config: not JSON: {e}") from None
-    if not isinstance(value, dict):
-        raise argparse.ArgumentTypeError("--config must be a JSON object")
-    return value
-
-
 def _add_record_arguments(p: argparse.ArgumentParser, *, top_level: bool) -> None:
     # At the `dataset` level --out is optional to argparse (so that `dataset import-recording`
     # parses); `run` insists on it.
     p.add_argument(
-        "--out", type=Path, required=not top_level, default=None, help="output dataset folder"
+        "--out",
+        type=Path,
+        required=not top_level,
+        default=None,
+        help="output dataset folder; a dataset there is replaced (--overwrite) only when the new "
+        "one is complete",
     )
     p.add_argument(
         "--trajectory",
         action="append",
-        type=_list_of(str, TRAJECTORIES),
+        type=comma_list(str, TRAJECTORIES),
         default=None,
         help="line, circle or a comma list; repeatable (default both)",
     )
     p.add_argument(
         "--speed-mm-s",
         action="append",
-        type=_list_of(float),
+        type=comma_list(positive_float),
         default=None,
         help="sliding speeds, mm/s, comma list; repeatable (default 20,50,100,150)",
     )
     p.add_argument(
         "--episodes",
-        type=int,
+        type=positive_int,
         default=4,
         help="episodes per trajectory at the slowest speed; faster speeds get more (default 4)",
     )
@@ -379,31 +393,38 @@ def _add_record_arguments(p: argparse.ArgumentParser, *, top_level: bool) -> Non
         help="record --episodes at every speed (unbalanced frames)",
     )
     p.add_argument(
-        "--seed", type=int, default=0, help="master seed; episode k gets seed*1000003+k (default 0)"
+        "--seed",
+        type=seed,
+        default=0,
+        help="master seed; episode k gets seed*1000003+k (default 0)",
     )
-    p.add_argument("--frames-per-second", type=int, default=50, help="camera rate, Hz (default 50)")
-    p.add_argument("--resolution", type=int, default=64, help="square frame size, px (default 64)")
+    p.add_argument(
+        "--frames-per-second", type=positive_int, default=50, help="camera rate, Hz (default 50)"
+    )
+    p.add_argument(
+        "--resolution", type=positive_int, default=64, help="square frame size, px (default 64)"
+    )
     p.add_argument(
         "--config",
-        type=_config_arg,
+        type=json_object("--config"),
         default=None,
         help="Rust config overrides: a JSON object or a .json file",
     )
     p.add_argument(
-        "--min-force-n", type=float, default=0.5, help="lowest target force, N (default 0.5)"
+        "--min-force-n", type=finite_float, default=0.5, help="lowest target force, N (default 0.5)"
     )
     p.add_argument(
-        "--max-force-n", type=float, default=6.0, help="highest target force, N (default 6)"
+        "--max-force-n", type=finite_float, default=6.0, help="highest target force, N (default 6)"
     )
     p.add_argument(
         "--segment-s",
-        type=float,
+        type=finite_float,
         default=0.6,
         help="time between target-force knots, s (default 0.6)",
     )
-    p.add_argument("--val-frac", type=float, default=0.15)
-    p.add_argument("--test-frac", type=float, default=0.15)
-    p.add_argument("--episodes-per-shard", type=int, default=1)
+    p.add_argument("--val-frac", type=finite_float, default=0.15)
+    p.add_argument("--test-frac", type=finite_float, default=0.15)
+    p.add_argument("--episodes-per-shard", type=positive_int, default=1)
     p.add_argument("--overwrite", action="store_true", help="replace an existing dataset in --out")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -415,54 +436,44 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     simulated dataset; ``tactile-gym dataset import-recording ...`` is
     :func:`tactile_gym.ffpm.dataset.import_recording`. Imports neither torch nor the simulator.
     """
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "dataset",
-        help="record a simulated FFPM dataset, or import a real recording (dataset import-recording)",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        "record a simulated FFPM dataset, or import a real recording (dataset import-recording)",
+        __doc__,
     )
     _add_record_arguments(p, top_level=True)
     p.set_defaults(func=run)
     actions = p.add_subparsers(dest="dataset_action", metavar="{record,import-recording}")
-    rec = actions.add_parser(
-        "record",
-        help="record a simulated dataset (the default action)",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    rec = add_command(actions, "record", "record a simulated dataset (the default action)", __doc__)
     _add_record_arguments(rec, top_level=False)
     rec.set_defaults(func=run)
     _dataset.add_parser(actions)  # import-recording, with func=dataset.run
     return p
 
 
+#: ``record_dataset`` keywords taken from the options of the same names.
+_RECORD_OPTIONS = (
+    "episodes", "seed", "resolution", "config", "min_force_n", "max_force_n", "segment_s",
+    "val_frac", "test_frac", "episodes_per_shard", "overwrite",
+)  # fmt: skip
+
+
 def run(args: argparse.Namespace) -> int:
     """Records the dataset that ``args`` describe and prints frames per speed and split."""
     if args.out is None:
-        raise SystemExit(
-            "tactile-gym dataset: --out is required (or use `dataset import-recording ...`)"
-        )
+        raise DatasetError("--out is required (or use `dataset import-recording ...`)")
     trajectories = [t for group in (args.trajectory or [list(TRAJECTORIES)]) for t in group]
     speeds = [v for group in (args.speed_mm_s or [list(DEFAULT_SPEEDS_MM_S)]) for v in group]
     path = record_dataset(
         args.out,
         trajectories,
         speeds,
-        episodes=args.episodes,
-        seed=args.seed,
-        resolution=args.resolution,
         fps=args.frames_per_second,
         balance=not args.no_balance,
-        config=args.config,
-        min_force_n=args.min_force_n,
-        max_force_n=args.max_force_n,
-        segment_s=args.segment_s,
-        val_frac=args.val_frac,
-        test_frac=args.test_frac,
-        episodes_per_shard=args.episodes_per_shard,
         command=getattr(args, "command_line", None) or shlex.join(sys.argv),
-        overwrite=args.overwrite,
         progress=not args.quiet,
+        **{k: getattr(args, k) for k in _RECORD_OPTIONS},
     )
     print(summary(path))
     return 0
@@ -491,16 +502,11 @@ def summary(manifest_path: str | os.PathLike[str]) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m tactile_gym.ffpm.record [record|import-recording] ...`` (= ``tactile-gym dataset ...``)."""
-    argv = list(sys.argv[1:] if argv is None else argv)
-    parser = argparse.ArgumentParser(prog="python -m tactile_gym.ffpm.record")
-    sub = parser.add_subparsers(dest="command", required=True)
-    add_parser(sub)
-    args = parser.parse_args(["dataset", *argv])
-    args.command_line = shlex.join(["python", "-m", "tactile_gym.ffpm.record", *argv])
-    from tactile_gym.cli import run_command
+    """``python -m tactile_gym.ffpm.record [record|import-recording] ...`` (= ``tactile-gym
+    dataset ...``)."""
+    from tactile_gym.cli import group_main
 
-    return run_command(parser.prog, args.func, args)
+    return group_main("tactile_gym.ffpm.record", "dataset", add_parser, argv)
 
 
 if __name__ == "__main__":
