@@ -10,12 +10,17 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import json
+import pickle
 import shlex
 import sys
+import zipfile
+import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import NoReturn
 
-__all__ = ["main", "module_main", "run_command"]
+__all__ = ["Parser", "describe_failure", "group_main", "main", "module_main", "run_command"]
 
 #: Mounted eagerly: cheap to import, no optional dependencies.
 EAGER = ("tactile_gym.commands.run", "tactile_gym.commands.bench")
@@ -26,8 +31,6 @@ class LazyCommand:
     name: str
     module: str
     help: str
-    #: The module's ``add_parser`` adds sub-commands of this group (``dataset import-recording``).
-    group: bool = False
 
 
 LAZY = (
@@ -76,9 +79,7 @@ LAZY = (
 def _parser() -> argparse.ArgumentParser:
     from tactile_gym import __version__
 
-    parser = argparse.ArgumentParser(
-        prog="tactile-gym", description="tactile_gym: TacTip force-tracking benchmark"
-    )
+    parser = Parser(prog="tactile-gym", description="tactile_gym: TacTip force-tracking benchmark")
     parser.add_argument("--version", action="version", version=f"tactile_gym {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for module in EAGER:
@@ -103,30 +104,78 @@ def _run_lazy(cmd: LazyCommand, argv: Sequence[str]) -> int:
             file=sys.stderr,
         )
         return 2
-    parser = argparse.ArgumentParser(prog="tactile-gym")
+    parser = Parser(prog="tactile-gym")
     sub = parser.add_subparsers(dest="command", required=True)
-    if cmd.group:
-        group = sub.add_parser(cmd.name, help=cmd.help)
-        module.add_parser(group.add_subparsers(dest="subcommand", required=True))
-    else:
-        module.add_parser(sub)
+    module.add_parser(sub)
     args = parser.parse_args([cmd.name, *argv])
     func = getattr(args, "func", None) or module.run
     return run_command(f"tactile-gym {cmd.name}", func, args)
 
 
+class Parser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose usage errors are one ``PROG: error: ...`` line and exit
+    status 2 (``--help`` shows the usage); sub-parsers inherit it."""
+
+    def error(self, message: str) -> NoReturn:
+        # "argument --x: --x is not valid JSON" -> "--x is not valid JSON"
+        head, sep, rest = message.partition(": ")
+        if sep and head.startswith("argument ") and rest.startswith(head[len("argument ") :]):
+            message = rest
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+#: Exceptions that mean a bad input file or output path rather than a bug in tactile_gym. The
+#: project's own errors (TactileGymError) are checked first.
+_INPUT_ERRORS: tuple[type[BaseException], ...] = (
+    OSError,  # missing, unreadable or unwritable files, PIL's UnidentifiedImageError
+    UnicodeDecodeError,
+    json.JSONDecodeError,
+    zipfile.BadZipFile,  # npz shards, torch checkpoints
+    zlib.error,
+    EOFError,  # truncated npz / pickle streams
+    pickle.UnpicklingError,  # torch.load(weights_only=True) refusing a file
+)
+
+
+def describe_failure(exc: BaseException) -> str | None:
+    """One line for an error a user can fix (a bad value, file or model); None for a bug,
+    which keeps its traceback."""
+    from tactile_gym.errors import TactileGymError
+
+    if isinstance(exc, OSError) and not isinstance(exc, TactileGymError) and exc.filename:
+        text = f"{exc.filename}: {exc.strerror or exc}"
+        if exc.filename2:
+            text += f" (-> {exc.filename2})"
+    elif isinstance(exc, (TactileGymError, *_INPUT_ERRORS)) or _is_loader_error(exc):
+        text = str(exc) or type(exc).__name__
+    else:
+        return None
+    lines = [line.strip() for line in text.strip().splitlines() if line.strip()]
+    line = " ".join(lines[:3]) if lines else type(exc).__name__
+    return line if len(line) <= 400 else line[:397] + "..."
+
+
+def _is_loader_error(exc: BaseException) -> bool:
+    """onnxruntime's load errors (their own types) and torch's unreadable-archive error."""
+    module = type(exc).__module__ or ""
+    if module.startswith("onnxruntime"):
+        return True
+    return isinstance(exc, RuntimeError) and str(exc).startswith("PytorchStreamReader")
+
+
 def run_command(
     name: str, func: Callable[[argparse.Namespace], int], args: argparse.Namespace
 ) -> int:
-    """Runs a command; the project's own errors (bad values, files, models) become one line and rc 2.
-
-    Also used by the modules' own ``python -m`` entry points."""
-    from tactile_gym.errors import TactileGymError
-
+    """Runs a command: the one error boundary of the CLI. The project's errors and bad files
+    (:func:`describe_failure`) become one ``NAME: error: ...`` line and exit status 2; bugs keep
+    their traceback. Also used by the modules' own ``python -m`` entry points."""
     try:
         return int(func(args))
-    except TactileGymError as exc:
-        print(f"{name}: error: {exc}", file=sys.stderr)
+    except Exception as exc:
+        line = describe_failure(exc)
+        if line is None:
+            raise
+        print(f"{name}: error: {line}", file=sys.stderr)
         return 2
 
 
@@ -138,7 +187,7 @@ def module_main(
 ) -> int:
     """A module's own ``python -m MODULE`` entry point: its arguments, the command line it records
     in its report (when run from a shell), and :func:`run_command`'s error handling."""
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog=f"python -m {module}",
         description=description,
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -147,6 +196,23 @@ def module_main(
     args = parser.parse_args(argv)
     if not argv and len(sys.argv) > 0:
         args.command_line = shlex.join(["python", "-m", module, *sys.argv[1:]])
+    return run_command(parser.prog, args.func, args)
+
+
+def group_main(
+    module: str,
+    command: str,
+    add_parser: Callable[[argparse._SubParsersAction], object],  # type: ignore[type-arg]
+    argv: Sequence[str] | None,
+) -> int:
+    """``python -m MODULE ...`` for a module whose ``add_parser`` mounts the whole ``command``
+    (``dataset``, ``report``): the same arguments as ``tactile-gym COMMAND ...``, the command
+    line recorded as typed, and :func:`run_command`'s error handling."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = Parser(prog=f"python -m {module}")
+    add_parser(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args([command, *argv])
+    args.command_line = shlex.join(["python", "-m", module, *argv])
     return run_command(parser.prog, args.func, args)
 
 

@@ -8,7 +8,33 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["plot_force_trace"]
+from tactile_gym.fileio import OutputError, atomic_path, check_writable
+
+__all__ = ["check_plot_path", "plot_force_trace", "plot_formats"]
+
+
+def plot_formats() -> list[str]:
+    """File suffixes (without the dot) matplotlib can write."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    return sorted(FigureCanvasBase.get_supported_filetypes())
+
+
+def check_plot_path(path: str | Path, *, overwrite: bool = False) -> Path:
+    """``path`` if a plot can be written there (checked before the work that makes it): a
+    format matplotlib knows by the suffix, a writable place, and no existing file unless
+    ``overwrite``. Raises ``OutputError`` naming the path."""
+    out = Path(path)
+    fmt = out.suffix.lower().lstrip(".")
+    if fmt not in plot_formats():
+        raise OutputError(
+            f"plot `{out}`: unknown format {out.suffix or '(no suffix)'!r}; "
+            f"use one of {', '.join('.' + f for f in plot_formats())}"
+        )
+    check_writable(out, "plot")
+    if out.exists() and not overwrite:
+        raise OutputError(f"plot `{out}` exists; pass --overwrite to replace it")
+    return out
 
 
 def plot_force_trace(
@@ -27,7 +53,7 @@ def plot_force_trace(
     nut = np.asarray(trace["in_nut_region"], dtype=bool)
     if nut.any():
         edges = np.flatnonzero(np.diff(np.concatenate([[0], nut.astype(int), [0]])))
-        for k, (a, b) in enumerate(zip(edges[::2], edges[1::2])):
+        for k, (a, b) in enumerate(zip(edges[::2], edges[1::2], strict=True)):
             ax.axvspan(
                 t[a],
                 t[min(b, len(t) - 1)],
@@ -59,7 +85,9 @@ def plot_force_trace(
         ax.set_title(title)
     fig.tight_layout()
     out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out)
-    plt.close(fig)
+    try:
+        with atomic_path(out) as tmp:  # the format comes from out's suffix, not tmp's
+            fig.savefig(tmp, format=out.suffix.lower().lstrip(".") or None)
+    finally:
+        plt.close(fig)
     return out

@@ -22,6 +22,10 @@ from typing import Any
 
 import numpy as np
 
+from tactile_gym.fileio import atomic_write_text, check_writable
+
+from .options import add_command, non_negative_int, positive_int
+
 __all__ = ["add_parser", "run"]
 
 MODES = ("oracle", "ft", "image")
@@ -30,14 +34,11 @@ ENV_ID = "tactile_gym/NutTrack-v0"
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
-    p = subparsers.add_parser(
-        "bench",
-        help="measure env steps per second (single, vector, raw Rust)",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+    p = add_command(
+        subparsers, "bench", "measure env steps per second (single, vector, raw Rust)", __doc__
     )
     p.add_argument(
-        "--steps", type=int, default=3000, help="env steps per measurement (default 3000)"
+        "--steps", type=positive_int, default=3000, help="env steps per measurement (default 3000)"
     )
     p.add_argument(
         "--modes",
@@ -49,18 +50,21 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument(
         "--sizes",
         nargs="+",
-        type=int,
+        type=positive_int,
         default=list(VECTOR_SIZES),
         help="vector env sizes (default 8 64)",
     )
     p.add_argument(
         "--threads",
-        type=int,
+        type=non_negative_int,
         default=0,
         help="Rust pool threads of the vector envs (0: one per core)",
     )
     p.add_argument(
-        "--out", type=Path, default=None, help="also write the markdown table to this file"
+        "--out",
+        type=Path,
+        default=None,
+        help="also write the markdown table to this file (checked before the benchmark runs)",
     )
     p.add_argument(
         "--json", action="store_true", help="print the results as one JSON object on the last line"
@@ -146,12 +150,8 @@ def bench_rollout(steps: int) -> float:
     return _timed(steps, body)
 
 
-def run(args: argparse.Namespace) -> int:
-    import tactile_gym  # noqa: F401  (registers the ids)
-
-    if args.steps < 1:
-        print("tactile-gym bench: error: --steps must be >= 1")
-        return 2
+def measure(args: argparse.Namespace) -> list[dict[str, Any]]:
+    """Every measurement ``args`` asks for, one row each, printed as it is taken."""
     rows: list[dict[str, Any]] = []
 
     def add(target: str, mode: str, envs: int, rate: float) -> None:
@@ -166,37 +166,44 @@ def run(args: argparse.Namespace) -> int:
         )
         print(f"  {target:<32} {mode:<7} {envs:>3} envs: {rate:>10.0f} steps/s", flush=True)
 
-    print(
-        f"tactile-gym bench on {platform.machine()} with {os.cpu_count()} CPUs, {args.steps} env steps each"
-    )
     for mode in args.modes:
         add("single env (gymnasium.make)", mode, 1, bench_single(mode, args.steps))
     for n in args.sizes:
         for mode in args.modes:
-            add(
-                "vector env (TactileForceVectorEnv)",
-                mode,
-                n,
-                bench_vector(mode, n, args.steps, args.threads),
-            )
+            rate = bench_vector(mode, n, args.steps, args.threads)
+            add("vector env (TactileForceVectorEnv)", mode, n, rate)
     for n in args.sizes:
         add("raw Rust VecEnv (_core.VecEnv)", "ft", n, bench_raw(n, args.steps, args.threads))
     add("Rust PID-VA rollout (one episode)", "ft", 1, bench_rollout(args.steps))
+    return rows
 
+
+def markdown_table(rows: list[dict[str, Any]]) -> str:
     table = ["| Target | Obs | Envs | Steps/s | µs/step |", "|---|---|---:|---:|---:|"]
     table += [
-        f"| {r['target']} | {r['obs']} | {r['envs']} | {r['steps_per_s']:.0f} | {r['us_per_step']:.1f} |"
+        f"| {r['target']} | {r['obs']} | {r['envs']} | {r['steps_per_s']:.0f} "
+        f"| {r['us_per_step']:.1f} |"
         for r in rows
     ]
-    print()
-    print("\n".join(table))
+    return "\n".join(table)
+
+
+def run(args: argparse.Namespace) -> int:
+    import tactile_gym  # noqa: F401  (registers the ids)
+
     if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(
-            f"{os.cpu_count()} CPUs, {platform.machine()}, {args.steps} env steps each\n\n"
-            + "\n".join(table)
-            + "\n"
-        )
+        check_writable(args.out, "--out")
+    machine = f"{os.cpu_count()} CPUs, {platform.machine()}, {args.steps} env steps each"
+    print(
+        f"tactile-gym bench on {platform.machine()} with {os.cpu_count()} CPUs, "
+        f"{args.steps} env steps each"
+    )
+    rows = measure(args)
+    table = markdown_table(rows)
+    print()
+    print(table)
+    if args.out is not None:
+        atomic_write_text(args.out, f"{machine}\n\n{table}\n")
         print(f"wrote {args.out}")
     if args.json:
         print(json.dumps({"cpu_count": os.cpu_count(), "steps": args.steps, "results": rows}))

@@ -12,56 +12,50 @@ with a note in ``compare.md``.
 from __future__ import annotations
 
 import argparse
-import json
 import shlex
 import sys
 from pathlib import Path
-from typing import Any
+
+from tactile_gym.fileio import OutputError, check_writable
+
+from .options import add_command, comma_list, json_object, positive_float, positive_int, seed
 
 __all__ = ["add_parser", "main", "run"]
-
-
-def _floats(text: str) -> list[float]:
-    try:
-        return [float(s) for s in text.split(",") if s.strip()]
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from exc
-
-
-def _names(text: str) -> list[str]:
-    return [s.strip() for s in text.split(",") if s.strip()]
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
     from tactile_gym.rl.evaluate import DEFAULT_OBS, DEFAULT_SPEEDS
 
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "compare",
-        help="compare controllers and learned policies across speeds and observation sources",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        "compare controllers and learned policies across speeds and observation sources",
+        __doc__,
     )
     p.add_argument(
         "--controllers",
-        type=_names,
+        type=comma_list(str),
         default=["all"],
         help="comma list: built-ins, shipped policy names, .onnx paths, 'policies' or 'all' "
         "(default all: pid-va, admittance, force-pi and every shipped policy)",
     )
     p.add_argument(
         "--speeds",
-        type=_floats,
+        type=comma_list(positive_float),
         default=list(DEFAULT_SPEEDS),
         help="speeds in %% of 1000 mm/s (default 2,5,10,15)",
     )
     p.add_argument(
         "--obs",
-        type=_names,
+        type=comma_list(str),
         default=list(DEFAULT_OBS),
-        help="observation modes, best first (default ffpm_ewrc,ft,oracle; unavailable ones are skipped)",
+        help="observation modes, best first (default ffpm_ewrc,ft,oracle; unavailable ones are "
+        "skipped)",
     )
-    p.add_argument("--episodes", type=int, default=3, help="episodes (seeds) per row (default 3)")
-    p.add_argument("--seed", type=int, default=0, help="env seed of the first episode (default 0)")
+    p.add_argument(
+        "--episodes", type=positive_int, default=3, help="episodes (seeds) per row (default 3)"
+    )
+    p.add_argument("--seed", type=seed, default=0, help="env seed of the first episode (default 0)")
     p.add_argument(
         "--env",
         default="NutTrack-v0",
@@ -69,15 +63,18 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     )
     p.add_argument(
         "--env-kwargs",
-        type=_json_object,
+        type=json_object("--env-kwargs"),
         default=None,
         metavar="JSON",
-        help="extra gymnasium.make keyword arguments as a JSON object, the same for every row, e.g. "
-        '\'{"nut_positions_m": [[-0.09, 0.0], [0.08, 0.0]], "roughness_rms_m": 1.5e-4}\' for a track '
-        "no policy was selected on",
+        help="extra gymnasium.make keyword arguments as a JSON object, the same for every row, "
+        'e.g. \'{"nut_positions_m": [[-0.09, 0.0], [0.08, 0.0]], "roughness_rms_m": 1.5e-4}\' '
+        "for a track no policy was selected on",
     )
     p.add_argument(
-        "--out", type=Path, default=Path("results"), help="output folder (default results/)"
+        "--out",
+        type=Path,
+        default=Path("results"),
+        help="output folder (default results/; checked before the episodes run)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument(
@@ -89,46 +86,32 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     return p
 
 
-def _json_object(text: str) -> dict[str, Any]:
-    """``--env-kwargs``: a JSON object, or an argparse error that says what is wrong."""
-    try:
-        value = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise argparse.ArgumentTypeError(f"--env-kwargs is not valid JSON ({exc})") from None
-    if not isinstance(value, dict):
-        raise argparse.ArgumentTypeError(
-            f"--env-kwargs must be a JSON object, not {type(value).__name__}"
-        )
-    return value
-
-
 def run(args: argparse.Namespace) -> int:
-    from tactile_gym.errors import TactileGymError
     from tactile_gym.rl.evaluate import result_json, run_compare, write_outputs
 
+    if (args.out / "compare.md").is_dir() or (args.out.exists() and not args.out.is_dir()):
+        raise OutputError(f"--out `{args.out}` must be a folder")
+    check_writable(args.out / "compare.md", "--out")
     command = "tactile-gym compare " + " ".join(
         shlex.quote(a) for a in getattr(args, "argv", sys.argv[1:]) if a != "compare"
     )
-    try:
-        res = run_compare(
-            args.controllers,
-            args.speeds,
-            args.obs,
-            episodes=args.episodes,
-            seed=args.seed,
-            env_id=args.env,
-            progress=not args.no_progress,
-            env_kwargs=args.env_kwargs,
-            log=lambda m: print(m, file=sys.stderr),
-        )
-        res.command = command.strip()
-        paths = write_outputs(res, args.out)
-    except (TactileGymError, ValueError, OSError) as exc:
-        print(f"tactile-gym compare: error: {exc}", file=sys.stderr)
-        return 2
+    res = run_compare(
+        args.controllers,
+        args.speeds,
+        args.obs,
+        episodes=args.episodes,
+        seed=args.seed,
+        env_id=args.env,
+        progress=not args.no_progress,
+        env_kwargs=args.env_kwargs,
+        log=lambda m: print(m, file=sys.stderr),
+    )
+    res.command = command.strip()
+    paths = write_outputs(res, args.out)
     print(
-        f"compare: {len(res.rows)} rows ({len(res.controllers)} controllers x {len(res.speeds)} speeds x "
-        f"{len(res.obs_modes)} obs, {res.episodes} episodes each) in {res.wall_s:.1f} s"
+        f"compare: {len(res.rows)} rows ({len(res.controllers)} controllers x "
+        f"{len(res.speeds)} speeds x {len(res.obs_modes)} obs, {res.episodes} episodes each) "
+        f"in {res.wall_s:.1f} s"
     )
     for kind, path in paths.items():
         print(f"  {kind}: {path}")
@@ -138,13 +121,14 @@ def run(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="tactile-gym")
+    from tactile_gym.cli import Parser, run_command
+
+    parser = Parser(prog="tactile-gym")
     sub = parser.add_subparsers(dest="command", required=True)
     add_parser(sub)
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(["compare", *argv])
     args.argv = argv
-    from tactile_gym.cli import run_command
 
     return run_command(parser.prog, args.func, args)
 

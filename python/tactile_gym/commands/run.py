@@ -4,49 +4,42 @@ exported ONNX actor), with its tracking metrics.
 The controller acts on the OBSERVED force of the chosen observation mode (``oracle``: the true
 force; ``ft``: the delayed, noisy F/T reading; ``image``: the F/T reading too); the metrics are
 on the TRUE normal force against the desired force. With ``--json`` the last line printed is one
-JSON object with the metrics and the run's settings.
+JSON object with the metrics and the run's settings. ``--plot FILE`` is checked before the
+episode runs (a writable place, a format matplotlib writes) and does not replace an existing
+file unless ``--overwrite`` is given; the plot is written through a temporary file.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 from typing import Any
 
 from tactile_gym._core import CONTROLLER_NAMES
-from tactile_gym.errors import TactileGymError
+from tactile_gym.errors import config_error
+
+from .options import add_command, finite_float, json_object, seed
 
 __all__ = ["add_parser", "run"]
 
 OBS_CHOICES = ("oracle", "ft", "image", "ffpm", "ffpm_ewrc")
-
-
-def _config(text: str | None) -> dict[str, Any] | None:
-    if text is None:
-        return None
-    path = Path(text)
-    raw = path.read_text() if path.suffix == ".json" and path.exists() else text
-    value = json.loads(raw)
-    if not isinstance(value, dict):
-        raise argparse.ArgumentTypeError("--config must be a JSON object")
-    return value
+POLICY_NAMES = ("ppo", "ppo-residual", "sac", "sac-residual")
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "run",
-        help="run one episode of a force controller or learned policy and print its metrics",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        "run one episode of a force controller or learned policy and print its metrics",
+        __doc__,
     )
     p.add_argument(
         "--controller",
         default="pid-va",
-        help=f"a built-in law ({', '.join(CONTROLLER_NAMES)}), a shipped policy (ppo, ppo-residual, sac, "
-        "sac-residual) or the path of an exported ONNX actor (default pid-va)",
+        help=f"a built-in law ({', '.join(CONTROLLER_NAMES)}), a shipped policy "
+        f"({', '.join(POLICY_NAMES)}) or the path of an exported ONNX actor (default pid-va)",
     )
     p.add_argument(
         "--env",
@@ -55,9 +48,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     )
     speed = p.add_mutually_exclusive_group()
     speed.add_argument(
-        "--speed-pct", type=float, default=None, help="speed in %% of 1000 mm/s (default 2)"
+        "--speed-pct", type=finite_float, default=None, help="speed in %% of 1000 mm/s (default 2)"
     )
-    speed.add_argument("--speed-mm-s", type=float, default=None, help="speed in mm/s")
+    speed.add_argument("--speed-mm-s", type=finite_float, default=None, help="speed in mm/s")
     p.add_argument(
         "--obs",
         choices=OBS_CHOICES,
@@ -65,15 +58,20 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         help="what the controller sees (default oracle)",
     )
     p.add_argument(
-        "--desired-force-n", type=float, default=2.0, help="force to hold, N (default 2)"
+        "--desired-force-n", type=finite_float, default=2.0, help="force to hold, N (default 2)"
     )
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed, default=0, help="episode seed, >= 0 (default 0)")
     p.add_argument(
         "--domain-randomization",
         action="store_true",
         help="randomise the episode (speed, nuts, plate, noise)",
     )
-    p.add_argument("--config", default=None, help="config overrides: a JSON object or a .json file")
+    p.add_argument(
+        "--config",
+        type=json_object("--config"),
+        default=None,
+        help="config overrides: a JSON object or a .json file",
+    )
     p.add_argument(
         "--engine",
         choices=("auto", "rust", "python"),
@@ -84,95 +82,105 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         "--json", action="store_true", help="print the result as one JSON object on the last line"
     )
     p.add_argument(
-        "--plot", type=Path, default=None, help="write a force-vs-time plot to this file"
+        "--plot",
+        type=Path,
+        default=None,
+        help="write a force-vs-time plot to this file (.png, .pdf, .svg, ...; checked first)",
     )
+    p.add_argument("--overwrite", action="store_true", help="let --plot replace an existing file")
     p.set_defaults(func=run)
     return p
 
 
-def run(args: argparse.Namespace) -> int:
-    from tactile_gym.controllers import run_controller
-    from tactile_gym.metrics import metrics_from_trace
+def env_id(name: str) -> str:
+    """The registered id for ``--env`` (with or without the namespace), or a ConfigError."""
+    import tactile_gym
 
-    try:
-        config = _config(args.config)
-        t0 = time.perf_counter()
-        if args.controller in CONTROLLER_NAMES:
-            trace = run_controller(
-                args.env,
-                args.controller,
-                seed=args.seed,
-                obs_mode=args.obs,
-                engine=args.engine,
-                speed_pct=args.speed_pct,
-                speed_mm_s=args.speed_mm_s,
-                desired_force_n=args.desired_force_n,
-                domain_randomization=args.domain_randomization,
-                config=config,
-            )
-        else:
-            # A learned policy's exported actor, scored by the same metrics code below.
-            from tactile_gym.rl.evaluate import run_episode
-            from tactile_gym.rl.policies import load_controller
+    full = name if name.startswith("tactile_gym/") else f"tactile_gym/{name}"
+    if full not in tactile_gym.ENV_IDS:
+        short = ", ".join(i.split("/", 1)[1] for i in tactile_gym.ENV_IDS)
+        raise config_error("env", f"{name!r} is not a tactile_gym env (one of {short})")
+    return full
 
-            trace = run_episode(
-                load_controller(args.controller),
-                env_id=args.env,
-                speed_pct=args.speed_pct,
-                speed_mm_s=args.speed_mm_s,
-                obs_mode=args.obs,
-                seed=args.seed,
-                desired_force_n=args.desired_force_n,
-                domain_randomization=args.domain_randomization,
-                config=config,
-            )
-            trace.setdefault("engine", "python")
-        wall_s = time.perf_counter() - t0
-    except (TactileGymError, ValueError, OSError) as exc:
-        print(f"tactile-gym run: error: {exc}", file=sys.stderr)
-        return 2
-    m = metrics_from_trace(trace, trace["desired_force_n"])
+
+def _episode(args: argparse.Namespace) -> dict[str, Any]:
+    """The trace of one episode of ``args.controller``."""
+    common = {
+        "seed": args.seed,
+        "obs_mode": args.obs,
+        "speed_pct": args.speed_pct,
+        "speed_mm_s": args.speed_mm_s,
+        "desired_force_n": args.desired_force_n,
+        "domain_randomization": args.domain_randomization,
+        "config": args.config,
+    }
+    if args.controller in CONTROLLER_NAMES:
+        from tactile_gym.controllers import run_controller
+
+        return run_controller(args.env, args.controller, engine=args.engine, **common)
+    # A learned policy's exported actor, scored by the same metrics code.
+    from tactile_gym.rl.evaluate import run_episode
+    from tactile_gym.rl.policies import load_controller
+
+    trace = run_episode(load_controller(args.controller), env_id=args.env, **common)
+    trace.setdefault("engine", "python")
+    return trace
+
+
+def _summary(
+    args: argparse.Namespace, trace: dict[str, Any], m: dict[str, Any], wall_s: float
+) -> str:
+    """The lines ``run`` prints about an episode and its metrics."""
     end = (
         "terminated"
         if trace["terminated"]
         else ("end of track" if trace["truncated"] else "step limit")
     )
-    print(
-        f"{args.controller} on {args.env}, obs {args.obs}, {trace['speed_mm_s']:g} mm/s, seed {args.seed}: "
-        f"{trace['steps']} steps ({m['duration_s']:.2f} s, {end}) in {wall_s:.2f} s [{trace['engine']}]"
-    )
-    print(
-        f"  RMSE {m['rmse_n']:.4f} N   MAE {m['mae_n']:.4f} N   max |e| {m['max_abs_err_n']:.3f} N   "
-        f"within ±0.2 N {100 * m['within_band_share']:.1f} %   contact loss {m['contact_loss_s']:.3f} s"
-    )
+    lines = [
+        f"{args.controller} on {args.env}, obs {args.obs}, {trace['speed_mm_s']:g} mm/s, "
+        f"seed {args.seed}: {trace['steps']} steps ({m['duration_s']:.2f} s, {end}) in "
+        f"{wall_s:.2f} s [{trace['engine']}]",
+        f"  RMSE {m['rmse_n']:.4f} N   MAE {m['mae_n']:.4f} N   max |e| {m['max_abs_err_n']:.3f} N"
+        f"   within ±0.2 N {100 * m['within_band_share']:.1f} %   contact loss "
+        f"{m['contact_loss_s']:.3f} s",
+    ]
     if m["rmse_nut_n"] is not None:
-        print(
-            f"  at the nuts: RMSE {m['rmse_nut_n']:.4f} N, overshoot {m['nut_max_overshoot_n']:.3f} N, "
-            f"deepest drop {m['nut_deepest_drop_n']:.3f} N; off the nuts: RMSE {m['rmse_off_nut_n']:.4f} N"
+        lines.append(
+            f"  at the nuts: RMSE {m['rmse_nut_n']:.4f} N, overshoot "
+            f"{m['nut_max_overshoot_n']:.3f} N, deepest drop {m['nut_deepest_drop_n']:.3f} N; "
+            f"off the nuts: RMSE {m['rmse_off_nut_n']:.4f} N"
         )
+    return "\n".join(lines)
+
+
+def _record(
+    args: argparse.Namespace, trace: dict[str, Any], m: dict[str, Any], wall_s: float
+) -> str:
+    """The ``--json`` line."""
+    settings = {"controller": args.controller, "env": args.env, "obs": args.obs, "seed": args.seed}
+    from_trace = ("speed_mm_s", "desired_force_n", "steps", "terminated", "truncated", "engine")
+    record = {**m, **settings, **{k: trace[k] for k in from_trace}, "wall_s": wall_s}
+    return json.dumps(record, allow_nan=False)
+
+
+def run(args: argparse.Namespace) -> int:
+    from tactile_gym.metrics import metrics_from_trace
+
+    env_id(args.env)
+    if args.plot is not None:
+        from tactile_gym.plotting import check_plot_path
+
+        check_plot_path(args.plot, overwrite=args.overwrite)
+    t0 = time.perf_counter()
+    trace = _episode(args)
+    wall_s = time.perf_counter() - t0
+    m = metrics_from_trace(trace, trace["desired_force_n"])
+    print(_summary(args, trace, m, wall_s))
     if args.plot is not None:
         from tactile_gym.plotting import plot_force_trace
 
-        out = plot_force_trace(
-            trace,
-            args.plot,
-            title=f"{args.controller}, obs {args.obs}, {trace['speed_mm_s']:g} mm/s",
-        )
-        print(f"  plot: {out}")
+        title = f"{args.controller}, obs {args.obs}, {trace['speed_mm_s']:g} mm/s"
+        print(f"  plot: {plot_force_trace(trace, args.plot, title=title)}")
     if args.json:
-        record = {
-            **m,
-            "controller": args.controller,
-            "env": args.env,
-            "obs": args.obs,
-            "seed": args.seed,
-            "speed_mm_s": trace["speed_mm_s"],
-            "desired_force_n": trace["desired_force_n"],
-            "steps": trace["steps"],
-            "terminated": trace["terminated"],
-            "truncated": trace["truncated"],
-            "engine": trace["engine"],
-            "wall_s": wall_s,
-        }
-        print(json.dumps(record, allow_nan=False))
+        print(_record(args, trace, m, wall_s))
     return 0
