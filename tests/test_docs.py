@@ -2,13 +2,24 @@
 
 from __future__ import annotations
 
+import inspect
 import re
 
 import numpy as np
 
+from tactile_gym import _core
 from tactile_gym.config import default_config
-from tactile_gym.envs import CircleSlideEnv, TactileForceEnv
+from tactile_gym.envs import CircleSlideEnv, TactileForceEnv, args
 from tactile_gym.envs._common import OBS_HIGH, OBS_LOW, OBS_NAMES
+from tactile_gym.envs.args import (
+    OBS_MODES,
+    RENDER_MODES,
+    EnvKwargs,
+    VectorKwargs,
+    arguments_table,
+    resolve_kwargs,
+)
+from tactile_gym.vector import TactileForceVectorEnv
 
 SECTIONS = (
     "## Description",
@@ -31,7 +42,7 @@ def test_sections_in_order() -> None:
 
 def test_observation_table_lists_every_entry_with_bounds_and_unit() -> None:
     doc = TactileForceEnv.__doc__ or ""
-    for i, (name, lo, hi) in enumerate(zip(OBS_NAMES, OBS_LOW, OBS_HIGH)):
+    for i, (name, lo, hi) in enumerate(zip(OBS_NAMES, OBS_LOW, OBS_HIGH, strict=True)):
         row = re.search(
             rf"^\s*\| {i} \| ``{name}``[^|]*\| ([^|]+) \| ([^|]+) \| ([^|]+) \|$", doc, re.M
         )
@@ -40,13 +51,38 @@ def test_observation_table_lists_every_entry_with_bounds_and_unit() -> None:
         assert row.group(3).strip(), name
 
 
-def test_every_init_argument_is_documented() -> None:
-    import inspect
+def test_every_argument_is_documented_from_the_one_spec() -> None:
+    """The Arguments tables are the spec's rows, verbatim, and the spec is what the envs take."""
+    doc = inspect.cleandoc(TactileForceEnv.__doc__ or "")
+    assert arguments_table(EnvKwargs) in doc
+    assert args.TABLE_MARKER not in doc
+    assert list(resolve_kwargs(EnvKwargs, {})) == list(EnvKwargs.__annotations__)
+    for name in EnvKwargs.__annotations__:
+        assert doc.count(f"| ``{name}`` |") == 1, name
+    vdoc = inspect.cleandoc(TactileForceVectorEnv.__doc__ or "")
+    assert arguments_table(VectorKwargs) in vdoc and "num_envs" in vdoc
+    # The env and the vector env hold the same resolved arguments.
+    env, venv = TactileForceEnv(speed_pct=3), TactileForceVectorEnv(2, speed_pct=3, threads=1)
+    env_args = env.__getstate__()["kwargs"]
+    assert env_args == {k: venv.__getstate__()["kwargs"][k] for k in env_args}
 
+
+def test_obs_mode_row_lists_every_mode() -> None:
     doc = TactileForceEnv.__doc__ or ""
-    for name in inspect.signature(TactileForceEnv.__init__).parameters:
-        if name != "self":
-            assert f"| ``{name}`` |" in doc, name
+    row = next(line for line in doc.splitlines() if "| ``obs_mode`` |" in line)
+    assert OBS_MODES == ("oracle", "ft", "image", "ffpm", "ffpm_ewrc")
+    for mode in OBS_MODES:
+        assert f'``"{mode}"``' in row, mode
+    for mode in RENDER_MODES:
+        assert f'``"{mode}"``' in next(
+            line for line in doc.splitlines() if "| ``render_mode`` |" in line
+        ), mode
+
+
+def test_info_section_lists_every_info_key() -> None:
+    doc = " ".join((TactileForceEnv.__doc__ or "").split("## Info", 1)[1].split("##")[0].split())
+    for key in _core.INFO_KEYS:
+        assert f"``{key}``" in doc, key
 
 
 def test_quoted_defaults_match_the_config() -> None:

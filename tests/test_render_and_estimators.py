@@ -10,6 +10,7 @@ import pytest
 
 from conftest import same
 from tactile_gym import estimators
+from tactile_gym.errors import ConfigError
 from tactile_gym.envs import TactileForceEnv
 from tactile_gym.vector import TactileForceVectorEnv
 
@@ -94,5 +95,5 @@ def test_estimator_in_the_vector_env(echo_ffpm: list[EchoFt]) -> None:
 
 
 def test_register_estimator_rejects_unknown_modes() -> None:
-    with pytest.raises(estimators.ConfigError):
+    with pytest.raises(ConfigError, match="obs_mode"):
         estimators.register_estimator("oracle", lambda ctx: EchoFt())

@@ -8,7 +8,9 @@ env is made)::
     import tactile_gym  # noqa: F401
 
     env = gym.make("tactile_gym/NutTrack-v0", speed_pct=5, obs_mode="ft")
-    venv = gym.make_vec("tactile_gym/NutTrack-v0", num_envs=8, vectorization_mode="vector_entry_point")
+    venv = gym.make_vec(
+        "tactile_gym/NutTrack-v0", num_envs=8, vectorization_mode="vector_entry_point"
+    )
 
 The environment needs only numpy and gymnasium; training code needs the ``[train]`` extra.
 """

@@ -15,20 +15,21 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 import numpy.typing as npt
 
-from tactile_gym.errors import ConfigError, ModelError
+from tactile_gym.errors import ModelError, config_error
 
 __all__ = [
     "ESTIMATOR_OBS_MODES",
     "EstimatorContext",
-    "ForceEstimator",
-    "make_estimator",
+    "ExternalForceEstimator",
+    "make_registered_estimator",
     "register_estimator",
 ]
 
 
 @runtime_checkable
-class ForceEstimator(Protocol):
-    """Estimates the contact force [fx, fy, fz] (N) from camera frames and F/T readings."""
+class ExternalForceEstimator(Protocol):
+    """Estimates the contact force [fx, fy, fz] (N) from camera frames and F/T readings, in
+    Python, for the env's external force source (the Rust side's ``ExternalEstimator`` seam)."""
 
     def reset(
         self, frame: npt.NDArray[np.uint8], wrench_measured: npt.NDArray[np.float64]
@@ -54,7 +55,7 @@ class EstimatorContext:
     frames: int = 4
 
 
-EstimatorFactory = Callable[[EstimatorContext], ForceEstimator]
+EstimatorFactory = Callable[[EstimatorContext], ExternalForceEstimator]
 
 
 #: None: the built-in Rust FFPM estimator.
@@ -67,8 +68,8 @@ ESTIMATOR_OBS_MODES: tuple[str, ...] = tuple(_FACTORIES)
 def register_estimator(obs_mode: str, factory: EstimatorFactory | None) -> None:
     """Makes ``obs_mode`` use estimators from ``factory`` (None: back to the built-in FFPM)."""
     if obs_mode not in _FACTORIES:
-        raise ConfigError(
-            f"obs_mode {obs_mode!r} does not take an estimator; known: {sorted(_FACTORIES)}"
+        raise config_error(
+            "obs_mode", f"{obs_mode!r} does not take an estimator; known: {sorted(_FACTORIES)}"
         )
     _FACTORIES[obs_mode] = factory
 
@@ -78,24 +79,32 @@ def has_custom_estimator(obs_mode: str) -> bool:
     return _FACTORIES.get(obs_mode) is not None
 
 
-def make_estimator(ctx: EstimatorContext) -> ForceEstimator | None:
+def make_registered_estimator(ctx: EstimatorContext) -> ExternalForceEstimator | None:
     """A registered Python estimator for ``ctx.obs_mode``, or None for the built-in Rust FFPM."""
     factory = _FACTORIES[ctx.obs_mode]
     if factory is None:
         return None
     est = factory(ctx)
-    if not isinstance(est, ForceEstimator):
-        raise ConfigError(
-            f"the estimator factory for {ctx.obs_mode!r} returned {type(est).__name__}, not a ForceEstimator"
+    if not isinstance(est, ExternalForceEstimator):
+        raise config_error(
+            "obs_mode",
+            f"the estimator factory for {ctx.obs_mode!r} returned {type(est).__name__}, "
+            "not an ExternalForceEstimator (an object with reset(frame, wrench) and "
+            "update(frame, wrench))",
         )
     return est
 
 
-def as_estimate(value: npt.ArrayLike) -> list[float]:
-    """An estimator's output as the three finite floats the Rust side takes."""
-    a = np.asarray(value, dtype=np.float64).reshape(-1)
+def as_estimate(value: object) -> list[float]:
+    """An estimator's output as the three finite floats the Rust side takes; anything else
+    (a string, the wrong length, NaN) raises ``ModelError`` naming what came back."""
+    try:
+        a = np.asarray(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        a = np.empty(0)
     if a.shape != (3,) or not np.all(np.isfinite(a)):
         raise ModelError(
-            f"a force estimator must return three finite numbers [fx, fy, fz], got {value!r}"
+            "a force estimator must return three finite numbers [fx, fy, fz], got "
+            f"{value!r} ({type(value).__name__})"
         )
     return [float(a[0]), float(a[1]), float(a[2])]

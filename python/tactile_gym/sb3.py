@@ -1,10 +1,10 @@
 """A Stable-Baselines3 ``VecEnv`` over the natively batched env, with SB3's semantics.
 
 SB3's vector envs differ from Gymnasium's: an env that ends is reset within the same step, its
-last observation goes into ``infos[i]["terminal_observation"]``, ``infos[i]["TimeLimit.truncated"]``
-says whether it was cut off rather than terminated, and infos are a list of dicts. This adapter
-gives exactly what ``DummyVecEnv`` over single :class:`TactileForceEnv` s would, with one Rust
-call per step.
+last observation goes into ``infos[i]["terminal_observation"]``,
+``infos[i]["TimeLimit.truncated"]`` says whether it was cut off rather than terminated, and
+infos are a list of dicts. This adapter gives exactly what ``DummyVecEnv`` over single
+:class:`TactileForceEnv` s would, with one Rust call per step.
 
 Stable-Baselines3 is an optional extra (``pip install tactile_gym[train]``); only importing this
 module needs it::
@@ -37,10 +37,12 @@ try:
     )
 except ImportError as exc:  # pragma: no cover - exercised only without the extra
     raise ImportError(
-        "tactile_gym.sb3 needs Stable-Baselines3: pip install 'tactile_gym[train]' (or stable-baselines3)"
+        "tactile_gym.sb3 needs Stable-Baselines3: pip install 'tactile_gym[train]' "
+        "(or stable-baselines3)"
     ) from exc
 
-from tactile_gym.errors import ConfigError
+from tactile_gym.envs._actions import batch_actions
+from tactile_gym.errors import StateError, config_error
 from tactile_gym.vector import TactileForceVectorEnv
 
 __all__ = ["TactileForceSB3VecEnv"]
@@ -91,7 +93,8 @@ class _SubEnv:
 class TactileForceSB3VecEnv(VecEnv):
     """``num_envs`` envs of ``env_id`` as one SB3 ``VecEnv``.
 
-    ``env_kwargs`` are the env's arguments (see ``TactileForceEnv``) plus ``threads``. In the
+    ``env_kwargs`` are the env's arguments (see ``TactileForceEnv``) plus ``threads``
+    (``autoreset_mode`` is SB3's: a reset within the ending step). In the
     ``"image"`` mode the tactile frames default to ``tactile_layout="channels"`` (3T, H, W),
     the image layout SB3's CNN feature extractors take.
     """
@@ -101,23 +104,26 @@ class TactileForceSB3VecEnv(VecEnv):
     ) -> None:
         import tactile_gym  # noqa: F401  (registers the ids)
 
-        spec = gym.spec(env_id)
+        if "autoreset_mode" in env_kwargs:
+            raise config_error("autoreset_mode", "SB3's semantics fix it (a reset within the step)")
+        try:
+            spec = gym.spec(env_id)
+        except gym.error.Error as exc:
+            raise config_error("env_id", str(exc)) from None
         entry = spec.vector_entry_point
         if entry is None or not isinstance(entry, str) or not entry.startswith("tactile_gym."):
-            raise ConfigError(
-                f"invalid config field `env_id`: {env_id!r} is not a tactile_gym env with a native vector env"
+            raise config_error(
+                "env_id", f"{env_id!r} is not a tactile_gym env with a native vector env"
             )
         creator = gym.envs.registration.load_env_creator(entry)
         kwargs = {**spec.kwargs, **env_kwargs}
         kwargs.setdefault("tactile_layout", "channels")
         venv = creator(num_envs=num_envs, autoreset_mode=AutoresetMode.SAME_STEP, **kwargs)
         if not isinstance(venv, TactileForceVectorEnv):
-            raise ConfigError(
-                f"invalid config field `env_id`: {env_id!r} does not make a TactileForceVectorEnv"
-            )
+            raise config_error("env_id", f"{env_id!r} does not make a TactileForceVectorEnv")
         self.venv = venv
         self._views = [_SubEnv(self.venv, i) for i in range(num_envs)]
-        self._actions: npt.NDArray[np.float32] | None = None
+        self._actions: npt.NDArray[np.float64] | None = None
         self.env_id = env_id
         super().__init__(
             num_envs, self.venv.single_observation_space, self.venv.single_action_space
@@ -133,13 +139,14 @@ class TactileForceSB3VecEnv(VecEnv):
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = actions
+        # Checked here, so that a wrong batch raises ActionError naming the shapes and the
+        # envs are not stepped.
+        self._actions = batch_actions(actions, self.num_envs).reshape(self.num_envs, 1)
 
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
-            raise RuntimeError("step_wait() without step_async()")
-        actions = np.asarray(self._actions).reshape(self.num_envs, -1)
-        self._actions = None
+            raise StateError("step_wait() without step_async()")
+        actions, self._actions = self._actions, None
         obs, reward, terminated, truncated, info = self.venv.step(actions)
         dones = terminated | truncated
         infos = self._split(info)

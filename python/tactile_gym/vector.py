@@ -8,8 +8,7 @@ of a single env reset with that seed and fed the same actions, autoresets includ
 
 from __future__ import annotations
 
-import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -19,111 +18,90 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from tactile_gym import _core
-from tactile_gym.config import DomainRandomization
-from tactile_gym.envs._common import OBS_NAMES, BatchFrameStack, EnvParams, batch_actions, state_obs
+from tactile_gym.envs._actions import batch_actions
+from tactile_gym.envs._common import OBS_NAMES, EnvParams, state_obs
+from tactile_gym.envs._frames import BatchFrameStack
+from tactile_gym.envs._kwarg_checks import choice, seed_list, whole
 from tactile_gym.envs._render import ForceHistory, render_frame
-from tactile_gym.errors import ConfigError, StateError
-from tactile_gym.estimators import ForceEstimator, as_estimate
+from tactile_gym.envs.args import (
+    VECTOR_RENDER_MODES,
+    EnvKwargs,
+    Unpack,
+    VecEnvKwargs,
+    VectorKwargs,
+    resolve_kwargs,
+    spec_of,
+    with_arguments_table,
+)
+from tactile_gym.errors import StateError, config_error
+from tactile_gym.estimators import ExternalForceEstimator, as_estimate
 
 __all__ = ["CircleSlideVectorEnv", "TactileForceVectorEnv"]
 
 
-def _autoreset_mode(value: AutoresetMode | str) -> AutoresetMode:
+def _autoreset_mode(value: object) -> AutoresetMode:
     if isinstance(value, AutoresetMode):
         return value
     for mode in AutoresetMode:
         if value in (mode.value, mode.name, mode.name.lower()):
             return mode
-    raise ConfigError(
-        f"invalid config field `autoreset_mode`: {value!r} is not one of {[m.name.lower() for m in AutoresetMode]}"
-    )
+    names = [m.name.lower() for m in AutoresetMode]
+    raise config_error("autoreset_mode", f"{value!r} is not one of {names}")
 
 
 class TactileForceVectorEnv(VectorEnv[Any, npt.NDArray[np.float32], Any]):
     """``num_envs`` copies of :class:`~tactile_gym.envs.nut_track.TactileForceEnv` stepped as one.
 
     The arguments are those of ``TactileForceEnv`` (see its docstring for the spaces, rewards
-    and episode end), plus:
+    and episode end; ``render_mode`` may be ``"rgb_array"`` only), after ``num_envs`` (the number
+    of envs, 1-4096), plus:
 
-    - ``num_envs``: number of envs, 1-4096;
-    - ``threads``: worker threads of the Rust pool (0: one per core), which are also the
-      ONNX Runtime threads of the batched FFPM call in the ``ffpm`` modes; the pool is rebuilt
-      after a ``fork``;
-    - ``autoreset_mode``: ``AutoresetMode.NEXT_STEP`` (default: the step after an episode
-      ended returns that env's reset observation with reward 0 and ignores its action),
-      ``SAME_STEP`` (the reset happens within the ending step; the final observation and info
-      are in ``infos["final_obs"]`` / ``infos["final_info"]``) or ``DISABLED`` (reset ended
-      envs with ``reset(options={"reset_mask": mask})``).
+    <arguments table>
 
     ``infos`` maps each key of the single env's ``info`` to an array with one row per env, with
     the usual ``"_key"`` masks. ``render()`` returns one picture per env.
+    One vector env object is not thread-safe: call it from one thread at a time.
     Pickling keeps the arguments only: an unpickled vector env is fresh and must be reset.
     """
 
     metadata: dict[str, Any] = {
-        "render_modes": ["rgb_array"],
+        "render_modes": list(VECTOR_RENDER_MODES),
         "render_fps": 200,
         "autoreset_mode": AutoresetMode.NEXT_STEP,
     }
 
-    def __init__(
-        self,
-        num_envs: int = 1,
-        speed_pct: float | None = None,
-        speed_mm_s: float | None = None,
-        desired_force_n: float = 2.0,
-        obs_mode: str = "oracle",
-        action_mode: str = "velocity",
-        render_mode: str | None = None,
-        roughness_rms_m: float | None = None,
-        nut_positions_m: Sequence[Sequence[float]] | None = None,
-        domain_randomization: bool = False,
-        randomization: DomainRandomization | None = None,
-        frames: int = 4,
-        tactile_layout: str = "frames",
-        config: Mapping[str, Any] | None = None,
-        track: str = "line",
-        ffpm_model: str | os.PathLike[str] | None = None,
-        ewrc: Mapping[str, Any] | None = None,
-        threads: int = 0,
-        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
-    ) -> None:
-        env_kwargs: dict[str, Any] = dict(
-            speed_pct=speed_pct,
-            speed_mm_s=speed_mm_s,
-            desired_force_n=desired_force_n,
-            obs_mode=obs_mode,
-            action_mode=action_mode,
-            render_mode=render_mode,
-            roughness_rms_m=roughness_rms_m,
-            nut_positions_m=nut_positions_m,
-            domain_randomization=domain_randomization,
-            randomization=randomization,
-            frames=frames,
-            tactile_layout=tactile_layout,
-            config=config,
-            track=track,
-            ffpm_model=ffpm_model,
-            ewrc=ewrc,
-        )
-        self._init_kwargs = {
-            **env_kwargs,
+    def __init__(self, num_envs: int = 1, **kwargs: Unpack[VecEnvKwargs]) -> None:
+        #: Every argument, defaults filled in (what pickling keeps).
+        self._init_kwargs: dict[str, Any] = {
             "num_envs": num_envs,
-            "threads": threads,
-            "autoreset_mode": autoreset_mode,
+            **resolve_kwargs(VecEnvKwargs, kwargs),
         }
-        if (
-            isinstance(num_envs, bool)
-            or not isinstance(num_envs, (int, np.integer))
-            or not 1 <= num_envs <= 4096
-        ):
-            raise ConfigError(f"invalid config field `num_envs`: {num_envs!r} is outside [1, 4096]")
-        if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 0:
-            raise ConfigError(f"invalid config field `threads`: {threads!r} must be an int >= 0")
+        env_kwargs = {k: self._init_kwargs[k] for k in spec_of(EnvKwargs)}
+        # The binding takes sizes as unsigned ints; their ranges are checked in Rust.
+        n = whole("num_envs", num_envs, 0)
+        threads = whole("threads", self._init_kwargs["threads"], 0)
+        if env_kwargs["render_mode"] is not None:
+            choice("render_mode", env_kwargs["render_mode"], VECTOR_RENDER_MODES)
         self.params = p = EnvParams.build(**env_kwargs)
-        self.autoreset_mode = _autoreset_mode(autoreset_mode)
-        self.num_envs = int(num_envs)
-        self.render_mode = render_mode
+        self.autoreset_mode = _autoreset_mode(self._init_kwargs["autoreset_mode"])
+        self._core = _core.VecEnv(p.config_json, n, p.force_source, p.action_mode, threads)
+        self.num_envs = n
+        self.render_mode = p.render_mode
+        self._declare_spaces()
+        self._attach_estimators(threads)
+        self._rngs: list[np.random.Generator | None] = [None] * n
+        self.episode_configs: list[dict[str, Any]] = [p.config] * n
+        self._frames = (
+            BatchFrameStack(n, p.frames, p.image_shape, p.tactile_layout) if p.image_obs else None
+        )
+        self._histories = (
+            [ForceHistory(p.control_dt) for _ in range(n)] if p.render_mode is not None else None
+        )
+        self._autoreset = np.zeros(n, dtype=np.bool_)
+        self._ready = np.zeros(n, dtype=np.bool_)
+
+    def _declare_spaces(self) -> None:
+        p = self.params
         self.metadata = {
             **type(self).metadata,
             "render_fps": int(p.config["rates"]["control_hz"]),
@@ -134,31 +112,21 @@ class TactileForceVectorEnv(VectorEnv[Any, npt.NDArray[np.float32], Any]):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
 
-        n = self.num_envs
-        self._core = _core.VecEnv(p.config_json, n, p.force_source, p.action_mode, int(threads))
+    def _attach_estimators(self, threads: int) -> None:
+        """The Rust FFPM (+ EWRC), inside the Rust step, batched over the envs whose camera
+        ticked; or registered Python estimators, one per env; or none."""
+        p, n = self.params, self.num_envs
         if p.needs_camera:
             self._core.set_render_camera(True)
         # The batched FFPM call runs between the parallel physics steps, so it may use the
         # pool's cores (a single env keeps one thread: it is the latency case).
-        ffpm = p.rust_estimator(n, threads=int(threads) if n > 1 else 1)
+        ffpm = p.rust_estimator(n, threads=threads if n > 1 else 1)
         if ffpm is not None:
-            # FFPM (+ EWRC) runs inside the Rust step, batched over the envs whose camera ticked.
             self._core.attach_estimator(ffpm)
-        self._rngs: list[np.random.Generator | None] = [None] * n
-        self.episode_configs: list[dict[str, Any]] = [p.config] * n
-        self._frames = (
-            BatchFrameStack(n, p.frames, p.image_shape, p.tactile_layout) if p.image_obs else None
-        )
-        self._estimators: list[ForceEstimator] | None = None
+        self._estimators: list[ExternalForceEstimator] | None = None
         if ffpm is None and p.uses_estimator:
-            # Registered Python estimators, one per env.
             self._estimators = [est for est in (p.estimator() for _ in range(n)) if est is not None]
         self._estimates = np.zeros((n, 3))
-        self._histories = (
-            [ForceHistory(p.control_dt) for _ in range(n)] if render_mode is not None else None
-        )
-        self._autoreset = np.zeros(n, dtype=np.bool_)
-        self._ready = np.zeros(n, dtype=np.bool_)
 
     # -- the Gymnasium API --------------------------------------------------------------------
 
@@ -169,22 +137,14 @@ class TactileForceVectorEnv(VectorEnv[Any, npt.NDArray[np.float32], Any]):
         options: dict[str, Any] | None = None,
     ) -> tuple[Any, dict[str, Any]]:
         n = self.num_envs
-        if seed is None:
-            seeds: list[int | None] = [None] * n
-        elif isinstance(seed, (int, np.integer)):
-            seeds = [int(seed) + i for i in range(n)]
-            super().reset(seed=int(seed))
-        else:
-            seeds = list(seed)
-            if len(seeds) != n:
-                raise ConfigError(f"invalid config field `seed`: {len(seeds)} seeds for {n} envs")
+        seeds = seed_list(seed, n)
+        if seed is not None and not isinstance(seed, Sequence):
+            super().reset(seed=seeds[0])
         mask = np.ones(n, dtype=np.bool_)
         if options and "reset_mask" in options:
             mask = np.asarray(options["reset_mask"], dtype=np.bool_)
             if mask.shape != (n,):
-                raise ConfigError(
-                    f"invalid config field `reset_mask`: shape {mask.shape}, expected ({n},)"
-                )
+                raise config_error("reset_mask", f"shape {mask.shape}, expected ({n},)")
         rows: dict[int, tuple[npt.NDArray[np.float64], dict[str, Any]]] = {}
         for i in np.flatnonzero(mask):
             if seeds[i] is not None or self._rngs[i] is None:
@@ -322,7 +282,7 @@ class TactileForceVectorEnv(VectorEnv[Any, npt.NDArray[np.float32], Any]):
         for key in infos[0] if infos else ():
             first = np.asarray(infos[0][key])
             arr = np.zeros((self.num_envs, *first.shape), dtype=first.dtype)
-            for i, info in zip(idx, infos):
+            for i, info in zip(idx, infos, strict=True):
                 arr[i] = info[key]
             out[key], out[f"_{key}"] = arr, mask.copy()
         return out
@@ -383,9 +343,12 @@ class TactileForceVectorEnv(VectorEnv[Any, npt.NDArray[np.float32], Any]):
         self.__init__(**state["kwargs"])  # type: ignore[misc]
 
 
+TactileForceVectorEnv.__doc__ = with_arguments_table(TactileForceVectorEnv.__doc__, VectorKwargs)
+
+
 class CircleSlideVectorEnv(TactileForceVectorEnv):
     """:class:`TactileForceVectorEnv` on the 50 mm circle (``tactile_gym/CircleSlide-v0``)."""
 
-    def __init__(self, num_envs: int = 1, **kwargs: Any) -> None:
+    def __init__(self, num_envs: int = 1, **kwargs: Unpack[VecEnvKwargs]) -> None:
         kwargs.setdefault("track", "circle")
         super().__init__(num_envs, **kwargs)

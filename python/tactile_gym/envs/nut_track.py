@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-from collections.abc import Mapping, Sequence
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -11,16 +9,20 @@ import numpy as np
 import numpy.typing as npt
 
 from tactile_gym import _core
-from tactile_gym.config import DomainRandomization
-from tactile_gym.envs._common import (
-    OBS_NAMES,
-    EnvParams,
-    FrameStack,
-    action_value,
-    state_obs,
-)
+from tactile_gym.envs._actions import action_value
+from tactile_gym.envs._common import OBS_NAMES, EnvParams, state_obs
+from tactile_gym.envs._frames import FrameStack
+from tactile_gym.envs._human import HumanWindow
+from tactile_gym.envs._kwarg_checks import seed as checked_seed
 from tactile_gym.envs._render import ForceHistory, render_frame
-from tactile_gym.estimators import ForceEstimator, as_estimate
+from tactile_gym.envs.args import (
+    RENDER_MODES,
+    EnvKwargs,
+    Unpack,
+    resolve_kwargs,
+    with_arguments_table,
+)
+from tactile_gym.estimators import ExternalForceEstimator, as_estimate
 
 __all__ = ["TactileForceEnv"]
 
@@ -49,8 +51,8 @@ class TactileForceEnv(gym.Env[Any, Any]):
 
     | Num | Action | Control Min | Control Max | Unit |
     |-----|--------|-------------|-------------|------|
-    | 0 | ``velocity`` mode: normal velocity command ``a * 0.1`` m/s (positive lifts) | -1 | 1 | 0.1 m/s |
-    | 0 | ``residual`` mode: added to the PID-VA law's command, ``a * 0.02`` m/s | -1 | 1 | 0.02 m/s |
+    | 0 | ``velocity``: normal velocity command ``a * 0.1`` m/s (+ lifts) | -1 | 1 | 0.1 m/s |
+    | 0 | ``residual``: added to the PID-VA law's, ``a * 0.02`` m/s | -1 | 1 | 0.02 m/s |
 
     The scales are ``task.max_action_velocity_m_s`` and ``task.residual_velocity_m_s``; the
     robot's servo limits the velocity it reaches (``robot.max_velocity_m_s``). The
@@ -59,11 +61,12 @@ class TactileForceEnv(gym.Env[Any, Any]):
 
     ## Observation Space
 
-    ``obs_mode="oracle"`` and ``"ft"``: ``Box(low, high, (8,), float32)``, the state below.
-    ``obs_mode="image"``: ``Dict({"tactile": Box(0, 255, (T, 3, H, W), uint8), "state": Box(8,)})``,
-    the latest ``T = frames`` camera frames, oldest first (at reset the reset frame fills all
-    T); with ``tactile_layout="channels"`` the frames are stacked on the channel axis,
-    ``(3T, H, W)``, the layout SB3's CNN policies expect. H = W = 64 by default.
+    ``obs_mode`` ``"oracle"``, ``"ft"``, ``"ffpm"`` and ``"ffpm_ewrc"``:
+    ``Box(low, high, (8,), float32)``, the state below. ``obs_mode="image"``:
+    ``Dict({"tactile": Box(0, 255, (T, 3, H, W), uint8), "state": Box(8,)})``, the latest
+    ``T = frames`` camera frames, oldest first (at reset the reset frame fills all T); with
+    ``tactile_layout="channels"`` the frames are stacked on the channel axis, ``(3T, H, W)``,
+    the layout SB3's CNN policies expect. H = W = 64 by default.
 
     | Num | Observation | Min | Max | Unit |
     |-----|-------------|-----|-----|------|
@@ -119,8 +122,10 @@ class TactileForceEnv(gym.Env[Any, Any]):
     Every ``info`` carries ``force_true`` (N, (3,)), ``force_estimate`` (N, (3,), the force
     the observation carries), ``progress``, ``wrench_measured`` (the F/T reading, (6,), N and
     N m), ``position_m`` ((3,)), ``time_s``, ``command_m_s`` (the normal velocity commanded),
-    ``normal_velocity_m_s``, the three reward terms, ``in_nut_region``, ``camera_ticked``,
-    ``frame_index``, ``normal_load_n``, ``nut_share`` and ``slip_speed_m_s``.
+    ``normal_velocity_m_s``, the four reward terms (``reward_tracking``,
+    ``reward_contact_loss``, ``reward_safety``, ``reward_unfinished``), ``in_nut_region``,
+    ``camera_ticked``, ``frame_index``, ``normal_load_n``, ``nut_share`` and
+    ``slip_speed_m_s`` (``tactile_gym._core.INFO_KEYS`` lists them, from the one Rust table).
 
     ## Arguments
 
@@ -131,26 +136,12 @@ class TactileForceEnv(gym.Env[Any, Any]):
     env = gym.make("tactile_gym/NutTrack-v0", speed_pct=5, obs_mode="ft")
     ```
 
-    | Parameter | Type | Default | Description |
-    |-----------|------|---------|-------------|
-    | ``speed_pct`` | float \\| None | ``None`` (2.0) | Tangential speed in % of 1000 mm/s, in [0.1, 30] |
-    | ``speed_mm_s`` | float \\| None | ``None`` | The speed in mm/s, in [1, 300] (give one of the two) |
-    | ``desired_force_n`` | float | ``2.0`` | Force to hold, N (the episode also starts at it) |
-    | ``obs_mode`` | str | ``"oracle"`` | ``"oracle"``, ``"ft"`` or ``"image"`` (see above) |
-    | ``action_mode`` | str | ``"velocity"`` | ``"velocity"`` or ``"residual"`` (on top of PID-VA) |
-    | ``render_mode`` | str \\| None | ``None`` | ``"rgb_array"``: tactile frame beside a force chart |
-    | ``roughness_rms_m`` | float \\| None | ``None`` (1e-4) | RMS roughness of the plate, m, in [0, 5e-4] |
-    | ``nut_positions_m`` | list[(x, y)] \\| None | ``None`` | Nut centres, m (``[]``: no nuts) |
-    | ``domain_randomization`` | bool | ``False`` | Per reset: speed, nut positions and yaw, roughness, F/T noise, plate |
-    | ``randomization`` | DomainRandomization \\| None | ``None`` | The ranges for the above |
-    | ``frames`` | int | ``4`` | T, frames in the ``"image"`` observation, in [1, 32] |
-    | ``tactile_layout`` | str | ``"frames"`` | ``"frames"``: (T, 3, H, W); ``"channels"``: (3T, H, W) |
-    | ``config`` | dict \\| None | ``None`` | Overrides merged over the full Rust config (see ``tactile_gym.config.default_config()``); applied last |
-    | ``track`` | str | ``"line"`` | ``"line"`` or ``"circle"`` |
-    | ``ffpm_model`` | str \\| None | ``None`` | FFPM model of the ``"ffpm"`` modes (default ``models/ffpm_t4.onnx``) |
-    | ``ewrc`` | dict \\| None | ``None`` | EWRC settings of ``"ffpm_ewrc"`` over the defaults, e.g. ``{"alpha": 0.75, "horizon": 3}`` as ``tactile-gym ewrc-eval`` tunes them (keys ``alpha``, ``beta``, ``delay_frames``, ``horizon``, ``prediction_steps``, ``printed_form``; other modes ignore them) |
+    <arguments table>
 
-    Any bad value raises ``ConfigError`` naming it.
+    Any bad value raises ``ConfigError`` naming it, an unknown argument too.
+
+    One env object is not thread-safe: step it from one thread at a time (for parallel
+    stepping, use one env per thread or the vector env, which steps its envs in Rust threads).
 
     Pickling keeps the arguments only: an unpickled env is fresh and must be reset.
 
@@ -159,52 +150,18 @@ class TactileForceEnv(gym.Env[Any, Any]):
     - v0: Initial version.
     """
 
-    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 200}
+    metadata: dict[str, Any] = {"render_modes": list(RENDER_MODES), "render_fps": 200}
 
-    def __init__(
-        self,
-        speed_pct: float | None = None,
-        speed_mm_s: float | None = None,
-        desired_force_n: float = 2.0,
-        obs_mode: str = "oracle",
-        action_mode: str = "velocity",
-        render_mode: str | None = None,
-        roughness_rms_m: float | None = None,
-        nut_positions_m: Sequence[Sequence[float]] | None = None,
-        domain_randomization: bool = False,
-        randomization: DomainRandomization | None = None,
-        frames: int = 4,
-        tactile_layout: str = "frames",
-        config: Mapping[str, Any] | None = None,
-        track: str = "line",
-        ffpm_model: str | os.PathLike[str] | None = None,
-        ewrc: Mapping[str, Any] | None = None,
-    ) -> None:
-        self._init_kwargs: dict[str, Any] = dict(
-            speed_pct=speed_pct,
-            speed_mm_s=speed_mm_s,
-            desired_force_n=desired_force_n,
-            obs_mode=obs_mode,
-            action_mode=action_mode,
-            render_mode=render_mode,
-            roughness_rms_m=roughness_rms_m,
-            nut_positions_m=nut_positions_m,
-            domain_randomization=domain_randomization,
-            randomization=randomization,
-            frames=frames,
-            tactile_layout=tactile_layout,
-            config=config,
-            track=track,
-            ffpm_model=ffpm_model,
-            ewrc=ewrc,
-        )
+    def __init__(self, **kwargs: Unpack[EnvKwargs]) -> None:
+        #: Every argument, defaults filled in (what pickling keeps).
+        self._init_kwargs: dict[str, Any] = resolve_kwargs(EnvKwargs, kwargs)
         self.params = EnvParams.build(**self._init_kwargs)
         p = self.params
-        self.render_mode = render_mode
+        self.render_mode = p.render_mode
         self.metadata = {**type(self).metadata, "render_fps": int(p.config["rates"]["control_hz"])}
         self.observation_space = p.observation_space()
         self.action_space = p.action_space()
-        self._estimator: ForceEstimator | None = p.estimator()
+        self._estimator: ExternalForceEstimator | None = p.estimator()
         self._ffpm = p.rust_estimator(1)
         self._core = self._new_core(p.config_json)
         #: The current episode's full config (it differs from ``params.config`` under
@@ -214,7 +171,8 @@ class TactileForceEnv(gym.Env[Any, Any]):
         self._frames = (
             FrameStack(p.frames, p.image_shape, p.tactile_layout) if p.image_obs else None
         )
-        self._history = ForceHistory(p.control_dt) if render_mode is not None else None
+        self._history = ForceHistory(p.control_dt) if p.render_mode is not None else None
+        self._window = HumanWindow(type(self).__name__) if p.render_mode == "human" else None
 
     def _new_core(self, config_json: str) -> _core.Env:
         core = _core.Env(config_json, self.params.force_source, self.params.action_mode)
@@ -229,7 +187,7 @@ class TactileForceEnv(gym.Env[Any, Any]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
-        super().reset(seed=seed)
+        super().reset(seed=checked_seed(seed))
         cfg, text, core_seed = self.params.episode_config(self.np_random)
         if text is not None:
             self._core = self._new_core(text)
@@ -243,6 +201,8 @@ class TactileForceEnv(gym.Env[Any, Any]):
         if self._history is not None:
             self._history.clear()
             self._record(info)
+        if self._window is not None:
+            self._window.show(self._picture())
         return self._observation(obs64), info
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
@@ -254,18 +214,27 @@ class TactileForceEnv(gym.Env[Any, Any]):
                 self._frames.push(self._core.image())
         if self._history is not None:
             self._record(info)
+        if self._window is not None and info["camera_ticked"]:
+            # The tactile frame changes on camera frames only: redraw at the camera's rate.
+            self._window.show(self._picture())
         return self._observation(obs64), reward, terminated, truncated, info
 
     def render(self) -> npt.NDArray[np.uint8] | None:
-        if self.render_mode is None or self._history is None:
+        """``"rgb_array"``: the picture; ``"human"``: redraws the window now, returns None."""
+        if self.render_mode is None:
             gym.logger.warn(
-                "render() was called without a render_mode; make the env with render_mode='rgb_array'"
+                "render() was called without a render_mode; make the env with "
+                "render_mode='rgb_array' or 'human'"
             )
             return None
-        return render_frame(self._core.image(), self._history, self.params.desired_force_n)
+        if self._window is not None:
+            self._window.show(self._picture())
+            return None
+        return self._picture()
 
     def close(self) -> None:
-        pass
+        if self._window is not None:
+            self._window.close()
 
     # -- helpers --------------------------------------------------------------------------------
 
@@ -280,6 +249,10 @@ class TactileForceEnv(gym.Env[Any, Any]):
         self._core.set_external_estimate(estimate)
         info["force_estimate"] = np.array(estimate)
         return self._core.observation()
+
+    def _picture(self) -> npt.NDArray[np.uint8]:
+        assert self._history is not None
+        return render_frame(self._core.image(), self._history, self.params.desired_force_n)
 
     def _record(self, info: dict[str, Any]) -> None:
         assert self._history is not None
@@ -329,3 +302,6 @@ class TactileForceEnv(gym.Env[Any, Any]):
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__init__(**state["kwargs"])  # type: ignore[misc]
         self.spec = state["spec"]
+
+
+TactileForceEnv.__doc__ = with_arguments_table(TactileForceEnv.__doc__, EnvKwargs)
