@@ -1,9 +1,10 @@
-"""The paper's PID variable-admittance controller (Eq. 25-26) holding 2 N on tactile_gym/NutTrack-v0,
-driven step by step through the Gymnasium API.
+"""The paper's PID variable-admittance controller (Eq. 25-26) holding 2 N on
+tactile_gym/NutTrack-v0, driven step by step through the Gymnasium API.
 
 The controller sees the observed force of the chosen mode (``--obs ft``: the delayed, noisy F/T
 sensor; ``--obs oracle``: the true force) and commands a normal velocity, which becomes the
-velocity-mode action ``command / 0.05 m/s``. ``tactile-gym run`` does the same loop in Rust.
+velocity-mode action ``command / task.max_action_velocity_m_s`` (0.1 m/s). ``tactile-gym run``
+does the same loop in Rust.
 
 Run: python examples/pid_admittance.py [--obs oracle|ft] [--speed-pct 2] [--seed 0]
 """

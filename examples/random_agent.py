@@ -1,4 +1,5 @@
-"""A random agent on tactile_gym/NutTrack-v0 with the F/T observation: the floor any policy must beat.
+"""A random agent on tactile_gym/NutTrack-v0 with the F/T observation: the floor any policy must
+beat.
 
 Run: python examples/random_agent.py [--steps N] [--seed S]
 """

@@ -83,9 +83,10 @@ def test_import_is_light_and_classes_load_on_use() -> None:
     import sys
 
     code = (
-        "import sys, tactile_gym; heavy = [m for m in ('tactile_gym.envs.nut_track', 'tactile_gym.vector', "
-        "'matplotlib') if m in sys.modules]; assert not heavy, heavy; "
-        "from tactile_gym.envs import TactileForceEnv; assert tactile_gym.TactileForceEnv is TactileForceEnv; print('ok')"
+        "import sys, tactile_gym; heavy = [m for m in ('tactile_gym.envs.nut_track', "
+        "'tactile_gym.vector', 'matplotlib') if m in sys.modules]; assert not heavy, heavy; "
+        "from tactile_gym.envs import TactileForceEnv; "
+        "assert tactile_gym.TactileForceEnv is TactileForceEnv; print('ok')"
     )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr

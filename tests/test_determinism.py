@@ -1,4 +1,5 @@
-"""Same seed, same actions: bit-identical rollouts; and the observation mode never changes the physics."""
+"""Same seed, same actions: bit-identical rollouts; and the observation mode never changes the
+physics."""
 
 from __future__ import annotations
 
@@ -45,8 +46,8 @@ def test_same_seed_is_bit_identical(env_id: str, obs_mode: str) -> None:
     a = rollout(env_id, 7, 90, **kw)
     b = rollout(env_id, 7, 90, **kw)
     assert len(a) == len(b) and len(a) > 91, "the short track should have ended at least once"
-    for x, y in zip(a, b):
-        assert all(same(u, v) for u, v in zip(x, y))
+    for x, y in zip(a, b, strict=True):
+        assert all(same(u, v) for u, v in zip(x, y, strict=True))
 
 
 def test_seed_changes_the_noise() -> None:
@@ -66,7 +67,7 @@ def test_obs_mode_never_changes_the_physics(env_id: str) -> None:
     ref = runs["oracle"]
     for mode, run in runs.items():
         assert len(run) == len(ref), mode
-        for x, y in zip(run, ref):
+        for x, y in zip(run, ref, strict=True):
             info_x, info_y = x[-1], y[-1]
             for key in PHYSICS_KEYS:
                 assert same(info_x[key], info_y[key]), (mode, key)

@@ -173,7 +173,8 @@ def test_bad_ewrc_settings_raise_config_error(kwargs: dict, names: str) -> None:
 
 
 def test_ewrc_settings_are_ignored_by_modes_without_ewrc() -> None:
-    """Like ``ffpm_model``: one set of env kwargs can serve every mode (as ``compare --env-kwargs`` does)."""
+    """Like ``ffpm_model``: one set of env kwargs can serve every mode (as
+    ``compare --env-kwargs`` does)."""
     plain, with_ewrc = (
         TactileForceEnv(obs_mode="ft"),
         TactileForceEnv(obs_mode="ft", ewrc={"alpha": 0.75}),

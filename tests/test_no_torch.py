@@ -28,7 +28,9 @@ SCRIPT = textwrap.dedent(
     env = gym.make("tactile_gym/NutTrack-v0", obs_mode="image")
     env.reset(seed=0)
     env.step(np.zeros(1, np.float32))
-    venv = gym.make_vec("tactile_gym/CircleSlide-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    venv = gym.make_vec(
+        "tactile_gym/CircleSlide-v0", num_envs=2, vectorization_mode="vector_entry_point"
+    )
     venv.reset(seed=0)
     venv.step(np.zeros((2, 1), np.float32))
     try:
@@ -42,7 +44,8 @@ SCRIPT = textwrap.dedent(
         assert "stable-baselines3" in str(e) or "Stable-Baselines3" in str(e), e
     else:
         raise AssertionError("tactile_gym.sb3 imported without SB3")
-    assert not BLOCKED & set(m.split(".")[0] for m in sys.modules), sorted(BLOCKED & set(sys.modules))
+    loaded = BLOCKED & set(m.split(".")[0] for m in sys.modules)
+    assert not loaded, sorted(loaded)
     print("OK")
     """
 )

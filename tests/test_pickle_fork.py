@@ -38,7 +38,7 @@ def test_pickle_single_env_gives_a_fresh_env() -> None:
         clone.step(np.zeros(1, np.float32))
     env.reset(seed=9)
     clone.reset(seed=9)
-    assert all(same(a, b) for a, b in zip(steps(env), steps(clone)))
+    assert all(same(a, b) for a, b in zip(steps(env), steps(clone), strict=True))
 
 
 def test_pickle_core_and_vector() -> None:
@@ -81,9 +81,9 @@ def test_envs_work_in_a_forked_child() -> None:
     assert proc.exitcode == 0
     mine = [vec.step(np.full(4, 0.05))[0] for _ in range(5)]
     mine.append(steps(env, 5))
-    for a, b in zip(child[:5], mine[:5]):
+    for a, b in zip(child[:5], mine[:5], strict=True):
         assert same(a, b)
-    assert all(same(a, b) for a, b in zip(child[5], mine[5]))
+    assert all(same(a, b) for a, b in zip(child[5], mine[5], strict=True))
 
 
 @pytest.mark.filterwarnings(FORK_WARNING)

@@ -10,8 +10,8 @@ import pytest
 
 from conftest import same
 from tactile_gym import estimators
-from tactile_gym.errors import ConfigError
 from tactile_gym.envs import TactileForceEnv
+from tactile_gym.errors import ConfigError
 from tactile_gym.vector import TactileForceVectorEnv
 
 

@@ -31,12 +31,12 @@ def test_matches_dummy_vec_env(env_id: str, mode: str) -> None:
         a = rng.uniform(-0.3, 0.3, size=(N, 1)).astype(np.float32)
         (o1, r1, d1, i1), (o2, r2, d2, i2) = ours.step(a), ref.step(a)
         assert same(o1, o2) and same(r1, r2) and same(d1, d2)
-        for x, y in zip(i1, i2):
+        for x, y in zip(i1, i2, strict=True):
             assert x.keys() == y.keys()
             assert all(same(x[k], y[k]) for k in y), [k for k in y if not same(x[k], y[k])]
         dones += int(d1.sum())
     assert dones >= N
-    for x, y in zip(ours.reset_infos, ref.reset_infos):
+    for x, y in zip(ours.reset_infos, ref.reset_infos, strict=True):
         assert all(same(x[k], y[k]) for k in y)
 
 
@@ -75,7 +75,7 @@ def test_attr_and_method_plumbing() -> None:
     venv.reset()
     assert [
         r.bit_generator.state == gym.utils.seeding.np_random(s)[0].bit_generator.state
-        for r, s in zip(venv.get_attr("np_random"), (5, 6))
+        for r, s in zip(venv.get_attr("np_random"), (5, 6), strict=True)
     ] == [False, False]  # advanced by the reset
 
 

@@ -31,12 +31,12 @@ def pair(
 
 
 def assert_step_equal(r1: tuple[Any, ...], r2: tuple[Any, ...]) -> None:
-    for x, y in zip(r1[:4], r2[:4]):
+    for x, y in zip(r1[:4], r2[:4], strict=True):
         assert same(x, y)
     info1, info2 = r1[4], r2[4]
     for key in info2:
         if key in ("final_obs",):
-            for a, b in zip(info1[key], info2[key]):
+            for a, b in zip(info1[key], info2[key], strict=True):
                 assert (a is None and b is None) or same(a, b), key
         elif key == "final_info":
             for k in info2[key]:
