@@ -26,6 +26,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from tactile_gym.config import deep_merge
 from tactile_gym.controllers import CONTROLLER_NAMES
 from tactile_gym.errors import ConfigError, ModelError, config_error
 
@@ -33,6 +34,9 @@ __all__ = ["OBSERVATION_KWARGS", "Entrant", "PolicyCard", "load_card", "resolve_
 
 #: The env kwargs an entrant brings: how it observes and acts. Everything else is the track's.
 OBSERVATION_KWARGS = ("obs_mode", "action_mode", "frames", "ewrc", "ffpm_model")
+#: The config entries an entrant brings: the scale of its action (``config.task``). The rest of
+#: a card's ``config`` (e.g. training-only reward shaping) is not used by the benchmark.
+ACTION_CONFIG_KEYS = ("max_action_velocity_m_s", "residual_velocity_m_s")
 _CARD_FIELDS = ("env_id", "env_kwargs", "frame_stack")
 
 
@@ -98,6 +102,8 @@ class Entrant:
     act: Callable[[Any], Any] | None = field(default=None, repr=False)
     frame_stack: int = 1
     env_overrides: dict[str, Any] = field(default_factory=dict)
+    #: ``config.task`` entries of the action's scale (``ACTION_CONFIG_KEYS``).
+    action_config: dict[str, float] = field(default_factory=dict)
     #: How to rebuild this entrant in a worker process (None: not rebuildable, run in-process).
     spec: str | None = None
 
@@ -105,6 +111,8 @@ class Entrant:
         """The track's kwargs with this entrant's observation and action settings."""
         kw = {**track_kwargs, **self.env_overrides}
         kw["obs_mode"], kw["action_mode"] = self.obs_mode, self.action_mode
+        if self.action_config:
+            kw["config"] = deep_merge(kw.get("config") or {}, {"task": self.action_config})
         return kw
 
 
@@ -150,14 +158,15 @@ def _observation_keys(space: gym.Space[Any]) -> dict[str, gym.Space[Any]]:
 
 def card_entrant(card: PolicyCard) -> Entrant:
     kw = card.env_kwargs
-    overrides = {k: kw[k] for k in OBSERVATION_KWARGS if k in kw and k not in ("obs_mode",)}
-    overrides.pop("action_mode", None)
+    overrides = {k: kw[k] for k in OBSERVATION_KWARGS[2:] if k in kw}
+    task = ((kw.get("config") or {}).get("task")) or {}
     return Entrant(
         name=card.name,
         obs_mode=str(kw["obs_mode"]),
         action_mode=str(kw["action_mode"]),
         frame_stack=card.frame_stack,
         env_overrides=overrides,
+        action_config={k: float(task[k]) for k in ACTION_CONFIG_KEYS if k in task},
         spec=str(card.card_path),
     )
 

@@ -1,0 +1,88 @@
+"""``tactile-gym train-baseline``: a learned benchmark baseline, trained on the suite's train
+tracks and selected on its validation tracks (needs the ``[train]`` extra).
+
+The policy acts on the env's Gymnasium observation alone (``--frame-stack K``: the last K
+observations, as ``FrameStackObservation`` gives them), so it can enter ``tactile-gym benchmark``
+like any other entrant. Writes ``OUT.json`` (the policy card: env kwargs, frame stack, budget,
+seed, learning curve, every checkpoint's validation score and the one selected) and
+``OUT.onnx`` (the actor, observation normalisation inside the graph). Checkpoints stay in a
+``.OUT.run-*`` folder beside them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+__all__ = ["add_parser", "run"]
+
+
+def _positive(text: str) -> int:
+    try:
+        n = int(float(text))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected a number >= 1, got {n}")
+    return n
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
+    p = subparsers.add_parser(
+        "train-baseline",
+        help="train a benchmark baseline on the suite's train split (needs [train])",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--out", type=Path, required=True, help="output path without suffix")
+    p.add_argument("--algo", choices=["ppo", "sac"], default="ppo", help="default ppo")
+    p.add_argument(
+        "--obs",
+        default="oracle",
+        choices=["oracle", "ft", "ffpm", "ffpm_ewrc"],
+        help="default oracle",
+    )
+    p.add_argument("--action-mode", choices=["velocity", "residual"], default="residual")
+    p.add_argument("--frame-stack", type=_positive, default=1, help="observations stacked (1)")
+    p.add_argument("--timesteps", type=_positive, default=200_000, help="env steps (200k)")
+    p.add_argument("--n-envs", type=_positive, default=8, help="parallel training envs (8)")
+    p.add_argument("--seed", type=int, default=0, help="training seed (0)")
+    p.add_argument("--checkpoints", type=_positive, default=5, help="checkpoints scored (5)")
+    p.add_argument("--validation-tracks", type=_positive, default=48, help="validation tracks (48)")
+    p.add_argument(
+        "--config",
+        type=json.loads,
+        default={},
+        help="JSON merged into every track's config: the action scale (task.*_velocity_m_s) "
+        "and training-only reward shaping (task.safety_penalty, ...)",
+    )
+    p.add_argument("--hyperparams", type=json.loads, default={}, help="JSON over the defaults")
+    p.add_argument("--jobs", type=_positive, default=None, help="validation workers (cores)")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    from tactile_gym.benchmarks.training import BaselineSpec, train_baseline
+
+    spec = BaselineSpec(
+        name=args.out.name,
+        algo=args.algo,
+        obs_mode=args.obs,
+        action_mode=args.action_mode,
+        frame_stack=args.frame_stack,
+        timesteps=args.timesteps,
+        n_envs=args.n_envs,
+        seed=args.seed,
+        checkpoints=args.checkpoints,
+        validation_tracks=args.validation_tracks,
+        config=args.config,
+        hyperparams=args.hyperparams,
+    )
+    card = train_baseline(spec, args.out, jobs=args.jobs)
+    selected = json.loads(card.read_text())["training"]["selected"]
+    print(
+        f"wrote {card} (selected {selected['card']}: val RMSE {selected['val_rmse_track_n']:.3f} N)"
+    )
+    return 0

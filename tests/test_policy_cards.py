@@ -1,0 +1,77 @@
+"""Policy cards run in a user's own loop: ``gymnasium.make`` with the card's ``env_kwargs``,
+``FrameStackObservation`` when ``frame_stack`` > 1, and onnxruntime on the flattened
+observation; nothing from tactile_gym's benchmark code. Also: a tiny training run writes a card
+that this loop runs, trained on train tracks and selected on validation tracks."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import onnxruntime as ort
+import pytest
+
+import tactile_gym  # noqa: F401  (registers the ids)
+from tactile_gym.shipped import shipped_models_dir
+
+
+def _v2_cards(folder: Path) -> list[Path]:
+    cards = []
+    for p in sorted(folder.glob("*.json")):
+        pol = json.loads(p.read_text()).get("policy", {})
+        if {"env_id", "env_kwargs", "frame_stack"} <= set(pol):
+            cards.append(p)
+    return cards
+
+
+def _run_card(card: Path, steps: int = 200) -> dict[str, Any]:
+    pol = json.loads(card.read_text())["policy"]
+    env = gym.make(pol["env_id"], **pol["env_kwargs"])
+    if pol["frame_stack"] > 1:
+        env = gym.wrappers.FrameStackObservation(env, pol["frame_stack"])
+    sess = ort.InferenceSession(str(card.with_suffix(".onnx")), providers=["CPUExecutionProvider"])
+    name = sess.get_inputs()[0].name
+    obs, info = env.reset(seed=0)
+    for _ in range(steps):
+        action = sess.run(None, {name: np.asarray(obs, np.float32).reshape(1, -1)})[0][0]
+        assert env.action_space.contains(np.clip(action, -1, 1).astype(np.float32))
+        obs, _, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            break
+    env.close()
+    return info
+
+
+@pytest.mark.parametrize("card", _v2_cards(shipped_models_dir() / "policies"), ids=lambda p: p.stem)
+def test_every_shipped_card_runs_in_a_plain_loop(card: Path) -> None:
+    info = _run_card(card)
+    assert np.isfinite(info["force_true"]).all()
+
+
+def test_a_trained_baseline_card_runs_in_a_plain_loop(tmp_path: Path) -> None:
+    pytest.importorskip("stable_baselines3")
+    from tactile_gym.benchmarks.training import BaselineSpec, train_baseline
+
+    spec = BaselineSpec(
+        name="tiny",
+        timesteps=256,
+        n_envs=2,
+        frame_stack=2,
+        checkpoints=2,
+        validation_tracks=4,
+        hyperparams={"n_steps": 64, "batch_size": 64, "n_epochs": 1},
+    )
+    card = train_baseline(spec, tmp_path / "tiny", jobs=1)
+    meta = json.loads(card.read_text())
+    assert meta["policy"]["frame_stack"] == 2
+    assert meta["training"]["trained_on"] == "train split"
+    rows = meta["training"]["validation"]
+    assert len(rows) == 2 and meta["training"]["selected"] in rows
+    assert meta["training"]["selected"]["val_rmse_track_n"] == min(
+        r["val_rmse_track_n"] for r in rows
+    )
+    info = _run_card(card, steps=50)
+    assert np.isfinite(info["force_true"]).all()
