@@ -19,7 +19,7 @@ from gymnasium.vector.utils import batch_space
 
 from tactile_gym import _core
 from tactile_gym.envs._actions import batch_actions
-from tactile_gym.envs._common import OBS_NAMES, EnvParams, state_obs
+from tactile_gym.envs._common import EnvParams, ParamsView, state_obs
 from tactile_gym.envs._frames import BatchFrameStack
 from tactile_gym.envs._kwarg_checks import choice, seed_list, whole
 from tactile_gym.envs._render import ForceHistory, render_frame
@@ -49,7 +49,7 @@ def _autoreset_mode(value: object) -> AutoresetMode:
     raise config_error("autoreset_mode", f"{value!r} is not one of {names}")
 
 
-class TactileForceVectorEnv(VectorEnv[Any, npt.NDArray[np.float32], Any]):
+class TactileForceVectorEnv(ParamsView, VectorEnv[Any, npt.NDArray[np.float32], Any]):
     """``num_envs`` copies of :class:`~tactile_gym.envs.nut_track.TactileForceEnv` stepped as one.
 
     The arguments are those of ``TactileForceEnv`` (see its docstring for the spaces, rewards
@@ -315,26 +315,6 @@ class TactileForceVectorEnv(VectorEnv[Any, npt.NDArray[np.float32], Any]):
     def np_randoms(self) -> list[np.random.Generator | None]:
         """Each env's generator (``None`` until its first reset)."""
         return list(self._rngs)
-
-    @property
-    def obs_names(self) -> tuple[str, ...]:
-        return OBS_NAMES
-
-    @property
-    def obs_mode(self) -> str:
-        return self.params.obs_mode
-
-    @property
-    def action_mode(self) -> str:
-        return self.params.action_mode
-
-    @property
-    def desired_force_n(self) -> float:
-        return self.params.desired_force_n
-
-    @property
-    def control_dt(self) -> float:
-        return self.params.control_dt
 
     def __getstate__(self) -> dict[str, Any]:
         return {"kwargs": self._init_kwargs}

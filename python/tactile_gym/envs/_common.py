@@ -251,6 +251,32 @@ def _rust_validated(cfg: dict[str, Any]) -> dict[str, Any]:
     return full
 
 
+class ParamsView:
+    """What the single and the vector env tell about their arguments, from ``params``."""
+
+    params: EnvParams
+
+    @property
+    def obs_mode(self) -> str:
+        return self.params.obs_mode
+
+    @property
+    def action_mode(self) -> str:
+        return self.params.action_mode
+
+    @property
+    def desired_force_n(self) -> float:
+        return self.params.desired_force_n
+
+    @property
+    def control_dt(self) -> float:
+        return self.params.control_dt
+
+    @property
+    def obs_names(self) -> tuple[str, ...]:
+        return OBS_NAMES
+
+
 def state_obs(obs64: npt.NDArray[np.float64]) -> npt.NDArray[np.float32]:
     """The Rust observation (float64, (..., 8)) clipped to the space's bounds, as float32."""
     # maximum/minimum, not np.clip: the same numbers at a third of the cost on 8 entries.

@@ -10,7 +10,7 @@ import numpy.typing as npt
 
 from tactile_gym import _core
 from tactile_gym.envs._actions import action_value
-from tactile_gym.envs._common import OBS_NAMES, EnvParams, state_obs
+from tactile_gym.envs._common import EnvParams, ParamsView, state_obs
 from tactile_gym.envs._frames import FrameStack
 from tactile_gym.envs._human import HumanWindow
 from tactile_gym.envs._kwarg_checks import seed as checked_seed
@@ -27,7 +27,7 @@ from tactile_gym.estimators import ExternalForceEstimator, as_estimate
 __all__ = ["TactileForceEnv"]
 
 
-class TactileForceEnv(gym.Env[Any, Any]):
+class TactileForceEnv(ParamsView, gym.Env[Any, Any]):
     """
     ## Description
 
@@ -268,29 +268,9 @@ class TactileForceEnv(gym.Env[Any, Any]):
         return self._core
 
     @property
-    def obs_mode(self) -> str:
-        return self.params.obs_mode
-
-    @property
-    def action_mode(self) -> str:
-        return self.params.action_mode
-
-    @property
-    def desired_force_n(self) -> float:
-        return self.params.desired_force_n
-
-    @property
     def speed_mm_s(self) -> float:
         """The current episode's tangential speed (it varies per reset under randomisation)."""
         return float(self.episode_config["trajectory"]["speed_mm_s"])
-
-    @property
-    def control_dt(self) -> float:
-        return self.params.control_dt
-
-    @property
-    def obs_names(self) -> tuple[str, ...]:
-        return OBS_NAMES
 
     def nut_regions(self) -> list[tuple[float, float]]:
         """Intervals of track progress (0-1) during which the dome is over a nut."""
