@@ -115,9 +115,15 @@ def test_rust_path_matches_python_onnxruntime() -> None:
         np.testing.assert_allclose(rust[t], want, atol=1e-5, err_msg=f"frame {t}")
 
 
-def test_onnxruntime_library_is_found() -> None:
-    assert Path(onnxruntime_library()).exists()
-    assert _core.FfpmEstimator is not None
+def test_onnxruntime_library_is_found_and_runs_the_model() -> None:
+    lib = Path(onnxruntime_library())
+    assert lib.is_file() and lib.name.startswith("libonnxruntime"), lib
+    est = make_ffpm_estimator("ffpm", 2, TINY)
+    assert isinstance(est, _core.FfpmEstimator)
+    assert (est.num_envs, est.correction, est.model_path) == (2, "raw", str(TINY))
+    assert est.frame_len == 3 * 64 * 64
+    forces = est.run_sequence(np.zeros((4, 3, 64, 64), np.uint8), np.zeros((4, 3)))
+    assert forces.shape == (4, 3) and np.isfinite(forces).all()
 
 
 def _estimates(env: gym.Env, steps: int = 40) -> np.ndarray:
