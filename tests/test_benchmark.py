@@ -195,7 +195,7 @@ def test_zero_residual_card_and_callable_reproduce_pid_va(tmp_path: Path) -> Non
 def test_benchmark_outputs_and_determinism(tmp_path: Path) -> None:
     kw = {"obs_modes": ["oracle"], "episodes": 1, "fig8_episodes": 1, "jobs": 1, "progress": False}
     a = run_benchmark(["pid-va", "force-pi"], **kw)
-    b = run_benchmark(["pid-va", "force-pi"], **kw)
+    b = run_benchmark(["pid-va", "force-pi"], **{**kw, "jobs": 2})  # workers change nothing
     assert [r.scores for r in a.results] == [r.scores for r in b.results]
     cells = {(c.row, c.entrant, c.band): c for c in a.cells}
     assert ("suite", "force-pi", "15") in cells and ("fig8", "pid-va", "2") in cells
