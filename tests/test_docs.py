@@ -102,3 +102,15 @@ def test_quoted_defaults_match_the_config() -> None:
         f"low-passed at {ft['bandwidth_hz']:g} Hz, {ft['noise_std_n']:g} N noise",
     ):
         assert text in doc, text
+
+
+def test_effective_defaults_in_the_table_match_the_config() -> None:
+    """The Default cells that quote what ``None`` means are the config's numbers."""
+    spec = args.spec_of(EnvKwargs)
+    cfg = default_config()
+    quoted = {name: arg.default_cell() for name, (_, arg) in spec.items() if arg.default_doc}
+    assert set(quoted) == {"speed_pct", "roughness_rms_m"}
+    pct = float(re.findall(r"\(([\d.e-]+)\)", quoted["speed_pct"])[0])
+    assert pct * _core.ROBOT_MAX_SPEED_MM_S / 100 == cfg["trajectory"]["speed_mm_s"]
+    rough = float(re.findall(r"\(([\d.e-]+)\)", quoted["roughness_rms_m"])[0])
+    assert rough == cfg["plate"]["roughness_rms_m"]
