@@ -2,7 +2,9 @@
 the ``ffpm`` and ``ffpm_ewrc`` observation modes plug into the env (no torch needed).
 
 The model: the ``ffpm_model=`` argument, else ``$TACTILE_GYM_FFPM_MODEL``, else
-``models/ffpm_t4.onnx`` in the working directory, else the one shipped inside the package. Its streaming parts ``X.encoder.onnx`` and ``X.head.onnx`` must sit beside it.
+``models/ffpm_t4.onnx`` in the working directory, else the one shipped inside the package. Its
+streaming parts ``X.encoder.onnx`` and ``X.head.onnx`` must sit beside it; if ``X.json``
+records their sha256, a set that does not match is refused (``ffpm.model_files``).
 ONNX Runtime: the shared library inside the installed ``onnxruntime`` wheel, or
 ``$TACTILE_GYM_ORT_LIB``.
 """
@@ -15,6 +17,7 @@ from pathlib import Path
 
 from tactile_gym import _core
 from tactile_gym.errors import ModelError
+from tactile_gym.ffpm.model_files import verify_model_files
 from tactile_gym.shipped import shipped_models_dir
 
 __all__ = ["DEFAULT_MODEL", "default_model_path", "make_ffpm_estimator", "onnxruntime_library"]
@@ -70,8 +73,10 @@ def make_ffpm_estimator(
     path = Path(model_path) if model_path is not None else default_model_path()
     if not path.exists():
         raise ModelError(
-            f"FFPM model `{path}` does not exist (train one with `tactile-gym train-ffpm`, or pass ffpm_model=)"
+            f"FFPM model `{path}` does not exist (train one with `tactile-gym train-ffpm`, "
+            "or pass ffpm_model=)"
         )
+    verify_model_files(path)
     return _core.FfpmEstimator(
         str(path),
         num_envs,

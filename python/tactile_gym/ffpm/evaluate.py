@@ -1,4 +1,4 @@
-"""Scores an exported force model (``NAME.onnx``) on a dataset split (onnxruntime + numpy, no torch).
+"""Scores an exported force model (``NAME.onnx``) on a dataset split (onnxruntime + numpy).
 
 Every window of T consecutive frames inside each episode of the split is run through the
 model, and only each window's **last** frame is scored: that is the estimate a deployed,
@@ -23,30 +23,45 @@ from typing import Any
 import numpy as np
 import onnxruntime as ort
 
+from tactile_gym.commands.options import add_command, non_negative_int, positive_int
+from tactile_gym.errors import ModelError
+
 from .dataset import DatasetError, SplitArrays, content_sha256, load_dataset, manifest_sha256
 from .metrics import force_metrics, grouped_metrics, json_safe, per_speed_metrics
+from .model_files import verify_model_files
 
 
 def open_session(
     model_path: str | os.PathLike[str], threads: int | None = None
 ) -> ort.InferenceSession:
+    """An onnxruntime session of ``model_path``; a missing file or one onnxruntime cannot
+    load is a ``ModelError`` naming it."""
+    path = Path(model_path)
+    if not path.is_file():
+        raise ModelError(f"model {path} does not exist")
     so = ort.SessionOptions()
     so.log_severity_level = 3
     if threads:
         so.intra_op_num_threads = int(threads)
-    return ort.InferenceSession(str(model_path), so, providers=["CPUExecutionProvider"])
+    try:
+        return ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
+    except Exception as e:  # onnxruntime's own error types (InvalidProtobuf, Fail, ...)
+        if not type(e).__module__.startswith("onnxruntime"):
+            raise
+        raise ModelError(f"model {path} is not an ONNX model onnxruntime can load: {e}") from e
 
 
 def model_window_shape(session: ort.InferenceSession) -> tuple[int, int, int]:
     """(T, H, W) of a full model's ``frames`` input [batch, T, 3, H, W]."""
     inputs = {i.name: i for i in session.get_inputs()}
     if "frames" not in inputs or [o.name for o in session.get_outputs()] != ["force_n"]:
-        raise ValueError(
-            "expected a full FFPM model: input 'frames' → output 'force_n' (not an encoder/head file)"
+        raise ModelError(
+            "expected a full FFPM model: input 'frames' → output 'force_n' "
+            "(not an encoder/head file)"
         )
     shape = inputs["frames"].shape
     if len(shape) != 5 or not all(isinstance(s, int) for s in shape[1:]) or shape[2] != 3:
-        raise ValueError(
+        raise ModelError(
             f"'frames' input shape {shape}: expected [batch, T, 3, H, W] with T, H, W fixed"
         )
     return int(shape[1]), int(shape[3]), int(shape[4])
@@ -55,7 +70,8 @@ def model_window_shape(session: ort.InferenceSession) -> tuple[int, int, int]:
 def predict_last_frames(
     session: ort.InferenceSession, arrays: SplitArrays, frames: int, batch_size: int = 64
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Runs every T-window of ``arrays``; returns (pred [W, 3], global index of each last frame [W])."""
+    """Runs every T-window of ``arrays``; returns (pred [W, 3], global index of each window's
+    last frame [W])."""
     index = arrays.index(frames)
     preds = np.zeros((len(index), 3), np.float32)
     for w in index.batches(batch_size):
@@ -72,13 +88,19 @@ def eval_ffpm(
     batch_size: int = 64,
     threads: int | None = None,
 ) -> dict[str, Any]:
-    """Scores ``model_path`` on ``split`` of the dataset at ``data_dir`` (last frame of each window)."""
+    """Scores ``model_path`` on ``split`` of the dataset at ``data_dir`` (last frame of each
+    window); a model whose parts do not match its record's sha256 is refused."""
     ds = load_dataset(data_dir)
+    verify_model_files(model_path)
     session = open_session(model_path, threads)
-    t_frames, h, w = model_window_shape(session)
+    try:
+        t_frames, h, w = model_window_shape(session)
+    except ModelError as e:
+        raise ModelError(f"model {model_path}: {e}") from None
     if (h, w) != ds.resolution:
         raise DatasetError(
-            f"model takes {h}x{w} frames; dataset {data_dir} is {ds.resolution[0]}x{ds.resolution[1]}"
+            f"model takes {h}x{w} frames; dataset {data_dir} is "
+            f"{ds.resolution[0]}x{ds.resolution[1]}"
         )
     arrays = ds.load_split(split)
     if len(arrays.episode_ids) == 0:
@@ -115,9 +137,11 @@ def eval_ffpm(
 
 def format_summary(r: dict[str, Any]) -> str:
     lines = [
-        f"{r['model']} on {r['split']} ({r['n_episodes']} episodes, {r['n_samples']} scored frames, T={r['frames']})",
+        f"{r['model']} on {r['split']} ({r['n_episodes']} episodes, {r['n_samples']} scored "
+        f"frames, T={r['frames']})",
         f"  MAE {r['mae_n']:.4f} N   MSE {r['mse_n2']:.4f} N^2   R2 {r['r2']:.4f}   "
-        f"MAPE {r['mape_pct']:.2f}% ({r['mape_pairs_used']} pairs, {r['mape_pairs_excluded']} below {r['mape_threshold_n']} N)   "
+        f"MAPE {r['mape_pct']:.2f}% ({r['mape_pairs_used']} pairs, {r['mape_pairs_excluded']} "
+        f"below {r['mape_threshold_n']} N)   "
         f"|F| MAPE {r['mape_magnitude_pct']:.2f}%",
     ]
     for axis, m in r["per_axis"].items():
@@ -135,8 +159,10 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data", required=True, type=Path, help="dataset folder (with manifest.json)")
     p.add_argument("--model", required=True, type=Path, help="full model NAME.onnx")
     p.add_argument("--split", choices=("train", "val", "test"), default="test")
-    p.add_argument("--batch-size", type=int, default=64)
-    p.add_argument("--threads", type=int, default=None, help="onnxruntime intra-op threads")
+    p.add_argument("--batch-size", type=positive_int, default=64)
+    p.add_argument(
+        "--threads", type=non_negative_int, default=None, help="onnxruntime intra-op threads"
+    )
     p.add_argument(
         "--json", action="store_true", help="print the result as one JSON object on the last line"
     )
@@ -145,11 +171,8 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
     """Adds ``eval-ffpm`` to ``subparsers``."""
-    p = subparsers.add_parser(
-        "eval-ffpm",
-        help="score an exported FFPM ONNX model on a dataset split",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+    p = add_command(
+        subparsers, "eval-ffpm", "score an exported FFPM ONNX model on a dataset split", __doc__
     )
     _add_arguments(p)
     return p
@@ -167,14 +190,9 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m tactile_gym.ffpm.evaluate --data DIR --model PATH [--json]``."""
-    parser = argparse.ArgumentParser(
-        prog="python -m tactile_gym.ffpm.evaluate", description=__doc__
-    )
-    _add_arguments(parser)
-    args = parser.parse_args(argv)
-    from tactile_gym.cli import run_command
+    from tactile_gym.cli import module_main
 
-    return run_command(parser.prog, args.func, args)
+    return module_main("tactile_gym.ffpm.evaluate", _add_arguments, argv, __doc__)
 
 
 if __name__ == "__main__":

@@ -19,27 +19,54 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from tactile_gym.commands.options import add_command
+from tactile_gym.errors import ModelError
+from tactile_gym.fileio import atomic_write_text, check_writable
+
+
+def load_checkpoint_file(checkpoint: Path) -> Any:
+    """The model of a ``train-ffpm`` checkpoint, or a ``ModelError`` naming the file (missing,
+    not a checkpoint, or one whose contents torch's weights-only loader refuses)."""
+    import pickle
+    import zipfile
+
+    from .model import load_checkpoint
+
+    if not checkpoint.is_file():
+        raise ModelError(f"checkpoint {checkpoint} does not exist")
+    try:
+        return load_checkpoint(checkpoint)
+    except (pickle.UnpicklingError, zipfile.BadZipFile, EOFError, KeyError, TypeError) as e:
+        raise ModelError(f"checkpoint {checkpoint} is not a train-ffpm checkpoint: {e}") from e
+    except RuntimeError as e:  # torch: "PytorchStreamReader failed ...", size mismatches
+        raise ModelError(f"checkpoint {checkpoint} cannot be loaded: {e}") from e
+
 
 def reexport(
     checkpoint: Path, out_onnx: Path, data_dir: Path | None = None, command: str | None = None
 ) -> dict[str, Any]:
-    """Exports the checkpoint's model to ``out_onnx`` (and its parts); returns the export report."""
+    """Exports the checkpoint's model to ``out_onnx`` (and its parts); returns the export report.
+
+    Every output is checked before the checkpoint is loaded; the ONNX files are replaced as one
+    set and ``NAME.json`` last (with the parts' sha256)."""
     import torch
 
     from .dataset import load_dataset, sample_windows
     from .export import export_onnx
     from .metrics import json_safe
-    from .model import load_checkpoint
+    from .model_files import part_paths, read_record, record_path
 
-    model = load_checkpoint(checkpoint)
+    for path in (*part_paths(out_onnx).values(), record_path(out_onnx)):
+        check_writable(path, "--out")
+    model = load_checkpoint_file(checkpoint)
     sample = None
     if data_dir is not None:
         ds = load_dataset(data_dir)
         sample = sample_windows(
             (ds.load_split(s) for s in ("test", "val", "train")), model.config.frames
         )
-    json_path = out_onnx.with_suffix(".json")
-    record = json.loads(json_path.read_text()) if json_path.exists() else None
+    json_path = record_path(out_onnx)
+    record = read_record(json_path)
     meta = None
     if record is not None and record.get("dataset", {}).get("manifest_sha256"):
         meta = {"tactile_gym.dataset_manifest_sha256": record["dataset"]["manifest_sha256"]}
@@ -55,7 +82,9 @@ def reexport(
                 "sample": f"8 windows of {data_dir}" if data_dir is not None else "random frames",
             }
         )
-        json_path.write_text(json.dumps(json_safe(record), indent=1, allow_nan=False) + "\n")
+        atomic_write_text(
+            json_path, json.dumps(json_safe(record), indent=1, allow_nan=False) + "\n"
+        )
     return report
 
 
@@ -76,25 +105,21 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
     """Adds ``export-ffpm`` to ``subparsers`` (imports no torch)."""
-    p = subparsers.add_parser(
+    p = add_command(
+        subparsers,
         "export-ffpm",
-        help="re-export a trained FFPM checkpoint (.pt) to ONNX with parity checks",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        "re-export a trained FFPM checkpoint (.pt) to ONNX with parity checks",
+        __doc__,
     )
     _add_arguments(p)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
-    if not args.checkpoint.is_file():
-        print(
-            f"tactile-gym export-ffpm: checkpoint {args.checkpoint} does not exist", file=sys.stderr
-        )
-        return 2
     report = reexport(args.checkpoint, args.out, args.data, command=shlex.join(sys.argv))
     worst = max(report["max_abs_diff"].values())
     print(
-        f"wrote {', '.join(report['files'].values())}; largest difference from PyTorch {worst:.2e} N"
+        f"wrote {', '.join(report['files'].values())}; "
+        f"largest difference from PyTorch {worst:.2e} N"
     )
     return 0
