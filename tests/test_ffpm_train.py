@@ -20,6 +20,7 @@ from tactile_gym.ffpm.dataset import DatasetError, concat_splits, load_dataset, 
 from tactile_gym.ffpm.export import onnx_io, streaming_paths
 from tactile_gym.ffpm.model import ModelConfig, build_from_config
 from tactile_gym.ffpm.synthetic import make_synthetic_dataset
+from tactile_gym.ffpm.train_loop import cosine_lr
 
 torch.set_num_threads(1)  # torch's spinning worker threads stall on a shared 2-core machine
 
@@ -477,9 +478,9 @@ def test_default_run_is_capped_to_fit_a_small_machine(monkeypatch):
 
 
 def test_cosine_schedule():
-    assert train._cosine_lr(1e-3, 1e-7, 0.0) == pytest.approx(1e-3)
-    assert train._cosine_lr(1e-3, 1e-7, 0.5) == pytest.approx((1e-3 + 1e-7) / 2)
-    assert train._cosine_lr(1e-3, 1e-7, 1.0) == pytest.approx(1e-7)
+    assert cosine_lr(1e-3, 1e-7, 0.0) == pytest.approx(1e-3)
+    assert cosine_lr(1e-3, 1e-7, 0.5) == pytest.approx((1e-3 + 1e-7) / 2)
+    assert cosine_lr(1e-3, 1e-7, 1.0) == pytest.approx(1e-7)
 
 
 def test_environment_modules_import_no_torch():

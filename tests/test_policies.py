@@ -21,7 +21,8 @@ SHIPPED = ROOT / "models" / "policies"
 
 
 def _real_features(n_steps: int = 150) -> np.ndarray:
-    """Actor inputs from noisy proportional runs on the F/T observation at the four benchmark speeds."""
+    """Actor inputs from noisy proportional runs on the F/T observation at the four benchmark
+    speeds."""
     import gymnasium as gym
 
     rows = []
@@ -77,6 +78,17 @@ def test_onnx_actor_matches_sb3(
         vecnorm = pickle.load(f)
     # The statistics moved away from the identity during training: folding them in matters.
     assert not np.allclose(vecnorm.obs_rms.mean, 0.0)
+    # The pickle-free copies beside it hold the same statistics and weights.
+    import torch
+
+    from tactile_gym.rl import checkpoint as C
+
+    stats = C.read_norm_stats(C.stats_path(out))
+    assert np.array_equal(stats.obs_rms.mean, vecnorm.obs_rms.mean)
+    assert np.array_equal(stats.normalize_obs(real_obs), vecnorm.normalize_obs(real_obs))
+    params = torch.load(C.params_path(out), weights_only=True)["params"]["policy"]
+    for k, v in model.policy.state_dict().items():
+        assert torch.equal(v, params[k])
     expected, _ = model.predict(vecnorm.normalize_obs(real_obs), deterministic=True)
     sess = ort.InferenceSession(str(out.with_suffix(".onnx")), providers=["CPUExecutionProvider"])
     assert [i.name for i in sess.get_inputs()] == ["obs"] and [

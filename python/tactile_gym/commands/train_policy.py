@@ -4,8 +4,16 @@ its deterministic actor to ONNX.
 Hyperparameters: ``hyperparams/<algo>.yml``, keyed by env id (rl-baselines3-zoo style). Training
 randomises every episode (speed 10-150 mm/s in strata, nut positions and yaw, roughness, F/T
 noise, plate surface) on the natively batched env; evaluation runs on the benchmark track at
-2, 5, 10 and 15 %. Writes ``OUT.zip``, ``OUT_vecnormalize.pkl``, ``OUT.onnx`` and ``OUT.json``
-(the run's record); TensorBoard logs under ``runs/tb/``. Needs the ``[train]`` extra.
+2, 5, 10 and 15 %. Writes ``OUT.onnx``, ``OUT.json`` (the run's record), the weights as
+``OUT_params.pt`` and the normalisation statistics as ``OUT_vecnormalize.json``, and SB3's own
+``OUT.zip`` and ``OUT_vecnormalize.pkl``; TensorBoard logs under ``runs/tb/``. Needs the
+``[train]`` extra.
+
+Files from elsewhere: ``--init-from runs/NAME/last`` continues a checkpoint from its
+``_params.pt`` (read with ``torch.load(weights_only=True)``) and ``_vecnormalize.json``, which
+run no code. SB3's ``.zip`` and ``_vecnormalize.pkl`` files hold pickles, and loading a crafted
+pickle runs arbitrary code: they are read only for a checkpoint without the safe files, and
+only with ``--trust-pickle``; without it such a checkpoint is refused.
 """
 
 from __future__ import annotations
@@ -24,6 +32,20 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    _add_arguments(p)
+    return p
+
+
+def _add_arguments(p: argparse.ArgumentParser) -> None:
+    _add_task_arguments(p)
+    _add_output_arguments(p)
+    _add_continue_arguments(p)
+    _add_selection_arguments(p)
+    p.set_defaults(func=run)
+
+
+def _add_task_arguments(p: argparse.ArgumentParser) -> None:
+    """What is trained: algorithm, env, observations, actions, budget."""
     p.add_argument("--algo", choices=("ppo", "sac", "td3"), required=True)
     p.add_argument(
         "--env",
@@ -33,8 +55,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument(
         "--obs",
         default="ft",
-        help="observation mode to train on: oracle, ft, ffpm_ewrc, or a comma list (each speed stratum's "
-        "envs split evenly over them) (default ft)",
+        help="observation mode to train on: oracle, ft, ffpm_ewrc, or a comma list (each speed "
+        "stratum's envs split evenly over them) (default ft)",
     )
     p.add_argument(
         "--action-mode",
@@ -50,12 +72,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
-        "--out",
-        type=Path,
-        default=None,
-        help="output path without suffix (default models/policies/<algo>[-residual])",
-    )
-    p.add_argument(
         "--hyperparams",
         type=Path,
         default=None,
@@ -63,37 +79,61 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     )
     p.add_argument("--n-envs", type=int, default=None, help="override n_envs of the hyperparams")
     p.add_argument(
-        "--eval-freq",
-        type=int,
-        default=50_000,
-        help="env steps between evaluations (default 50000)",
-    )
-    p.add_argument("--tensorboard-log", type=Path, default=Path("runs/tb"))
-    p.add_argument(
-        "--ship",
-        choices=("best", "last"),
-        default="best",
-        help="export the best evaluated checkpoint or the last one (default best)",
-    )
-    p.add_argument(
         "--residual-velocity-m-s",
         type=float,
         default=None,
-        help="residual mode: the velocity of |a| = 1, m/s (default: the env's task.residual_velocity_m_s, "
-        "0.02); recorded with the policy and applied wherever it runs",
-    )
-    p.add_argument(
-        "--init-from",
-        type=Path,
-        default=None,
-        help="continue from a checkpoint: runs/NAME/last or runs/NAME/best (its _model.zip and "
-        "_vecnormalize.pkl); --timesteps more steps",
+        help="residual mode: the velocity of |a| = 1, m/s (default: the env's "
+        "task.residual_velocity_m_s, 0.02); recorded with the policy and applied wherever it runs",
     )
     p.add_argument(
         "--timing-clip-s",
         type=float,
         default=None,
         help="clip of the nut timing inputs, s (default: timing_clip_s of the hyperparams, else 1)",
+    )
+    p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+
+
+def _add_output_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="output path without suffix (default models/policies/<algo>[-residual])",
+    )
+    p.add_argument("--tensorboard-log", type=Path, default=Path("runs/tb"))
+    p.add_argument("--no-progress", action="store_true")
+
+
+def _add_continue_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--init-from",
+        type=Path,
+        default=None,
+        help="continue from a checkpoint: runs/NAME/last or runs/NAME/best (its _params.pt and "
+        "_vecnormalize.json); --timesteps more steps",
+    )
+    p.add_argument(
+        "--trust-pickle",
+        action="store_true",
+        help="let --init-from load SB3's pickle-based _model.zip / _vecnormalize.pkl where the "
+        "safe files are missing; a pickle CAN RUN ARBITRARY CODE: only for files you made",
+    )
+
+
+def _add_selection_arguments(p: argparse.ArgumentParser) -> None:
+    """How checkpoints are evaluated and which one is shipped."""
+    p.add_argument(
+        "--eval-freq",
+        type=int,
+        default=50_000,
+        help="env steps between evaluations (default 50000)",
+    )
+    p.add_argument(
+        "--ship",
+        choices=("best", "last"),
+        default="best",
+        help="export the best evaluated checkpoint or the last one (default best)",
     )
     p.add_argument(
         "--eval-obs",
@@ -104,19 +144,16 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         "--select",
         choices=("mean", "worst-ratio"),
         default="mean",
-        help="best checkpoint: lowest mean RMSE track over the eval speeds, or lowest worst per-speed "
-        "ratio to PID-VA's RMSE track (default mean); fewest early-ended episodes first either way",
+        help="best checkpoint: lowest mean RMSE track over the eval speeds, or lowest worst "
+        "per-speed ratio to PID-VA's RMSE track (default mean); fewest early-ended episodes "
+        "first either way",
     )
     p.add_argument(
         "--select-obs",
         default=None,
-        help="worst-ratio: the eval obs modes the ratio is taken over, a comma list (default all of "
-        "--eval-obs; early-ended episodes count on all)",
+        help="worst-ratio: the eval obs modes the ratio is taken over, a comma list (default all "
+        "of --eval-obs; early-ended episodes count on all)",
     )
-    p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
-    p.add_argument("--no-progress", action="store_true")
-    p.set_defaults(func=run)
-    return p
 
 
 def run(args: argparse.Namespace) -> int:
@@ -147,6 +184,7 @@ def run(args: argparse.Namespace) -> int:
             ship=args.ship,
             residual_velocity_m_s=args.residual_velocity_m_s,
             init_from=args.init_from,
+            trust_pickle=args.trust_pickle,
             timing_clip_s=args.timing_clip_s,
             eval_obs_mode=args.eval_obs,
             select=args.select,
@@ -158,25 +196,22 @@ def run(args: argparse.Namespace) -> int:
     except (ValueError, KeyError, FileNotFoundError) as exc:
         print(f"tactile-gym train-policy: error: {exc}", file=sys.stderr)
         return 2
-    t = rec["train"]
+    t, pol = rec["train"], rec["policy"]
     print(
-        f"train-policy: {rec['name']}: {args.algo} {args.action_mode} on obs {args.obs}, {t['timesteps']:,} steps "
-        f"in {t['wall_s']:.0f} s ({t['steps_per_s']:.0f} steps/s); shipped the {rec['policy']['shipped_checkpoint']} "
-        f"checkpoint; ONNX {rec['policy']['onnx_bytes'] / 1024:.0f} KiB, max |onnx - sb3| "
-        f"{rec['policy']['onnx_max_abs_diff']:.2g}"
+        f"train-policy: {rec['name']}: {args.algo} {args.action_mode} on obs {args.obs}, "
+        f"{t['timesteps']:,} steps in {t['wall_s']:.0f} s ({t['steps_per_s']:.0f} steps/s); "
+        f"shipped the {pol['shipped_checkpoint']} checkpoint; ONNX "
+        f"{pol['onnx_bytes'] / 1024:.0f} KiB, max |onnx - sb3| {pol['onnx_max_abs_diff']:.2g}"
     )
     print(f"  {out}.onnx, {out}.json")
     return 0
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="tactile-gym")
-    sub = parser.add_subparsers(dest="command", required=True)
-    add_parser(sub)
-    args = parser.parse_args(["train-policy", *(sys.argv[1:] if argv is None else argv)])
-    from tactile_gym.cli import run_command
+    """``python -m tactile_gym.commands.train_policy --algo ppo ...``."""
+    from tactile_gym.cli import module_main
 
-    return run_command(parser.prog, args.func, args)
+    return module_main("tactile_gym.commands.train_policy", _add_arguments, argv, __doc__)
 
 
 if __name__ == "__main__":

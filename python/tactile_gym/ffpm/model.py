@@ -627,10 +627,25 @@ def build_from_config(cfg: ModelConfig) -> ForceEstimator:
 
 
 def load_checkpoint(path: Any) -> ForceEstimator:
-    """The model a ``train-ffpm`` checkpoint (``NAME.pt``: config + weights) holds, in eval mode."""
-    ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    model = build_from_config(ModelConfig.from_dict(ckpt["model_config"]))
-    model.load_state_dict(ckpt["state_dict"])
+    """The model a ``train-ffpm`` checkpoint (``NAME.pt``: config + weights) holds, in eval mode.
+
+    Read with ``weights_only=True``: a checkpoint runs no code. A file that is not one (missing,
+    random bytes, another model's weights) is a ModelError naming it."""
+    from tactile_gym.errors import ModelError
+
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except FileNotFoundError as exc:
+        raise ModelError(f"checkpoint {path}: no such file") from exc
+    except Exception as exc:  # UnpicklingError, RuntimeError, EOFError ...: all "not a checkpoint"
+        raise ModelError(f"checkpoint {path}: not a train-ffpm checkpoint ({exc})") from exc
+    if not isinstance(ckpt, dict) or not {"model_config", "state_dict"} <= set(ckpt):
+        raise ModelError(f"checkpoint {path}: has no model_config and state_dict")
+    try:
+        model = build_from_config(ModelConfig.from_dict(ckpt["model_config"]))
+        model.load_state_dict(ckpt["state_dict"])
+    except (TypeError, ValueError, KeyError, RuntimeError) as exc:
+        raise ModelError(f"checkpoint {path}: its weights do not fit its model ({exc})") from exc
     return model.eval()
 
 

@@ -37,18 +37,19 @@ from __future__ import annotations
 import argparse
 import copy
 import json
-import math
 import os
 import random
 import shlex
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from tactile_gym.fileio import check_writable
 from tactile_gym.reporting import machine_info, package_versions
 
 from .dataset import (
@@ -61,17 +62,19 @@ from .dataset import (
     sample_windows,
 )
 from .metrics import json_safe
+from .train_loop import LoopResult, TrainLoop
 
 ARCH_CHOICES = ("ffpm", "cnn", "cnn-gru", "cnn-vit", "efficientvit")
 LR_MIN = 1e-7
 #: The command line's default wall-clock cap: the default run (the default dataset, 200
 #: epochs requested) fits a 2-core CPU in about this time, the schedule ending at LR_MIN.
 DEFAULT_MAX_MINUTES = 45.0
-
-
-def _cosine_lr(lr0: float, lr_min: float, progress: float) -> float:
-    p = min(max(progress, 0.0), 1.0)
-    return lr_min + (lr0 - lr_min) * 0.5 * (1.0 + math.cos(math.pi * p))
+#: The arguments a training record keeps (``args``), in the record's order.
+_ARG_NAMES = (
+    "data_dir", "out_onnx", "frames", "epochs", "arch", "use_extractor", "use_attention", "seed",
+    "batch_size", "max_minutes", "device", "tensorboard_dir", "lr", "lr_min", "weight_decay",
+    "threads", "model_flags", "extra_train", "init_from",
+)  # fmt: skip
 
 
 def _pixel_stats(frames: np.ndarray, max_frames: int = 2000) -> tuple[np.ndarray, np.ndarray]:
@@ -121,33 +124,183 @@ def _load_parent(checkpoint: Path, model: Any) -> tuple[Any, dict[str, Any] | No
     return parent_model, parent
 
 
-def _predict_last(
-    model: Any, arrays: SplitArrays, frames: int, batch_size: int, device: Any
-) -> tuple[np.ndarray, np.ndarray, float]:
-    """(pred N [W, 3], true N [W, 3], mean normalised L_force over all frames) for every window."""
+@dataclass
+class _TrainData:
+    """The dataset, the concatenated train split(s) and their windows."""
+
+    ds: Any
+    train: SplitArrays
+    val: SplitArrays
+    train_index: Any
+    val_windows: int
+    extra_records: list[dict[str, Any]]
+
+
+def _load_train_data(
+    data_dir: str | os.PathLike[str], extra_train: Sequence[str | os.PathLike[str]], frames: int
+) -> _TrainData:
+    ds = load_dataset(data_dir)
+    parts = [ds.load_split("train")]
+    extra_records = []
+    for extra_dir in extra_train:
+        extra = load_dataset(extra_dir)
+        if tuple(extra.resolution) != tuple(ds.resolution):
+            raise DatasetError(
+                f"--extra-train {extra_dir}: resolution {extra.resolution} != {data_dir}'s "
+                f"{ds.resolution}"
+            )
+        part = extra.load_split("train")
+        extra_records.append(
+            {
+                "path": str(extra_dir),
+                "manifest_sha256": manifest_sha256(extra_dir),
+                "content_sha256": content_sha256(extra_dir),
+                "train_episodes": part.episode_ids.tolist(),
+                "train_samples": len(part),
+            }
+        )
+        parts.append(part)
+    train = concat_splits(parts)
+    val = ds.load_split("val")
+    train_index = train.index(frames)
+    if len(train_index) == 0:
+        raise DatasetError(f"the train split of {data_dir} has no window of {frames} frames")
+    return _TrainData(ds, train, val, train_index, len(val.index(frames)), extra_records)
+
+
+def _check_run_args(arch: str, epochs: int, batch_size: int, out_onnx: Path) -> None:
+    """Refuses bad arguments and an unwritable ``--out`` before any data is read or any epoch
+    is run."""
+    if arch not in ARCH_CHOICES:
+        raise ValueError(f"arch={arch!r}: must be one of {ARCH_CHOICES}")
+    if epochs < 1 or batch_size < 1:
+        raise ValueError(f"epochs={epochs}, batch_size={batch_size}: both must be >= 1")
+    if out_onnx.suffix != ".onnx":
+        raise ValueError(f"--out {out_onnx}: must end in .onnx")
+    check_writable(out_onnx, "--out")
+
+
+def _seeded_device(seed: int, threads: int | None, device: str) -> Any:
     import torch
 
-    from .losses import force_loss
+    if threads:
+        torch.set_num_threads(int(threads))
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+    dev = torch.device(device)
+    if dev.type == "cuda":
+        if not torch.cuda.is_available():
+            raise RuntimeError("device='cuda' but torch sees no GPU")
+        torch.backends.cudnn.deterministic = True
+        torch.backends.cudnn.benchmark = False
+    return dev
 
-    index = arrays.index(frames)
-    preds, losses, weights = [], [], []
+
+def _initial_model(
+    arch: str,
+    frames: int,
+    data: _TrainData,
+    model_flags: dict[str, Any],
+    init_from: str | os.PathLike[str] | None,
+) -> tuple[Any, dict[str, Any] | None, dict[str, np.ndarray]]:
+    """A new model normalised on the train split, or ``init_from``'s (its normalisation kept);
+    its parent record; the normalisation."""
+    from .model import build_model
+
+    h, w = data.ds.resolution
+    model = build_model(arch, frames, h, w, **model_flags)
+    parent = None
+    if init_from is not None:
+        model, parent = _load_parent(Path(init_from), model)
+        pix_mean, pix_std = (
+            model.pixel_norm.mean.numpy().copy(),
+            model.pixel_norm.std.numpy().copy(),
+        )
+        f_off, f_scale = (
+            model.force_norm.offset.numpy().copy(),
+            model.force_norm.scale.numpy().copy(),
+        )
+    else:
+        pix_mean, pix_std = _pixel_stats(data.train.frames)
+        f_off = data.train.force_true.mean(axis=0)
+        f_scale = np.maximum(data.train.force_true.std(axis=0), 0.01)
+        model.set_normalisation(pix_mean, pix_std, f_off, f_scale)
+    norm = {
+        "pixel_mean": pix_mean,
+        "pixel_std": pix_std,
+        "force_offset_n": f_off,
+        "force_scale_n": f_scale,
+    }
+    return model, parent, norm
+
+
+def _export_and_score(
+    model: Any,
+    data: _TrainData,
+    data_dir: str | os.PathLike[str],
+    out_onnx: Path,
+    frames: int,
+    threads: int | None,
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Exports the best weights and scores the ONNX file on val and test; (export, metrics)."""
+    from .evaluate import eval_ffpm
+    from .export import export_onnx
+
     model.eval()
-    with torch.no_grad():
-        for w in index.batches(batch_size):
-            idx = index.frame_indices(w)
-            x = torch.from_numpy(arrays.frames[idx]).to(device)
-            y = torch.from_numpy(arrays.force_true[idx]).to(device)
-            z, _ = model.forward_train(x)
-            losses.append(float(force_loss(z, model.force_norm.normalise(y))))
-            weights.append(len(w))
-            preds.append(model.force_norm.to_newtons(z)[:, -1].cpu().numpy())
-    if not preds:
-        return np.zeros((0, 3), np.float32), np.zeros((0, 3), np.float32), float("nan")
-    return (
-        np.concatenate(preds),
-        arrays.force_true[index.last_indices()],
-        float(np.average(losses, weights=weights)),
+    # Parity is checked on real windows: from the test split if it has any, else val, else train.
+    sample = sample_windows((data.ds.load_split("test"), data.val, data.train), frames)
+    export_report = export_onnx(
+        copy.deepcopy(model).cpu(),
+        out_onnx,
+        sample,
+        metadata={"tactile_gym.dataset_manifest_sha256": manifest_sha256(data_dir)},
     )
+    split_metrics: dict[str, Any] = {}
+    for split in ("val", "test"):
+        try:
+            split_metrics[split] = eval_ffpm(data_dir, out_onnx, split, threads=threads)
+        except DatasetError as e:
+            split_metrics[split] = {"error": str(e)}
+    return export_report, split_metrics
+
+
+def _dataset_record(
+    data_dir: str | os.PathLike[str], data: _TrainData, val_windows: int
+) -> dict[str, Any]:
+    h, w = data.ds.resolution
+    return {
+        "path": str(data_dir),
+        "manifest_sha256": manifest_sha256(data_dir),
+        "content_sha256": content_sha256(data_dir),
+        "resolution": [h, w],
+        "split": {s: data.ds.episode_ids(s) for s in ("train", "val", "test")},
+        "train_samples": len(data.train),
+        "train_windows": len(data.train_index),
+        "extra_train": data.extra_records,
+        "val_windows": val_windows,
+    }
+
+
+def _loop_record(
+    loop: LoopResult, epochs: int, val_windows: int, parent: dict[str, Any] | None
+) -> dict[str, Any]:
+    seen = loop.windows_seen
+    parent_seen = (
+        int(parent.get("windows_seen_total", parent.get("windows_seen", 0))) if parent else 0
+    )
+    return {
+        "epochs_requested": epochs,
+        "epochs_run": len(loop.history),
+        "stopped_by_time_limit": loop.stopped_early,
+        "steps": loop.step,
+        "best_epoch": loop.best["epoch"],
+        "best_by": "val last-frame MAE (N)" if val_windows else "latest epoch (no val windows)",
+        "history": loop.history,
+        "train_time_s": loop.train_time_s,
+        "windows_seen": seen,
+        "windows_seen_total": seen + parent_seen,
+    }
 
 
 def train_ffpm(
@@ -177,241 +330,52 @@ def train_ffpm(
     """Trains ``arch`` on the dataset's train split, exports ``out_onnx`` (+ streaming parts
     for ffpm) and ``NAME.json``; returns the JSON record as a dict."""
     import torch
-    from tqdm.auto import tqdm
 
-    from .evaluate import eval_ffpm
-    from .export import export_onnx
-    from .losses import total_loss
-    from .model import build_model, count_parameters
+    from .model import count_parameters
 
     t_start = time.perf_counter()
-    args = {
-        "data_dir": str(data_dir),
-        "out_onnx": str(out_onnx),
-        "frames": frames,
-        "epochs": epochs,
-        "arch": arch,
-        "use_extractor": use_extractor,
-        "use_attention": use_attention,
-        "seed": seed,
-        "batch_size": batch_size,
-        "max_minutes": max_minutes,
-        "device": device,
-        "tensorboard_dir": None if tensorboard_dir is None else str(tensorboard_dir),
-        "lr": lr,
-        "lr_min": lr_min,
-        "weight_decay": weight_decay,
-        "threads": threads,
-        "model_flags": model_flags or {},
-        "extra_train": [str(d) for d in extra_train],
-        "init_from": None if init_from is None else str(init_from),
-    }
-    if arch not in ARCH_CHOICES:
-        raise ValueError(f"arch={arch!r}: must be one of {ARCH_CHOICES}")
-    if epochs < 1 or batch_size < 1:
-        raise ValueError(f"epochs={epochs}, batch_size={batch_size}: both must be >= 1")
+    args = {k: v for k, v in locals().items() if k in _ARG_NAMES}
+    args = {k: (str(v) if isinstance(v, os.PathLike) else v) for k, v in args.items()}
+    args["model_flags"] = model_flags or {}
+    args["extra_train"] = [str(d) for d in extra_train]
     out_onnx = Path(out_onnx)
-    if out_onnx.suffix != ".onnx":
-        raise ValueError(f"--out {out_onnx}: must end in .onnx")
-    if threads:
-        torch.set_num_threads(int(threads))
-    random.seed(seed)
-    np.random.seed(seed)
-    torch.manual_seed(seed)
-    dev = torch.device(device)
-    if dev.type == "cuda":
-        if not torch.cuda.is_available():
-            raise RuntimeError("device='cuda' but torch sees no GPU")
-        torch.backends.cudnn.deterministic = True
-        torch.backends.cudnn.benchmark = False
-
-    ds = load_dataset(data_dir)
-    h, w = ds.resolution
-    parts = [ds.load_split("train")]
-    extra_records = []
-    for extra_dir in extra_train:
-        extra = load_dataset(extra_dir)
-        if tuple(extra.resolution) != tuple(ds.resolution):
-            raise DatasetError(
-                f"--extra-train {extra_dir}: resolution {extra.resolution} != {data_dir}'s {ds.resolution}"
-            )
-        part = extra.load_split("train")
-        extra_records.append(
-            {
-                "path": str(extra_dir),
-                "manifest_sha256": manifest_sha256(extra_dir),
-                "content_sha256": content_sha256(extra_dir),
-                "train_episodes": part.episode_ids.tolist(),
-                "train_samples": len(part),
-            }
-        )
-        parts.append(part)
-    train = concat_splits(parts)
-    val = ds.load_split("val")
-    train_index = train.index(frames)
-    if len(train_index) == 0:
-        raise DatasetError(f"the train split of {data_dir} has no window of {frames} frames")
-    val_windows = len(val.index(frames))
-
-    model = build_model(
-        arch,
-        frames,
-        h,
-        w,
-        use_extractor=use_extractor,
-        use_attention=use_attention,
-        **(model_flags or {}),
-    )
-    parent = None
-    if init_from is not None:
-        model, parent = _load_parent(Path(init_from), model)
-        pix_mean, pix_std = (
-            model.pixel_norm.mean.numpy().copy(),
-            model.pixel_norm.std.numpy().copy(),
-        )
-        f_off, f_scale = (
-            model.force_norm.offset.numpy().copy(),
-            model.force_norm.scale.numpy().copy(),
-        )
-    else:
-        pix_mean, pix_std = _pixel_stats(train.frames)
-        f_off = train.force_true.mean(axis=0)
-        f_scale = np.maximum(train.force_true.std(axis=0), 0.01)
-        model.set_normalisation(pix_mean, pix_std, f_off, f_scale)
+    _check_run_args(arch, epochs, batch_size, out_onnx)
+    dev = _seeded_device(seed, threads, device)
+    data = _load_train_data(data_dir, extra_train, frames)
+    flags = {"use_extractor": use_extractor, "use_attention": use_attention, **(model_flags or {})}
+    model, parent, norm = _initial_model(arch, frames, data, flags, init_from)
     model.to(dev)
     opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=weight_decay)
-
     writer = None
     if tensorboard_dir is not None:
         from torch.utils.tensorboard import SummaryWriter
 
         writer = SummaryWriter(str(tensorboard_dir))
-
     rng = np.random.default_rng(seed)
-    steps_per_epoch = sum(1 for b in train_index.batches(batch_size) if len(b) * frames >= 2)
-    total_steps = steps_per_epoch * epochs
-    time_limit_s = None if max_minutes is None else max_minutes * 60.0
-    best_state: dict[str, Any] | None = None
-    best = {"epoch": None, "val_mae_n": float("inf")}
-    history: list[dict[str, Any]] = []
-    step = 0
-    windows_seen = 0
-    step_time_s = 0.0  # time in optimisation steps only (no validation), for sizing runs
-    cur_lr = lr
-    stopped_early = False
-    t_train = time.perf_counter()
     ckpt_path = out_onnx.with_suffix(".pt")
-    ckpt_path.parent.mkdir(parents=True, exist_ok=True)
-
-    for epoch in range(epochs):
-        model.train()
-        sums = {"total": 0.0, "force": 0.0, "temporal": 0.0, "flow": 0.0}
-        n_batches = 0
-        bar = tqdm(
-            total=steps_per_epoch,
-            desc=f"epoch {epoch + 1}/{epochs}",
-            disable=not progress,
-            leave=False,
-            file=sys.stderr,
-        )
-        for wins in train_index.batches(batch_size, shuffle=True, seed=rng):
-            if len(wins) * frames < 2:
-                continue  # BatchNorm needs two values per channel
-            t_step = time.perf_counter()
-            elapsed = t_step - t_train
-            prog = step / max(total_steps, 1)
-            if time_limit_s:
-                prog = max(prog, elapsed / time_limit_s)
-            cur_lr = _cosine_lr(lr, lr_min, prog)
-            for g in opt.param_groups:
-                g["lr"] = cur_lr
-            idx = train_index.frame_indices(wins)
-            x = torch.from_numpy(train.frames[idx]).to(dev, non_blocking=True)
-            y = model.force_norm.normalise(
-                torch.from_numpy(train.force_true[idx]).to(dev, non_blocking=True)
-            )
-            z, flow = model.forward_train(x)
-            loss, parts = total_loss(z, y, flow)
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            opt.step()
-            for k in sums:
-                sums[k] += parts[k]
-            n_batches += 1
-            step += 1
-            windows_seen += len(wins)
-            step_time_s += time.perf_counter() - t_step
-            if writer is not None:
-                for k, v in parts.items():
-                    writer.add_scalar(f"train/loss_{k}", v, step)
-                writer.add_scalar("train/lr", cur_lr, step)
-            bar.update(1)
-            bar.set_postfix(loss=f"{parts['total']:.4f}", lr=f"{cur_lr:.2e}")
-            if time_limit_s and time.perf_counter() - t_train >= time_limit_s:
-                stopped_early = True
-                break
-        bar.close()
-        row: dict[str, Any] = {
-            "epoch": epoch + 1,
-            "steps": n_batches,
-            "lr": cur_lr,
-            "partial": stopped_early,
-        }
-        row.update({f"train_loss_{k}": v / max(n_batches, 1) for k, v in sums.items()})
-        if val_windows:
-            vp, vt, vloss = _predict_last(model, val, frames, 2 * batch_size, dev)
-            row["val_loss_force"] = vloss
-            row["val_mae_n"] = float(np.mean(np.abs(vp - vt)))
-            is_best = row["val_mae_n"] < best["val_mae_n"]
-        else:
-            is_best = True  # no validation split: keep the latest weights
-        row["elapsed_s"] = time.perf_counter() - t_train
-        history.append(row)
-        if writer is not None:
-            for k in ("val_loss_force", "val_mae_n"):
-                if k in row:
-                    writer.add_scalar(f"val/{k[4:]}", row[k], epoch + 1)
-        if is_best:
-            best = {"epoch": epoch + 1, "val_mae_n": row.get("val_mae_n", float("nan"))}
-            best_state = {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}
-            torch.save(
-                {
-                    "model_config": model.config.to_dict(),
-                    "state_dict": best_state,
-                    "epoch": epoch + 1,
-                    "val_mae_n": best["val_mae_n"],
-                },
-                ckpt_path,
-            )
-        if progress:
-            msg = f"epoch {epoch + 1}: loss {row['train_loss_total']:.4f}"
-            if "val_mae_n" in row:
-                msg += f", val MAE {row['val_mae_n']:.4f} N" + (" (best)" if is_best else "")
-            print(msg, file=sys.stderr)
-        if stopped_early:
-            break
-    train_time_s = time.perf_counter() - t_train
-    if writer is not None:
-        writer.close()
-
-    assert best_state is not None
-    model.load_state_dict(best_state)
-    model.eval()
-    # Parity is checked on real windows: from the test split if it has any, else val, else train.
-    sample = sample_windows((ds.load_split("test"), val, train), frames)
-    export_report = export_onnx(
-        copy.deepcopy(model).cpu(),
-        out_onnx,
-        sample,
-        metadata={"tactile_gym.dataset_manifest_sha256": manifest_sha256(data_dir)},
+    loop = TrainLoop(
+        model,
+        opt,
+        data.train,
+        data.train_index,
+        data.val,
+        data.val_windows,
+        frames,
+        epochs,
+        batch_size,
+        lr,
+        lr_min,
+        None if max_minutes is None else max_minutes * 60.0,
+        dev,
+        ckpt_path,
+        writer,
+        progress,
+    ).run(rng)
+    assert loop.best_state is not None
+    model.load_state_dict(loop.best_state)
+    export_report, split_metrics = _export_and_score(
+        model, data, data_dir, out_onnx, frames, threads
     )
-
-    split_metrics: dict[str, Any] = {}
-    for split in ("val", "test"):
-        try:
-            split_metrics[split] = eval_ffpm(data_dir, out_onnx, split, threads=threads)
-        except DatasetError as e:
-            split_metrics[split] = {"error": str(e)}
     record = {
         "format_version": 1,
         "kind": "tactile_gym.ffpm.train",
@@ -421,40 +385,15 @@ def train_ffpm(
         "args": args,
         "model_config": model.config.to_dict(),
         "parameters": count_parameters(model),
-        "normalisation": {
-            "pixel_mean": pix_mean,
-            "pixel_std": pix_std,
-            "force_offset_n": f_off,
-            "force_scale_n": f_scale,
-        },
-        "dataset": {
-            "path": str(data_dir),
-            "manifest_sha256": manifest_sha256(data_dir),
-            "content_sha256": content_sha256(data_dir),
-            "resolution": [h, w],
-            "split": {s: ds.episode_ids(s) for s in ("train", "val", "test")},
-            "train_samples": len(train),
-            "train_windows": len(train_index),
-            "extra_train": extra_records,
-            "val_windows": val_windows,
-        },
-        "epochs_requested": epochs,
-        "epochs_run": len(history),
-        "stopped_by_time_limit": stopped_early,
-        "steps": step,
-        "best_epoch": best["epoch"],
-        "best_by": "val last-frame MAE (N)" if val_windows else "latest epoch (no val windows)",
-        "history": history,
-        "train_time_s": train_time_s,
-        "windows_seen": windows_seen,
-        "windows_seen_total": windows_seen
-        + (int(parent.get("windows_seen_total", parent.get("windows_seen", 0))) if parent else 0),
+        "normalisation": norm,
+        "dataset": _dataset_record(data_dir, data, data.val_windows),
+        **_loop_record(loop, epochs, data.val_windows, parent),
         "init_from": None
         if init_from is None
         else {"checkpoint": str(init_from), "parent_record": parent},
-        "step_time_s": step_time_s,
-        "seconds_per_1000_train_windows": step_time_s / windows_seen * 1000.0
-        if windows_seen
+        "step_time_s": loop.step_time_s,
+        "seconds_per_1000_train_windows": loop.step_time_s / loop.windows_seen * 1000.0
+        if loop.windows_seen
         else None,
         "wall_time_s": time.perf_counter() - t_start,
         "machine": _machine(str(dev)),

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from tactile_gym.config import deep_merge
 from tactile_gym.errors import ConfigError, ModelError
 from tactile_gym.shipped import shipped_models_dir
 
@@ -209,7 +210,7 @@ class PolicyController:
         out = dict(kwargs)
         out["action_mode"] = self.action_mode
         if self.env_config:
-            out["config"] = _deep_merge(out.get("config") or {}, self.env_config)
+            out["config"] = deep_merge(out.get("config") or {}, self.env_config)
         return out
 
     def reset(
@@ -265,15 +266,6 @@ class PolicyController:
         if self._max_step <= 0.0:
             return self.default_speed_mm_s
         return self._max_step * length / dt * 1000.0
-
-
-def _deep_merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
-    out = dict(base)
-    for k, v in over.items():
-        out[k] = (
-            _deep_merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
-        )
-    return out
 
 
 def _session(path: Path) -> Any:

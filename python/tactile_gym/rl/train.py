@@ -29,16 +29,29 @@ TensorBoard logs go to ``runs/tb/``, checkpoints of the best evaluation to ``run
 from __future__ import annotations
 
 import json
-import pickle
 import shutil
 import time
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from tactile_gym.config import deep_merge
 from tactile_gym.reporting import git_commit, machine_info, package_versions
+from tactile_gym.rl.checkpoint import (
+    NormStats,
+    load_params,
+    params_path,
+    read_norm_stats,
+    refuse_untrusted,
+    save_checkpoint,
+    stats_path,
+    vecnormalize_from_stats,
+    write_norm_stats,
+    write_params,
+)
 
 __all__ = [
     "ALGOS",
@@ -92,18 +105,6 @@ def load_hyperparams(algo: str, env_id: str, path: str | Path | None = None) -> 
         if key in table:
             return dict(table[key])
     raise KeyError(f"{p}: no entry for {env_id!r} (entries: {', '.join(table)})")
-
-
-def deep_merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
-    """``base`` with ``over`` merged in, section by section."""
-    out = dict(base)
-    for k, v in over.items():
-        out[k] = (
-            deep_merge(out[k], v)
-            if isinstance(v, Mapping) and isinstance(out.get(k), Mapping)
-            else v
-        )
-    return out
 
 
 def _schedule(value: Any) -> Any:
@@ -436,10 +437,7 @@ def _tracking_eval_callback(
             if key < self.best_key:
                 self.best_key = key
                 self.best_mean_reward = -mean_rmse
-                self.model.save(str(run_dir / "best_model.zip"))
-                vn = self.model.get_vec_normalize_env()
-                if vn is not None:
-                    vn.save(str(run_dir / "best_vecnormalize.pkl"))
+                save_checkpoint(self.model, run_dir / "best_model.zip", run_dir / "best")
                 entry["best"] = True
             (run_dir / "evaluations.json").write_text(json.dumps(self.history, indent=1))
             self.logger.dump(self.num_timesteps)
@@ -485,67 +483,43 @@ def _sample_obs(
     return np.concatenate(rows[::4], axis=0).astype(np.float32)
 
 
-def train(
+@dataclass
+class _Hyper:
+    """A hyperparameter file's entry, resolved against the command line's overrides."""
+
+    hp_file: Path
+    raw: dict[str, Any]
+    n_envs: int
+    total: int
+    policy: str
+    env_kwargs: dict[str, Any]
+    randomization: dict[str, Any]
+    clip_s: float
+    overshoot_penalty: float
+    #: Part of the controller, not of the plant: the evaluation (compare, run) applies it too.
+    controller_config: dict[str, Any]
+    strata: list[tuple[float, float]]
+    gamma: float
+    norm: dict[str, Any] | None
+    kwargs: dict[str, Any]
+
+
+def _resolve_hyperparams(
     algo: str,
-    env_id: str = "tactile_gym/NutTrack-v0",
-    obs_mode: str = "ft",
-    action_mode: str = "velocity",
-    timesteps: int | None = None,
-    seed: int = 0,
-    out: str | Path = "models/policies/ppo",
-    *,
-    hyperparams: str | Path | None = None,
-    n_envs: int | None = None,
-    eval_freq: int = 50_000,
-    tensorboard_log: str | Path | None = "runs/tb",
-    run_dir: str | Path | None = None,
-    ship: str = "best",
-    residual_velocity_m_s: float | None = None,
-    init_from: str | Path | None = None,
-    timing_clip_s: float | None = None,
-    eval_obs_mode: str | None = None,
-    select: str = "mean",
-    select_obs: str | None = None,
-    progress: bool = True,
-    torch_threads: int = 1,
-    args: Mapping[str, Any] | None = None,
-) -> dict[str, Any]:
-    """Trains ``algo`` and writes the policy files at ``out`` (``out`` + .zip/.onnx/.json);
-    returns the run record (what ``NAME.json`` holds)."""
-    import gymnasium as gym
-    import torch
-    from stable_baselines3 import PPO, SAC, TD3
+    env_id: str,
+    hyperparams: str | Path | None,
+    n_envs: int | None,
+    timesteps: int | None,
+    timing_clip_s: float | None,
+    action_mode: str,
+    residual_velocity_m_s: float | None,
+) -> _Hyper:
     from stable_baselines3.common.noise import NormalActionNoise
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    import tactile_gym  # noqa: F401
-    from tactile_gym.config import default_config
-    from tactile_gym.rl.export import export_actor
-    from tactile_gym.rl.policies import FEATURES, OBS_DIM, SPEED_SCALE_MM_S, track_length_m
-
-    if algo not in ALGOS:
-        raise ValueError(f"algo {algo!r} is not one of {ALGOS}")
-    train_obs = obs_modes_of(obs_mode)
-    if ship not in ("best", "last"):
-        raise ValueError("ship must be 'best' or 'last'")
-    eval_obs = obs_modes_of(eval_obs_mode or obs_mode)
-    sel_obs = obs_modes_of(select_obs) if select_obs else None
-    if sel_obs is not None and not set(sel_obs) <= set(eval_obs):
-        raise ValueError(f"select obs {sel_obs} are not all among the eval obs {eval_obs}")
-    if select not in ("mean", "worst-ratio"):
-        raise ValueError(f"select must be 'mean' or 'worst-ratio', not {select!r}")
-    env_id = env_id if "/" in env_id else f"tactile_gym/{env_id}"
-    torch.set_num_threads(torch_threads)
-    out = Path(out)
-    name = out.name
-    run_dir = Path(run_dir) if run_dir is not None else Path("runs") / name
-    run_dir.mkdir(parents=True, exist_ok=True)
-    out.parent.mkdir(parents=True, exist_ok=True)
 
     hp_file = Path(hyperparams) if hyperparams is not None else hyperparams_path(algo)
     hp_raw = load_hyperparams(algo, env_id, hp_file)
     hp = dict(hp_raw)
-    n_envs = int(n_envs or hp.pop("n_envs", 8))
+    n = int(n_envs or hp.pop("n_envs", 8))
     hp.pop("n_envs", None)
     total = int(timesteps if timesteps is not None else float(hp.pop("n_timesteps", 100_000)))
     hp.pop("n_timesteps", None)
@@ -555,7 +529,6 @@ def train(
     clip_s = float(timing_clip_s if timing_clip_s is not None else hp.pop("timing_clip_s", 1.0))
     hp.pop("timing_clip_s", None)
     overshoot_penalty = float(hp.pop("overshoot_penalty", 0.0) or 0.0)
-    # Part of the controller, not of the plant: the evaluation (compare, run) applies it too.
     controller_config: dict[str, Any] = {}
     if residual_velocity_m_s is not None:
         if action_mode != "residual":
@@ -570,199 +543,254 @@ def train(
     kwargs = {k: _schedule(_parse_value(v)) for k, v in hp.items()}
     if noise_type == "normal" and noise_std is not None:
         kwargs["action_noise"] = NormalActionNoise(np.zeros(1), float(noise_std) * np.ones(1))
-
-    venv = make_train_env(
-        env_id,
-        n_envs,
-        train_obs,
-        action_mode,
-        strata,
+    return _Hyper(
+        hp_file,
+        hp_raw,
+        n,
+        total,
+        policy,
         env_kwargs,
-        randomization=randomization,
-        timing_clip_s=clip_s,
-        overshoot_penalty=overshoot_penalty,
+        randomization,
+        clip_s,
+        overshoot_penalty,
+        controller_config,
+        strata,
+        gamma,
+        norm,
+        kwargs,
     )
-    eval_env = make_eval_env(
-        env_id,
-        eval_obs,
-        action_mode,
-        config=controller_config or None,
-        timing_clip_s=clip_s,
-        like_shaped=overshoot_penalty > 0,
-    )
-    # PID-VA on the same eval track and obs: what "worst-ratio" ranks checkpoints against.
-    reference = (
-        pid_va_reference(env_id, eval_obs, controller_config or None)
-        if select == "worst-ratio"
-        else None
-    )
-    init = Path(init_from) if init_from is not None else None
-    if norm is not None and init is not None:
-        # Continue from a checkpoint: its normalisation statistics go on updating.
-        venv = VecNormalize.load(str(init.parent / f"{init.name}_vecnormalize.pkl"), venv)
-        venv.training = True
-    elif norm is not None:
-        venv = VecNormalize(venv, **norm)
-    if norm is not None:
-        eval_env = VecNormalize(
-            eval_env,
-            training=False,
-            norm_obs=norm.get("norm_obs", True),
-            norm_reward=False,
-            clip_obs=norm.get("clip_obs", 10.0),
-            gamma=gamma,
-        )
 
-    eval_cb = _tracking_eval_callback(
-        eval_env, max(eval_freq // n_envs, 1), run_dir, select, reference, sel_obs
-    )
-    cls: Any = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
-    tb = str(tensorboard_log) if tensorboard_log is not None else None
+
+@dataclass(frozen=True)
+class _Choices:
+    """The observation modes and the checkpoint selection, checked."""
+
+    train_obs: list[str]
+    eval_obs: list[str]
+    sel_obs: list[str] | None
+
+
+def _check_choices(
+    algo: str,
+    obs_mode: str,
+    ship: str,
+    eval_obs_mode: str | None,
+    select: str,
+    select_obs: str | None,
+) -> _Choices:
+    if algo not in ALGOS:
+        raise ValueError(f"algo {algo!r} is not one of {ALGOS}")
+    train_obs = obs_modes_of(obs_mode)
+    if ship not in ("best", "last"):
+        raise ValueError("ship must be 'best' or 'last'")
+    eval_obs = obs_modes_of(eval_obs_mode or obs_mode)
+    sel_obs = obs_modes_of(select_obs) if select_obs else None
+    if sel_obs is not None and not set(sel_obs) <= set(eval_obs):
+        raise ValueError(f"select obs {sel_obs} are not all among the eval obs {eval_obs}")
+    if select not in ("mean", "worst-ratio"):
+        raise ValueError(f"select must be 'mean' or 'worst-ratio', not {select!r}")
+    return _Choices(train_obs, eval_obs, sel_obs)
+
+
+def _normalised_envs(
+    venv: Any, eval_env: Any, h: _Hyper, init: Path | None, trust_pickle: bool
+) -> tuple[Any, Any]:
+    """The training and evaluation envs wrapped in ``VecNormalize`` where the entry asks; a
+    continued run goes on from its checkpoint's statistics (JSON, or the pickle if trusted)."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    norm = h.norm
+    if norm is None:
+        return venv, eval_env
     if init is not None:
-        model = cls.load(
-            str(init.parent / f"{init.name}_model.zip"),
-            env=venv,
-            device="cpu",
-            tensorboard_log=tb,
-            custom_objects={
-                k: v for k, v in kwargs.items() if k in ("learning_rate", "clip_range")
-            },
-        )
-        model.set_random_seed(seed)
+        stats_file = stats_path(init)
+        if stats_file.is_file():
+            venv = vecnormalize_from_stats(venv, read_norm_stats(stats_file), training=True)
+        else:
+            pkl = init.with_name(f"{init.name}_vecnormalize.pkl")
+            refuse_untrusted(pkl, trust_pickle)
+            venv = VecNormalize.load(str(pkl), venv)
+            venv.training = True
     else:
-        model = cls(policy, venv, seed=seed, device="cpu", verbose=0, tensorboard_log=tb, **kwargs)
-    t0 = time.perf_counter()
-    model.learn(
-        total_timesteps=total,
-        callback=[eval_cb, *_callbacks(total, progress)],
-        tb_log_name=name,
-        progress_bar=False,
+        venv = VecNormalize(venv, **norm)
+    eval_env = VecNormalize(
+        eval_env,
+        training=False,
+        norm_obs=norm.get("norm_obs", True),
+        norm_reward=False,
+        clip_obs=norm.get("clip_obs", 10.0),
+        gamma=h.gamma,
     )
-    wall = time.perf_counter() - t0
-    model.save(str(run_dir / "last_model.zip"))
-    if model.get_vec_normalize_env() is not None:
-        model.get_vec_normalize_env().save(str(run_dir / "last_vecnormalize.pkl"))
+    return venv, eval_env
 
+
+def _model(
+    cls: Any, h: _Hyper, venv: Any, seed: int, tb: str | None, init: Path | None, trust: bool
+) -> Any:
+    """A new model, or one continued from ``init``: its ``_params.pt`` (no pickle), else its
+    SB3 ``_model.zip`` if pickle is trusted."""
+    if init is None:
+        return cls(
+            h.policy, venv, seed=seed, device="cpu", verbose=0, tensorboard_log=tb, **h.kwargs
+        )
+    if params_path(init).is_file():
+        model = cls(
+            h.policy, venv, seed=seed, device="cpu", verbose=0, tensorboard_log=tb, **h.kwargs
+        )
+        load_params(model, params_path(init))
+    else:
+        zip_path = init.with_name(f"{init.name}_model.zip")
+        refuse_untrusted(zip_path, trust)
+        overrides = {k: v for k, v in h.kwargs.items() if k in ("learning_rate", "clip_range")}
+        model = cls.load(
+            str(zip_path), env=venv, device="cpu", tensorboard_log=tb, custom_objects=overrides
+        )
+    model.set_random_seed(seed)
+    return model
+
+
+def _ship(
+    model: Any, history: Sequence[Mapping[str, Any]], run_dir: Path, out: Path, h: _Hyper, ship: str
+) -> tuple[str, NormStats | None]:
+    """Which checkpoint is shipped (``best`` only if this run evaluated one), loaded into
+    ``model``, saved at ``out``; its normalisation statistics."""
     shipped = "last"
-    best_zip = run_dir / "best_model.zip"
+    best = run_dir / "best"
     # A stale best model of an earlier run in the same folder must not be shipped.
     if (
         ship == "best"
-        and eval_cb.history
-        and best_zip.is_file()
-        and (norm is None or (run_dir / "best_vecnormalize.pkl").is_file())
+        and history
+        and params_path(best).is_file()
+        and (h.norm is None or stats_path(best).is_file())
     ):
         shipped = "best"
-        model = cls.load(str(best_zip), device="cpu")
+        load_params(model, params_path(best))
     vecnorm = None
-    if norm is not None:
-        vn_path = run_dir / f"{shipped}_vecnormalize.pkl"
-        shutil.copy(vn_path, out.parent / f"{name}_vecnormalize.pkl")
-        with vn_path.open("rb") as f:
-            vecnorm = pickle.load(f)  # the statistics only (VecNormalize pickles without its venv)
-        vecnorm.training = False
+    if h.norm is not None:
+        stem = run_dir / shipped
+        shutil.copy(stem.with_name(f"{shipped}_vecnormalize.pkl"), _pkl(out))
+        vecnorm = read_norm_stats(stats_path(stem))
+        write_norm_stats(vecnorm, stats_path(out))
     model.save(str(out.with_suffix(".zip")))
-    sample = _sample_obs(
-        model,
-        vecnorm,
-        env_id,
-        train_obs[0],
-        action_mode,
-        config=controller_config or None,
-        timing_clip_s=clip_s,
+    write_params(model, params_path(out))
+    return shipped, vecnorm
+
+
+def _pkl(stem: Path) -> Path:
+    return stem.with_name(f"{stem.name}_vecnormalize.pkl")
+
+
+def _criterion(select: str, sel_obs: Sequence[str] | None) -> str:
+    if select != "worst-ratio":
+        return "fewest terminated eval episodes, then the lowest mean rmse_track_n over the eval speeds"
+    text = (
+        "fewest terminated eval episodes, then the lowest worst per-speed ratio of rmse_track_n "
+        "to PID-VA's"
     )
-    cfg = default_config()
-    probe = gym.make(env_id)
-    probe.reset(seed=0)
-    nominal_regions = [list(r) for r in probe.unwrapped.nut_regions()]  # type: ignore[attr-defined]
-    probe.close()
-    exported = export_actor(
-        model,
-        vecnorm,
-        out.with_suffix(".onnx"),
-        sample_obs=sample,
-        metadata={
-            "tactile_gym.policy": name,
-            "algo": algo,
-            "action_mode": action_mode,
-            "obs_mode": "+".join(train_obs),
-            "features": FEATURES,
-        },
-    )
-    criterion = (
-        "fewest terminated eval episodes, then the lowest worst per-speed ratio of rmse_track_n to PID-VA's"
-        if select == "worst-ratio"
-        else "fewest terminated eval episodes, then the lowest mean rmse_track_n over the eval speeds"
-    )
-    if sel_obs is not None and select == "worst-ratio":
-        criterion += f" on obs {'+'.join(sel_obs)}"
+    return text + (f" on obs {'+'.join(sel_obs)}" if sel_obs is not None else "")
+
+
+def _evaluations(
+    history: list[dict[str, Any]],
+    select: str,
+    choices: _Choices,
+    reference: Sequence[Mapping[str, Any]] | None,
+) -> dict[str, Any]:
     evaluations: dict[str, Any] = {
-        "criterion": criterion,
+        "criterion": _criterion(select, choices.sel_obs),
         "select": select,
-        "eval_obs_mode": "+".join(eval_obs),
-        "history": eval_cb.history,
+        "eval_obs_mode": "+".join(choices.eval_obs),
+        "history": history,
     }
     if reference is not None:
         evaluations["pid_va_reference"] = [
             {k: r[k] for k in ("obs_mode", "speed_mm_s", "rmse_track_n", "rmse_nut_n")}
             for r in reference
         ]
-    best = [e for e in eval_cb.history if e.get("best")]
+    best = [e for e in history if e.get("best")]
     if best:
         evaluations.update(
             best_mean_rmse_track_n=best[-1]["mean_rmse_track_n"],
             best_at_timesteps=best[-1]["timesteps"],
         )
-    record: dict[str, Any] = {
-        "name": name,
-        "policy": {
-            "algo": algo,
-            "action_mode": action_mode,
-            "obs_mode": "+".join(train_obs),
-            "obs_dim": OBS_DIM,
-            "act_dim": 1,
-            "features": FEATURES,
-            "speed_scale_mm_s": SPEED_SCALE_MM_S,
-            "timing_clip_s": clip_s,
-            "env_id": env_id,
-            "track_length_m": track_length_m(probe.unwrapped.params.config),  # type: ignore[attr-defined]
-            "nut_regions": nominal_regions,
-            "control_dt": 1.0 / float(cfg["rates"]["control_hz"]),
-            "onnx": exported["path"],
-            "onnx_bytes": exported["bytes"],
-            "onnx_max_abs_diff": exported["max_abs_diff"],
-            "shipped_checkpoint": shipped,
-            # Env config the policy must run with (its action scale); applied by compare / run.
-            "env_config": controller_config,
-        },
-        "train": {
-            "timesteps": total,
-            "n_envs": n_envs,
-            "seed": seed,
-            "wall_s": wall,
-            "steps_per_s": total / wall,
-            "speed_strata_mm_s": [list(s) for s in strata],
-            "domain_randomization": True,
-            "env_kwargs": env_kwargs,
-            "randomization": randomization,
-            "overshoot_penalty": overshoot_penalty,
-            "normalize": norm,
-            "eval_speeds_mm_s": list(EVAL_SPEEDS_MM_S),
-            "eval_freq": eval_freq,
-            "torch_threads": torch_threads,
-            "init_from": None if init is None else str(init),
-        },
-        "evaluations": evaluations,
-        "hyperparams_file": str(hp_file),
-        "hyperparams": hp_raw,
-        "args": dict(args or {}),
-        "git_commit": git_commit(short=False),
-        "versions": _versions(),
-        "machine": _machine(),
-        "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    return evaluations
+
+
+def _nominal_track(env_id: str) -> tuple[float, list[list[float]]]:
+    """The benchmark track's length and nut regions (what the policy card records)."""
+    import gymnasium as gym
+
+    from tactile_gym.rl.policies import track_length_m
+
+    probe = gym.make(env_id)
+    probe.reset(seed=0)
+    regions = [list(r) for r in probe.unwrapped.nut_regions()]  # type: ignore[attr-defined]
+    length = track_length_m(probe.unwrapped.params.config)  # type: ignore[attr-defined]
+    probe.close()
+    return length, regions
+
+
+def _policy_card(
+    algo: str,
+    action_mode: str,
+    env_id: str,
+    choices: _Choices,
+    h: _Hyper,
+    exported: Mapping[str, Any],
+    shipped: str,
+) -> dict[str, Any]:
+    from tactile_gym.config import default_config
+    from tactile_gym.rl.policies import FEATURES, OBS_DIM, SPEED_SCALE_MM_S
+
+    length, regions = _nominal_track(env_id)
+    return {
+        "algo": algo,
+        "action_mode": action_mode,
+        "obs_mode": "+".join(choices.train_obs),
+        "obs_dim": OBS_DIM,
+        "act_dim": 1,
+        "features": FEATURES,
+        "speed_scale_mm_s": SPEED_SCALE_MM_S,
+        "timing_clip_s": h.clip_s,
+        "env_id": env_id,
+        "track_length_m": length,
+        "nut_regions": regions,
+        "control_dt": 1.0 / float(default_config()["rates"]["control_hz"]),
+        "onnx": exported["path"],
+        "onnx_bytes": exported["bytes"],
+        "onnx_max_abs_diff": exported["max_abs_diff"],
+        "shipped_checkpoint": shipped,
+        # Env config the policy must run with (its action scale); applied by compare / run.
+        "env_config": h.controller_config,
     }
+
+
+def _train_section(
+    h: _Hyper, seed: int, wall: float, eval_freq: int, torch_threads: int, init: Path | None
+) -> dict[str, Any]:
+    return {
+        "timesteps": h.total,
+        "n_envs": h.n_envs,
+        "seed": seed,
+        "wall_s": wall,
+        "steps_per_s": h.total / wall,
+        "speed_strata_mm_s": [list(s) for s in h.strata],
+        "domain_randomization": True,
+        "env_kwargs": h.env_kwargs,
+        "randomization": h.randomization,
+        "overshoot_penalty": h.overshoot_penalty,
+        "normalize": h.norm,
+        "eval_speeds_mm_s": list(EVAL_SPEEDS_MM_S),
+        "eval_freq": eval_freq,
+        "torch_threads": torch_threads,
+        "init_from": None if init is None else str(init),
+    }
+
+
+def _write_record(record: dict[str, Any], out: Path, run_dir: Path, init: Path | None) -> None:
+    """``OUT.json`` and ``run_dir/record.json``; a continued run carries its parent's record
+    (the policy's full lineage)."""
     if init is not None and (init.parent / "record.json").is_file():
-        # The run this one continued (its own parent included): the policy's full lineage.
         parent = json.loads((init.parent / "record.json").read_text())
         record["parent"] = {
             k: parent.get(k) for k in ("name", "train", "args", "git_commit", "date", "parent")
@@ -773,8 +801,158 @@ def train(
     text = json.dumps(record, indent=2, default=str) + "\n"
     out.with_suffix(".json").write_text(text)
     (run_dir / "record.json").write_text(text)
+
+
+def _export(
+    model: Any,
+    vecnorm: NormStats | None,
+    out: Path,
+    env_id: str,
+    algo: str,
+    action_mode: str,
+    choices: _Choices,
+    h: _Hyper,
+) -> dict[str, Any]:
+    from tactile_gym.rl.export import export_actor
+    from tactile_gym.rl.policies import FEATURES
+
+    sample = _sample_obs(
+        model,
+        vecnorm,
+        env_id,
+        choices.train_obs[0],
+        action_mode,
+        config=h.controller_config or None,
+        timing_clip_s=h.clip_s,
+    )
+    return export_actor(
+        model,
+        vecnorm,
+        out.with_suffix(".onnx"),
+        sample_obs=sample,
+        metadata={
+            "tactile_gym.policy": out.name,
+            "algo": algo,
+            "action_mode": action_mode,
+            "obs_mode": "+".join(choices.train_obs),
+            "features": FEATURES,
+        },
+    )
+
+
+def train(
+    algo: str = "ppo",
+    env_id: str = "NutTrack-v0",
+    obs_mode: str = "ft",
+    action_mode: str = "velocity",
+    timesteps: int | None = None,
+    seed: int = 0,
+    out: str | Path = "models/policies/ppo",
+    *,
+    hyperparams: str | Path | None = None,
+    n_envs: int | None = None,
+    eval_freq: int = 50_000,
+    tensorboard_log: str | Path | None = "runs/tb",
+    run_dir: str | Path | None = None,
+    ship: str = "best",
+    residual_velocity_m_s: float | None = None,
+    init_from: str | Path | None = None,
+    trust_pickle: bool = False,
+    timing_clip_s: float | None = None,
+    eval_obs_mode: str | None = None,
+    select: str = "mean",
+    select_obs: str | None = None,
+    progress: bool = True,
+    torch_threads: int = 1,
+    args: Mapping[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Trains ``algo`` and writes the policy files at ``out`` (``out`` + .zip/.onnx/.json);
+    returns the run record (what ``NAME.json`` holds).
+
+    ``init_from`` (``runs/NAME/last``) continues a checkpoint from its ``_params.pt`` and
+    ``_vecnormalize.json``; its pickle-based SB3 files are loaded only with ``trust_pickle``."""
+    import torch
+    from stable_baselines3 import PPO, SAC, TD3
+
+    import tactile_gym  # noqa: F401
+
+    choices = _check_choices(algo, obs_mode, ship, eval_obs_mode, select, select_obs)
+    env_id = env_id if "/" in env_id else f"tactile_gym/{env_id}"
+    torch.set_num_threads(torch_threads)
+    out = Path(out)
+    run_dir = Path(run_dir) if run_dir is not None else Path("runs") / out.name
+    run_dir.mkdir(parents=True, exist_ok=True)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    h = _resolve_hyperparams(
+        algo,
+        env_id,
+        hyperparams,
+        n_envs,
+        timesteps,
+        timing_clip_s,
+        action_mode,
+        residual_velocity_m_s,
+    )
+    venv = make_train_env(
+        env_id,
+        h.n_envs,
+        choices.train_obs,
+        action_mode,
+        h.strata,
+        h.env_kwargs,
+        randomization=h.randomization,
+        timing_clip_s=h.clip_s,
+        overshoot_penalty=h.overshoot_penalty,
+    )
+    eval_env = make_eval_env(
+        env_id,
+        choices.eval_obs,
+        action_mode,
+        config=h.controller_config or None,
+        timing_clip_s=h.clip_s,
+        like_shaped=h.overshoot_penalty > 0,
+    )
+    # PID-VA on the same eval track and obs: what "worst-ratio" ranks checkpoints against.
+    reference = (
+        pid_va_reference(env_id, choices.eval_obs, h.controller_config or None)
+        if select == "worst-ratio"
+        else None
+    )
+    init = Path(init_from) if init_from is not None else None
+    venv, eval_env = _normalised_envs(venv, eval_env, h, init, trust_pickle)
+    eval_cb = _tracking_eval_callback(
+        eval_env, max(eval_freq // h.n_envs, 1), run_dir, select, reference, choices.sel_obs
+    )
+    cls: Any = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
+    tb = str(tensorboard_log) if tensorboard_log is not None else None
+    model = _model(cls, h, venv, seed, tb, init, trust_pickle)
+    t0 = time.perf_counter()
+    model.learn(
+        total_timesteps=h.total,
+        callback=[eval_cb, *_callbacks(h.total, progress)],
+        tb_log_name=out.name,
+        progress_bar=False,
+    )
+    wall = time.perf_counter() - t0
+    save_checkpoint(model, run_dir / "last_model.zip", run_dir / "last")
+    shipped, vecnorm = _ship(model, eval_cb.history, run_dir, out, h, ship)
+    exported = _export(model, vecnorm, out, env_id, algo, action_mode, choices, h)
+    record: dict[str, Any] = {
+        "name": out.name,
+        "policy": _policy_card(algo, action_mode, env_id, choices, h, exported, shipped),
+        "train": _train_section(h, seed, wall, eval_freq, torch_threads, init),
+        "evaluations": _evaluations(eval_cb.history, select, choices, reference),
+        "hyperparams_file": str(h.hp_file),
+        "hyperparams": h.raw,
+        "args": dict(args or {}),
+        "git_commit": git_commit(short=False),
+        "versions": _versions(),
+        "machine": _machine(),
+        "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+    _write_record(record, out, run_dir, init)
     venv.close()
     eval_env.close()
     if shipped == "best":
-        shutil.copy(best_zip, run_dir / "shipped_model.zip")
+        shutil.copy(run_dir / "best_model.zip", run_dir / "shipped_model.zip")
     return record
