@@ -238,4 +238,5 @@ def test_cli_env_kwargs_move_the_nuts(tmp_path: Path, capsys: pytest.CaptureFixt
         main([*base, "--env-kwargs", '{"no_such_option": 1}', "--out", str(tmp_path / "bad")]) == 2
     )
     err = capsys.readouterr().err
-    assert "env_kwargs" in err and "no_such_option" in err
+    # The env's own ConfigError names the argument (older envs: gymnasium's TypeError, wrapped).
+    assert "no_such_option" in err and len(err.strip().splitlines()) == 1

@@ -20,7 +20,7 @@ from tactile_gym import _core
 from tactile_gym._core import CONTROLLER_NAMES, Controller
 from tactile_gym.errors import ConfigError
 
-__all__ = ["CONTROLLER_NAMES", "TRACE_KEYS", "Controller", "run_controller"]
+__all__ = ["CONTROLLER_NAMES", "TRACE_KEYS", "Controller", "TraceRecorder", "run_controller"]
 
 #: Per-sample arrays of a trace (row 0 is the reset state).
 TRACE_KEYS = (
@@ -34,6 +34,9 @@ TRACE_KEYS = (
     "command_m_s",
     "reward",
 )
+#: The ``info`` field a trace key is read from where the names differ (the measured force is
+#: the wrench's first three entries); ``reward`` is the step's return value, not in ``info``.
+_INFO_FIELD = {"force_measured": "wrench_measured"}
 
 
 def _env_id(env_id: str) -> str:
@@ -102,21 +105,22 @@ def run_controller(
 
 
 class TraceRecorder:
-    """Collects one episode's per-step ``info`` into the ``TRACE_KEYS`` arrays of a trace."""
+    """Collects one episode's per-step ``info`` into the ``TRACE_KEYS`` arrays of a trace; the
+    one recorder of the single env and (with ``index``) of one env of a vector env."""
 
     def __init__(self) -> None:
         self.rows: dict[str, list[Any]] = {k: [] for k in TRACE_KEYS}
 
-    def record(self, info: Mapping[str, Any], reward: float) -> None:
+    def record(self, info: Mapping[str, Any], reward: float, index: int | None = None) -> None:
+        """Appends one step; ``index`` picks env ``index`` of a vector env's batched ``info``."""
+
+        def field(key: str) -> Any:
+            return info[key] if index is None else info[key][index]
+
         r = self.rows
-        r["time_s"].append(info["time_s"])
-        r["force_true"].append(info["force_true"])
-        r["force_measured"].append(np.asarray(info["wrench_measured"])[:3])
-        r["force_estimate"].append(info["force_estimate"])
-        r["position_m"].append(info["position_m"])
-        r["in_nut_region"].append(info["in_nut_region"])
-        r["progress"].append(info["progress"])
-        r["command_m_s"].append(info["command_m_s"])
+        for key in TRACE_KEYS[:-1]:
+            value = field(_INFO_FIELD.get(key, key))
+            r[key].append(np.asarray(value)[:3] if key == "force_measured" else value)
         r["reward"].append(reward)
 
     def arrays(self, nut_regions: Any) -> dict[str, Any]:

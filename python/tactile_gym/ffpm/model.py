@@ -328,8 +328,9 @@ def _mlp_head(dim: int) -> nn.Sequential:
 # Models
 
 
-class ForceEstimator(nn.Module):
-    """Common interface: ``forward`` (uint8 frames → N) and ``forward_train`` (normalised)."""
+class ForceModel(nn.Module):
+    """The torch models' common interface: ``forward`` (uint8 frames → N) and ``forward_train``
+    (normalised). Not the env's estimator protocol (``tactile_gym.estimators``)."""
 
     config: ModelConfig
 
@@ -444,7 +445,7 @@ class FfpmHead(nn.Module):
         return self.force.to_newtons(self.core(c, f))
 
 
-class FFPM(ForceEstimator):
+class FFPM(ForceModel):
     """The Frame-stack Force Prediction Method: ``head(encoder pairs)`` with Eq. 1 at t = 0."""
 
     def __init__(self, cfg: ModelConfig) -> None:
@@ -505,7 +506,7 @@ class FFPM(ForceEstimator):
         enc.flow.train(was)
 
 
-class CnnBaseline(ForceEstimator):
+class CnnBaseline(ForceModel):
     """``cnn`` (and ``efficientvit``): one frame → one force, each frame independently (static
     calibration)."""
 
@@ -602,9 +603,13 @@ class CnnVit(CnnBaseline):
         return self.out(self.norm(self.blocks(x))), None
 
 
+#: The old name, kept while ``ffpm/export.py`` still imports it; use :class:`ForceModel`.
+ForceEstimator = ForceModel
+
+
 def build_model(
     arch: str = "ffpm", frames: int = 4, height: int = 64, width: int = 64, **flags: Any
-) -> ForceEstimator:
+) -> ForceModel:
     """Builds ``arch`` ∈ :data:`ARCHS` for T = ``frames`` and H × W frames.
 
     ``flags`` are further :class:`ModelConfig` fields (``use_extractor``, ``use_attention``,
@@ -614,7 +619,7 @@ def build_model(
     return build_from_config(cfg)
 
 
-def build_from_config(cfg: ModelConfig) -> ForceEstimator:
+def build_from_config(cfg: ModelConfig) -> ForceModel:
     cfg.validate()
     cls = {
         "ffpm": FFPM,
@@ -626,7 +631,7 @@ def build_from_config(cfg: ModelConfig) -> ForceEstimator:
     return cls(cfg)
 
 
-def load_checkpoint(path: Any) -> ForceEstimator:
+def load_checkpoint(path: Any) -> ForceModel:
     """The model a ``train-ffpm`` checkpoint (``NAME.pt``: config + weights) holds, in eval mode.
 
     Read with ``weights_only=True``: a checkpoint runs no code. A file that is not one (missing,

@@ -166,17 +166,66 @@ def _policy_episode(
         record(info, float(reward))
         steps += 1
     trace = rec.arrays(base.nut_regions())  # type: ignore[attr-defined]
-    trace.update(
-        terminated=bool(terminated),
-        truncated=bool(truncated),
-        steps=steps,
-        desired_force_n=float(cfg["task"]["desired_force_n"]),
-        control_dt=1.0 / float(cfg["rates"]["control_hz"]),
-        speed_mm_s=speed,
-        engine="onnx",
-    )
+    trace.update(terminated=bool(terminated), truncated=bool(truncated), steps=steps)
+    trace.update(_episode_settings(cfg, speed, "onnx"))
     env.close()
     return trace
+
+
+@dataclass
+class _Batch:
+    """A natively batched env reset for one episode per seed, and what each policy call needs."""
+
+    venv: Any
+    obs: Any
+    info: Any
+    cfgs: list[dict[str, Any]]
+    speeds: np.ndarray
+    lengths: np.ndarray
+    regions: list[Any]
+    starts: np.ndarray
+
+
+def _batch(seeds: Sequence[int], env_id: str, obs_mode: str, kw: Mapping[str, Any]) -> _Batch:
+    import gymnasium as gym
+
+    import tactile_gym  # noqa: F401
+    from tactile_gym.rl.policies import track_length_m
+    from tactile_gym.vector import TactileForceVectorEnv
+
+    spec = gym.spec(_env_id(env_id))
+    creator = gym.envs.registration.load_env_creator(str(spec.vector_entry_point))
+    n = len(seeds)
+    venv = creator(num_envs=n, obs_mode=obs_mode, threads=1, **{**spec.kwargs, **kw})
+    if not isinstance(venv, TactileForceVectorEnv):
+        raise ConfigError(f"invalid config field `env`: {env_id!r} has no tactile_gym vector env")
+    obs, info = venv.reset(seed=[int(s) for s in seeds])
+    cfgs = list(venv.episode_configs)
+    regions = [venv.core.nut_regions(i) for i in range(n)]
+    k = max([len(r) for r in regions] + [0])
+    starts = np.full((n, k), np.nan)
+    for i, r in enumerate(regions):
+        starts[i, : len(r)] = [a for a, _ in r]
+    return _Batch(
+        venv,
+        obs,
+        info,
+        cfgs,
+        speeds=np.array([float(c["trajectory"]["speed_mm_s"]) for c in cfgs]),
+        lengths=np.array([track_length_m(c) for c in cfgs]),
+        regions=regions,
+        starts=starts,
+    )
+
+
+def _episode_settings(cfg: Mapping[str, Any], speed: float, engine: str) -> dict[str, Any]:
+    """The settings a trace carries beside its arrays."""
+    return {
+        "desired_force_n": float(cfg["task"]["desired_force_n"]),
+        "control_dt": 1.0 / float(cfg["rates"]["control_hz"]),
+        "speed_mm_s": speed,
+        "engine": engine,
+    }
 
 
 def policy_episodes(
@@ -190,82 +239,40 @@ def policy_episodes(
     **env_kwargs: Any,
 ) -> list[dict[str, Any]]:
     """Episodes of a policy for each seed, stepped together in one natively batched env (one
-    Rust call and one actor call per step); trace ``k`` equals ``run_episode(policy, seed=seeds[k])``."""
-    import gymnasium as gym
-
-    import tactile_gym  # noqa: F401
-    from tactile_gym.rl.policies import policy_features, track_length_m
-    from tactile_gym.vector import TactileForceVectorEnv
+    Rust call and one actor call per step); trace ``k`` equals
+    ``run_episode(policy, seed=seeds[k])``."""
+    from tactile_gym.controllers import TraceRecorder
+    from tactile_gym.rl.policies import policy_features
 
     kw = dict(env_kwargs)
     if speed_pct is not None:
         kw["speed_pct"] = speed_pct
     kw.pop("action_mode", None)
-    kw = policy.env_kwargs(**kw)
-    spec = gym.spec(_env_id(env_id))
-    creator = gym.envs.registration.load_env_creator(str(spec.vector_entry_point))
+    b = _batch(seeds, env_id, obs_mode, policy.env_kwargs(**kw))
     n = len(seeds)
-    venv = creator(num_envs=n, obs_mode=obs_mode, threads=1, **{**spec.kwargs, **kw})
-    if not isinstance(venv, TactileForceVectorEnv):
-        raise ConfigError(f"invalid config field `env`: {env_id!r} has no tactile_gym vector env")
-    obs, info = venv.reset(seed=[int(s) for s in seeds])
-    cfgs = list(venv.episode_configs)
-    speeds = np.array([float(c["trajectory"]["speed_mm_s"]) for c in cfgs])
-    lengths = np.array([track_length_m(c) for c in cfgs])
-    regions = [venv.core.nut_regions(i) for i in range(n)]
-    k = max([len(r) for r in regions] + [0])
-    starts = np.full((n, k), np.nan)
-    for i, r in enumerate(regions):
-        starts[i, : len(r)] = [a for a, _ in r]
-    rows: list[dict[str, list[Any]]] = [{key: [] for key in TRACE_KEYS} for _ in range(n)]
-
-    def record(i: int, info: Mapping[str, Any], reward: float) -> None:
-        r = rows[i]
-        r["time_s"].append(info["time_s"][i])
-        r["force_true"].append(info["force_true"][i])
-        r["force_measured"].append(np.asarray(info["wrench_measured"][i])[:3])
-        r["force_estimate"].append(info["force_estimate"][i])
-        r["position_m"].append(info["position_m"][i])
-        r["in_nut_region"].append(info["in_nut_region"][i])
-        r["progress"].append(info["progress"][i])
-        r["command_m_s"].append(info["command_m_s"][i])
-        r["reward"].append(reward)
-
+    recs = [TraceRecorder() for _ in range(n)]
     for i in range(n):
-        record(i, info, 0.0)
+        recs[i].record(b.info, 0.0, i)
     active = np.ones(n, dtype=bool)
     ends = [(False, False, 0)] * n
-    steps = 0
+    steps, obs = 0, b.obs
     limit = int(max_steps) if max_steps is not None else 2**62
     while active.any() and steps < limit:
-        actions = policy.act(
-            policy_features(_state(obs), speeds, starts, lengths, policy.timing_clip_s)
-        ).astype(np.float64)
-        obs, reward, terminated, truncated, info = venv.step(actions)
+        feats = policy_features(_state(obs), b.speeds, b.starts, b.lengths, policy.timing_clip_s)
+        obs, reward, terminated, truncated, info = b.venv.step(policy.act(feats).astype(np.float64))
         steps += 1
         for j in np.flatnonzero(active):
             i = int(j)
-            record(int(i), info, float(reward[i]))
+            recs[i].record(info, float(reward[i]), i)
             if terminated[i] or truncated[i] or steps >= limit:
                 active[i] = False
                 ends[i] = (bool(terminated[i]), bool(truncated[i]), steps)
-    venv.close()
+    b.venv.close()
     out = []
     for i in range(n):
-        trace: dict[str, Any] = {
-            key: np.array(v, dtype=bool if key == "in_nut_region" else np.float64)
-            for key, v in rows[i].items()
-        }
-        trace["nut_regions"] = np.array(regions[i], dtype=np.float64).reshape(-1, 2)
-        trace.update(
-            terminated=ends[i][0],
-            truncated=ends[i][1],
-            steps=ends[i][2],
-            desired_force_n=float(cfgs[i]["task"]["desired_force_n"]),
-            control_dt=1.0 / float(cfgs[i]["rates"]["control_hz"]),
-            speed_mm_s=float(speeds[i]),
-            engine="onnx-batched",
-        )
+        trace = recs[i].arrays(b.regions[i])
+        trace.update(terminated=ends[i][0], truncated=ends[i][1], steps=ends[i][2])
+        trace.update(_episode_settings(b.cfgs[i], float(b.speeds[i]), "onnx-batched"))
         out.append(trace)
     return out
 
