@@ -29,7 +29,7 @@ def episode(data_dir: Path) -> dict:
 
 
 def _raw(episode: dict) -> np.ndarray:
-    est = E.make_estimator(TINY, "raw")
+    est = E.study_estimator(TINY, "raw")
     return np.asarray(est.run_sequence(episode["frames"], np.zeros((len(episode["frames"]), 3))))
 
 
@@ -45,7 +45,7 @@ def _delayed_plus(fp: np.ndarray, bias: float) -> np.ndarray:
 def test_constant_bias_is_added_back(episode: dict, bias: float) -> None:
     fp = _raw(episode)
     ft = _delayed_plus(fp, bias)
-    est = E.make_estimator(TINY, "ewrc", E.ewrc_config(alpha=ALPHA, horizon=K))
+    est = E.study_estimator(TINY, "ewrc", E.ewrc_config(alpha=ALPHA, horizon=K))
     fc = np.asarray(est.run_sequence(episode["frames"], ft))
     shift = fc - fp
     # No residual before frame d; all K + 1 residuals from frame d + K on.
@@ -93,7 +93,7 @@ def test_frame_rate_keys(data_dir: Path) -> None:
 
 def test_tuning_grid(data_dir: Path) -> None:
     eps = E._episodes(data_dir, "val")
-    raw = E.run_sequences(E.make_estimator(TINY, "raw"), eps)
+    raw = E.run_sequences(E.study_estimator(TINY, "raw"), eps)
     t = E.tune_frame_rate(raw, eps, 3, alphas=(0.5, 0.8), horizons=(0, 2))
     assert len(t["grid"]) == 4
     assert t["best"]["mae_n"] == min(g["mae_n"] for g in t["grid"])
@@ -103,14 +103,14 @@ def test_control_rate_copy_matches_rust() -> None:
     cfg = json.loads(E.env_config_json(150.0))
     cfg["trajectory"]["line_length_m"] = 0.02  # ~27 control steps
     text = json.dumps(cfg)
-    raw = E.rollout(text, E.make_estimator(TINY, "raw"), 7, "true")
+    raw = E.rollout(text, E.study_estimator(TINY, "raw"), 7, "true")
     assert raw["ticked"][0] and raw["steps"] == len(raw["true"]) - 1
     for ewrc in (
         E.ewrc_config(),
         E.ewrc_config(beta=0.2, printed_form=True),
         E.ewrc_config(prediction_steps=0),
     ):
-        r = E.rollout(text, E.make_estimator(TINY, "ewrc", ewrc), 7, "true")
+        r = E.rollout(text, E.study_estimator(TINY, "ewrc", ewrc), 7, "true")
         np.testing.assert_array_equal(r["true"], raw["true"])  # paired: same trajectory
         np.testing.assert_allclose(
             E.ewrc_predict_np(raw["ticked"], raw["estimate"], raw["measured"], ewrc),
@@ -173,10 +173,10 @@ def test_residual_ceiling_separates_slow_from_fast_errors(kind: str) -> None:
 def test_python_mirror_of_the_rust_default_config(episode: dict) -> None:
     """DEFAULT_EWRC is what ``EwrcConfig::default()`` holds: both estimators give the same output."""
     ft = _delayed_plus(_raw(episode), 0.3)
-    rust_default = E.make_estimator(TINY, "ewrc", None).run_sequence(episode["frames"], ft)
-    mirror = E.make_estimator(TINY, "ewrc", E.DEFAULT_EWRC).run_sequence(episode["frames"], ft)
+    rust_default = E.study_estimator(TINY, "ewrc", None).run_sequence(episode["frames"], ft)
+    mirror = E.study_estimator(TINY, "ewrc", E.DEFAULT_EWRC).run_sequence(episode["frames"], ft)
     np.testing.assert_array_equal(np.asarray(rust_default), np.asarray(mirror))
-    other = E.make_estimator(TINY, "ewrc", E.ewrc_config(alpha=0.8)).run_sequence(
+    other = E.study_estimator(TINY, "ewrc", E.ewrc_config(alpha=0.8)).run_sequence(
         episode["frames"], ft
     )
     assert np.abs(np.asarray(other) - np.asarray(rust_default)).max() > 1e-6  # the test can fail

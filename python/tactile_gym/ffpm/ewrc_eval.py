@@ -81,7 +81,7 @@ __all__ = [
     "ewrc_correct_np",
     "ewrc_predict_np",
     "evaluate_frame_rate",
-    "make_estimator",
+    "study_estimator",
     "rollout",
     "run",
     "run_sequences",
@@ -133,27 +133,28 @@ def ewrc_config(**overrides: Any) -> dict[str, Any]:
     return {**DEFAULT_EWRC, **overrides}
 
 
-def make_estimator(
+#: The estimator's correction → the env's obs mode that selects it.
+_OBS_MODE = {"raw": "ffpm", "ewrc": "ffpm_ewrc"}
+
+
+def study_estimator(
     model_path: str | os.PathLike[str],
     correction: str,
     ewrc: Mapping[str, Any] | None = None,
     *,
-    streaming: bool = True,
     threads: int = 1,
-    num_envs: int = 1,
 ) -> Any:
-    """A Rust ``FfpmEstimator`` (``ewrc=None``: the Rust default EwrcConfig)."""
-    from tactile_gym import _core
-    from tactile_gym.ffpm_runtime import onnxruntime_library
+    """The env's Rust ``FfpmEstimator`` (:func:`tactile_gym.ffpm_runtime.make_ffpm_estimator`)
+    for one env, streaming; ``correction`` "raw" (F_p) or "ewrc" (F_c; ``ewrc=None``: the Rust
+    default EwrcConfig)."""
+    from tactile_gym.ffpm_runtime import make_ffpm_estimator
 
-    return _core.FfpmEstimator(
-        str(model_path),
-        num_envs,
-        onnxruntime_library(),
-        correction=correction,
-        streaming=streaming,
-        ewrc_json=None if ewrc is None else json.dumps(dict(ewrc)),
+    return make_ffpm_estimator(
+        _OBS_MODE[correction],
+        1,
+        model_path,
         threads=threads,
+        ewrc_json=None if ewrc is None else json.dumps(dict(ewrc)),
     )
 
 
@@ -325,9 +326,9 @@ def evaluate_frame_rate(
     raw = (
         list(raw_preds)
         if raw_preds is not None
-        else run_sequences(make_estimator(model_path, "raw", threads=threads), eps)
+        else run_sequences(study_estimator(model_path, "raw", threads=threads), eps)
     )
-    cor = run_sequences(make_estimator(model_path, "ewrc", cfg, threads=threads), eps)
+    cor = run_sequences(study_estimator(model_path, "ewrc", cfg, threads=threads), eps)
     raw_s, cor_s = score_frames(raw, eps, skip), score_frames(cor, eps, skip)
     cmp = _compare(raw_s, cor_s)
     return {
@@ -466,12 +467,12 @@ def frame_rate_study(
     skip = _model_frames(model_path) - 1
     # Tuning on validation (Rust raw pass, numpy grid, Rust check of the chosen point).
     val = _episodes(data_dir, "val")
-    raw_est = make_estimator(model_path, "raw", threads=threads)
+    raw_est = study_estimator(model_path, "raw", threads=threads)
     val_raw = run_sequences(raw_est, val)
     tuning = tune_frame_rate(val_raw, val, skip, alphas, horizons, DEFAULT_EWRC["delay_frames"])
     best = tuning["best"]
     tuned_cfg = ewrc_config(alpha=best["alpha"], horizon=best["horizon"])
-    val_rust = run_sequences(make_estimator(model_path, "ewrc", tuned_cfg, threads=threads), val)
+    val_rust = run_sequences(study_estimator(model_path, "ewrc", tuned_cfg, threads=threads), val)
     rep = [
         ewrc_correct_np(p, ep["ft"], best["alpha"], 4, best["horizon"])[0]
         for p, ep in zip(val_raw, val)
@@ -481,7 +482,7 @@ def frame_rate_study(
     )
     tuning["val_rust_tuned"] = score_frames(val_rust, val, skip)
     tuning["val_rust_default"] = score_frames(
-        run_sequences(make_estimator(model_path, "ewrc", None, threads=threads), val), val, skip
+        run_sequences(study_estimator(model_path, "ewrc", None, threads=threads), val), val, skip
     )
     tuning["val_raw"] = score_frames(val_raw, val, skip)
     val_eps = [
@@ -695,7 +696,7 @@ def control_rate_eval(
     cfg_json = {float(s): env_config_json(s) for s in speeds}
     eval_seeds = [seed + i for i in range(n_seeds)]
     tune_seeds = [seed + 100 + i for i in range(n_seeds)]
-    raw_est = make_estimator(model_path, "raw", threads=threads)
+    raw_est = study_estimator(model_path, "raw", threads=threads)
     base = {"alpha": alpha, "horizon": horizon}
 
     # β tuning: paired raw rollouts on the tuning seeds, numpy copy of the prediction.
@@ -727,7 +728,7 @@ def control_rate_eval(
         est = (
             raw_est
             if c["name"] == "raw"
-            else make_estimator(model_path, c["correction"], c["ewrc"], threads=threads)
+            else study_estimator(model_path, c["correction"], c["ewrc"], threads=threads)
         )
         res: dict[str, Any] = {"what": c["what"], "ewrc": c["ewrc"], "correction": c["correction"]}
         for drive, key in (("true", "paired"), ("estimate", "closed")):
@@ -839,7 +840,7 @@ def _gym_equivalence(
     env.close()
     mine = rollout(
         config_json,
-        make_estimator(model_path, "ewrc", None, threads=threads),
+        study_estimator(model_path, "ewrc", None, threads=threads),
         base.episode_seed,
         "estimate",
     )  # type: ignore[attr-defined]
