@@ -25,7 +25,7 @@ def data_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="module")
 def episode(data_dir: Path) -> dict:
-    return E._episodes(data_dir, "train")[0]
+    return E.load_episodes(data_dir, "train")[0]
 
 
 def _raw(episode: dict) -> np.ndarray:
@@ -92,7 +92,7 @@ def test_frame_rate_keys(data_dir: Path) -> None:
 
 
 def test_tuning_grid(data_dir: Path) -> None:
-    eps = E._episodes(data_dir, "val")
+    eps = E.load_episodes(data_dir, "val")
     raw = E.run_sequences(E.study_estimator(TINY, "raw"), eps)
     t = E.tune_frame_rate(raw, eps, 3, alphas=(0.5, 0.8), horizons=(0, 2))
     assert len(t["grid"]) == 4
