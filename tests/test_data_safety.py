@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from tactile_gym.fileio import OutputError
 from tactile_gym.ffpm import dataset as dsmod
 from tactile_gym.ffpm.dataset import DatasetError, DatasetWriter, import_recording, load_dataset
 from tactile_gym.ffpm.synthetic import make_synthetic_dataset
+from tactile_gym.fileio import OutputError
 
 #: A short line keeps a recorded episode to a fraction of a second.
 SHORT = '{"trajectory": {"line_length_m": 0.02, "line_start_m": [-0.01, 0.0]}}'

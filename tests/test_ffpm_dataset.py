@@ -38,7 +38,7 @@ def test_round_trip(tmp_path):
     with DatasetWriter(
         tmp_path / "d", config, seed=7, command="tactile-gym dataset --seed 7", episodes_per_shard=2
     ) as w:
-        for (frames, force, ft, t), (speed, traj, seed) in zip(eps, meta):
+        for (frames, force, ft, t), (speed, traj, seed) in zip(eps, meta, strict=True):
             w.add_episode(frames, force, ft, t, speed_mm_s=speed, trajectory=traj, seed=seed)
     ds = load_dataset(tmp_path / "d", verify=True)
     m = ds.manifest
@@ -46,7 +46,9 @@ def test_round_trip(tmp_path):
     assert m["command"] == "tactile-gym dataset --seed 7"
     assert m["resolution"] == [32, 32] and m["fps"] == 50.0 and m["n_samples"] == 17
     assert [s["episode_ids"] for s in m["shards"]] == [[0, 1], [2]]
-    for eid, ((frames, force, ft, t), (speed, traj, seed)) in enumerate(zip(eps, meta)):
+    for eid, ((frames, force, ft, t), (speed, traj, seed)) in enumerate(
+        zip(eps, meta, strict=True)
+    ):
         e = ds.episode(eid)
         assert e.frames.dtype == np.uint8 and np.array_equal(e.frames, frames)
         assert e.force_true.dtype == np.float32 and np.array_equal(e.force_true, force)

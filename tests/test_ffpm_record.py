@@ -174,7 +174,8 @@ def test_ssim_1d():
 
 
 def test_report_from_exported_models(recorded, tmp_path):
-    """`report ffpm` on untrained (exported, not trained) models: every section, plots, EWRC placeholder."""
+    """`report ffpm` on untrained (exported, not trained) models: every section, plots, EWRC
+    placeholder."""
     torch = pytest.importorskip("torch")
     from tactile_gym.ffpm.export import export_onnx
     from tactile_gym.ffpm.model import build_model
@@ -336,6 +337,7 @@ def test_report_follows_a_fine_tuned_models_lineage():
     assert "then" in report._train_data(child) and "x2" in report._train_data(child)
     assert report._training_data_key(child) == frozenset({"base", "x1", "x2"})
     assert report._training_data_key(child) != report._training_data_key(parent)
-    # A CNN fine-tuned on the same data as the child (from a parent on less) matches it; one on less does not.
+    # A CNN fine-tuned on the same data as the child (from a parent on less) matches it; one on
+    # less does not.
     cnn = rec("cnn B", "base", ["x2"], 3, 100, rec("cnn A", "base", ["x1"], 7, 300))
     assert report._training_data_key(cnn) == report._training_data_key(child)

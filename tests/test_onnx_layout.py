@@ -46,7 +46,8 @@ def test_every_se_multiply_is_rewritten_and_recorded(exported):
     assert report["layout_rewrites"]["encoder"] == 9
     meta = {p.key: p.value for p in onnx.load(str(enc)).metadata_props}
     assert meta["tactile_gym.layout_rewrites"] == "9"
-    # Parity against PyTorch is export_onnx's own check (it raised otherwise); a second pass finds nothing left.
+    # Parity against PyTorch is export_onnx's own check (it raised otherwise); a second pass
+    # finds nothing left.
     assert broadcast_channel_scales(onnx.load(str(enc))) == 0
 
 

@@ -47,19 +47,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         default=list(MODES),
         help="observation modes to measure",
     )
-    p.add_argument(
-        "--sizes",
-        nargs="+",
-        type=positive_int,
-        default=list(VECTOR_SIZES),
-        help="vector env sizes (default 8 64)",
-    )
-    p.add_argument(
-        "--threads",
-        type=non_negative_int,
-        default=0,
-        help="Rust pool threads of the vector envs (0: one per core)",
-    )
+    sizes = "vector env sizes (default 8 64)"
+    p.add_argument("--sizes", nargs="+", type=positive_int, default=list(VECTOR_SIZES), help=sizes)
+    threads = "Rust pool threads of the vector envs (0: one per core)"
+    p.add_argument("--threads", type=non_negative_int, default=0, help=threads)
     p.add_argument(
         "--out",
         type=Path,

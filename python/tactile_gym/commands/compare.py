@@ -18,20 +18,25 @@ from pathlib import Path
 
 from tactile_gym.fileio import OutputError, check_writable
 
-from .options import add_command, comma_list, json_object, positive_float, positive_int, seed
+from .options import (
+    add_command,
+    add_env_option,
+    add_seed_option,
+    comma_list,
+    json_object,
+    positive_float,
+    positive_int,
+)
 
 __all__ = ["add_parser", "main", "run"]
+
+HELP = "compare controllers and learned policies across speeds and observation sources"
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
     from tactile_gym.rl.evaluate import DEFAULT_OBS, DEFAULT_SPEEDS
 
-    p = add_command(
-        subparsers,
-        "compare",
-        "compare controllers and learned policies across speeds and observation sources",
-        __doc__,
-    )
+    p = add_command(subparsers, "compare", HELP, __doc__)
     p.add_argument(
         "--controllers",
         type=comma_list(str),
@@ -55,12 +60,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument(
         "--episodes", type=positive_int, default=3, help="episodes (seeds) per row (default 3)"
     )
-    p.add_argument("--seed", type=seed, default=0, help="env seed of the first episode (default 0)")
-    p.add_argument(
-        "--env",
-        default="NutTrack-v0",
-        help="env id, with or without 'tactile_gym/' (default NutTrack-v0)",
-    )
+    add_seed_option(p, "env seed of the first episode (default 0)")
+    add_env_option(p)
     p.add_argument(
         "--env-kwargs",
         type=json_object("--env-kwargs"),

@@ -13,6 +13,8 @@ from typing import Any
 
 __all__ = [
     "add_command",
+    "add_env_option",
+    "add_seed_option",
     "comma_list",
     "finite_float",
     "json_object",
@@ -143,3 +145,15 @@ def non_negative_int(text: str) -> int:
     if value < 0:
         raise argparse.ArgumentTypeError(f"{text!r}: must be >= 0")
     return value
+
+
+def add_seed_option(p: argparse.ArgumentParser, help: str = "seed, >= 0 (default 0)") -> None:
+    p.add_argument("--seed", type=seed, default=0, help=help)
+
+
+def add_env_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--env",
+        default="NutTrack-v0",
+        help="env id, with or without 'tactile_gym/' (default NutTrack-v0)",
+    )

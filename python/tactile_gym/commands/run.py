@@ -20,32 +20,24 @@ from typing import Any
 from tactile_gym._core import CONTROLLER_NAMES
 from tactile_gym.errors import config_error
 
-from .options import add_command, finite_float, json_object, seed
+from .options import add_command, add_env_option, add_seed_option, finite_float, json_object
 
 __all__ = ["add_parser", "run"]
 
 OBS_CHOICES = ("oracle", "ft", "image", "ffpm", "ffpm_ewrc")
 POLICY_NAMES = ("ppo", "ppo-residual", "sac", "sac-residual")
+HELP = "run one episode of a force controller or learned policy and print its metrics"
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
-    p = add_command(
-        subparsers,
-        "run",
-        "run one episode of a force controller or learned policy and print its metrics",
-        __doc__,
-    )
+    p = add_command(subparsers, "run", HELP, __doc__)
     p.add_argument(
         "--controller",
         default="pid-va",
         help=f"a built-in law ({', '.join(CONTROLLER_NAMES)}), a shipped policy "
         f"({', '.join(POLICY_NAMES)}) or the path of an exported ONNX actor (default pid-va)",
     )
-    p.add_argument(
-        "--env",
-        default="NutTrack-v0",
-        help="env id, with or without 'tactile_gym/' (default NutTrack-v0)",
-    )
+    add_env_option(p)
     speed = p.add_mutually_exclusive_group()
     speed.add_argument(
         "--speed-pct", type=finite_float, default=None, help="speed in %% of 1000 mm/s (default 2)"
@@ -60,7 +52,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument(
         "--desired-force-n", type=finite_float, default=2.0, help="force to hold, N (default 2)"
     )
-    p.add_argument("--seed", type=seed, default=0, help="episode seed, >= 0 (default 0)")
+    add_seed_option(p, "episode seed, >= 0 (default 0)")
     p.add_argument(
         "--domain-randomization",
         action="store_true",

@@ -11,17 +11,21 @@ Modules, by what they need:
 - ``evaluate``   numpy + onnxruntime: scores an exported ONNX model on a dataset split.
 - ``synthetic``  numpy: a tiny dataset whose frames encode a known force (tests, smoke runs).
 - ``record``     numpy + the Rust extension: records simulated datasets (``tactile-gym dataset``).
-- ``report``     numpy + onnxruntime + matplotlib: ``docs/results/ffpm.md`` (``tactile-gym report ffpm``).
+- ``report``     numpy + onnxruntime + matplotlib: ``docs/results/ffpm.md``
+                 (``tactile-gym report ffpm``).
 - ``model``      torch (training only): FFPM, its streaming encoder/head, and the baselines.
 - ``losses``     torch (training only): Eq. 9–12.
 - ``export``     torch + onnx + onnxruntime (training only): ONNX export with parity checks.
 - ``train``      torch (imported lazily inside ``train_ffpm``): the training loop and its CLI.
 
+- ``model_files`` stdlib: the files of one export as a set, their sha256 checked before loading.
+
 CLI mounting (the ``tactile-gym`` entry point lives elsewhere): each of ``train``, ``evaluate``,
-``record`` and ``report`` has ``add_parser(subparsers)``, which adds one sub-command (``train-ffpm``,
-``eval-ffpm``, ``dataset``, ``report``) whose ``func`` default is the ``run(args) -> int`` that
-handles it; building the parsers imports no torch. ``record.add_parser`` registers the whole
-``dataset`` command, ``import-recording`` (from ``dataset.add_parser``) included.
+``record`` and ``report`` has ``add_parser(subparsers)``, which adds one sub-command
+(``train-ffpm``, ``eval-ffpm``, ``dataset``, ``report``) whose ``func`` default is the
+``run(args) -> int`` that handles it; building the parsers imports no torch.
+``record.add_parser`` registers the whole ``dataset`` command, ``import-recording`` (from
+``dataset.add_parser``) included.
 """
 
 __all__ = [
@@ -31,6 +35,7 @@ __all__ = [
     "losses",
     "metrics",
     "model",
+    "model_files",
     "record",
     "report",
     "synthetic",

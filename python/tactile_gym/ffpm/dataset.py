@@ -1137,7 +1137,7 @@ def import_recording(
         "frames_found": rec.frames_found,
         "frames_dropped_outside_csv": rec.frames_dropped,
     }
-    with DatasetWriter(
+    writer = DatasetWriter(
         out_dir,
         options,
         seed,
@@ -1146,23 +1146,32 @@ def import_recording(
         source="recording",
         overwrite=overwrite,
         split_seed=seed,
-    ) as writer:
-        for i, (a, b) in enumerate(_episode_bounds(rec.t_frames, chunk_s)):
-            writer.add_episode(
-                frames[a:b],
-                rec.ft[a:b, :3],
-                rec.ft[a:b],
-                rec.t_frames[a:b] - rec.t_frames[a],
-                speed_mm_s=speed_mm_s,
-                trajectory=trajectory,
-                seed=seed * 1_000_003 + i,
-                split=None if split == "auto" else split,
-                extra={
-                    "time_origin_s": float(rec.t_frames[a]),
-                    "files": [rec.files[a].name, rec.files[b - 1].name],
-                },
-            )
+    )
+    with writer:
+        _add_recording_episodes(writer, rec, frames, chunk_s, split, speed_mm_s, trajectory, seed)
     return writer.out_dir / MANIFEST
+
+
+def _add_recording_episodes(
+    writer: DatasetWriter, rec: _Recording, frames: np.ndarray, chunk_s: float | None,
+    split: str, speed_mm_s: float | None, trajectory: str | None, seed: int,
+) -> None:  # fmt: skip
+    """The recording as one episode, or ``chunk_s`` pieces, each its own seed unit."""
+    for i, (a, b) in enumerate(_episode_bounds(rec.t_frames, chunk_s)):
+        writer.add_episode(
+            frames[a:b],
+            rec.ft[a:b, :3],
+            rec.ft[a:b],
+            rec.t_frames[a:b] - rec.t_frames[a],
+            speed_mm_s=speed_mm_s,
+            trajectory=trajectory,
+            seed=seed * 1_000_003 + i,
+            split=None if split == "auto" else split,
+            extra={
+                "time_origin_s": float(rec.t_frames[a]),
+                "files": [rec.files[a].name, rec.files[b - 1].name],
+            },
+        )
 
 
 # ----------------------------------------------------------------------------------------------
@@ -1171,7 +1180,12 @@ def import_recording(
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
     """Adds ``import-recording`` to the ``tactile-gym dataset`` group's sub-parsers."""
-    from tactile_gym.commands.options import add_command, finite_float, positive_float, seed
+    from tactile_gym.commands.options import (
+        add_command,
+        add_seed_option,
+        finite_float,
+        positive_float,
+    )
 
     p = add_command(
         subparsers,
@@ -1219,7 +1233,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         default=None,
         help="cut the recording into episodes this long",
     )
-    p.add_argument("--seed", type=seed, default=0)
+    add_seed_option(p, "seed of the episodes (default 0)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing dataset in --out")
     p.set_defaults(func=run)
     return p

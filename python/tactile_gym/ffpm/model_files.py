@@ -118,8 +118,8 @@ def commit_parts(staged: Mapping[str, Path], model_path: str | os.PathLike[str])
     hashes = {role: sha256_file(tmp) for role, tmp in staged.items()}
     record = read_record(record_path(model_path))
     if record is not None:
-        export = record.get("export") if isinstance(record.get("export"), dict) else {}
-        record["export"] = {**export, "sha256": hashes}
+        export = record.get("export")
+        record["export"] = {**(export if isinstance(export, dict) else {}), "sha256": hashes}
         atomic_write_text(record_path(model_path), json.dumps(record, indent=1) + "\n")
     dest = part_paths(model_path)
     for role, tmp in staged.items():

@@ -37,11 +37,13 @@ def _static_shapes(model: onnx.ModelProto) -> dict[str, list[int | None]]:
 
 def _is_map(shape: list[int | None] | None) -> bool:
     """[N, C, H, W] with static C, H, W and a map larger than 1 × 1."""
-    return bool(shape) and len(shape) == 4 and all(shape[1:]) and (shape[2], shape[3]) != (1, 1)  # type: ignore[index]
+    if shape is None or len(shape) != 4:
+        return False
+    return all(shape[1:]) and (shape[2], shape[3]) != (1, 1)
 
 
 def _is_scale_for(scale: list[int | None] | None, x: list[int | None]) -> bool:
-    return bool(scale) and len(scale) == 4 and scale[1] == x[1] and scale[2:] == [1, 1]  # type: ignore[index]
+    return scale is not None and len(scale) == 4 and scale[1] == x[1] and scale[2:] == [1, 1]
 
 
 def broadcast_channel_scales(model: onnx.ModelProto) -> int:

@@ -58,12 +58,12 @@ import numpy as np
 
 from tactile_gym.commands.options import (
     add_command,
+    add_seed_option,
     comma_list,
     finite_float,
     json_object,
     positive_float,
     positive_int,
-    seed,
 )
 from tactile_gym.config import deep_merge
 
@@ -392,12 +392,7 @@ def _add_record_arguments(p: argparse.ArgumentParser, *, top_level: bool) -> Non
         action="store_true",
         help="record --episodes at every speed (unbalanced frames)",
     )
-    p.add_argument(
-        "--seed",
-        type=seed,
-        default=0,
-        help="master seed; episode k gets seed*1000003+k (default 0)",
-    )
+    add_seed_option(p, "master seed; episode k gets seed*1000003+k (default 0)")
     p.add_argument(
         "--frames-per-second", type=positive_int, default=50, help="camera rate, Hz (default 50)"
     )

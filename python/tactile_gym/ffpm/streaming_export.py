@@ -42,6 +42,12 @@ def _linear(weight: Tensor, bias: Tensor | None = None) -> nn.Linear:
     return lin
 
 
+def _weights(layer: nn.Module) -> tuple[Tensor, Tensor]:
+    """A trained ``nn.Linear``'s weight and bias, detached, in float64."""
+    assert isinstance(layer, nn.Linear) and layer.bias is not None
+    return layer.weight.detach().double(), layer.bias.detach().double()
+
+
 def _branch_linears(model: FFPM) -> tuple[nn.Linear, nn.Linear]:
     """The per-frame linear maps of the CNN features and of the flow features (no biases)."""
     head, cd, fd = model.head, model.encoder.cnn_dim, model.encoder.flow_dim
@@ -92,24 +98,16 @@ class StreamingHead(nn.Module):
         bias = torch.cat([head.proj_cnn.bias.detach(), head.proj_flow.bias.detach()]).double()
         self.proj_bias = nn.Parameter(bias.float(), requires_grad=False)
         fus = head.fusion
-        self.gate = _linear(fus.gate.weight.detach().double(), fus.gate.bias.detach().double())
-        self.mlp_in = _linear(
-            fus.mlp[0].weight.detach().double(), fus.mlp[0].bias.detach().double()
-        )
-        self.mlp_out = _linear(
-            fus.mlp[2].weight.detach().double(), fus.mlp[2].bias.detach().double()
-        )
+        self.gate = _linear(*_weights(fus.gate))
+        self.mlp_in = _linear(*_weights(fus.mlp[0]))
+        self.mlp_out = _linear(*_weights(fus.mlp[2]))
         self.lstm = nn.LSTM(2 * p, cfg.hidden_dim)  # time-major: ONNX's LSTM layout
         self.lstm.load_state_dict(head.lstm.state_dict())
         scale = head.force.scale.detach().double()
         offset = head.force.offset.detach().double()
-        self.out_in = _linear(
-            head.out[0].weight.detach().double(), head.out[0].bias.detach().double()
-        )
-        self.out_force = _linear(
-            head.out[2].weight.detach().double() * scale[:, None],
-            head.out[2].bias.detach().double() * scale + offset,
-        )
+        self.out_in = _linear(*_weights(head.out[0]))
+        weight, bias = _weights(head.out[2])
+        self.out_force = _linear(weight * scale[:, None], bias * scale + offset)
         self.eval()
 
     def forward(self, features: Tensor) -> Tensor:
@@ -126,7 +124,8 @@ class StreamingHead(nn.Module):
             flow_cd = flow
         u, w = uw.split([p, p], dim=-1)
         fc, fd = flow_cd.split([p, p], dim=-1)
-        # (projected c_t ‖ projected A_t) + running means of the second halves + biases: Eq. 7's input.
+        # (projected c_t ‖ projected A_t) + running means of the second halves + biases:
+        # Eq. 7's input.
         x = (
             torch.cat([u, fc], dim=-1)
             + torch.matmul(self.seq_mean, torch.cat([w, fd], dim=-1))

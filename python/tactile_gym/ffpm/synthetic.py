@@ -75,7 +75,8 @@ def make_synthetic_dataset(
     test_frac: float = 0.2,
     overwrite: bool = False,
 ) -> Path:
-    """Writes a synthetic dataset (episodes cycle through speeds and line/circle); returns the manifest path."""
+    """Writes a synthetic dataset (episodes cycle through speeds and line/circle); returns the
+    manifest path."""
     config = {
         "generator": "tactile_gym.ffpm.synthetic",
         "n_episodes": n_episodes,
@@ -85,7 +86,8 @@ def make_synthetic_dataset(
         "rates": {"camera_hz": fps},
     }
     command = (
-        f"make_synthetic_dataset({str(out_dir)!r}, n_episodes={n_episodes}, frames_per_episode={frames_per_episode}, "
+        f"make_synthetic_dataset({str(out_dir)!r}, n_episodes={n_episodes}, "
+        f"frames_per_episode={frames_per_episode}, "
         f"resolution={resolution}, fps={fps}, seed={seed})"
     )
     with DatasetWriter(
