@@ -169,6 +169,84 @@ def _replica_mae(raw_rolls: Sequence[Mapping[str, Any]], cfg: Mapping[str, Any])
     return float(np.concatenate(errs).mean())
 
 
+def _beta_grid(
+    rolls: Sequence[Mapping[str, Any]], base: Mapping[str, Any], betas: Sequence[float]
+) -> dict[str, Any]:
+    """Replica MAE of each prediction form over ``betas``, and of holding F_c (numpy copy)."""
+    grid: dict[str, Any] = {
+        form: [
+            {
+                "beta": b,
+                "mae_n": _replica_mae(
+                    rolls, ewrc_config(**base, beta=b, printed_form=form == "printed")
+                ),
+            }
+            for b in betas
+        ]
+        for form in ("consistent", "printed")
+    }
+    grid["hold"] = _replica_mae(rolls, ewrc_config(**base, prediction_steps=0))
+    return grid
+
+
+def _rollout_score(rolls: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """The control-rate scores of some rollouts of one config at one speed."""
+    errs, ps = zip(*(_control_errors(r["estimate"], r) for r in rolls), strict=True)
+    sc = _control_score(errs, ps)
+    sc["steps"] = [int(r["steps"]) for r in rolls]
+    sc["terminated"] = int(sum(r["terminated"] for r in rolls))
+    sc["ends"] = [r["end"] for r in rolls]
+    sc["fz_tracking_mae_n"] = float(
+        np.mean(np.concatenate([np.abs(r["true"][1:, 2] - 2.0) for r in rolls]))
+    )
+    return sc
+
+
+def _replica_diff(
+    rolls: Sequence[Mapping[str, Any]], raw: Sequence[Mapping[str, Any]], cfg: Mapping[str, Any]
+) -> float:
+    """The paired trajectory is the raw one: how far the numpy copy is from the Rust rollouts."""
+    diff = 0.0
+    for r, rr in zip(rolls, raw, strict=True):
+        rep = ewrc_predict_np(rr["ticked"], rr["estimate"], rr["measured"], cfg)
+        diff = max(
+            diff,
+            float(np.max(np.abs(rep - r["estimate"]))),
+            float(np.max(np.abs(rr["true"] - r["true"]))),
+        )
+    return diff
+
+
+def _config_results(
+    c: Mapping[str, Any],
+    est: Any,
+    cfg_json: Mapping[float, str],
+    eval_seeds: Sequence[int],
+    raw_eval: dict[float, list[dict[str, Any]]],
+) -> tuple[dict[str, Any], float]:
+    """One config's paired and closed-loop scores per speed; the replica check's max diff.
+    The raw config (first) fills ``raw_eval`` with its paired rollouts."""
+    res: dict[str, Any] = {"what": c["what"], "ewrc": c["ewrc"], "correction": c["correction"]}
+    replica_diff = 0.0
+    for drive, key in (("true", "paired"), ("estimate", "closed")):
+        per_speed = {}
+        for s in cfg_json:
+            rolls = [rollout(cfg_json[s], est, sd, drive) for sd in eval_seeds]
+            if c["name"] == "raw" and drive == "true":
+                raw_eval[s] = rolls
+            if c["name"] != "raw" and drive == "true":
+                replica_diff = max(replica_diff, _replica_diff(rolls, raw_eval[s], c["ewrc"]))
+            per_speed[group_label(s)] = _rollout_score(rolls)
+            if (
+                key == "paired"
+                and c["name"] in ("raw", "hold", "consistent", "printed-paper")
+                and s == min(cfg_json)
+            ):
+                res.setdefault("_trace", rolls[0])
+        res[key] = per_speed
+    return res, replica_diff
+
+
 def control_rate_eval(
     model_path: str | os.PathLike[str],
     alpha: float,
@@ -192,23 +270,19 @@ def control_rate_eval(
 
     # β tuning: paired raw rollouts on the tuning seeds, numpy copy of the prediction.
     tune_rolls = [rollout(cfg_json[s], raw_est, sd, "true") for s in cfg_json for sd in tune_seeds]
-    tune: dict[str, Any] = {}
-    for form in ("consistent", "printed"):
-        rows = [
-            {
-                "beta": b,
-                "mae_n": _replica_mae(
-                    tune_rolls, ewrc_config(**base, beta=b, printed_form=form == "printed")
-                ),
-            }
-            for b in betas
-        ]
-        tune[form] = {"grid": rows, "best_beta": min(rows, key=lambda r: r["mae_n"])["beta"]}
-    tune["hold_mae_n"] = _replica_mae(tune_rolls, ewrc_config(**base, prediction_steps=0))
+    tune_grid = _beta_grid(tune_rolls, base, betas)
+    tune: dict[str, Any] = {
+        form: {
+            "grid": tune_grid[form],
+            "best_beta": min(tune_grid[form], key=lambda r: r["mae_n"])["beta"],
+        }
+        for form in ("consistent", "printed")
+    }
+    tune["hold_mae_n"] = tune_grid["hold"]
     say(
-        f"control: tuned β consistent {tune['consistent']['best_beta']}, printed {tune['printed']['best_beta']}"
+        f"control: tuned β consistent {tune['consistent']['best_beta']}, "
+        f"printed {tune['printed']['best_beta']}"
     )
-
     configs = control_configs(
         alpha, horizon, tune["consistent"]["best_beta"], tune["printed"]["best_beta"]
     )
@@ -221,60 +295,15 @@ def control_rate_eval(
             if c["name"] == "raw"
             else study_estimator(model_path, c["correction"], c["ewrc"], threads=threads)
         )
-        res: dict[str, Any] = {"what": c["what"], "ewrc": c["ewrc"], "correction": c["correction"]}
-        for drive, key in (("true", "paired"), ("estimate", "closed")):
-            per_speed = {}
-            for s in cfg_json:
-                rolls = [rollout(cfg_json[s], est, sd, drive) for sd in eval_seeds]
-                if c["name"] == "raw" and drive == "true":
-                    raw_eval[s] = rolls
-                if c["name"] != "raw" and drive == "true":
-                    # The paired trajectory is the raw one: the numpy copy must reproduce Rust.
-                    for r, rr in zip(rolls, raw_eval[s]):
-                        rep = ewrc_predict_np(
-                            rr["ticked"], rr["estimate"], rr["measured"], c["ewrc"]
-                        )
-                        replica_diff = max(
-                            replica_diff,
-                            float(np.max(np.abs(rep - r["estimate"]))),
-                            float(np.max(np.abs(rr["true"] - r["true"]))),
-                        )
-                errs, ps = zip(*(_control_errors(r["estimate"], r) for r in rolls))
-                sc = _control_score(errs, ps)
-                sc["steps"] = [int(r["steps"]) for r in rolls]
-                sc["terminated"] = int(sum(r["terminated"] for r in rolls))
-                sc["ends"] = [r["end"] for r in rolls]
-                sc["fz_tracking_mae_n"] = float(
-                    np.mean(np.concatenate([np.abs(r["true"][1:, 2] - 2.0) for r in rolls]))
-                )
-                per_speed[group_label(s)] = sc
-                if (
-                    key == "paired"
-                    and c["name"] in ("raw", "hold", "consistent", "printed-paper")
-                    and s == min(cfg_json)
-                ):
-                    res.setdefault("_trace", rolls[0])
-            res[key] = per_speed
-        results[c["name"]] = res
+        results[c["name"]], diff = _config_results(c, est, cfg_json, eval_seeds, raw_eval)
+        replica_diff = max(replica_diff, diff)
         say(f"control: {c['name']} done ({time.perf_counter() - t0:.0f} s)")
 
     # The β grid on the evaluation seeds (paired, numpy copy, verified above).
     grid: dict[str, Any] = {}
     for s in cfg_json:
         rolls = raw_eval[s]
-        grid[group_label(s)] = {
-            form: [
-                {
-                    "beta": b,
-                    "mae_n": _replica_mae(
-                        rolls, ewrc_config(**base, beta=b, printed_form=form == "printed")
-                    ),
-                }
-                for b in betas
-            ]
-            for form in ("consistent", "printed")
-        }
-        grid[group_label(s)]["hold"] = _replica_mae(rolls, ewrc_config(**base, prediction_steps=0))
+        grid[group_label(s)] = _beta_grid(rolls, base, betas)
         grid[group_label(s)]["raw"] = float(
             np.concatenate([np.abs(r["estimate"][1:] - r["true"][1:]) for r in rolls]).mean()
         )

@@ -135,6 +135,45 @@ def machine_description() -> str:
     return f"{m.cpu}, {m.logical_cores} logical cores, {m.platform}"
 
 
+def _header(
+    data_dir: str | os.PathLike[str],
+    model_path: str | os.PathLike[str],
+    seed: int,
+    threads: int,
+    command: str | None,
+) -> dict[str, Any]:
+    """The report's provenance: command, inputs by hash, machine, time."""
+    return {
+        "command": command or command_line(),
+        "seed": seed,
+        "data": str(data_dir),
+        "manifest_sha256": manifest_sha256(data_dir),
+        "model": str(model_path),
+        "model_sha256": sha256_file(model_path),
+        "machine": machine_description(),
+        "date": utc_now().isoformat(timespec="seconds"),
+        "loadavg_start": list(os.getloadavg()),
+        "threads": threads,
+    }
+
+
+def _pick_episode(test: Sequence[Mapping[str, Any]], plot_episode: int | None) -> int:
+    """The test episode of the figures: ``plot_episode``, else the first 50 mm/s line."""
+    if plot_episode is None:
+        return next(
+            (
+                i
+                for i, ep in enumerate(test)
+                if ep["speed_mm_s"] == 50.0 and ep["trajectory"] == "line"
+            ),
+            0,
+        )
+    ids = [ep["episode_id"] for ep in test]
+    if plot_episode not in ids:
+        raise ValueError(f"episode {plot_episode} is not in the test split ({ids})")
+    return ids.index(plot_episode)
+
+
 def build_report(
     data_dir: str | os.PathLike[str],
     model_path: str | os.PathLike[str],
@@ -157,54 +196,28 @@ def build_report(
     out = Path(out)
     fig_dir = out.parent / out.stem
     fig_dir.mkdir(parents=True, exist_ok=True)
-    header = {
-        "command": command or command_line(),
-        "seed": seed,
-        "data": str(data_dir),
-        "manifest_sha256": manifest_sha256(data_dir),
-        "model": str(model_path),
-        "model_sha256": sha256_file(model_path),
-        "machine": machine_description(),
-        "date": utc_now().isoformat(timespec="seconds"),
-        "loadavg_start": list(os.getloadavg()),
-        "threads": threads,
-    }
+    header = _header(data_dir, model_path, seed, threads, command)
     study = frame_rate_study(
         data_dir, model_path, threads=threads, alphas=alphas, horizons=horizons, say=say
     )
     skip, test, test_raw = study["skip_frames"], study.pop("_test"), study.pop("_test_raw")
     tuning, tuned_cfg, frame_tuned = study["tuning"], study["tuned_config"], study["frame_tuned"]
     frame_default, ceiling = study["frame_default"], study["ceiling"]
-
-    # Figures over one test episode.
-    if plot_episode is None:
-        pick = next(
-            (
-                i
-                for i, ep in enumerate(test)
-                if ep["speed_mm_s"] == 50.0 and ep["trajectory"] == "line"
-            ),
-            0,
-        )
-    else:
-        ids = [ep["episode_id"] for ep in test]
-        if plot_episode not in ids:
-            raise ValueError(f"episode {plot_episode} is not in the test split ({ids})")
-        pick = ids.index(plot_episode)
+    pick = _pick_episode(test, plot_episode)
+    ewrc_pred = frame_tuned["_preds"]["ewrc"][pick]
     figures = _plot_episode(
         test[pick],
         test_raw[pick],
-        frame_tuned["_preds"]["ewrc"][pick],
+        ewrc_pred,
         skip,
         fig_dir,
         f"α {tuned_cfg['alpha']:g}, K {tuned_cfg['horizon']}",
     )
+    true = test[pick]["force_true"][skip:]
     plotted = {
         "episode_id": test[pick]["episode_id"],
-        "raw": _score(np.abs(test_raw[pick][skip:] - test[pick]["force_true"][skip:])),
-        "ewrc": _score(
-            np.abs(frame_tuned["_preds"]["ewrc"][pick][skip:] - test[pick]["force_true"][skip:])
-        ),
+        "raw": _score(np.abs(test_raw[pick][skip:] - true)),
+        "ewrc": _score(np.abs(ewrc_pred[skip:] - true)),
     }
     del test, test_raw
 
