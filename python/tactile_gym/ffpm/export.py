@@ -48,7 +48,7 @@ import onnx.utils
 import onnxruntime as ort
 import torch
 
-from .model import FFPM, FRAME_PAIR_ORDER, ForceEstimator
+from .model import FFPM, FRAME_PAIR_ORDER, ForceModel
 from .model_files import ROLES, commit_parts, part_paths, streaming_paths
 from .onnx_layout import rewrite_file
 from .streaming_export import StreamingHead
@@ -121,7 +121,7 @@ def _max_diff(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.max(np.abs(a.astype(np.float64) - b.astype(np.float64)))) if a.size else 0.0
 
 
-def _base_metadata(m: ForceEstimator, metadata: dict[str, Any] | None) -> dict[str, str]:
+def _base_metadata(m: ForceModel, metadata: dict[str, Any] | None) -> dict[str, str]:
     """The metadata properties every exported file of ``m`` carries."""
     cfg = m.config
     meta = {
@@ -158,7 +158,7 @@ def _sample_input(
 
 
 def _export_full(
-    m: ForceEstimator, x: torch.Tensor, path: Path, meta: dict[str, str], rewrite: Any,
+    m: ForceModel, x: torch.Tensor, path: Path, meta: dict[str, str], rewrite: Any,
     report: dict[str, Any],
 ) -> tuple[ort.InferenceSession, np.ndarray]:  # fmt: skip
     """Exports the full model to ``path`` and checks it; returns its session and PyTorch's
@@ -241,7 +241,7 @@ def _staged_name(dest: Path) -> Path:
 
 
 def export_onnx(
-    model: ForceEstimator,
+    model: ForceModel,
     out_onnx: str | os.PathLike[str],
     sample_frames: np.ndarray | torch.Tensor | None = None,
     *,
