@@ -570,23 +570,59 @@ def _dataset_section(d: _Data, name: str) -> list[str]:
     return lines
 
 
-def build_report(
-    models_dir: str | os.PathLike[str] = "models",
-    data_dir: str | os.PathLike[str] = "data/ffpm_sim64",
-    table2_data: str | os.PathLike[str] | None = "data/ffpm_sim32",
-    out_md: str | os.PathLike[str] = "docs/results/ffpm.md",
+def _seen(s: Scored) -> float:
+    return _windows_seen(s.record)
+
+
+@dataclass
+class FfpmStudy:
+    """What ``report ffpm`` measured: every expected model scored on its dataset, the per-speed
+    comparison of Fig. 1c and the figures drawn; :func:`format_report` renders it."""
+
+    models: Path
+    main: _Data
+    small: _Data | None
+    table2_data: str | os.PathLike[str] | None
+    head: Scored
+    table1: list[Scored]
+    table2: list[Scored]
+    table3: list[tuple[Scored, bool, bool]]
+    cnn: Scored
+    latency_runs: int
+    t_start: float
+    #: Fig. 1c's per-speed CNN (``a``) vs FFPM (``b``) comparison; None without both predictions.
+    cmp: dict[str, dict[str, Any]] | None = None
+    #: Speed label → the test episode of its trace figure (None: no episode at that speed).
+    traces: dict[str, str | None] = field(default_factory=dict)
+    cpu: dict[str, Any] = field(default_factory=dict)
+    now: str = ""
+
+    @property
+    def small_res(self) -> str:
+        r = self.small.ds.resolution if self.small is not None else None
+        return f"{r[0]}×{r[1]}" if r is not None else ""
+
+    @property
+    def short(self) -> list[Scored]:
+        """Table I models trained on less than half the headline's windows."""
+        head = self.head
+        return [s for s in self.table1[1:] if s.ok and head.ok and _seen(s) < 0.5 * _seen(head)]
+
+
+def score_models(
+    models_dir: str | os.PathLike[str],
+    data_dir: str | os.PathLike[str],
+    table2_data: str | os.PathLike[str] | None,
+    plots: Path,
     *,
     threads: int = 1,
     latency_runs: int = 200,
-    command: str | None = None,
     progress: bool = True,
-) -> Path:
-    """Scores every expected model and writes the Markdown report (and its plots); returns its path."""
-    models = Path(models_dir)
-    out_md = Path(out_md)
-    plots = out_md.with_suffix("")  # docs/results/ffpm/
-    plots.mkdir(parents=True, exist_ok=True)
+) -> FfpmStudy:
+    """Scores every expected model, compares Fig. 1c's pair and draws the figures under
+    ``plots``."""
     t_start = time.perf_counter()
+    models = Path(models_dir)
 
     def say(msg: str) -> None:
         if progress:
@@ -612,12 +648,73 @@ def build_report(
         table2 = [score(f"table2/ffpm_t{t}", f"FFPM T={t}", small) for t in TABLE2_FRAMES]
         by_key = {s.key: s for s in table2}
         table3 = [(by_key.get(k) or score(k, k, small), e, a) for k, e, a in TABLE3]
-    cnn = _fig1c_baseline(head, table1)
-    small_res = f"{small.ds.resolution[0]}×{small.ds.resolution[1]}" if small is not None else ""
+    st = FfpmStudy(
+        models,
+        main,
+        small,
+        table2_data,
+        head,
+        table1,
+        table2,
+        table3,
+        _fig1c_baseline(head, table1),
+        latency_runs,
+        t_start,
+    )
+    _draw(st, plots)
+    st.cpu = cpu_description()
+    st.now = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    return st
 
+
+def _draw(st: FfpmStudy, plots: Path) -> None:
+    """Fig. 1c's comparison and its figures (per speed, and traces at 20 and 150 mm/s)."""
+    cnn, head = st.cnn, st.head
+    if head.pred is None or cnn.pred is None:
+        return
+    st.cmp = _per_speed_compare(st.main, cnn, head)
+    _plot_per_speed(st.cmp, cnn, head, plots / "per_speed.png")
+    for v in ("20", "150"):
+        st.traces[v] = _plot_traces(st.main, [cnn, head], float(v), plots / f"trace_{v}mm_s.png")
+
+
+def build_report(
+    models_dir: str | os.PathLike[str] = "models",
+    data_dir: str | os.PathLike[str] = "data/ffpm_sim64",
+    table2_data: str | os.PathLike[str] | None = "data/ffpm_sim32",
+    out_md: str | os.PathLike[str] = "docs/results/ffpm.md",
+    *,
+    threads: int = 1,
+    latency_runs: int = 200,
+    command: str | None = None,
+    progress: bool = True,
+) -> Path:
+    """Scores every expected model and writes the Markdown report (and its plots); returns its
+    path."""
+    out_md = Path(out_md)
+    plots = out_md.with_suffix("")  # docs/results/ffpm/
+    plots.mkdir(parents=True, exist_ok=True)
+    st = score_models(
+        models_dir,
+        data_dir,
+        table2_data,
+        plots,
+        threads=threads,
+        latency_runs=latency_runs,
+        progress=progress,
+    )
+    text = format_report(st, command, out_md.parent)
+    out_md.parent.mkdir(parents=True, exist_ok=True)
+    out_md.write_text(text)
+    return out_md
+
+
+def _intro_lines(st: FfpmStudy, command: str | None) -> list[str]:
+    """Title, provenance and the datasets."""
+    main, small = st.main, st.small
+    table1, table2, table3 = st.table1, st.table2, st.table3
+    cpu, now, latency_runs = st.cpu, st.now, st.latency_runs
     L: list[str] = []
-    cpu = cpu_description()
-    now = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
     L += [
         "# FFPM results on the simulator",
         "",
@@ -662,6 +759,13 @@ def build_report(
         )
     L += _table(["model", "command", "seed", "budget", "training data", "machine"], rows)
 
+    return L
+
+
+def _table1_lines(st: FfpmStudy) -> list[str]:
+    """Table I: every model on the test split."""
+    table1 = st.table1
+    L: list[str] = []
     # Table I
     L += ["", "## Table I — force estimation on the simulated test split", ""]
     rows = []
@@ -717,10 +821,15 @@ def build_report(
         "pairs with |F| ≥ 0.1 N, so near-zero shear components weigh heavily; ‖F‖ MAPE % is the force magnitude's.",
     ]
 
-    def seen(s: Scored) -> float:
-        return _windows_seen(s.record)
+    return L
 
-    short = [s for s in table1[1:] if s.ok and head.ok and seen(s) < 0.5 * seen(head)]
+
+def _table1_warning_lines(st: FfpmStudy) -> list[str]:
+    """Table I: short budgets, records that disagree, files too big."""
+    head = st.head
+    table1 = st.table1
+    short, seen = st.short, _seen
+    L: list[str] = []
     if short:
         L += [
             "",
@@ -749,6 +858,13 @@ def build_report(
                 f"⚠ `{s.key}.onnx` is {s.size_mb:.1f} MB (> {MAX_COMMITTED_MB:g} MB): do not commit it.",
             ]
 
+    return L
+
+
+def _target_lines(st: FfpmStudy) -> list[str]:
+    """The headline model against the paper's targets."""
+    main, head, cnn = st.main, st.head, st.cnn
+    L: list[str] = []
     # Paper targets
     L += ["", "### Against the paper's targets (FFPM, T = 4)", ""]
     if head.ok:
@@ -774,6 +890,13 @@ def build_report(
     else:
         L += [f"FFPM: {head.error}"]
 
+    return L
+
+
+def _fig1c_head_lines(st: FfpmStudy) -> list[str]:
+    """Fig. 1c: which CNN, on which data."""
+    head, cnn = st.head, st.cnn
+    L: list[str] = []
     # Fig. 1c
     L += ["", "## Fig. 1c — single-frame CNN vs FFPM per sliding speed", ""]
     same_data = bool(cnn.record and head.record) and _training_data_key(
@@ -789,188 +912,199 @@ def build_report(
         ),
         "",
     ]
-    if head.pred is not None and cnn.pred is not None:
-        cmp = _per_speed_compare(main, cnn, head)
-        _plot_per_speed(cmp, cnn, head, plots / "per_speed.png")
-        rows, rows_sim = [], []
-        for v, r in cmp.items():
-            a, b = r["a"], r["b"]
-            rows.append(
-                [
-                    v,
-                    str(r["n_frames"]),
-                    str(a["episodes"]),
-                    _f(a["mae_n"]),
-                    _f(b["mae_n"]),
-                    _f(a["mae_n"] - b["mae_n"]),
-                    _f(a["r2"]),
-                    _f(b["r2"]),
-                    _f(a["mape_pct"], 2),
-                    _f(b["mape_pct"], 2),
-                ]
-            )
-            rows_sim.append(
-                [
-                    v,
-                    *[
-                        _f(x[k], 3)
-                        for k in ("ssim_fz", "ssim_fxy", "pearson_fz", "pearson_fxy")
-                        for x in (a, b)
-                    ],
-                ]
-            )
-        L += _table(
-            [
-                "speed mm/s",
-                "frames",
-                "episodes",
-                "MAE CNN",
-                "MAE FFPM",
-                "gap (CNN − FFPM)",
-                "R² CNN",
-                "R² FFPM",
-                "MAPE % CNN",
-                "MAPE % FFPM",
-            ],
-            rows,
-        )
-        L += ["", "Trace similarity per speed (mean over the speed's test episodes):", ""]
-        L += _table(
-            [
-                "speed mm/s",
-                "SSIM F_z CNN",
-                "SSIM F_z FFPM",
-                "SSIM ‖F_xy‖ CNN",
-                "SSIM ‖F_xy‖ FFPM",
-                "r F_z CNN",
-                "r F_z FFPM",
-                "r ‖F_xy‖ CNN",
-                "r ‖F_xy‖ FFPM",
-            ],
-            rows_sim,
-        )
-        L += [
-            "",
-            "Both models on the same test frames (each episode's frames from the 4th on). SSIM: the 1-D "
-            "structural similarity of the predicted vs true trace over 0.5 s windows, with constants scaled to the "
-            "true trace's range in the episode; r: Pearson correlation; F_z the normal force, ‖F_xy‖ the shear "
-            "magnitude (definitions: module docstring of `tactile_gym.ffpm.report`). The paper's Fig. 1c reports "
-            "> 95 % similarity at low speed falling to about 60 % at high speed for its CNN.",
-            "",
-            "![per-speed comparison](ffpm/per_speed.png)",
-            "",
-        ]
-        gaps = {v: r["a"]["mae_n"] - r["b"]["mae_n"] for v, r in cmp.items() if v != "all"}
-        widest = max(gaps, key=lambda v: gaps[v])
-        al = cmp["all"]
-        ratio = al["a"]["mae_n"] / al["b"]["mae_n"] if al["b"]["mae_n"] > 0 else float("nan")
-        better_all = all(g > 0 for g in gaps.values())
-        L += [
-            f"- On these common frames the CNN's MAE is {ratio:.2f}× FFPM's. FFPM is better at "
-            + (
-                "every speed"
-                if better_all
-                else f"{sum(g > 0 for g in gaps.values())} of {len(gaps)} speeds"
-            )
-            + f"; the gap is widest at {widest} mm/s ({_f(gaps[widest])} N)"
-            + (
-                " — as in the paper (widest at 150 mm/s)."
-                if widest == "150"
-                else " — the paper has it widest at 150 mm/s; here it is not."
-            )
-        ]
-        if ratio < 1.1:
-            how = (
-                f"the CNN's MAE is within {100 * (ratio - 1):.0f} % of FFPM's"
-                if ratio >= 1.0
-                else f"the CNN's MAE is {100 * (1 - ratio):.0f} % *lower* than FFPM's"
-            )
-            L += [
-                "- **Finding about the simulator:** a single frame is about as informative as a 4-frame stack here "
-                f"({how}): the rendered tactile image at one instant determines the force about as well as its "
-                "recent history, so the simulator does not reproduce the paper's motivation (a static, single-frame "
-                "estimate degrading with slip speed) to the same degree."
-            ]
-        else:
-            L += [
-                f"- FFPM does better: the single-frame CNN's error is {100 * (ratio - 1):.0f} % larger than FFPM's on "
-                "this simulator (FFPM differs from the CNN in its frame stack *and* in its flow branch and LSTM; Table II's "
-                "T = 1 row separates the two at a reduced budget)."
-            ]
-        lo_v, hi_v = sorted(gaps, key=float)[0], sorted(gaps, key=float)[-1]
-        a_lo, a_hi = cmp[lo_v]["a"], cmp[hi_v]["a"]
-        trend = "rises" if a_hi["mae_n"] > a_lo["mae_n"] else "falls"
-        L += [
-            f"- The single-frame CNN's MAE {trend} from {_f(a_lo['mae_n'])} N at {lo_v} mm/s to {_f(a_hi['mae_n'])} N at "
-            f"{hi_v} mm/s, and its F_z trace SSIM goes from {_f(a_lo['ssim_fz'], 3)} to {_f(a_hi['ssim_fz'], 3)} "
-            "(the paper: above 0.95 at low speed, about 0.6 at high speed). "
-            + (
-                "So here a static estimate does **not** degrade with slip speed the way the paper reports: the "
-                "simulator's speed-dependent effects on the image are weaker than the real sensor's, or a short "
-                "fast episode is easier (a higher SSIM also follows from its larger force range, which sets SSIM's constants)."
-                if a_hi["mae_n"] <= a_lo["mae_n"] or a_hi["ssim_fz"] >= a_lo["ssim_fz"]
-                else "So the static estimate degrades with slip speed, as in the paper."
-            )
-        ]
-        t2 = {s.frames: s for s in table2 if s.ok}
-        if 1 in t2 and 4 in t2:
-            L += [
-                f"- Frame stack alone (Table II, reduced budget, same architecture): FFPM T = 1 MAE {_f(t2[1].metrics['mae_n'])} N "
-                f"vs T = 4 {_f(t2[4].metrics['mae_n'])} N."
-            ]
-        for v in ("20", "150"):
-            desc = _plot_traces(main, [cnn, head], float(v), plots / f"trace_{v}mm_s.png")
-            if desc:
-                L += [
-                    "",
-                    f"Test {desc} at {v} mm/s, predicted vs true force:",
-                    "",
-                    f"![{v} mm/s trace](ffpm/trace_{v}mm_s.png)",
-                ]
-    else:
-        L += ["Not available: " + "; ".join(f"{s.key}: {s.error}" for s in (cnn, head) if not s.ok)]
+    return L
 
+
+def _fig1c_table_lines(st: FfpmStudy) -> list[str]:
+    """Fig. 1c: per-speed metrics and trace similarity."""
+    cmp = st.cmp
+    assert cmp is not None
+    L: list[str] = []
+    rows, rows_sim = [], []
+    for v, r in cmp.items():
+        a, b = r["a"], r["b"]
+        rows.append(
+            [
+                v,
+                str(r["n_frames"]),
+                str(a["episodes"]),
+                _f(a["mae_n"]),
+                _f(b["mae_n"]),
+                _f(a["mae_n"] - b["mae_n"]),
+                _f(a["r2"]),
+                _f(b["r2"]),
+                _f(a["mape_pct"], 2),
+                _f(b["mape_pct"], 2),
+            ]
+        )
+        rows_sim.append(
+            [
+                v,
+                *[
+                    _f(x[k], 3)
+                    for k in ("ssim_fz", "ssim_fxy", "pearson_fz", "pearson_fxy")
+                    for x in (a, b)
+                ],
+            ]
+        )
+    L += _table(
+        [
+            "speed mm/s",
+            "frames",
+            "episodes",
+            "MAE CNN",
+            "MAE FFPM",
+            "gap (CNN − FFPM)",
+            "R² CNN",
+            "R² FFPM",
+            "MAPE % CNN",
+            "MAPE % FFPM",
+        ],
+        rows,
+    )
+    L += ["", "Trace similarity per speed (mean over the speed's test episodes):", ""]
+    L += _table(
+        [
+            "speed mm/s",
+            "SSIM F_z CNN",
+            "SSIM F_z FFPM",
+            "SSIM ‖F_xy‖ CNN",
+            "SSIM ‖F_xy‖ FFPM",
+            "r F_z CNN",
+            "r F_z FFPM",
+            "r ‖F_xy‖ CNN",
+            "r ‖F_xy‖ FFPM",
+        ],
+        rows_sim,
+    )
+    L += [
+        "",
+        "Both models on the same test frames (each episode's frames from the 4th on). SSIM: the 1-D "
+        "structural similarity of the predicted vs true trace over 0.5 s windows, with constants scaled to the "
+        "true trace's range in the episode; r: Pearson correlation; F_z the normal force, ‖F_xy‖ the shear "
+        "magnitude (definitions: module docstring of `tactile_gym.ffpm.report`). The paper's Fig. 1c reports "
+        "> 95 % similarity at low speed falling to about 60 % at high speed for its CNN.",
+        "",
+        "![per-speed comparison](ffpm/per_speed.png)",
+        "",
+    ]
+    return L
+
+
+def _fig1c_gap_lines(st: FfpmStudy) -> list[str]:
+    """Fig. 1c: where FFPM is better, and what that says about the simulator."""
+    cmp = st.cmp
+    assert cmp is not None
+    L: list[str] = []
+    gaps = {v: r["a"]["mae_n"] - r["b"]["mae_n"] for v, r in cmp.items() if v != "all"}
+    widest = max(gaps, key=lambda v: gaps[v])
+    al = cmp["all"]
+    ratio = al["a"]["mae_n"] / al["b"]["mae_n"] if al["b"]["mae_n"] > 0 else float("nan")
+    better_all = all(g > 0 for g in gaps.values())
+    L += [
+        f"- On these common frames the CNN's MAE is {ratio:.2f}× FFPM's. FFPM is better at "
+        + (
+            "every speed"
+            if better_all
+            else f"{sum(g > 0 for g in gaps.values())} of {len(gaps)} speeds"
+        )
+        + f"; the gap is widest at {widest} mm/s ({_f(gaps[widest])} N)"
+        + (
+            " — as in the paper (widest at 150 mm/s)."
+            if widest == "150"
+            else " — the paper has it widest at 150 mm/s; here it is not."
+        )
+    ]
+    if ratio < 1.1:
+        how = (
+            f"the CNN's MAE is within {100 * (ratio - 1):.0f} % of FFPM's"
+            if ratio >= 1.0
+            else f"the CNN's MAE is {100 * (1 - ratio):.0f} % *lower* than FFPM's"
+        )
+        L += [
+            "- **Finding about the simulator:** a single frame is about as informative as a 4-frame stack here "
+            f"({how}): the rendered tactile image at one instant determines the force about as well as its "
+            "recent history, so the simulator does not reproduce the paper's motivation (a static, single-frame "
+            "estimate degrading with slip speed) to the same degree."
+        ]
+    else:
+        L += [
+            f"- FFPM does better: the single-frame CNN's error is {100 * (ratio - 1):.0f} % larger than FFPM's on "
+            "this simulator (FFPM differs from the CNN in its frame stack *and* in its flow branch and LSTM; Table II's "
+            "T = 1 row separates the two at a reduced budget)."
+        ]
+    lo_v, hi_v = sorted(gaps, key=float)[0], sorted(gaps, key=float)[-1]
+    a_lo, a_hi = cmp[lo_v]["a"], cmp[hi_v]["a"]
+    trend = "rises" if a_hi["mae_n"] > a_lo["mae_n"] else "falls"
+    L += [
+        f"- The single-frame CNN's MAE {trend} from {_f(a_lo['mae_n'])} N at {lo_v} mm/s to {_f(a_hi['mae_n'])} N at "
+        f"{hi_v} mm/s, and its F_z trace SSIM goes from {_f(a_lo['ssim_fz'], 3)} to {_f(a_hi['ssim_fz'], 3)} "
+        "(the paper: above 0.95 at low speed, about 0.6 at high speed). "
+        + (
+            "So here a static estimate does **not** degrade with slip speed the way the paper reports: the "
+            "simulator's speed-dependent effects on the image are weaker than the real sensor's, or a short "
+            "fast episode is easier (a higher SSIM also follows from its larger force range, which sets SSIM's constants)."
+            if a_hi["mae_n"] <= a_lo["mae_n"] or a_hi["ssim_fz"] >= a_lo["ssim_fz"]
+            else "So the static estimate degrades with slip speed, as in the paper."
+        )
+    ]
+    return L
+
+
+def _fig1c_trace_lines(st: FfpmStudy) -> list[str]:
+    """Fig. 1c: Table II's frame-stack row and the trace figures."""
+    table2 = st.table2
+    L: list[str] = []
+    t2 = {s.frames: s for s in table2 if s.ok}
+    if 1 in t2 and 4 in t2:
+        L += [
+            f"- Frame stack alone (Table II, reduced budget, same architecture): FFPM T = 1 MAE {_f(t2[1].metrics['mae_n'])} N "
+            f"vs T = 4 {_f(t2[4].metrics['mae_n'])} N."
+        ]
+    for v in ("20", "150"):
+        desc = st.traces.get(v)
+        if desc:
+            L += [
+                "",
+                f"Test {desc} at {v} mm/s, predicted vs true force:",
+                "",
+                f"![{v} mm/s trace](ffpm/trace_{v}mm_s.png)",
+            ]
+    return L
+
+
+def _table2_row(s: Scored) -> list[str]:
+    if not s.ok:
+        return [str(s.key.rsplit("_t", 1)[-1]), *["—"] * 9, s.error or ""]
+    fps = _f(1000.0 / s.latency_ms, 0)
+    sfps = f"{1000.0 / s.stream_latency_ms:.0f}" if s.stream_latency_ms else "—"
+    return [
+        str(s.frames) + (" †" if s.from_record else ""),
+        _f(s.metrics["mae_n"]),
+        _f(s.metrics["mape_pct"], 2),
+        _f(s.metrics["r2"]),
+        _f(s.latency_ms, 2),
+        _f(s.latency_cpu_ms, 2),
+        fps,
+        sfps,
+        _f(s.test_loss),
+        str(s.record.get("steps")),
+        _budget(s),
+    ]
+
+
+def _table2_lines(st: FfpmStudy) -> list[str]:
+    """Table II: frames per window."""
+    small = st.small
+    table2 = st.table2
+    table2_data, small_res = st.table2_data, st.small_res
+    L: list[str] = []
     # Table II
     L += ["", "## Table II — frames per window (reduced budget)", ""]
     if small is None:
         L += [f"Not run: no dataset at {table2_data}."]
     else:
-        rows = []
-        for s in table2:
-            if not s.ok:
-                rows.append(
-                    [
-                        str(s.key.rsplit("_t", 1)[-1]),
-                        "—",
-                        "—",
-                        "—",
-                        "—",
-                        "—",
-                        "—",
-                        "—",
-                        "—",
-                        "—",
-                        s.error or "",
-                    ]
-                )
-                continue
-            fps = _f(1000.0 / s.latency_ms, 0)
-            sfps = f"{1000.0 / s.stream_latency_ms:.0f}" if s.stream_latency_ms else "—"
-            rows.append(
-                [
-                    str(s.frames) + (" †" if s.from_record else ""),
-                    _f(s.metrics["mae_n"]),
-                    _f(s.metrics["mape_pct"], 2),
-                    _f(s.metrics["r2"]),
-                    _f(s.latency_ms, 2),
-                    _f(s.latency_cpu_ms, 2),
-                    fps,
-                    sfps,
-                    _f(s.test_loss),
-                    str(s.record.get("steps")),
-                    _budget(s),
-                ]
-            )
+        rows = [_table2_row(s) for s in table2]
         L += _table(
             [
                 "T",
@@ -1004,6 +1138,14 @@ def build_report(
             "on the last frame of each window, in normalised units (module docstring).",
         ]
 
+    return L
+
+
+def _table3_lines(st: FfpmStudy) -> list[str]:
+    """Table III: flow extractor × temporal attention."""
+    table3 = st.table3
+    small_res = st.small_res
+    L: list[str] = []
     # Table III
     L += ["", "## Table III — flow extractor × temporal attention (MAPE %, reduced budget)", ""]
     if not table3:
@@ -1033,6 +1175,15 @@ def build_report(
             'encoder (off: the raw frame), "attention" Eq. 5–6 (off: identity).',
         ]
 
+    return L
+
+
+def _not_run_lines(st: FfpmStudy) -> list[str]:
+    """What was not run or not scored, and why."""
+    small = st.small
+    table1, table2, table3 = st.table1, st.table2, st.table3
+    short, small_res = st.short, st.small_res
+    L: list[str] = []
     # Not run
     recs = [
         x.key
@@ -1072,6 +1223,12 @@ def build_report(
         "- No real-sensor data: every number is on the simulator.",
     ]
 
+    return L
+
+
+def _superseded_lines(models: Path) -> list[str]:
+    """Earlier runs replaced by the ones above."""
+    L: list[str] = []
     attempts = sorted((models / "attempts").glob("**/*.json"))
     if attempts:
         L += [
@@ -1103,13 +1260,31 @@ def build_report(
                     ]
                 )
             L += _table(["record", "command", "budget", "test MAE N", "test R²"], rows)
-    L += _ewrc_section(out_md.parent / "ewrc.json", head.onnx)
-    L += _ewrc_shift_section(out_md.parent / "ewrc_shift.json", head.onnx)
+    return L
+
+
+def _fig1c_lines(st: FfpmStudy) -> list[str]:
+    """Fig. 1c: the single-frame CNN against FFPM per sliding speed."""
+    L = _fig1c_head_lines(st)
+    if st.cmp is None:
+        return L + [
+            "Not available: "
+            + "; ".join(f"{s.key}: {s.error}" for s in (st.cnn, st.head) if not s.ok)
+        ]
+    return L + _fig1c_table_lines(st) + _fig1c_gap_lines(st) + _fig1c_trace_lines(st)
+
+
+def format_report(st: FfpmStudy, command: str | None, ewrc_dir: Path) -> str:
+    """The markdown of ``ffpm.md`` from :func:`score_models`' study; the EWRC sections from
+    ``ewrc.json`` / ``ewrc_shift.json`` in ``ewrc_dir`` where they are for the headline model."""
+    L = _intro_lines(st, command) + _table1_lines(st) + _table1_warning_lines(st)
+    L += _target_lines(st) + _fig1c_lines(st) + _table2_lines(st) + _table3_lines(st)
+    L += _not_run_lines(st) + _superseded_lines(st.models)
+    L += _ewrc_section(ewrc_dir / "ewrc.json", st.head.onnx)
+    L += _ewrc_shift_section(ewrc_dir / "ewrc_shift.json", st.head.onnx)
     L += [""]
-    L += [f"_Report built in {time.perf_counter() - t_start:.0f} s._", ""]
-    out_md.parent.mkdir(parents=True, exist_ok=True)
-    out_md.write_text("\n".join(L))
-    return out_md
+    L += [f"_Report built in {time.perf_counter() - st.t_start:.0f} s._", ""]
+    return "\n".join(L)
 
 
 def _made_for(header: Mapping[str, Any], model: Path) -> bool:
