@@ -6,6 +6,8 @@ from __future__ import annotations
 import json
 import math
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import gymnasium as gym
@@ -211,3 +213,29 @@ def test_benchmark_outputs_and_determinism(tmp_path: Path) -> None:
 def test_training_split_is_never_reported() -> None:
     with pytest.raises(ConfigError, match="split"):
         run_benchmark(["pid-va"], split="train", episodes=1, fig8_episodes=0, progress=False)
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess[str]:
+    exe = Path(sys.executable).parent / "tactile-gym"
+    return subprocess.run([str(exe), *args], capture_output=True, text=True, timeout=300)
+
+
+def test_cli_refuses_bad_input_in_one_line_before_any_episode(tmp_path: Path) -> None:
+    bad = _cli("benchmark", "--suite", "nut_track_v0", "--out", str(tmp_path))
+    assert bad.returncode == 2 and "unknown benchmark suite" in bad.stderr
+    assert len(bad.stderr.strip().splitlines()) == 1
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    out = _cli("benchmark", "--out", str(blocker / "sub"), "--episodes", "1")
+    assert out.returncode == 2 and "cannot be written" in out.stderr
+    card = _cli("benchmark", "--controllers", str(tmp_path / "none.json"), "--out", str(tmp_path))
+    assert card.returncode == 2 and "no policy card" in card.stderr
+
+
+def test_cli_writes_the_leaderboard(tmp_path: Path) -> None:
+    args = ["--obs", "oracle", "--episodes", "1", "--fig8-episodes", "1", "--no-progress"]
+    ok = _cli("benchmark", "--controllers", "pid-va,force-pi", *args, "--out", str(tmp_path))
+    assert ok.returncode == 0, ok.stderr
+    md = (tmp_path / "benchmark.md").read_text()
+    assert "`force-pi` | `oracle` | 15 | 1 |" in md
+    assert "tactile-gym benchmark --controllers pid-va,force-pi" in md

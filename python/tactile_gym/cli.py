@@ -35,6 +35,16 @@ class LazyCommand:
 
 LAZY = (
     LazyCommand(
+        "benchmark",
+        "tactile_gym.commands.benchmark",
+        "score controllers on the benchmark suite's held-out test tracks, with CIs",
+    ),
+    LazyCommand(
+        "train-baseline",
+        "tactile_gym.commands.train_baseline",
+        "train a benchmark baseline on train tracks, select it on validation (needs [train])",
+    ),
+    LazyCommand(
         "compare",
         "tactile_gym.commands.compare",
         "compare controllers and learned policies across speeds",
