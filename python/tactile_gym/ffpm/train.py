@@ -303,6 +303,101 @@ def _loop_record(
     }
 
 
+def _training_record(
+    args: dict[str, Any],
+    command: str | None,
+    model: Any,
+    norm: dict[str, np.ndarray],
+    data: _TrainData,
+    data_dir: str | os.PathLike[str],
+    loop: LoopResult,
+    epochs: int,
+    parent: dict[str, Any] | None,
+    init_from: str | os.PathLike[str] | None,
+    t_start: float,
+    dev: Any,
+    ckpt_path: Path,
+    export_report: dict[str, Any],
+    split_metrics: dict[str, Any],
+) -> dict[str, Any]:
+    """``NAME.json``: how the model was made, on what, and how it scored."""
+    from .model import count_parameters
+
+    called = f"train_ffpm({', '.join(f'{k}={v!r}' for k, v in args.items())})"
+    return {
+        "format_version": 1,
+        "kind": "tactile_gym.ffpm.train",
+        "command": command if command is not None else called,
+        "args": args,
+        "model_config": model.config.to_dict(),
+        "parameters": count_parameters(model),
+        "normalisation": norm,
+        "dataset": _dataset_record(data_dir, data, data.val_windows),
+        **_loop_record(loop, epochs, data.val_windows, parent),
+        "init_from": None
+        if init_from is None
+        else {"checkpoint": str(init_from), "parent_record": parent},
+        "step_time_s": loop.step_time_s,
+        "seconds_per_1000_train_windows": loop.step_time_s / loop.windows_seen * 1000.0
+        if loop.windows_seen
+        else None,
+        "wall_time_s": time.perf_counter() - t_start,
+        "machine": _machine(str(dev)),
+        "files": {**export_report["files"], "checkpoint": str(ckpt_path)},
+        "export": export_report,
+        "val_metrics": split_metrics["val"],
+        "test_metrics": split_metrics["test"],
+    }
+
+
+def _train(
+    model: Any,
+    data: _TrainData,
+    dev: Any,
+    ckpt_path: Path,
+    *,
+    seed: int,
+    frames: int,
+    epochs: int,
+    batch_size: int,
+    lr: float,
+    lr_min: float,
+    weight_decay: float,
+    max_minutes: float | None,
+    tensorboard_dir: str | os.PathLike[str] | None,
+    progress: bool,
+) -> LoopResult:
+    """AdamW on ``model`` (moved to ``dev``) for :class:`TrainLoop`; TensorBoard if asked."""
+    import torch
+
+    model.to(dev)
+    opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=weight_decay)
+    writer = None
+    if tensorboard_dir is not None:
+        from torch.utils.tensorboard import SummaryWriter
+
+        writer = SummaryWriter(str(tensorboard_dir))
+    rng = np.random.default_rng(seed)
+    return TrainLoop(
+        model,
+        opt,
+        data.train,
+        data.train_index,
+        data.val,
+        data.val_windows,
+        frames,
+        epochs,
+        batch_size,
+        lr,
+        lr_min,
+        None if max_minutes is None else max_minutes * 60.0,
+        dev,
+        ckpt_path,
+        writer,
+        progress,
+    ).run(rng)
+
+
 def train_ffpm(
     data_dir: str | os.PathLike[str],
     out_onnx: str | os.PathLike[str],
@@ -329,10 +424,6 @@ def train_ffpm(
 ) -> dict[str, Any]:
     """Trains ``arch`` on the dataset's train split, exports ``out_onnx`` (+ streaming parts
     for ffpm) and ``NAME.json``; returns the JSON record as a dict."""
-    import torch
-
-    from .model import count_parameters
-
     t_start = time.perf_counter()
     args = {k: v for k, v in locals().items() if k in _ARG_NAMES}
     args = {k: (str(v) if isinstance(v, os.PathLike) else v) for k, v in args.items()}
@@ -344,64 +435,45 @@ def train_ffpm(
     data = _load_train_data(data_dir, extra_train, frames)
     flags = {"use_extractor": use_extractor, "use_attention": use_attention, **(model_flags or {})}
     model, parent, norm = _initial_model(arch, frames, data, flags, init_from)
-    model.to(dev)
-    opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=weight_decay)
-    writer = None
-    if tensorboard_dir is not None:
-        from torch.utils.tensorboard import SummaryWriter
-
-        writer = SummaryWriter(str(tensorboard_dir))
-    rng = np.random.default_rng(seed)
     ckpt_path = out_onnx.with_suffix(".pt")
-    loop = TrainLoop(
+    loop = _train(
         model,
-        opt,
-        data.train,
-        data.train_index,
-        data.val,
-        data.val_windows,
-        frames,
-        epochs,
-        batch_size,
-        lr,
-        lr_min,
-        None if max_minutes is None else max_minutes * 60.0,
+        data,
         dev,
         ckpt_path,
-        writer,
-        progress,
-    ).run(rng)
+        seed=seed,
+        frames=frames,
+        epochs=epochs,
+        batch_size=batch_size,
+        lr=lr,
+        lr_min=lr_min,
+        weight_decay=weight_decay,
+        max_minutes=max_minutes,
+        tensorboard_dir=tensorboard_dir,
+        progress=progress,
+    )
     assert loop.best_state is not None
     model.load_state_dict(loop.best_state)
     export_report, split_metrics = _export_and_score(
         model, data, data_dir, out_onnx, frames, threads
     )
-    record = {
-        "format_version": 1,
-        "kind": "tactile_gym.ffpm.train",
-        "command": command
-        if command is not None
-        else f"train_ffpm({', '.join(f'{k}={v!r}' for k, v in args.items())})",
-        "args": args,
-        "model_config": model.config.to_dict(),
-        "parameters": count_parameters(model),
-        "normalisation": norm,
-        "dataset": _dataset_record(data_dir, data, data.val_windows),
-        **_loop_record(loop, epochs, data.val_windows, parent),
-        "init_from": None
-        if init_from is None
-        else {"checkpoint": str(init_from), "parent_record": parent},
-        "step_time_s": loop.step_time_s,
-        "seconds_per_1000_train_windows": loop.step_time_s / loop.windows_seen * 1000.0
-        if loop.windows_seen
-        else None,
-        "wall_time_s": time.perf_counter() - t_start,
-        "machine": _machine(str(dev)),
-        "files": {**export_report["files"], "checkpoint": str(ckpt_path)},
-        "export": export_report,
-        "val_metrics": split_metrics["val"],
-        "test_metrics": split_metrics["test"],
-    }
+    record = _training_record(
+        args,
+        command,
+        model,
+        norm,
+        data,
+        data_dir,
+        loop,
+        epochs,
+        parent,
+        init_from,
+        t_start,
+        dev,
+        ckpt_path,
+        export_report,
+        split_metrics,
+    )
     record["wall_time_s"] = time.perf_counter() - t_start
     json_path = out_onnx.with_suffix(".json")
     json_path.write_text(json.dumps(json_safe(record), indent=1, allow_nan=False) + "\n")

@@ -17,7 +17,7 @@ import json
 import math
 import os
 import time
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -421,6 +421,45 @@ def _check_env_kwargs(env_id: str, env_kwargs: Mapping[str, Any]) -> None:
         raise ConfigError(f"invalid config field `env_kwargs`: {exc}") from None
 
 
+def _labelled_controllers(controllers: str | Sequence[str]) -> dict[str, Any]:
+    """Label → policy (None for a built-in law), in the order asked; a policy given by path is
+    labelled by its file name (``models/x/ppo.onnx`` -> ``ppo``)."""
+    from tactile_gym.rl.policies import load_controller
+
+    names = resolve_controllers(controllers)
+    if not names:
+        raise ConfigError("invalid config field `controllers`: no controller to compare")
+    labels: dict[str, str] = {}
+    for n in names:
+        label = n if n in CONTROLLER_NAMES or not n.endswith(".onnx") else Path(n).stem
+        labels[n] = label if label not in labels.values() else n
+    return {labels[n]: (None if n in CONTROLLER_NAMES else load_controller(n)) for n in names}
+
+
+#: The per-step keys a comparison keeps of each row's first episode (for the figures).
+_PLOT_TRACE_KEYS = ("time_s", "force_true", "in_nut_region", "desired_force_n", "terminated")
+
+
+def _row_traces(
+    name: str,
+    policy: Any,
+    obs: str,
+    speed: float,
+    res: CompareResult,
+    env_id: str,
+    env_kwargs: Mapping[str, Any],
+) -> Iterator[dict[str, Any]]:
+    """The row's episodes: a policy's stepped together in one vector env, a law's one by one."""
+    seeds = [res.seed + k for k in range(res.episodes)]
+    if policy is not None:
+        yield from policy_episodes(
+            policy, seeds, env_id=env_id, speed_pct=speed, obs_mode=obs, **env_kwargs
+        )
+        return
+    for sd in seeds:
+        yield run_episode(name, env_id=env_id, speed_pct=speed, obs_mode=obs, seed=sd, **env_kwargs)
+
+
 def run_compare(
     controllers: str | Sequence[str] = DEFAULT_CONTROLLERS,
     speeds: Sequence[float] = DEFAULT_SPEEDS,
@@ -436,31 +475,16 @@ def run_compare(
     """Every controller x speed x obs mode, ``episodes`` seeds each, scored on the true force."""
     from tqdm import tqdm
 
-    from tactile_gym.rl.policies import load_controller
-
     if episodes < 1:
         raise ConfigError("invalid config field `episodes`: must be >= 1")
     env_id = _env_id(env_id)
-    names = resolve_controllers(controllers)
-    if not names:
-        raise ConfigError("invalid config field `controllers`: no controller to compare")
-    # A policy given by path is labelled by its file name (``models/x/ppo.onnx`` -> ``ppo``).
-    labels: dict[str, str] = {}
-    for n in names:
-        label = n if n in CONTROLLER_NAMES or not n.endswith(".onnx") else Path(n).stem
-        labels[n] = label if label not in labels.values() else n
-    policies = {labels[n]: (None if n in CONTROLLER_NAMES else load_controller(n)) for n in names}
-    names = [labels[n] for n in names]
+    policies = _labelled_controllers(controllers)
+    names = list(policies)
     if env_kwargs:
         _check_env_kwargs(env_id, env_kwargs)
+    kw = dict(env_kwargs or {})
     res = CompareResult(
-        env_id,
-        names,
-        [float(s) for s in speeds],
-        [],
-        episodes,
-        seed,
-        env_kwargs=dict(env_kwargs) if env_kwargs else None,
+        env_id, names, [float(s) for s in speeds], [], episodes, seed, env_kwargs=kw or None
     )
     for mode in obs_modes:
         why = obs_mode_available(env_id, mode)
@@ -482,48 +506,14 @@ def run_compare(
     for name, obs, speed in jobs:
         bar.set_postfix_str(f"{name} {obs} {speed:g}%")
         scores = []
-        policy = policies[name]
-        batch = (
-            policy_episodes(
-                policy,
-                [seed + k for k in range(episodes)],
-                env_id=env_id,
-                speed_pct=speed,
-                obs_mode=obs,
-                **dict(env_kwargs or {}),
-            )
-            if policy is not None
-            else None
-        )
-        for k in range(episodes):
-            trace = (
-                batch[k]
-                if batch is not None
-                else run_episode(
-                    name,
-                    env_id=env_id,
-                    speed_pct=speed,
-                    obs_mode=obs,
-                    seed=seed + k,
-                    **dict(env_kwargs or {}),
-                )
-            )
+        for k, trace in enumerate(_row_traces(name, policies[name], obs, speed, res, env_id, kw)):
             sc = score_trace(trace)
             scores.append(sc)
             res.episode_scores.append(
                 {"controller": name, "obs": obs, "speed_pct": speed, "seed": seed + k, **sc}
             )
             if k == 0:
-                res.traces[(name, obs, speed)] = {
-                    key: trace[key]
-                    for key in (
-                        "time_s",
-                        "force_true",
-                        "in_nut_region",
-                        "desired_force_n",
-                        "terminated",
-                    )
-                }
+                res.traces[(name, obs, speed)] = {key: trace[key] for key in _PLOT_TRACE_KEYS}
             bar.update(1)
         res.rows[(name, obs, speed)] = aggregate(scores)
     bar.close()

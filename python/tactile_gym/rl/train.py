@@ -787,6 +787,58 @@ def _train_section(
     }
 
 
+def _learn(model: Any, total: int, callbacks: list[Any], name: str) -> float:
+    """``model.learn`` for ``total`` steps; its wall time, s."""
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=total, callback=callbacks, tb_log_name=name, progress_bar=False)
+    return time.perf_counter() - t0
+
+
+def _provenance(h: _Hyper, args: Mapping[str, Any] | None) -> dict[str, Any]:
+    """The record's hyperparameters, arguments, commit, versions, machine and date."""
+    return {
+        "hyperparams_file": str(h.hp_file),
+        "hyperparams": h.raw,
+        "args": dict(args or {}),
+        "git_commit": git_commit(short=False),
+        "versions": _versions(),
+        "machine": _machine(),
+        "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+
+
+def _envs(
+    env_id: str, h: _Hyper, choices: _Choices, action_mode: str, select: str
+) -> tuple[Any, Any, list[dict[str, Any]] | None]:
+    """The training env, the evaluation env and (for ``worst-ratio``) PID-VA's reference on the
+    same eval track and obs, which checkpoints are ranked against."""
+    venv = make_train_env(
+        env_id,
+        h.n_envs,
+        choices.train_obs,
+        action_mode,
+        h.strata,
+        h.env_kwargs,
+        randomization=h.randomization,
+        timing_clip_s=h.clip_s,
+        overshoot_penalty=h.overshoot_penalty,
+    )
+    eval_env = make_eval_env(
+        env_id,
+        choices.eval_obs,
+        action_mode,
+        config=h.controller_config or None,
+        timing_clip_s=h.clip_s,
+        like_shaped=h.overshoot_penalty > 0,
+    )
+    reference = (
+        pid_va_reference(env_id, choices.eval_obs, h.controller_config or None)
+        if select == "worst-ratio"
+        else None
+    )
+    return venv, eval_env, reference
+
+
 def _write_record(record: dict[str, Any], out: Path, run_dir: Path, init: Path | None) -> None:
     """``OUT.json`` and ``run_dir/record.json``; a continued run carries its parent's record
     (the policy's full lineage)."""
@@ -893,31 +945,7 @@ def train(
         action_mode,
         residual_velocity_m_s,
     )
-    venv = make_train_env(
-        env_id,
-        h.n_envs,
-        choices.train_obs,
-        action_mode,
-        h.strata,
-        h.env_kwargs,
-        randomization=h.randomization,
-        timing_clip_s=h.clip_s,
-        overshoot_penalty=h.overshoot_penalty,
-    )
-    eval_env = make_eval_env(
-        env_id,
-        choices.eval_obs,
-        action_mode,
-        config=h.controller_config or None,
-        timing_clip_s=h.clip_s,
-        like_shaped=h.overshoot_penalty > 0,
-    )
-    # PID-VA on the same eval track and obs: what "worst-ratio" ranks checkpoints against.
-    reference = (
-        pid_va_reference(env_id, choices.eval_obs, h.controller_config or None)
-        if select == "worst-ratio"
-        else None
-    )
+    venv, eval_env, reference = _envs(env_id, h, choices, action_mode, select)
     init = Path(init_from) if init_from is not None else None
     venv, eval_env = _normalised_envs(venv, eval_env, h, init, trust_pickle)
     eval_cb = _tracking_eval_callback(
@@ -926,29 +954,16 @@ def train(
     cls: Any = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
     tb = str(tensorboard_log) if tensorboard_log is not None else None
     model = _model(cls, h, venv, seed, tb, init, trust_pickle)
-    t0 = time.perf_counter()
-    model.learn(
-        total_timesteps=h.total,
-        callback=[eval_cb, *_callbacks(h.total, progress)],
-        tb_log_name=out.name,
-        progress_bar=False,
-    )
-    wall = time.perf_counter() - t0
+    wall = _learn(model, h.total, [eval_cb, *_callbacks(h.total, progress)], out.name)
     save_checkpoint(model, run_dir / "last_model.zip", run_dir / "last")
     shipped, vecnorm = _ship(model, eval_cb.history, run_dir, out, h, ship)
     exported = _export(model, vecnorm, out, env_id, algo, action_mode, choices, h)
-    record: dict[str, Any] = {
+    record = {
         "name": out.name,
         "policy": _policy_card(algo, action_mode, env_id, choices, h, exported, shipped),
         "train": _train_section(h, seed, wall, eval_freq, torch_threads, init),
         "evaluations": _evaluations(eval_cb.history, select, choices, reference),
-        "hyperparams_file": str(h.hp_file),
-        "hyperparams": h.raw,
-        "args": dict(args or {}),
-        "git_commit": git_commit(short=False),
-        "versions": _versions(),
-        "machine": _machine(),
-        "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        **_provenance(h, args),
     }
     _write_record(record, out, run_dir, init)
     venv.close()
