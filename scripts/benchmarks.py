@@ -16,16 +16,17 @@ import argparse
 import datetime
 import json
 import os
-import platform
 import resource
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from tactile_gym.reporting import cpu_model
+from tactile_gym.reporting import machine_info
 
 ROOT = Path(__file__).resolve().parents[1]
 CRITERION = ROOT / "target" / "criterion"
@@ -85,36 +86,38 @@ def soak(steps: int, n: int = 64) -> tuple[float, float, float]:
     return start, rss_mib(), rate
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument(
-        "--quick", action="store_true", help="shorter measurements, 10^5 soak steps"
-    )
-    parser.add_argument("--out", type=Path, default=ROOT / "docs" / "benchmarks.md")
-    args = parser.parse_args()
+@dataclass
+class Measured:
+    """Everything one run of this script measured; :func:`format_benchmarks` writes it up."""
+
+    quick: bool
+    load0: float
+    bench: dict[str, Any]
+    soak_steps: int
+    rss0: float
+    rss1: float
+    soak_rate: float
+    step: dict[str, float]
+    frame: dict[str, float]
+    vec: dict[int, float]
+    peak_mib: float = 0.0
+
+
+def measure(quick: bool) -> Measured:
+    """Criterion benches, ``tactile-gym bench`` and the soak."""
     load0 = os.getloadavg()[0]
-    run_criterion(args.quick)
+    run_criterion(quick)
     py = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "tactile_gym",
-            "bench",
-            "--json",
-            "--steps",
-            "2000" if args.quick else "9000",
-        ],
+        [sys.executable, "-m", "tactile_gym", "bench", "--json", "--steps"]
+        + ["2000" if quick else "9000"],
         cwd=ROOT,
         check=True,
         capture_output=True,
         text=True,
     )
     bench = json.loads(py.stdout.strip().splitlines()[-1])
-    soak_steps = 100_000 if args.quick else 1_000_000
+    soak_steps = 100_000 if quick else 1_000_000
     rss0, rss1, soak_rate = soak(soak_steps)
-
     step = {
         k: criterion_median_us("control_step", k)
         for k in ("flat_no_camera", "nut_track_no_camera", "nut_track_with_camera")
@@ -124,17 +127,28 @@ def main() -> None:
         for k in ("render_64x64_127pins", "render_128x128_127pins", "render_64x64_331pins")
     }
     vec = {n: criterion_median_us("vec_env_step", str(n)) for n in (1, 8, 64)}
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    return Measured(quick, load0, bench, soak_steps, rss0, rss1, soak_rate, step, frame, vec, peak)
 
-    flat = step["flat_no_camera"]
-    verdict = "met" if flat <= 50 else f"missed, {flat / 50:.2f}× the 50 µs budget"
-    lines = [
+
+def _header_lines(m: Measured) -> list[str]:
+    info = machine_info()
+    return [
         "# Benchmarks",
         "",
-        f"Made by `.venv/bin/python scripts/benchmarks.py{' --quick' if args.quick else ''}` on "
-        f"{datetime.date.today().isoformat()}: {cpu_model()}, {os.cpu_count()} cores, "
-        f"{platform.system()} {platform.release()}; load average {load0:.1f} at the start (the machine is shared, "
-        "so compare rows of this one run). Medians; release builds.",
+        f"Made by `.venv/bin/python scripts/benchmarks.py{' --quick' if m.quick else ''}` on "
+        f"{datetime.date.today().isoformat()}: {info.cpu}, {info.logical_cores} cores, "
+        f"{info.system} {info.release}; load average {m.load0:.1f} at the start (the machine is "
+        "shared, so compare rows of this one run). Medians; release builds.",
         "",
+    ]
+
+
+def _core_lines(m: Measured) -> list[str]:
+    step, frame, vec = m.step, m.frame, m.vec
+    flat = step["flat_no_camera"]
+    verdict = "met" if flat <= 50 else f"missed, {flat / 50:.2f}× the 50 µs budget"
+    return [
         "## Simulation core (Rust, criterion, one core)",
         "",
         "| what | median | per second | target |",
@@ -160,6 +174,12 @@ def main() -> None:
         "decay is applied lazily, in one power, when the point is next touched or the pins are read;",
         "a nut only adds the rings that can reach its footprint.",
         "",
+    ]
+
+
+def _python_lines(m: Measured) -> list[str]:
+    bench = m.bench
+    return [
         "## From Python (`tactile-gym bench`)",
         "",
         "| target | obs | envs | steps/s |",
@@ -178,15 +198,36 @@ def main() -> None:
         "about 830 steps/s state-only on this kind of machine, at 10 Hz control and with no force",
         "ground truth.",
         "",
+    ]
+
+
+def _soak_lines(m: Measured) -> list[str]:
+    return [
         "## Soak",
         "",
-        f"{soak_steps:,} vector-env steps (64 envs, `ft`, random actions, autoreset at 15 % speed) at "
-        f"{soak_rate:,.0f} env steps/s: resident memory {rss0:.1f} MiB after warm-up, {rss1:.1f} MiB at the end "
-        f"(peak {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.1f} MiB).",
+        f"{m.soak_steps:,} vector-env steps (64 envs, `ft`, random actions, autoreset at 15 % "
+        f"speed) at {m.soak_rate:,.0f} env steps/s: resident memory {m.rss0:.1f} MiB after "
+        f"warm-up, {m.rss1:.1f} MiB at the end (peak {m.peak_mib:.1f} MiB).",
         "",
         "The FFPM inference benchmarks are in [results/ffpm_bench.md](results/ffpm_bench.md).",
     ]
-    args.out.write_text("\n".join(lines) + "\n")
+
+
+def format_benchmarks(m: Measured) -> str:
+    lines = _header_lines(m) + _core_lines(m) + _python_lines(m) + _soak_lines(m)
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--quick", action="store_true", help="shorter measurements, 10^5 soak steps"
+    )
+    parser.add_argument("--out", type=Path, default=ROOT / "docs" / "benchmarks.md")
+    args = parser.parse_args()
+    args.out.write_text(format_benchmarks(measure(args.quick)))
     print(f"wrote {args.out}")
 
 
