@@ -27,17 +27,18 @@ import argparse
 import datetime
 import json
 import os
-import platform
 import shlex
 import statistics
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from tactile_gym.reporting import cpu_model
+from tactile_gym.reporting import machine_info
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGET_STREAM_MS = 0.5
@@ -308,25 +309,35 @@ def bench_vector(n_envs: int, mode: str, steps: int, repeats: int) -> tuple[floa
     return statistics.median(rates), statistics.median(cpu)
 
 
-def main() -> int:
-    p = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    p.add_argument("--model", type=Path, default=ROOT / "models" / "ffpm_t4.onnx")
-    p.add_argument("--data", type=Path, default=ROOT / "data" / "ffpm_sim64")
-    p.add_argument("--out", type=Path, default=ROOT / "docs" / "results" / "ffpm_bench.md")
-    p.add_argument(
-        "--frames", type=int, default=400, help="frames per timed run (Rust, onnxruntime)"
-    )
-    p.add_argument("--torch-frames", type=int, default=100, help="frames per timed PyTorch run")
-    p.add_argument("--repeats", type=int, default=15)
-    p.add_argument("--vec-steps", type=int, default=200, help="vector steps per timed run")
-    args = p.parse_args()
-    os.chdir(ROOT)  # the vector env finds models/ffpm_t4.onnx from here
+@dataclass
+class BenchRun:
+    """What one run of this script measured; :func:`format_bench` writes it up."""
+
+    command: str
+    date: str
+    load0: tuple[float, ...]
+    load1: tuple[float, ...]
+    model: str
+    data_name: str
+    test_id: int
+    n_frames: int
+    torch_frames: int
+    repeats: int
+    vec_steps: int
+    per_frame: dict[str, float]
+    kernels: dict[str, Any]
+    batched: dict[int, tuple[float, float]]
+    torch_res: dict[str, float]
+    vec: dict[tuple[str, int], tuple[float, float]]
+    mins: dict[str, float]
+    cpu: dict[str, float]
+
+
+def measure(args: argparse.Namespace) -> BenchRun:
+    """Every path on the same frames of one test episode, then the vector env."""
     load0 = os.getloadavg()
     date = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
     command = shlex.join([".venv/bin/python", "scripts/ffpm_bench.py", *sys.argv[1:]])
-
     from tactile_gym.ffpm.dataset import load_dataset
 
     ds = load_dataset(args.data)
@@ -374,34 +385,69 @@ def main() -> int:
             print("vec", mode, n, vec[(mode, n)], file=sys.stderr)
     load1 = os.getloadavg()
 
-    ref = per_frame["rust_streaming"]
-    names = {
-        "rust_full": "Rust `FfpmEstimator(streaming=False)`: full model on the T = 4 window",
-        "rust_streaming": "Rust `FfpmEstimator(streaming=True)`: encoder on the new pair + head",
-        "rust_streaming_training_head": "Rust streaming, the head exported as trained (before `StreamingHead`)",
-        "rust_streaming_no_layout_rewrite": "Rust streaming, the encoder without the `onnx_layout` rewrite",
-        "ort_full": "Python onnxruntime, full model, batch 1",
-        "ort_streaming": "Python onnxruntime, encoder + head (streaming), batch 1",
-        "ort_encoder": "… of which the encoder alone (one frame pair)",
-        "ort_head": "… of which the head alone (T cached features)",
-        "torch_eager": "PyTorch eager (`.pt` checkpoint), batch 1",
-    }
-    L = [
+    model = args.model.relative_to(ROOT) if args.model.is_relative_to(ROOT) else args.model
+    return BenchRun(
+        command,
+        date,
+        tuple(load0),
+        tuple(load1),
+        str(model),
+        args.data.name,
+        int(test_id),
+        len(frames),
+        args.torch_frames,
+        args.repeats,
+        args.vec_steps,
+        per_frame,
+        kernels,
+        batched,
+        torch_res,
+        vec,
+        dict(MINS),
+        dict(CPU),
+    )
+
+
+#: The per-frame rows, in table order, and what each measures.
+NAMES = {
+    "rust_full": "Rust `FfpmEstimator(streaming=False)`: full model on the T = 4 window",
+    "rust_streaming": "Rust `FfpmEstimator(streaming=True)`: encoder on the new pair + head",
+    "rust_streaming_training_head": "Rust streaming, the head exported as trained (before `StreamingHead`)",
+    "rust_streaming_no_layout_rewrite": "Rust streaming, the encoder without the `onnx_layout` rewrite",
+    "ort_full": "Python onnxruntime, full model, batch 1",
+    "ort_streaming": "Python onnxruntime, encoder + head (streaming), batch 1",
+    "ort_encoder": "… of which the encoder alone (one frame pair)",
+    "ort_head": "… of which the head alone (T cached features)",
+    "torch_eager": "PyTorch eager (`.pt` checkpoint), batch 1",
+}
+
+
+def _header_lines(r: BenchRun) -> list[str]:
+    load0, load1 = r.load0, r.load1
+    info = machine_info()
+    return [
         "# FFPM inference benchmark",
         "",
-        f"- Command: `{command}`",
-        f"- Machine: {cpu_model()}, {os.cpu_count()} logical cores, {platform.platform()}",
-        f"- Date (UTC): {date}",
-        f"- Load average at start: {', '.join(f'{x:.2f}' for x in load0)} (1, 5, 15 min); at the end: "
-        f"{', '.join(f'{x:.2f}' for x in load1)}. The machine is shared (other jobs were running), so absolute "
-        "times are upper bounds; compare rows of this one run.",
-        f"- Model: `{args.model.relative_to(ROOT) if args.model.is_relative_to(ROOT) else args.model}`, frames: "
-        f"{len(frames)} real 64 × 64 frames of test episode {test_id} (`{args.data.name}`), "
-        f"PyTorch on the first {min(args.torch_frames, len(frames))}; one thread everywhere; median of {args.repeats} runs.",
+        f"- Command: `{r.command}`",
+        f"- Machine: {info.cpu}, {info.logical_cores} logical cores, {info.platform}",
+        f"- Date (UTC): {r.date}",
+        f"- Load average at start: {', '.join(f'{x:.2f}' for x in load0)} (1, 5, 15 min); at the "
+        f"end: {', '.join(f'{x:.2f}' for x in load1)}. The machine is shared (other jobs were "
+        "running), so absolute times are upper bounds; compare rows of this one run.",
+        f"- Model: `{r.model}`, frames: {r.n_frames} real 64 × 64 frames of test episode "
+        f"{r.test_id} (`{r.data_name}`), PyTorch on the first {min(r.torch_frames, r.n_frames)}; "
+        f"one thread everywhere; median of {r.repeats} runs.",
         "",
+    ]
+
+
+def _frame_table_lines(r: BenchRun) -> list[str]:
+    per_frame, ref = r.per_frame, r.per_frame["rust_streaming"]
+    L = [
         "## Per camera frame, one env",
         "",
-        "| path | median ms / frame (wall) | frames / s | × Rust streaming | fastest run, ms / frame | median CPU ms / frame |",
+        "| path | median ms / frame (wall) | frames / s | × Rust streaming | fastest run, ms / "
+        "frame | median CPU ms / frame |",
         "|---|---:|---:|---:|---:|---:|",
     ]
     for k in (
@@ -418,88 +464,148 @@ def main() -> int:
         if k in per_frame:
             v = per_frame[k]
             L.append(
-                f"| {names[k]} | {v:.3f} | {1000 / v:,.0f} | {v / ref:.2f} | {MINS.get(k, float('nan')):.3f} | {CPU.get(k, float('nan')):.3f} |"
+                f"| {NAMES[k]} | {v:.3f} | {1000 / v:,.0f} | {v / ref:.2f} | "
+                f"{r.mins.get(k, float('nan')):.3f} | {r.cpu.get(k, float('nan')):.3f} |"
             )
     L += [
-        f"| paper: FFPM on an RTX 3090 | {PAPER_MS:.2f} | {1000 / PAPER_MS:,.0f} | {PAPER_MS / ref:.2f} | | |",
+        f"| paper: FFPM on an RTX 3090 | {PAPER_MS:.2f} | {1000 / PAPER_MS:,.0f} | "
+        f"{PAPER_MS / ref:.2f} | | |",
         "",
-        f"PyTorch eager vs the ONNX model on one window: max |Δ| = {torch_res['torch_vs_onnx_max_abs_n']:.1e} N.",
-        "The Rust figures are measured through `run_sequence` (one env, EWRC on, F/T fed): time / N frames, so they "
-        "include the per-frame observer and EWRC work and the frame copy. CPU ms / frame is this process's CPU time "
-        "(`time.process_time`) over the same runs: every path here runs on one thread, so it is close to the wall time "
-        "the same run would take on an idle core, while the wall time also holds the time the process waited for a "
-        "core the other jobs held.",
+        f"PyTorch eager vs the ONNX model on one window: max |Δ| = "
+        f"{r.torch_res['torch_vs_onnx_max_abs_n']:.1e} N.",
+        "The Rust figures are measured through `run_sequence` (one env, EWRC on, F/T fed): time / N "
+        "frames, so they include the per-frame observer and EWRC work and the frame copy. CPU ms / "
+        "frame is this process's CPU time (`time.process_time`) over the same runs: every path here "
+        "runs on one thread, so it is close to the wall time the same run would take on an idle "
+        "core, while the wall time also holds the time the process waited for a core the other jobs "
+        "held.",
         "",
+    ]
+    return L
+
+
+def _target_lines(r: BenchRun) -> list[str]:
+    per_frame, ref, cpu = r.per_frame, r.per_frame["rust_streaming"], r.cpu["rust_streaming"]
+    where = (
+        "within" if cpu <= TARGET_STREAM_MS else "also above" if ref > TARGET_STREAM_MS else "above"
+    )
+    return [
         f"- Target ≤ {TARGET_STREAM_MS} ms per frame, Rust streaming, one core: "
         f"**{'met' if ref <= TARGET_STREAM_MS else 'missed'}** (median {ref:.3f} ms"
         + ("" if ref <= TARGET_STREAM_MS else f", {ref / TARGET_STREAM_MS:.2f}× the target")
-        + f"; fastest run {MINS['rust_streaming']:.3f} ms; CPU time {CPU['rust_streaming']:.3f} ms per frame, "
-        + (
-            "within"
-            if CPU["rust_streaming"] <= TARGET_STREAM_MS
-            else "also above"
-            if ref > TARGET_STREAM_MS
-            else "above"
-        )
-        + " the target). This shared machine's load moves the median by several per cent between runs of this "
-        "command, so a result within a few per cent of the target is not a robust pass or miss.",
+        + f"; fastest run {r.mins['rust_streaming']:.3f} ms; CPU time {cpu:.3f} ms per frame, "
+        + where
+        + " the target). This shared machine's load moves the median by several per cent between "
+        "runs of this command, so a result within a few per cent of the target is not a robust "
+        "pass or miss.",
         f"- Streaming vs full stack (Rust): {per_frame['rust_full'] / ref:.2f}× faster.",
-        f"- The shipped head file (`streaming_export.StreamingHead`: composed weights, fused Gemm kernels, implicit LSTM "
-        f"state) against the same head exported as trained: {per_frame['rust_streaming_training_head'] - ref:+.3f} ms "
-        f"per frame saved ({per_frame['rust_streaming_training_head'] / ref:.2f}×). The Rust rows were measured "
+        f"- The shipped head file (`streaming_export.StreamingHead`: composed weights, fused Gemm "
+        f"kernels, implicit LSTM state) against the same head exported as trained: "
+        f"{per_frame['rust_streaming_training_head'] - ref:+.3f} ms per frame saved "
+        f"({per_frame['rust_streaming_training_head'] / ref:.2f}×). The Rust rows were measured "
         "interleaved, run by run.",
-        f"- The squeeze-excitation rewrite (`ffpm/onnx_layout.py`: the broadcast written out as a nearest Resize, so ONNX "
-        f"Runtime keeps the multiply in its blocked NCHWc layout once the single env compiles its sessions for batch 1): "
-        f"{per_frame['rust_streaming_no_layout_rewrite'] - ref:+.3f} ms per frame saved "
-        f"({per_frame['rust_streaming_no_layout_rewrite'] / ref:.2f}×). Dynamic-batch sessions (the vector env's) cannot "
-        f"keep the multiply blocked and run more kernels (below), but per frame pair they cost the same or less: Python "
-        f"onnxruntime, encoder alone, CPU ms per pair with / without the rewrite, batch 8: {batched[8][0]:.3f} / "
-        f"{batched[8][1]:.3f}, batch 64: {batched[64][0]:.3f} / {batched[64][1]:.3f} (interleaved, median of "
-        f"{args.repeats}).",
-        f"- Kernels ONNX Runtime runs per streaming frame (after its graph optimisations; batch-1 sessions, as one env "
-        f"runs them): encoder {sum(kernels['encoder'].values())} ({kernels['encoder'].get('Conv', 0)} convolutions, "
-        f"{_reorders(kernels['encoder'])} NCHWc layout conversions; without the rewrite "
-        f"{sum(kernels['encoder_no_rewrite'].values())} with {_reorders(kernels['encoder_no_rewrite'])}; the vector env's "
-        f"dynamic-batch sessions {sum(kernels['encoder_dynamic'].values())} with {_reorders(kernels['encoder_dynamic'])}), "
-        f"head {sum(kernels['head'].values())} (the head exported as trained: {sum(kernels['training_head'].values())}). "
-        "At 64 × 64 px input most of the encoder's kernels work on 16 × 16 px or smaller maps, so fixed per-kernel costs "
-        "weigh about as much as arithmetic. The conversions left sit at the pooling of channel counts that are not a "
+    ]
+
+
+def _kernel_lines(r: BenchRun) -> list[str]:
+    per_frame, ref, batched, kernels = (
+        r.per_frame,
+        r.per_frame["rust_streaming"],
+        r.batched,
+        r.kernels,
+    )
+    saved = per_frame["rust_streaming_no_layout_rewrite"]
+    return [
+        f"- The squeeze-excitation rewrite (`ffpm/onnx_layout.py`: the broadcast written out as a "
+        f"nearest Resize, so ONNX Runtime keeps the multiply in its blocked NCHWc layout once the "
+        f"single env compiles its sessions for batch 1): {saved - ref:+.3f} ms per frame saved "
+        f"({saved / ref:.2f}×). Dynamic-batch sessions (the vector env's) cannot keep the multiply "
+        f"blocked and run more kernels (below), but per frame pair they cost the same or less: "
+        f"Python onnxruntime, encoder alone, CPU ms per pair with / without the rewrite, batch 8: "
+        f"{batched[8][0]:.3f} / {batched[8][1]:.3f}, batch 64: {batched[64][0]:.3f} / "
+        f"{batched[64][1]:.3f} (interleaved, median of {r.repeats}).",
+        f"- Kernels ONNX Runtime runs per streaming frame (after its graph optimisations; batch-1 "
+        f"sessions, as one env runs them): encoder {sum(kernels['encoder'].values())} "
+        f"({kernels['encoder'].get('Conv', 0)} convolutions, {_reorders(kernels['encoder'])} NCHWc "
+        f"layout conversions; without the rewrite {sum(kernels['encoder_no_rewrite'].values())} "
+        f"with {_reorders(kernels['encoder_no_rewrite'])}; the vector env's dynamic-batch sessions "
+        f"{sum(kernels['encoder_dynamic'].values())} with {_reorders(kernels['encoder_dynamic'])}), "
+        f"head {sum(kernels['head'].values())} (the head exported as trained: "
+        f"{sum(kernels['training_head'].values())}). At 64 × 64 px input most of the encoder's "
+        "kernels work on 16 × 16 px or smaller maps, so fixed per-kernel costs weigh about as much "
+        "as arithmetic. The conversions left sit at the pooling of channel counts that are not a "
         "multiple of the CPU's block size (16 with AVX-512), and at the graph's ends.",
         "",
-        "## Vector env steps / s (PID-VA on the estimate: residual mode, zero residual; default threads, autoreset)",
+    ]
+
+
+def _vector_lines(r: BenchRun) -> list[str]:
+    vec = r.vec
+    L = [
+        "## Vector env steps / s (PID-VA on the estimate: residual mode, zero residual; default "
+        "threads, autoreset)",
         "",
-        "| obs_mode | 8 envs: env steps/s | 64 envs: env steps/s | 8 envs: CPU µs / env step | 64 envs: CPU µs / env step |",
+        "| obs_mode | 8 envs: env steps/s | 64 envs: env steps/s | 8 envs: CPU µs / env step | "
+        "64 envs: CPU µs / env step |",
         "|---|---:|---:|---:|---:|",
     ]
     for mode in ("ffpm_ewrc", "ft"):
         L.append(
-            f"| `{mode}` | {vec[(mode, 8)][0]:,.0f} | {vec[(mode, 64)][0]:,.0f} | {vec[(mode, 8)][1]:.1f} | {vec[(mode, 64)][1]:.1f} |"
+            f"| `{mode}` | {vec[(mode, 8)][0]:,.0f} | {vec[(mode, 64)][0]:,.0f} | "
+            f"{vec[(mode, 8)][1]:.1f} | {vec[(mode, 64)][1]:.1f} |"
         )
-    v64 = vec[("ffpm_ewrc", 64)][0]
-    cpu64 = vec[("ffpm_ewrc", 64)][1]
+    v64, cpu64 = vec[("ffpm_ewrc", 64)]
+    cores = machine_info().logical_cores
     L += [
         "",
-        f"Median of 3 runs of {args.vec_steps} vector steps after 20 warm-up steps; `ffpm_ewrc` runs the Rust FFPM "
-        "(streaming) + EWRC inside the step, batched over the envs whose camera ticked (every 4th control step).",
+        f"Median of 3 runs of {r.vec_steps} vector steps after 20 warm-up steps; `ffpm_ewrc` runs "
+        "the Rust FFPM (streaming) + EWRC inside the step, batched over the envs whose camera ticked "
+        "(every 4th control step).",
         "",
-        f"- Target ≥ {TARGET_VEC_64:,.0f} env steps/s at 64 envs in `ffpm_ewrc`: **{'met' if v64 >= TARGET_VEC_64 else 'missed'}** "
-        f"({v64:,.0f}; `ft` mode on the same run: {vec[('ft', 64)][0]:,.0f}).",
-        f"- CPU time per `ffpm_ewrc` env step at 64 envs: {cpu64:.1f} µs (all threads of this process). With every one of the "
-        f"{os.cpu_count()} cores free and perfectly parallel work that would allow at most {1e6 * (os.cpu_count() or 1) / cpu64:,.0f} "
-        f"env steps/s, on one free core {1e6 / cpu64:,.0f} (upper bounds from CPU time, not measurements; the batched FFPM call "
-        "inside the step runs on the vector env's `threads` ONNX Runtime threads, by default ONNX Runtime's own choice, one per "
-        "physical core).",
+        f"- Target ≥ {TARGET_VEC_64:,.0f} env steps/s at 64 envs in `ffpm_ewrc`: "
+        f"**{'met' if v64 >= TARGET_VEC_64 else 'missed'}** ({v64:,.0f}; `ft` mode on the same "
+        f"run: {vec[('ft', 64)][0]:,.0f}).",
+        f"- CPU time per `ffpm_ewrc` env step at 64 envs: {cpu64:.1f} µs (all threads of this "
+        f"process). With every one of the {cores} cores free and perfectly parallel work that "
+        f"would allow at most {1e6 * (cores or 1) / cpu64:,.0f} env steps/s, on one free core "
+        f"{1e6 / cpu64:,.0f} (upper bounds from CPU time, not measurements; the batched FFPM call "
+        "inside the step runs on the vector env's `threads` ONNX Runtime threads, by default ONNX "
+        "Runtime's own choice, one per physical core).",
         "",
     ]
+    return L
+
+
+def format_bench(r: BenchRun) -> str:
+    L = _header_lines(r) + _frame_table_lines(r) + _target_lines(r) + _kernel_lines(r)
+    return "\n".join(L + _vector_lines(r))
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    p.add_argument("--model", type=Path, default=ROOT / "models" / "ffpm_t4.onnx")
+    p.add_argument("--data", type=Path, default=ROOT / "data" / "ffpm_sim64")
+    p.add_argument("--out", type=Path, default=ROOT / "docs" / "results" / "ffpm_bench.md")
+    p.add_argument(
+        "--frames", type=int, default=400, help="frames per timed run (Rust, onnxruntime)"
+    )
+    p.add_argument("--torch-frames", type=int, default=100, help="frames per timed PyTorch run")
+    p.add_argument("--repeats", type=int, default=15)
+    p.add_argument("--vec-steps", type=int, default=200, help="vector steps per timed run")
+    args = p.parse_args()
+    os.chdir(ROOT)  # the vector env finds models/ffpm_t4.onnx from here
+    r = measure(args)
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text("\n".join(L))
+    args.out.write_text(format_bench(r))
     print(
         json.dumps(
             {
-                "per_frame_ms": per_frame,
-                "per_frame_cpu_ms": CPU,
-                "vector_steps_per_s": {f"{m}/{n}": v[0] for (m, n), v in vec.items()},
-                "vector_cpu_us_per_step": {f"{m}/{n}": v[1] for (m, n), v in vec.items()},
+                "per_frame_ms": r.per_frame,
+                "per_frame_cpu_ms": r.cpu,
+                "vector_steps_per_s": {f"{m}/{n}": v[0] for (m, n), v in r.vec.items()},
+                "vector_cpu_us_per_step": {f"{m}/{n}": v[1] for (m, n), v in r.vec.items()},
             }
         )
     )
