@@ -153,25 +153,34 @@ def _core_lines(m: Measured) -> list[str]:
         "",
         "| what | median | per second | target |",
         "|---|---:|---:|---|",
-        f"| control step, flat plate, no camera (5 physics ticks + contact) | {step['flat_no_camera']:.1f} µs | {1e6 / step['flat_no_camera']:,.0f} | ≥ 20,000 steps/s: {verdict} |",
-        f"| control step, nut track (lap average), no camera | {step['nut_track_no_camera']:.1f} µs | {1e6 / step['nut_track_no_camera']:,.0f} | |",
-        f"| control step, nut track, with the 50 Hz camera | {step['nut_track_with_camera']:.1f} µs | {1e6 / step['nut_track_with_camera']:,.0f} | |",
-        f"| one camera frame, 64 × 64, 127 pins | {frame['render_64x64_127pins']:.1f} µs | | ≤ 50 µs: {'met' if frame['render_64x64_127pins'] <= 50 else 'missed'} |",
+        "| control step, flat plate, no camera (5 physics ticks + contact) | "
+        f"{step['flat_no_camera']:.1f} µs | {1e6 / step['flat_no_camera']:,.0f} | ≥ 20,000 "
+        f"steps/s: {verdict} |",
+        f"| control step, nut track (lap average), no camera | {step['nut_track_no_camera']:.1f} "
+        f"µs | {1e6 / step['nut_track_no_camera']:,.0f} | |",
+        f"| control step, nut track, with the 50 Hz camera | {step['nut_track_with_camera']:.1f} "
+        f"µs | {1e6 / step['nut_track_with_camera']:,.0f} | |",
+        f"| one camera frame, 64 × 64, 127 pins | {frame['render_64x64_127pins']:.1f} µs | | ≤ 50 "
+        f"µs: {'met' if frame['render_64x64_127pins'] <= 50 else 'missed'} |",
         f"| one camera frame, 128 × 128, 127 pins | {frame['render_128x128_127pins']:.1f} µs | | |",
         f"| one camera frame, 64 × 64, 331 pins | {frame['render_64x64_331pins']:.1f} µs | | |",
         "",
-        "| VecEnv (ft source, residual actions, nut track, all cores) | median per vector step | env steps/s |",
+        "| VecEnv (ft source, residual actions, nut track, all cores) | median per vector step | "
+        "env steps/s |",
         "|---|---:|---:|",
         *[f"| N = {n} | {vec[n]:.1f} µs | {n * 1e6 / vec[n]:,.0f} |" for n in (1, 8, 64)],
         "",
-        "What bounds the control step (`perf record` of `cargo run --release --example hot [-- nuts]`):",
+        "What bounds the control step (`perf record` of `cargo run --release --example hot [-- "
+        "nuts]`):",
         "`Tactip::tick`, about 70 %: per physics tick (5 per control step) the ~210 dome points",
         "in contact each take a heightfield lookup (its normal's square root and divide are the",
         "largest single cost), the sqrt-law with its band average and the standard linear solid;",
         "rapier's own `step` of the kinematic end-effector, about 15 % (some 1.2 µs per physics",
-        "tick, most of it resetting its solver buffers); the LuGre skin patch, about 5 %. Untouched",
+        "tick, most of it resetting its solver buffers); the LuGre skin patch, about 5 %. "
+        "Untouched",
         "skin costs nothing: a point out of contact with no elastic load only decays, and that",
-        "decay is applied lazily, in one power, when the point is next touched or the pins are read;",
+        "decay is applied lazily, in one power, when the point is next touched or the pins are "
+        "read;",
         "a nut only adds the rings that can reach its footprint.",
         "",
     ]
@@ -189,10 +198,12 @@ def _python_lines(m: Measured) -> list[str]:
             for r in bench["results"]
         ],
         "",
-        "Every env runs PID-VA (residual action mode, zero residual) so the sensor stays in contact",
+        "Every env runs PID-VA (residual action mode, zero residual) so the sensor stays in "
+        "contact",
         "along the whole 2 % nut track, and episodes reset when they end.",
         "",
-        f"Targets from Python: ≥ 20,000 steps/s for one env in `ft` mode ({_verdict(bench, 'ft', 20_000)}), "
+        "Targets from Python: ≥ 20,000 steps/s for one env in `ft` mode "
+        f"({_verdict(bench, 'ft', 20_000)}), "
         f"≥ 5,000 in `image` mode ({_verdict(bench, 'image', 5_000)}).",
         "For scale: Tactile Gym (PyBullet) ran about 22 steps/s with 128 × 128 tactile images and",
         "about 830 steps/s state-only on this kind of machine, at 10 Hz control and with no force",

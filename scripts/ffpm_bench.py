@@ -14,7 +14,8 @@ test episode of ``data/ffpm_sim64``:
 
 All on one thread (ONNX Runtime intra-op 1, ``torch.set_num_threads(1)``). Each figure is the
 median over ``--repeats`` runs of N frames. Then vector env steps/s,
-``TactileForceVectorEnv(n, obs_mode=...)`` at n = 8 and 64, residual actions of zero (PID-VA on the estimate), default threads
+``TactileForceVectorEnv(n, obs_mode=...)`` at n = 8 and 64, residual actions of zero (PID-VA on the
+estimate), default threads
 (the Rust pool: one worker per core), in ``ffpm_ewrc`` and, for reference, ``ft`` mode.
 
 Run: ``.venv/bin/python scripts/ffpm_bench.py``. The machine may be shared: the load average at
@@ -412,8 +413,12 @@ def measure(args: argparse.Namespace) -> BenchRun:
 NAMES = {
     "rust_full": "Rust `FfpmEstimator(streaming=False)`: full model on the T = 4 window",
     "rust_streaming": "Rust `FfpmEstimator(streaming=True)`: encoder on the new pair + head",
-    "rust_streaming_training_head": "Rust streaming, the head exported as trained (before `StreamingHead`)",
-    "rust_streaming_no_layout_rewrite": "Rust streaming, the encoder without the `onnx_layout` rewrite",
+    "rust_streaming_training_head": (
+        "Rust streaming, the head exported as trained (before `StreamingHead`)"
+    ),
+    "rust_streaming_no_layout_rewrite": (
+        "Rust streaming, the encoder without the `onnx_layout` rewrite"
+    ),
     "ort_full": "Python onnxruntime, full model, batch 1",
     "ort_streaming": "Python onnxruntime, encoder + head (streaming), batch 1",
     "ort_encoder": "… of which the encoder alone (one frame pair)",
@@ -473,11 +478,14 @@ def _frame_table_lines(r: BenchRun) -> list[str]:
         "",
         f"PyTorch eager vs the ONNX model on one window: max |Δ| = "
         f"{r.torch_res['torch_vs_onnx_max_abs_n']:.1e} N.",
-        "The Rust figures are measured through `run_sequence` (one env, EWRC on, F/T fed): time / N "
+        "The Rust figures are measured through `run_sequence` (one env, EWRC on, F/T fed): time / "
+        "N "
         "frames, so they include the per-frame observer and EWRC work and the frame copy. CPU ms / "
-        "frame is this process's CPU time (`time.process_time`) over the same runs: every path here "
+        "frame is this process's CPU time (`time.process_time`) over the same runs: every path "
+        "here "
         "runs on one thread, so it is close to the wall time the same run would take on an idle "
-        "core, while the wall time also holds the time the process waited for a core the other jobs "
+        "core, while the wall time also holds the time the process waited for a core the other "
+        "jobs "
         "held.",
         "",
     ]
@@ -529,7 +537,8 @@ def _kernel_lines(r: BenchRun) -> list[str]:
         f"({kernels['encoder'].get('Conv', 0)} convolutions, {_reorders(kernels['encoder'])} NCHWc "
         f"layout conversions; without the rewrite {sum(kernels['encoder_no_rewrite'].values())} "
         f"with {_reorders(kernels['encoder_no_rewrite'])}; the vector env's dynamic-batch sessions "
-        f"{sum(kernels['encoder_dynamic'].values())} with {_reorders(kernels['encoder_dynamic'])}), "
+        f"{sum(kernels['encoder_dynamic'].values())} with "
+        f"{_reorders(kernels['encoder_dynamic'])}), "
         f"head {sum(kernels['head'].values())} (the head exported as trained: "
         f"{sum(kernels['training_head'].values())}). At 64 × 64 px input most of the encoder's "
         "kernels work on 16 × 16 px or smaller maps, so fixed per-kernel costs weigh about as much "
@@ -559,7 +568,8 @@ def _vector_lines(r: BenchRun) -> list[str]:
     L += [
         "",
         f"Median of 3 runs of {r.vec_steps} vector steps after 20 warm-up steps; `ffpm_ewrc` runs "
-        "the Rust FFPM (streaming) + EWRC inside the step, batched over the envs whose camera ticked "
+        "the Rust FFPM (streaming) + EWRC inside the step, batched over the envs whose camera "
+        "ticked "
         "(every 4th control step).",
         "",
         f"- Target ≥ {TARGET_VEC_64:,.0f} env steps/s at 64 envs in `ffpm_ewrc`: "

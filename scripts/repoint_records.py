@@ -66,10 +66,14 @@ def repoint(models: Path, data: Path, *, dry_run: bool = False) -> list[str]:
             e["manifest_sha256"], e["content_sha256"] = manifest, content
             earlier = f" Earlier: {e['repointed']}" if e.get("repointed") else ""
             e["repointed"] = (
-                f"{today}: {data} was re-recorded by the same command (scripts/ffpm_runs.sh datasets); the recorder is "
-                "deterministic and only the manifest's created_utc differs, so the manifest sha256 changed. content_sha256 "
-                "(the manifest without its creation time) added by scripts/repoint_records.py. Check: tactile-gym report "
-                "ffpm re-scores this model on the test split and warns if its MAE differs from this record's test_metrics "
+                f"{today}: {data} was re-recorded by the same command (scripts/ffpm_runs.sh "
+                "datasets); the recorder is "
+                "deterministic and only the manifest's created_utc differs, so the manifest sha256 "
+                "changed. content_sha256 "
+                "(the manifest without its creation time) added by scripts/repoint_records.py. "
+                "Check: tactile-gym report "
+                "ffpm re-scores this model on the test split and warns if its MAE differs from "
+                "this record's test_metrics "
                 "by more than 1e-4 N." + earlier
             )
             changed = True

@@ -63,7 +63,7 @@ def pid(desired: float = 2.0):
 
 def strip(frames: list[tuple[np.ndarray, dict]], title: str, path: Path) -> None:
     fig, axes = plt.subplots(1, len(frames), figsize=(2.0 * len(frames), 2.4))
-    for ax, (img, info) in zip(np.atleast_1d(axes), frames):
+    for ax, (img, info) in zip(np.atleast_1d(axes), frames, strict=True):
         ax.imshow(img, interpolation="nearest")
         f = info["force_true"]
         ax.set_title(f"t={info['time_s']:.2f} s\nFz={f[2]:.2f} N Fx={f[0]:.2f} N", fontsize=7)

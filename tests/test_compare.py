@@ -59,7 +59,8 @@ def test_score_trace_without_nuts_and_terminated() -> None:
     assert s["rmse_nut_n"] is None and s["nut_max_overshoot_n"] is None
     assert s["rmse_off_nut_n"] == pytest.approx(math.sqrt(0.5))
     assert s["track_done"] == pytest.approx(0.4) and s["terminated"] is True
-    # The 60 % of the track it missed (3 more samples at this rate) counts as lost contact, e = -2 N.
+    # The 60 % of the track it missed (3 more samples at this rate) counts as lost contact, e = -2
+    # N.
     assert s["rmse_track_n"] == pytest.approx(math.sqrt((0.0 + 1.0 + 3 * 4.0) / 5))
 
 
@@ -187,7 +188,7 @@ def test_batched_policy_episodes_equal_single_ones(tmp_path: Path) -> None:
     _linear_policy(path, 0.3)
     ctrl = load_controller(path)
     batch = policy_episodes(ctrl, [5, 6], speed_pct=15.0, obs_mode="ft")
-    for seed, tr in zip((5, 6), batch):
+    for seed, tr in zip((5, 6), batch, strict=True):
         single = run_episode(ctrl, speed_pct=15.0, obs_mode="ft", seed=seed)
         assert tr["steps"] == single["steps"] and tr["terminated"] == single["terminated"]
         for key in (

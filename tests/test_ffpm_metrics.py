@@ -30,7 +30,8 @@ def test_mae_mse():
 
 
 def test_mape_excludes_and_counts_near_zero_pairs():
-    # Pairs with |true| >= 0.1: 1.0 (10 %), -2.0 (10 %), 0.5 (20 %), 4.0 (0 %); 0.05 and 0.0 excluded.
+    # Pairs with |true| >= 0.1: 1.0 (10 %), -2.0 (10 %), 0.5 (20 %), 4.0 (0 %); 0.05 and 0.0
+    # excluded.
     value, used, excluded = mape(PRED, TRUE)
     assert value == pytest.approx(10.0) and used == 4 and excluded == 2
     # The threshold is inclusive.

@@ -176,7 +176,8 @@ def test_streaming_encoder_head_equals_full_model(frames, flags):
     ],
 )
 def test_exported_streaming_head_equals_training_head(frames, flags):
-    """The head file's re-parameterisation (weights composed, force scale folded) is the same function."""
+    """The head file's re-parameterisation (weights composed, force scale folded) is the same
+    function."""
     torch.manual_seed(7)
     m = build_model("ffpm", frames, H, W, **flags)
     m.set_normalisation([0.2, 0.2, 0.2], [0.25, 0.26, 0.27], [-0.9, -0.1, 3.2], [1.7, 1.5, 2.8])

@@ -351,7 +351,8 @@ def test_init_from_continues_the_checkpoint_and_keeps_its_provenance(run, tmp_pa
     assert rec["normalisation"]["force_offset_n"] == pytest.approx(
         record["normalisation"]["force_offset_n"]
     )
-    # BatchNorm running statistics still move in train mode, so compare the weights, not the outputs.
+    # BatchNorm running statistics still move in train mode, so compare the weights, not the
+    # outputs.
     parent = torch.load(ckpt, weights_only=True)["state_dict"]
     child = torch.load(tmp_path / "tuned.pt", weights_only=True)["state_dict"]
     for k, v in parent.items():
@@ -487,11 +488,13 @@ def test_environment_modules_import_no_torch():
     pkg_root = Path(tactile_gym.ffpm.__file__).absolute().parents[2]
     code = (
         "import sys\n"
-        "import tactile_gym.ffpm, tactile_gym.ffpm.dataset, tactile_gym.ffpm.metrics, tactile_gym.ffpm.evaluate\n"
+        "import tactile_gym.ffpm, tactile_gym.ffpm.dataset, tactile_gym.ffpm.metrics, "
+        "tactile_gym.ffpm.evaluate\n"
         "import tactile_gym.ffpm.synthetic, tactile_gym.ffpm.train\n"
         "import argparse\n"
         "p = argparse.ArgumentParser(); s = p.add_subparsers()\n"
-        "tactile_gym.ffpm.train.add_parser(s); tactile_gym.ffpm.evaluate.add_parser(s); tactile_gym.ffpm.dataset.add_parser(s)\n"
+        "tactile_gym.ffpm.train.add_parser(s); tactile_gym.ffpm.evaluate.add_parser(s); "
+        "tactile_gym.ffpm.dataset.add_parser(s)\n"
         "assert 'torch' not in sys.modules, 'torch was imported'\n"
         "print('ok')\n"
     )

@@ -13,7 +13,7 @@ def _rows(*rmse: float, terminated: tuple[bool, ...] | None = None) -> list[dict
     term = terminated or (False,) * len(rmse)
     return [
         {"speed_mm_s": s, "rmse_track_n": r, "terminated": t}
-        for s, r, t in zip(EVAL_SPEEDS_MM_S, rmse, term)
+        for s, r, t in zip(EVAL_SPEEDS_MM_S, rmse, term, strict=True)
     ]
 
 

@@ -61,7 +61,8 @@ def run_controller(
     """
     if controller not in CONTROLLER_NAMES:
         raise ConfigError(
-            f"invalid config field `controller`: {controller!r} is not one of {list(CONTROLLER_NAMES)}"
+            f"invalid config field `controller`: {controller!r} is not one of "
+            f"{list(CONTROLLER_NAMES)}"
         )
     if engine not in ("auto", "rust", "python"):
         raise ConfigError(
@@ -69,21 +70,23 @@ def run_controller(
         )
     if env_kwargs.get("action_mode", "velocity") != "velocity":
         raise ConfigError(
-            "invalid config field `action_mode`: a built-in controller drives the velocity action mode"
+            "invalid config field `action_mode`: a built-in controller drives the velocity action "
+            "mode"
         )
     rust_ok = obs_mode in ("oracle", "ft")
     if engine == "rust" and not rust_ok:
         raise ConfigError(
-            f"invalid config field `engine`: 'rust' runs obs_mode 'oracle' or 'ft', not {obs_mode!r}"
+            "invalid config field `engine`: 'rust' runs obs_mode 'oracle' or 'ft', not "
+            f"{obs_mode!r}"
         )
     use_rust = rust_ok and engine != "python"
 
     import tactile_gym  # noqa: F401  (registers the ids)
 
     env = gym.make(_env_id(env_id), obs_mode=obs_mode, **env_kwargs)
-    base = env.unwrapped
+    base: Any = env.unwrapped  # the tactile_gym env under the wrappers
     obs, info = env.reset(seed=seed)
-    cfg = base.episode_config  # type: ignore[attr-defined]
+    cfg = base.episode_config
     task = cfg["task"]
     fd, vmax = float(task["desired_force_n"]), float(task["max_action_velocity_m_s"])
     dt = 1.0 / float(cfg["rates"]["control_hz"])
@@ -91,7 +94,7 @@ def run_controller(
         # The env's reset drew the episode (randomisation, seed); the same episode runs in Rust.
         trace = _core.rollout_controller(
             json.dumps(cfg), controller, base.episode_seed, obs_mode, max_steps
-        )  # type: ignore[attr-defined]
+        )
     else:
         trace = _python_loop(env, controller, info, task, fd, vmax, dt, max_steps)
     env.close()

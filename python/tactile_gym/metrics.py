@@ -59,7 +59,8 @@ def force_metrics(
     contact_threshold_n: float = 0.05,
     band_n: float = 0.2,
 ) -> dict[str, Any]:
-    """Metrics of the normal force ``force_n`` (T,) sampled at ``time_s`` (T,) against ``desired_n``."""
+    """Metrics of the normal force ``force_n`` (T,) sampled at ``time_s`` (T,) against
+    ``desired_n``."""
     t = np.asarray(time_s, dtype=np.float64).reshape(-1)
     f = np.asarray(force_n, dtype=np.float64).reshape(-1)
     if t.shape != f.shape:
@@ -94,7 +95,8 @@ def force_metrics(
 
 
 def metrics_from_trace(trace: Mapping[str, Any], desired_n: float, **kwargs: Any) -> dict[str, Any]:
-    """``force_metrics`` of a rollout trace (``time_s``, ``force_true`` (T, 3), ``in_nut_region``)."""
+    """``force_metrics`` of a rollout trace (``time_s``, ``force_true`` (T, 3), ``in_nut_region``).
+    ``force_metrics`` of a rollout trace (``time_s``, ``force_true`` (T, 3), ``in_nut_region``)."""
     ft = np.asarray(trace["force_true"], dtype=np.float64)
     fz = ft[:, 2] if ft.ndim == 2 else ft
     return force_metrics(trace["time_s"], fz, desired_n, trace.get("in_nut_region"), **kwargs)

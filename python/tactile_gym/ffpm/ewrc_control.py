@@ -19,7 +19,8 @@ from .metrics import group_label
 
 
 def env_config_json(speed_mm_s: float) -> str:
-    """The full Rust config of ``NutTrack-v0`` at ``speed_mm_s`` (as ``gymnasium.make`` builds it)."""
+    """The full Rust config of ``NutTrack-v0`` at ``speed_mm_s`` (as ``gymnasium.make`` builds it).
+    The full Rust config of ``NutTrack-v0`` at ``speed_mm_s`` (as ``gymnasium.make`` builds it)."""
     from tactile_gym.envs._common import EnvParams
 
     p = EnvParams.build(
@@ -156,7 +157,8 @@ def control_configs(
             "name": "rust-default",
             "correction": "ewrc",
             "ewrc": ewrc_config(),
-            "what": f"the Rust default (α {DEFAULT_EWRC['alpha']}, K {DEFAULT_EWRC['horizon']}, consistent, β {DEFAULT_EWRC['beta']}): today's obs_mode='ffpm_ewrc'",
+            "what": f"the Rust default (α {DEFAULT_EWRC['alpha']}, K {DEFAULT_EWRC['horizon']}, "
+            f"consistent, β {DEFAULT_EWRC['beta']}): today's obs_mode='ffpm_ewrc'",
         },
     ]
 
@@ -341,15 +343,15 @@ def _gym_equivalence(
         speed_mm_s=float(speed),
         ffpm_model=str(model_path),
     )
-    base = env.unwrapped
+    base: Any = env.unwrapped  # the tactile_gym env under the wrappers
     _, info = env.reset(seed=seed)
-    task = base.episode_config["task"]  # type: ignore[attr-defined]
+    task = base.episode_config["task"]
     law = _core.Controller("pid-va", json.dumps(task["controller"]))
     fd, vmax, dt = (
         float(task["desired_force_n"]),
         float(task["max_action_velocity_m_s"]),
         base.control_dt,
-    )  # type: ignore[attr-defined]
+    )
     ests = [np.asarray(info["force_estimate"])]
     done = False
     while not done:
@@ -363,7 +365,7 @@ def _gym_equivalence(
         study_estimator(model_path, "ewrc", None, threads=threads),
         base.episode_seed,
         "estimate",
-    )  # type: ignore[attr-defined]
+    )
     a = np.array(ests)
     if a.shape != mine["estimate"].shape:
         return float("inf")

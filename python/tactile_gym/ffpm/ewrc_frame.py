@@ -55,7 +55,7 @@ def _abs_errors(
     preds: Sequence[np.ndarray], episodes: Sequence[Mapping[str, Any]], skip: int
 ) -> tuple[np.ndarray, np.ndarray]:
     errs, speeds = [], []
-    for p, ep in zip(preds, episodes):
+    for p, ep in zip(preds, episodes, strict=True):
         e = np.abs(p[skip:] - ep["force_true"][skip:])
         errs.append(e)
         speeds.append(np.full(len(e), np.nan if ep["speed_mm_s"] is None else ep["speed_mm_s"]))
@@ -89,9 +89,11 @@ def score_frames(
 def _compare(raw: Mapping[str, Any], cor: Mapping[str, Any]) -> dict[str, Any]:
     red = [
         100.0 * (1.0 - c / r) if r > 0 else float("nan")
-        for r, c in zip(raw["per_axis_mae_n"], cor["per_axis_mae_n"])
+        for r, c in zip(raw["per_axis_mae_n"], cor["per_axis_mae_n"], strict=True)
     ]
-    dmax = [c - r for r, c in zip(raw["per_axis_max_abs_n"], cor["per_axis_max_abs_n"])]
+    dmax = [
+        c - r for r, c in zip(raw["per_axis_max_abs_n"], cor["per_axis_max_abs_n"], strict=True)
+    ]
     return {
         "reduction_pct": {"per_axis": red, "overall": 100.0 * (1.0 - cor["mae_n"] / raw["mae_n"])},
         "max_abs_change_n": dmax,
@@ -164,7 +166,7 @@ def tune_frame_rate(
             fc = np.concatenate(
                 [
                     ewrc_correct_np(p, ep["ft"], a, delay, k)[0][skip:]
-                    for p, ep in zip(raw_preds, episodes)
+                    for p, ep in zip(raw_preds, episodes, strict=True)
                 ]
             )
             err = np.abs(fc - true)
@@ -182,7 +184,8 @@ def tune_frame_rate(
 
 
 def _residual_design(fp: np.ndarray, past: np.ndarray, delay: int, horizon: int) -> np.ndarray:
-    """[N, 3, K + 1]: column j holds the residual formed at frame t − j, r[t] = past[t] − F_p(t − d)."""
+    """[N, 3, K + 1]: column j holds the residual formed at frame t − j, r[t] = past[t] − F_p(t −
+    d)."""
     n = fp.shape[0]
     res = np.zeros_like(fp)
     if n > delay:
@@ -217,7 +220,7 @@ def residual_ceiling(
         raw: Sequence[np.ndarray], eps: Sequence[Mapping[str, Any]], source: str
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         xs, ys, fps = [], [], []
-        for fp, ep in zip(raw, eps):
+        for fp, ep in zip(raw, eps, strict=True):
             fp = np.asarray(fp, np.float64)
             if source == "measured":
                 past = np.asarray(ep["ft"], np.float64)  # the reading that arrives at t: F_r(t − d)
@@ -243,7 +246,7 @@ def residual_ceiling(
         out[source] = {"weights": weights, "mae_cut_pct": cut, "max_abs_change_n": dmax}
     e = [
         np.asarray(ep["force_true"] - np.asarray(fp, np.float64))[skip:]
-        for fp, ep in zip(test_raw, test)
+        for fp, ep in zip(test_raw, test, strict=True)
     ]
     now = np.concatenate([x[delay:] for x in e if len(x) > delay])
     then = np.concatenate([x[:-delay] for x in e if len(x) > delay])
@@ -274,10 +277,10 @@ def frame_rate_study(
     val_rust = run_sequences(study_estimator(model_path, "ewrc", tuned_cfg, threads=threads), val)
     rep = [
         ewrc_correct_np(p, ep["ft"], best["alpha"], 4, best["horizon"])[0]
-        for p, ep in zip(val_raw, val)
+        for p, ep in zip(val_raw, val, strict=True)
     ]
     tuning["replica_max_abs_diff_n"] = float(
-        max(np.max(np.abs(a - b)) for a, b in zip(rep, val_rust))
+        max(np.max(np.abs(a - b)) for a, b in zip(rep, val_rust, strict=True))
     )
     tuning["val_rust_tuned"] = score_frames(val_rust, val, skip)
     tuning["val_rust_default"] = score_frames(
@@ -300,7 +303,8 @@ def frame_rate_study(
         data_dir, model_path, "test", tuned_cfg, threads=threads, raw_preds=test_raw, episodes=test
     )
     say(
-        f"test: raw {frame_default['raw']['mae_n']:.4f}, default {frame_default['ewrc']['mae_n']:.4f}, tuned {frame_tuned['ewrc']['mae_n']:.4f} N"
+        f"test: raw {frame_default['raw']['mae_n']:.4f}, default "
+        f"{frame_default['ewrc']['mae_n']:.4f}, tuned {frame_tuned['ewrc']['mae_n']:.4f} N"
     )
 
     ceiling = residual_ceiling(

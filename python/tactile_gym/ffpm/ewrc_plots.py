@@ -92,7 +92,7 @@ def _plot_control(control: Mapping[str, Any], out_dir: Path) -> list[str]:
         "printed-paper": "tab:purple",
     }
     fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
-    for j, ax in zip((0, 2), axes[:2]):
+    for j, ax in zip((0, 2), axes[:2], strict=True):
         ax.plot(t, r0["true"][a:b, j], color="k", lw=1.4, label="true")
         for k, r in traces.items():
             ax.step(
@@ -120,7 +120,8 @@ def _plot_control(control: Mapping[str, Any], out_dir: Path) -> list[str]:
     axes[0].legend(loc="best", fontsize=7)
     speed = min(control["speeds_mm_s"])
     axes[0].set_title(
-        f"control rate (200 Hz; grey lines: camera frames), {speed:g} mm/s, seed {control['eval_seeds'][0]}, paired drive,\n"
+        f"control rate (200 Hz; grey lines: camera frames), {speed:g} mm/s, seed "
+        f"{control['eval_seeds'][0]}, paired drive,\n"
         "0.4 s around the largest step change of the true Fz"
     )
     axes[-1].set_xlabel("time (s)")

@@ -131,7 +131,8 @@ def force_metrics(
 
 
 def group_label(value: Any) -> str:
-    """A stable string key for a group value: speeds as ``"%g"``, unknown (None/NaN/"") as "unknown"."""
+    """A stable string key for a group value: speeds as ``"%g"``, unknown (None/NaN/"") as
+    "unknown"."""
     if value is None:
         return "unknown"
     if isinstance(value, (float, np.floating)):

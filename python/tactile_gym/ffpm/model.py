@@ -51,7 +51,8 @@ Streaming form (FFPM only)
 All per-frame work depends on one frame pair, so ``model.encoder`` maps uint8
 ``[B, 2, 3, H, W]`` = (current, previous) — slot 0 the current frame i_t, slot 1 the previous
 frame i_{t−1}, the order the Rust ``ffpm`` crate feeds (``FRAME_PAIR_ORDER``) — to features
-``[B, D]`` (``c_t`` ‖ F_flow_enc^t, D = 576 + 128) and ``model.head`` maps the T latest encoder outputs ``[B, T, D]`` (oldest
+``[B, D]`` (``c_t`` ‖ F_flow_enc^t, D = 576 + 128) and ``model.head`` maps the T latest encoder
+outputs ``[B, T, D]`` (oldest
 first) to forces ``[B, T, 3]`` in N, with ``head(stack(encoder(pairs))) == model(frames)``.
 A stream then runs the expensive encoder once per new frame. The head applies Eq. 1's t = 0
 case itself: with T > 1 it replaces position 0's flow features (which came from a pair the
@@ -122,16 +123,19 @@ class ModelConfig:
             raise ValueError(f"cnn_width={self.cnn_width}: must be in [0.25, 1.0]")
         if h < 32 or w < 32:
             raise ValueError(
-                f"{self.height}x{self.width} with crop_px={self.crop_px} leaves {h}x{w}; at least 32x32 is needed"
+                f"{self.height}x{self.width} with crop_px={self.crop_px} leaves {h}x{w}; at least "
+                "32x32 is needed"
             )
         if self.arch != "ffpm" and not (self.use_extractor and self.use_attention):
             raise ValueError(
-                f"use_extractor / use_attention are FFPM's ablation flags; arch={self.arch!r} has neither"
+                f"use_extractor / use_attention are FFPM's ablation flags; arch={self.arch!r} has "
+                "neither"
             )
         if self.arch == "efficientvit":
             if not self.efficientvit.startswith("efficientvit_"):
                 raise ValueError(
-                    f"efficientvit={self.efficientvit!r}: must name a timm EfficientViT (efficientvit_m0 ... m5, b0 ...)"
+                    f"efficientvit={self.efficientvit!r}: must name a timm EfficientViT "
+                    "(efficientvit_m0 ... m5, b0 ...)"
                 )
             if self.efficientvit.startswith("efficientvit_m") and h != w:
                 raise ValueError(f"{self.efficientvit} needs square frames; got {h}x{w}")
@@ -157,7 +161,8 @@ class ModelConfig:
 
 
 class PixelNorm(nn.Module):
-    """uint8 frames → float: border crop, ÷255 (``unit``), then per-channel mean/std (``normalise``)."""
+    """uint8 frames → float: border crop, ÷255 (``unit``), then per-channel mean/std
+    (``normalise``)."""
 
     mean: Tensor
     std: Tensor
@@ -213,7 +218,8 @@ class ForceScale(nn.Module):
 
 
 def frame_differences(x: Tensor) -> Tensor:
-    """Eq. 1 on float frames [B, T, C, H, W]: Δ_t = |x_t − x_{t−1}|, Δ_0 = Δ_1 (T > 1), 0 (T = 1)."""
+    """Eq. 1 on float frames [B, T, C, H, W]: Δ_t = |x_t − x_{t−1}|, Δ_0 = Δ_1 (T > 1), 0 (T = 1).
+    Eq. 1 on float frames [B, T, C, H, W]: Δ_t = |x_t − x_{t−1}|, Δ_0 = Δ_1 (T > 1), 0 (T = 1)."""
     if x.shape[1] == 1:
         return torch.zeros_like(x)
     d = (x[:, 1:] - x[:, :-1]).abs()
@@ -251,16 +257,17 @@ class EfficientVitBranch(nn.Module):
         super().__init__()
         import timm  # training-only dependency, like torchvision
 
-        kw = {"img_size": size} if variant.startswith("efficientvit_m") else {}
+        kw: dict[str, Any] = {"img_size": size} if variant.startswith("efficientvit_m") else {}
         self.net = timm.create_model(variant, pretrained=False, num_classes=0, **kw)
-        self.dim = int(self.net.num_features)
+        self.dim = int(self.net.num_features)  # type: ignore[arg-type]
 
     def forward(self, x: Tensor) -> Tensor:
         return self.net(x)
 
 
 class FlowEncoder(nn.Module):
-    """CBR blocks + GAP (Eq. 2–3) + bottleneck D → 2D → D with sigmoid (Eq. 4): [N, 3, H, W] → [N, D]."""
+    """CBR blocks + GAP (Eq. 2–3) + bottleneck D → 2D → D with sigmoid (Eq. 4): [N, 3, H, W] → [N,
+    D]."""
 
     def __init__(self, channels: tuple[int, ...] = (16, 32, 64, 128)) -> None:
         super().__init__()
@@ -358,7 +365,8 @@ class ForceModel(nn.Module):
             or frames.shape[4] != c.width
         ):
             raise ValueError(
-                f"frames must be uint8 [B, {c.frames}, 3, {c.height}, {c.width}]; got {tuple(frames.shape)}"
+                f"frames must be uint8 [B, {c.frames}, 3, {c.height}, {c.width}]; got "
+                f"{tuple(frames.shape)}"
             )
 
     def forward_train(self, frames: Tensor) -> tuple[Tensor, Tensor | None]:
@@ -395,7 +403,8 @@ class FfpmEncoder(nn.Module):
 
 
 class FfpmHead(nn.Module):
-    """Streaming head: the T latest encoder outputs [B, T, D] (oldest first) → forces [B, T, 3] in N."""
+    """Streaming head: the T latest encoder outputs [B, T, D] (oldest first) → forces [B, T, 3] in
+    N."""
 
     seq_mean: Tensor
     zero_flow: Tensor
@@ -418,7 +427,8 @@ class FfpmHead(nn.Module):
         self.register_buffer("zero_flow", torch.zeros(flow_dim), persistent=False)
 
     def core(self, c: Tensor, f: Tensor) -> Tensor:
-        """Per-frame CNN features c [B, T, 576] and flow features f [B, T, D] → normalised forces."""
+        """Per-frame CNN features c [B, T, 576] and flow features f [B, T, D] → normalised forces.
+        Per-frame CNN features c [B, T, 576] and flow features f [B, T, D] → normalised forces."""
         a = self.attention(f) if self.attention is not None else f
         c_seq = torch.matmul(self.seq_mean, c)  # causal running means (F_cnn^seq, F_flow^seq)
         a_seq = torch.matmul(self.seq_mean, a)
@@ -434,7 +444,8 @@ class FfpmHead(nn.Module):
             or features.shape[2] != self.cnn_dim + self.flow_dim
         ):
             raise ValueError(
-                f"features must be [B, {self.frames}, {self.cnn_dim + self.flow_dim}]; got {tuple(features.shape)}"
+                f"features must be [B, {self.frames}, {self.cnn_dim + self.flow_dim}]; got "
+                f"{tuple(features.shape)}"
             )
         c, f = features[..., : self.cnn_dim], features[..., self.cnn_dim :]
         if self.use_extractor:

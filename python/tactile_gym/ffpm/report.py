@@ -1,4 +1,5 @@
-"""``tactile-gym report ffpm``: builds ``docs/results/ffpm.md`` from the trained models and the dataset.
+"""``tactile-gym report ffpm``: builds ``docs/results/ffpm.md`` from the trained models and the
+dataset.
 
 Everything in the report is computed by this command from the test split (episodes, seeds and
 plates never trained on): each model's ONNX file is run through onnxruntime on every T-window of
@@ -9,8 +10,11 @@ different dataset (by manifest sha256) than the one given is not scored.
 
 Expected files under ``--models`` (a missing one is listed as not run):
 
-- ``ffpm_t4.onnx``                         the headline FFPM (T = 4, MobileNetV3-Small width 0.5, ``--data``)
-- ``baselines/{ffpm_t4_extra,ffpm_t4_base,ffpm_t4_w1,cnn,cnn_extra,cnn_ft,cnn_gru,cnn_vit,efficientvit}.onnx``  Table I: FFPM at the paper's width 1.0 and the baselines (``--data``)
+- ``ffpm_t4.onnx``                         the headline FFPM (T = 4, MobileNetV3-Small width 0.5,
+``--data``)
+-
+``baselines/{ffpm_t4_extra,ffpm_t4_base,ffpm_t4_w1,cnn,cnn_extra,cnn_ft,cnn_gru,cnn_vit,efficientvit}.onnx``
+Table I: FFPM at the paper's width 1.0 and the baselines (``--data``)
 - ``table2/ffpm_t{1,2,4,8,16}.onnx``        Table II (``--table2-data``)
 - ``table3/ffpm_{no_extractor,no_attention,neither}.onnx``  Table III; "both" is table2's T = 4
 
@@ -27,7 +31,8 @@ Definitions
   mean over windows of Σ_axes ((F̂ − F) / s)², s the training set's per-axis force std.
 - Trace similarity (Fig. 1c): per test episode, the 1-D SSIM of the predicted vs true trace of
   the normal force F_z(t) and, separately, of the shear magnitude |F_xy|(t) = √(F_x² + F_y²) (the
-  paper's Fig. 1b: slip speed changes mostly the X–Y forces): SSIM = mean over sliding windows of 25 samples (0.5 s, stride 1, uniform weights)
+  paper's Fig. 1b: slip speed changes mostly the X–Y forces): SSIM = mean over sliding windows of 25
+  samples (0.5 s, stride 1, uniform weights)
   of (2μ_pμ_t + C1)(2σ_pt + C2) / ((μ_p² + μ_t² + C1)(σ_p² + σ_t² + C2)), with C1 = (0.01 L)²,
   C2 = (0.03 L)² and L the true trace's range in that episode; 1 is a perfect match. Also the
   Pearson correlation r of the same traces. Per speed: the mean over that speed's test episodes.
@@ -105,8 +110,8 @@ TABLE3 = (
 
 
 def streaming_paths(onnx: Path) -> tuple[Path, Path]:
-    """``NAME.encoder.onnx``, ``NAME.head.onnx`` beside ``NAME.onnx`` (as :func:`export.streaming_paths`,
-    which imports torch; this module must not)."""
+    """``NAME.encoder.onnx``, ``NAME.head.onnx`` beside ``NAME.onnx`` (as
+    :func:`export.streaming_paths`, which imports torch; this module must not)."""
     stem = onnx.name[: -len(".onnx")]
     return onnx.with_name(stem + ".encoder.onnx"), onnx.with_name(stem + ".head.onnx")
 
@@ -146,7 +151,8 @@ def _pearson(a: np.ndarray, b: np.ndarray) -> float:
 def _median_latency_ms(
     session: Any, feeds: dict[str, np.ndarray], runs: int, warmup: int = 10
 ) -> tuple[float, float]:
-    """(median wall-clock ms, median process-CPU ms) of one run; CPU time is robust to a shared machine."""
+    """(median wall-clock ms, median process-CPU ms) of one run; CPU time is robust to a shared
+    machine."""
     out = [o.name for o in session.get_outputs()]
     for _ in range(warmup):
         session.run(out, feeds)
@@ -223,14 +229,16 @@ def _score(key: str, label: str, models: Path, data: _Data, *, threads: int, run
     record = json.loads(json_path.read_text())
     s = Scored(key, label, onnx, record, frames=int(record.get("args", {}).get("frames", 0)))
     if not same_dataset(record.get("dataset", {}), data.path):
-        s.error = f"trained on {record.get('dataset', {}).get('path')}, not on {data.path} (dataset hash differs)"
+        trained_on = record.get("dataset", {}).get("path")
+        s.error = f"trained on {trained_on}, not on {data.path} (dataset hash differs)"
         return s
     if not onnx.exists():
         t = record.get("test_metrics") or {}
         if t.get("mae_n") is None or t.get("split") != "test":
             s.error = "ONNX file not here, and its record has no test metrics"
             return s
-        # The ablation ONNX files are not committed: fall back to the record's test metrics (the same
+        # The ablation ONNX files are not committed: fall back to the record's test metrics (the
+        # same
         # eval_ffpm on the same test split, run by train-ffpm right after export); no latency.
         s.metrics, s.from_record = t, True
         return s
@@ -284,7 +292,8 @@ def _nanmean(x: Sequence[float]) -> float:
 
 
 def _per_speed_compare(data: _Data, a: Scored, b: Scored) -> dict[str, dict[str, Any]]:
-    """Per speed (and ``"all"``), for models a and b on the frames both scored: metrics and trace similarity."""
+    """Per speed (and ``"all"``), for models a and b on the frames both scored: metrics and trace
+    similarity."""
     assert a.pred is not None and b.pred is not None
     both = ~np.isnan(a.pred[:, 0]) & ~np.isnan(b.pred[:, 0])
     out: dict[str, dict[str, Any]] = {}
@@ -347,7 +356,7 @@ def _plot_traces(data: _Data, models: Sequence[Scored], speed: float, path: Path
     runs = (meta.get("extra") or {}).get("in_nut_region_runs", [])
     fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
     styles = {0: ("tab:blue", "-"), 1: ("tab:red", "--")}
-    for j, (ax, name) in enumerate(zip(axes, ("F_x", "F_y", "F_z"))):
+    for j, (ax, name) in enumerate(zip(axes, ("F_x", "F_y", "F_z"), strict=True)):
         for a, b in runs:
             ax.axvspan(t[a], t[min(b, len(t)) - 1], color="0.9", lw=0)
         ax.plot(t, data.test.force_true[lo:hi, j], color="k", lw=1.6, label="true")
@@ -369,7 +378,8 @@ def _plot_traces(data: _Data, models: Sequence[Scored], speed: float, path: Path
     )
     axes[-1].set_xlabel("time (s)")
     fig.suptitle(
-        f"test episode {eid} ({data.test.trajectory[k]}, {speed:g} mm/s, seed {meta['seed']}); grey: nut region",
+        f"test episode {eid} ({data.test.trajectory[k]}, {speed:g} mm/s, seed {meta['seed']}); "
+        "grey: nut region",
         fontsize=10,
     )
     fig.tight_layout(rect=(0, 0, 1, 0.94))
@@ -392,6 +402,7 @@ def _plot_per_speed(cmp: dict[str, dict[str, Any]], a: Scored, b: Scored, path: 
         axes,
         ("mae_n", "r2", "ssim_fz", "ssim_fxy"),
         ("MAE (N)", "R²", "trace SSIM of $F_z$", "trace SSIM of $|F_{xy}|$"),
+        strict=True,
     ):
         ax.bar(x - 0.2, [cmp[s]["a"][key] for s in speeds], 0.4, label=a.label, color="tab:blue")
         ax.bar(x + 0.2, [cmp[s]["b"][key] for s in speeds], 0.4, label=b.label, color="tab:red")
@@ -434,7 +445,8 @@ def _run_budget(r: Mapping[str, Any]) -> str:
         f"{r.get('epochs_run')}/{r.get('epochs_requested')} epochs"
         + (f", cap {cap:g} min" if cap else "")
         + (" (stopped by the cap)" if r.get("stopped_by_time_limit") else "")
-        + f", train {r.get('train_time_s', float('nan')) / 60:.1f} min, wall {r.get('wall_time_s', float('nan')) / 60:.1f} min"
+        + f", train {r.get('train_time_s', float('nan')) / 60:.1f} min, wall "
+        f"{r.get('wall_time_s', float('nan')) / 60:.1f} min"
     )
 
 
@@ -453,7 +465,8 @@ def _epochs(record: Mapping[str, Any]) -> str:
 
 
 def _windows_seen(record: Mapping[str, Any]) -> float:
-    """Training windows seen over the whole lineage (epochs over datasets of different sizes do not compare)."""
+    """Training windows seen over the whole lineage (epochs over datasets of different sizes do not
+    compare)."""
     return float(record.get("windows_seen_total") or record.get("windows_seen") or 0)
 
 
@@ -470,8 +483,8 @@ def _budgets(runs: Sequence[Scored]) -> str:
             args = s.record.get("args", {})
             cap = args.get("max_minutes")
             b = (
-                f"`--epochs {s.record.get('epochs_requested')} --batch-size {args.get('batch_size')}"
-                + (f" --max-minutes {cap:g}`" if cap else "`")
+                f"`--epochs {s.record.get('epochs_requested')} --batch-size "
+                f"{args.get('batch_size')}" + (f" --max-minutes {cap:g}`" if cap else "`")
             )
             if b not in seen:
                 seen.append(b)
@@ -718,20 +731,29 @@ def _intro_lines(st: FfpmStudy, command: str | None) -> list[str]:
     L += [
         "# FFPM results on the simulator",
         "",
-        f"Generated {now} by `{command or 'build_report()'}` — do not edit by hand; rerun the command "
+        f"Generated {now} by `{command or 'build_report()'}` — do not edit by hand; rerun the "
+        "command "
         "(every training command is in `scripts/ffpm_runs.sh`).",
         "",
         "## Provenance",
         "",
-        f"- Report machine (latency measured here, now): {cpu['cpu_model']}, {cpu['logical_cores']} logical cores, "
-        f"{cpu['platform']}, Python {cpu['python']}, onnxruntime {cpu['onnxruntime']}; latency with 1 onnxruntime "
-        f"thread, batch 1, median of {latency_runs} runs. The machine is shared with other jobs, so latency is indicative.",
-        f"- Training: CPU only (no GPU), torch on {_threads_used([*table1, *table2])} thread(s), one training at a time, each with a wall-clock cap "
-        "(`--max-minutes`); the cosine learning-rate schedule follows whichever of steps or wall time is further "
-        "along, so a capped run still ends at the low rate. Far below the paper's 200 epochs: every number here "
+        f"- Report machine (latency measured here, now): {cpu['cpu_model']}, "
+        f"{cpu['logical_cores']} logical cores, "
+        f"{cpu['platform']}, Python {cpu['python']}, onnxruntime {cpu['onnxruntime']}; latency "
+        "with 1 onnxruntime "
+        f"thread, batch 1, median of {latency_runs} runs. The machine is shared with other jobs, "
+        "so latency is indicative.",
+        f"- Training: CPU only (no GPU), torch on {_threads_used([*table1, *table2])} thread(s), "
+        "one training at a time, each with a wall-clock cap "
+        "(`--max-minutes`); the cosine learning-rate schedule follows whichever of steps or wall "
+        "time is further "
+        "along, so a capped run still ends at the low rate. Far below the paper's 200 epochs: "
+        "every number here "
         "is from a short, CPU-budgeted run.",
-        "- Every number below is computed by this command from the **test split** (episodes with their own seeds "
-        "and plates, never trained on or used for model selection), by running the exported ONNX files; "
+        "- Every number below is computed by this command from the **test split** (episodes with "
+        "their own seeds "
+        "and plates, never trained on or used for model selection), by running the exported ONNX "
+        "files; "
         "each T-window's last frame is scored (the causal estimate a controller would get).",
         "",
     ]
@@ -753,7 +775,8 @@ def _intro_lines(st: FfpmStudy, command: str | None) -> list[str]:
                 str(s.record.get("args", {}).get("seed")),
                 _budget(s),
                 _train_data(s.record),
-                f"{mach.get('processor')}, {mach.get('cpu_count')} cores, torch {mach.get('torch')} on "
+                f"{mach.get('processor')}, {mach.get('cpu_count')} cores, torch "
+                f"{mach.get('torch')} on "
                 f"{mach.get('torch_threads', '?')} thread(s) ({mach.get('device')})",
             ]
         )
@@ -815,10 +838,14 @@ def _table1_lines(st: FfpmStudy) -> list[str]:
     )
     L += [
         "",
-        "Latency: one estimate (batch 1, a full T-frame window), median wall-clock time; in parentheses FFPM's "
-        "streaming cost per new frame (encoder on one frame pair + head on T features), what a live loop pays. CPU "
-        "ms: median process CPU time of the same runs, which other jobs on a shared machine do not inflate. MAPE % is over (frame, axis) "
-        "pairs with |F| ≥ 0.1 N, so near-zero shear components weigh heavily; ‖F‖ MAPE % is the force magnitude's.",
+        "Latency: one estimate (batch 1, a full T-frame window), median wall-clock time; in "
+        "parentheses FFPM's "
+        "streaming cost per new frame (encoder on one frame pair + head on T features), what a "
+        "live loop pays. CPU "
+        "ms: median process CPU time of the same runs, which other jobs on a shared machine do not "
+        "inflate. MAPE % is over (frame, axis) "
+        "pairs with |F| ≥ 0.1 N, so near-zero shear components weigh heavily; ‖F‖ MAPE % is the "
+        "force magnitude's.",
     ]
 
     return L
@@ -835,7 +862,8 @@ def _table1_warning_lines(st: FfpmStudy) -> list[str]:
             "",
             "⚠ "
             + ", ".join(f"{s.label} ({_budget(s)}; {seen(s) / 1e3:.0f}k windows)" for s in short)
-            + f" had far less training than FFPM ({_epochs(head.record)} epochs, {seen(head) / 1e3:.0f}k training "
+            + f" had far less training than FFPM ({_epochs(head.record)} epochs, "
+            f"{seen(head) / 1e3:.0f}k training "
             "windows seen): their rows understate what "
             "those architectures can do and rank them only under this budget"
             + (
@@ -850,12 +878,14 @@ def _table1_warning_lines(st: FfpmStudy) -> list[str]:
             if abs(j - s.metrics["mae_n"]) > 1e-4:
                 L += [
                     "",
-                    f"⚠ `{s.key}`: the training record's test MAE {j:.4f} N differs from this command's {s.metrics['mae_n']:.4f} N.",
+                    f"⚠ `{s.key}`: the training record's test MAE {j:.4f} N differs from this "
+                    f"command's {s.metrics['mae_n']:.4f} N.",
                 ]
         if s.ok and s.size_mb > MAX_COMMITTED_MB:
             L += [
                 "",
-                f"⚠ `{s.key}.onnx` is {s.size_mb:.1f} MB (> {MAX_COMMITTED_MB:g} MB): do not commit it.",
+                f"⚠ `{s.key}.onnx` is {s.size_mb:.1f} MB (> {MAX_COMMITTED_MB:g} MB): do not "
+                "commit it.",
             ]
 
     return L
@@ -882,8 +912,10 @@ def _target_lines(st: FfpmStudy) -> list[str]:
             al = _per_speed_compare(main, cnn, head)["all"]
             L += [
                 "",
-                f"- FFPM vs the single-frame CNN on the same test frames: MAE {_f(al['b']['mae_n'])} vs "
-                f"{_f(al['a']['mae_n'])} N, R² {_f(al['b']['r2'])} vs {_f(al['a']['r2'])} — FFPM is "
+                "- FFPM vs the single-frame CNN on the same test frames: MAE "
+                f"{_f(al['b']['mae_n'])} vs "
+                f"{_f(al['a']['mae_n'])} N, R² {_f(al['b']['r2'])} vs {_f(al['a']['r2'])} — FFPM "
+                "is "
                 + ("**better**" if al["b"]["mae_n"] < al["a"]["mae_n"] else "**not better**")
                 + " (per speed below).",
             ]
@@ -908,7 +940,9 @@ def _fig1c_head_lines(st: FfpmStudy) -> list[str]:
         + (
             " (the same data as FFPM)."
             if same_data
-            else f" — ⚠ not the same data as FFPM ({_train_data(head.record) if head.record else '—'}), so the gap mixes model and data."
+            else " — ⚠ not the same data as FFPM "
+            f"({_train_data(head.record) if head.record else '—'}), so the gap mixes model and "
+            "data."
         ),
         "",
     ]
@@ -979,10 +1013,14 @@ def _fig1c_table_lines(st: FfpmStudy) -> list[str]:
     )
     L += [
         "",
-        "Both models on the same test frames (each episode's frames from the 4th on). SSIM: the 1-D "
-        "structural similarity of the predicted vs true trace over 0.5 s windows, with constants scaled to the "
-        "true trace's range in the episode; r: Pearson correlation; F_z the normal force, ‖F_xy‖ the shear "
-        "magnitude (definitions: module docstring of `tactile_gym.ffpm.report`). The paper's Fig. 1c reports "
+        "Both models on the same test frames (each episode's frames from the 4th on). SSIM: the "
+        "1-D "
+        "structural similarity of the predicted vs true trace over 0.5 s windows, with constants "
+        "scaled to the "
+        "true trace's range in the episode; r: Pearson correlation; F_z the normal force, ‖F_xy‖ "
+        "the shear "
+        "magnitude (definitions: module docstring of `tactile_gym.ffpm.report`). The paper's Fig. "
+        "1c reports "
         "> 95 % similarity at low speed falling to about 60 % at high speed for its CNN.",
         "",
         "![per-speed comparison](ffpm/per_speed.png)",
@@ -1022,28 +1060,38 @@ def _fig1c_gap_lines(st: FfpmStudy) -> list[str]:
             else f"the CNN's MAE is {100 * (1 - ratio):.0f} % *lower* than FFPM's"
         )
         L += [
-            "- **Finding about the simulator:** a single frame is about as informative as a 4-frame stack here "
-            f"({how}): the rendered tactile image at one instant determines the force about as well as its "
-            "recent history, so the simulator does not reproduce the paper's motivation (a static, single-frame "
+            "- **Finding about the simulator:** a single frame is about as informative as a "
+            "4-frame stack here "
+            f"({how}): the rendered tactile image at one instant determines the force about as "
+            "well as its "
+            "recent history, so the simulator does not reproduce the paper's motivation (a static, "
+            "single-frame "
             "estimate degrading with slip speed) to the same degree."
         ]
     else:
         L += [
-            f"- FFPM does better: the single-frame CNN's error is {100 * (ratio - 1):.0f} % larger than FFPM's on "
-            "this simulator (FFPM differs from the CNN in its frame stack *and* in its flow branch and LSTM; Table II's "
+            f"- FFPM does better: the single-frame CNN's error is {100 * (ratio - 1):.0f} % larger "
+            "than FFPM's on "
+            "this simulator (FFPM differs from the CNN in its frame stack *and* in its flow branch "
+            "and LSTM; Table II's "
             "T = 1 row separates the two at a reduced budget)."
         ]
     lo_v, hi_v = sorted(gaps, key=float)[0], sorted(gaps, key=float)[-1]
     a_lo, a_hi = cmp[lo_v]["a"], cmp[hi_v]["a"]
     trend = "rises" if a_hi["mae_n"] > a_lo["mae_n"] else "falls"
     L += [
-        f"- The single-frame CNN's MAE {trend} from {_f(a_lo['mae_n'])} N at {lo_v} mm/s to {_f(a_hi['mae_n'])} N at "
-        f"{hi_v} mm/s, and its F_z trace SSIM goes from {_f(a_lo['ssim_fz'], 3)} to {_f(a_hi['ssim_fz'], 3)} "
+        f"- The single-frame CNN's MAE {trend} from {_f(a_lo['mae_n'])} N at {lo_v} mm/s to "
+        f"{_f(a_hi['mae_n'])} N at "
+        f"{hi_v} mm/s, and its F_z trace SSIM goes from {_f(a_lo['ssim_fz'], 3)} to "
+        f"{_f(a_hi['ssim_fz'], 3)} "
         "(the paper: above 0.95 at low speed, about 0.6 at high speed). "
         + (
-            "So here a static estimate does **not** degrade with slip speed the way the paper reports: the "
-            "simulator's speed-dependent effects on the image are weaker than the real sensor's, or a short "
-            "fast episode is easier (a higher SSIM also follows from its larger force range, which sets SSIM's constants)."
+            "So here a static estimate does **not** degrade with slip speed the way the paper "
+            "reports: the "
+            "simulator's speed-dependent effects on the image are weaker than the real sensor's, "
+            "or a short "
+            "fast episode is easier (a higher SSIM also follows from its larger force range, which "
+            "sets SSIM's constants)."
             if a_hi["mae_n"] <= a_lo["mae_n"] or a_hi["ssim_fz"] >= a_lo["ssim_fz"]
             else "So the static estimate degrades with slip speed, as in the paper."
         )
@@ -1058,7 +1106,8 @@ def _fig1c_trace_lines(st: FfpmStudy) -> list[str]:
     t2 = {s.frames: s for s in table2 if s.ok}
     if 1 in t2 and 4 in t2:
         L += [
-            f"- Frame stack alone (Table II, reduced budget, same architecture): FFPM T = 1 MAE {_f(t2[1].metrics['mae_n'])} N "
+            "- Frame stack alone (Table II, reduced budget, same architecture): FFPM T = 1 MAE "
+            f"{_f(t2[1].metrics['mae_n'])} N "
             f"vs T = 4 {_f(t2[4].metrics['mae_n'])} N."
         ]
     for v in ("20", "150"):
@@ -1128,13 +1177,16 @@ def _table2_lines(st: FfpmStudy) -> list[str]:
                 "⚠ "
                 + ", ".join(f"T = {s.frames}" for s in plateau)
                 + ": R² < 0.5, still near the untrained "
-                "plateau — in the same wall-clock cap a longer window gets fewer optimiser steps (the steps column), "
+                "plateau — in the same wall-clock cap a longer window gets fewer optimiser steps "
+                "(the steps column), "
                 "so this row says the budget was too small for it, not that the setting is worse.",
             ]
         L += [
             "",
-            f"{small_res} frames, {_budgets(table2)}; the paper trains 200 epochs at full resolution. These "
-            "rows rank the settings under a small equal budget, they do not reproduce Table II's numbers. Test loss: Eq. 9 "
+            f"{small_res} frames, {_budgets(table2)}; the paper trains 200 epochs at full "
+            "resolution. These "
+            "rows rank the settings under a small equal budget, they do not reproduce Table II's "
+            "numbers. Test loss: Eq. 9 "
             "on the last frame of each window, in normalised units (module docstring).",
         ]
 
@@ -1171,7 +1223,8 @@ def _table3_lines(st: FfpmStudy) -> list[str]:
         )
         L += [
             "",
-            f'T = 4, {small_res}, {_budgets([x for x, _, _ in table3])}; "extractor" is Eq. 1\'s frame differences feeding the flow '
+            f'T = 4, {small_res}, {_budgets([x for x, _, _ in table3])}; "extractor" is Eq. 1\'s '
+            "frame differences feeding the flow "
             'encoder (off: the raw frame), "attention" Eq. 5–6 (off: identity).',
         ]
 
@@ -1196,7 +1249,8 @@ def _not_run_lines(st: FfpmStudy) -> list[str]:
             "† ONNX file not here ("
             + ", ".join(f"`{k}`" for k in recs)
             + "): metrics from the model's training "
-            "record — the same `eval_ffpm` on the same test split, run by `train-ffpm` right after export — and no "
+            "record — the same `eval_ffpm` on the same test split, run by `train-ffpm` right after "
+            "export — and no "
             "latency or test loss; `scripts/ffpm_runs.sh` rebuilds the file.",
         ]
     missing = list(
@@ -1210,15 +1264,21 @@ def _not_run_lines(st: FfpmStudy) -> list[str]:
     L += [
         "- Nothing at the paper's budget (200 epochs, GPU)"
         + (
-            f"; Tables II–III only at {small_res} with {_budgets([*table2, *[x for x, _, _ in table3]])}."
+            f"; Tables II–III only at {small_res} with "
+            f"{_budgets([*table2, *[x for x, _, _ in table3]])}."
             if small
             else "."
         ),
-        "- Mamba-Sea (Table I's fourth baseline): left out. Its reference code builds on the `mamba-ssm` CUDA "
-        "selective-scan kernels, which have no CPU build; a CPU re-implementation of its architecture (pure-PyTorch "
-        "scans exist) would be our guess at the model rather than the paper's baseline, and was not attempted.",
-        "- EfficientViT at the paper's size: the row above is `efficientvit_m0` (2.2 M parameters), sized for the "
-        "CPU budget; the paper's 49.42 MB matches `efficientvit_m5` (`train-ffpm --arch efficientvit "
+        "- Mamba-Sea (Table I's fourth baseline): left out. Its reference code builds on the "
+        "`mamba-ssm` CUDA "
+        "selective-scan kernels, which have no CPU build; a CPU re-implementation of its "
+        "architecture (pure-PyTorch "
+        "scans exist) would be our guess at the model rather than the paper's baseline, and was "
+        "not attempted.",
+        "- EfficientViT at the paper's size: the row above is `efficientvit_m0` (2.2 M "
+        "parameters), sized for the "
+        "CPU budget; the paper's 49.42 MB matches `efficientvit_m5` (`train-ffpm --arch "
+        "efficientvit "
         "--efficientvit efficientvit_m5`, about 3× the training time per window).",
         "- No real-sensor data: every number is on the simulator.",
     ]
@@ -1235,8 +1295,10 @@ def _superseded_lines(models: Path) -> list[str]:
             "",
             "## Superseded runs",
             "",
-            "Earlier runs replaced by the ones above (their ONNX files are not kept; the numbers are from each run's "
-            "own record, i.e. its test split scored by `train-ffpm` through ONNX right after training).",
+            "Earlier runs replaced by the ones above (their ONNX files are not kept; the numbers "
+            "are from each run's "
+            "own record, i.e. its test split scored by `train-ffpm` through ONNX right after "
+            "training).",
         ]
         for folder in sorted({jp.parent for jp in attempts}):
             why = folder / "README.md"
@@ -1304,19 +1366,24 @@ def _ewrc_section(summary_json: Path, model: Path) -> list[str]:
     if not summary_json.exists():
         return L + [
             f"Not measured yet: run `tactile-gym ewrc-eval --data DATA --model {model}` (writes "
-            f"`{summary_json.with_suffix('.md').name}` and `{summary_json.name}`), then this report again."
+            f"`{summary_json.with_suffix('.md').name}` and `{summary_json.name}`), then this "
+            "report again."
         ]
     s = json.loads(summary_json.read_text())
     if not _made_for(s["header"], model):
         return L + [
-            f"⚠ `{summary_json.name}` was made for another model file than the current `{model.name}` "
+            f"⚠ `{summary_json.name}` was made for another model file than the current "
+            f"`{model.name}` "
             "(sha256 differs): rerun `tactile-gym ewrc-eval` before quoting it."
         ]
     h = s["header"]
     L += [
-        f"From `{h['command']}` ({h['date']}, {h['machine']}); details, tuning and the control-rate "
-        f"prediction (Eq. 16–21) in [{summary_json.with_suffix('.md').name}]({summary_json.with_suffix('.md').name}). "
-        "MAE per axis vs the true force, N; the F/T residual arrives 4 frames (80 ms) late, filtered and noisy.",
+        f"From `{h['command']}` ({h['date']}, {h['machine']}); details, tuning and the "
+        "control-rate "
+        "prediction (Eq. 16–21) in "
+        f"[{summary_json.with_suffix('.md').name}]({summary_json.with_suffix('.md').name}). "
+        "MAE per axis vs the true force, N; the F/T residual arrives 4 frames (80 ms) late, "
+        "filtered and noisy.",
         "",
     ]
     paper = s["paper_mae_n"]
@@ -1351,7 +1418,8 @@ def _ewrc_section(summary_json: Path, model: Path) -> list[str]:
     if c:
         L += [
             "",
-            "The best linear correction from the same delayed residuals (free weights, fitted on val) changes test MAE "
+            "The best linear correction from the same delayed residuals (free weights, fitted on "
+            "val) changes test MAE "
             "by "
             + " / ".join(f"{-v:+.1f} %" for v in c["measured"]["mae_cut_pct"])
             + " (x / y / z); the FFPM error's "
@@ -1375,12 +1443,14 @@ def _ewrc_shift_section(result_json: Path, model: Path) -> list[str]:
     L = ["", "### EWRC on other sensor units (skin stiffness shifted)", ""]
     if not _made_for(h, model):
         return L + [
-            f"⚠ `{result_json.name}` was made for another model file than the current `{model.name}`: "
+            f"⚠ `{result_json.name}` was made for another model file than the current "
+            f"`{model.name}`: "
             "rerun `tactile-gym ewrc-shift` before quoting it."
         ]
     L += [
         f"From `{h['command']}` ({h['date']}); details in [{result_json.with_suffix('.md').name}]"
-        f"({result_json.with_suffix('.md').name}). Each unit's own test split; α, K tuned on its val split.",
+        f"({result_json.with_suffix('.md').name}). Each unit's own test split; α, K tuned on its "
+        "val split.",
         "",
     ]
     rows = []

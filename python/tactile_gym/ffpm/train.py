@@ -117,7 +117,8 @@ def _load_parent(checkpoint: Path, model: Any) -> tuple[Any, dict[str, Any] | No
     if differ:
         detail = ", ".join(f"{k}: asked {a!r}, checkpoint {c!r}" for k, (a, c) in differ.items())
         raise ValueError(
-            f"--init-from {checkpoint}: the checkpoint's model differs from the one asked for ({detail})"
+            f"--init-from {checkpoint}: the checkpoint's model differs from the one asked for "
+            f"({detail})"
         )
     json_path = checkpoint.with_suffix(".json")
     parent = json.loads(json_path.read_text()) if json_path.is_file() else None
@@ -186,7 +187,7 @@ def _seeded_device(seed: int, threads: int | None, device: str) -> Any:
     if threads:
         torch.set_num_threads(int(threads))
     random.seed(seed)
-    np.random.seed(seed)
+    np.random.seed(seed)  # noqa: NPY002  (code that draws from the legacy global state)
     torch.manual_seed(seed)
     dev = torch.device(device)
     if dev.type == "cuda":
@@ -516,7 +517,8 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
         "--max-minutes",
         type=float,
         default=DEFAULT_MAX_MINUTES,
-        help=f"stop training after this wall time, minutes; the cosine schedule follows it (default "
+        help="stop training after this wall time, minutes; the cosine schedule follows it "
+        "(default "
         f"{DEFAULT_MAX_MINUTES:g}, so the default run fits a 2-core CPU; 0: no cap, all --epochs)",
     )
     p.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N")
@@ -532,13 +534,15 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
         "--cnn-width",
         type=float,
         default=1.0,
-        help="MobileNetV3-Small width multiplier (default 1.0, the paper's; 0.5 runs the encoder in about 60 %% of the time)",
+        help="MobileNetV3-Small width multiplier (default 1.0, the paper's; 0.5 runs the encoder "
+        "in about 60 %% of the time)",
     )
     p.add_argument(
         "--efficientvit",
         default=None,
         metavar="NAME",
-        help="timm model for --arch efficientvit (default efficientvit_m0; the paper's size matches efficientvit_m5)",
+        help="timm model for --arch efficientvit (default efficientvit_m0; the paper's size "
+        "matches efficientvit_m5)",
     )
     p.add_argument(
         "--threads",
@@ -551,7 +555,8 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
         type=Path,
         default=None,
         metavar="NAME.pt",
-        help="start from this train-ffpm checkpoint (its config and normalisation) instead of fresh weights",
+        help="start from this train-ffpm checkpoint (its config and normalisation) instead of "
+        "fresh weights",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
@@ -613,12 +618,15 @@ def run(args: argparse.Namespace) -> int:
     )
     t = record["test_metrics"]
     print(
-        f"wrote {record['files']['full']} and {Path(record['files']['full']).with_suffix('.json')}; "
-        f"{record['epochs_run']} epochs in {record['train_time_s']:.0f} s, best epoch {record['best_epoch']}"
+        f"wrote {record['files']['full']} and "
+        f"{Path(record['files']['full']).with_suffix('.json')}; "
+        f"{record['epochs_run']} epochs in {record['train_time_s']:.0f} s, best epoch "
+        f"{record['best_epoch']}"
     )
     if "mae_n" in t:
         print(
-            f"test (ONNX, last frame): MAE {t['mae_n']:.4f} N  MSE {t['mse_n2']:.4f}  MAPE {t['mape_pct']}%  R2 {t['r2']}"
+            f"test (ONNX, last frame): MAE {t['mae_n']:.4f} N  MSE {t['mse_n2']:.4f}  MAPE "
+            f"{t['mape_pct']}%  R2 {t['r2']}"
         )
     else:
         print(f"test: {t.get('error')}")

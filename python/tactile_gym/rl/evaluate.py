@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from tactile_gym._core import CONTROLLER_NAMES
-from tactile_gym.controllers import TRACE_KEYS, run_controller
+from tactile_gym.controllers import run_controller
 from tactile_gym.errors import ConfigError, TactileGymError
 from tactile_gym.metrics import metrics_from_trace
 from tactile_gym.reporting import git_commit, machine_info, package_versions
@@ -108,7 +108,8 @@ def rmse_track(rmse_n: float, samples: int, track_done: float, desired_n: float)
 
 
 def obs_mode_available(env_id: str, obs_mode: str) -> str | None:
-    """``None`` if the env can be built and reset with ``obs_mode``, else why not (the env's error)."""
+    """``None`` if the env can be built and reset with ``obs_mode``, else why not (the env's error).
+    ``None`` if the env can be built and reset with ``obs_mode``, else why not (the env's error)."""
     import gymnasium as gym
 
     import tactile_gym  # noqa: F401  (registers the ids)
@@ -144,15 +145,15 @@ def _policy_episode(
         else {**env_kwargs, "action_mode": policy.action_mode}
     )
     env = gym.make(_env_id(env_id), obs_mode=obs_mode, **kwargs)
-    base = env.unwrapped
+    base: Any = env.unwrapped  # the tactile_gym env under the wrappers
     obs, info = env.reset(seed=seed)
-    cfg = base.episode_config  # type: ignore[attr-defined]
+    cfg = base.episode_config
     speed = float(cfg["trajectory"]["speed_mm_s"])
     from tactile_gym.rl.policies import track_length_m
 
     policy.reset(
         speed_mm_s=speed, nut_regions=base.nut_regions(), track_length_m=track_length_m(cfg)
-    )  # type: ignore[attr-defined]
+    )
     from tactile_gym.controllers import TraceRecorder
 
     rec = TraceRecorder()
@@ -165,7 +166,7 @@ def _policy_episode(
         obs, reward, terminated, truncated, info = env.step(action)
         record(info, float(reward))
         steps += 1
-    trace = rec.arrays(base.nut_regions())  # type: ignore[attr-defined]
+    trace = rec.arrays(base.nut_regions())
     trace.update(terminated=bool(terminated), truncated=bool(truncated), steps=steps)
     trace.update(_episode_settings(cfg, speed, "onnx"))
     env.close()
@@ -681,7 +682,8 @@ def markdown(res: CompareResult, figures: Mapping[str, Path]) -> str:
         lines += [
             "## Force vs time (Fig. 8 style)",
             "",
-            f"First episode (seed {res.seed}) of each controller; nut regions shaded, desired force dashed.",
+            f"First episode (seed {res.seed}) of each controller; nut regions shaded, desired "
+            "force dashed.",
             "",
         ]
         best = plot_obs(res)
@@ -707,10 +709,12 @@ METRIC_DOC = (
     "- **RMSE / MAE nuts**, **off nuts**: the same over the steps inside / outside the nut regions "
     "(the env's `in_nut_region`: the dome is over a nut).",
     "- **max overshoot**: max(F − F_d) inside the nut regions (the force rise on impact).",
-    "- **deepest drop**: max(F_d − F) inside the nut regions (the drop after the lift; 2 N = lost contact).",
+    "- **deepest drop**: max(F_d − F) inside the nut regions (the drop after the lift; 2 N = lost "
+    "contact).",
     "- **out of contact**: time with F < 0.05 N (the env's contact threshold).",
     "- **within ±0.2 N**: share of steps with |e| ≤ 0.2 N (the paper's tracking error at 2 %).",
-    "- **track done**: share of the track covered when the episode ended (100 % unless terminated).",
+    "- **track done**: share of the track covered when the episode ended (100 % unless "
+    "terminated).",
     "- **terminated**: episodes ended early by the env (true force > 25 N, or > 0.5 s out of "
     "contact); their other metrics cover only the part before the end, so compare them with care.",
 )
@@ -722,10 +726,13 @@ def summary_lines(res: CompareResult) -> list[str]:
     if "pid-va" not in res.controllers or not learned:
         return []
     lines = [
-        "Best learned policy by RMSE over the whole track (lower is better; the part of the track an "
+        "Best learned policy by RMSE over the whole track (lower is better; the part of the track "
+        "an "
         "early-ended episode missed counts as lost contact).",
         "",
-        "| Obs | Speed (%) | PID-VA RMSE track (N) | PID-VA RMSE nuts (N) | PID-VA track done (%) | best policy | its RMSE track (N) | its RMSE nuts (N) | its track done (%) | beats PID-VA |",
+        "| Obs | Speed (%) | PID-VA RMSE track (N) | PID-VA RMSE nuts (N) | PID-VA track done (%) "
+        "| best policy | its RMSE track (N) | its RMSE nuts (N) | its track done (%) | beats "
+        "PID-VA |",
         "|---|---:|---:|---:|---:|---|---:|---:|---:|---|",
     ]
     for obs in res.obs_modes:
@@ -737,9 +744,11 @@ def summary_lines(res: CompareResult) -> list[str]:
             row, name = min(cands, key=lambda c: c[0]["rmse_track_n_mean"])
             better = row["rmse_track_n_mean"] < pid["rmse_track_n_mean"]
             lines.append(
-                f"| {obs} | {speed:g} | {pid['rmse_track_n_mean']:.3f} | {_fmt(pid['rmse_nut_n_mean'])} | "
+                f"| {obs} | {speed:g} | {pid['rmse_track_n_mean']:.3f} | "
+                f"{_fmt(pid['rmse_nut_n_mean'])} | "
                 f"{100 * pid['track_done_mean']:.0f} | `{name}` | {row['rmse_track_n_mean']:.3f} | "
-                f"{_fmt(row['rmse_nut_n_mean'])} | {100 * row['track_done_mean']:.0f} | {'yes' if better else 'no'} |"
+                f"{_fmt(row['rmse_nut_n_mean'])} | {100 * row['track_done_mean']:.0f} | "
+                f"{'yes' if better else 'no'} |"
             )
     return lines
 
@@ -765,7 +774,7 @@ def plot_compare(res: CompareResult, out_dir: Path) -> dict[str, Path]:
         fig, axes = plt.subplots(
             len(speeds), 1, figsize=(10, 2.6 * len(speeds) + 0.6), dpi=110, squeeze=False
         )
-        for ax, speed in zip(axes[:, 0], speeds):
+        for ax, speed in zip(axes[:, 0], speeds, strict=True):
             traces = [
                 res.traces[(n, obs, speed)]
                 for n in res.controllers
@@ -776,7 +785,7 @@ def plot_compare(res: CompareResult, out_dir: Path) -> dict[str, Path]:
             t = np.asarray(longest["time_s"])
             nut = np.asarray(longest["in_nut_region"], dtype=bool)
             edges = np.flatnonzero(np.diff(np.concatenate([[0], nut.astype(int), [0]])))
-            for k, (a, b) in enumerate(zip(edges[::2], edges[1::2])):
+            for k, (a, b) in enumerate(zip(edges[::2], edges[1::2], strict=True)):
                 ax.axvspan(
                     t[a],
                     t[min(b, len(t) - 1)],

@@ -154,7 +154,8 @@ def resolve_policy(name_or_path: str | Path) -> Path:
         return shipped[str(name_or_path)]
     known = ", ".join(shipped) or "none shipped"
     raise ConfigError(
-        f"invalid config field `controller`: {str(name_or_path)!r} is not a shipped policy ({known}) or an .onnx path"
+        f"invalid config field `controller`: {str(name_or_path)!r} is not a shipped policy "
+        f"({known}) or an .onnx path"
     )
 
 
@@ -206,7 +207,8 @@ class PolicyController:
         return dict(self.meta.get("policy", {}).get("env_config") or {})
 
     def env_kwargs(self, **kwargs: Any) -> dict[str, Any]:
-        """``kwargs`` for ``gym.make`` with this policy's ``action_mode`` and ``env_config`` merged in."""
+        """``kwargs`` for ``gym.make`` with this policy's ``action_mode`` and ``env_config`` merged
+        in."""
         out = dict(kwargs)
         out["action_mode"] = self.action_mode
         if self.env_config:

@@ -10,9 +10,11 @@ schedules, and the algorithm's own arguments), plus two keys of this project:
   positions and yaw, roughness, F/T noise, plate surface), so that every range gets the same
   share of the steps although slow episodes are longer;
 - ``overshoot_penalty`` (default 0): weight of a squared overshoot term added to the training
-  reward (``tactile_gym.rl.vec.OvershootPenalty``), so that force spikes cost what they cost the RMSE.
+  reward (``tactile_gym.rl.vec.OvershootPenalty``), so that force spikes cost what they cost the
+  RMSE.
 
-The training envs may also be split over several observation modes (``obs_mode="ft,oracle,ffpm_ewrc"``:
+The training envs may also be split over several observation modes
+(``obs_mode="ft,oracle,ffpm_ewrc"``:
 sensing randomised across envs, so that one policy works on each of them).
 
 The evaluation env is the benchmark track itself (no randomisation, the env's default reward)
@@ -20,7 +22,8 @@ at 2, 5, 10 and 15 % speed, one env each, on the training obs mode(s) or ``eval_
 best checkpoint has the fewest early-ended eval episodes, then the lowest mean RMSE over the
 track (``select="mean"``) or the lowest worst ratio, over the eval speeds and obs modes, of its
 RMSE to the PID-VA law's on the same episode (``select="worst-ratio"``; the residual mode at
-a = 0 is PID-VA), so that no speed is traded for the others. A run writes ``NAME.zip`` (the SB3 model),
+a = 0 is PID-VA), so that no speed is traded for the others. A run writes ``NAME.zip`` (the SB3
+model),
 ``NAME_vecnormalize.pkl``, ``NAME.onnx`` (the actor, see ``tactile_gym.rl.export``) and
 ``NAME.json`` (args, hyperparameters, git commit, versions, machine, wall time, evaluation);
 TensorBoard logs go to ``runs/tb/``, checkpoints of the best evaluation to ``runs/NAME/``.
@@ -162,7 +165,8 @@ def obs_modes_of(obs_mode: str | Sequence[str]) -> list[str]:
     for m in modes:
         if m not in TRAIN_OBS_MODES:
             raise ValueError(
-                f"obs mode {m!r} is not one of {TRAIN_OBS_MODES} (the image modes are too slow to train on)"
+                f"obs mode {m!r} is not one of {TRAIN_OBS_MODES} (the image modes are too slow to "
+                "train on)"
             )
     if len(set(modes)) != len(modes):
         raise ValueError(f"obs modes repeat: {obs_mode!r}")
@@ -194,7 +198,8 @@ def make_train_env(
     modes = obs_modes_of(obs_mode)
     if n_envs % (len(strata) * len(modes)):
         raise ValueError(
-            f"n_envs={n_envs} is not a multiple of the {len(strata)} speed strata x {len(modes)} obs modes"
+            f"n_envs={n_envs} is not a multiple of the {len(strata)} speed strata x {len(modes)} "
+            "obs modes"
         )
     per = n_envs // (len(strata) * len(modes))
     parts = [
@@ -367,7 +372,7 @@ def selection_key(
         raise ValueError("select='worst-ratio' needs a reference row per eval speed")
     ratio = max(
         r["rmse_track_n"] / max(ref["rmse_track_n"], 1e-9)
-        for r, ref in zip(rows, reference)
+        for r, ref in zip(rows, reference, strict=True)
         if select_obs is None or r.get("obs_mode") in select_obs
     )
     return terminated, float(ratio), mean_rmse
@@ -682,7 +687,10 @@ def _pkl(stem: Path) -> Path:
 
 def _criterion(select: str, sel_obs: Sequence[str] | None) -> str:
     if select != "worst-ratio":
-        return "fewest terminated eval episodes, then the lowest mean rmse_track_n over the eval speeds"
+        return (
+            "fewest terminated eval episodes, then the lowest mean rmse_track_n over the eval "
+            "speeds"
+        )
     text = (
         "fewest terminated eval episodes, then the lowest worst per-speed ratio of rmse_track_n "
         "to PID-VA's"

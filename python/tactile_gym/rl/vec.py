@@ -76,7 +76,7 @@ class ConcatVecEnv(VecEnv):
 
     def seed(self, seed: int | None = None) -> Sequence[None | int]:
         if seed is None:
-            seed = int(np.random.randint(0, 2**31 - 1))
+            seed = int(np.random.randint(0, 2**31 - 1))  # noqa: NPY002  (as SB3 draws it)
         seeds: list[None | int] = []
         for k, v in enumerate(self.venvs):
             seeds += list(v.seed(seed + int(self._offsets[k])))
@@ -170,7 +170,7 @@ class PolicyFeatures(VecEnvWrapper):
         if k > self._starts.shape[1]:
             pad = np.full((self.num_envs, k - self._starts.shape[1]), np.nan)
             self._starts = np.concatenate([self._starts, pad], axis=1)
-        for i, r in zip(idx, regions):
+        for i, r in zip(idx, regions, strict=True):
             self._starts[i] = np.nan
             self._starts[i, : len(r)] = [float(a) for a, _ in r]
 
@@ -221,6 +221,6 @@ class OvershootPenalty(VecEnvWrapper):
         fz = np.array([float(info["force_true"][2]) for info in infos])
         over = np.maximum(fz - self.desired_force_n, 0.0) / self.desired_force_n
         penalty = self.weight * over**2
-        for info, p in zip(infos, penalty):
+        for info, p in zip(infos, penalty, strict=True):
             info["reward_overshoot"] = -float(p)
         return obs, np.asarray(rewards, dtype=np.float64) - penalty, dones, infos
