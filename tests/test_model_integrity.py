@@ -5,6 +5,7 @@ that names the file (older records without hashes still load)."""
 from __future__ import annotations
 
 import json
+import os
 import shutil
 from pathlib import Path
 
@@ -129,3 +130,19 @@ def test_export_writes_the_set_atomically_with_hashes(tmp_path: Path) -> None:
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(before)
     record_path(out).write_text(json.dumps({"export": report}))
     verify_model_files(out)
+
+
+def test_atomic_writes_get_the_usual_mode_not_mkstemps(tmp_path: Path) -> None:
+    from tactile_gym.fileio import atomic_write_text
+
+    mask = os.umask(0o022)
+    try:
+        new = atomic_write_text(tmp_path / "new.txt", "a")
+        assert new.stat().st_mode & 0o777 == 0o644
+        old = tmp_path / "old.txt"
+        old.write_text("b")
+        old.chmod(0o640)
+        atomic_write_text(old, "c")
+        assert old.stat().st_mode & 0o777 == 0o640 and old.read_text() == "c"
+    finally:
+        os.umask(mask)

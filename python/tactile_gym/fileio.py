@@ -69,6 +69,12 @@ def _can_create_in(folder: Path) -> bool:
     return True
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """A temporary path beside ``path`` to write to; renamed onto ``path`` when the block ends
@@ -78,6 +84,11 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     fd, tmp_name = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
     os.close(fd)
     tmp = Path(tmp_name)
+    # mkstemp makes 0o600; the file that replaces ``path`` keeps its mode, a new one the usual.
+    if dest.is_file():
+        shutil.copymode(dest, tmp)
+    else:
+        os.chmod(tmp, 0o666 & ~_umask())
     try:
         yield tmp
         os.replace(tmp, dest)
@@ -139,9 +150,7 @@ class StagedDir:
         if self.dest.is_dir():
             shutil.copymode(self.dest, self.path)
         else:  # mkdtemp makes 0o700; a new folder gets the usual mode.
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(self.path, 0o777 & ~umask)
+            os.chmod(self.path, 0o777 & ~_umask())
 
     def commit(self) -> Path:
         """Puts the staged folder at ``dest``; returns ``dest``."""
