@@ -14,7 +14,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from functools import cache
 from pathlib import Path
 from typing import Any
@@ -53,16 +53,7 @@ class Track:
     nut_size: str | None
 
     def to_json(self) -> dict[str, Any]:
-        return {
-            "track_id": self.track_id,
-            "split": self.split,
-            "band": self.band,
-            "env_id": self.env_id,
-            "env_kwargs": self.env_kwargs,
-            "episode_seed": self.episode_seed,
-            "nut_count": self.nut_count,
-            "nut_size": self.nut_size,
-        }
+        return asdict(self)
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> Track:

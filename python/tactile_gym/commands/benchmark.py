@@ -17,24 +17,9 @@ import shlex
 import sys
 from pathlib import Path
 
+from tactile_gym.commands.options import comma_list, non_negative_int
+
 __all__ = ["add_parser", "run"]
-
-
-def _names(text: str) -> list[str]:
-    names = [s.strip() for s in text.split(",") if s.strip()]
-    if not names:
-        raise argparse.ArgumentTypeError("expected a comma-separated list")
-    return names
-
-
-def _count(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if n < 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {n}")
-    return n
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
@@ -46,14 +31,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     )
     p.add_argument(
         "--controllers",
-        type=_names,
+        type=comma_list(str),
         default=["pid-va", "admittance", "force-pi"],
         help="comma list of laws, policy cards (.json), ONNX actors with a card beside them, or "
         "shipped policy names (default pid-va,admittance,force-pi)",
     )
     p.add_argument(
         "--obs",
-        type=_names,
+        type=comma_list(str, ["oracle", "ft", "image", "ffpm", "ffpm_ewrc"]),
         default=["oracle", "ft", "ffpm_ewrc"],
         help="observation modes the laws run on (default oracle,ft,ffpm_ewrc)",
     )
@@ -66,18 +51,21 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     )
     p.add_argument(
         "--episodes",
-        type=_count,
+        type=non_negative_int,
         default=None,
         help="tracks per speed band (default: all of the split's; the test split has 24)",
     )
     p.add_argument(
         "--fig8-episodes",
-        type=_count,
+        type=non_negative_int,
         default=20,
         help="episodes per band on the paper's Fig. 8 track (default 20; 0: none)",
     )
     p.add_argument(
-        "--jobs", type=_count, default=None, help="worker processes (default: one per core)"
+        "--jobs",
+        type=non_negative_int,
+        default=None,
+        help="worker processes (default: one per core)",
     )
     p.add_argument(
         "--out", type=Path, default=Path("results"), help="output folder (default results/)"

@@ -15,17 +15,9 @@ import argparse
 import json
 from pathlib import Path
 
+from tactile_gym.commands.options import json_object, positive_int, seed
+
 __all__ = ["add_parser", "run"]
-
-
-def _positive(text: str) -> int:
-    try:
-        n = int(float(text))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"expected a number >= 1, got {n}")
-    return n
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
@@ -44,21 +36,28 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         help="default oracle",
     )
     p.add_argument("--action-mode", choices=["velocity", "residual"], default="residual")
-    p.add_argument("--frame-stack", type=_positive, default=1, help="observations stacked (1)")
-    p.add_argument("--timesteps", type=_positive, default=200_000, help="env steps (200k)")
-    p.add_argument("--n-envs", type=_positive, default=8, help="parallel training envs (8)")
-    p.add_argument("--seed", type=int, default=0, help="training seed (0)")
-    p.add_argument("--checkpoints", type=_positive, default=5, help="checkpoints scored (5)")
-    p.add_argument("--validation-tracks", type=_positive, default=48, help="validation tracks (48)")
+    p.add_argument("--frame-stack", type=positive_int, default=1, help="observations stacked (1)")
+    p.add_argument("--timesteps", type=positive_int, default=200_000, help="env steps (200k)")
+    p.add_argument("--n-envs", type=positive_int, default=8, help="parallel training envs (8)")
+    p.add_argument("--seed", type=seed, default=0, help="training seed (0)")
+    p.add_argument("--checkpoints", type=positive_int, default=5, help="checkpoints scored (5)")
+    p.add_argument(
+        "--validation-tracks", type=positive_int, default=48, help="validation tracks (48)"
+    )
     p.add_argument(
         "--config",
-        type=json.loads,
+        type=json_object("--config"),
         default={},
         help="JSON merged into every track's config: the action scale (task.*_velocity_m_s) "
         "and training-only reward shaping (task.safety_penalty, ...)",
     )
-    p.add_argument("--hyperparams", type=json.loads, default={}, help="JSON over the defaults")
-    p.add_argument("--jobs", type=_positive, default=None, help="validation workers (cores)")
+    p.add_argument(
+        "--hyperparams",
+        type=json_object("--hyperparams"),
+        default={},
+        help="JSON over the defaults",
+    )
+    p.add_argument("--jobs", type=positive_int, default=None, help="validation workers (cores)")
     p.set_defaults(func=run)
     return p
 
