@@ -22,18 +22,19 @@ import argparse
 import sys
 from pathlib import Path
 
+from tactile_gym.commands.subcommand import add_subcommand
+
 __all__ = ["add_parser", "main", "run"]
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
-    p = subparsers.add_parser(
+    return add_subcommand(
+        subparsers,
         "train-policy",
-        help="train an SB3 force-tracking policy and export it to ONNX (needs [train])",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        "train an SB3 force-tracking policy and export it to ONNX (needs [train])",
+        __doc__,
+        _add_arguments,
     )
-    _add_arguments(p)
-    return p
 
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:

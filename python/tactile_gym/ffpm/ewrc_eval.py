@@ -56,7 +56,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shlex
 import sys
 import time
 from collections.abc import Mapping, Sequence
@@ -65,6 +64,7 @@ from typing import Any
 
 import numpy as np
 
+from tactile_gym.commands.subcommand import add_subcommand, recorded_command
 from tactile_gym.reporting import command_line, machine_info, sha256_file, utc_now
 
 from .dataset import manifest_sha256
@@ -345,14 +345,13 @@ def add_parser(
     subparsers: argparse._SubParsersAction, name: str = "ewrc-eval"
 ) -> argparse.ArgumentParser:  # type: ignore[type-arg]
     """Adds ``ewrc-eval`` (or ``name``) to ``subparsers``; imports no torch."""
-    p = subparsers.add_parser(
+    return add_subcommand(
+        subparsers,
         name,
-        help="evaluate EWRC (Eq. 14, 16–21) on the Rust FFPM path; writes docs/results/ewrc.md",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        "evaluate EWRC (Eq. 14, 16–21) on the Rust FFPM path; writes docs/results/ewrc.md",
+        __doc__,
+        _add_arguments,
     )
-    _add_arguments(p)
-    return p
 
 
 def add_report_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
@@ -373,7 +372,7 @@ def run(args: argparse.Namespace) -> int:
         horizons=args.horizons,
         plot_episode=args.plot_episode,
         control=not args.no_control,
-        command=getattr(args, "command_line", None) or shlex.join(sys.argv),
+        command=recorded_command(args),
         progress=not args.quiet,
     )
     return 0

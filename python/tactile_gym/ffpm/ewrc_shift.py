@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shlex
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -32,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from tactile_gym.commands.subcommand import add_subcommand, recorded_command
 from tactile_gym.errors import config_error
 from tactile_gym.reporting import command_line, sha256_file, utc_now
 
@@ -446,15 +446,13 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
     """Adds ``ewrc-shift`` to ``subparsers``; imports no torch."""
-    p = subparsers.add_parser(
+    return add_subcommand(
+        subparsers,
         "ewrc-shift",
-        help="EWRC on other sensor units (skin stiffness shifted); writes "
-        "docs/results/ewrc_shift.md",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        "EWRC on other sensor units (skin stiffness shifted); writes docs/results/ewrc_shift.md",
+        __doc__,
+        _add_arguments,
     )
-    _add_arguments(p)
-    return p
 
 
 def run(args: argparse.Namespace) -> int:
@@ -466,7 +464,7 @@ def run(args: argparse.Namespace) -> int:
         episodes=args.episodes,
         seed=args.seed,
         threads=args.threads,
-        command=getattr(args, "command_line", None) or shlex.join(sys.argv),
+        command=recorded_command(args),
         progress=not args.quiet,
     )
     return 0

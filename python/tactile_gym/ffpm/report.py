@@ -56,6 +56,7 @@ from typing import Any
 
 import numpy as np
 
+from tactile_gym.commands.subcommand import add_subcommand, recorded_command
 from tactile_gym.reporting import fixed, machine_info, package_versions, table
 
 from .dataset import (
@@ -1524,14 +1525,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 def add_ffpm_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
     """Adds ``ffpm`` to a ``report`` group's sub-parsers (for a CLI that owns the group)."""
-    p = subparsers.add_parser(
+    return add_subcommand(
+        subparsers,
         "ffpm",
-        help="FFPM results: Tables I–III and Fig. 1c on the simulator",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        "FFPM results: Tables I–III and Fig. 1c on the simulator",
+        __doc__,
+        _add_ffpm_arguments,
     )
-    _add_ffpm_arguments(p)
-    return p
 
 
 def run(args: argparse.Namespace) -> int:
@@ -1542,7 +1542,7 @@ def run(args: argparse.Namespace) -> int:
         args.out,
         threads=args.threads,
         latency_runs=args.latency_runs,
-        command=getattr(args, "command_line", None) or shlex.join(sys.argv),
+        command=recorded_command(args),
         progress=not args.quiet,
     )
     print(f"wrote {path}")

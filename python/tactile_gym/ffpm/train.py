@@ -39,7 +39,6 @@ import copy
 import json
 import os
 import random
-import shlex
 import sys
 import time
 from collections.abc import Sequence
@@ -49,6 +48,7 @@ from typing import Any
 
 import numpy as np
 
+from tactile_gym.commands.subcommand import add_subcommand, recorded_command
 from tactile_gym.fileio import check_writable
 from tactile_gym.reporting import machine_info, package_versions
 
@@ -578,14 +578,13 @@ def _model_flags(args: argparse.Namespace) -> dict[str, Any] | None:
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
     """Adds ``train-ffpm`` to ``subparsers`` (imports no torch)."""
-    p = subparsers.add_parser(
+    return add_subcommand(
+        subparsers,
         "train-ffpm",
-        help="train FFPM (or a baseline) on a dataset and export ONNX + a JSON record",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        "train FFPM (or a baseline) on a dataset and export ONNX + a JSON record",
+        __doc__,
+        _add_arguments,
     )
-    _add_arguments(p)
-    return p
 
 
 def run(args: argparse.Namespace) -> int:
@@ -611,7 +610,7 @@ def run(args: argparse.Namespace) -> int:
         lr=args.lr,
         threads=args.threads,
         progress=not args.quiet,
-        command=shlex.join(sys.argv),
+        command=recorded_command(args),
         model_flags=_model_flags(args),
         extra_train=args.extra_train,
         init_from=args.init_from,
@@ -635,12 +634,9 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m tactile_gym.ffpm.train --data DIR --out models/NAME.onnx ...``."""
-    parser = argparse.ArgumentParser(prog="python -m tactile_gym.ffpm.train", description=__doc__)
-    _add_arguments(parser)
-    args = parser.parse_args(argv)
-    from tactile_gym.cli import run_command
+    from tactile_gym.cli import module_main
 
-    return run_command(parser.prog, args.func, args)
+    return module_main("tactile_gym.ffpm.train", _add_arguments, argv, __doc__)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,35 @@
+"""The two things every sub-command module repeats: mounting its arguments as a sub-command,
+and the command line it records in its report or training record."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from collections.abc import Callable
+
+__all__ = ["add_subcommand", "recorded_command"]
+
+
+def add_subcommand(
+    subparsers: argparse._SubParsersAction,  # type: ignore[type-arg]
+    name: str,
+    help: str,
+    description: str | None,
+    add_arguments: Callable[[argparse.ArgumentParser], None],
+) -> argparse.ArgumentParser:
+    """``name`` under ``subparsers``, its help text kept as written, its arguments added."""
+    p = subparsers.add_parser(
+        name,
+        help=help,
+        description=description,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    add_arguments(p)
+    return p
+
+
+def recorded_command(args: argparse.Namespace) -> str:
+    """The command line a report records: the ``python -m`` form ``cli.module_main`` set, else
+    this process's own."""
+    return getattr(args, "command_line", None) or shlex.join(sys.argv)
