@@ -1,7 +1,8 @@
 """The benchmark's outputs: ``benchmark.md`` (the leaderboard with CIs and provenance),
 ``benchmark.csv`` (one row per episode), ``benchmark.json`` (cells + provenance) and
-``benchmark/force_<band>.png`` (Fig. 8-style force traces on the nominal track, per band).
-Every file is written beside its destination and renamed into place when complete."""
+``benchmark/force_<band>.png`` (Fig. 8-style force traces on the nominal track, per band); any
+other stem than ``benchmark`` may be chosen. Every file is written beside its destination and
+renamed into place when complete."""
 
 from __future__ import annotations
 
@@ -170,12 +171,15 @@ def plot_band(results: Sequence[EpisodeResult], band: str, path: Path, fd: float
     return path
 
 
-def write_outputs(run: BenchmarkRun, out_dir: str | Path, desired_n: float) -> dict[str, Path]:
-    """Writes the four outputs under ``out_dir`` (each renamed into place when complete)."""
+def write_outputs(
+    run: BenchmarkRun, out_dir: str | Path, desired_n: float, name: str = "benchmark"
+) -> dict[str, Path]:
+    """Writes ``NAME.md``, ``NAME.csv``, ``NAME.json`` and ``NAME/force_<band>.png`` under
+    ``out_dir`` (each renamed into place when complete)."""
     out = Path(out_dir)
     figures: dict[str, Path] = {}
     for band in dict.fromkeys(c.band for c in run.cells):
-        p = plot_band(run.results, band, out / "benchmark" / f"force_{band}.png", desired_n)
+        p = plot_band(run.results, band, out / name / f"force_{band}.png", desired_n)
         if p is not None:
             figures[band] = p
     body = {
@@ -185,8 +189,8 @@ def write_outputs(run: BenchmarkRun, out_dir: str | Path, desired_n: float) -> d
         "cells": [c.to_json() for c in run.cells],
     }
     paths = {
-        "md": atomic_write_text(out / "benchmark.md", markdown(run, figures, out)),
-        "csv": atomic_write_text(out / "benchmark.csv", episodes_csv(run.results)),
-        "json": atomic_write_text(out / "benchmark.json", json.dumps(body, indent=1) + "\n"),
+        "md": atomic_write_text(out / f"{name}.md", markdown(run, figures, out)),
+        "csv": atomic_write_text(out / f"{name}.csv", episodes_csv(run.results)),
+        "json": atomic_write_text(out / f"{name}.json", json.dumps(body, indent=1) + "\n"),
     }
     return {**paths, **{f"plot_{b}": p for b, p in figures.items()}}

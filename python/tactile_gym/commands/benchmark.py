@@ -70,6 +70,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument(
         "--out", type=Path, default=Path("results"), help="output folder (default results/)"
     )
+    p.add_argument(
+        "--name",
+        default="benchmark",
+        help="file stem of the outputs: NAME.md, NAME.csv, NAME.json, NAME/ (default benchmark)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
     return p
@@ -79,8 +84,8 @@ def run(args: argparse.Namespace) -> int:
     from tactile_gym.benchmarks import run_benchmark, write_outputs
     from tactile_gym.fileio import check_writable
 
-    for name in ("benchmark.md", "benchmark.csv", "benchmark.json"):
-        check_writable(args.out / name, "--out")
+    for suffix in (".md", ".csv", ".json"):
+        check_writable(args.out / f"{args.name}{suffix}", "--out")
     argv = getattr(args, "argv", sys.argv[1:])
     command = "tactile-gym " + " ".join(shlex.quote(a) for a in argv)
     res = run_benchmark(
@@ -95,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
         command=command,
     )
     desired = float(res.results[0].track.env_kwargs.get("desired_force_n", 2.0))
-    paths = write_outputs(res, args.out, desired)
+    paths = write_outputs(res, args.out, desired, args.name)
     for c in res.cells:
         rm = c.metrics["rmse_track_n"]
         print(f"{c.row:5s} {c.entrant:12s} {c.obs_mode:10s} {c.band:>3s} %  RMSE {rm.mean:.3f} N")
