@@ -145,28 +145,16 @@ def test_eval_ffpm_json_last_line(run, capsys):
     )
 
 
+def _train_cli(root: Path, out: Path, *extra: str) -> int:
+    """``train-ffpm`` on the fixture data, batch 8, a tiny time cap, one thread, quiet."""
+    common = ["--batch-size", "8", "--max-minutes", "0.0001", "--threads", "1", "--quiet"]
+    return train.main(["--data", str(root / "data"), "--out", str(out), *extra, *common])
+
+
 def test_train_cli_baseline_with_time_limit(run):
     root, _, _ = run
     out = root / "models" / "gru.onnx"
-    rc = train.main(
-        [
-            "--data",
-            str(root / "data"),
-            "--out",
-            str(out),
-            "--arch",
-            "cnn-gru",
-            "--epochs",
-            "3",
-            "--batch-size",
-            "8",
-            "--max-minutes",
-            "0.0001",
-            "--threads",
-            "1",
-            "--quiet",
-        ]
-    )
+    rc = _train_cli(root, out, "--arch", "cnn-gru", "--epochs", "3")
     assert rc == 0
     j = json.loads(out.with_suffix(".json").read_text())
     assert (
@@ -182,29 +170,10 @@ def test_train_cli_baseline_with_time_limit(run):
 def test_train_cli_efficientvit_baseline(run):
     root, _, _ = run
     out = root / "models" / "evit.onnx"
-    rc = train.main(
-        [
-            "--data",
-            str(root / "data"),
-            "--out",
-            str(out),
-            "--arch",
-            "efficientvit",
-            "--frames",
-            "1",
-            "--efficientvit",
-            "efficientvit_m0",
-            "--epochs",
-            "1",
-            "--batch-size",
-            "8",
-            "--max-minutes",
-            "0.0001",
-            "--threads",
-            "1",
-            "--quiet",
-        ]
-    )
+    rc = _train_cli(
+        root, out, "--arch", "efficientvit", "--frames", "1", "--efficientvit", "efficientvit_m0",
+        "--epochs", "1",
+    )  # fmt: skip
     assert rc == 0
     j = json.loads(out.with_suffix(".json").read_text())
     assert (
