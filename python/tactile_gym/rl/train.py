@@ -22,11 +22,12 @@ at 2, 5, 10 and 15 % speed, one env each, on the training obs mode(s) or ``eval_
 best checkpoint has the fewest early-ended eval episodes, then the lowest mean RMSE over the
 track (``select="mean"``) or the lowest worst ratio, over the eval speeds and obs modes, of its
 RMSE to the PID-VA law's on the same episode (``select="worst-ratio"``; the residual mode at
-a = 0 is PID-VA), so that no speed is traded for the others. A run writes ``NAME.zip`` (the SB3
-model),
-``NAME_vecnormalize.pkl``, ``NAME.onnx`` (the actor, see ``tactile_gym.rl.export``) and
-``NAME.json`` (args, hyperparameters, git commit, versions, machine, wall time, evaluation);
-TensorBoard logs go to ``runs/tb/``, checkpoints of the best evaluation to ``runs/NAME/``.
+a = 0 is PID-VA), so that no speed is traded for the others. A run writes ``NAME.onnx`` (the
+actor, see ``tactile_gym.rl.export``), ``NAME.json`` (args, hyperparameters, git commit,
+versions, machine, wall time, evaluation), ``NAME_params.pt`` and ``NAME_vecnormalize.json``
+(weights and normalisation in the project's pickle-free formats, :mod:`tactile_gym.rl.checkpoint`)
+and SB3's own ``NAME.zip`` and ``NAME_vecnormalize.pkl``; TensorBoard logs go to ``runs/tb/``,
+the ``best`` and ``last`` checkpoints (the same four files each) to ``runs/NAME/``.
 """
 
 from __future__ import annotations
