@@ -1,5 +1,5 @@
-"""EWRC evaluation (tactile_gym.ffpm.ewrc_eval) on the tiny fixture model and a synthetic dataset.
-EWRC evaluation (tactile_gym.ffpm.ewrc_eval) on the tiny fixture model and a synthetic dataset."""
+"""EWRC evaluation (tactile_gym.ffpm.ewrc_eval) on the tiny fixture model and a synthetic
+dataset."""
 
 from __future__ import annotations
 
@@ -172,8 +172,8 @@ def test_residual_ceiling_separates_slow_from_fast_errors(kind: str) -> None:
 
 
 def test_python_mirror_of_the_rust_default_config(episode: dict) -> None:
-    """DEFAULT_EWRC is what ``EwrcConfig::default()`` holds: both estimators give the same output.
-    DEFAULT_EWRC is what ``EwrcConfig::default()`` holds: both estimators give the same output."""
+    """DEFAULT_EWRC is what ``EwrcConfig::default()`` holds: both estimators give the same
+    output."""
     ft = _delayed_plus(_raw(episode), 0.3)
     rust_default = E.study_estimator(TINY, "ewrc", None).run_sequence(episode["frames"], ft)
     mirror = E.study_estimator(TINY, "ewrc", E.DEFAULT_EWRC).run_sequence(episode["frames"], ft)

@@ -1,5 +1,5 @@
-"""scripts/repoint_records.py: older records (manifest hash only) pointed at a re-recorded dataset.
-scripts/repoint_records.py: older records (manifest hash only) pointed at a re-recorded dataset."""
+"""scripts/repoint_records.py: older records (manifest hash only) pointed at a re-recorded
+dataset."""
 
 from __future__ import annotations
 

@@ -95,8 +95,8 @@ def force_metrics(
 
 
 def metrics_from_trace(trace: Mapping[str, Any], desired_n: float, **kwargs: Any) -> dict[str, Any]:
-    """``force_metrics`` of a rollout trace (``time_s``, ``force_true`` (T, 3), ``in_nut_region``).
-    ``force_metrics`` of a rollout trace (``time_s``, ``force_true`` (T, 3), ``in_nut_region``)."""
+    """``force_metrics`` of a rollout trace (``time_s``, ``force_true`` (T, 3),
+    ``in_nut_region``)."""
     ft = np.asarray(trace["force_true"], dtype=np.float64)
     fz = ft[:, 2] if ft.ndim == 2 else ft
     return force_metrics(trace["time_s"], fz, desired_n, trace.get("in_nut_region"), **kwargs)

@@ -19,8 +19,8 @@ from .metrics import group_label
 
 
 def env_config_json(speed_mm_s: float) -> str:
-    """The full Rust config of ``NutTrack-v0`` at ``speed_mm_s`` (as ``gymnasium.make`` builds it).
-    The full Rust config of ``NutTrack-v0`` at ``speed_mm_s`` (as ``gymnasium.make`` builds it)."""
+    """The full Rust config of ``NutTrack-v0`` at ``speed_mm_s`` (as ``gymnasium.make`` builds
+    it)."""
     from tactile_gym.envs._common import EnvParams
 
     p = EnvParams.build(

@@ -190,8 +190,8 @@ def build_report(
     command: str | None = None,
     progress: bool = True,
 ) -> dict[str, Any]:
-    """Runs everything and writes ``out`` (markdown) and ``<out stem>/*.png``; returns the results.
-    Runs everything and writes ``out`` (markdown) and ``<out stem>/*.png``; returns the results."""
+    """Runs everything and writes ``out`` (markdown) and ``<out stem>/*.png``; returns the
+    results."""
     t_start = time.perf_counter()
     say = (lambda msg: print(msg, file=sys.stderr, flush=True)) if progress else (lambda msg: None)
     out = Path(out)
@@ -379,8 +379,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m tactile_gym.ffpm.ewrc_eval --data DIR --model PATH --out docs/results/ewrc.md``.
-    ``python -m tactile_gym.ffpm.ewrc_eval --data DIR --model PATH --out docs/results/ewrc.md``."""
+    """``python -m tactile_gym.ffpm.ewrc_eval --data DIR --model PATH --out
+    docs/results/ewrc.md``."""
     from tactile_gym.cli import module_main
 
     return module_main("tactile_gym.ffpm.ewrc_eval", _add_arguments, argv, __doc__)

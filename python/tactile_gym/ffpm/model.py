@@ -218,8 +218,8 @@ class ForceScale(nn.Module):
 
 
 def frame_differences(x: Tensor) -> Tensor:
-    """Eq. 1 on float frames [B, T, C, H, W]: Δ_t = |x_t − x_{t−1}|, Δ_0 = Δ_1 (T > 1), 0 (T = 1).
-    Eq. 1 on float frames [B, T, C, H, W]: Δ_t = |x_t − x_{t−1}|, Δ_0 = Δ_1 (T > 1), 0 (T = 1)."""
+    """Eq. 1 on float frames [B, T, C, H, W]: Δ_t = |x_t − x_{t−1}|, Δ_0 = Δ_1 (T > 1), 0 (T =
+    1)."""
     if x.shape[1] == 1:
         return torch.zeros_like(x)
     d = (x[:, 1:] - x[:, :-1]).abs()
@@ -427,8 +427,8 @@ class FfpmHead(nn.Module):
         self.register_buffer("zero_flow", torch.zeros(flow_dim), persistent=False)
 
     def core(self, c: Tensor, f: Tensor) -> Tensor:
-        """Per-frame CNN features c [B, T, 576] and flow features f [B, T, D] → normalised forces.
-        Per-frame CNN features c [B, T, 576] and flow features f [B, T, D] → normalised forces."""
+        """Per-frame CNN features c [B, T, 576] and flow features f [B, T, D] → normalised
+        forces."""
         a = self.attention(f) if self.attention is not None else f
         c_seq = torch.matmul(self.seq_mean, c)  # causal running means (F_cnn^seq, F_flow^seq)
         a_seq = torch.matmul(self.seq_mean, a)

@@ -86,8 +86,8 @@ def rmse_track(rmse_n: float, samples: int, track_done: float, desired_n: float)
 
 
 def obs_mode_available(env_id: str, obs_mode: str) -> str | None:
-    """``None`` if the env can be built and reset with ``obs_mode``, else why not (the env's error).
-    ``None`` if the env can be built and reset with ``obs_mode``, else why not (the env's error)."""
+    """``None`` if the env can be built and reset with ``obs_mode``, else why not (the env's
+    error)."""
     import gymnasium as gym
 
     import tactile_gym  # noqa: F401  (registers the ids)
