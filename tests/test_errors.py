@@ -10,15 +10,23 @@ import tactile_gym
 from conftest import same
 from tactile_gym import _core
 from tactile_gym.envs import TactileForceEnv
-from tactile_gym.errors import ActionError, ConfigError, ModelError, StateError, TactileGymError
+from tactile_gym.errors import (
+    ActionError,
+    ConfigError,
+    ModelError,
+    OutOfMemoryError,
+    StateError,
+    TactileGymError,
+)
 
 
 def test_exception_tree() -> None:
     assert issubclass(TactileGymError, Exception)
-    for cls in (ConfigError, ActionError, ModelError, StateError):
+    for cls in (ConfigError, ActionError, ModelError, StateError, OutOfMemoryError):
         assert issubclass(cls, TactileGymError)
     assert issubclass(ConfigError, ValueError) and issubclass(ActionError, ValueError)
     assert issubclass(StateError, RuntimeError)
+    assert issubclass(OutOfMemoryError, MemoryError)
     assert tactile_gym.ConfigError is _core.ConfigError is ConfigError
     assert ConfigError.__module__ == "tactile_gym"
 
@@ -73,7 +81,6 @@ def test_step_after_the_episode_ended() -> None:
         ({"speed_pct": float("nan")}, "speed_pct", "not finite"),
         ({"speed_mm_s": 500.0}, "speed_mm_s", "outside"),
         ({"speed_pct": 2.0, "speed_mm_s": 20.0}, "speed_pct", "not both"),
-        ({"render_mode": "human"}, "render_mode", "human"),
         ({"frames": 0}, "frames", "outside"),
         ({"track": "zigzag"}, "track", "zigzag"),
         ({"tactile_layout": "hwc"}, "tactile_layout", "hwc"),

@@ -3,7 +3,9 @@
 The config is one JSON object: the scene's sections (``plate``, ``nuts``, ``trajectory``,
 ``tactip``, ``robot``, ``ft``, ``camera``, ``rates``) and ``task``; every value is in SI units
 unless its name says otherwise (``speed_mm_s``, ``*_hz``, ``*_px``). ``default_config()`` lists
-every key with the paper's defaults; the Rust side validates ranges and names the bad field.
+every key with the paper's defaults. Validation happens once, in Rust: :func:`validate_config`
+hands a dict to it (numpy numbers accepted) and returns the full, checked config, or raises
+``ConfigError`` whose ``.field`` names the bad value.
 """
 
 from __future__ import annotations
@@ -24,11 +26,14 @@ from tactile_gym.errors import config_error
 __all__ = [
     "ROBOT_MAX_SPEED_MM_S",
     "DomainRandomization",
+    "config_json",
     "deep_merge",
     "default_config",
+    "default_ewrc",
     "merge_config",
     "randomized_config",
     "speed_mm_s_from",
+    "validate_config",
 ]
 
 #: The robot's top tangential speed, to which ``speed_pct`` refers.
@@ -39,12 +44,63 @@ SPEED_MM_S_RANGE = (1.0, 300.0)
 
 @cache
 def _default_config_json() -> str:
-    return _core.Env.default_config_json()
+    return _core.default_config_json()
 
 
 def default_config() -> dict[str, Any]:
     """A fresh copy of the full default config (every key)."""
     return json.loads(_default_config_json())
+
+
+@cache
+def _default_ewrc_json() -> str:
+    return _core.default_ewrc_json()
+
+
+def default_ewrc() -> dict[str, Any]:
+    """A fresh copy of the Rust EWRC defaults (``ffpm::EwrcConfig::default()``)."""
+    return json.loads(_default_ewrc_json())
+
+
+def _plain(value: object, path: str) -> Any:
+    """``value`` as plain JSON types: numpy scalars become Python numbers, arrays and tuples
+    lists; a non-finite number or a type JSON cannot hold raises ``ConfigError`` at ``path``."""
+    if isinstance(value, Mapping):
+        out = {}
+        for key, v in value.items():
+            if not isinstance(key, str):
+                raise config_error(path or "config", f"keys must be strings, got {key!r}")
+            out[key] = _plain(v, f"{path}.{key}" if path else key)
+        return out
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, (list, tuple)):
+        return [_plain(v, f"{path}[{i}]") for i, v in enumerate(value)]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        raise config_error(path or "config", f"{value} is not finite")
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    raise config_error(
+        path or "config",
+        f"expected a number, string, list or dict, got {type(value).__name__} {value!r}",
+    )
+
+
+def config_json(cfg: Mapping[str, Any]) -> str:
+    """``cfg`` as compact JSON for the Rust side (numpy numbers and arrays accepted; NaN,
+    infinity or a value JSON cannot hold raise ``ConfigError`` naming its dotted path)."""
+    return json.dumps(_plain(cfg, ""), separators=(",", ":"), allow_nan=False)
+
+
+def validate_config(cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """``cfg`` (missing keys: the defaults) checked by the Rust side and returned in full, every
+    key filled; a bad, unknown or inconsistent value raises ``ConfigError`` whose ``.field``
+    is its dotted path. The one validation of an env config; no env is built."""
+    if not isinstance(cfg, Mapping):
+        raise config_error("config", f"expected a dict, got {type(cfg).__name__}")
+    return json.loads(_core.validate_config(config_json(cfg)))
 
 
 def merge_config(

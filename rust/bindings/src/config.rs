@@ -1,12 +1,16 @@
-//! The env's config as one JSON object: the `SceneConfig` sections plus a `task` section, and
-//! the string spellings of the force source and action mode.
+//! The env's config as one JSON object: the `SceneConfig` sections plus a `task` section, its
+//! validation exposed to Python (`validate_config`, `default_config_json`), and the string
+//! spellings of the force source and action mode.
 
 use env_core::{ActionMode, ConfigError, ForceSource, SceneConfig, TaskConfig};
+use pyo3::prelude::*;
 use serde::de::DeserializeOwned;
 use serde_json::{Map, Value};
 
+use crate::error::IntoPy;
+
 /// A parsed, validated scene + task.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct EnvConfig {
     pub scene: SceneConfig,
     pub task: TaskConfig,
@@ -50,9 +54,28 @@ impl EnvConfig {
         v.to_string()
     }
 
-    pub fn default_json() -> String {
-        Self { scene: SceneConfig::default(), task: TaskConfig::default() }.to_json()
+    /// `from_json` of `text`, or the default config when there is none.
+    pub fn from_json_or_default(text: Option<&str>) -> PyResult<Self> {
+        text.map_or_else(|| Ok(Self::default()), |t| Self::from_json(t).py_err())
     }
+
+    pub fn default_json() -> String {
+        Self::default().to_json()
+    }
+}
+
+/// Checks a config (JSON object; missing keys take the defaults) and returns it in full, every
+/// key filled, as compact JSON; a bad, unknown or inconsistent value raises `ConfigError` whose
+/// `.field` names it.
+#[pyfunction]
+pub fn validate_config(config_json: &str) -> PyResult<String> {
+    Ok(EnvConfig::from_json(config_json).py_err()?.to_json())
+}
+
+/// The full default config as compact JSON.
+#[pyfunction]
+pub fn default_config_json() -> String {
+    EnvConfig::default_json()
 }
 
 pub fn parse_source(name: &str) -> Result<ForceSource, ConfigError> {

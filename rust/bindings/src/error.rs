@@ -5,9 +5,10 @@
 //! cannot express, so they are made once with `type(name, bases, ns)` and cached.
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::{Mutex, MutexGuard, TryLockError};
 
 use env_core::EnvError;
-use pyo3::exceptions::{PyException, PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyException, PyMemoryError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyDict, PyTuple, PyType};
@@ -31,10 +32,13 @@ pub enum Kind {
     /// A call in the wrong state: `step()` before `reset()` or after the episode ended, or an env
     /// broken by an internal error (also a `RuntimeError`).
     State,
+    /// Memory the config or the arguments ask for (envs, plate cells, camera pixels) that the
+    /// system will not give (also a `MemoryError`).
+    Memory,
 }
 
 impl Kind {
-    pub const ALL: [Kind; 4] = [Kind::Config, Kind::Action, Kind::Model, Kind::State];
+    pub const ALL: [Kind; 5] = [Kind::Config, Kind::Action, Kind::Model, Kind::State, Kind::Memory];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -42,6 +46,7 @@ impl Kind {
             Kind::Action => "ActionError",
             Kind::Model => "ModelError",
             Kind::State => "StateError",
+            Kind::Memory => "OutOfMemoryError",
         }
     }
 
@@ -51,12 +56,13 @@ impl Kind {
             Kind::Action => "An action cannot be used (NaN, wrong shape or length); the env is left unchanged.",
             Kind::Model => "A learned force model (FFPM) cannot be loaded or run.",
             Kind::State => "A call in the wrong state, e.g. step() before reset() or after the episode ended.",
+            Kind::Memory => "The memory a config or an argument asks for (envs, plate cells, camera pixels) is not available; nothing was built.",
         }
     }
 
     fn cell(self) -> &'static PyOnceLock<Py<PyType>> {
-        static CELLS: [PyOnceLock<Py<PyType>>; 4] =
-            [PyOnceLock::new(), PyOnceLock::new(), PyOnceLock::new(), PyOnceLock::new()];
+        static CELLS: [PyOnceLock<Py<PyType>>; Kind::ALL.len()] =
+            [const { PyOnceLock::new() }; Kind::ALL.len()];
         &CELLS[self as usize]
     }
 
@@ -69,6 +75,7 @@ impl Kind {
                     PyTuple::new(py, [base, py.get_type::<PyValueError>()])?
                 }
                 Kind::State => PyTuple::new(py, [base, py.get_type::<PyRuntimeError>()])?,
+                Kind::Memory => PyTuple::new(py, [base, py.get_type::<PyMemoryError>()])?,
                 Kind::Model => PyTuple::new(py, [base])?,
             };
             let ns = PyDict::new(py);
@@ -116,6 +123,7 @@ pub fn to_pyerr(e: EnvError) -> PyErr {
         EnvError::BufferShape { .. } => TactileGymError::new_err(format!("internal error: {e}")),
         EnvError::NeedsReset => Kind::State.err(e.to_string()),
         EnvError::Estimator(_) => Kind::Model.err(e.to_string()),
+        EnvError::OutOfMemory { .. } => Kind::Memory.err(e.to_string()),
     }
 }
 
@@ -127,6 +135,28 @@ pub trait IntoPy<T> {
 impl<T> IntoPy<T> for Result<T, EnvError> {
     fn py_err(self) -> PyResult<T> {
         self.map_err(to_pyerr)
+    }
+}
+
+impl<T> IntoPy<T> for Result<T, env_core::ConfigError> {
+    fn py_err(self) -> PyResult<T> {
+        self.map_err(|e| config_error(&e.field, e.message))
+    }
+}
+
+/// Locks the state of a Python object that one thread at a time may use. A second thread that
+/// calls it while a call is running (stepping releases the GIL) gets a `StateError` that says so,
+/// instead of waiting or pyo3's bare "Already borrowed".
+pub fn lock_state<'a, T>(state: &'a Mutex<T>, what: &str) -> PyResult<MutexGuard<'a, T>> {
+    match state.try_lock() {
+        Ok(guard) => Ok(guard),
+        Err(TryLockError::WouldBlock) => Err(Kind::State.err(format!(
+            "this {what} is in use by another thread: a {what} is not thread-safe; give each \
+             thread its own (or serialise the calls with a lock)"
+        ))),
+        // `guard` catches panics before they unwind through the lock, and marks the object
+        // broken itself; a poisoned lock would only repeat that.
+        Err(TryLockError::Poisoned(p)) => Ok(p.into_inner()),
     }
 }
 

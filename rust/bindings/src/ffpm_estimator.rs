@@ -7,16 +7,16 @@ use std::sync::Mutex;
 
 use env_core::ExternalEstimator;
 use ffpm::{
-    BatchEstimator, Correction, EwrcConfig, FfpmError, ForceEstimator, ForceObserver, ModelOptions,
+    BatchEstimator, Correction, FfpmError, ForceEstimator, ForceObserver, ModelOptions,
     StreamingEstimator,
 };
 use pyo3::prelude::*;
 
-use crate::error::{guard_stateless, Kind};
+use crate::error::{config_error, guard_stateless, IntoPy, Kind};
 
 pub fn model_error(e: FfpmError) -> PyErr {
     match e {
-        FfpmError::Config { field, message } => crate::error::config_error(&field, message),
+        FfpmError::Config { field, message } => config_error(&field, message),
         other => Kind::Model.err(other.to_string()),
     }
 }
@@ -50,7 +50,9 @@ impl ExternalEstimator for Observer {
 /// Runtime shared library (the `onnxruntime` wheel's `capi/libonnxruntime.so.*`).
 /// `correction`: "raw" (FFPM held between frames) or "ewrc". `ewrc_json`: EWRC parameters
 /// (alpha, beta, delay_frames, horizon, prediction_steps, printed_form). A missing, corrupt or
-/// mis-shaped model raises `ModelError` naming the file and the reason.
+/// mis-shaped model raises `ModelError` naming the file and the reason. `num_envs` is at most
+/// 4096 (the vector env's maximum), `threads` (ONNX Runtime's, 0: one per core) at most 256.
+/// Calls from several threads are serialised (the estimator holds a lock while it runs).
 #[pyclass(module = "tactile_gym._core", name = "FfpmEstimator", frozen)]
 pub struct FfpmEstimator {
     pub observer: Mutex<Observer>,
@@ -86,7 +88,7 @@ impl FfpmEstimator {
     pub fn check_fits(&self, num_envs: usize, frame_len: usize) -> PyResult<()> {
         let own = self.frame_len()?;
         if self.num_envs != num_envs {
-            return Err(crate::error::config_error(
+            return Err(config_error(
                 "ffpm_model",
                 format!("the estimator serves {} envs, the env has {num_envs}", self.num_envs),
             ));
@@ -116,24 +118,27 @@ impl FfpmEstimator {
                 "raw" => Correction::Raw,
                 "ewrc" => Correction::Ewrc,
                 other => {
-                    return Err(crate::error::config_error(
+                    return Err(config_error(
                         "correction",
                         format!("`{other}` is not \"raw\" or \"ewrc\""),
                     ))
                 }
             };
-            let ewrc: EwrcConfig = match ewrc_json {
-                None => EwrcConfig::default(),
-                Some(text) => serde_json::from_str(text)
-                    .map_err(|e| crate::error::config_error("ewrc", e.to_string()))?,
-            };
-            ewrc.validate().map_err(model_error)?;
+            env_core::vec_env::check_num_envs(num_envs).py_err()?;
+            env_core::vec_env::check_threads(threads).py_err()?;
+            let ewrc = crate::ewrc::config_from_json(ewrc_json)?;
             ffpm::init_runtime(Path::new(runtime_path)).map_err(model_error)?;
             let opts = ModelOptions { intra_threads: threads, ..ModelOptions::default() };
+            // The named file is checked first, so a bad model is reported as itself.
+            let full = ffpm::FfpmModel::load(model_path, &opts).map_err(model_error)?;
+            // Frame stacks (or their features) and a batch of inputs per env.
+            let per_env = 2 * (full.frames() + 1) * full.frame_len();
+            env_core::memory::check_headroom(
+                &format!("an FFPM estimator for num_envs = {num_envs} envs"),
+                per_env.saturating_mul(num_envs),
+            )
+            .py_err()?;
             let estimator: Box<dyn ForceEstimator + Send> = if streaming {
-                // The named file is checked too, so a bad model is reported as itself; then
-                // its streaming parts do the work.
-                let full = ffpm::FfpmModel::load(model_path, &opts).map_err(model_error)?;
                 let parts =
                     StreamingEstimator::load(model_path, num_envs, &opts).map_err(model_error)?;
                 if parts.frames() != full.frames() {
@@ -145,7 +150,7 @@ impl FfpmEstimator {
                 }
                 Box::new(parts)
             } else {
-                Box::new(BatchEstimator::load(model_path, num_envs, &opts).map_err(model_error)?)
+                Box::new(BatchEstimator::new(full, num_envs).map_err(model_error)?)
             };
             let observer = ForceObserver::new(estimator, correction, ewrc).map_err(model_error)?;
             Ok(Self {

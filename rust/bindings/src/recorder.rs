@@ -7,7 +7,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::config::EnvConfig;
-use crate::error::{guard_stateless, to_pyerr, IntoPy};
+use crate::error::{guard_stateless, IntoPy};
 
 /// Records one episode: a PID variable-admittance law on the true force tracks a random smooth
 /// force profile in [min_force_n, max_force_n] (knots every `segment_s`) along the configured
@@ -25,10 +25,7 @@ pub fn record_episode<'py>(
     segment_s: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
     guard_stateless(|| {
-        let scene = match config_json {
-            Some(text) => EnvConfig::from_json(text).map_err(|e| to_pyerr(e.into()))?.scene,
-            None => Default::default(),
-        };
+        let scene = EnvConfig::from_json_or_default(config_json)?.scene;
         let opts = RecordOptions { min_force_n, max_force_n, segment_s };
         let ep = py.detach(|| record(scene, seed, &opts)).py_err()?;
         let n = ep.len();

@@ -6,12 +6,13 @@ use std::sync::Mutex;
 use env_core::controllers::{ControllerKind, ForceController, VariableAdmittanceConfig};
 use env_core::{ActionMode, Episode, Transition};
 use numpy::ndarray::ArrayView2;
-use numpy::{PyArray1, ToPyArray};
+use numpy::ToPyArray;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::config::{parse_source, EnvConfig};
-use crate::error::{config_error, guard_stateless, to_pyerr, IntoPy, Kind};
+use crate::error::{config_error, guard_stateless, IntoPy, Kind};
+use crate::info::{Columns, TRACE_FIELDS};
 
 pub const CONTROLLER_NAMES: [&str; 3] = ["pid-va", "admittance", "force-pi"];
 
@@ -37,7 +38,7 @@ fn parse_va(va_config_json: Option<&str>) -> PyResult<VariableAdmittanceConfig> 
                             e.into_inner().to_string(),
                         )
                     })?;
-            cfg.validate().map_err(|e| to_pyerr(e.into()))?;
+            cfg.validate().py_err()?;
             Ok(cfg)
         }
     }
@@ -68,7 +69,7 @@ impl Controller {
     fn new(name: &str, va_config_json: Option<&str>) -> PyResult<Self> {
         guard_stateless(|| {
             let kind = parse_kind(name)?;
-            let law = kind.build(&parse_va(va_config_json)?).map_err(|e| to_pyerr(e.into()))?;
+            let law = kind.build(&parse_va(va_config_json)?).py_err()?;
             Ok(Self { name: name.to_owned(), law: Mutex::new(law) })
         })
     }
@@ -113,42 +114,6 @@ impl Controller {
     }
 }
 
-/// The per-step record of a rollout.
-#[derive(Debug, Default)]
-struct Trace {
-    time_s: Vec<f64>,
-    force_true: Vec<f64>,
-    force_measured: Vec<f64>,
-    force_estimate: Vec<f64>,
-    position_m: Vec<f64>,
-    in_nut_region: Vec<bool>,
-    progress: Vec<f64>,
-    command_m_s: Vec<f64>,
-    reward: Vec<f64>,
-}
-
-impl Trace {
-    fn push(&mut self, t: &Transition) {
-        let s = &t.scene;
-        self.time_s.push(s.time_s);
-        self.force_true.extend_from_slice(&t.force_true);
-        self.force_measured.extend_from_slice(&s.wrench_measured[..3]);
-        self.force_estimate.extend_from_slice(&t.force_estimate);
-        self.position_m.extend_from_slice(&s.position_m);
-        self.in_nut_region.push(s.in_nut_region);
-        self.progress.push(s.progress);
-        self.command_m_s.push(t.command_m_s);
-        self.reward.push(t.reward);
-    }
-}
-
-fn cols3<'py>(py: Python<'py>, v: &[f64]) -> PyResult<Bound<'py, PyAny>> {
-    let view = ArrayView2::from_shape((v.len() / 3, 3), v).map_err(|e| {
-        crate::error::TactileGymError::new_err(format!("internal error: trace shape: {e}"))
-    })?;
-    Ok(view.to_pyarray(py).into_any())
-}
-
 /// Runs one episode of a built-in controller entirely in Rust, in velocity action mode: each
 /// step the controller reads the observed normal force (of `force_source`: "oracle" the true
 /// force, "ft" the delayed, noisy F/T sensor) and its command becomes the action
@@ -170,16 +135,13 @@ pub fn rollout_controller<'py>(
     max_steps: Option<u64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     guard_stateless(|| {
-        let cfg = match config_json {
-            Some(text) => EnvConfig::from_json(text).map_err(|e| to_pyerr(e.into()))?,
-            None => EnvConfig { scene: Default::default(), task: Default::default() },
-        };
-        let source = parse_source(force_source).map_err(|e| to_pyerr(e.into()))?;
+        let cfg = EnvConfig::from_json_or_default(config_json)?;
+        let source = parse_source(force_source).py_err()?;
         if source == env_core::ForceSource::External {
             return Err(config_error("force_source", "rollout_controller needs \"oracle\" or \"ft\": an external estimate comes from Python"));
         }
         let kind = parse_kind(controller)?;
-        let mut law = kind.build(&cfg.task.controller).map_err(|e| to_pyerr(e.into()))?;
+        let mut law = kind.build(&cfg.task.controller).py_err()?;
         let mut ep =
             Episode::new(cfg.scene.clone(), cfg.task.clone(), source, ActionMode::Velocity)
                 .py_err()?;
@@ -190,8 +152,8 @@ pub fn rollout_controller<'py>(
         );
         let limit = max_steps.unwrap_or(u64::MAX);
         let (trace, last, steps) = py
-            .detach(|| -> env_core::error::Result<(Trace, Transition, u64)> {
-                let mut trace = Trace::default();
+            .detach(|| -> env_core::error::Result<(Columns, Transition, u64)> {
+                let mut trace = Columns::empty(&TRACE_FIELDS);
                 law.reset();
                 let mut t = ep.reset(seed)?;
                 trace.push(&t);
@@ -206,15 +168,7 @@ pub fn rollout_controller<'py>(
             })
             .py_err()?;
         let d = PyDict::new(py);
-        d.set_item("time_s", PyArray1::from_slice(py, &trace.time_s))?;
-        d.set_item("force_true", cols3(py, &trace.force_true)?)?;
-        d.set_item("force_measured", cols3(py, &trace.force_measured)?)?;
-        d.set_item("force_estimate", cols3(py, &trace.force_estimate)?)?;
-        d.set_item("position_m", cols3(py, &trace.position_m)?)?;
-        d.set_item("in_nut_region", PyArray1::from_slice(py, &trace.in_nut_region))?;
-        d.set_item("progress", PyArray1::from_slice(py, &trace.progress))?;
-        d.set_item("command_m_s", PyArray1::from_slice(py, &trace.command_m_s))?;
-        d.set_item("reward", PyArray1::from_slice(py, &trace.reward))?;
+        trace.insert_into(py, &d)?;
         let regions: Vec<f64> =
             ep.scene().nut_regions().into_iter().flat_map(|(a, b)| [a, b]).collect();
         let regions = ArrayView2::from_shape((regions.len() / 2, 2), &regions)

@@ -2,9 +2,7 @@
 //! VecEnv throughput at N = 1, 8, 64 on all cores.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use env_core::{
-    ActionMode, ForceSource, Scene, SceneConfig, StepBuffers, TaskConfig, VecEnv, OBS_DIM,
-};
+use env_core::{ActionMode, ForceSource, Scene, SceneConfig, StepRows, TaskConfig, VecEnv};
 
 fn control_step(c: &mut Criterion) {
     let mut g = c.benchmark_group("control_step");
@@ -46,26 +44,14 @@ fn vec_env(c: &mut Criterion) {
         for i in 0..n {
             v.reset_one(i, i as u64).expect("reset");
         }
-        let (mut obs, mut rew) = (vec![0.0; n * OBS_DIM], vec![0.0; n]);
-        let (mut te, mut tr, mut ct) = (vec![false; n], vec![false; n], vec![false; n]);
-        let (mut ft, mut fe, mut pr) = (vec![0.0; n * 3], vec![0.0; n * 3], vec![0.0; n]);
+        let mut rows = StepRows::new(n).expect("rows");
         let actions = vec![0.0; n];
         g.throughput(Throughput::Elements(n as u64));
         g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
             b.iter(|| {
-                let buf = StepBuffers {
-                    obs: &mut obs,
-                    reward: &mut rew,
-                    terminated: &mut te,
-                    truncated: &mut tr,
-                    force_true: &mut ft,
-                    force_estimate: &mut fe,
-                    progress: &mut pr,
-                    camera_ticked: &mut ct,
-                };
-                v.step(&actions, buf).expect("step");
+                v.step(&actions, &mut rows).expect("step");
                 for i in 0..n {
-                    if te[i] || tr[i] {
+                    if rows.terminated[i] || rows.truncated[i] {
                         v.reset_one(i, i as u64).expect("reset");
                     }
                 }

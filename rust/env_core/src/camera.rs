@@ -13,6 +13,8 @@ use rand::Rng;
 use rand_distr::StandardNormal;
 
 use crate::config::{CameraConfig, PinLayout};
+use crate::error::Result;
+use crate::memory;
 
 /// Thickness of the elastomer skin between the contact surface and the pin tips, m.
 pub const SKIN_THICKNESS_M: f64 = 0.0015;
@@ -135,8 +137,12 @@ pub struct TactileCamera {
     noise: Vec<u16>,
 }
 
+/// What the camera's buffers are called in an out-of-memory error.
+const WHAT: &str = "the camera's frame buffers";
+
 impl TactileCamera {
-    pub fn new(cfg: &CameraConfig, dome_radius_m: f64, layout: PinLayout) -> Self {
+    /// Fails only when the frame buffers (sized by `width_px` × `height_px`) cannot be allocated.
+    pub fn new(cfg: &CameraConfig, dome_radius_m: f64, layout: PinLayout) -> Result<Self> {
         let (width, height) = (cfg.width_px as usize, cfg.height_px as usize);
         let inner_radius = dome_radius_m - SKIN_THICKNESS_M;
         let height_above_centre = CAMERA_HEIGHT_PER_RADIUS * dome_radius_m;
@@ -159,14 +165,14 @@ impl TactileCamera {
                 tint: [1.0; 3],
                 centre_px: [0.5 * width as f64, 0.5 * height as f64],
             },
-            background: vec![0.0; 3 * n],
-            pin_level: vec![0.0; 3 * n],
-            coverage: vec![0.0; n],
+            background: memory::filled(WHAT, 3 * n, 0.0)?,
+            pin_level: memory::filled(WHAT, 3 * n, 0.0)?,
+            coverage: memory::filled(WHAT, n, 0.0)?,
             // A multiple of 4 for the four-samples-per-hash loop.
-            noise: vec![0; (3 * n).next_multiple_of(4)],
+            noise: memory::filled(WHAT, (3 * n).next_multiple_of(4), 0)?,
         };
         cam.apply_lighting();
-        cam
+        Ok(cam)
     }
 
     /// Bytes in one frame: 3 × height × width.

@@ -41,6 +41,9 @@ pub enum EnvError {
     /// The episode is over and must be reset before it is stepped again.
     #[error("the episode has ended; call reset() before step()")]
     NeedsReset,
+    /// An allocation sized by the config or the caller (plate, camera, env count) was refused.
+    #[error("out of memory: {what} needs {} MB more than the system would give", bytes.div_ceil(1 << 20))]
+    OutOfMemory { what: String, bytes: usize },
 }
 
 pub type Result<T, E = EnvError> = std::result::Result<T, E>;

@@ -9,6 +9,7 @@ pub mod episode;
 pub mod error;
 pub mod estimate;
 pub mod ft_sensor;
+pub mod memory;
 pub mod nuts;
 pub mod plate;
 pub mod recorder;
@@ -23,4 +24,4 @@ pub use episode::{ActionMode, Episode, ForceSource, TaskConfig, Transition, OBS_
 pub use error::{ConfigError, EnvError};
 pub use estimate::ExternalEstimator;
 pub use scene::{Scene, StepOutput};
-pub use vec_env::{EstimateScratch, StepBuffers, VecEnv};
+pub use vec_env::{EstimateScratch, StepRows, VecEnv, MAX_ENVS, MAX_THREADS};

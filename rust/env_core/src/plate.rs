@@ -6,14 +6,23 @@
 //! below reads the collider's heights and triangulation directly (the same piecewise-linear
 //! surface a parry ray cast hits, tested against `cast_ray`), because a parry ray cast per
 //! contact point per physics tick costs ~90 ns and a triangle lookup ~10 ns.
+//!
+//! A plate is read-only once built, so envs with the same plate config and surface seed share
+//! one heightfield (`Plate::shared`; 2.2 MB at the default 0.5 mm cells), and the rapier collider
+//! shares it too.
 
-use rand::Rng;
+use std::sync::Arc;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
-use rapier3d_f64::parry::shape::HeightField;
+use rapier3d_f64::parry::shape::{HeightField, Shape};
 use rapier3d_f64::parry::utils::Array2;
 use rapier3d_f64::prelude::*;
 
 use crate::config::PlateConfig;
+use crate::error::Result;
+use crate::memory::{self, SharedCache};
 
 /// Height and upward unit normal of the plate's surface at a point.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -23,9 +32,12 @@ pub struct SurfaceSample {
 }
 
 /// The plate's geometry: its heightfield collider shape plus the pose mapping world to local.
+/// Cloning shares the heightfield.
 #[derive(Debug, Clone)]
 pub struct Plate {
-    field: HeightField,
+    field: Arc<HeightField>,
+    /// Half the heightfield's extent along local x and z (world x and −y), m.
+    half_extent_m: [f64; 2],
     /// Largest height anywhere on the plate, m: contact points above it cannot touch it.
     max_height_m: f64,
     /// Cells per metre along x and y, and cell counts: parry's own quantisation, precomputed.
@@ -38,33 +50,86 @@ pub fn plate_rotation() -> Vector {
     Vector::new(std::f64::consts::FRAC_PI_2, 0.0, 0.0)
 }
 
+/// What identifies a generated plate: every config number's bits and the surface seed.
+type PlateKey = [u64; 9];
+
+fn plate_key(cfg: &PlateConfig, seed: u64) -> PlateKey {
+    [
+        cfg.length_m.to_bits(),
+        cfg.width_m.to_bits(),
+        cfg.cell_m.to_bits(),
+        cfg.roughness_rms_m.to_bits(),
+        cfg.roughness_correlation_m.to_bits(),
+        cfg.pore_density_per_m2.to_bits(),
+        cfg.pore_radius_m.to_bits(),
+        cfg.pore_depth_m.to_bits(),
+        seed,
+    ]
+}
+
+/// Heightfields alive somewhere in the process, by config and seed.
+static PLATES: SharedCache<PlateKey, HeightField> = SharedCache::new();
+
 impl Plate {
+    /// The plate of `cfg` with surface seed `seed`: the one already built in this process if
+    /// any env still holds it (bit for bit what `generate` would make), else a new one.
+    pub fn shared(cfg: &PlateConfig, seed: u64) -> Result<Self> {
+        let field = PLATES.get_or_try_build(plate_key(cfg, seed), || {
+            Self::generate(cfg, &mut ChaCha8Rng::seed_from_u64(seed)).map(|p| p.field)
+        })?;
+        Ok(Self::from_field(cfg, field))
+    }
+
+    /// Heightfield vertices along local z (= −y) and x.
+    fn vertices(cfg: &PlateConfig) -> (usize, usize) {
+        let nrows = (cfg.width_m / cfg.cell_m).round() as usize + 1;
+        let ncols = (cfg.length_m / cfg.cell_m).round() as usize + 1;
+        (nrows, ncols)
+    }
+
+    /// Bytes a plate of `cfg` holds once built (heights and parry's cell flags).
+    pub fn bytes(cfg: &PlateConfig) -> usize {
+        let (nrows, ncols) = Self::vertices(cfg);
+        nrows * ncols * (size_of::<f64>() + 1)
+    }
+
     /// Builds the heights (roughness + pores) from `rng` and the heightfield from them.
-    pub fn generate<R: Rng>(cfg: &PlateConfig, rng: &mut R) -> Self {
-        let ncols = (cfg.length_m / cfg.cell_m).round() as usize + 1; // vertices along x
-        let nrows = (cfg.width_m / cfg.cell_m).round() as usize + 1; // vertices along local z = −y
-        let mut heights = roughness(nrows, ncols, cfg, rng);
+    pub fn generate<R: Rng>(cfg: &PlateConfig, rng: &mut R) -> Result<Self> {
+        let (nrows, ncols) = Self::vertices(cfg);
+        let mut heights = roughness(nrows, ncols, cfg, rng)?;
         add_pores(&mut heights, nrows, ncols, cfg, rng);
-        let max_height_m = heights.iter().copied().fold(f64::MIN, f64::max);
+        // Parry adds one status byte per cell; checked here, where failing is still an error.
+        memory::check_headroom("the plate heightfield", nrows * ncols)?;
         // Array2 is column-major: index i + j * nrows.
         let field = HeightField::new(
             Array2::new(nrows, ncols, heights),
             Vector::new(cfg.length_m, 1.0, cfg.width_m),
         );
-        let cells = [ncols - 1, nrows - 1];
+        Ok(Self::from_field(cfg, Arc::new(field)))
+    }
+
+    fn from_field(cfg: &PlateConfig, field: Arc<HeightField>) -> Self {
+        let h = field.heights();
+        let cells = [h.ncols() - 1, h.nrows() - 1];
+        let max_height_m = h.data().iter().copied().fold(f64::MIN, f64::max);
         let cells_per_m = [cells[0] as f64 / cfg.length_m, cells[1] as f64 / cfg.width_m];
-        Self { field, max_height_m, cells_per_m, cells }
+        let half_extent_m = [0.5 * field.scale().x, 0.5 * field.scale().z];
+        Self { field, half_extent_m, max_height_m, cells_per_m, cells }
     }
 
     pub fn shape(&self) -> &HeightField {
         &self.field
     }
 
-    /// A collider for the plate body, in the world's z-up frame.
+    /// Whether `other` holds this very heightfield (not a copy).
+    pub fn shares_heights_with(&self, other: &Plate) -> bool {
+        Arc::ptr_eq(&self.field, &other.field)
+    }
+
+    /// A collider for the plate body, in the world's z-up frame (sharing this heightfield).
     pub fn collider(&self) -> Collider {
-        ColliderBuilder::new(SharedShape::new(self.field.clone()))
-            .rotation(plate_rotation())
-            .build()
+        let shape: Arc<dyn Shape> = self.field.clone();
+        ColliderBuilder::new(SharedShape(shape)).rotation(plate_rotation()).build()
     }
 
     pub fn max_height_m(&self) -> f64 {
@@ -75,8 +140,8 @@ impl Plate {
     #[inline(always)]
     pub fn surface_at(&self, x: f64, y: f64) -> Option<SurfaceSample> {
         // Cell (i, j) as parry's `cell_at_point` finds it, with the divisions precomputed.
-        let gx = (x + 0.5 * self.field.scale().x) * self.cells_per_m[0];
-        let gz = (-y + 0.5 * self.field.scale().z) * self.cells_per_m[1];
+        let gx = (x + self.half_extent_m[0]) * self.cells_per_m[0];
+        let gz = (-y + self.half_extent_m[1]) * self.cells_per_m[1];
         if !(gx >= 0.0 && gz >= 0.0 && gx <= self.cells[0] as f64 && gz <= self.cells[1] as f64) {
             return None;
         }
@@ -110,17 +175,24 @@ impl Plate {
 }
 
 /// Gaussian-filtered white noise scaled to the configured RMS.
-fn roughness<R: Rng>(nrows: usize, ncols: usize, cfg: &PlateConfig, rng: &mut R) -> Vec<f64> {
+fn roughness<R: Rng>(
+    nrows: usize,
+    ncols: usize,
+    cfg: &PlateConfig,
+    rng: &mut R,
+) -> Result<Vec<f64>> {
     let n = nrows * ncols;
+    let what = "the plate heightfield";
     if cfg.roughness_rms_m == 0.0 {
-        return vec![0.0; n];
+        return memory::filled(what, n, 0.0);
     }
-    let mut a: Vec<f64> = (0..n).map(|_| StandardNormal.sample(rng)).collect();
+    let mut a: Vec<f64> = memory::empty(what, n)?;
+    a.extend((0..n).map(|_| -> f64 { StandardNormal.sample(rng) }));
     let sigma = (cfg.roughness_correlation_m / cfg.cell_m).max(0.3);
     let radius = (3.0 * sigma).ceil() as isize;
     let kernel: Vec<f64> =
         (-radius..=radius).map(|k| (-(k * k) as f64 / (2.0 * sigma * sigma)).exp()).collect();
-    let mut b = vec![0.0; n];
+    let mut b = memory::filled(what, n, 0.0)?;
     // Along rows (i, column-major: stride 1), then along columns (stride nrows); clamped edges.
     blur(&a, &mut b, nrows, ncols, &kernel, radius, true);
     blur(&b, &mut a, nrows, ncols, &kernel, radius, false);
@@ -128,7 +200,7 @@ fn roughness<R: Rng>(nrows: usize, ncols: usize, cfg: &PlateConfig, rng: &mut R)
     let rms = (a.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n as f64).sqrt();
     let s = if rms > 0.0 { cfg.roughness_rms_m / rms } else { 0.0 };
     a.iter_mut().for_each(|v| *v = (*v - mean) * s);
-    a
+    Ok(a)
 }
 
 fn blur(

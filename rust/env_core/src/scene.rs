@@ -89,8 +89,7 @@ impl Scene {
         world.gravity = Vector::ZERO;
         world.integration_parameters.dt = dt;
         let plate_body = world.insert_body(RigidBodyBuilder::fixed());
-        let mut rng = ChaCha8Rng::seed_from_u64(cfg.plate.surface_seed.unwrap_or(0));
-        let plate = Plate::generate(&cfg.plate, &mut rng);
+        let plate = Plate::shared(&cfg.plate, cfg.plate.surface_seed.unwrap_or(0))?;
         let plate_collider = Some(world.insert_collider(plate.collider(), Some(plate_body)));
         let nuts = build_nuts(&cfg.nuts);
         for nut in &nuts {
@@ -100,7 +99,7 @@ impl Scene {
         let ee = world.insert_body(RigidBodyBuilder::kinematic_velocity_based());
         let frame_ticks = (cfg.rates.physics_hz / cfg.rates.camera_hz) as usize;
         let ft = FtSensor::new(&cfg.ft, dt, frame_ticks * cfg.ft.delay_camera_frames as usize);
-        let camera = TactileCamera::new(&cfg.camera, cfg.tactip.dome_radius_m, cfg.tactip.pins);
+        let camera = TactileCamera::new(&cfg.camera, cfg.tactip.dome_radius_m, cfg.tactip.pins)?;
         let tactip = Tactip::new(&cfg.tactip, dt);
         let r = cfg.tactip.dome_radius_m;
         let h = cfg.nuts.height_m.min(r);
@@ -108,7 +107,7 @@ impl Scene {
             cfg.nuts.across_flats_m / 3f64.sqrt() + (r * r - (r - h) * (r - h)).sqrt();
         let pins = vec![[0.0; 3]; tactip.num_pins()];
         Ok(Self {
-            image: vec![0; camera.frame_len()],
+            image: crate::memory::filled("the camera image", camera.frame_len(), 0)?,
             trajectory: Trajectory::new(&cfg.trajectory),
             servo: NormalServo::new(&cfg.robot),
             world,
@@ -131,6 +130,21 @@ impl Scene {
             last: StepOutput::default(),
             cfg,
         })
+    }
+
+    /// About how many bytes scenes of `cfg` hold: `(shared, per_scene)`, where `shared` is held
+    /// once by all scenes of this config (the plate, when it has a fixed surface seed).
+    pub fn estimated_bytes(cfg: &SceneConfig) -> (usize, usize) {
+        let plate = Plate::bytes(&cfg.plate);
+        // Per pixel: background and pin levels (3 f32 each), coverage (f32), noise (3 u16) and
+        // the frame (3 u8).
+        let camera = 35 * cfg.camera.width_px as usize * cfg.camera.height_px as usize;
+        // Dome state, the rapier world, servo, F/T history: measured at 0.2 MB.
+        let rest = 256 << 10;
+        match cfg.plate.surface_seed {
+            Some(_) => (plate, camera + rest),
+            None => (0, plate + camera + rest),
+        }
     }
 
     pub fn config(&self) -> &SceneConfig {
@@ -180,7 +194,7 @@ impl Scene {
         let mut master = ChaCha8Rng::seed_from_u64(seed);
         if self.cfg.plate.surface_seed.is_none() {
             let mut plate_rng = ChaCha8Rng::from_rng(&mut master);
-            self.plate = Plate::generate(&self.cfg.plate, &mut plate_rng);
+            self.plate = Plate::generate(&self.cfg.plate, &mut plate_rng)?;
             if let Some(h) = self.plate_collider.take() {
                 self.world.remove_collider(h);
             }

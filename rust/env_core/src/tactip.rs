@@ -5,8 +5,11 @@
 //! Sensor frame: the dome's apex at the origin, its centre at (0, 0, R), z up. The dome never
 //! rotates, so sensor-frame offsets add to the apex's world position directly.
 
+use std::sync::Arc;
+
 use crate::camera::pin_rest_positions;
 use crate::config::TactipConfig;
+use crate::memory::SharedCache;
 use crate::nuts::Nut;
 use crate::plate::Plate;
 
@@ -119,7 +122,8 @@ pub struct Tactip {
     patch_vel: [f64; 2],
     bristle_m: [f64; 2],
     visible_shear_m: [f64; 2],
-    pins: Vec<PinStencil>,
+    /// Read-only and ~0.6 MB for 127 pins, so shared by every dome of the same geometry.
+    pins: Arc<[PinStencil]>,
     last: ContactState,
     dt: f64,
 }
@@ -161,7 +165,7 @@ impl Tactip {
             patch_vel: [0.0; 2],
             bristle_m: [0.0; 2],
             visible_shear_m: [0.0; 2],
-            pins: Vec::new(),
+            pins: Arc::new([]),
             last: ContactState::default(),
             dt: physics_dt,
             ring_radius: ring_height
@@ -181,7 +185,7 @@ impl Tactip {
             t.law_lin[i] = t.stiffness * (2.0 / 3.0) / (2.0 * p.band_m);
             t.law_cubic[i] = t.stiffness * (2.0 / 7.0) / (s2 * 2.0 * p.band_m);
         }
-        t.pins = build_pin_stencils(cfg, &t.points);
+        t.pins = STENCILS.get_or_build(stencil_key(cfg), || build_pin_stencils(cfg, &t.points));
         t
     }
 
@@ -609,7 +613,22 @@ fn sample_dome(cfg: &TactipConfig) -> (Vec<DomePoint>, Vec<usize>, Vec<f64>) {
     (points, starts, heights)
 }
 
-fn build_pin_stencils(cfg: &TactipConfig, points: &[DomePoint]) -> Vec<PinStencil> {
+/// What the dome's sample points and pin stencils depend on: its geometry and pin layout.
+type StencilKey = [u64; 4];
+
+fn stencil_key(cfg: &TactipConfig) -> StencilKey {
+    [
+        cfg.dome_radius_m.to_bits(),
+        cfg.contact_spacing_m.to_bits(),
+        cfg.contact_max_polar_rad.to_bits(),
+        cfg.pins.count() as u64,
+    ]
+}
+
+/// Pin stencils alive somewhere in the process, by dome geometry.
+static STENCILS: SharedCache<StencilKey, [PinStencil]> = SharedCache::new();
+
+fn build_pin_stencils(cfg: &TactipConfig, points: &[DomePoint]) -> Arc<[PinStencil]> {
     let r = cfg.dome_radius_m;
     let l = SKIN_SMOOTHING_M;
     pin_rest_positions(cfg.pins, r)

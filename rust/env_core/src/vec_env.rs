@@ -1,4 +1,4 @@
-//! N episodes stepped in parallel with rayon, writing into caller-provided buffers.
+//! N episodes stepped in parallel with rayon, writing into caller-provided rows.
 //!
 //! The thread pool is owned by the `VecEnv` and rebuilt when the process id changes: a pool's
 //! worker threads do not survive `fork` (SB3's SubprocVecEnv forks), and using a dead pool
@@ -8,21 +8,54 @@ use rayon::prelude::*;
 
 use crate::config::SceneConfig;
 use crate::episode::{ActionMode, Episode, ForceSource, TaskConfig, Transition, OBS_DIM};
-use crate::error::{EnvError, Result};
+use crate::error::{ConfigError, EnvError, Result};
 use crate::estimate::ExternalEstimator;
+use crate::memory;
+use crate::scene::Scene;
 
-/// Output buffers of one vector step, row-major per env. Lengths: obs N·OBS_DIM, forces N·3,
-/// the rest N.
-#[derive(Debug)]
-pub struct StepBuffers<'a> {
-    pub obs: &'a mut [f64],
-    pub reward: &'a mut [f64],
-    pub terminated: &'a mut [bool],
-    pub truncated: &'a mut [bool],
-    pub force_true: &'a mut [f64],
-    pub force_estimate: &'a mut [f64],
-    pub progress: &'a mut [f64],
-    pub camera_ticked: &'a mut [bool],
+/// The rows one vector step writes, one per env: observation (N × OBS_DIM, row-major), reward,
+/// terminated, truncated. The rest of each env's transition is `VecEnv::envs()[i].last()`.
+#[derive(Debug, Clone, Default)]
+pub struct StepRows {
+    pub obs: Vec<f64>,
+    pub reward: Vec<f64>,
+    pub terminated: Vec<bool>,
+    pub truncated: Vec<bool>,
+}
+
+impl StepRows {
+    /// Rows for `n` envs, zeroed.
+    pub fn new(n: usize) -> Result<Self> {
+        let what = "the step buffers";
+        Ok(Self {
+            obs: memory::filled(what, n * OBS_DIM, 0.0)?,
+            reward: memory::filled(what, n, 0.0)?,
+            terminated: memory::filled(what, n, false)?,
+            truncated: memory::filled(what, n, false)?,
+        })
+    }
+
+    /// Env `i`'s observation row.
+    pub fn obs_row(&self, i: usize) -> &[f64] {
+        &self.obs[i * OBS_DIM..(i + 1) * OBS_DIM]
+    }
+
+    /// Writes env `i`'s rows from its latest transition and observation.
+    pub fn fill(&mut self, i: usize, env: &Episode) -> Result<()> {
+        let t = env.last();
+        env.observation(&mut self.obs[i * OBS_DIM..(i + 1) * OBS_DIM])?;
+        self.reward[i] = t.reward;
+        self.terminated[i] = t.terminated;
+        self.truncated[i] = t.truncated;
+        Ok(())
+    }
+
+    fn check(&self, n: usize) -> Result<()> {
+        check_len("obs", self.obs.len(), n * OBS_DIM)?;
+        check_len("reward", self.reward.len(), n)?;
+        check_len("terminated", self.terminated.len(), n)?;
+        check_len("truncated", self.truncated.len(), n)
+    }
 }
 
 /// Buffers `update_estimates` reuses from step to step.
@@ -48,6 +81,37 @@ pub struct VecEnv {
     pool: Option<(u32, rayon::ThreadPool)>,
 }
 
+/// Most envs one `VecEnv` (or one FFPM estimator) serves: 4096 at the defaults need about
+/// 1.5 GB.
+pub const MAX_ENVS: usize = 4096;
+
+/// Most worker threads a `VecEnv` may ask for: more than this only adds spawning time.
+pub const MAX_THREADS: usize = 256;
+
+/// `num_envs` in [1, MAX_ENVS], else a `ConfigError` naming it.
+pub fn check_num_envs(n: usize) -> Result<()> {
+    if (1..=MAX_ENVS).contains(&n) {
+        Ok(())
+    } else {
+        Err(ConfigError::new("num_envs", format!("{n} is outside [1, {MAX_ENVS}]")).into())
+    }
+}
+
+/// `threads` in [0, MAX_THREADS] (0: one per core), else a `ConfigError` naming it.
+pub fn check_threads(threads: usize) -> Result<()> {
+    if threads <= MAX_THREADS {
+        Ok(())
+    } else {
+        Err(ConfigError::new(
+            "threads",
+            format!(
+                "{threads} is above the maximum of {MAX_THREADS} worker threads (0: one per core)"
+            ),
+        )
+        .into())
+    }
+}
+
 fn check_len(name: &'static str, got: usize, expected: usize) -> Result<()> {
     if got == expected {
         Ok(())
@@ -57,7 +121,9 @@ fn check_len(name: &'static str, got: usize, expected: usize) -> Result<()> {
 }
 
 impl VecEnv {
-    /// `threads`: worker threads (0: one per core).
+    /// `n` envs in [1, `MAX_ENVS`]; `threads`: worker threads in [0, `MAX_THREADS`] (0: one per
+    /// core). Memory the envs would need beyond what the system gives is an `OutOfMemory` error
+    /// before anything is built.
     pub fn new(
         n: usize,
         scene: SceneConfig,
@@ -66,17 +132,19 @@ impl VecEnv {
         mode: ActionMode,
         threads: usize,
     ) -> Result<Self> {
-        if n == 0 || n > 4096 {
-            return Err(crate::error::ConfigError::new(
-                "num_envs",
-                format!("{n} is outside [1, 4096]"),
-            )
-            .into());
+        check_num_envs(n)?;
+        check_threads(threads)?;
+        let (shared, per_env) = Scene::estimated_bytes(&scene);
+        memory::check_headroom(
+            &format!("num_envs = {n} envs"),
+            shared.saturating_add(per_env.saturating_mul(n)),
+        )?;
+        let mut envs = memory::empty(&format!("num_envs = {n} envs"), n)?;
+        for _ in 0..n {
+            envs.push(Episode::new(scene.clone(), task.clone(), source, mode)?);
         }
-        let envs = (0..n)
-            .map(|_| Episode::new(scene.clone(), task.clone(), source, mode))
-            .collect::<Result<Vec<_>>>()?;
-        Ok(Self { slots: vec![StepSlot::default(); n], envs, threads, pool: None })
+        let slots = memory::filled("the step buffers", n, StepSlot::default())?;
+        Ok(Self { slots, envs, threads, pool: None })
     }
 
     pub fn len(&self) -> usize {
@@ -113,17 +181,10 @@ impl VecEnv {
     }
 
     /// Steps every env with its action; an env whose action is not finite leaves all untouched.
-    pub fn step(&mut self, actions: &[f64], buf: StepBuffers<'_>) -> Result<()> {
+    pub fn step(&mut self, actions: &[f64], rows: &mut StepRows) -> Result<()> {
         let n = self.envs.len();
         check_len("actions", actions.len(), n)?;
-        check_len("obs", buf.obs.len(), n * OBS_DIM)?;
-        check_len("reward", buf.reward.len(), n)?;
-        check_len("terminated", buf.terminated.len(), n)?;
-        check_len("truncated", buf.truncated.len(), n)?;
-        check_len("force_true", buf.force_true.len(), n * 3)?;
-        check_len("force_estimate", buf.force_estimate.len(), n * 3)?;
-        check_len("progress", buf.progress.len(), n)?;
-        check_len("camera_ticked", buf.camera_ticked.len(), n)?;
+        rows.check(n)?;
         if let Some((i, a)) = actions.iter().enumerate().find(|(_, a)| !a.is_finite()) {
             return Err(EnvError::InvalidAction(format!("action of env {i} is {a}")));
         }
@@ -159,32 +220,27 @@ impl VecEnv {
         self.envs = envs;
         for (i, slot) in slots.iter().enumerate() {
             let t = &slot.transition;
-            buf.obs[i * OBS_DIM..(i + 1) * OBS_DIM].copy_from_slice(&slot.obs);
-            buf.reward[i] = t.reward;
-            buf.terminated[i] = t.terminated;
-            buf.truncated[i] = t.truncated;
-            buf.force_true[i * 3..i * 3 + 3].copy_from_slice(&t.force_true);
-            buf.force_estimate[i * 3..i * 3 + 3].copy_from_slice(&t.force_estimate);
-            buf.progress[i] = t.scene.progress;
-            buf.camera_ticked[i] = t.scene.camera_ticked;
+            rows.obs[i * OBS_DIM..(i + 1) * OBS_DIM].copy_from_slice(&slot.obs);
+            rows.reward[i] = t.reward;
+            rows.terminated[i] = t.terminated;
+            rows.truncated[i] = t.truncated;
         }
         self.slots = slots;
         result
     }
 
     /// After a `step`: hands the new camera frames of all envs that took one to `estimator` in
-    /// one batch, then gives every env its estimate and rewrites its rows of `obs` and
-    /// `force_estimate` (the physics does not depend on it, so this order is exact).
+    /// one batch, then gives every env its estimate (its last transition's `force_estimate`)
+    /// and rewrites its observation row (the physics does not depend on it, so this order is
+    /// exact).
     pub fn update_estimates(
         &mut self,
         estimator: &mut dyn ExternalEstimator,
         scratch: &mut EstimateScratch,
         obs: &mut [f64],
-        force_estimate: &mut [f64],
     ) -> Result<()> {
         let n = self.envs.len();
         check_len("obs", obs.len(), n * OBS_DIM)?;
-        check_len("force_estimate", force_estimate.len(), n * 3)?;
         scratch.ids.clear();
         scratch.frames.clear();
         scratch.ft.clear();
@@ -199,17 +255,10 @@ impl VecEnv {
         estimator
             .observe(&scratch.ids, &scratch.frames, &scratch.ft)
             .map_err(EnvError::Estimator)?;
-        for (i, ((env, row), fe)) in self
-            .envs
-            .iter_mut()
-            .zip(obs.chunks_mut(OBS_DIM))
-            .zip(force_estimate.chunks_mut(3))
-            .enumerate()
-        {
+        for (i, (env, row)) in self.envs.iter_mut().zip(obs.chunks_mut(OBS_DIM)).enumerate() {
             if let Some(f) = estimator.estimate(i) {
                 env.set_external_estimate(f);
                 env.observation(row)?;
-                fe.copy_from_slice(&f);
             }
         }
         Ok(())
@@ -229,7 +278,12 @@ impl VecEnv {
         Ok(*env.last())
     }
 
-    /// Copies every env's latest camera frame into `out` (N × 3 × H × W).
+    /// Bytes of every env's latest camera frame together (N × 3 × H × W).
+    pub fn images_len(&self) -> usize {
+        self.envs.first().map_or(0, |e| e.scene().image().len()) * self.envs.len()
+    }
+
+    /// Copies every env's latest camera frame into `out` (`images_len()` bytes).
     pub fn images(&self, out: &mut [u8]) -> Result<()> {
         let frame = self.envs.first().map_or(0, |e| e.scene().image().len());
         check_len("images", out.len(), frame * self.envs.len())?;

@@ -3,12 +3,23 @@
 use env_core::config::{SceneConfig, TrajectoryKind};
 use env_core::recorder::{record_episode, RecordOptions};
 use env_core::{
-    ActionMode, EnvError, Episode, ExternalEstimator, ForceSource, Scene, StepBuffers, TaskConfig,
+    ActionMode, EnvError, Episode, ExternalEstimator, ForceSource, Scene, StepRows, TaskConfig,
     VecEnv, OBS_DIM,
 };
 
 fn bits(v: &[f64]) -> Vec<u64> {
     v.iter().map(|x| x.to_bits()).collect()
+}
+
+/// An episode of the default scene and task.
+fn episode(source: ForceSource, mode: ActionMode) -> Episode {
+    Episode::new(SceneConfig::default(), TaskConfig::default(), source, mode).expect("episode")
+}
+
+/// `n` episodes of the default scene and task, stepped together on `threads` workers.
+fn vec_env(n: usize, source: ForceSource, mode: ActionMode, threads: usize) -> VecEnv {
+    VecEnv::new(n, SceneConfig::default(), TaskConfig::default(), source, mode, threads)
+        .expect("vec env")
 }
 
 /// A trajectory's every number, as bits.
@@ -159,13 +170,7 @@ fn camera_frames_follow_force_and_slip_and_rest_is_stable() {
 
 #[test]
 fn nan_action_is_an_error_and_changes_nothing() {
-    let mut e = Episode::new(
-        SceneConfig::default(),
-        TaskConfig::default(),
-        ForceSource::Ft,
-        ActionMode::Velocity,
-    )
-    .expect("episode");
+    let mut e = episode(ForceSource::Ft, ActionMode::Velocity);
     assert!(matches!(e.step(0.0), Err(EnvError::NeedsReset)));
     e.reset(1).expect("reset");
     let before = *e.last();
@@ -181,82 +186,30 @@ fn nan_action_is_an_error_and_changes_nothing() {
 #[test]
 fn vec_env_rows_equal_single_envs() {
     let n = 4;
-    let mut v = VecEnv::new(
-        n,
-        SceneConfig::default(),
-        TaskConfig::default(),
-        ForceSource::Ft,
-        ActionMode::Residual,
-        2,
-    )
-    .expect("vec");
-    let mut singles: Vec<Episode> = (0..n)
-        .map(|_| {
-            Episode::new(
-                SceneConfig::default(),
-                TaskConfig::default(),
-                ForceSource::Ft,
-                ActionMode::Residual,
-            )
-            .expect("ep")
-        })
-        .collect();
+    let mut v = vec_env(n, ForceSource::Ft, ActionMode::Residual, 2);
+    let mut singles: Vec<Episode> =
+        (0..n).map(|_| episode(ForceSource::Ft, ActionMode::Residual)).collect();
     for (i, e) in singles.iter_mut().enumerate() {
         v.reset_one(i, 100 + i as u64).expect("reset");
         e.reset(100 + i as u64).expect("reset");
     }
-    let (mut obs, mut rew) = (vec![0.0; n * OBS_DIM], vec![0.0; n]);
-    let (mut te, mut tr, mut ct) = (vec![false; n], vec![false; n], vec![false; n]);
-    let (mut ft, mut fe, mut pr) = (vec![0.0; n * 3], vec![0.0; n * 3], vec![0.0; n]);
+    let mut rows = StepRows::new(n).expect("rows");
     for k in 0..50 {
         let actions: Vec<f64> = (0..n).map(|i| 0.3 * ((k + i) as f64 * 0.2).sin()).collect();
-        let buf = StepBuffers {
-            obs: &mut obs,
-            reward: &mut rew,
-            terminated: &mut te,
-            truncated: &mut tr,
-            force_true: &mut ft,
-            force_estimate: &mut fe,
-            progress: &mut pr,
-            camera_ticked: &mut ct,
-        };
-        v.step(&actions, buf).expect("vec step");
+        v.step(&actions, &mut rows).expect("vec step");
         for (i, e) in singles.iter_mut().enumerate() {
             let t = e.step(actions[i]).expect("step");
             let mut o = [0.0; OBS_DIM];
             e.observation(&mut o).expect("obs");
-            assert_eq!(
-                bits(&o),
-                bits(&obs[i * OBS_DIM..(i + 1) * OBS_DIM]),
-                "obs row {i} at step {k}"
-            );
-            assert_eq!(t.reward.to_bits(), rew[i].to_bits());
+            assert_eq!(bits(&o), bits(rows.obs_row(i)), "obs row {i} at step {k}");
+            assert_eq!(t.reward.to_bits(), rows.reward[i].to_bits());
+            assert_eq!(t, *v.envs()[i].last(), "transition {i} at step {k}");
         }
     }
     let bad = vec![f64::NAN; n];
-    let buf = StepBuffers {
-        obs: &mut obs,
-        reward: &mut rew,
-        terminated: &mut te,
-        truncated: &mut tr,
-        force_true: &mut ft,
-        force_estimate: &mut fe,
-        progress: &mut pr,
-        camera_ticked: &mut ct,
-    };
-    assert!(matches!(v.step(&bad, buf), Err(EnvError::InvalidAction(_))));
-    let mut short = vec![0.0; 3];
-    let buf = StepBuffers {
-        obs: &mut short,
-        reward: &mut rew,
-        terminated: &mut te,
-        truncated: &mut tr,
-        force_true: &mut ft,
-        force_estimate: &mut fe,
-        progress: &mut pr,
-        camera_ticked: &mut ct,
-    };
-    assert!(matches!(v.step(&[0.0; 4], buf), Err(EnvError::BufferShape { .. })));
+    assert!(matches!(v.step(&bad, &mut rows), Err(EnvError::InvalidAction(_))));
+    let mut short = StepRows::new(3).expect("rows");
+    assert!(matches!(v.step(&[0.0; 4], &mut short), Err(EnvError::BufferShape { .. })));
 }
 
 #[test]
@@ -313,15 +266,7 @@ impl ExternalEstimator for EchoEstimator {
 #[test]
 fn external_estimates_reach_the_observation_once_per_frame() {
     let n = 3;
-    let mut v = VecEnv::new(
-        n,
-        SceneConfig::default(),
-        TaskConfig::default(),
-        ForceSource::External,
-        ActionMode::Velocity,
-        1,
-    )
-    .expect("vec");
+    let mut v = vec_env(n, ForceSource::External, ActionMode::Velocity, 1);
     for e in v.envs_mut() {
         e.set_render_camera(true);
     }
@@ -335,32 +280,21 @@ fn external_estimates_reach_the_observation_once_per_frame() {
             t.force_estimate
         );
     }
-    let (mut obs, mut rew) = (vec![0.0; n * OBS_DIM], vec![0.0; n]);
-    let (mut te, mut tr, mut ct) = (vec![false; n], vec![false; n], vec![false; n]);
-    let (mut ft, mut fe, mut pr) = (vec![0.0; n * 3], vec![0.0; n * 3], vec![0.0; n]);
+    let mut rows = StepRows::new(n).expect("rows");
     for step in 1..=12 {
-        let buf = StepBuffers {
-            obs: &mut obs,
-            reward: &mut rew,
-            terminated: &mut te,
-            truncated: &mut tr,
-            force_true: &mut ft,
-            force_estimate: &mut fe,
-            progress: &mut pr,
-            camera_ticked: &mut ct,
-        };
-        v.step(&vec![0.0; n], buf).expect("step");
-        v.update_estimates(&mut est, &mut scratch, &mut obs, &mut fe).expect("estimates");
+        v.step(&vec![0.0; n], &mut rows).expect("step");
+        v.update_estimates(&mut est, &mut scratch, &mut rows.obs).expect("estimates");
         for i in 0..n {
             let want = est.estimate(i).expect("estimate");
             assert_eq!(
-                obs[i * OBS_DIM + 2].to_bits(),
+                rows.obs_row(i)[2].to_bits(),
                 want[2].to_bits(),
                 "obs row {i} carries the estimate"
             );
             assert_eq!(v.envs()[i].last().force_estimate, want);
-            assert_eq!(ct[i], step % 4 == 0, "camera ticks every 4th control step");
-            if ct[i] {
+            let ticked = v.envs()[i].last().scene.camera_ticked;
+            assert_eq!(ticked, step % 4 == 0, "camera ticks every 4th control step");
+            if ticked {
                 let m = v.envs()[i].last().scene.wrench_measured;
                 assert!(
                     (want[0] - m[0]).abs() < 1e-12,
@@ -375,13 +309,7 @@ fn external_estimates_reach_the_observation_once_per_frame() {
 #[test]
 fn an_early_end_costs_the_unfinished_track_and_a_finished_track_nothing() {
     // Lift off at full speed: contact is lost, and after 0.5 s the episode terminates.
-    let mut e = Episode::new(
-        SceneConfig::default(),
-        TaskConfig::default(),
-        ForceSource::Oracle,
-        ActionMode::Velocity,
-    )
-    .expect("episode");
+    let mut e = episode(ForceSource::Oracle, ActionMode::Velocity);
     e.reset(0).expect("reset");
     let dt = e.scene().config().rates.control_dt();
     let duration = e.scene().trajectory().duration_s();
@@ -408,13 +336,7 @@ fn an_early_end_costs_the_unfinished_track_and_a_finished_track_nothing() {
     assert!(t.reward_unfinished <= per_step_out_of_contact * left + 1e-9);
 
     // A completed track (PID-VA on the true force) truncates with no such penalty.
-    let mut e = Episode::new(
-        SceneConfig::default(),
-        TaskConfig::default(),
-        ForceSource::Oracle,
-        ActionMode::Residual,
-    )
-    .expect("episode");
+    let mut e = episode(ForceSource::Oracle, ActionMode::Residual);
     e.reset(0).expect("reset");
     let t = loop {
         let t = e.step(0.0).expect("step");

@@ -48,7 +48,7 @@ fn nut_plane_projection_matches_parry() {
 #[test]
 fn plate_surface_matches_parry_ray_casts() {
     let cfg = PlateConfig::default();
-    let plate = Plate::generate(&cfg, &mut ChaCha8Rng::seed_from_u64(1));
+    let plate = Plate::generate(&cfg, &mut ChaCha8Rng::seed_from_u64(1)).expect("plate");
     let collider = plate.collider();
     let pose = collider.position();
     let mut rng = ChaCha8Rng::seed_from_u64(2);

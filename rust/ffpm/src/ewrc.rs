@@ -21,8 +21,8 @@
 //! so it is read as a typo for k ≥ T. Residuals that do not exist yet (start-up) or whose
 //! reading never came (`None`, or a non-finite value) contribute 0. `e` is the raw FFPM residual,
 //! not a corrected one, so S is a fixed linear filter of past residuals: a constant FFPM bias b
-//! leaves b · (1 − Σ α^k), and Σ_{k=4}^{6} 0.8^k = 0.9994, which is why the default α is 0.8
-//! (α = 0.5 would remove only 11 % of a bias).
+//! leaves b · (1 − Σ α^k). Σ_{k=4}^{6} 0.8^k = 0.9994, so α = 0.8 removes a constant bias almost
+//! fully; α = 0.5 would remove only 11 % of it.
 //!
 //! # Reading of Eq. 16–21 (P-step prediction)
 //!
@@ -47,19 +47,14 @@
 //!
 //! # Defaults
 //!
-//! Tuned on the validation split of the simulated dataset with the shipped model
-//! (`tactile-gym ewrc-eval`, docs/results/ewrc.md), K kept at the paper's 2:
-//!
-//! * α = 0.6 (validation MAE 0.0910 N, against 0.0928 N at α = 0.7, 0.1039 N at α = 0.8 and
-//!   0.0929 N raw). The weights Σ_{k=4}^{6} α^k = 0.25 remove only a quarter of a constant
-//!   bias: the FFPM error four frames ago predicts only a small part of today's (its lag-4
-//!   correlation is 0.0–0.24 per axis on test), so trusting it fully (α = 0.8, Σ = 0.9994)
-//!   over-corrects. For pure bias removal set α = 0.8.
-//! * β = 0.6 (the consistent form's β tuned on separate rollout seeds, at α = 0.6, K = 12): not
-//!   Remark 2's 1 − α, because both forms add multiples of S between frames, and S holds the
-//!   bias and noise of past residuals as well as the lag error, so adding it again
-//!   over-corrects. The printed form is worse than holding F_c at 20 mm/s
-//!   (docs/results/ewrc.md). [`tune_alpha_beta`] re-tunes both on other data.
+//! α = 0.6 and β = 0.6 (K kept at the paper's 2), tuned on the validation split of the
+//! simulated dataset with the shipped model by `tactile-gym ewrc-eval`; docs/results/ewrc.md has
+//! the scores. At α = 0.6 the weights Σ_{k=4}^{6} α^k = 0.25 remove only a quarter of a constant
+//! bias: the FFPM error four frames ago predicts only a small part of today's, so trusting it
+//! fully (α = 0.8) over-corrects. β is not Remark 2's 1 − α, because both prediction forms add
+//! multiples of S between frames, and S holds the bias and noise of past residuals as well as
+//! the lag error, so adding it again over-corrects. [`correct_frames`] and [`observe_rows`] run
+//! EWRC over recorded series, for tuning and scoring other settings.
 
 use serde::{Deserialize, Serialize};
 
@@ -263,104 +258,95 @@ fn pow_exp(n: usize) -> i32 {
     i32::try_from(n).unwrap_or(i32::MAX)
 }
 
-/// The α and β values [`tune_alpha_beta`] tries, and the rest of the config it keeps fixed.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct TuneGrid {
-    pub alphas: Vec<f64>,
-    pub betas: Vec<f64>,
-    /// delay, horizon, prediction steps and form used for every grid point.
-    pub base: EwrcConfig,
+/// One env's EWRC at control rate, as [`ForceObserver`](crate::ForceObserver) runs it per env:
+/// corrected at each camera frame (Eq. 14), predicted forward on the control ticks between
+/// frames (Eq. 16 – 21).
+#[derive(Debug, Clone)]
+pub struct ControlRateEwrc {
+    ewrc: Ewrc,
+    /// Control ticks since the last frame.
+    ticks_since_frame: usize,
 }
 
-impl Default for TuneGrid {
-    /// α = 0.05 … 0.95 and β = 0 … 0.95, both in steps of 0.05, on the default config.
-    fn default() -> Self {
-        Self {
-            alphas: (1..20).map(|i| f64::from(i) * 0.05).collect(),
-            betas: (0..20).map(|i| f64::from(i) * 0.05).collect(),
-            base: EwrcConfig::default(),
-        }
+impl ControlRateEwrc {
+    pub fn new(cfg: EwrcConfig) -> Result<Self> {
+        Ok(Self { ewrc: Ewrc::new(cfg)?, ticks_since_frame: 0 })
+    }
+
+    pub fn reset(&mut self) {
+        self.ewrc.reset();
+        self.ticks_since_frame = 0;
+    }
+
+    /// One control tick passes (every tick, with or without a frame).
+    pub fn tick(&mut self) {
+        self.ticks_since_frame += 1;
+    }
+
+    /// This tick brought a camera frame: `fp` its FFPM force, `fr_arrived` the F/T reading that
+    /// arrived with it ([`Ewrc::update_frame`]).
+    pub fn frame(&mut self, fp: [f64; 3], fr_arrived: Option<[f64; 3]>) -> Result<()> {
+        self.ewrc.update_frame(fp, fr_arrived)?;
+        self.ticks_since_frame = 0;
+        Ok(())
+    }
+
+    /// The estimate now: F_c at a frame, the prediction `ticks_since_frame` ticks after it.
+    pub fn estimate(&self) -> [f64; 3] {
+        self.ewrc.predict(self.ticks_since_frame)
     }
 }
 
-/// Mean absolute error, over axes, frames and control ticks, of an EWRC with `cfg` run over a
-/// recorded episode: `fp[t]` the FFPM force and `fr[t]` the measured force of camera frame t.
-///
-/// Frame t receives `fr[t − d]`; every frame from t = d + K on is scored at p = 0 …
-/// `prediction_steps` against `fr` linearly interpolated to t + p / (prediction_steps + 1)
-/// (a tick past the last frame is not scored). Non-finite readings are neither fed nor scored.
-pub fn ewrc_mae(fp: &[[f64; 3]], fr: &[[f64; 3]], cfg: &EwrcConfig) -> Result<f64> {
-    if fp.len() != fr.len() {
-        return Err(FfpmError::shape(
-            format!("fr of {} frames, like fp", fp.len()),
-            format!("{} frames", fr.len()),
-        ));
+fn check_rows(what: &str, len: usize, expected: usize) -> Result<()> {
+    if len == expected {
+        Ok(())
+    } else {
+        Err(FfpmError::shape(format!("{what} of {expected} rows"), format!("{len} rows")))
     }
-    let mut ewrc = Ewrc::new(*cfg)?;
-    let (d, warmup, ticks) =
-        (cfg.delay_frames, cfg.delay_frames + cfg.horizon, cfg.prediction_steps + 1);
-    let (mut sum, mut n) = (0.0, 0usize);
-    for t in 0..fp.len() {
-        ewrc.update_frame(fp[t], t.checked_sub(d).map(|i| fr[i]))?;
-        if t < warmup {
-            continue;
-        }
-        for p in 0..ticks {
-            let target = if p == 0 {
-                fr[t]
-            } else if let Some(next) = fr.get(t + 1) {
-                add(fr[t], add(*next, fr[t], -1.0), p as f64 / ticks as f64)
-            } else {
-                break;
-            };
-            let pred = ewrc.predict(p);
-            for axis in 0..3 {
-                let err = (pred[axis] - target[axis]).abs();
-                if err.is_finite() {
-                    sum += err;
-                    n += 1;
-                }
-            }
-        }
-    }
-    if n == 0 {
-        return Err(FfpmError::shape(
-            format!("more than {warmup} frames with finite readings"),
-            format!("{} frames", fp.len()),
-        ));
-    }
-    Ok(sum / n as f64)
 }
 
-/// Grid search of α and β by [`ewrc_mae`]: returns `(alpha, beta, mae)` of the best point (the
-/// first one on ties). Every grid point must be a valid config.
-pub fn tune_alpha_beta(
+/// EWRC over one recorded episode at frame rate: `fp[t]` is F_p(t), `fr_arrived[t]` the F/T
+/// reading that arrives at frame t, F_r(t − d) (readings before frame d are never used; a
+/// non-finite one counts as missing). Returns F_c(t) and S(t) of every frame.
+pub fn correct_frames(
     fp: &[[f64; 3]],
-    fr: &[[f64; 3]],
-    grid: &TuneGrid,
-) -> Result<(f64, f64, f64)> {
-    if grid.alphas.is_empty() {
-        return Err(FfpmError::config("grid.alphas", "needs at least one value"));
+    fr_arrived: &[[f64; 3]],
+    cfg: &EwrcConfig,
+) -> Result<Vec<([f64; 3], [f64; 3])>> {
+    check_rows("fr_arrived", fr_arrived.len(), fp.len())?;
+    let mut ewrc = Ewrc::new(*cfg)?;
+    fp.iter()
+        .zip(fr_arrived)
+        .map(|(&fp, &fr)| {
+            ewrc.update_frame(fp, Some(fr))?;
+            Ok((ewrc.correct(), ewrc.correction()))
+        })
+        .collect()
+}
+
+/// EWRC at control rate over one recorded episode, as the env's observer runs it: `ticked[i]`
+/// the camera ticked at control row i (row 0, the reset, must), `fp_held[i]` the FFPM force of
+/// the newest frame after row i, `fr_arrived[i]` the F/T reading handed over at row i (both
+/// read only where a frame ticked). Returns the estimate after every row.
+pub fn observe_rows(
+    ticked: &[bool],
+    fp_held: &[[f64; 3]],
+    fr_arrived: &[[f64; 3]],
+    cfg: &EwrcConfig,
+) -> Result<Vec<[f64; 3]>> {
+    check_rows("fp_held", fp_held.len(), ticked.len())?;
+    check_rows("fr_arrived", fr_arrived.len(), ticked.len())?;
+    if ticked.first() == Some(&false) {
+        return Err(FfpmError::shape("a camera frame at row 0 (the reset)", "no frame"));
     }
-    if grid.betas.is_empty() {
-        return Err(FfpmError::config("grid.betas", "needs at least one value"));
-    }
-    let mut best: Option<(f64, f64, f64)> = None;
-    for &alpha in &grid.alphas {
-        for &beta in &grid.betas {
-            let cfg = EwrcConfig { alpha, beta, ..grid.base };
-            cfg.validate().map_err(|e| match e {
-                FfpmError::Config { field, message } => {
-                    FfpmError::config(format!("grid.{field}"), message)
-                }
-                other => other,
-            })?;
-            let mae = ewrc_mae(fp, fr, &cfg)?;
-            if best.is_none_or(|(_, _, m)| mae < m) {
-                best = Some((alpha, beta, mae));
-            }
+    let mut ewrc = ControlRateEwrc::new(*cfg)?;
+    let mut out = Vec::with_capacity(ticked.len());
+    for ((&tick, &fp), &fr) in ticked.iter().zip(fp_held).zip(fr_arrived) {
+        ewrc.tick();
+        if tick {
+            ewrc.frame(fp, Some(fr))?;
         }
+        out.push(ewrc.estimate());
     }
-    best.ok_or_else(|| FfpmError::config("grid", "no grid point was evaluated"))
+    Ok(out)
 }

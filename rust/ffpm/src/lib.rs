@@ -73,7 +73,7 @@ pub mod streaming;
 pub use contract::ModelOptions;
 pub use error::{FfpmError, Result};
 pub use estimator::{BatchEstimator, ForceEstimator};
-pub use ewrc::{ewrc_mae, tune_alpha_beta, Ewrc, EwrcConfig, TuneGrid};
+pub use ewrc::{correct_frames, observe_rows, ControlRateEwrc, Ewrc, EwrcConfig};
 pub use frame_stack::FrameStack;
 pub use model::{FfpmModel, FORCE_OUTPUT, FRAMES_INPUT};
 pub use observer::{Correction, ForceObserver};

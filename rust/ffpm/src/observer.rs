@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{FfpmError, Result};
 use crate::estimator::ForceEstimator;
-use crate::ewrc::{Ewrc, EwrcConfig};
+use crate::ewrc::{ControlRateEwrc, EwrcConfig};
 
 /// Which estimate the observer reports.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -24,10 +24,8 @@ pub enum Correction {
 /// FFPM + optional EWRC for N envs, batched across the envs whose camera ticked.
 pub struct ForceObserver {
     estimator: Box<dyn ForceEstimator + Send>,
-    ewrc: Vec<Ewrc>,
+    ewrc: Vec<ControlRateEwrc>,
     correction: Correction,
-    /// Control ticks since each env's last frame.
-    ticks_since_frame: Vec<usize>,
 }
 
 impl std::fmt::Debug for ForceObserver {
@@ -46,8 +44,8 @@ impl ForceObserver {
         ewrc: EwrcConfig,
     ) -> Result<Self> {
         let n = estimator.num_envs();
-        let ewrc = (0..n).map(|_| Ewrc::new(ewrc)).collect::<Result<Vec<_>>>()?;
-        Ok(Self { estimator, ewrc, correction, ticks_since_frame: vec![0; n] })
+        let ewrc = (0..n).map(|_| ControlRateEwrc::new(ewrc)).collect::<Result<Vec<_>>>()?;
+        Ok(Self { estimator, ewrc, correction })
     }
 
     pub fn num_envs(&self) -> usize {
@@ -69,7 +67,6 @@ impl ForceObserver {
             .get_mut(env)
             .ok_or_else(|| FfpmError::shape(format!("env index < {n}"), env.to_string()))?;
         e.reset();
-        self.ticks_since_frame[env] = 0;
         self.estimator.reset_env(env)
     }
 
@@ -89,14 +86,13 @@ impl ForceObserver {
             ));
         }
         self.estimator.on_frames(env_ids, frames)?;
-        self.ticks_since_frame.iter_mut().for_each(|t| *t += 1);
+        self.ewrc.iter_mut().for_each(ControlRateEwrc::tick);
         for (&env, fr) in env_ids.iter().zip(ft_delayed) {
             let fp = self
                 .estimator
                 .estimate(env)
                 .ok_or_else(|| FfpmError::shape("an estimate after a frame", "none"))?;
-            self.ewrc[env].update_frame(fp, *fr)?;
-            self.ticks_since_frame[env] = 0;
+            self.ewrc[env].frame(fp, *fr)?;
         }
         Ok(())
     }
@@ -106,7 +102,7 @@ impl ForceObserver {
         let fp = self.estimator.estimate(env)?;
         Some(match self.correction {
             Correction::Raw => fp,
-            Correction::Ewrc => self.ewrc[env].predict(self.ticks_since_frame[env]),
+            Correction::Ewrc => self.ewrc[env].estimate(),
         })
     }
 }

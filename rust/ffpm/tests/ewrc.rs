@@ -4,7 +4,7 @@
 mod common;
 
 use common::{max_abs_diff, Rng};
-use ffpm::{ewrc_mae, tune_alpha_beta, Ewrc, EwrcConfig, FfpmError, TuneGrid};
+use ffpm::{correct_frames, observe_rows, Ewrc, EwrcConfig, FfpmError};
 
 const CAMERA_HZ: f64 = 50.0;
 const TICKS: usize = 4; // 200 Hz control / 50 Hz camera
@@ -214,23 +214,59 @@ fn config_validation_names_the_field() {
 }
 
 #[test]
-fn grid_search_finds_the_bias_removing_alpha() {
+fn series_functions_run_the_same_ewrc_as_the_env() {
+    let (fp, fr) = lagging_ffpm(2.0, [0.1, -0.1, 0.2], 80);
+    let fr: Vec<[f64; 3]> = fr.into_iter().map(|r| r.expect("reading")).collect();
+    let cfg = EwrcConfig { alpha: 0.7, horizon: 3, ..EwrcConfig::default() };
+    let d = cfg.delay_frames;
+    // Frame t receives the reading of frame t − d; the series function takes them as arrived.
+    let arrived: Vec<[f64; 3]> = (0..fp.len()).map(|t| fr[t.saturating_sub(d)]).collect();
+    let stepped = run(cfg, &fp, &fr.iter().copied().map(Some).collect::<Vec<_>>());
+    let series = correct_frames(&fp, &arrived, &cfg).expect("series");
+    let mut e = Ewrc::new(cfg).expect("config");
+    for (t, (fc, s)) in series.iter().enumerate() {
+        e.update_frame(fp[t], Some(arrived[t])).expect("update");
+        assert_eq!((*fc, *s), (e.correct(), e.correction()), "frame {t}");
+        assert_eq!(*fc, stepped[t][0], "frame {t}: F_c as the stepped EWRC gives it");
+    }
+    // At control rate: a frame every TICKS rows, predictions in between.
+    let rows = fp.len() * TICKS;
+    let ticked: Vec<bool> = (0..rows).map(|i| i % TICKS == 0).collect();
+    let held: Vec<[f64; 3]> = (0..rows).map(|i| fp[i / TICKS]).collect();
+    let handed: Vec<[f64; 3]> = (0..rows).map(|i| arrived[i / TICKS]).collect();
+    let out = observe_rows(&ticked, &held, &handed, &cfg).expect("rows");
+    for (i, est) in out.iter().enumerate() {
+        assert_eq!(*est, stepped[i / TICKS][i % TICKS], "row {i}");
+    }
+    // Shapes, the reset frame and bad settings are errors.
+    assert!(matches!(correct_frames(&fp, &arrived[1..], &cfg), Err(FfpmError::Shape { .. })));
+    let mut late = ticked.clone();
+    late[0] = false;
+    assert!(matches!(observe_rows(&late, &held, &handed, &cfg), Err(FfpmError::Shape { .. })));
+    let bad = EwrcConfig { alpha: 1.5, ..cfg };
+    assert!(matches!(
+        correct_frames(&fp, &arrived, &bad),
+        Err(FfpmError::Config { field, .. }) if field == "alpha"
+    ));
+}
+
+#[test]
+fn alpha_near_0_8_removes_a_constant_bias() {
     let fr: Vec<[f64; 3]> = (0..200).map(|t| truth(t as f64)).collect();
     let fp: Vec<[f64; 3]> = fr.iter().map(|f| f.map(|v| v + 0.5)).collect();
-    let grid = TuneGrid::default();
-    let (alpha, beta, mae) = tune_alpha_beta(&fp, &fr, &grid).expect("tune");
-    let default_mae = ewrc_mae(&fp, &fr, &EwrcConfig::default()).expect("mae");
-    println!("bias data: tuned alpha = {alpha:.2}, beta = {beta:.2}, MAE {mae:.4} N (defaults: {default_mae:.4} N)");
-    assert!(mae <= default_mae);
-    assert!((alpha - 0.8).abs() < 0.051, "sum of alpha^k, k = 4..6, is 1 near alpha = 0.8");
-
-    assert!(matches!(tune_alpha_beta(&fp, &fr[1..], &grid), Err(FfpmError::Shape { .. })));
-    let empty = TuneGrid { alphas: vec![], ..TuneGrid::default() };
-    assert!(
-        matches!(tune_alpha_beta(&fp, &fr, &empty), Err(FfpmError::Config { field, .. }) if field == "grid.alphas")
-    );
-    let out_of_range = TuneGrid { alphas: vec![1.5], ..TuneGrid::default() };
-    assert!(
-        matches!(tune_alpha_beta(&fp, &fr, &out_of_range), Err(FfpmError::Config { field, .. }) if field == "grid.alpha")
-    );
+    let d = EwrcConfig::default().delay_frames;
+    let arrived: Vec<[f64; 3]> = (0..fp.len()).map(|t| fr[t.saturating_sub(d)]).collect();
+    let mae = |alpha: f64| {
+        let cfg = EwrcConfig { alpha, ..EwrcConfig::default() };
+        let out = correct_frames(&fp, &arrived, &cfg).expect("series");
+        let warm = cfg.delay_frames + cfg.horizon;
+        (warm..fp.len()).map(|t| max_abs_diff(out[t].0, fr[t])).sum::<f64>()
+            / (fp.len() - warm) as f64
+    };
+    let alphas: Vec<f64> = (1..20).map(|i| f64::from(i) * 0.05).collect();
+    let best = alphas.iter().copied().min_by(|a, b| mae(*a).total_cmp(&mae(*b)));
+    let best = best.expect("a grid");
+    println!("bias data: best alpha {best:.2}, MAE {:.4} N", mae(best));
+    assert!((best - 0.8).abs() < 0.051, "sum of alpha^k, k = 4..6, is 1 near alpha = 0.8");
+    assert!(mae(best) < 0.01 * 0.5, "the bias is removed");
 }
