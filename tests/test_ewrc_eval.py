@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tactile_gym.errors import ConfigError
 from tactile_gym.ffpm import ewrc_eval as E
 from tactile_gym.ffpm.synthetic import make_synthetic_dataset
 
@@ -59,21 +60,29 @@ def test_constant_bias_is_added_back(episode: dict, bias: float) -> None:
         np.testing.assert_allclose(
             shift[t], bias * sum(ALPHA ** (D + j) for j in range(t - D + 1)), atol=1e-9
         )
-    # The numpy copy agrees with Rust.
-    rep, s = E.ewrc_correct_np(fp, ft, ALPHA, D, K)
-    np.testing.assert_allclose(rep, fc, atol=1e-9)
-    np.testing.assert_allclose(s, shift, atol=1e-9)
+    # The Rust EWRC run offline over the same series agrees with the streaming estimator.
+    rep, s = E.ewrc_correct(fp, ft, E.ewrc_config(alpha=ALPHA, horizon=K))
+    np.testing.assert_allclose(rep, fc, atol=1e-12)
+    np.testing.assert_allclose(s, shift, atol=1e-12)
 
 
-def test_prediction_gains() -> None:
-    p = np.arange(6)
-    np.testing.assert_allclose(
-        E.prediction_gain(p, 0.9, 3, False), [0, 0.1, 0.19, 0.271, 0.271, 0.271], atol=1e-12
-    )
-    np.testing.assert_allclose(
-        E.prediction_gain(p, 0.2, 3, True), [0, -1.2, -1.24, -1.248, -1.248, -1.248], atol=1e-12
-    )
-    np.testing.assert_allclose(E.prediction_gain(p, 0.5, 0, False), 0.0)
+@pytest.mark.parametrize("printed", [False, True])
+def test_prediction_between_frames(printed: bool) -> None:
+    """Eq. 16-21 through the Rust observer: p control ticks after a frame it returns
+    F_c + g(p) S, with g = 1 - β^p (consistent) or -Σ_{i<=p} β^i (printed), g(0) = 0."""
+    beta, steps, bias = 0.5, 3, 0.7
+    ticked = np.arange(48) % 4 == 0
+    fp = np.zeros((48, 3))
+    fr = np.full((48, 3), bias)
+    cfg = E.ewrc_config(alpha=ALPHA, horizon=K, beta=beta, prediction_steps=steps)
+    cfg["printed_form"] = printed
+    est = E.ewrc_observe(ticked, fp, fr, cfg)
+    s = bias * sum(ALPHA ** (D + j) for j in range(K + 1))  # S once K + 1 residuals are in
+    for p in range(4):
+        g = 0.0 if p == 0 else -sum(beta**i for i in range(p + 1)) if printed else 1 - beta**p
+        np.testing.assert_allclose(est[40 + p], s + g * s, atol=1e-12)
+    with pytest.raises(ConfigError, match="ticked"):
+        E.ewrc_observe(~ticked, fp, fr, cfg)
 
 
 def test_frame_rate_keys(data_dir: Path) -> None:
@@ -100,7 +109,7 @@ def test_tuning_grid(data_dir: Path) -> None:
     assert t["best"]["mae_n"] == min(g["mae_n"] for g in t["grid"])
 
 
-def test_control_rate_copy_matches_rust() -> None:
+def test_control_rate_replay_matches_the_rollouts() -> None:
     cfg = json.loads(E.env_config_json(150.0))
     cfg["trajectory"]["line_length_m"] = 0.02  # ~27 control steps
     text = json.dumps(cfg)
@@ -114,7 +123,7 @@ def test_control_rate_copy_matches_rust() -> None:
         r = E.rollout(text, E.study_estimator(TINY, "ewrc", ewrc), 7, "true")
         np.testing.assert_array_equal(r["true"], raw["true"])  # paired: same trajectory
         np.testing.assert_allclose(
-            E.ewrc_predict_np(raw["ticked"], raw["estimate"], raw["measured"], ewrc),
+            E.ewrc_observe(raw["ticked"], raw["estimate"], raw["measured"], ewrc),
             r["estimate"],
             atol=1e-9,
         )

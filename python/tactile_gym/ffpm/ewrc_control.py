@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from .ewrc_common import BETA_GRID, DEFAULT_EWRC, ewrc_config, ewrc_predict_np, study_estimator
+from .ewrc_common import BETA_GRID, DEFAULT_EWRC, ewrc_config, ewrc_observe, study_estimator
 from .metrics import group_label
 
 # ----------------------------------------------------------------------------------------------
@@ -165,7 +165,7 @@ def control_configs(
 
 def _replica_mae(raw_rolls: Sequence[Mapping[str, Any]], cfg: Mapping[str, Any]) -> float:
     errs = [
-        np.abs(ewrc_predict_np(r["ticked"], r["estimate"], r["measured"], cfg)[1:] - r["true"][1:])
+        np.abs(ewrc_observe(r["ticked"], r["estimate"], r["measured"], cfg)[1:] - r["true"][1:])
         for r in raw_rolls
     ]
     return float(np.concatenate(errs).mean())
@@ -174,7 +174,7 @@ def _replica_mae(raw_rolls: Sequence[Mapping[str, Any]], cfg: Mapping[str, Any])
 def _beta_grid(
     rolls: Sequence[Mapping[str, Any]], base: Mapping[str, Any], betas: Sequence[float]
 ) -> dict[str, Any]:
-    """Replica MAE of each prediction form over ``betas``, and of holding F_c (numpy copy)."""
+    """Replica MAE of each prediction form over ``betas``, and of holding F_c (offline replay)."""
     grid: dict[str, Any] = {
         form: [
             {
@@ -207,10 +207,11 @@ def _rollout_score(rolls: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
 def _replica_diff(
     rolls: Sequence[Mapping[str, Any]], raw: Sequence[Mapping[str, Any]], cfg: Mapping[str, Any]
 ) -> float:
-    """The paired trajectory is the raw one: how far the numpy copy is from the Rust rollouts."""
+    """The paired trajectory is the raw one: how far the offline replay is from the
+    Rust rollouts."""
     diff = 0.0
     for r, rr in zip(rolls, raw, strict=True):
-        rep = ewrc_predict_np(rr["ticked"], rr["estimate"], rr["measured"], cfg)
+        rep = ewrc_observe(rr["ticked"], rr["estimate"], rr["measured"], cfg)
         diff = max(
             diff,
             float(np.max(np.abs(rep - r["estimate"]))),
@@ -270,7 +271,7 @@ def control_rate_eval(
     raw_est = study_estimator(model_path, "raw", threads=threads)
     base = {"alpha": alpha, "horizon": horizon}
 
-    # β tuning: paired raw rollouts on the tuning seeds, numpy copy of the prediction.
+    # β tuning: paired raw rollouts on the tuning seeds, the observer replayed offline.
     tune_rolls = [rollout(cfg_json[s], raw_est, sd, "true") for s in cfg_json for sd in tune_seeds]
     tune_grid = _beta_grid(tune_rolls, base, betas)
     tune: dict[str, Any] = {
@@ -301,7 +302,7 @@ def control_rate_eval(
         replica_diff = max(replica_diff, diff)
         say(f"control: {c['name']} done ({time.perf_counter() - t0:.0f} s)")
 
-    # The β grid on the evaluation seeds (paired, numpy copy, verified above).
+    # The β grid on the evaluation seeds (paired, offline replay, verified above).
     grid: dict[str, Any] = {}
     for s in cfg_json:
         rolls = raw_eval[s]

@@ -15,9 +15,10 @@ of an episode have no full window; :mod:`tactile_gym.ffpm.evaluate` scores the s
 MAE per axis, overall MAE (all axes pooled), max |error| per axis, per sliding speed.
 
 Tuning: α and K (``horizon``) are picked on the **validation** split by overall frame MAE, on a
-grid. The grid is scored with :func:`ewrc_correct_np`, a numpy copy of ``ffpm::ewrc`` fed with
-the Rust raw outputs (one model pass); the copy is checked against the Rust EWRC on the chosen
-point (``replica_max_abs_diff_n``), and every reported test number comes from the Rust path.
+grid. The grid is scored with :func:`ewrc_correct` (``_core.ewrc_correct``: the Rust
+``ffpm::ewrc`` run offline) on the Rust raw outputs (one model pass); it is checked against the
+streaming estimator's EWRC on the chosen point (``replica_max_abs_diff_n``), and every reported
+test number comes from the streaming Rust path.
 
 Control rate (Eq. 16–21)
 ========================
@@ -31,7 +32,8 @@ the true force (all steps after the reset, ticks p = 0 … 3 after a frame). Two
 
 - ``paired``: the controller reads the TRUE force, so every estimator sees the same trajectory,
   frames and F/T readings; differences are the estimator's alone. β is tuned here on separate
-  seeds (``seed + 100 + i``) with the numpy copy of the prediction (checked against Rust), then
+  seeds (``seed + 100 + i``) with the Rust observer replayed offline (``_core.ewrc_observe``,
+  checked against the rollouts), then
   every config is rolled out in Rust on the evaluation seeds (``seed + i``).
 - ``closed``: the controller reads the estimate (the deployed loop); trajectories differ per
   estimator, episodes may end early (safety force or contact loss), both reported.
@@ -77,9 +79,8 @@ from .ewrc_common import (
     SCORE_KEYS,
     TARGET_CUT_PCT,
     ewrc_config,
-    ewrc_correct_np,
-    ewrc_predict_np,
-    prediction_gain,
+    ewrc_correct,
+    ewrc_observe,
     study_estimator,
 )
 from .ewrc_control import control_rate_eval, env_config_json, rollout
@@ -108,13 +109,12 @@ __all__ = [
     "env_config_json",
     "evaluate_frame_rate",
     "ewrc_config",
-    "ewrc_correct_np",
-    "ewrc_predict_np",
+    "ewrc_correct",
+    "ewrc_observe",
     "format_report",
     "frame_rate_study",
     "load_episodes",
     "machine_description",
-    "prediction_gain",
     "residual_ceiling",
     "rollout",
     "run",

@@ -17,7 +17,7 @@ from .ewrc_common import (
     HORIZON_GRID,
     TARGET_CUT_PCT,
     ewrc_config,
-    ewrc_correct_np,
+    ewrc_correct,
     study_estimator,
 )
 from .metrics import group_label
@@ -157,15 +157,17 @@ def tune_frame_rate(
     horizons: Sequence[int] = HORIZON_GRID,
     delay: int = 4,
 ) -> dict[str, Any]:
-    """Grid over (α, K) of the overall frame MAE of F_c (numpy copy) on these episodes."""
+    """Grid over (α, K) of the overall frame MAE of F_c (offline Rust EWRC) on these
+    episodes."""
     grid = []
     true = np.concatenate([ep["force_true"][skip:] for ep in episodes])
     raw_mae = float(np.abs(np.concatenate([p[skip:] for p in raw_preds]) - true).mean())
     for k in horizons:
         for a in alphas:
+            cfg = ewrc_config(alpha=a, delay_frames=delay, horizon=k)
             fc = np.concatenate(
                 [
-                    ewrc_correct_np(p, ep["ft"], a, delay, k)[0][skip:]
+                    ewrc_correct(p, ep["ft"], cfg)[0][skip:]
                     for p, ep in zip(raw_preds, episodes, strict=True)
                 ]
             )
@@ -267,7 +269,7 @@ def frame_rate_study(
     EWRC scored on test, and the free-weight residual ceiling. ``_test`` / ``_test_raw`` hold
     the test episodes and raw estimates (for figures; drop them before serialising)."""
     skip = _model_frames(model_path) - 1
-    # Tuning on validation (Rust raw pass, numpy grid, Rust check of the chosen point).
+    # Tuning on validation (Rust raw pass, offline Rust EWRC grid, streaming check of the pick).
     val = load_episodes(data_dir, "val")
     raw_est = study_estimator(model_path, "raw", threads=threads)
     val_raw = run_sequences(raw_est, val)
@@ -275,10 +277,7 @@ def frame_rate_study(
     best = tuning["best"]
     tuned_cfg = ewrc_config(alpha=best["alpha"], horizon=best["horizon"])
     val_rust = run_sequences(study_estimator(model_path, "ewrc", tuned_cfg, threads=threads), val)
-    rep = [
-        ewrc_correct_np(p, ep["ft"], best["alpha"], 4, best["horizon"])[0]
-        for p, ep in zip(val_raw, val, strict=True)
-    ]
+    rep = [ewrc_correct(p, ep["ft"], tuned_cfg)[0] for p, ep in zip(val_raw, val, strict=True)]
     tuning["replica_max_abs_diff_n"] = float(
         max(np.max(np.abs(a - b)) for a, b in zip(rep, val_rust, strict=True))
     )

@@ -225,9 +225,9 @@ def _tuning_lines(tun: Mapping[str, Any]) -> list[str]:
         f"Grid: α ∈ {{{', '.join(f'{a:g}' for a in sorted({g['alpha'] for g in tun['grid']}))}}} × "
         f"K ∈ {{{', '.join(str(k) for k in sorted({g['horizon'] for g in tun['grid']}))}}}, delay "
         "d = 4, "
-        "criterion: overall frame MAE of F_c on val (numpy copy of `ffpm::ewrc` on the Rust raw "
-        "outputs; "
-        "the copy matches the Rust EWRC on the chosen point to "
+        "criterion: overall frame MAE of F_c on val (the Rust `ffpm::ewrc` run offline on the Rust "
+        "raw outputs, `_core.ewrc_correct`; it matches the streaming estimator's EWRC on the "
+        "chosen point to "
         f"{tun['replica_max_abs_diff_n']:.1e} N).\n"
     )
     w(
@@ -324,7 +324,8 @@ def _control_paired_lines(c: Mapping[str, Any]) -> list[str]:
         "the same trajectory; `closed`: PID-VA reads the estimate.\n"
     )
     w(
-        "Checks: the numpy copy of the prediction reproduces every paired Rust rollout to "
+        "Checks: the Rust observer replayed offline (`_core.ewrc_observe`) reproduces every paired "
+        "Rust rollout to "
         f"{c['replica_max_abs_diff_n']:.1e} N; "
         "`gymnasium.make(obs_mode='ffpm_ewrc')` and `_core.Env` + default `FfpmEstimator` give "
         "the same estimates to "
@@ -409,7 +410,7 @@ def _control_beta_lines(c: Mapping[str, Any]) -> list[str]:
     spd = [group_label(s) for s in c["speeds_mm_s"]]
     L: list[str] = []
     w = L.append
-    w("β grid on the evaluation seeds (paired, numpy copy verified above; overall MAE, N):\n")
+    w("β grid on the evaluation seeds (paired, offline replay verified above; overall MAE, N):\n")
     betas = [g["beta"] for g in c["beta_grid_eval"][spd[0]]["consistent"]]
     w("| speed | form | " + " | ".join(f"β {x:g}" for x in betas) + " | hold (β→1) | raw |")
     w("|---|---|" + "---|" * (len(betas) + 2))
