@@ -8,6 +8,7 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -16,6 +17,7 @@ from gymnasium.utils.env_checker import check_env
 
 import tactile_gym  # noqa: F401
 from tactile_gym import ModelError, _core
+from tactile_gym.config import default_ewrc
 from tactile_gym.envs import TactileForceEnv
 from tactile_gym.ffpm_runtime import make_ffpm_estimator, onnxruntime_library
 from tactile_gym.vector import TactileForceVectorEnv
@@ -132,16 +134,26 @@ def _estimates(env: gym.Env, steps: int = 40) -> np.ndarray:
 
 
 def test_ewrc_settings_reach_the_estimator() -> None:
-    """``ewrc=`` sets the Rust EwrcConfig: the defaults spelt out change nothing, others do."""
-    make = lambda **kw: gym.make(
-        "tactile_gym/NutTrack-v0", obs_mode="ffpm_ewrc", ffpm_model=str(TINY), speed_pct=15, **kw
-    )  # noqa: E731
-    default = _estimates(make())
-    from tactile_gym.envs._common import EWRC_FIELDS
-    from tactile_gym.ffpm.ewrc_eval import DEFAULT_EWRC
+    """``ewrc=`` sets the Rust EwrcConfig: its defaults (from Rust) spelt out change nothing,
+    other values do."""
 
-    assert set(EWRC_FIELDS) == set(DEFAULT_EWRC)  # the Python check knows every Rust field
-    np.testing.assert_array_equal(_estimates(make(ewrc=dict(DEFAULT_EWRC))), default)
+    def make(**kw: Any) -> gym.Env:
+        return gym.make(
+            "tactile_gym/NutTrack-v0",
+            obs_mode="ffpm_ewrc",
+            ffpm_model=str(TINY),
+            speed_pct=15,
+            **kw,
+        )
+
+    default = _estimates(make())
+    rust_defaults = default_ewrc()
+    assert {"alpha", "beta", "horizon"} <= set(rust_defaults)
+    np.testing.assert_array_equal(_estimates(make(ewrc=rust_defaults)), default)
+    # Each setting reaches the estimator: moving any numeric one changes the estimates.
+    for key in ("alpha", "beta"):
+        moved = {key: 0.95 if rust_defaults[key] < 0.9 else 0.5}
+        assert np.abs(_estimates(make(ewrc=moved)) - default).max() > 1e-6, key
     tuned = _estimates(make(ewrc={"alpha": 0.9, "horizon": 6}))
     assert np.abs(tuned - default).max() > 1e-4
     np.testing.assert_array_equal(
@@ -168,6 +180,7 @@ def test_ewrc_settings_reach_the_estimator() -> None:
         ({"ewrc": {"alpha": 0.7, "gain": 2}}, "gain"),
         ({"ewrc": "alpha=0.7"}, "ewrc"),
         ({"ewrc": {"alpha": 0.7, "gain": 2}, "obs_mode": "ft"}, "gain"),
+        ({"ewrc": {"Alpha": 0.7}, "obs_mode": "oracle"}, "Alpha"),
         ({"ewrc": {"alpha": float("nan")}}, "finite"),
         ({"ewrc": {"alpha": 0.7, "horizon": object()}}, "finite"),
     ],
@@ -176,6 +189,15 @@ def test_bad_ewrc_settings_raise_config_error(kwargs: dict, names: str) -> None:
     kwargs = {"obs_mode": "ffpm_ewrc", **kwargs}
     with pytest.raises(tactile_gym.ConfigError, match=names):
         TactileForceEnv(ffpm_model=str(TINY), **kwargs)
+
+
+@pytest.mark.parametrize("mode", ["ft", "ffpm_ewrc"])
+def test_unknown_ewrc_key_is_refused_listing_the_rust_fields(mode: str) -> None:
+    with pytest.raises(tactile_gym.ConfigError, match="gain") as err:
+        TactileForceEnv(obs_mode=mode, ffpm_model=str(TINY), ewrc={"gain": 2})
+    assert err.value.field == "ewrc"  # type: ignore[attr-defined]
+    for key in default_ewrc():
+        assert key in str(err.value), key
 
 
 def test_ewrc_settings_are_ignored_by_modes_without_ewrc() -> None:

@@ -60,7 +60,8 @@ class TactileForceVectorEnv(ParamsView, VectorEnv[Any, npt.NDArray[np.float32], 
 
     ``infos`` maps each key of the single env's ``info`` to an array with one row per env, with
     the usual ``"_key"`` masks. ``render()`` returns one picture per env.
-    One vector env object is not thread-safe: call it from one thread at a time.
+    One vector env object is not thread-safe: a call while another thread is inside one raises
+    ``StateError``.
     Pickling keeps the arguments only: an unpickled vector env is fresh and must be reset.
     """
 

@@ -16,9 +16,12 @@ from gymnasium import spaces
 from tactile_gym import _core
 from tactile_gym.config import (
     DomainRandomization,
+    config_json,
     default_config,
+    default_ewrc,
     merge_config,
     randomized_config,
+    validate_config,
 )
 from tactile_gym.envs import _kwarg_checks as check
 from tactile_gym.envs.args import (
@@ -51,9 +54,6 @@ _HIGH64 = OBS_HIGH.astype(np.float64)
 
 #: Seeds handed to the Rust env are drawn from the env's np_random in [0, 2**63).
 SEED_BOUND = 2**63
-
-#: The fields of the Rust ``EwrcConfig`` that ``ewrc=`` may set.
-EWRC_FIELDS = ("alpha", "beta", "delay_frames", "horizon", "prediction_steps", "printed_form")
 
 #: The Rust env's force source per observation mode (the learned modes feed it from outside).
 _FORCE_SOURCE = {"oracle": "oracle", "ft": "ft", "image": "ft"}
@@ -126,7 +126,7 @@ class EnvParams:
             obs_mode=obs_mode,
             render_mode=a["render_mode"],
             config=full,
-            config_json=json.dumps(full),
+            config_json=config_json(full),
             force_source=_FORCE_SOURCE.get(obs_mode, "external"),
             image_shape=(3, int(camera["height_px"]), int(camera["width_px"])),
             ffpm_model=None if a["ffpm_model"] is None else os.fspath(a["ffpm_model"]),
@@ -161,7 +161,7 @@ class EnvParams:
         """
         if self.domain_randomization is not None:
             cfg = randomized_config(self.config, self.domain_randomization, rng)
-            text: str | None = json.dumps(cfg)
+            text: str | None = config_json(cfg)
         else:
             cfg, text = self.config, None
         return cfg, text, int(rng.integers(0, SEED_BOUND))
@@ -186,13 +186,13 @@ class EnvParams:
 
 def _ewrc_settings(value: object) -> dict[str, Any] | None:
     """``ewrc=`` checked for every mode (like ``ffpm_model``, only ``ffpm_ewrc`` uses it): its
-    keys here, its values' ranges by the Rust EwrcConfig when the estimator is built."""
+    keys against the Rust EwrcConfig's here, its values' ranges by that config when the
+    estimator is built."""
     ewrc = check.json_settings("ewrc", value)
-    unknown = sorted(set(ewrc or ()) - set(EWRC_FIELDS))
+    known = list(default_ewrc())
+    unknown = sorted(set(ewrc or ()) - set(known))
     if unknown:
-        raise config_error(
-            "ewrc", f"unknown EWRC setting(s) {unknown}; expected some of {list(EWRC_FIELDS)}"
-        )
+        raise config_error("ewrc", f"unknown EWRC setting(s) {unknown}; expected some of {known}")
     return ewrc
 
 
@@ -221,7 +221,7 @@ def _full_config(a: dict[str, Any]) -> dict[str, Any]:
     is reported under the argument that set it."""
     cfg, speed_from = _requested_config(a)
     try:
-        return _rust_validated(cfg)
+        return validate_config(cfg)
     except ConfigError as err:
         if getattr(err, "field", None) != "trajectory.speed_mm_s" or (
             a["config"] is not None and "speed_mm_s" in a["config"].get("trajectory", {})
@@ -242,13 +242,6 @@ def _speed_error(name: str, value: object, rust_message: str) -> ConfigError:
                 f"{_core.ROBOT_MAX_SPEED_MM_S:g} mm/s"
             )
     return config_error(name, reason)
-
-
-def _rust_validated(cfg: dict[str, Any]) -> dict[str, Any]:
-    """``cfg`` checked by the Rust config (the error names the field), defaults filled in."""
-    probe = _core.Env(json.dumps(cfg), "oracle", "velocity")
-    full: dict[str, Any] = json.loads(probe.config_json())
-    return full
 
 
 class ParamsView:

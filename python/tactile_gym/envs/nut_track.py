@@ -140,8 +140,9 @@ class TactileForceEnv(ParamsView, gym.Env[Any, Any]):
 
     Any bad value raises ``ConfigError`` naming it, an unknown argument too.
 
-    One env object is not thread-safe: step it from one thread at a time (for parallel
-    stepping, use one env per thread or the vector env, which steps its envs in Rust threads).
+    One env object is not thread-safe: a call while another thread is inside one raises
+    ``StateError``. Give each thread its own env (or use the vector env, which steps its envs in
+    Rust threads).
 
     Pickling keeps the arguments only: an unpickled env is fresh and must be reset.
 
