@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import threading
+import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -44,3 +47,26 @@ def env_id(request: pytest.FixtureRequest) -> str:
 @pytest.fixture(params=OBS_MODES)
 def obs_mode(request: pytest.FixtureRequest) -> str:
     return str(request.param)
+
+
+def race(call: Callable[[], object], seconds: float = 20.0) -> list[BaseException]:
+    """Runs ``call`` in two threads at once until one of them fails (or time runs out); the
+    errors raised (for the thread-safety tests: one env used from two threads)."""
+    errors: list[BaseException] = []
+    stop = threading.Event()
+    deadline = time.monotonic() + seconds
+
+    def run() -> None:
+        while not stop.is_set() and time.monotonic() < deadline:
+            try:
+                call()
+            except BaseException as exc:  # noqa: BLE001 - every error is collected and checked
+                errors.append(exc)
+                stop.set()
+
+    threads = [threading.Thread(target=run) for _ in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    return errors

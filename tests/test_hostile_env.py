@@ -3,8 +3,6 @@ argument, never a TypeError/ValueError from deep inside, and nothing is stepped.
 
 from __future__ import annotations
 
-import threading
-import time
 from typing import Any
 
 import gymnasium as gym
@@ -13,6 +11,7 @@ import numpy as np
 import pytest
 
 import tactile_gym  # noqa: F401
+from conftest import race
 from tactile_gym import estimators
 from tactile_gym.envs import CircleSlideEnv, TactileForceEnv
 from tactile_gym.errors import ActionError, ConfigError, ModelError, StateError
@@ -228,32 +227,10 @@ def test_a_factory_returning_no_estimator_is_a_config_error(
     assert _field(err) == "obs_mode"
 
 
-def _race(step: Any, seconds: float = 20.0) -> list[BaseException]:
-    """Steps from two threads at once until one of them is refused (or time runs out)."""
-    errors: list[BaseException] = []
-    stop = threading.Event()
-    deadline = time.monotonic() + seconds
-
-    def run() -> None:
-        while not stop.is_set() and time.monotonic() < deadline:
-            try:
-                step()
-            except BaseException as exc:  # noqa: BLE001 - every error is collected and checked
-                errors.append(exc)
-                stop.set()
-
-    threads = [threading.Thread(target=run) for _ in range(2)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
-    return errors
-
-
 def test_one_vector_env_from_two_threads_is_a_state_error() -> None:
     venv = TactileForceVectorEnv(64, obs_mode="ft", threads=2)
     venv.reset(seed=0)
-    errors = _race(lambda: venv.step(np.zeros((64, 1), np.float32)))
+    errors = race(lambda: venv.step(np.zeros((64, 1), np.float32)))
     assert errors, "two threads stepped one env at once without a word"
     assert all(isinstance(e, StateError) and "not thread-safe" in str(e) for e in errors), errors
 
@@ -266,7 +243,7 @@ def test_one_env_from_two_threads_is_a_state_error() -> None:
         if env.step(np.zeros(1, np.float32))[2:4] != (False, False):
             env.reset()
 
-    errors = _race(step)
+    errors = race(step)
     assert errors, "two threads stepped one env at once without a word"
     # (A step that meets the other thread's episode end is a StateError too.)
     assert all(isinstance(e, StateError) for e in errors), errors
