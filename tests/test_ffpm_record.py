@@ -243,7 +243,7 @@ def test_report_from_exported_models(recorded, tmp_path):
 def test_report_embeds_the_ewrc_summary_of_the_same_model(tmp_path):
     import hashlib
 
-    from tactile_gym.ffpm.report import _ewrc_section
+    from tactile_gym.ffpm.report_text import _ewrc_section
 
     model = tmp_path / "ffpm_t4.onnx"
     model.write_bytes(b"model bytes")
@@ -291,20 +291,10 @@ def test_report_embeds_the_ewrc_summary_of_the_same_model(tmp_path):
     assert "⚠" in "\n".join(_ewrc_section(js, model))
 
 
-def test_report_streaming_paths_match_export():
-    pytest.importorskip("torch")
-    from pathlib import Path
-
-    from tactile_gym.ffpm import export, report
-
-    p = Path("models/ffpm_t4.onnx")
-    assert report.streaming_paths(p) == export.streaming_paths(p)
-
-
 def test_report_follows_a_fine_tuned_models_lineage():
     """A ``--init-from`` run: epochs, windows, commands and training data of parent and child
     both appear, and the Fig. 1c data match uses every dataset the weights have seen."""
-    from tactile_gym.ffpm import report
+    from tactile_gym.ffpm import report_records as report
 
     def rec(cmd, data, extra, epochs, windows, parent=None):
         return {

@@ -614,10 +614,6 @@ class CnnVit(CnnBaseline):
         return self.out(self.norm(self.blocks(x))), None
 
 
-#: The old name, kept while ``ffpm/export.py`` still imports it; use :class:`ForceModel`.
-ForceEstimator = ForceModel
-
-
 def build_model(
     arch: str = "ffpm", frames: int = 4, height: int = 64, width: int = 64, **flags: Any
 ) -> ForceModel:

@@ -46,7 +46,6 @@ import argparse
 import datetime as _dt
 import json
 import os
-import shlex
 import sys
 import time
 from collections.abc import Sequence
@@ -68,16 +67,9 @@ from .dataset import (
 )
 from .evaluate import model_window_shape, open_session, predict_last_frames
 from .metrics import force_metrics, per_speed_metrics
+from .model_files import streaming_paths, verify_model_files
 from .report_plots import _plot_per_speed, _plot_traces
-
-# Re-exported: the tests (and tools) read training records through this module.
-from .report_records import _commands as _commands
-from .report_records import _epochs as _epochs
-from .report_records import _lineage as _lineage
 from .report_records import _seen, _training_data_key
-from .report_records import _train_data as _train_data
-from .report_records import _windows_seen as _windows_seen
-from .report_text import _ewrc_section as _ewrc_section
 from .report_text import format_report
 
 __all__ = ["add_parser", "build_report", "run", "ssim_1d"]
@@ -113,13 +105,6 @@ TABLE3 = (
 
 # ----------------------------------------------------------------------------------------------
 # Measures
-
-
-def streaming_paths(onnx: Path) -> tuple[Path, Path]:
-    """``NAME.encoder.onnx``, ``NAME.head.onnx`` beside ``NAME.onnx`` (as
-    :func:`export.streaming_paths`, which imports torch; this module must not)."""
-    stem = onnx.name[: -len(".onnx")]
-    return onnx.with_name(stem + ".encoder.onnx"), onnx.with_name(stem + ".head.onnx")
 
 
 def ssim_1d(
@@ -248,6 +233,7 @@ def _score(key: str, label: str, models: Path, data: _Data, *, threads: int, run
         # eval_ffpm on the same test split, run by train-ffpm right after export); no latency.
         s.metrics, s.from_record = t, True
         return s
+    verify_model_files(onnx)  # a set whose parts' hashes do not match is refused
     session = open_session(onnx, threads)
     t, h, w = model_window_shape(session)
     s.frames = t
@@ -565,15 +551,9 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m tactile_gym.ffpm.report ffpm ...`` (= ``tactile-gym report ffpm ...``)."""
-    argv = list(sys.argv[1:] if argv is None else argv)
-    parser = argparse.ArgumentParser(prog="python -m tactile_gym.ffpm.report")
-    sub = parser.add_subparsers(dest="command", required=True)
-    add_parser(sub)
-    args = parser.parse_args(["report", *argv])
-    args.command_line = shlex.join(["python", "-m", "tactile_gym.ffpm.report", *argv])
-    from tactile_gym.cli import run_command
+    from tactile_gym.cli import group_main
 
-    return run_command(parser.prog, args.func, args)
+    return group_main("tactile_gym.ffpm.report", "report", add_parser, argv)
 
 
 if __name__ == "__main__":

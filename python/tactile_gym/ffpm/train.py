@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 
 from tactile_gym.commands.subcommand import add_subcommand, recorded_command
-from tactile_gym.fileio import check_writable
+from tactile_gym.fileio import atomic_write_text, check_writable
 from tactile_gym.reporting import machine_info, package_versions
 
 from .dataset import (
@@ -477,7 +477,8 @@ def train_ffpm(
     )
     record["wall_time_s"] = time.perf_counter() - t_start
     json_path = out_onnx.with_suffix(".json")
-    json_path.write_text(json.dumps(json_safe(record), indent=1, allow_nan=False) + "\n")
+    # Last and atomically: the record holds the parts' hashes, so it lands after them.
+    atomic_write_text(json_path, json.dumps(json_safe(record), indent=1, allow_nan=False) + "\n")
     return record
 
 
