@@ -1,7 +1,7 @@
 # tactile_gym: Rust cores (cargo) + the Python package (maturin) in one virtual environment.
 #
 #   make test      cargo test (pure cores), install the package with [train,dev] into .venv, pytest
-#   make compare   install the package with runtime deps only (no torch) and run the comparison
+#   make compare   install the package with runtime deps only (no torch), run a quick benchmark
 #   make develop   (re)build the extension into .venv, editable
 #   make stubtest  check python/tactile_gym/_core.pyi against the built extension
 #   make bench     steps/s table (single env, vector envs, raw Rust)
@@ -31,9 +31,11 @@ develop: $(PY)
 test-python: develop
 	$(PY) -m pytest
 
+# A quick subset of the benchmark (6 test tracks per speed band, 3 Fig. 8 episodes per band);
+# the full leaderboard is docs/results/benchmark_v1.md (its command is in its header).
 compare: $(PY)
 	$(PIP) install .
-	$(VENV)/bin/tactile-gym compare --out results/
+	$(VENV)/bin/tactile-gym benchmark --episodes 6 --fig8-episodes 3 --out results/
 
 stubtest: develop
 	$(PY) -m mypy.stubtest tactile_gym._core

@@ -37,10 +37,30 @@ __all__ = [
 REPORT_SPLITS = ("validation", "test")
 
 
+#: Every built-in law, in the order a leaderboard lists them.
+LAWS = ("pid-va", "admittance", "force-pi")
+
+
+def expand_controllers(controllers: Sequence[str | Entrant]) -> list[str | Entrant]:
+    """``"all"``: the built-in laws and every shipped policy card; ``"laws"``, ``"policies"``:
+    one of the two; anything else as it is."""
+    from tactile_gym.rl.policies import list_policies
+
+    out: list[str | Entrant] = []
+    for c in controllers:
+        if c in ("all", "laws"):
+            out += LAWS
+        if c in ("all", "policies"):
+            out += list(list_policies())
+        if not (isinstance(c, str) and c in ("all", "laws", "policies")):
+            out.append(c)
+    return list(dict.fromkeys(out))
+
+
 def _entrants(controllers: Sequence[str | Entrant], obs_modes: Sequence[str]) -> list[Entrant]:
     """Laws once per obs mode, cards and callables once; PID-VA on every obs mode in use."""
     out: list[Entrant] = []
-    for c in controllers:
+    for c in expand_controllers(controllers):
         if isinstance(c, Entrant):
             out.append(c)
         else:

@@ -32,9 +32,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument(
         "--controllers",
         type=comma_list(str),
-        default=["pid-va", "admittance", "force-pi"],
-        help="comma list of laws, policy cards (.json), ONNX actors with a card beside them, or "
-        "shipped policy names (default pid-va,admittance,force-pi)",
+        default=["all"],
+        help="comma list of laws (pid-va, admittance, force-pi), policy cards (.json), ONNX "
+        "actors with a card beside them, shipped policy names, or 'laws', 'policies', 'all' "
+        "(default all: the laws and every shipped policy card)",
     )
     p.add_argument(
         "--obs",
