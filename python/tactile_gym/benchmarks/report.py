@@ -96,6 +96,23 @@ def _leaderboard_lines(cells: Sequence[Cell], row: str) -> list[str]:
     return table(header, rows, "llrrrrrrrrrrr")
 
 
+def headline_lines(cells: Sequence[Cell]) -> list[str]:
+    """RMSE over the track per entrant x observation (rows) and speed band (columns), on the
+    generated test tracks: the table the README quotes. ``**`` marks a paired win over PID-VA."""
+    bands = list(dict.fromkeys(c.band for c in cells if c.row == "suite"))
+    rows: dict[tuple[str, str], dict[str, str]] = {}
+    for c in cells:
+        if c.row != "suite":
+            continue
+        text = fixed(c.metrics["rmse_track_n"].mean, 3)
+        rows.setdefault((c.entrant, c.obs_mode), {})[c.band] = (
+            f"**{text}**" if c.beats_baseline else text
+        )
+    header = ["entrant", "obs", *(f"{b} %" for b in bands)]
+    body = [[f"`{e}`", f"`{o}`", *(r.get(b, "–") for b in bands)] for (e, o), r in rows.items()]
+    return table(header, body, "ll" + "r" * len(bands))
+
+
 def markdown(run: BenchmarkRun, figures: Mapping[str, Path], out_dir: Path) -> str:
     p = run.provenance
     lines = [
@@ -109,6 +126,12 @@ def markdown(run: BenchmarkRun, figures: Mapping[str, Path], out_dir: Path) -> s
         "same tracks and observation (negative is better); **beats** when its CI lies below "
         "zero. RMSE track counts an early stop as lost contact for the rest of the track; the "
         "nut columns cover tracks with nuts only. Entrants act on the env's observation alone.",
+        "",
+        "## Headline: RMSE over the track (N), generated test tracks",
+        "",
+        "Bold: the paired 95 % CI against PID-VA on the same observation lies below zero.",
+        "",
+        *headline_lines(run.cells),
         "",
         "## Generated test tracks",
         "",
