@@ -142,6 +142,9 @@ def markdown(run: BenchmarkRun, figures: Mapping[str, Path], out_dir: Path) -> s
             "",
             "## The paper's Fig. 8 track (two M8 nuts at 1/3 and 2/3, nominal plate and sensor)",
             "",
+            "Only the sensor noise differs between these episodes (F/T and camera, by reset "
+            "seed), so an entrant on `oracle` repeats one trajectory: its interval has no width.",
+            "",
             *_leaderboard_lines(run.cells, "fig8"),
         ]
     if figures:
