@@ -1,9 +1,10 @@
 # PPO on the tactile_gym envs (rl-baselines3-zoo layout: one entry per env id).
 # Project keys: env_kwargs (training env arguments; here a larger safety penalty so that
 # crashing into the 25 N limit never pays off against riding out a nut), randomization
-# (DomainRandomization fields; nut jitter +-2 mm: the fixture tolerance, so the nominal nut
-# positions stay usable), speed_strata_mm_s
-# (n_envs split evenly over these speed ranges, each randomised per episode).
+# (DomainRandomization fields; none given here: the env's defaults, nuts jittered +-10 mm along
+# the track and +-2 mm across it, yaw, roughness, F/T noise, plate surface), speed_strata_mm_s
+# (n_envs split evenly over these speed ranges, each randomised per episode). The policy sees
+# the observation only; checkpoints are ranked on the benchmark suite's validation tracks.
 tactile_gym/NutTrack-v0:
   n_envs: 8
   n_timesteps: !!float 6e5
@@ -21,7 +22,6 @@ tactile_gym/NutTrack-v0:
   max_grad_norm: 0.5
   policy_kwargs: "dict(log_std_init=-1.0, ortho_init=True, net_arch=dict(pi=[64, 64], vf=[64, 64]))"
   env_kwargs: "dict(config=dict(task=dict(safety_penalty=200.0)))"
-  randomization: "dict(nut_jitter_m=(0.002, 0.002))"
   speed_strata_mm_s: [[10, 40], [40, 80], [80, 120], [120, 150]]
 
 tactile_gym/CircleSlide-v0:
@@ -38,5 +38,4 @@ tactile_gym/CircleSlide-v0:
   clip_range: 0.2
   policy_kwargs: "dict(log_std_init=-1.0, net_arch=dict(pi=[64, 64], vf=[64, 64]))"
   env_kwargs: "dict(config=dict(task=dict(safety_penalty=200.0)))"
-  randomization: "dict(nut_jitter_m=(0.002, 0.002))"
   speed_strata_mm_s: [[10, 40], [40, 80], [80, 120], [120, 150]]

@@ -16,7 +16,6 @@ tactile_gym/NutTrack-v0:
   use_sde: False
   policy_kwargs: "dict(log_std_init=-3, net_arch=[128, 128])"
   env_kwargs: "dict(config=dict(task=dict(safety_penalty=200.0)))"
-  randomization: "dict(nut_jitter_m=(0.002, 0.002))"
   speed_strata_mm_s: [[10, 40], [40, 80], [80, 120], [120, 150]]
 
 tactile_gym/CircleSlide-v0:
@@ -35,5 +34,4 @@ tactile_gym/CircleSlide-v0:
   ent_coef: 'auto'
   policy_kwargs: "dict(log_std_init=-3, net_arch=[128, 128])"
   env_kwargs: "dict(config=dict(task=dict(safety_penalty=200.0)))"
-  randomization: "dict(nut_jitter_m=(0.002, 0.002))"
   speed_strata_mm_s: [[10, 40], [40, 80], [80, 120], [120, 150]]

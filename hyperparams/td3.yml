@@ -15,5 +15,4 @@ tactile_gym/NutTrack-v0:
   noise_std: 0.1
   policy_kwargs: "dict(net_arch=[128, 128])"
   env_kwargs: "dict(config=dict(task=dict(safety_penalty=200.0)))"
-  randomization: "dict(nut_jitter_m=(0.002, 0.002))"
   speed_strata_mm_s: [[10, 40], [40, 80], [80, 120], [120, 150]]

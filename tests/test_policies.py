@@ -1,192 +1,247 @@
-"""Learned policies: the exported ONNX actor acts exactly like the SB3 policy (+ VecNormalize) on
-real observations, ``load_controller`` / ``list_policies`` find policies, and every shipped
-policy is complete and small."""
+"""Learned policies are v2 policy cards: ``train-policy`` trains on the observation only (frame
+stacking in ``FrameStackObservation``'s order) and writes a card that ``load_controller``,
+``tactile-gym run`` and the benchmark runner accept; its ONNX actor acts exactly like the SB3
+policy + VecNormalize (stacked statistics folded in); v1 cards (nut timing) are refused."""
 
 from __future__ import annotations
 
 import json
-import pickle
+import subprocess
+import sys
 from pathlib import Path
+from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
-from tactile_gym.rl.policies import OBS_DIM, list_policies, load_controller, policy_features
+from tactile_gym.errors import ConfigError
+from tactile_gym.rl.policies import list_policies, load_controller
 
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("onnx")
 
-ROOT = Path(__file__).resolve().parents[1]
-SHIPPED = ROOT / "models" / "policies"
+HP = """tactile_gym/NutTrack-v0:
+  n_envs: 4
+  policy: 'MlpPolicy'
+  normalize: "{'norm_obs': True, 'norm_reward': True}"
+  n_steps: 64
+  batch_size: 64
+  n_epochs: 1
+  policy_kwargs: "dict(net_arch=dict(pi=[16], vf=[16]))"
+"""
 
 
-def _real_features(n_steps: int = 150) -> np.ndarray:
-    """Actor inputs from noisy proportional runs on the F/T observation at the four benchmark
-    speeds."""
-    import gymnasium as gym
+class _Counter(gym.Env[np.ndarray, np.ndarray]):
+    """Observation (episode, step, 0): episodes of 4 steps, so stacks cross episode ends."""
 
-    rows = []
-    for k, speed in enumerate((2.0, 5.0, 10.0, 15.0)):
-        env = gym.make("tactile_gym/NutTrack-v0", obs_mode="ft", speed_pct=speed)
-        obs, _ = env.reset(seed=k)
-        rng = np.random.default_rng(k)
-        for _ in range(n_steps):
-            rows.append(
-                policy_features(obs, speed * 10.0, [r[0] for r in env.unwrapped.nut_regions()], 0.3)
-            )
-            a = np.clip(0.5 * obs[3] + rng.normal(0.0, 0.2), -1.0, 1.0)
-            obs, _, term, trunc, _ = env.step(np.array([a], np.float32))
-            if term or trunc:
-                break
-        env.close()
-    return np.stack(rows).astype(np.float32)
+    observation_space = gym.spaces.Box(-1e3, 1e3, (3,), np.float32)
+    action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+    def __init__(self) -> None:
+        self.episode, self.t = -1, 0
+
+    def _obs(self) -> np.ndarray:
+        return np.array([self.episode, self.t, 0.0], np.float32)
+
+    def reset(self, *, seed: int | None = None, options: Any = None) -> tuple[np.ndarray, dict]:
+        self.episode, self.t = self.episode + 1, 0
+        return self._obs(), {}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        self.t += 1
+        return self._obs(), 0.0, self.t >= 4, False, {}
+
+
+def test_frame_stack_is_frame_stack_observation_flattened() -> None:
+    """Training's ``FrameStack`` gives what the card's loop (FrameStackObservation + flatten)
+    gives, oldest frame first, reset padding and terminal observations included."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from tactile_gym.rl.vec import FrameStack
+
+    venv = FrameStack(DummyVecEnv([_Counter]), 3)
+    ref = gym.wrappers.FlattenObservation(gym.wrappers.FrameStackObservation(_Counter(), 3))
+    assert venv.observation_space.shape == ref.observation_space.shape == (9,)
+    got, (want, _) = venv.reset(), ref.reset()
+    np.testing.assert_array_equal(got[0], want)
+    for _ in range(10):
+        got, _, dones, infos = venv.step(np.zeros((1, 1), np.float32))
+        want, _, terminated, _, _ = ref.step(np.zeros(1, np.float32))
+        if dones[0]:
+            assert terminated
+            np.testing.assert_array_equal(infos[0]["terminal_observation"], want)
+            want, _ = ref.reset()
+        np.testing.assert_array_equal(got[0], want)
+    # Oldest first: the newest frame is the last 3 entries.
+    assert got[0][-2] >= got[0][-5]
+
+
+def test_stacked_statistics_fold() -> None:
+    from tactile_gym.rl.export import _stacked
+
+    np.testing.assert_array_equal(_stacked([1.0, 2.0], 6), [1, 2, 1, 2, 1, 2])
+    np.testing.assert_array_equal(_stacked(np.arange(6.0), 6), np.arange(6.0))
+    with pytest.raises(ValueError, match="4 entries for 6"):
+        _stacked(np.zeros(4), 6)
 
 
 @pytest.fixture(scope="module")
-def real_obs() -> np.ndarray:
-    return _real_features()
-
-
-@pytest.mark.parametrize(("algo", "mode"), [("ppo", "velocity"), ("sac", "residual")])
-def test_onnx_actor_matches_sb3(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, real_obs: np.ndarray, algo: str, mode: str
-) -> None:
-    import onnxruntime as ort
-    from stable_baselines3 import PPO, SAC
-
+def tiny_card(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
+    """A tiny residual PPO on oracle, frame stack 3, one evaluation on 4 validation tracks."""
     from tactile_gym.rl.train import train
 
-    monkeypatch.chdir(tmp_path)
-    out = tmp_path / "policies" / f"tiny-{algo}"
+    tmp = tmp_path_factory.mktemp("tiny")
+    hp = tmp / "ppo.yml"
+    hp.write_text(HP)
+    out = tmp / "policies" / "tiny-fs3"
     rec = train(
-        algo,
+        "ppo",
         "NutTrack-v0",
-        "ft",
-        mode,
-        1000,
+        "oracle",
+        "residual",
+        256,
         0,
         out,
-        n_envs=4,
-        eval_freq=10**9,
+        hyperparams=hp,
+        eval_freq=256,
         tensorboard_log=None,
         progress=False,
-        run_dir=tmp_path / "run",
+        run_dir=tmp / "run",
+        frame_stack=3,
+        validation_tracks=4,
+        residual_velocity_m_s=0.05,
     )
-    assert rec["policy"]["obs_dim"] == OBS_DIM and rec["policy"]["onnx_max_abs_diff"] <= 1e-5
-    model = {"ppo": PPO, "sac": SAC}[algo].load(str(out.with_suffix(".zip")), device="cpu")
-    with (out.parent / f"tiny-{algo}_vecnormalize.pkl").open("rb") as f:
-        vecnorm = pickle.load(f)
-    # The statistics moved away from the identity during training: folding them in matters.
-    assert not np.allclose(vecnorm.obs_rms.mean, 0.0)
-    # The pickle-free copies beside it hold the same statistics and weights.
-    import torch
+    return out.with_suffix(".json"), rec
+
+
+def test_train_policy_writes_a_v2_card(tiny_card: tuple[Path, dict[str, Any]]) -> None:
+    from tactile_gym.benchmarks.entrants import load_card
+
+    card_path, rec = tiny_card
+    meta = json.loads(card_path.read_text())
+    assert meta == json.loads(json.dumps(rec, default=str))
+    pol = meta["policy"]
+    assert meta["format_version"] == 2 and pol["frame_stack"] == 3
+    assert pol["env_kwargs"] == {
+        "obs_mode": "oracle",
+        "action_mode": "residual",
+        "config": {"task": {"residual_velocity_m_s": 0.05}},
+    }
+    text = json.dumps(meta)
+    assert "nut_timing" not in text and "timing_clip" not in text and "nut_regions" not in text
+    card = load_card(card_path)
+    assert card.frame_stack == 3 and card.onnx_path.is_file()
+    ev = meta["training"]["evaluations"]
+    assert "validation tracks" in ev["ranked_on"] and "never the test split" in ev["ranked_on"]
+    (entry,) = ev["history"]
+    assert len(entry["per_track"]) == 4
+    assert all(r["track_id"].startswith("validation-") for r in entry["per_track"])
+    assert meta["training"]["export"]["max_abs_diff"] <= 1e-5
+
+
+def test_onnx_actor_matches_sb3_on_stacked_observations(
+    tiny_card: tuple[Path, dict[str, Any]],
+) -> None:
+    """The card's actor on FrameStackObservation's flattened observation is SB3's policy on
+    VecNormalize's normalisation of the stack (statistics of the stacked shape folded in)."""
+    from stable_baselines3 import PPO
 
     from tactile_gym.rl import checkpoint as C
 
-    stats = C.read_norm_stats(C.stats_path(out))
-    assert np.array_equal(stats.obs_rms.mean, vecnorm.obs_rms.mean)
-    assert np.array_equal(stats.normalize_obs(real_obs), vecnorm.normalize_obs(real_obs))
-    params = torch.load(C.params_path(out), weights_only=True)["params"]["policy"]
-    for k, v in model.policy.state_dict().items():
-        assert torch.equal(v, params[k])
-    expected, _ = model.predict(vecnorm.normalize_obs(real_obs), deterministic=True)
-    sess = ort.InferenceSession(str(out.with_suffix(".onnx")), providers=["CPUExecutionProvider"])
-    assert [i.name for i in sess.get_inputs()] == ["obs"] and [
-        o.name for o in sess.get_outputs()
-    ] == ["action"]
-    (got,) = sess.run(["action"], {"obs": real_obs})
-    assert got.dtype == np.float32 and got.shape == (len(real_obs), 1)
-    np.testing.assert_allclose(got, expected, atol=1e-5, rtol=0)
-    assert np.all(np.abs(got) <= 1.0)
-    # The controller API gives the same actions, on the env's 8-entry observation plus the speed.
-    ctrl = load_controller(out.with_suffix(".onnx"))
-    assert ctrl.action_mode == mode and ctrl.trained_obs_mode == "ft"
-    ctrl.reset(
-        speed_mm_s=real_obs[0, 8] * 100.0
-    )  # the nut layout: the benchmark track's, from the JSON
-    np.testing.assert_allclose(ctrl(real_obs[0, :8]), expected[0], atol=1e-5, rtol=0)
-    batch = ctrl.act(real_obs)
-    np.testing.assert_allclose(batch, expected, atol=1e-5, rtol=0)
-    # Found by name through $TACTILE_GYM_POLICY_DIR.
-    monkeypatch.setenv("TACTILE_GYM_POLICY_DIR", str(out.parent))
-    assert list_policies()[f"tiny-{algo}"] == out.with_suffix(".onnx").resolve()
-    assert load_controller(f"tiny-{algo}").path == out.with_suffix(".onnx").resolve()
+    card_path, _ = tiny_card
+    stem = card_path.with_suffix("")
+    model = PPO.load(str(stem.with_suffix(".zip")), device="cpu")
+    stats = C.read_norm_stats(C.stats_path(stem))
+    assert stats.obs_rms.mean.shape == (24,) and not np.allclose(stats.obs_rms.mean, 0.0)
+    ctrl = load_controller(card_path)
+    env = ctrl.make_env(speed_pct=10.0)
+    obs, _ = env.reset(seed=4)
+    rows = []
+    for _ in range(60):
+        flat = np.asarray(obs, np.float32).reshape(1, -1)
+        rows.append(flat[0])
+        obs, _, term, trunc, _ = env.step(ctrl(obs))
+        assert not (term or trunc)
+    env.close()
+    x = np.stack(rows)
+    expected, _ = model.predict(stats.normalize_obs(x), deterministic=True)
+    got = np.stack([ctrl(r.reshape(3, 8)) for r in x])
+    np.testing.assert_allclose(got, np.clip(expected, -1, 1), atol=1e-5, rtol=0)
 
 
-def test_speed_estimate_without_reset(tmp_path: Path) -> None:
-    """Without reset(speed_mm_s=...), the controller infers the speed from the progress rate."""
-    from tactile_gym.rl.policies import PolicyController
+def test_card_runs_in_load_controller_runner_and_cli(
+    tiny_card: tuple[Path, dict[str, Any]], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from tactile_gym.benchmarks import load_suite
+    from tactile_gym.benchmarks.entrants import resolve_entrant
+    from tactile_gym.benchmarks.runner import run_episode
+    from tactile_gym.rl.evaluate import policy_trace
 
-    class Echo:
-        def run(self, _names: list[str], feeds: dict[str, np.ndarray]) -> list[np.ndarray]:
-            return [feeds["obs"][:, 8:9].copy()]
-
-    ctrl = PolicyController(
-        "echo",
-        tmp_path / "echo.onnx",
-        {"policy": {"track_length_m": 0.3, "control_dt": 0.005}},
-        Echo(),
+    card_path, _ = tiny_card
+    monkeypatch.setenv("TACTILE_GYM_POLICY_DIR", str(card_path.parent))
+    assert list_policies()["tiny-fs3"] == card_path.resolve()
+    ctrl = load_controller("tiny-fs3")
+    assert (ctrl.obs_mode, ctrl.action_mode, ctrl.frame_stack) == ("oracle", "residual", 3)
+    track = load_suite().tracks("validation", count=4)[3]
+    res = run_episode(resolve_entrant("tiny-fs3", "ft"), track)
+    assert res.obs_mode == "oracle" and np.isfinite(res.scores["rmse_track_n"])
+    trace = policy_trace(ctrl, seed=1, speed_pct=15.0)
+    assert trace["steps"] > 50 and trace["engine"] == "onnx"
+    with pytest.raises(ConfigError, match="runs on obs 'oracle'"):
+        policy_trace(ctrl, seed=1, obs_mode="ft", speed_pct=15.0)
+    cli = [sys.executable, "-m", "tactile_gym", "run", "--speed-pct", "15", "--json"]
+    proc = subprocess.run(
+        [*cli, "--controller", "tiny-fs3"], capture_output=True, text=True, timeout=300
     )
-    obs = np.zeros(8, np.float32)
-    assert ctrl(obs)[0] == pytest.approx(0.5)  # the default 50 mm/s before any motion
-    step = 0.1 * 0.005 / 0.3  # 100 mm/s
-    for k in range(1, 4):
-        obs[6] = k * step
-        v = ctrl(obs)[0]
-    assert v * 100.0 == pytest.approx(100.0, rel=1e-4)
-    obs[6] = 0.0  # a new episode: progress went back
-    assert ctrl(obs)[0] == pytest.approx(0.5)
+    assert proc.returncode == 0, proc.stderr
+    record = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert record["obs"] == "oracle" and record["speed_mm_s"] == 150.0
+    proc = subprocess.run(
+        [*cli, "--controller", str(card_path), "--obs", "ft"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 2 and "runs on obs 'oracle'" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def _v1_card(folder: Path, name: str = "old-ppo") -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    card = folder / f"{name}.json"
+    policy = {"algo": "ppo", "action_mode": "residual", "obs_mode": "ft", "obs_dim": 11}
+    card.write_text(json.dumps({"policy": {**policy, "features": "state8+speed+nut_timing"}}))
+    card.with_suffix(".onnx").write_bytes(b"not used")
+    return card
+
+
+def test_v1_card_is_refused_naming_what_is_missing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    card = _v1_card(tmp_path / "pol")
+    for spec in (card, card.with_suffix(".onnx")):
+        with pytest.raises(ConfigError) as err:
+            load_controller(spec)
+        msg = str(err.value)
+        assert "v1 card" in msg and "env_id, env_kwargs, frame_stack" in msg
+        assert "tactile-gym train-baseline" in msg and str(card) in msg
+        assert err.value.field == "controller"
+    monkeypatch.setenv("TACTILE_GYM_POLICY_DIR", str(card.parent))
+    assert "old-ppo" not in list_policies()
 
 
 def test_unknown_policy_is_a_config_error() -> None:
-    from tactile_gym.errors import ConfigError
-
     with pytest.raises(ConfigError, match="not a shipped policy"):
         load_controller("no-such-policy")
-    with pytest.raises(ConfigError, match="no exported actor"):
+    with pytest.raises(ConfigError, match="no policy card at"):
         load_controller("/nonexistent/dir/x.onnx")
 
 
-SHIPPED_NAMES = sorted(p.stem for p in SHIPPED.glob("*.onnx")) if SHIPPED.is_dir() else []
+def test_timing_clip_in_hyperparams_is_refused(tmp_path: Path) -> None:
+    from tactile_gym.rl.train import train
 
-
-@pytest.mark.skipif(not SHIPPED_NAMES, reason="no shipped policies")
-@pytest.mark.parametrize("name", SHIPPED_NAMES)
-def test_shipped_policy(name: str) -> None:
-    from tactile_gym.rl.evaluate import run_episode, score_trace
-
-    onnx_path = SHIPPED / f"{name}.onnx"
-    assert onnx_path.stat().st_size < 5 * 2**20
-    meta = json.loads(onnx_path.with_suffix(".json").read_text())
-    p = meta["policy"]
-    assert name == p["algo"] + ("-residual" if p["action_mode"] == "residual" else "")
-    # One training obs mode, or several joined by "+" (envs split over them: ft+oracle+ffpm_ewrc).
-    assert set(p["obs_mode"].split("+")) <= {"ft", "oracle", "ffpm_ewrc"}
-    assert p["obs_dim"] == OBS_DIM and p["onnx_max_abs_diff"] <= 1e-5
-    for key in ("args", "hyperparams", "git_commit", "versions", "machine", "train"):
-        assert key in meta
-    ctrl = load_controller(name)
-    trace = run_episode(ctrl, speed_pct=15.0, obs_mode="ft", seed=0)
-    s = score_trace(trace)
-    assert np.isfinite(s["rmse_n"]) and trace["steps"] > 50
-
-
-def test_nut_timing() -> None:
-    from tactile_gym.rl.policies import TIMING_CLIP_S, nut_timing
-
-    # 300 mm track at 100 mm/s: 0.01 of progress is 30 ms.
-    t = nut_timing([0.20, 0.25, 0.30, 0.99], 100.0, [0.26, 0.59], 0.3)
-    np.testing.assert_allclose(t[0], [min(0.06 * 3.0, TIMING_CLIP_S), TIMING_CLIP_S])
-    np.testing.assert_allclose(t[1], [0.03, TIMING_CLIP_S])
-    np.testing.assert_allclose(t[2], [0.87, 0.12])
-    np.testing.assert_allclose(t[3], [TIMING_CLIP_S, TIMING_CLIP_S])
-    assert nut_timing([0.5], 100.0, [], 0.3).tolist() == [[TIMING_CLIP_S, TIMING_CLIP_S]]
-    # Per-row starts with NaN padding.
-    rows = nut_timing(
-        [0.1, 0.1], [100.0, 100.0], np.array([[0.2, np.nan], [np.nan, np.nan]]), [0.3, 0.3]
-    )
-    np.testing.assert_allclose(rows, [[0.3, TIMING_CLIP_S], [TIMING_CLIP_S, TIMING_CLIP_S]])
-    # A policy may record a longer clip (slow speeds spend seconds on a nut).
-    np.testing.assert_allclose(
-        nut_timing([0.30], 20.0, [0.26, 0.59], 0.3, clip_s=5.0), [[4.35, 0.6]]
-    )
+    hp = tmp_path / "ppo.yml"
+    hp.write_text(HP + "  timing_clip_s: 1.0\n")
+    with pytest.raises(ConfigError, match="timing_clip_s is gone"):
+        train("ppo", out=tmp_path / "x", hyperparams=hp, tensorboard_log=None, progress=False)

@@ -1,12 +1,14 @@
-"""``tactile-gym run``: one episode of a force controller (a built-in law or a learned policy's
-exported ONNX actor), with its tracking metrics.
+"""``tactile-gym run``: one episode of a force controller (a built-in law or a v2 policy card
+with its ONNX actor), with its tracking metrics.
 
-The controller acts on the OBSERVED force of the chosen observation mode (``oracle``: the true
-force; ``ft``: the delayed, noisy F/T reading; ``image``: the F/T reading too); the metrics are
-on the TRUE normal force against the desired force. With ``--json`` the last line printed is one
-JSON object with the metrics and the run's settings. ``--plot FILE`` is checked before the
-episode runs (a writable place, a format matplotlib writes) and does not replace an existing
-file unless ``--overwrite`` is given; the plot is written through a temporary file.
+A built-in law acts on the OBSERVED force of the chosen observation mode (``oracle``: the true
+force; ``ft``: the delayed, noisy F/T reading; ``image``: the F/T reading too). A policy card
+runs on its own obs mode, action mode and frame stack, through the benchmark runner's loop (the
+plain ``gymnasium.make`` loop a user would write); ``--obs`` may only repeat its obs mode. The
+metrics are on the TRUE normal force against the desired force. With ``--json`` the last line
+printed is one JSON object with the metrics and the run's settings. ``--plot FILE`` is checked
+before the episode runs (a writable place, a format matplotlib writes) and does not replace an
+existing file unless ``--overwrite`` is given; the plot is written through a temporary file.
 """
 
 from __future__ import annotations
@@ -25,7 +27,6 @@ from .options import add_command, add_env_option, add_seed_option, finite_float,
 __all__ = ["add_parser", "run"]
 
 OBS_CHOICES = ("oracle", "ft", "image", "ffpm", "ffpm_ewrc")
-POLICY_NAMES = ("ppo", "ppo-residual", "sac", "sac-residual")
 HELP = "run one episode of a force controller or learned policy and print its metrics"
 
 
@@ -34,8 +35,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument(
         "--controller",
         default="pid-va",
-        help=f"a built-in law ({', '.join(CONTROLLER_NAMES)}), a shipped policy "
-        f"({', '.join(POLICY_NAMES)}) or the path of an exported ONNX actor (default pid-va)",
+        help=f"a built-in law ({', '.join(CONTROLLER_NAMES)}), a policy card by name (the cards "
+        "in $TACTILE_GYM_POLICY_DIR, ./models/policies and the package's) or the path of a card "
+        "(NAME.json) or its actor (NAME.onnx) (default pid-va)",
     )
     add_env_option(p)
     speed = p.add_mutually_exclusive_group()
@@ -46,8 +48,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument(
         "--obs",
         choices=OBS_CHOICES,
-        default="oracle",
-        help="what the controller sees (default oracle)",
+        default=None,
+        help="what the controller sees (default: oracle for a law, its card's obs mode for a "
+        "policy, which runs on that mode only)",
     )
     p.add_argument(
         "--desired-force-n", type=finite_float, default=2.0, help="force to hold, N (default 2)"
@@ -96,10 +99,8 @@ def env_id(name: str) -> str:
 
 
 def _episode(args: argparse.Namespace) -> dict[str, Any]:
-    """The trace of one episode of ``args.controller``."""
+    """The trace of one episode of ``args.controller``; sets ``args.obs`` to what it observed."""
     common = {
-        "seed": args.seed,
-        "obs_mode": args.obs,
         "speed_pct": args.speed_pct,
         "speed_mm_s": args.speed_mm_s,
         "desired_force_n": args.desired_force_n,
@@ -109,14 +110,37 @@ def _episode(args: argparse.Namespace) -> dict[str, Any]:
     if args.controller in CONTROLLER_NAMES:
         from tactile_gym.controllers import run_controller
 
-        return run_controller(args.env, args.controller, engine=args.engine, **common)
-    # A learned policy's exported actor, scored by the same metrics code.
-    from tactile_gym.rl.evaluate import run_episode
+        args.obs = args.obs or "oracle"
+        return run_controller(
+            args.env,
+            args.controller,
+            engine=args.engine,
+            seed=args.seed,
+            obs_mode=args.obs,
+            **common,
+        )
+    # A policy card, through the benchmark runner's loop, scored by the same metrics code.
+    from tactile_gym.rl.evaluate import policy_trace
     from tactile_gym.rl.policies import load_controller
 
-    trace = run_episode(load_controller(args.controller), env_id=args.env, **common)
-    trace.setdefault("engine", "python")
+    ctrl = load_controller(args.controller)
+    trace = policy_trace(ctrl, env_id=args.env, seed=args.seed, obs_mode=args.obs, **common)
+    args.obs = ctrl.obs_mode
+    trace["speed_mm_s"] = _episode_speed(ctrl.env_kwargs(**common), env_id(args.env), args.seed)
     return trace
+
+
+def _episode_speed(env_kwargs: dict[str, Any], env: str, seed: int) -> float:
+    """The sliding speed of the episode ``seed`` (drawn at reset under randomisation), mm/s."""
+    import gymnasium as gym
+
+    probe = gym.make(env, **{k: v for k, v in env_kwargs.items() if v is not None})
+    try:
+        probe.reset(seed=seed)
+        cfg = probe.unwrapped.episode_config  # type: ignore[attr-defined]
+        return float(cfg["trajectory"]["speed_mm_s"])
+    finally:
+        probe.close()
 
 
 def _summary(

@@ -1,10 +1,13 @@
 """``tactile-gym train-policy``: train a force-tracking policy with Stable-Baselines3 and export
 its deterministic actor to ONNX.
 
-Hyperparameters: ``hyperparams/<algo>.yml``, keyed by env id (rl-baselines3-zoo style). Training
-randomises every episode (speed 10-150 mm/s in strata, nut positions and yaw, roughness, F/T
-noise, plate surface) on the natively batched env; evaluation runs on the benchmark track at
-2, 5, 10 and 15 %. Writes ``OUT.onnx``, ``OUT.json`` (the run's record), the weights as
+Hyperparameters: ``hyperparams/<algo>.yml``, keyed by env id (rl-baselines3-zoo style). The
+policy sees the env's observation only (``--frame-stack K``: the last K, stacked as
+``gymnasium.wrappers.FrameStackObservation`` stacks them). Training randomises every episode
+(speed 10-150 mm/s in strata, nut positions and yaw, roughness, F/T noise, plate surface) on the
+natively batched env; checkpoints are ranked on the benchmark suite's validation tracks (never
+its test tracks), run by the benchmark's own runner. Writes ``OUT.onnx`` and ``OUT.json`` (a v2
+policy card, which ``tactile-gym run``, ``compare`` and ``benchmark`` accept), the weights as
 ``OUT_params.pt`` and the normalisation statistics as ``OUT_vecnormalize.json``, and SB3's own
 ``OUT.zip`` and ``OUT_vecnormalize.pkl``; TensorBoard logs under ``runs/tb/``. Needs the
 ``[train]`` extra.
@@ -87,10 +90,10 @@ def _add_task_arguments(p: argparse.ArgumentParser) -> None:
         "task.residual_velocity_m_s, 0.02); recorded with the policy and applied wherever it runs",
     )
     p.add_argument(
-        "--timing-clip-s",
-        type=float,
-        default=None,
-        help="clip of the nut timing inputs, s (default: timing_clip_s of the hyperparams, else 1)",
+        "--frame-stack",
+        type=int,
+        default=1,
+        help="observe the last K observations, stacked (FrameStackObservation order; default 1)",
     )
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
 
@@ -131,6 +134,13 @@ def _add_selection_arguments(p: argparse.ArgumentParser) -> None:
         help="env steps between evaluations (default 50000)",
     )
     p.add_argument(
+        "--validation-tracks",
+        type=int,
+        default=8,
+        help="validation tracks of the suite each checkpoint is run on, split evenly over the "
+        "speed bands (default 8)",
+    )
+    p.add_argument(
         "--ship",
         choices=("best", "last"),
         default="best",
@@ -145,8 +155,8 @@ def _add_selection_arguments(p: argparse.ArgumentParser) -> None:
         "--select",
         choices=("mean", "worst-ratio"),
         default="mean",
-        help="best checkpoint: lowest mean RMSE track over the eval speeds, or lowest worst "
-        "per-speed ratio to PID-VA's RMSE track (default mean); fewest early-ended episodes "
+        help="best checkpoint: lowest mean RMSE track over the validation tracks, or lowest worst "
+        "per-track ratio to PID-VA's RMSE track (default mean); fewest early-ended episodes "
         "first either way",
     )
     p.add_argument(
@@ -186,7 +196,8 @@ def run(args: argparse.Namespace) -> int:
             residual_velocity_m_s=args.residual_velocity_m_s,
             init_from=args.init_from,
             trust_pickle=args.trust_pickle,
-            timing_clip_s=args.timing_clip_s,
+            frame_stack=args.frame_stack,
+            validation_tracks=args.validation_tracks,
             eval_obs_mode=args.eval_obs,
             select=args.select,
             select_obs=args.select_obs,
@@ -197,14 +208,15 @@ def run(args: argparse.Namespace) -> int:
     except (ValueError, KeyError, FileNotFoundError) as exc:
         print(f"tactile-gym train-policy: error: {exc}", file=sys.stderr)
         return 2
-    t, pol = rec["train"], rec["policy"]
+    t, exp = rec["training"]["train"], rec["training"]["export"]
     print(
         f"train-policy: {rec['name']}: {args.algo} {args.action_mode} on obs {args.obs}, "
-        f"{t['timesteps']:,} steps in {t['wall_s']:.0f} s ({t['steps_per_s']:.0f} steps/s); "
-        f"shipped the {pol['shipped_checkpoint']} checkpoint; ONNX "
-        f"{pol['onnx_bytes'] / 1024:.0f} KiB, max |onnx - sb3| {pol['onnx_max_abs_diff']:.2g}"
+        f"frame stack {args.frame_stack}, {t['timesteps']:,} steps in {t['wall_s']:.0f} s "
+        f"({t['steps_per_s']:.0f} steps/s); shipped the {exp['shipped_checkpoint']} checkpoint "
+        f"(ranked on validation tracks); ONNX {exp['bytes'] / 1024:.0f} KiB, max |onnx - sb3| "
+        f"{exp['max_abs_diff']:.2g}"
     )
-    print(f"  {out}.onnx, {out}.json")
+    print(f"  {out}.onnx, {out}.json (policy card)")
     return 0
 
 

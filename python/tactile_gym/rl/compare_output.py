@@ -148,6 +148,9 @@ def markdown(res: CompareResult, figures: Mapping[str, Path]) -> str:
         lines.append("")
     lines += ["## Controllers", "", "| Controller | What it is |", "|---|---|"]
     lines += [f"| `{n}` | {d} |" for n, d in res.described.items()]
+    if res.obs_only:
+        lines += ["", "Policy cards run on their own obs mode only:", ""]
+        lines += [f"- `{n}` {why}." for n, why in res.obs_only.items()]
     lines += ["", "## Metrics", "", *METRIC_DOC, ""]
     summary = summary_lines(res)
     if summary:
@@ -340,6 +343,7 @@ def result_json(res: CompareResult) -> str:
                 "episodes": res.episodes,
                 "wall_s": res.wall_s,
                 "skipped_obs": res.skipped_obs,
+                "obs_only": res.obs_only,
                 "rows": rows,
             }
         ),

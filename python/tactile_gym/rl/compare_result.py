@@ -61,6 +61,8 @@ class CompareResult:
     traces: dict[tuple[str, str, float], dict[str, Any]] = field(default_factory=dict)
     #: obs modes that could not run, with the reason
     skipped_obs: dict[str, str] = field(default_factory=dict)
+    #: policy card -> why it has rows on its own obs mode only
+    obs_only: dict[str, str] = field(default_factory=dict)
     #: controller -> description (kind, action mode, what it was trained on)
     described: dict[str, str] = field(default_factory=dict)
     wall_s: float = 0.0

@@ -1,10 +1,11 @@
 """One scoring path for every controller, and the ``tactile-gym compare`` pipeline.
 
 A controller is a built-in law (``pid-va``, ``admittance``, ``force-pi``: Rust, acting on the
-observed force) or a learned policy (a shipped name or an ``.onnx`` path, run by onnxruntime in
-the env loop). Each episode gives a trace with the same keys (``tactile_gym.controllers.
-TRACE_KEYS``) and every trace is scored by :func:`score_trace` on the TRUE normal force, with
-``tactile_gym.metrics`` plus how far along the track the episode got.
+observed force) or a v2 policy card (a shipped name, or a card / ``.onnx`` path), run by the
+benchmark runner's loop on its card's own obs mode (``policy_trace``). Each episode gives a
+trace with the same keys (``tactile_gym.controllers.TRACE_KEYS``) and every trace is scored by
+:func:`score_trace` on the TRUE normal force, with ``tactile_gym.metrics`` plus how far along
+the track the episode got.
 
 Episodes ``k = 0..N-1`` of every controller use the env seed ``seed + k`` on the same track, so
 each controller meets the same plate, F/T noise and camera noise.
@@ -16,15 +17,14 @@ import math
 import os
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from tactile_gym._core import CONTROLLER_NAMES
 from tactile_gym.controllers import run_controller
-from tactile_gym.errors import ConfigError, TactileGymError
+from tactile_gym.errors import ConfigError, TactileGymError, config_error
 from tactile_gym.metrics import metrics_from_trace
 from tactile_gym.rl.compare_output import result_json, write_outputs
 from tactile_gym.rl.compare_result import (
@@ -36,6 +36,9 @@ from tactile_gym.rl.compare_result import (
     CompareResult,
 )
 
+if TYPE_CHECKING:
+    from tactile_gym.rl.policies import PolicyController
+
 __all__ = [
     "DEFAULT_CONTROLLERS",
     "DEFAULT_OBS",
@@ -44,6 +47,7 @@ __all__ = [
     "CompareResult",
     "aggregate",
     "obs_mode_available",
+    "policy_trace",
     "result_json",
     "run_compare",
     "run_episode",
@@ -101,159 +105,32 @@ def obs_mode_available(env_id: str, obs_mode: str) -> str | None:
     return None
 
 
-def _state(obs: Any) -> np.ndarray:
-    return np.asarray(obs["state"] if isinstance(obs, dict) else obs)
-
-
-def _policy_episode(
-    policy: Any,
-    env_id: str,
-    seed: int,
-    obs_mode: str,
-    max_steps: int | None,
-    env_kwargs: Mapping[str, Any],
-) -> dict[str, Any]:
-    import gymnasium as gym
-
-    import tactile_gym  # noqa: F401
-
-    kwargs = (
-        policy.env_kwargs(**env_kwargs)
-        if hasattr(policy, "env_kwargs")
-        else {**env_kwargs, "action_mode": policy.action_mode}
-    )
-    env = gym.make(_env_id(env_id), obs_mode=obs_mode, **kwargs)
-    base: Any = env.unwrapped  # the tactile_gym env under the wrappers
-    obs, info = env.reset(seed=seed)
-    cfg = base.episode_config
-    speed = float(cfg["trajectory"]["speed_mm_s"])
-    from tactile_gym.rl.policies import track_length_m
-
-    policy.reset(
-        speed_mm_s=speed, nut_regions=base.nut_regions(), track_length_m=track_length_m(cfg)
-    )
-    from tactile_gym.controllers import TraceRecorder
-
-    rec = TraceRecorder()
-    record = rec.record
-    record(info, 0.0)
-    steps, terminated, truncated = 0, False, False
-    limit = max_steps if max_steps is not None else np.iinfo(np.int64).max
-    while steps < limit and not (terminated or truncated):
-        action = policy(_state(obs))
-        obs, reward, terminated, truncated, info = env.step(action)
-        record(info, float(reward))
-        steps += 1
-    trace = rec.arrays(base.nut_regions())
-    trace.update(terminated=bool(terminated), truncated=bool(truncated), steps=steps)
-    trace.update(_episode_settings(cfg, speed, "onnx"))
-    env.close()
-    return trace
-
-
-@dataclass
-class _Batch:
-    """A natively batched env reset for one episode per seed, and what each policy call needs."""
-
-    venv: Any
-    obs: Any
-    info: Any
-    cfgs: list[dict[str, Any]]
-    speeds: np.ndarray
-    lengths: np.ndarray
-    regions: list[Any]
-    starts: np.ndarray
-
-
-def _batch(seeds: Sequence[int], env_id: str, obs_mode: str, kw: Mapping[str, Any]) -> _Batch:
-    import gymnasium as gym
-
-    import tactile_gym  # noqa: F401
-    from tactile_gym.rl.policies import track_length_m
-    from tactile_gym.vector import TactileForceVectorEnv
-
-    spec = gym.spec(_env_id(env_id))
-    creator = gym.envs.registration.load_env_creator(str(spec.vector_entry_point))
-    n = len(seeds)
-    venv = creator(num_envs=n, obs_mode=obs_mode, threads=1, **{**spec.kwargs, **kw})
-    if not isinstance(venv, TactileForceVectorEnv):
-        raise ConfigError(f"invalid config field `env`: {env_id!r} has no tactile_gym vector env")
-    obs, info = venv.reset(seed=[int(s) for s in seeds])
-    cfgs = list(venv.episode_configs)
-    regions = [venv.core.nut_regions(i) for i in range(n)]
-    k = max([len(r) for r in regions] + [0])
-    starts = np.full((n, k), np.nan)
-    for i, r in enumerate(regions):
-        starts[i, : len(r)] = [a for a, _ in r]
-    return _Batch(
-        venv,
-        obs,
-        info,
-        cfgs,
-        speeds=np.array([float(c["trajectory"]["speed_mm_s"]) for c in cfgs]),
-        lengths=np.array([track_length_m(c) for c in cfgs]),
-        regions=regions,
-        starts=starts,
-    )
-
-
-def _episode_settings(cfg: Mapping[str, Any], speed: float, engine: str) -> dict[str, Any]:
-    """The settings a trace carries beside its arrays."""
-    return {
-        "desired_force_n": float(cfg["task"]["desired_force_n"]),
-        "control_dt": 1.0 / float(cfg["rates"]["control_hz"]),
-        "speed_mm_s": speed,
-        "engine": engine,
-    }
-
-
-def policy_episodes(
-    policy: Any,
-    seeds: Sequence[int],
+def policy_trace(
+    policy: PolicyController,
     *,
     env_id: str = "tactile_gym/NutTrack-v0",
-    speed_pct: float | None = 2.0,
-    obs_mode: str = "oracle",
-    max_steps: int | None = None,
+    seed: int = 0,
+    obs_mode: str | None = None,
     **env_kwargs: Any,
-) -> list[dict[str, Any]]:
-    """Episodes of a policy for each seed, stepped together in one natively batched env (one
-    Rust call and one actor call per step); trace ``k`` equals
-    ``run_episode(policy, seed=seeds[k])``."""
-    from tactile_gym.controllers import TraceRecorder
-    from tactile_gym.rl.policies import policy_features
+) -> dict[str, Any]:
+    """One episode of a policy card, through the benchmark runner's loop (``gymnasium.make``
+    with the card's observation and action, ``FrameStackObservation``, the ONNX actor).
 
-    kw = dict(env_kwargs)
-    if speed_pct is not None:
-        kw["speed_pct"] = speed_pct
-    kw.pop("action_mode", None)
-    b = _batch(seeds, env_id, obs_mode, policy.env_kwargs(**kw))
-    n = len(seeds)
-    recs = [TraceRecorder() for _ in range(n)]
-    for i in range(n):
-        recs[i].record(b.info, 0.0, i)
-    active = np.ones(n, dtype=bool)
-    ends = [(False, False, 0)] * n
-    steps, obs = 0, b.obs
-    limit = int(max_steps) if max_steps is not None else 2**62
-    while active.any() and steps < limit:
-        feats = policy_features(_state(obs), b.speeds, b.starts, b.lengths, policy.timing_clip_s)
-        obs, reward, terminated, truncated, info = b.venv.step(policy.act(feats).astype(np.float64))
-        steps += 1
-        for j in np.flatnonzero(active):
-            i = int(j)
-            recs[i].record(info, float(reward[i]), i)
-            if terminated[i] or truncated[i] or steps >= limit:
-                active[i] = False
-                ends[i] = (bool(terminated[i]), bool(truncated[i]), steps)
-    b.venv.close()
-    out = []
-    for i in range(n):
-        trace = recs[i].arrays(b.regions[i])
-        trace.update(terminated=ends[i][0], truncated=ends[i][1], steps=ends[i][2])
-        trace.update(_episode_settings(b.cfgs[i], float(b.speeds[i]), "onnx-batched"))
-        out.append(trace)
-    return out
+    A card runs only on its own ``obs_mode``: another ``obs_mode`` is a ``ConfigError``."""
+    from tactile_gym.benchmarks.runner import _policy_trace
+    from tactile_gym.benchmarks.suite import Track
+
+    if obs_mode is not None and obs_mode != policy.obs_mode:
+        raise config_error(
+            "obs",
+            f"policy {policy.name} runs on obs {policy.obs_mode!r} (its card's obs_mode), "
+            f"not {obs_mode!r}",
+        )
+    kw = {k: v for k, v in env_kwargs.items() if v is not None}
+    track = Track(f"{policy.name}-seed{seed}", "custom", "", _env_id(env_id), kw, seed, -1, None)
+    trace = _policy_trace(policy.entrant, track)
+    trace.update(truncated=not trace["terminated"], steps=len(trace["time_s"]) - 1, engine="onnx")
+    return trace
 
 
 def run_episode(
@@ -267,7 +144,8 @@ def run_episode(
     **env_kwargs: Any,
 ) -> dict[str, Any]:
     """One episode of a built-in law (by name) or a policy (a ``PolicyController``, a shipped
-    name or an ``.onnx`` path); the trace has ``TRACE_KEYS`` and the episode's settings.
+    name or a card / ``.onnx`` path); the trace has ``TRACE_KEYS`` and the episode's settings
+    (a policy's: ``policy_trace``, on its card's own obs mode).
 
     ``env_kwargs`` are the env's arguments (``speed_mm_s`` instead of ``speed_pct=None``,
     ``desired_force_n``, ``domain_randomization``, ``config``, ...); a policy's env gets the
@@ -279,12 +157,14 @@ def run_episode(
         return run_controller(
             env_id, controller, seed=seed, obs_mode=obs_mode, max_steps=max_steps, **kw
         )
+    if max_steps is not None:
+        raise config_error("max_steps", "applies to the built-in laws only, not to a policy")
     if isinstance(controller, (str, os.PathLike)):
         from tactile_gym.rl.policies import load_controller
 
         controller = load_controller(os.fspath(controller))
     kw.pop("action_mode", None)
-    return _policy_episode(controller, env_id, seed, obs_mode, max_steps, kw)
+    return policy_trace(controller, env_id=env_id, seed=seed, obs_mode=obs_mode, **kw)
 
 
 # -- aggregation -------------------------------------------------------------------------------
@@ -331,35 +211,30 @@ def resolve_controllers(spec: str | Sequence[str]) -> list[str]:
     return list(dict.fromkeys(out))
 
 
-def _describe(name: str, policy: Any | None) -> str:
+_LAW_DESCRIPTIONS = {
+    "pid-va": "PID variable admittance (Eq. 25-26), Rust",
+    "admittance": "fixed-gain admittance v = dF/B, Rust",
+    "force-pi": "force PI loop, Rust",
+}
+
+
+def _describe(name: str, policy: PolicyController | None) -> str:
+    """One line on a controller: a law's kind, or what a policy card sees, does, was trained on."""
     if policy is None:
-        return {
-            "pid-va": "PID variable admittance (Eq. 25-26), Rust",
-            "admittance": "fixed-gain admittance v = dF/B, Rust",
-            "force-pi": "force PI loop, Rust",
-        }.get(name, "built-in law")
-    meta = policy.meta
-    train = meta.get("train", {})
-    parts = [f"{policy.algo.upper()} policy (ONNX actor), action mode `{policy.action_mode}`"]
-    scale = policy.env_config.get("task", {}).get("residual_velocity_m_s")
+        return _LAW_DESCRIPTIONS.get(name, "built-in law")
+    first = f"{policy.algo.upper()} policy card (ONNX actor), action mode `{policy.action_mode}`"
     if policy.action_mode == "residual":
-        parts[0] += f" (PID-VA + a × {scale if scale is not None else 0.02:g} m/s)"
-    parts.append(f"trained on obs `{policy.trained_obs_mode}`")
-    if train.get("timesteps"):
-        chain, node = [], meta
-        while node:
-            chain.append(int(node.get("train", {}).get("timesteps") or 0))
-            node = node.get("parent") or {}
-        steps = f"{sum(chain):,} steps"
-        if len(chain) > 1:
-            steps += " (" + " + ".join(f"{c:,}" for c in reversed(chain)) + ", continued)"
-        parts.append(steps)
-    if train.get("speed_strata_mm_s"):
-        lo = min(s[0] for s in train["speed_strata_mm_s"])
-        hi = max(s[1] for s in train["speed_strata_mm_s"])
-        parts.append(f"randomised episodes at {lo:g}-{hi:g} mm/s")
-    if meta.get("policy", {}).get("features"):
-        parts.append(f"inputs {meta['policy']['features']}")
+        scale = policy.entrant.action_config.get("residual_velocity_m_s", 0.02)
+        first += f" (PID-VA + a × {scale:g} m/s)"
+    stack = f", stacked over {policy.frame_stack} steps" if policy.frame_stack > 1 else ""
+    parts = [first, f"sees obs `{policy.obs_mode}` only{stack}"]
+    training = policy.meta.get("training") or {}
+    steps = training.get("timesteps") or (training.get("spec") or {}).get("timesteps")
+    if steps:
+        parts.append(f"{int(steps):,} steps")
+    for key in ("trained_on", "selected_on"):
+        if training.get(key):
+            parts.append(f"{key.replace('_', ' ')} {training[key]}")
     return ", ".join(parts)
 
 
@@ -374,9 +249,9 @@ def _check_env_kwargs(env_id: str, env_kwargs: Mapping[str, Any]) -> None:
         raise ConfigError(f"invalid config field `env_kwargs`: {exc}") from None
 
 
-def _labelled_controllers(controllers: str | Sequence[str]) -> dict[str, Any]:
+def _labelled_controllers(controllers: str | Sequence[str]) -> dict[str, PolicyController | None]:
     """Label → policy (None for a built-in law), in the order asked; a policy given by path is
-    labelled by its file name (``models/x/ppo.onnx`` -> ``ppo``)."""
+    labelled by its file name (``models/x/ppo.json`` -> ``ppo``)."""
     from tactile_gym.rl.policies import load_controller
 
     names = resolve_controllers(controllers)
@@ -384,7 +259,8 @@ def _labelled_controllers(controllers: str | Sequence[str]) -> dict[str, Any]:
         raise ConfigError("invalid config field `controllers`: no controller to compare")
     labels: dict[str, str] = {}
     for n in names:
-        label = n if n in CONTROLLER_NAMES or not n.endswith(".onnx") else Path(n).stem
+        by_path = n not in CONTROLLER_NAMES and n.endswith((".onnx", ".json"))
+        label = Path(n).stem if by_path else n
         labels[n] = label if label not in labels.values() else n
     return {labels[n]: (None if n in CONTROLLER_NAMES else load_controller(n)) for n in names}
 
@@ -395,22 +271,55 @@ _PLOT_TRACE_KEYS = ("time_s", "force_true", "in_nut_region", "desired_force_n", 
 
 def _row_traces(
     name: str,
-    policy: Any,
+    policy: PolicyController | None,
     obs: str,
     speed: float,
     res: CompareResult,
     env_id: str,
     env_kwargs: Mapping[str, Any],
 ) -> Iterator[dict[str, Any]]:
-    """The row's episodes: a policy's stepped together in one vector env, a law's one by one."""
-    seeds = [res.seed + k for k in range(res.episodes)]
-    if policy is not None:
-        yield from policy_episodes(
-            policy, seeds, env_id=env_id, speed_pct=speed, obs_mode=obs, **env_kwargs
+    """The row's episodes, one by one: a law through ``run_episode``, a policy card through the
+    benchmark runner's loop (``policy_trace``)."""
+    for sd in (res.seed + k for k in range(res.episodes)):
+        if policy is not None:
+            yield policy_trace(policy, env_id=env_id, seed=sd, speed_pct=speed, **env_kwargs)
+        else:
+            yield run_episode(
+                name, env_id=env_id, speed_pct=speed, obs_mode=obs, seed=sd, **env_kwargs
+            )
+
+
+def _obs_only_notes(
+    policies: Mapping[str, PolicyController | None], obs_modes: Sequence[str]
+) -> dict[str, str]:
+    """Why a policy card has rows on one obs mode only (or none, when its mode is not run)."""
+    notes = {}
+    for name, p in policies.items():
+        if p is None:
+            continue
+        where = (
+            "its rows of the other obs modes are left empty"
+            if p.obs_mode in obs_modes
+            else "that mode is not among the obs run here, so it has no rows"
         )
-        return
-    for sd in seeds:
-        yield run_episode(name, env_id=env_id, speed_pct=speed, obs_mode=obs, seed=sd, **env_kwargs)
+        notes[name] = (
+            f"runs only on obs `{p.obs_mode}`, its card's obs_mode (a policy acts on the "
+            f"observation it was trained on): {where}"
+        )
+    return notes
+
+
+def _jobs(
+    res: CompareResult, policies: Mapping[str, PolicyController | None]
+) -> list[tuple[str, str, float]]:
+    """(controller, obs, speed) rows to run: laws on every obs mode, a card on its own."""
+    return [
+        (n, o, s)
+        for o in res.obs_modes
+        for s in res.speeds
+        for n, p in policies.items()
+        if p is None or p.obs_mode == o
+    ]
 
 
 def run_compare(
@@ -425,19 +334,25 @@ def run_compare(
     env_kwargs: Mapping[str, Any] | None = None,
     log: Callable[[str], None] = print,
 ) -> CompareResult:
-    """Every controller x speed x obs mode, ``episodes`` seeds each, scored on the true force."""
+    """Every controller x speed x obs mode, ``episodes`` seeds each, scored on the true force
+    (a policy card only on its own obs mode)."""
     from tqdm import tqdm
 
     if episodes < 1:
         raise ConfigError("invalid config field `episodes`: must be >= 1")
     env_id = _env_id(env_id)
     policies = _labelled_controllers(controllers)
-    names = list(policies)
     if env_kwargs:
         _check_env_kwargs(env_id, env_kwargs)
     kw = dict(env_kwargs or {})
     res = CompareResult(
-        env_id, names, [float(s) for s in speeds], [], episodes, seed, env_kwargs=kw or None
+        env_id,
+        list(policies),
+        [float(s) for s in speeds],
+        [],
+        episodes,
+        seed,
+        env_kwargs=kw or None,
     )
     for mode in obs_modes:
         why = obs_mode_available(env_id, mode)
@@ -447,15 +362,10 @@ def run_compare(
             res.skipped_obs[mode] = why
             log(f"compare: skipping obs {mode!r}: {why}")
     res.described = {n: _describe(n, p) for n, p in policies.items()}
-    jobs = [(n, o, s) for o in res.obs_modes for s in res.speeds for n in names]
+    res.obs_only = _obs_only_notes(policies, res.obs_modes)
+    jobs = _jobs(res, policies)
     t0 = time.perf_counter()
-    bar = tqdm(
-        total=len(jobs) * episodes,
-        desc="compare",
-        unit="ep",
-        disable=not progress,
-        dynamic_ncols=True,
-    )
+    bar = tqdm(total=len(jobs) * episodes, desc="compare", unit="ep", disable=not progress)
     for name, obs, speed in jobs:
         bar.set_postfix_str(f"{name} {obs} {speed:g}%")
         scores = []

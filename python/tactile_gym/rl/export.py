@@ -7,7 +7,9 @@ deterministic=True)`` returns for the action space ``Box(-1, 1)``:
     PPO / A2C: clip(action_net(mlp_extractor.forward_actor(extract_features(x))), -1, 1)
     SAC: tanh(mu(latent_pi(x)));  TD3 / DDPG: actor(x) (its last layer is tanh)
 
-Input ``"obs"`` float32 [batch, obs_dim], output ``"action"`` float32 [batch, act_dim]. Needs
+Input ``"obs"`` float32 [batch, obs_dim] (a frame-stacked observation flattened, oldest frame
+first; statistics of one frame are repeated per frame), output ``"action"`` float32
+[batch, act_dim]. Needs
 the ``[train]`` extra (torch, onnx).
 """
 
@@ -44,8 +46,8 @@ class OnnxActor(nn.Module):
         self.on_policy = isinstance(model, OnPolicyAlgorithm)
         self.algo = type(model).__name__
         dim = int(np.prod(model.observation_space.shape))
-        mean = np.zeros(dim) if obs_rms is None else np.asarray(obs_rms.mean, dtype=np.float64)
-        var = np.ones(dim) if obs_rms is None else np.asarray(obs_rms.var, dtype=np.float64)
+        mean = np.zeros(dim) if obs_rms is None else _stacked(obs_rms.mean, dim)
+        var = np.ones(dim) if obs_rms is None else _stacked(obs_rms.var, dim)
         self.normalize = obs_rms is not None
         self.mean: torch.Tensor
         self.inv_std: torch.Tensor
@@ -74,6 +76,18 @@ class OnnxActor(nn.Module):
             mean_actions, _, _ = p.actor.get_action_dist_params(x)
             return torch.tanh(mean_actions)
         return p.actor(x)
+
+
+def _stacked(stat: Any, dim: int) -> np.ndarray:
+    """A normalisation statistic for the actor's ``dim`` inputs: as it is when it has that
+    shape (``VecNormalize`` over the stacked observation), else one frame's statistic repeated
+    for each of the ``dim / size`` stacked frames (oldest first, as the frames are)."""
+    a = np.asarray(stat, dtype=np.float64).reshape(-1)
+    if a.size == dim:
+        return a
+    if a.size == 0 or dim % a.size:
+        raise ValueError(f"normalisation statistics of {a.size} entries for {dim} actor inputs")
+    return np.tile(a, dim // a.size)
 
 
 def _sb3_actions(model: Any, vecnorm: Any | None, obs: np.ndarray) -> np.ndarray:

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from tactile_gym.config import deep_merge
+from tactile_gym.errors import config_error
 
 ALGOS = ("ppo", "sac", "td3")
 
@@ -23,7 +24,6 @@ _META_KEYS = (
     "env_kwargs",
     "speed_strata_mm_s",
     "randomization",
-    "timing_clip_s",
     "overshoot_penalty",
 )
 
@@ -97,7 +97,6 @@ class _Hyper:
     policy: str
     env_kwargs: dict[str, Any]
     randomization: dict[str, Any]
-    clip_s: float
     overshoot_penalty: float
     #: Part of the controller, not of the plant: the evaluation (compare, run) applies it too.
     controller_config: dict[str, Any]
@@ -113,7 +112,6 @@ def _resolve_hyperparams(
     hyperparams: str | Path | None,
     n_envs: int | None,
     timesteps: int | None,
-    timing_clip_s: float | None,
     action_mode: str,
     residual_velocity_m_s: float | None,
 ) -> _Hyper:
@@ -129,8 +127,11 @@ def _resolve_hyperparams(
     policy = hp.pop("policy", "MlpPolicy")
     env_kwargs = dict(_parse_value(hp.pop("env_kwargs", {})) or {})
     randomization = dict(_parse_value(hp.pop("randomization", {})) or {})
-    clip_s = float(timing_clip_s if timing_clip_s is not None else hp.pop("timing_clip_s", 1.0))
-    hp.pop("timing_clip_s", None)
+    if "timing_clip_s" in hp:
+        raise config_error(
+            "hyperparams",
+            f"{hp_file}: timing_clip_s is gone (policies see the observation only, no nut timing)",
+        )
     overshoot_penalty = float(hp.pop("overshoot_penalty", 0.0) or 0.0)
     controller_config: dict[str, Any] = {}
     if residual_velocity_m_s is not None:
@@ -154,7 +155,6 @@ def _resolve_hyperparams(
         policy,
         env_kwargs,
         randomization,
-        clip_s,
         overshoot_penalty,
         controller_config,
         strata,

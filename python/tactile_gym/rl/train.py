@@ -17,17 +17,23 @@ The training envs may also be split over several observation modes
 (``obs_mode="ft,oracle,ffpm_ewrc"``:
 sensing randomised across envs, so that one policy works on each of them).
 
-The evaluation env is the benchmark track itself (no randomisation, the env's default reward)
-at 2, 5, 10 and 15 % speed, one env each, on the training obs mode(s) or ``eval_obs_mode``. The
-best checkpoint has the fewest early-ended eval episodes, then the lowest mean RMSE over the
-track (``select="mean"``) or the lowest worst ratio, over the eval speeds and obs modes, of its
-RMSE to the PID-VA law's on the same episode (``select="worst-ratio"``; the residual mode at
-a = 0 is PID-VA), so that no speed is traded for the others. A run writes ``NAME.onnx`` (the
-actor, see ``tactile_gym.rl.export``), ``NAME.json`` (args, hyperparameters, git commit,
-versions, machine, wall time, evaluation), ``NAME_params.pt`` and ``NAME_vecnormalize.json``
-(weights and normalisation in the project's pickle-free formats, :mod:`tactile_gym.rl.checkpoint`)
-and SB3's own ``NAME.zip`` and ``NAME_vecnormalize.pkl``; TensorBoard logs go to ``runs/tb/``,
-the ``best`` and ``last`` checkpoints (the same four files each) to ``runs/NAME/``.
+The policy sees the env's observation only (``--frame-stack K``: the last K observations,
+stacked and flattened as ``gymnasium.wrappers.FrameStackObservation`` does, oldest first). Every
+``eval_freq`` steps the checkpoint is exported as a policy card and run on the benchmark suite's
+**validation** tracks (``tactile_gym.rl.selection``; never its test tracks) by the benchmark's
+own runner; the best checkpoint has the fewest early-ended validation episodes, then the lowest
+mean RMSE over the track (``select="mean"``) or the lowest worst ratio of its RMSE to PID-VA's
+on the same track (``select="worst-ratio"``). The training envs are the randomised nominal track
+(its nuts jittered around their configured places), not the suite's train split: for policies
+trained on the suite's train tracks use ``tactile-gym train-baseline``.
+
+A run writes ``NAME.onnx`` (the actor, see ``tactile_gym.rl.export``) and ``NAME.json``, a v2
+policy card (``tactile_gym.rl.card``: how the policy observes and acts, and under
+``"training"`` the args, hyperparameters, git commit, versions, machine, wall time and
+validation), ``NAME_params.pt`` and ``NAME_vecnormalize.json`` (weights and normalisation in
+the project's pickle-free formats, :mod:`tactile_gym.rl.checkpoint`) and SB3's own ``NAME.zip``
+and ``NAME_vecnormalize.pkl``; TensorBoard logs go to ``runs/tb/``, the ``best`` and ``last``
+checkpoints (the same four files each) to ``runs/NAME/``.
 """
 
 from __future__ import annotations
@@ -41,7 +47,9 @@ from typing import Any
 
 import numpy as np
 
+from tactile_gym.fileio import atomic_write_text
 from tactile_gym.reporting import git_commit, machine_info, package_versions
+from tactile_gym.rl.card import CardSpec, action_config
 from tactile_gym.rl.checkpoint import (
     NormStats,
     load_params,
@@ -60,31 +68,30 @@ from tactile_gym.rl.hyperparams import (
     load_hyperparams,
 )
 from tactile_gym.rl.selection import (
+    Validation,
     _evaluations,
+    _reference,
     _tracking_eval_callback,
     pid_va_reference,
     selection_key,
+    validation_tracks,
 )
 from tactile_gym.rl.train_envs import (
-    EVAL_SPEEDS_MM_S,
     _check_choices,
-    _Choices,
-    _normalised_envs,
-    make_eval_env,
+    _normalised_env,
     make_train_env,
     obs_modes_of,
 )
 
 __all__ = [
     "ALGOS",
-    "EVAL_SPEEDS_MM_S",
     "load_hyperparams",
-    "make_eval_env",
     "make_train_env",
     "obs_modes_of",
     "pid_va_reference",
     "selection_key",
     "train",
+    "validation_tracks",
 ]
 
 
@@ -125,27 +132,33 @@ def _versions() -> dict[str, str]:
 
 
 def _sample_obs(
-    model: Any,
-    vn: Any | None,
-    env_id: str,
-    obs_mode: str,
-    action_mode: str,
-    config: Mapping[str, Any] | None = None,
-    steps: int = 120,
-    timing_clip_s: float = 1.0,
+    model: Any, vn: Any | None, card: CardSpec, suite: str, steps: int = 120
 ) -> np.ndarray:
-    """Raw actor inputs from short rollouts of the model on the benchmark track (4 speeds)."""
-    venv = make_eval_env(env_id, obs_mode, action_mode, config=config, timing_clip_s=timing_clip_s)
-    venv.seed(123)
+    """Raw actor inputs from short rollouts of the model on two validation tracks, observed as
+    the card says (``FrameStackObservation`` + flatten), for the export's parity check."""
+    from tactile_gym.benchmarks.training import SuiteTrackEnv
+
+    config = {"task": dict(card.action_config)} if card.action_config else {}
+    env = SuiteTrackEnv(
+        "validation",
+        suite,
+        card.frame_stack,
+        obs_mode=card.obs_mode,
+        action_mode=card.action_mode,
+        config=config,
+    )
     rows = []
-    obs = venv.reset()
-    for _ in range(steps):
-        rows.append(obs.copy())
-        x = vn.normalize_obs(obs) if vn is not None else obs
-        action, _ = model.predict(x, deterministic=True)
-        obs, _, _, _ = venv.step(action)
-    venv.close()
-    return np.concatenate(rows[::4], axis=0).astype(np.float32)
+    for episode in range(2):
+        obs, _ = env.reset(seed=episode)
+        for _ in range(steps // 2):
+            rows.append(np.asarray(obs, np.float32).reshape(-1))
+            x = vn.normalize_obs(rows[-1][None, :]) if vn is not None else rows[-1][None, :]
+            action, _ = model.predict(x, deterministic=True)
+            obs, _, terminated, truncated, _ = env.step(np.asarray(action).reshape(-1))
+            if terminated or truncated:
+                break
+    env.close()
+    return np.stack(rows[::4]).astype(np.float32)
 
 
 def _model(
@@ -204,55 +217,6 @@ def _pkl(stem: Path) -> Path:
     return stem.with_name(f"{stem.name}_vecnormalize.pkl")
 
 
-def _nominal_track(env_id: str) -> tuple[float, list[list[float]]]:
-    """The benchmark track's length and nut regions (what the policy card records)."""
-    import gymnasium as gym
-
-    from tactile_gym.rl.policies import track_length_m
-
-    probe = gym.make(env_id)
-    probe.reset(seed=0)
-    regions = [list(r) for r in probe.unwrapped.nut_regions()]  # type: ignore[attr-defined]
-    length = track_length_m(probe.unwrapped.params.config)  # type: ignore[attr-defined]
-    probe.close()
-    return length, regions
-
-
-def _policy_card(
-    algo: str,
-    action_mode: str,
-    env_id: str,
-    choices: _Choices,
-    h: _Hyper,
-    exported: Mapping[str, Any],
-    shipped: str,
-) -> dict[str, Any]:
-    from tactile_gym.config import default_config
-    from tactile_gym.rl.policies import FEATURES, OBS_DIM, SPEED_SCALE_MM_S
-
-    length, regions = _nominal_track(env_id)
-    return {
-        "algo": algo,
-        "action_mode": action_mode,
-        "obs_mode": "+".join(choices.train_obs),
-        "obs_dim": OBS_DIM,
-        "act_dim": 1,
-        "features": FEATURES,
-        "speed_scale_mm_s": SPEED_SCALE_MM_S,
-        "timing_clip_s": h.clip_s,
-        "env_id": env_id,
-        "track_length_m": length,
-        "nut_regions": regions,
-        "control_dt": 1.0 / float(default_config()["rates"]["control_hz"]),
-        "onnx": exported["path"],
-        "onnx_bytes": exported["bytes"],
-        "onnx_max_abs_diff": exported["max_abs_diff"],
-        "shipped_checkpoint": shipped,
-        # Env config the policy must run with (its action scale); applied by compare / run.
-        "env_config": h.controller_config,
-    }
-
-
 def _train_section(
     h: _Hyper, seed: int, wall: float, eval_freq: int, torch_threads: int, init: Path | None
 ) -> dict[str, Any]:
@@ -262,13 +226,14 @@ def _train_section(
         "seed": seed,
         "wall_s": wall,
         "steps_per_s": h.total / wall,
+        "trained_on": "the randomised nominal track of the env (train-policy's own "
+        "randomisation, not the suite's train split)",
         "speed_strata_mm_s": [list(s) for s in h.strata],
         "domain_randomization": True,
         "env_kwargs": h.env_kwargs,
         "randomization": h.randomization,
         "overshoot_penalty": h.overshoot_penalty,
         "normalize": h.norm,
-        "eval_speeds_mm_s": list(EVAL_SPEEDS_MM_S),
         "eval_freq": eval_freq,
         "torch_threads": torch_threads,
         "init_from": None if init is None else str(init),
@@ -295,76 +260,28 @@ def _provenance(h: _Hyper, args: Mapping[str, Any] | None) -> dict[str, Any]:
     }
 
 
-def _envs(
-    env_id: str, h: _Hyper, choices: _Choices, action_mode: str, select: str
-) -> tuple[Any, Any, list[dict[str, Any]] | None]:
-    """The training env, the evaluation env and (for ``worst-ratio``) PID-VA's reference on the
-    same eval track and obs, which checkpoints are ranked against."""
-    venv = make_train_env(
-        env_id,
-        h.n_envs,
-        choices.train_obs,
-        action_mode,
-        h.strata,
-        h.env_kwargs,
-        randomization=h.randomization,
-        timing_clip_s=h.clip_s,
-        overshoot_penalty=h.overshoot_penalty,
-    )
-    eval_env = make_eval_env(
-        env_id,
-        choices.eval_obs,
-        action_mode,
-        config=h.controller_config or None,
-        timing_clip_s=h.clip_s,
-        like_shaped=h.overshoot_penalty > 0,
-    )
-    reference = (
-        pid_va_reference(env_id, choices.eval_obs, h.controller_config or None)
-        if select == "worst-ratio"
-        else None
-    )
-    return venv, eval_env, reference
-
-
 def _write_record(record: dict[str, Any], out: Path, run_dir: Path, init: Path | None) -> None:
-    """``OUT.json`` and ``run_dir/record.json``; a continued run carries its parent's record
-    (the policy's full lineage)."""
+    """``OUT.json`` (the card) and ``run_dir/record.json``; a continued run carries its
+    parent's training record (the policy's full lineage)."""
     if init is not None and (init.parent / "record.json").is_file():
-        parent = json.loads((init.parent / "record.json").read_text())
-        record["parent"] = {
-            k: parent.get(k) for k in ("name", "train", "args", "git_commit", "date", "parent")
+        parent = json.loads((init.parent / "record.json").read_text()).get("training") or {}
+        lineage = {k: parent.get(k) for k in ("train", "args", "git_commit", "date", "parent")}
+        lineage["evaluations"] = {
+            k: v for k, v in (parent.get("evaluations") or {}).items() if k != "history"
         }
-        record["parent"]["evaluations"] = {
-            k: v for k, v in parent.get("evaluations", {}).items() if k != "history"
-        }
+        record["training"]["parent"] = lineage
     text = json.dumps(record, indent=2, default=str) + "\n"
-    out.with_suffix(".json").write_text(text)
+    atomic_write_text(out.with_suffix(".json"), text)
     (run_dir / "record.json").write_text(text)
 
 
 def _export(
-    model: Any,
-    vecnorm: NormStats | None,
-    out: Path,
-    env_id: str,
-    algo: str,
-    action_mode: str,
-    choices: _Choices,
-    h: _Hyper,
+    model: Any, vecnorm: NormStats | None, out: Path, card: CardSpec, suite: str
 ) -> dict[str, Any]:
+    """``OUT.onnx``, checked against SB3 on real (stacked) observations of validation tracks."""
     from tactile_gym.rl.export import export_actor
-    from tactile_gym.rl.policies import FEATURES
 
-    sample = _sample_obs(
-        model,
-        vecnorm,
-        env_id,
-        choices.train_obs[0],
-        action_mode,
-        config=h.controller_config or None,
-        timing_clip_s=h.clip_s,
-    )
+    sample = _sample_obs(model, vecnorm, card, suite)
     return export_actor(
         model,
         vecnorm,
@@ -372,11 +289,58 @@ def _export(
         sample_obs=sample,
         metadata={
             "tactile_gym.policy": out.name,
-            "algo": algo,
-            "action_mode": action_mode,
-            "obs_mode": "+".join(choices.train_obs),
-            "features": FEATURES,
+            "algo": card.algo,
+            "obs_mode": card.obs_mode,
+            "action_mode": card.action_mode,
+            "frame_stack": str(card.frame_stack),
         },
+    )
+
+
+def _train_env(env_id: str, h: _Hyper, v: Validation, init: Path | None, trust: bool) -> Any:
+    """The (normalised) training vector env, observed as the card says."""
+    venv = make_train_env(
+        env_id,
+        h.n_envs,
+        v.choices.train_obs,
+        v.card.action_mode,
+        h.strata,
+        h.env_kwargs,
+        randomization=h.randomization,
+        overshoot_penalty=h.overshoot_penalty,
+        frame_stack=v.card.frame_stack,
+    )
+    return _normalised_env(venv, h, init, trust)
+
+
+def _setup(
+    algo: str,
+    env_id: str,
+    obs_mode: str,
+    action_mode: str,
+    out: Path,
+    h: _Hyper,
+    frame_stack: int,
+    sel: Mapping[str, Any],
+) -> Validation:
+    """The card the run writes and what its checkpoints are validated on."""
+    choices = _check_choices(
+        algo, obs_mode, sel["ship"], sel["eval_obs_mode"], sel["select"], sel["select_obs"]
+    )
+    if not 1 <= frame_stack <= 64:
+        raise ValueError(f"frame_stack must be in [1, 64], not {frame_stack}")
+    card = CardSpec(
+        out.name,
+        algo,
+        env_id,
+        choices.train_obs[0],
+        action_mode,
+        frame_stack,
+        action_config(h.env_kwargs.get("config")),
+    )
+    tracks = validation_tracks(sel["validation_tracks"], sel["suite"])
+    return Validation(
+        card, tracks, choices, sel["select"], _reference(tracks, choices, sel["select"])
     )
 
 
@@ -398,7 +362,9 @@ def train(
     residual_velocity_m_s: float | None = None,
     init_from: str | Path | None = None,
     trust_pickle: bool = False,
-    timing_clip_s: float | None = None,
+    frame_stack: int = 1,
+    validation_tracks: int = 8,
+    suite: str = "nut_track_v1",
     eval_obs_mode: str | None = None,
     select: str = "mean",
     select_obs: str | None = None,
@@ -406,8 +372,8 @@ def train(
     torch_threads: int = 1,
     args: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """Trains ``algo`` and writes the policy files at ``out`` (``out`` + .zip/.onnx/.json);
-    returns the run record (what ``NAME.json`` holds).
+    """Trains ``algo`` on the observation (stacked over ``frame_stack`` steps) and writes the
+    policy card at ``out`` (``out`` + .json/.onnx, and the checkpoint files); returns the card.
 
     ``init_from`` (``runs/NAME/last``) continues a checkpoint from its ``_params.pt`` and
     ``_vecnormalize.json``; its pickle-based SB3 files are loaded only with ``trust_pickle``."""
@@ -416,46 +382,43 @@ def train(
 
     import tactile_gym  # noqa: F401
 
-    choices = _check_choices(algo, obs_mode, ship, eval_obs_mode, select, select_obs)
     env_id = env_id if "/" in env_id else f"tactile_gym/{env_id}"
-    torch.set_num_threads(torch_threads)
     out = Path(out)
+    h = _resolve_hyperparams(
+        algo, env_id, hyperparams, n_envs, timesteps, action_mode, residual_velocity_m_s
+    )
+    sel = {
+        "ship": ship,
+        "eval_obs_mode": eval_obs_mode,
+        "select": select,
+        "select_obs": select_obs,
+        "validation_tracks": validation_tracks,
+        "suite": suite,
+    }
+    v = _setup(algo, env_id, obs_mode, action_mode, out, h, frame_stack, sel)
+    torch.set_num_threads(torch_threads)
     run_dir = Path(run_dir) if run_dir is not None else Path("runs") / out.name
     run_dir.mkdir(parents=True, exist_ok=True)
     out.parent.mkdir(parents=True, exist_ok=True)
-    h = _resolve_hyperparams(
-        algo,
-        env_id,
-        hyperparams,
-        n_envs,
-        timesteps,
-        timing_clip_s,
-        action_mode,
-        residual_velocity_m_s,
-    )
-    venv, eval_env, reference = _envs(env_id, h, choices, action_mode, select)
     init = Path(init_from) if init_from is not None else None
-    venv, eval_env = _normalised_envs(venv, eval_env, h, init, trust_pickle)
-    eval_cb = _tracking_eval_callback(
-        eval_env, max(eval_freq // h.n_envs, 1), run_dir, select, reference, choices.sel_obs
-    )
+    venv = _train_env(env_id, h, v, init, trust_pickle)
+    eval_cb = _tracking_eval_callback(v, max(eval_freq // h.n_envs, 1), run_dir)
     cls: Any = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
     tb = str(tensorboard_log) if tensorboard_log is not None else None
     model = _model(cls, h, venv, seed, tb, init, trust_pickle)
     wall = _learn(model, h.total, [eval_cb, *_callbacks(h.total, progress)], out.name)
     save_checkpoint(model, run_dir / "last_model.zip", run_dir / "last")
     shipped, vecnorm = _ship(model, eval_cb.history, run_dir, out, h, ship)
-    exported = _export(model, vecnorm, out, env_id, algo, action_mode, choices, h)
-    record = {
-        "name": out.name,
-        "policy": _policy_card(algo, action_mode, env_id, choices, h, exported, shipped),
+    exported = _export(model, vecnorm, out, v.card, suite)
+    training = {
         "train": _train_section(h, seed, wall, eval_freq, torch_threads, init),
-        "evaluations": _evaluations(eval_cb.history, select, choices, reference),
+        "evaluations": _evaluations(eval_cb.history, v),
+        "export": {**exported, "shipped_checkpoint": shipped},
         **_provenance(h, args),
     }
+    record = v.card.card(training)
     _write_record(record, out, run_dir, init)
     venv.close()
-    eval_env.close()
     if shipped == "best":
         shutil.copy(run_dir / "best_model.zip", run_dir / "shipped_model.zip")
     return record

@@ -1,5 +1,6 @@
-"""The envs ``train-policy`` trains and evaluates on: the randomised, speed-stratified training
-vector env and the benchmark-track evaluation env (one env per eval speed and obs mode)."""
+"""The env ``train-policy`` trains on: the randomised, speed-stratified natively batched vector
+env, on the observation only (optionally frame-stacked as ``FrameStackObservation`` stacks).
+Checkpoints are evaluated on the suite's validation tracks (``tactile_gym.rl.selection``)."""
 
 from __future__ import annotations
 
@@ -15,8 +16,6 @@ from tactile_gym.rl.checkpoint import (
     vecnormalize_from_stats,
 )
 from tactile_gym.rl.hyperparams import ALGOS, _Hyper
-
-EVAL_SPEEDS_MM_S = (20.0, 50.0, 100.0, 150.0)
 
 
 def _sb3_env(env_id: str, n: int, threads: int, **kwargs: Any) -> Any:
@@ -59,18 +58,18 @@ def make_train_env(
     env_kwargs: Mapping[str, Any] | None = None,
     threads: int = 1,
     randomization: Mapping[str, Any] | None = None,
-    timing_clip_s: float = 1.0,
     overshoot_penalty: float = 0.0,
+    frame_stack: int = 1,
 ) -> Any:
     """The training env: ``n_envs`` randomised envs split over the speed ``strata`` and, within
     each stratum, over the observation modes ``obs_mode`` (one, or several: sensing randomised
-    across envs, so that one policy works on each), with the policies' extra inputs appended
-    (``PolicyFeatures``) and episode statistics (``VecMonitor``); ``overshoot_penalty`` > 0 adds
-    the squared overshoot term of ``OvershootPenalty`` to the reward."""
+    across envs, so that one policy works on each), with episode statistics (``VecMonitor``) and,
+    for ``frame_stack`` > 1, the last observations stacked (``FrameStack``); ``overshoot_penalty``
+    > 0 adds the squared overshoot term of ``OvershootPenalty`` to the reward."""
     from stable_baselines3.common.vec_env import VecMonitor
 
     from tactile_gym.config import DomainRandomization
-    from tactile_gym.rl.vec import ConcatVecEnv, OvershootPenalty, PolicyFeatures
+    from tactile_gym.rl.vec import ConcatVecEnv, FrameStack, OvershootPenalty
 
     modes = obs_modes_of(obs_mode)
     if n_envs % (len(strata) * len(modes)):
@@ -99,69 +98,28 @@ def make_train_env(
     if overshoot_penalty > 0:
         task = (dict(env_kwargs or {}).get("config") or {}).get("task") or {}
         venv = OvershootPenalty(venv, overshoot_penalty, float(task.get("desired_force_n", 2.0)))
-    return PolicyFeatures(VecMonitor(venv), timing_clip_s=timing_clip_s)
+    venv = VecMonitor(venv)
+    return FrameStack(venv, frame_stack) if frame_stack > 1 else venv
 
 
-def make_eval_env(
-    env_id: str,
-    obs_mode: str | Sequence[str],
-    action_mode: str,
-    speeds_mm_s: tuple[float, ...] = EVAL_SPEEDS_MM_S,
-    threads: int = 1,
-    config: Mapping[str, Any] | None = None,
-    timing_clip_s: float = 1.0,
-    like_shaped: bool = False,
-) -> Any:
-    """The benchmark track at each speed (one env each, no randomisation, the default reward),
-    for each observation mode in turn. ``like_shaped``: wrapped like a training env with an
-    ``overshoot_penalty`` (at weight 0: the reward unchanged), as SB3's normalisation sync needs."""
-    from stable_baselines3.common.vec_env import VecMonitor
-
-    from tactile_gym.rl.vec import ConcatVecEnv, OvershootPenalty, PolicyFeatures
-
-    parts = [
-        _sb3_env(
-            env_id, 1, threads, obs_mode=mode, action_mode=action_mode, speed_mm_s=s, config=config
-        )
-        for mode in obs_modes_of(obs_mode)
-        for s in speeds_mm_s
-    ]
-    venv: Any = ConcatVecEnv(parts)
-    if like_shaped:
-        venv = OvershootPenalty(venv, 0.0)
-    return PolicyFeatures(VecMonitor(venv), timing_clip_s=timing_clip_s)
-
-
-def _normalised_envs(
-    venv: Any, eval_env: Any, h: _Hyper, init: Path | None, trust_pickle: bool
-) -> tuple[Any, Any]:
-    """The training and evaluation envs wrapped in ``VecNormalize`` where the entry asks; a
-    continued run goes on from its checkpoint's statistics (JSON, or the pickle if trusted)."""
+def _normalised_env(venv: Any, h: _Hyper, init: Path | None, trust_pickle: bool) -> Any:
+    """The training env wrapped in ``VecNormalize`` where the entry asks (over the stacked
+    observation, so the exported actor folds statistics of the shape it takes); a continued run
+    goes on from its checkpoint's statistics (JSON, or the pickle if trusted)."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    norm = h.norm
-    if norm is None:
-        return venv, eval_env
-    if init is not None:
-        stats_file = stats_path(init)
-        if stats_file.is_file():
-            venv = vecnormalize_from_stats(venv, read_norm_stats(stats_file), training=True)
-        else:
-            pkl = init.with_name(f"{init.name}_vecnormalize.pkl")
-            refuse_untrusted(pkl, trust_pickle)
-            venv = VecNormalize.load(str(pkl), venv)
-            venv.training = True
-    else:
-        venv = VecNormalize(venv, **norm)
-    eval_env = VecNormalize(
-        eval_env,
-        training=False,
-        norm_obs=norm.get("norm_obs", True),
-        norm_reward=False,
-        clip_obs=norm.get("clip_obs", 10.0),
-        gamma=h.gamma,
-    )
-    return venv, eval_env
+    if h.norm is None:
+        return venv
+    if init is None:
+        return VecNormalize(venv, **h.norm)
+    stats_file = stats_path(init)
+    if stats_file.is_file():
+        return vecnormalize_from_stats(venv, read_norm_stats(stats_file), training=True)
+    pkl = init.with_name(f"{init.name}_vecnormalize.pkl")
+    refuse_untrusted(pkl, trust_pickle)
+    venv = VecNormalize.load(str(pkl), venv)
+    venv.training = True
+    return venv
 
 
 @dataclass(frozen=True)

@@ -1,5 +1,5 @@
-"""SB3 vector-env plumbing for training: several natively batched envs as one, and the speed
-entry the policies take (see ``tactile_gym.rl.policies.policy_features``).
+"""SB3 vector-env plumbing for training: several natively batched envs as one, frame stacking
+as ``gymnasium.wrappers.FrameStackObservation`` does it, and reward shaping.
 
 Needs Stable-Baselines3 (the ``[train]`` extra).
 """
@@ -19,16 +19,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (
     VecEnvWrapper,
 )
 
-from tactile_gym.rl.policies import (
-    OBS_DIM,
-    SPEED_SCALE_MM_S,
-    STATE_DIM,
-    TIMING_CLIP_S,
-    policy_features,
-    track_length_m,
-)
-
-__all__ = ["ConcatVecEnv", "OvershootPenalty", "PolicyFeatures"]
+__all__ = ["ConcatVecEnv", "FrameStack", "OvershootPenalty"]
 
 
 class ConcatVecEnv(VecEnv):
@@ -134,67 +125,44 @@ class ConcatVecEnv(VecEnv):
         return [img for v in self.venvs for img in v.get_images()]
 
 
-class PolicyFeatures(VecEnvWrapper):
-    """The policies' input (``tactile_gym.rl.policies.policy_features``): each env's state
-    observation with its episode's speed and nut timing appended, terminal observations
-    included (with the episode that ended)."""
+class FrameStack(VecEnvWrapper):
+    """Each env's last ``k`` observations, oldest first, flattened: what
+    ``gymnasium.wrappers.FrameStackObservation(env, k)`` (padding a new episode with its reset
+    observation) and flattening give, so a policy trained here runs from a card with
+    ``frame_stack = k``. SB3's ``VecFrameStack`` pads with zeros instead. A terminal
+    observation is stacked with the episode that ended."""
 
-    def __init__(
-        self, venv: VecEnv, max_speed_mm_s: float = 300.0, timing_clip_s: float = TIMING_CLIP_S
-    ) -> None:
-        self.timing_clip_s = float(timing_clip_s)
+    def __init__(self, venv: VecEnv, k: int) -> None:
         box = venv.observation_space
-        if not isinstance(box, spaces.Box) or box.shape != (STATE_DIM,):
-            raise ValueError(
-                f"PolicyFeatures needs the {STATE_DIM}-entry state observation, got {box}"
-            )
-        low = np.concatenate([box.low, [0.0, 0.0, 0.0]]).astype(np.float32)
-        high = np.concatenate(
-            [box.high, [max_speed_mm_s / SPEED_SCALE_MM_S, self.timing_clip_s, self.timing_clip_s]]
-        ).astype(np.float32)
-        assert low.shape == (OBS_DIM,)
+        if not isinstance(box, spaces.Box) or k < 1:
+            raise ValueError(f"FrameStack needs a Box observation and k >= 1, got {box}, {k}")
+        self.k, self.dim = int(k), int(np.prod(box.shape))
+        low = np.tile(np.asarray(box.low, np.float32).reshape(-1), self.k)
+        high = np.tile(np.asarray(box.high, np.float32).reshape(-1), self.k)
         super().__init__(venv, observation_space=spaces.Box(low, high, dtype=np.float32))
-        n = venv.num_envs
-        self._speeds = np.zeros(n)
-        self._lengths = np.full(n, 0.3)
-        self._starts = np.full((n, 0), np.nan)
+        self.frames = np.zeros((venv.num_envs, self.k, self.dim), np.float32)
 
-    def _refresh(self, which: np.ndarray) -> None:
-        idx = [int(i) for i in which]
-        if not idx:
-            return
-        self._speeds[idx] = np.asarray(self.venv.get_attr("speed_mm_s", idx), dtype=np.float64)
-        self._lengths[idx] = [track_length_m(c) for c in self.venv.get_attr("episode_config", idx)]
-        regions = self.venv.env_method("nut_regions", indices=idx)
-        k = max([len(r) for r in regions] + [self._starts.shape[1]])
-        if k > self._starts.shape[1]:
-            pad = np.full((self.num_envs, k - self._starts.shape[1]), np.nan)
-            self._starts = np.concatenate([self._starts, pad], axis=1)
-        for i, r in zip(idx, regions, strict=True):
-            self._starts[i] = np.nan
-            self._starts[i, : len(r)] = [float(a) for a, _ in r]
-
-    def _features(self, obs: np.ndarray, rows: np.ndarray | slice = slice(None)) -> np.ndarray:
-        return policy_features(
-            obs, self._speeds[rows], self._starts[rows], self._lengths[rows], self.timing_clip_s
-        )
+    def _stacked(self) -> np.ndarray:
+        return self.frames.reshape(self.num_envs, -1).copy()
 
     def reset(self) -> VecEnvObs:
-        obs = self.venv.reset()
-        self._refresh(np.arange(self.num_envs))
-        return self._features(np.asarray(obs))
+        obs = np.asarray(self.venv.reset(), np.float32).reshape(self.num_envs, self.dim)
+        self.frames[:] = obs[:, None, :]
+        return self._stacked()
 
     def step_wait(self) -> VecEnvStepReturn:
         obs, rewards, dones, infos = self.venv.step_wait()
-        ended = np.flatnonzero(dones)
-        for k in ended:
-            term = infos[k].get("terminal_observation")
+        obs = np.asarray(obs, np.float32).reshape(self.num_envs, self.dim)
+        self.frames[:, :-1] = self.frames[:, 1:].copy()
+        self.frames[:, -1] = obs
+        for i in np.flatnonzero(dones):
+            term = infos[i].get("terminal_observation")
             if term is not None:
-                infos[k]["terminal_observation"] = self._features(
-                    np.asarray(term).reshape(1, -1), np.array([k])
-                )[0]
-        self._refresh(ended)
-        return self._features(np.asarray(obs)), rewards, dones, infos
+                ended = self.frames[i].copy()
+                ended[-1] = np.asarray(term, np.float32).reshape(self.dim)
+                infos[i]["terminal_observation"] = ended.reshape(-1)
+            self.frames[i] = obs[i]  # the next episode's reset observation, as padding
+        return self._stacked(), rewards, dones, infos
 
 
 class OvershootPenalty(VecEnvWrapper):
