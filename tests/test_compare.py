@@ -11,8 +11,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tactile_gym.rl.evaluate import aggregate, run_compare, score_trace, write_outputs
-from tactile_gym.rl.policies import OBS_DIM
+from tactile_gym.rl.evaluate import (
+    aggregate,
+    result_json,
+    run_compare,
+    score_trace,
+    write_outputs,
+)
+
+OBS_DIM = 8  # the env's state observation (oracle, ft, ffpm_ewrc)
 
 DT = 0.005
 
@@ -76,7 +83,7 @@ def test_aggregate_mean_std_skips_missing() -> None:
 
 
 def _linear_policy(path: Path, gain: float) -> None:
-    """An ONNX actor a = clip(gain * force_error, -1, 1) on the policy input (no torch)."""
+    """A v2 card on obs ``oracle``: a = clip(gain * force_error, -1, 1) (no torch)."""
     onnx = pytest.importorskip("onnx")
     from onnx import TensorProto, helper, numpy_helper
 
@@ -99,27 +106,26 @@ def _linear_policy(path: Path, gain: float) -> None:
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
     model.ir_version = 8
     onnx.save(model, str(path))
-    path.with_suffix(".json").write_text(
-        json.dumps(
-            {
-                "policy": {
-                    "algo": "linear",
-                    "action_mode": "residual",
-                    "obs_mode": "oracle",
-                    "obs_dim": OBS_DIM,
-                }
-            }
-        )
-    )
+    card = {
+        "format_version": 2,
+        "policy": {
+            "env_id": "tactile_gym/NutTrack-v0",
+            "env_kwargs": {"obs_mode": "oracle", "action_mode": "residual"},
+            "frame_stack": 1,
+            "algo": "linear",
+        },
+    }
+    path.with_suffix(".json").write_text(json.dumps(card))
 
 
 def test_tiny_compare_writes_md_csv_png(tmp_path: Path) -> None:
+    """A card runs on its own obs mode only: its ``ft`` row stays empty, and the table says why."""
     policy = tmp_path / "lin-residual.onnx"
     _linear_policy(policy, 0.1)
     res = run_compare(
         ["pid-va", "admittance", str(policy)],
         speeds=[15.0],
-        obs_modes=["oracle", "ffpm_ewrc"],
+        obs_modes=["oracle", "ft"],
         episodes=1,
         seed=3,
         progress=False,
@@ -129,17 +135,33 @@ def test_tiny_compare_writes_md_csv_png(tmp_path: Path) -> None:
     md = paths["md"].read_text()
     for name in ("pid-va", "admittance", "lin-residual"):
         assert f"| `{name}` | oracle | 15 |" in md
+    assert "| `lin-residual` | ft |" not in md
+    assert "`lin-residual` runs only on obs `oracle`, its card's obs_mode" in md
     with paths["csv"].open() as f:
         rows = list(csv.DictReader(f))
-    expected = {("pid-va", "oracle"), ("admittance", "oracle"), ("lin-residual", "oracle")}
-    if "ffpm_ewrc" in res.obs_modes:
-        expected |= {(n, "ffpm_ewrc") for n in ("pid-va", "admittance", "lin-residual")}
-    else:
-        assert "`ffpm_ewrc`:" in md  # the skipped mode is named, with the env's reason
-    assert {(r["controller"], r["obs"]) for r in rows} == expected
+    expected = {(n, o) for n in ("pid-va", "admittance") for o in ("oracle", "ft")}
+    assert {(r["controller"], r["obs"]) for r in rows} == expected | {("lin-residual", "oracle")}
     assert all(r["speed_pct"] == "15" and float(r["rmse_n_mean"]) > 0 for r in rows)
     assert (tmp_path / "out" / "compare" / "force_oracle.png").stat().st_size > 10_000
     assert "compare/force_oracle.png" in md and "env seeds 3" in md
+    assert json.loads(result_json(res))["obs_only"]["lin-residual"].startswith("runs only")
+
+
+def test_compare_card_equals_the_benchmark_runner(tmp_path: Path) -> None:
+    """compare's episode of a card is the benchmark runner's loop on the same track and seed."""
+    from tactile_gym.benchmarks.entrants import card_entrant, load_card
+    from tactile_gym.benchmarks.runner import run_episode as runner_episode
+    from tactile_gym.benchmarks.suite import Track
+
+    policy = tmp_path / "lin.onnx"
+    _linear_policy(policy, 0.2)
+    res = run_compare([str(policy)], [10.0], ["oracle"], episodes=1, seed=5, progress=False)
+    kw = {"speed_pct": 10.0}
+    track = Track("t", "custom", "", "tactile_gym/NutTrack-v0", kw, 5, -1, None)
+    ref = runner_episode(card_entrant(load_card(policy.with_suffix(".json"))), track)
+    row = res.episode_scores[0]
+    for key, value in ref.scores.items():
+        assert row[key] == value, key
 
 
 def test_same_scoring_path_for_builtin_and_policy() -> None:
@@ -178,28 +200,6 @@ def test_cli_main(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
         "tactile-gym compare --controllers pid-va,force-pi" in (tmp_path / "compare.md").read_text()
     )
     assert main(["--controllers", "no-such-policy", "--out", str(tmp_path), "--no-progress"]) == 2
-
-
-def test_batched_policy_episodes_equal_single_ones(tmp_path: Path) -> None:
-    from tactile_gym.rl.evaluate import policy_episodes, run_episode
-    from tactile_gym.rl.policies import load_controller
-
-    path = tmp_path / "lin-residual.onnx"
-    _linear_policy(path, 0.3)
-    ctrl = load_controller(path)
-    batch = policy_episodes(ctrl, [5, 6], speed_pct=15.0, obs_mode="ft")
-    for seed, tr in zip((5, 6), batch, strict=True):
-        single = run_episode(ctrl, speed_pct=15.0, obs_mode="ft", seed=seed)
-        assert tr["steps"] == single["steps"] and tr["terminated"] == single["terminated"]
-        for key in (
-            "time_s",
-            "force_true",
-            "force_estimate",
-            "in_nut_region",
-            "progress",
-            "reward",
-        ):
-            np.testing.assert_array_equal(tr[key], single[key], err_msg=key)
 
 
 def test_cli_env_kwargs_move_the_nuts(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -208,7 +208,11 @@ def test_init_from_the_safe_files_continues_without_the_flag(tmp_path: Path) -> 
         run_dir=tmp_path / "run_b",
         init_from=last,
     )
-    assert second["train"]["init_from"] == str(last) and first["name"] == "a"
+    assert second["training"]["train"]["init_from"] == str(last) and first["name"] == "a"
+    assert (
+        second["training"]["parent"]["train"]["timesteps"]
+        == first["training"]["train"]["timesteps"]
+    )
     stats_a = C.read_norm_stats(C.stats_path(last))
     stats_b = C.read_norm_stats(C.stats_path(tmp_path / "run_b" / "last"))
     # Continued: the second run's counts start from the first run's.

@@ -1,4 +1,5 @@
-"""Checkpoint selection of ``tactile-gym train-policy`` (``tactile_gym.rl.train.selection_key``)."""
+"""Checkpoint selection of ``tactile-gym train-policy``: ranked on the suite's validation tracks
+(never the test split) by ``tactile_gym.rl.selection.selection_key``."""
 
 from __future__ import annotations
 
@@ -6,14 +7,14 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from tactile_gym.rl.train import EVAL_SPEEDS_MM_S, pid_va_reference, selection_key  # noqa: E402
+from tactile_gym.rl.train import pid_va_reference, selection_key, validation_tracks  # noqa: E402
 
 
 def _rows(*rmse: float, terminated: tuple[bool, ...] | None = None) -> list[dict]:
     term = terminated or (False,) * len(rmse)
     return [
-        {"speed_mm_s": s, "rmse_track_n": r, "terminated": t}
-        for s, r, t in zip(EVAL_SPEEDS_MM_S, rmse, term, strict=True)
+        {"track_id": f"validation-{k}", "rmse_track_n": r, "terminated": t}
+        for k, (r, t) in enumerate(zip(rmse, term, strict=True))
     ]
 
 
@@ -38,16 +39,29 @@ def test_worst_ratio_does_not_trade_the_slowest_speed() -> None:
         selection_key(balanced, "median", ref)
 
 
-def test_pid_va_reference_matches_compare() -> None:
-    """The reference is the residual mode at a = 0: PID-VA, as ``tactile-gym compare`` scores it."""
-    from tactile_gym.rl.evaluate import run_compare
+def test_validation_tracks_are_the_validation_split() -> None:
+    """Checkpoints are ranked on validation tracks, every band equally, none of the test split."""
+    from tactile_gym.benchmarks import load_suite
 
-    (ref,) = pid_va_reference("tactile_gym/NutTrack-v0", "oracle", speeds_mm_s=(150.0,))
-    res = run_compare("pid-va", [15], ["oracle"], episodes=1, progress=False, log=lambda s: None)
-    row = res.rows[("pid-va", "oracle", 15.0)]
-    assert ref["speed_mm_s"] == 150.0 and not ref["terminated"]
-    # Same law, track and obs; the eval env and compare differ only in the episode seed.
-    assert ref["rmse_track_n"] == pytest.approx(row["rmse_track_n_mean"], rel=0.02)
+    suite = load_suite()
+    tracks = validation_tracks(8)
+    assert len(tracks) == 8 and all(t.split == "validation" for t in tracks)
+    assert sorted(t.band for t in tracks) == sorted(suite.bands * 2)
+    test_seeds = set(suite.seeds("test"))
+    assert not {t.episode_seed for t in tracks} & test_seeds
+    assert len(validation_tracks(1)) == len(suite.bands)
+
+
+def test_pid_va_reference_is_the_benchmark_baseline() -> None:
+    """The reference is PID-VA on the same validation track, as the benchmark runner scores it."""
+    from tactile_gym.benchmarks.entrants import resolve_entrant
+    from tactile_gym.benchmarks.runner import run_episode
+
+    track = validation_tracks(4)[3]
+    (ref,) = pid_va_reference([track], ["oracle"])
+    want = run_episode(resolve_entrant("pid-va", "oracle"), track).scores
+    assert ref["track_id"] == track.track_id and ref["obs_mode"] == "oracle"
+    assert ref["rmse_track_n"] == want["rmse_track_n"] and ref["terminated"] == want["terminated"]
 
 
 def test_worst_ratio_over_chosen_obs_modes() -> None:
