@@ -245,3 +245,40 @@ def test_timing_clip_in_hyperparams_is_refused(tmp_path: Path) -> None:
     hp.write_text(HP + "  timing_clip_s: 1.0\n")
     with pytest.raises(ConfigError, match="timing_clip_s is gone"):
         train("ppo", out=tmp_path / "x", hyperparams=hp, tensorboard_log=None, progress=False)
+
+
+def test_v1_card_in_the_cli_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from tactile_gym.cli import main
+
+    card = _v1_card(tmp_path / "pol")
+    assert main(["run", "--controller", str(card)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "v1 card" in err and "train-baseline" in err
+
+
+def test_train_policy_cli_writes_a_card(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from tactile_gym.commands.train_policy import main
+
+    monkeypatch.chdir(tmp_path)  # its checkpoints go to ./runs/NAME
+
+    hp = tmp_path / "sac.yml"
+    hp.write_text(
+        "tactile_gym/NutTrack-v0:\n  n_envs: 2\n  policy: 'MlpPolicy'\n"
+        "  normalize: \"{'norm_obs': True, 'norm_reward': False}\"\n  learning_starts: 32\n"
+        '  batch_size: 32\n  policy_kwargs: "dict(net_arch=[16])"\n'
+    )
+    out = tmp_path / "pol" / "tiny-sac"
+    args = ["--algo", "sac", "--obs", "ft", "--timesteps", "64", "--hyperparams", str(hp)]
+    args += ["--frame-stack", "2", "--eval-freq", "10000000", "--out", str(out)]
+    args += ["--tensorboard-log", str(tmp_path / "tb"), "--no-progress"]
+    assert main(args) == 0, capsys.readouterr().err
+    assert "frame stack 2" in capsys.readouterr().out
+    ctrl = load_controller(out.with_suffix(".json"))
+    assert (ctrl.algo, ctrl.obs_mode, ctrl.action_mode, ctrl.frame_stack) == (
+        "sac",
+        "ft",
+        "velocity",
+        2,
+    )

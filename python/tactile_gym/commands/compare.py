@@ -1,9 +1,11 @@
 """``tactile-gym compare``: every controller on the same nut track and seeds, per speed and
 observation source, scored on the TRUE normal force.
 
-Built-in laws (``pid-va``, ``admittance``, ``force-pi``) act on the observed force; learned
-policies (shipped names, see ``tactile_gym.rl.policies``, or ``.onnx`` paths) run their exported
-actor with onnxruntime (no torch). Writes ``compare.md`` (one row per controller x speed x obs),
+Built-in laws (``pid-va``, ``admittance``, ``force-pi``) act on the observed force, on every
+``--obs`` mode; a policy card (a name, see ``tactile_gym.rl.policies``, or a card / ``.onnx``
+path) runs its ONNX actor with onnxruntime (no torch) through the benchmark runner's loop, on
+its card's own obs mode only: its rows of the other modes stay empty, and ``compare.md`` says
+why. Writes ``compare.md`` (one row per controller x speed x obs),
 ``compare.csv``, ``compare_episodes.csv`` and Fig. 8-style plots ``compare/force_<obs>.png``.
 An observation mode the env cannot build yet (e.g. ``ffpm_ewrc`` without its model) is skipped,
 with a note in ``compare.md``.
@@ -41,8 +43,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         "--controllers",
         type=comma_list(str),
         default=["all"],
-        help="comma list: built-ins, shipped policy names, .onnx paths, 'policies' or 'all' "
-        "(default all: pid-va, admittance, force-pi and every shipped policy)",
+        help="comma list: built-ins, policy card names, card (.json) or .onnx paths, 'policies' "
+        "or 'all' (default all: pid-va, admittance, force-pi and every policy card found; a card "
+        "runs on its own obs mode only)",
     )
     p.add_argument(
         "--speeds",
