@@ -111,35 +111,42 @@ pub struct Env {
     state: Mutex<EnvState>,
 }
 
-/// Runs `advance` (a reset or a step) with the GIL released, then, with an estimator attached,
-/// hands it this step's frame and takes its estimate.
-fn run_detached(
-    py: Python<'_>,
-    episode: &mut Episode,
-    estimator: Option<&FfpmEstimator>,
-    reset: bool,
-    advance: impl FnOnce(&mut Episode) -> env_core::error::Result<Transition> + Send,
-) -> PyResult<Transition> {
-    // Detached, so that envs in other Python threads step at the same time.
-    py.detach(|| -> env_core::error::Result<Transition> {
-        let t = advance(episode)?;
-        let Some(est) = estimator else {
-            return Ok(t);
-        };
-        est.with(|o| {
-            if reset {
-                o.reset_env(0).map_err(env_core::EnvError::Estimator)?;
-            }
-            episode.update_from(0, o)?;
-            Ok(*episode.last())
-        })
-    })
-    .py_err()
-}
-
 impl Env {
     fn state(&self) -> PyResult<MutexGuard<'_, EnvState>> {
         lock_state(&self.state, "Env")
+    }
+
+    /// Runs `advance` (a reset or a step) with the GIL released, then, with an estimator
+    /// attached, hands it this step's frame and takes its estimate. Returns the transition and
+    /// the observation after it.
+    fn advance<'py>(
+        &self,
+        py: Python<'py>,
+        reset: bool,
+        advance: impl FnOnce(&mut Episode) -> env_core::error::Result<Transition> + Send,
+    ) -> PyResult<(Transition, Bound<'py, PyArray1<f64>>)> {
+        let mut st = self.state()?;
+        let EnvState { episode, estimator, poisoned, .. } = &mut *st;
+        let est = estimator.as_ref().map(|e| e.get());
+        guard(poisoned, || {
+            // Detached, so that envs in other Python threads step at the same time.
+            let t = py
+                .detach(|| -> env_core::error::Result<Transition> {
+                    let t = advance(episode)?;
+                    let Some(est) = est else {
+                        return Ok(t);
+                    };
+                    est.with(|o| {
+                        if reset {
+                            o.reset_env(0).map_err(env_core::EnvError::Estimator)?;
+                        }
+                        episode.update_from(0, o)?;
+                        Ok(*episode.last())
+                    })
+                })
+                .py_err()?;
+            Ok((t, observation_array(py, episode)?))
+        })
     }
 }
 
@@ -170,13 +177,8 @@ impl Env {
         py: Python<'py>,
         seed: u64,
     ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyDict>)> {
-        let mut st = self.state()?;
-        let EnvState { episode, estimator, poisoned, .. } = &mut *st;
-        let est = estimator.as_ref().map(|e| e.get());
-        guard(poisoned, || {
-            let t = run_detached(py, episode, est, true, |ep| ep.reset(seed))?;
-            Ok((observation_array(py, episode)?, transition_info(py, &t)?))
-        })
+        let (t, obs) = self.advance(py, true, |ep| ep.reset(seed))?;
+        Ok((obs, transition_info(py, &t)?))
     }
 
     /// Feeds the "external" force source from a Rust `FfpmEstimator` (for one env): from the
@@ -195,19 +197,8 @@ impl Env {
         py: Python<'py>,
         action: f64,
     ) -> PyResult<(Bound<'py, PyArray1<f64>>, f64, bool, bool, Bound<'py, PyDict>)> {
-        let mut st = self.state()?;
-        let EnvState { episode, estimator, poisoned, .. } = &mut *st;
-        let est = estimator.as_ref().map(|e| e.get());
-        guard(poisoned, || {
-            let t = run_detached(py, episode, est, false, |ep| ep.step(action))?;
-            Ok((
-                observation_array(py, episode)?,
-                t.reward,
-                t.terminated,
-                t.truncated,
-                transition_info(py, &t)?,
-            ))
-        })
+        let (t, obs) = self.advance(py, false, |ep| ep.step(action))?;
+        Ok((obs, t.reward, t.terminated, t.truncated, transition_info(py, &t)?))
     }
 
     /// The current observation (after `set_external_estimate`, it carries the new estimate).

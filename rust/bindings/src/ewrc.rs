@@ -14,10 +14,13 @@ pub fn config_from_json(text: Option<&str>) -> PyResult<EwrcConfig> {
     let Some(text) = text else {
         return Ok(EwrcConfig::default());
     };
-    let cfg: EwrcConfig = serde_path_to_error::deserialize(
-        &mut serde_json::Deserializer::from_str(text),
-    )
-    .map_err(|e| {
+    let value: serde_json::Value = serde_json::from_str(text)
+        .map_err(|e| config_error("ewrc", format!("not valid JSON: {e}")))?;
+    if !value.is_object() {
+        // serde would read a struct from a JSON array too, by position.
+        return Err(config_error("ewrc", "must be a JSON object of EWRC settings"));
+    }
+    let cfg: EwrcConfig = serde_path_to_error::deserialize(value).map_err(|e| {
         let path = e.path().to_string();
         let field = if path == "." { "ewrc".to_owned() } else { format!("ewrc.{path}") };
         config_error(&field, e.into_inner().to_string())

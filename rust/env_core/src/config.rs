@@ -394,7 +394,7 @@ impl TactipConfig {
 /// The robot's normal axis: a velocity servo with latency, a first-order loop and limits.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
-pub struct ServoConfig {
+pub struct RobotConfig {
     /// Commands take effect this many control ticks after they are sent.
     pub latency_ticks: u32,
     /// Time constant of the first-order velocity loop, s.
@@ -405,7 +405,7 @@ pub struct ServoConfig {
     pub max_accel_m_s2: f64,
 }
 
-impl Default for ServoConfig {
+impl Default for RobotConfig {
     fn default() -> Self {
         Self {
             latency_ticks: 2,
@@ -416,7 +416,7 @@ impl Default for ServoConfig {
     }
 }
 
-impl ServoConfig {
+impl RobotConfig {
     fn validate(&self) -> Result<(), ConfigError> {
         check_int("robot.latency_ticks", self.latency_ticks, 0, 50)?;
         check_range("robot.time_constant_s", self.time_constant_s, 0.0, 1.0)?;
@@ -550,7 +550,7 @@ pub struct SceneConfig {
     pub nuts: NutsConfig,
     pub trajectory: TrajectoryConfig,
     pub tactip: TactipConfig,
-    pub robot: ServoConfig,
+    pub robot: RobotConfig,
     pub ft: FtSensorConfig,
     pub camera: CameraConfig,
     pub rates: RatesConfig,

@@ -26,7 +26,6 @@ pub struct Nut {
     /// Outward unit normal and offset (n · x = d on the face) of each face of `shape`.
     planes: Vec<([f64; 3], f64)>,
     centre: [f64; 2],
-    circumradius_m: f64,
 }
 
 /// Penetration of a point into an obstacle: depth and the obstacle's outward unit normal.
@@ -68,7 +67,6 @@ impl Nut {
             aabb_min: [aabb.mins.x, aabb.mins.y, aabb.mins.z],
             aabb_max: [aabb.maxs.x, aabb.maxs.y, aabb.maxs.z],
             centre,
-            circumradius_m,
         })
     }
 
@@ -81,21 +79,8 @@ impl Nut {
         self.centre
     }
 
-    pub fn circumradius_m(&self) -> f64 {
-        self.circumradius_m
-    }
-
     pub fn top_m(&self) -> f64 {
         self.aabb_max[2]
-    }
-
-    /// True when (x, y) is within `margin` of the nut's footprint bounding box.
-    #[inline]
-    pub fn near_xy(&self, x: f64, y: f64, margin: f64) -> bool {
-        x >= self.aabb_min[0] - margin
-            && x <= self.aabb_max[0] + margin
-            && y >= self.aabb_min[1] - margin
-            && y <= self.aabb_max[1] + margin
     }
 
     /// Horizontal distance from (x, y) to the nut's footprint bounding box (0 inside it), m.

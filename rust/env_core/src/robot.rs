@@ -3,11 +3,11 @@
 
 use std::collections::VecDeque;
 
-use crate::config::ServoConfig;
+use crate::config::RobotConfig;
 
 #[derive(Debug, Clone)]
 pub struct NormalServo {
-    cfg: ServoConfig,
+    cfg: RobotConfig,
     /// Commands sent but not yet in effect, oldest first (length = latency in control ticks).
     pending: VecDeque<f64>,
     /// The command the velocity loop is currently tracking, m/s.
@@ -17,7 +17,7 @@ pub struct NormalServo {
 }
 
 impl NormalServo {
-    pub fn new(cfg: &ServoConfig) -> Self {
+    pub fn new(cfg: &RobotConfig) -> Self {
         let mut s = Self {
             cfg: cfg.clone(),
             pending: VecDeque::with_capacity(cfg.latency_ticks as usize + 1),
@@ -55,10 +55,6 @@ impl NormalServo {
         let dv = (wanted - self.velocity).clamp(-max_dv, max_dv);
         self.velocity =
             (self.velocity + dv).clamp(-self.cfg.max_velocity_m_s, self.cfg.max_velocity_m_s);
-        self.velocity
-    }
-
-    pub fn velocity(&self) -> f64 {
         self.velocity
     }
 

@@ -251,7 +251,8 @@ impl Tactip {
         self.shear_m
     }
 
-    /// Clears all skin state; `settled_on_plate`: start relaxed at the current geometry.
+    /// Clears all skin state and starts relaxed at the geometry of `apex` (the elastic load of
+    /// each point as it rests there, no Maxwell stress, no shear).
     pub fn reset(&mut self, apex: [f64; 3], plate: &Plate, nuts: &[Nut]) {
         self.maxwell.iter_mut().for_each(|v| *v = 0.0);
         self.shear_m = [0.0; 2];

@@ -347,3 +347,22 @@ fn an_early_end_costs_the_unfinished_track_and_a_finished_track_nothing() {
     assert!(t.truncated && !t.terminated);
     assert_eq!(t.reward_unfinished, 0.0);
 }
+
+#[test]
+fn scenes_of_one_plate_config_share_its_heightfield() {
+    use env_core::plate::Plate;
+    use rand::SeedableRng;
+    let a = Scene::new(SceneConfig::default()).expect("scene");
+    let b = Scene::new(SceneConfig::default()).expect("scene");
+    assert!(a.plate().shares_heights_with(b.plate()), "one heightfield for one plate config");
+    let mut other = SceneConfig::default();
+    other.plate.surface_seed = Some(1);
+    let c = Scene::new(other).expect("scene");
+    assert!(!a.plate().shares_heights_with(c.plate()), "another seed is another plate");
+    // The shared plate is bit for bit the one `generate` makes from its seed.
+    let cfg = SceneConfig::default().plate;
+    let fresh =
+        Plate::generate(&cfg, &mut rand_chacha::ChaCha8Rng::seed_from_u64(0)).expect("plate");
+    assert_eq!(bits(fresh.shape().heights().data()), bits(a.plate().shape().heights().data()));
+    assert_eq!(fresh.max_height_m().to_bits(), a.plate().max_height_m().to_bits());
+}

@@ -1,12 +1,42 @@
 //! The fast geometric queries agree with parry's general ones on the same colliders.
 
 use env_core::config::{NutsConfig, PlateConfig};
-use env_core::nuts::build_nuts;
+use env_core::nuts::{build_nuts, Penetration};
 use env_core::plate::Plate;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rapier3d_f64::parry::query::{Ray, RayCast};
 use rapier3d_f64::prelude::*;
+
+/// Checks that the fast query `fast` agrees with parry's `slow` (depths to 1e-9 m, and normals
+/// with `check_normal`; points within 1e-9 m of the surface may be classed either way).
+/// Returns whether both found a penetration.
+fn agree(
+    fast: Option<Penetration>,
+    slow: Option<Penetration>,
+    check_normal: bool,
+    at: &str,
+) -> bool {
+    match (fast, slow) {
+        (Some(a), Some(b)) => {
+            assert!((a.depth_m - b.depth_m).abs() < 1e-9, "depth {a:?} vs {b:?} at {at}");
+            let dot: f64 = (0..3).map(|k| a.normal[k] * b.normal[k]).sum();
+            assert!(
+                !check_normal || dot > 0.999 || a.depth_m < 1e-6,
+                "normals {:?} vs {:?} at {at}",
+                a.normal,
+                b.normal
+            );
+            true
+        }
+        (None, None) => false,
+        (a, b) => {
+            let d = a.or(b).map_or(0.0, |x| x.depth_m);
+            assert!(d < 1e-9, "mismatch at {at}: fast {a:?} parry {b:?}");
+            false
+        }
+    }
+}
 
 #[test]
 fn nut_plane_projection_matches_parry() {
@@ -23,23 +53,7 @@ fn nut_plane_projection_matches_parry() {
             ];
             let fast = nut.penetration(p);
             let slow = nut.penetration_parry(p);
-            match (fast, slow) {
-                (Some(a), Some(b)) => {
-                    inside += 1;
-                    assert!(
-                        (a.depth_m - b.depth_m).abs() < 1e-9,
-                        "depth {} vs {} at {p:?}",
-                        a.depth_m,
-                        b.depth_m
-                    );
-                }
-                (None, None) => {}
-                (a, b) => {
-                    // Points within 1e-9 m of the surface may be classed either way.
-                    let d = a.or(b).map_or(0.0, |x| x.depth_m);
-                    assert!(d < 1e-9, "inside mismatch at {p:?}: fast {a:?} parry {b:?}");
-                }
-            }
+            inside += usize::from(agree(fast, slow, false, &format!("{p:?}")));
         }
     }
     assert!(inside > 10_000, "only {inside} samples fell inside a nut");
@@ -89,29 +103,7 @@ fn nut_radial_ray_matches_parry() {
             let dir = [th.sin() * ph.cos(), th.sin() * ph.sin(), -th.cos()];
             let fast = nut.radial_penetration(centre, dir, r);
             let slow = nut.radial_penetration_parry(centre, dir, r);
-            match (fast, slow) {
-                (Some(a), Some(b)) => {
-                    hits += 1;
-                    assert!(
-                        (a.depth_m - b.depth_m).abs() < 1e-9,
-                        "depth {} vs {}",
-                        a.depth_m,
-                        b.depth_m
-                    );
-                    let dot: f64 = (0..3).map(|k| a.normal[k] * b.normal[k]).sum();
-                    assert!(
-                        dot > 0.999 || a.depth_m < 1e-6,
-                        "normals {:?} vs {:?}",
-                        a.normal,
-                        b.normal
-                    );
-                }
-                (None, None) => {}
-                (a, b) => {
-                    let d = a.or(b).map_or(0.0, |x| x.depth_m);
-                    assert!(d < 1e-9, "hit mismatch: fast {a:?} parry {b:?}");
-                }
-            }
+            hits += usize::from(agree(fast, slow, true, &format!("{centre:?} along {dir:?}")));
         }
     }
     assert!(hits > 2_000, "only {hits} rays hit a nut");

@@ -79,6 +79,20 @@ pub(crate) fn check_env(env: usize, n_envs: usize) -> Result<()> {
     }
 }
 
+/// Takes as each env's estimate the force of the last of its `t` time steps in `output`
+/// (the model's `force_n`, [batch, t, 3] with one batch row per id in `env_ids`).
+pub(crate) fn keep_last_steps(
+    estimates: &mut [Option<[f32; 3]>],
+    env_ids: &[usize],
+    output: &[f32],
+    t: usize,
+) {
+    for (j, &env) in env_ids.iter().enumerate() {
+        let last = (j * t + t - 1) * 3;
+        estimates[env] = Some([output[last], output[last + 1], output[last + 2]]);
+    }
+}
+
 pub(crate) fn to_f64(f: [f32; 3]) -> [f64; 3] {
     f.map(f64::from)
 }
@@ -164,11 +178,7 @@ impl ForceEstimator for BatchEstimator {
         }
         let n = env_ids.len();
         self.model.run_into(&self.input[..n * stack_len], n, &mut self.output[..n * t * 3])?;
-        for (j, &env) in env_ids.iter().enumerate() {
-            let last = (j * t + t - 1) * 3;
-            self.estimates[env] =
-                Some([self.output[last], self.output[last + 1], self.output[last + 2]]);
-        }
+        keep_last_steps(&mut self.estimates, env_ids, &self.output, t);
         Ok(())
     }
 

@@ -21,7 +21,7 @@ use ort::value::TensorElementType;
 
 use crate::contract::{self, Dim, ModelOptions, TensorSpec};
 use crate::error::{FfpmError, Result};
-use crate::estimator::{check_env, to_f64, ForceEstimator, TickCheck};
+use crate::estimator::{check_env, keep_last_steps, to_f64, ForceEstimator, TickCheck};
 use crate::frame_stack::FrameStack;
 use crate::model::FORCE_OUTPUT;
 
@@ -345,11 +345,7 @@ impl ForceEstimator for StreamingEstimator {
             ring.stack_into(&mut self.window[j * t * d..(j + 1) * t * d])?;
         }
         self.head.run_into(&self.window[..n * t * d], n, &mut self.output[..n * t * 3])?;
-        for (j, &env) in env_ids.iter().enumerate() {
-            let last = (j * t + t - 1) * 3;
-            self.estimates[env] =
-                Some([self.output[last], self.output[last + 1], self.output[last + 2]]);
-        }
+        keep_last_steps(&mut self.estimates, env_ids, &self.output, t);
         Ok(())
     }
 
