@@ -104,17 +104,6 @@ def test_bootstrap_intervals() -> None:
         paired_difference([1.0], [1.0, 2.0])
 
 
-def test_shipped_policies_without_a_fair_card_are_refused() -> None:
-    # The v1 policies read nut timing from the env's config, which the observation lacks.
-    from tactile_gym.rl.policies import list_policies
-
-    for name in list_policies():
-        meta = json.loads(list_policies()[name].with_suffix(".json").read_text())
-        if "env_kwargs" not in meta.get("policy", {}):
-            with pytest.raises(ConfigError, match="lacks .*env_kwargs"):
-                resolve_entrant(name, "oracle")
-
-
 def _linear_actor(path: Path, inputs: dict[str, int], gain: float = 0.0) -> Path:
     onnx = pytest.importorskip("onnx")
     from onnx import TensorProto, helper

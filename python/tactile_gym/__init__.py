@@ -22,7 +22,14 @@ from typing import Any
 from gymnasium.envs.registration import register, registry
 
 from tactile_gym._core import __version__
-from tactile_gym.errors import ActionError, ConfigError, ModelError, StateError, TactileGymError
+from tactile_gym.errors import (
+    ActionError,
+    ConfigError,
+    ModelError,
+    OutOfMemoryError,
+    StateError,
+    TactileGymError,
+)
 
 __all__ = [
     "ENV_IDS",
@@ -34,6 +41,7 @@ __all__ = [
     "TactileForceVectorEnv",
     "ConfigError",
     "ModelError",
+    "OutOfMemoryError",
     "StateError",
     "TactileGymError",
     "__version__",

@@ -95,16 +95,18 @@ def make_registered_estimator(ctx: EstimatorContext) -> ExternalForceEstimator |
     return est
 
 
-def as_estimate(value: object) -> list[float]:
+def as_estimate(value: object, source: object = None) -> list[float]:
     """An estimator's output as the three finite floats the Rust side takes; anything else
-    (a string, the wrong length, NaN) raises ``ModelError`` naming what came back."""
+    (a string, the wrong length, NaN) raises ``ModelError`` naming the estimator ``source``
+    and what came back."""
     try:
         a = np.asarray(value, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError):
         a = np.empty(0)
     if a.shape != (3,) or not np.all(np.isfinite(a)):
+        who = f" {type(source).__name__}" if source is not None else ""
         raise ModelError(
-            "a force estimator must return three finite numbers [fx, fy, fz], got "
+            f"the force estimator{who} must return three finite numbers [fx, fy, fz], got "
             f"{value!r} ({type(value).__name__})"
         )
     return [float(a[0]), float(a[1]), float(a[2])]

@@ -209,9 +209,8 @@ class TactileForceVectorEnv(ParamsView, VectorEnv[Any, npt.NDArray[np.float32], 
         self.episode_configs[i] = cfg
         if self._estimators is not None:
             frame = self._core.image(i)
-            self._estimates[i] = as_estimate(
-                self._estimators[i].reset(frame, info["wrench_measured"])
-            )
+            est = self._estimators[i]
+            self._estimates[i] = as_estimate(est.reset(frame, info["wrench_measured"]), est)
             self._core.set_external_estimates(self._estimates)
             info["force_estimate"] = self._estimates[i].copy()
             obs64 = self._core.observations()[i]
@@ -242,7 +241,8 @@ class TactileForceVectorEnv(ParamsView, VectorEnv[Any, npt.NDArray[np.float32], 
         if self._estimators is not None:
             wrench = info["wrench_measured"]
             for i in idx:
-                self._estimates[i] = as_estimate(self._estimators[i].update(images[i], wrench[i]))
+                est = self._estimators[i]
+                self._estimates[i] = as_estimate(est.update(images[i], wrench[i]), est)
             self._core.set_external_estimates(self._estimates)
             info["force_estimate"] = self._estimates.copy()
             obs64 = self._core.observations()

@@ -28,7 +28,7 @@ from tactile_gym.benchmarks.entrants import (
 from tactile_gym.benchmarks.suite import Track
 from tactile_gym.controllers import TraceRecorder, run_controller
 
-__all__ = ["EpisodeResult", "SCORE_FIELDS", "run_episode", "run_episodes"]
+__all__ = ["SCORE_FIELDS", "EpisodeResult", "policy_trace", "run_episode", "run_episodes"]
 
 #: The per-episode metrics a benchmark reports, in order.
 SCORE_FIELDS = (
@@ -54,7 +54,12 @@ class EpisodeResult:
     trace: dict[str, np.ndarray] | None = None
 
 
-def _policy_trace(entrant: Entrant, track: Track) -> dict[str, Any]:
+def policy_trace(entrant: Entrant, track: Track) -> dict[str, Any]:
+    """One episode of a learned entrant on ``track``: ``gymnasium.make`` with the entrant's
+    observation and action, ``FrameStackObservation`` when it stacks, its ``act`` (or its
+    card's ONNX actor). The trace has ``TRACE_KEYS`` plus ``terminated``, ``truncated``,
+    ``steps``, ``desired_force_n``, ``speed_mm_s`` (the episode's, drawn at reset under
+    randomisation) and ``engine``."""
     env: gym.Env[Any, Any] = gym.make(track.env_id, **entrant.env_kwargs(track.env_kwargs))
     if entrant.frame_stack > 1:
         env = gym.wrappers.FrameStackObservation(env, entrant.frame_stack)
@@ -66,13 +71,21 @@ def _policy_trace(entrant: Entrant, track: Track) -> dict[str, Any]:
     rec = TraceRecorder()
     rec.record(info, 0.0)
     terminated = truncated = False
+    steps = 0
     while not (terminated or truncated):
         obs, reward, terminated, truncated, info = env.step(act(obs))
         rec.record(info, float(reward))
-    trace = rec.arrays(env.unwrapped.nut_regions())  # type: ignore[attr-defined]
+        steps += 1
+    base = env.unwrapped
+    trace = rec.arrays(base.nut_regions())  # type: ignore[attr-defined]
+    cfg = base.episode_config  # type: ignore[attr-defined]
     trace.update(
         terminated=bool(terminated),
-        desired_force_n=float(track.env_kwargs.get("desired_force_n", 2.0)),
+        truncated=bool(truncated),
+        steps=steps,
+        desired_force_n=float(cfg["task"]["desired_force_n"]),
+        speed_mm_s=float(cfg["trajectory"]["speed_mm_s"]),
+        engine="onnx" if entrant.act is None else "python",
     )
     env.close()
     return trace
@@ -89,7 +102,7 @@ def run_episode(entrant: Entrant, track: Track, keep_trace: bool = False) -> Epi
             track.env_id, entrant.law, seed=track.episode_seed, obs_mode=obs_mode, **kw
         )
     else:
-        trace = _policy_trace(entrant, track)
+        trace = policy_trace(entrant, track)
     full = score_trace(trace)
     scores = {k: full.get(k) for k in SCORE_FIELDS}
     kept = None

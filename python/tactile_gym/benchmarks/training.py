@@ -22,7 +22,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from tactile_gym.benchmarks.entrants import ACTION_CONFIG_KEYS, card_entrant, load_card
+from tactile_gym.benchmarks.entrants import card_entrant, load_card
 from tactile_gym.benchmarks.runner import run_episodes
 from tactile_gym.benchmarks.suite import load_suite
 from tactile_gym.config import deep_merge
@@ -147,25 +147,18 @@ def _make_model(spec: BaselineSpec, venv: Any) -> Any:
 
 
 def _card_body(spec: BaselineSpec, training: Mapping[str, Any]) -> dict[str, Any]:
-    task = (spec.config.get("task") or {}) if spec.config else {}
-    action_task = {k: task[k] for k in ACTION_CONFIG_KEYS if k in task}
-    env_kwargs: dict[str, Any] = {"obs_mode": spec.obs_mode, "action_mode": spec.action_mode}
-    if action_task:
-        env_kwargs["config"] = {"task": action_task}
-    return {
-        "format_version": 2,
-        "kind": "tactile_gym.policy",
-        "name": spec.name,
-        "policy": {
-            "env_id": "tactile_gym/NutTrack-v0",
-            "env_kwargs": env_kwargs,
-            "frame_stack": spec.frame_stack,
-            "algo": spec.algo,
-            "observation": "the env's Gymnasium observation only"
-            + (f", stacked over {spec.frame_stack} steps" if spec.frame_stack > 1 else ""),
-        },
-        "training": dict(training),
-    }
+    from tactile_gym.rl.card import CardSpec, action_config
+
+    card = CardSpec(
+        name=spec.name,
+        algo=spec.algo,
+        env_id="tactile_gym/NutTrack-v0",  # the suite's tracks set the path; see SuiteTrackEnv
+        obs_mode=spec.obs_mode,
+        action_mode=spec.action_mode,
+        frame_stack=spec.frame_stack,
+        action_config=action_config(spec.config),
+    )
+    return card.card(training)
 
 
 class _Checkpoints:

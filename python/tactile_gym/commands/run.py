@@ -126,21 +126,7 @@ def _episode(args: argparse.Namespace) -> dict[str, Any]:
     ctrl = load_controller(args.controller)
     trace = policy_trace(ctrl, env_id=args.env, seed=args.seed, obs_mode=args.obs, **common)
     args.obs = ctrl.obs_mode
-    trace["speed_mm_s"] = _episode_speed(ctrl.env_kwargs(**common), env_id(args.env), args.seed)
     return trace
-
-
-def _episode_speed(env_kwargs: dict[str, Any], env: str, seed: int) -> float:
-    """The sliding speed of the episode ``seed`` (drawn at reset under randomisation), mm/s."""
-    import gymnasium as gym
-
-    probe = gym.make(env, **{k: v for k, v in env_kwargs.items() if v is not None})
-    try:
-        probe.reset(seed=seed)
-        cfg = probe.unwrapped.episode_config  # type: ignore[attr-defined]
-        return float(cfg["trajectory"]["speed_mm_s"])
-    finally:
-        probe.close()
 
 
 def _summary(

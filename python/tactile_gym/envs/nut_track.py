@@ -246,7 +246,7 @@ class TactileForceEnv(ParamsView, gym.Env[Any, Any]):
         return {"tactile": self._frames.get(), "state": state}
 
     def _estimate(self, call: Any, info: dict[str, Any]) -> npt.NDArray[np.float64]:
-        estimate = as_estimate(call(self._core.image(), info["wrench_measured"]))
+        estimate = as_estimate(call(self._core.image(), info["wrench_measured"]), self._estimator)
         self._core.set_external_estimate(estimate)
         info["force_estimate"] = np.array(estimate)
         return self._core.observation()

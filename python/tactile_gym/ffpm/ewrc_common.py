@@ -12,21 +12,14 @@ from typing import Any
 import numpy as np
 
 from tactile_gym import _core
+from tactile_gym.config import default_ewrc
+from tactile_gym.errors import config_error
 
 AXES = ("x", "y", "z")
 
 
-def _rust_default_ewrc() -> dict[str, Any]:
-    """``ffpm::EwrcConfig::default()``, from the bindings (no Python copy of the defaults)."""
-    from tactile_gym import config
-
-    if hasattr(config, "default_ewrc"):
-        return dict(config.default_ewrc())
-    return dict(json.loads(_core.default_ewrc_json()))
-
-
 #: ``ffpm::EwrcConfig::default()`` (rust/ffpm/src/ewrc.rs), read from the bindings.
-DEFAULT_EWRC: dict[str, Any] = _rust_default_ewrc()
+DEFAULT_EWRC: dict[str, Any] = default_ewrc()
 ALPHA_GRID = tuple(round(0.30 + 0.05 * i, 2) for i in range(14))  # 0.30 … 0.95
 HORIZON_GRID = (0, 1, 2, 3, 4, 6, 8, 12)
 BETA_GRID = (0.0, 0.2, 0.4, 0.5, 0.6, 0.7, 0.8, 0.85, 0.9, 0.95, 0.99)
@@ -57,7 +50,7 @@ def ewrc_config(**overrides: Any) -> dict[str, Any]:
     """A full EwrcConfig dict: the Rust defaults with ``overrides``."""
     unknown = set(overrides) - set(DEFAULT_EWRC)
     if unknown:
-        raise ValueError(f"unknown EWRC fields {sorted(unknown)}")
+        raise config_error("ewrc", f"unknown EWRC fields {sorted(unknown)}")
     return {**DEFAULT_EWRC, **overrides}
 
 

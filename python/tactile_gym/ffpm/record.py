@@ -31,7 +31,7 @@ condition and split are in the manifest's ``extra["recorder"]``.
 What goes in the manifest
 =========================
 
-``config`` is the full Rust config (``Env.default_config_json()`` with ``--config`` overrides,
+``config`` is the full Rust config (``config.default_config()`` with ``--config`` overrides,
 camera size and rate applied) that every episode starts from; each episode's
 ``extra["config_overrides"]`` says what it changes (``trajectory.kind``,
 ``trajectory.speed_mm_s``, ``plate.surface_seed``), so an episode's exact config is
@@ -65,7 +65,7 @@ from tactile_gym.commands.options import (
     positive_float,
     positive_int,
 )
-from tactile_gym.config import deep_merge
+from tactile_gym.config import deep_merge, default_config
 
 from . import dataset as _dataset
 from .dataset import SPLITS, TRAJECTORIES, DatasetError, DatasetWriter
@@ -154,9 +154,8 @@ def base_config(
     overrides: Mapping[str, Any] | None = None, *, resolution: int = 64, fps: int = 50
 ) -> dict[str, Any]:
     """The full Rust config: the defaults, then ``overrides``, then camera size and rate."""
-    from tactile_gym import _core
 
-    cfg = json.loads(_core.Env.default_config_json())
+    cfg = default_config()
     cfg = deep_merge(cfg, overrides or {})
     cfg = deep_merge(
         cfg,

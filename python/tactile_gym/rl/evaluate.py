@@ -117,7 +117,7 @@ def policy_trace(
     with the card's observation and action, ``FrameStackObservation``, the ONNX actor).
 
     A card runs only on its own ``obs_mode``: another ``obs_mode`` is a ``ConfigError``."""
-    from tactile_gym.benchmarks.runner import _policy_trace
+    from tactile_gym.benchmarks.runner import policy_trace as runner_trace
     from tactile_gym.benchmarks.suite import Track
 
     if obs_mode is not None and obs_mode != policy.obs_mode:
@@ -128,9 +128,7 @@ def policy_trace(
         )
     kw = {k: v for k, v in env_kwargs.items() if v is not None}
     track = Track(f"{policy.name}-seed{seed}", "custom", "", _env_id(env_id), kw, seed, -1, None)
-    trace = _policy_trace(policy.entrant, track)
-    trace.update(truncated=not trace["terminated"], steps=len(trace["time_s"]) - 1, engine="onnx")
-    return trace
+    return runner_trace(policy.entrant, track)
 
 
 def run_episode(
