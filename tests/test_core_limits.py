@@ -6,14 +6,12 @@ from __future__ import annotations
 import subprocess
 import sys
 import textwrap
-import threading
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from conftest import race
 from tactile_gym import _core
 from tactile_gym.errors import ConfigError, OutOfMemoryError, StateError
 from tactile_gym.ffpm_runtime import onnxruntime_library
@@ -102,32 +100,10 @@ def test_threads_are_bounded() -> None:
     assert _core.VecEnv(None, 2, threads=_core.MAX_THREADS).threads == 256
 
 
-def _race(call: Callable[[], object], seconds: float = 5.0) -> list[BaseException]:
-    """Runs `call` in two threads until one fails or time is up; the errors raised."""
-    errors: list[BaseException] = []
-    stop = threading.Event()
-
-    def loop() -> None:
-        deadline = time.monotonic() + seconds
-        while not stop.is_set() and time.monotonic() < deadline:
-            try:
-                call()
-            except BaseException as e:  # noqa: BLE001 - the test inspects what came back
-                errors.append(e)
-                stop.set()
-
-    threads = [threading.Thread(target=loop) for _ in range(2)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
-    return errors
-
-
 def test_an_env_used_from_two_threads_raises_state_error() -> None:
     env = _core.Env(None, "ft", "residual")
     env.reset(0)
-    errors = _race(lambda: env.step(0.0))
+    errors = race(lambda: env.step(0.0), seconds=5.0)
     assert errors, "two threads stepping one env never overlapped"
     assert all(isinstance(e, StateError) for e in errors), errors
     assert "Env is not thread-safe" in str(errors[0])
@@ -139,7 +115,7 @@ def test_a_vec_env_used_from_two_threads_raises_state_error() -> None:
     v = _core.VecEnv(None, 8, "ft", "residual", 2)
     for i in range(8):
         v.reset_one(i, i)
-    errors = _race(lambda: v.step(np.zeros(8)))
+    errors = race(lambda: v.step(np.zeros(8)), seconds=5.0)
     assert errors and all(isinstance(e, StateError) for e in errors), errors
     assert "VecEnv is not thread-safe" in str(errors[0])
     v.step(np.zeros(8))
@@ -154,6 +130,6 @@ def test_an_ffpm_estimator_serialises_calls_from_two_threads() -> None:
     ft = rng.normal(size=(12, 3))
     want = est.run_sequence(frames, ft)
     results: list[np.ndarray] = []
-    errors = _race(lambda: results.append(est.run_sequence(frames, ft)), seconds=1.0)
+    errors = race(lambda: results.append(est.run_sequence(frames, ft)), seconds=1.0)
     assert not errors, errors
     assert results and all(np.array_equal(r, want) for r in results)

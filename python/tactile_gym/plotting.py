@@ -37,6 +37,18 @@ def check_plot_path(path: str | Path, *, overwrite: bool = False) -> Path:
     return out
 
 
+def shade_nut_regions(
+    ax: Any, t: Any, in_nut_region: Any, color: str = "tab:orange", alpha: float = 0.15
+) -> None:
+    """Shades the time spans where the dome is over a nut (one legend entry for all)."""
+    t = np.asarray(t)
+    nut = np.asarray(in_nut_region, dtype=bool)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], nut.astype(int), [0]])))
+    for k, (a, b) in enumerate(zip(edges[::2], edges[1::2], strict=True)):
+        label = "nut region" if k == 0 else None
+        ax.axvspan(t[a], t[min(b, len(t) - 1)], color=color, alpha=alpha, lw=0, label=label)
+
+
 def plot_force_trace(
     trace: Mapping[str, Any], path: str | Path, *, title: str | None = None
 ) -> Path:
@@ -50,18 +62,7 @@ def plot_force_trace(
     t = np.asarray(trace["time_s"])
     fd = float(trace["desired_force_n"])
     fig, ax = plt.subplots(figsize=(10, 4), dpi=120)
-    nut = np.asarray(trace["in_nut_region"], dtype=bool)
-    if nut.any():
-        edges = np.flatnonzero(np.diff(np.concatenate([[0], nut.astype(int), [0]])))
-        for k, (a, b) in enumerate(zip(edges[::2], edges[1::2], strict=True)):
-            ax.axvspan(
-                t[a],
-                t[min(b, len(t) - 1)],
-                color="tab:orange",
-                alpha=0.15,
-                lw=0,
-                label="nut region" if k == 0 else None,
-            )
+    shade_nut_regions(ax, t, trace["in_nut_region"])
     ax.plot(t, np.asarray(trace["force_measured"])[:, 2], color="0.6", lw=0.8, label="F/T sensor")
     if not np.array_equal(trace["force_estimate"], trace["force_true"]) and not np.array_equal(
         trace["force_estimate"], trace["force_measured"]

@@ -21,6 +21,7 @@ from tactile_gym.benchmarks.leaderboard import BASELINE, Cell
 from tactile_gym.benchmarks.runner import SCORE_FIELDS, EpisodeResult
 from tactile_gym.benchmarks.stats import Estimate
 from tactile_gym.fileio import atomic_path, atomic_write_text
+from tactile_gym.plotting import shade_nut_regions
 from tactile_gym.reporting.markdown import table
 from tactile_gym.reporting.numbers import fixed
 
@@ -180,8 +181,7 @@ def plot_band(results: Sequence[EpisodeResult], band: str, path: Path, fd: float
     fig, ax = plt.subplots(figsize=(10, 4), dpi=110)
     nut = np.asarray(traced[0].trace["in_nut_region"], bool)  # type: ignore[index]
     t0 = np.asarray(traced[0].trace["time_s"])  # type: ignore[index]
-    ax.fill_between(t0, 0, 1, where=nut, color="tab:orange", alpha=0.15, lw=0,
-                    transform=ax.get_xaxis_transform(), label="nut region")  # fmt: skip
+    shade_nut_regions(ax, t0, nut)
     for r in traced:
         tr = r.trace
         assert tr is not None

@@ -8,7 +8,7 @@ import shlex
 import sys
 from collections.abc import Callable
 
-__all__ = ["add_subcommand", "recorded_command"]
+__all__ = ["add_subcommand", "recorded_command", "subcommand"]
 
 
 def add_subcommand(
@@ -27,6 +27,21 @@ def add_subcommand(
     )
     add_arguments(p)
     return p
+
+
+def subcommand(
+    name: str,
+    help: str,
+    description: str | None,
+    add_arguments: Callable[[argparse.ArgumentParser], None],
+) -> Callable[[argparse._SubParsersAction], argparse.ArgumentParser]:  # type: ignore[type-arg]
+    """A module's ``add_parser`` in one line: ``add_parser = subcommand("name", ...)``."""
+
+    def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
+        return add_subcommand(subparsers, name, help, description, add_arguments)
+
+    add_parser.__doc__ = f"Adds ``{name}`` to ``subparsers``."
+    return add_parser
 
 
 def recorded_command(args: argparse.Namespace) -> str:

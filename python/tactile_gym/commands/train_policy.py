@@ -25,19 +25,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from tactile_gym.commands.subcommand import add_subcommand
+from tactile_gym.commands.subcommand import subcommand
 
 __all__ = ["add_parser", "main", "run"]
-
-
-def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
-    return add_subcommand(
-        subparsers,
-        "train-policy",
-        "train an SB3 force-tracking policy and export it to ONNX (needs [train])",
-        __doc__,
-        _add_arguments,
-    )
 
 
 def _add_arguments(p: argparse.ArgumentParser) -> None:
@@ -225,6 +215,14 @@ def main(argv: list[str] | None = None) -> int:
     from tactile_gym.cli import module_main
 
     return module_main("tactile_gym.commands.train_policy", _add_arguments, argv, __doc__)
+
+
+add_parser = subcommand(
+    "train-policy",
+    "train an SB3 force-tracking policy and export it to ONNX (needs [train])",
+    __doc__,
+    _add_arguments,
+)
 
 
 if __name__ == "__main__":

@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from tactile_gym.commands.subcommand import add_subcommand, recorded_command
+from tactile_gym.commands.subcommand import recorded_command, subcommand
 from tactile_gym.errors import config_error
 from tactile_gym.reporting import command_line, sha256_file, utc_now
 
@@ -444,17 +444,6 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.set_defaults(func=run)
 
 
-def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
-    """Adds ``ewrc-shift`` to ``subparsers``; imports no torch."""
-    return add_subcommand(
-        subparsers,
-        "ewrc-shift",
-        "EWRC on other sensor units (skin stiffness shifted); writes docs/results/ewrc_shift.md",
-        __doc__,
-        _add_arguments,
-    )
-
-
 def run(args: argparse.Namespace) -> int:
     build_report(
         args.model,
@@ -475,6 +464,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     from tactile_gym.cli import module_main
 
     return module_main("tactile_gym.ffpm.ewrc_shift", _add_arguments, argv, __doc__)
+
+
+add_parser = subcommand(
+    "ewrc-shift",
+    "EWRC on other sensor units (skin stiffness shifted); writes docs/results/ewrc_shift.md",
+    __doc__,
+    _add_arguments,
+)
 
 
 if __name__ == "__main__":

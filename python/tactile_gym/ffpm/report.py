@@ -55,7 +55,7 @@ from typing import Any
 
 import numpy as np
 
-from tactile_gym.commands.subcommand import add_subcommand, recorded_command
+from tactile_gym.commands.subcommand import recorded_command, subcommand
 from tactile_gym.reporting import machine_info, package_versions
 
 from .dataset import (
@@ -523,17 +523,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     return p
 
 
-def add_ffpm_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
-    """Adds ``ffpm`` to a ``report`` group's sub-parsers (for a CLI that owns the group)."""
-    return add_subcommand(
-        subparsers,
-        "ffpm",
-        "FFPM results: Tables I–III and Fig. 1c on the simulator",
-        __doc__,
-        _add_ffpm_arguments,
-    )
-
-
 def run(args: argparse.Namespace) -> int:
     path = build_report(
         args.models,
@@ -554,6 +543,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     from tactile_gym.cli import group_main
 
     return group_main("tactile_gym.ffpm.report", "report", add_parser, argv)
+
+
+add_ffpm_parser = subcommand(
+    "ffpm", "FFPM results: Tables I–III and Fig. 1c on the simulator", __doc__, _add_ffpm_arguments
+)
 
 
 if __name__ == "__main__":

@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from tactile_gym.commands.subcommand import add_subcommand, recorded_command
+from tactile_gym.commands.subcommand import recorded_command, subcommand
 from tactile_gym.fileio import atomic_write_text, check_writable
 from tactile_gym.reporting import machine_info, package_versions
 
@@ -577,17 +577,6 @@ def _model_flags(args: argparse.Namespace) -> dict[str, Any] | None:
     return flags or None
 
 
-def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
-    """Adds ``train-ffpm`` to ``subparsers`` (imports no torch)."""
-    return add_subcommand(
-        subparsers,
-        "train-ffpm",
-        "train FFPM (or a baseline) on a dataset and export ONNX + a JSON record",
-        __doc__,
-        _add_arguments,
-    )
-
-
 def run(args: argparse.Namespace) -> int:
     if args.init_from is not None and not args.init_from.is_file():
         print(
@@ -638,6 +627,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     from tactile_gym.cli import module_main
 
     return module_main("tactile_gym.ffpm.train", _add_arguments, argv, __doc__)
+
+
+add_parser = subcommand(
+    "train-ffpm",
+    "train FFPM (or a baseline) on a dataset and export ONNX + a JSON record",
+    __doc__,
+    _add_arguments,
+)
 
 
 if __name__ == "__main__":

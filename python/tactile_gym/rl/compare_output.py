@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from tactile_gym._core import CONTROLLER_NAMES
+from tactile_gym.plotting import shade_nut_regions
 from tactile_gym.reporting import git_commit, machine_info, package_versions
 from tactile_gym.rl.compare_result import PLOT_OBS_PREFERENCE, SCORE_KEYS, CompareResult
 
@@ -280,17 +281,7 @@ def plot_compare(res: CompareResult, out_dir: Path) -> dict[str, Path]:
             # The nut regions of the longest episode (an early-ended one may not reach them all).
             longest = max(traces, key=lambda tr: len(tr["time_s"]))
             t = np.asarray(longest["time_s"])
-            nut = np.asarray(longest["in_nut_region"], dtype=bool)
-            edges = np.flatnonzero(np.diff(np.concatenate([[0], nut.astype(int), [0]])))
-            for k, (a, b) in enumerate(zip(edges[::2], edges[1::2], strict=True)):
-                ax.axvspan(
-                    t[a],
-                    t[min(b, len(t) - 1)],
-                    color="tab:red",
-                    alpha=0.10,
-                    lw=0,
-                    label="nut region" if k == 0 else None,
-                )
+            shade_nut_regions(ax, t, longest["in_nut_region"], color="tab:red", alpha=0.10)
             ax.axhline(
                 float(longest["desired_force_n"]), color="k", ls="--", lw=1.1, label="desired"
             )
