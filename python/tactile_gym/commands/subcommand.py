@@ -6,9 +6,9 @@ from __future__ import annotations
 import argparse
 import shlex
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
-__all__ = ["add_subcommand", "recorded_command", "subcommand"]
+__all__ = ["add_subcommand", "entry_points", "recorded_command", "subcommand"]
 
 
 def add_subcommand(
@@ -42,6 +42,28 @@ def subcommand(
 
     add_parser.__doc__ = f"Adds ``{name}`` to ``subparsers``."
     return add_parser
+
+
+def entry_points(
+    name: str,
+    help: str,
+    description: str | None,
+    add_arguments: Callable[[argparse.ArgumentParser], None],
+    module: str,
+) -> tuple[
+    Callable[[argparse._SubParsersAction], argparse.ArgumentParser],  # type: ignore[type-arg]
+    Callable[..., int],
+]:
+    """A command module's ``add_parser`` (for ``tactile-gym NAME``) and ``main`` (for
+    ``python -m MODULE``) in one line: ``add_parser, main = entry_points(...)``."""
+
+    def main(argv: Sequence[str] | None = None) -> int:
+        from tactile_gym.cli import module_main
+
+        return module_main(module, add_arguments, argv, description)
+
+    main.__doc__ = f"``python -m {module} ...`` (= ``tactile-gym {name} ...``)."
+    return subcommand(name, help, description, add_arguments), main
 
 
 def recorded_command(args: argparse.Namespace) -> str:

@@ -25,7 +25,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from tactile_gym.commands.subcommand import subcommand
+from tactile_gym.commands.subcommand import entry_points
 
 __all__ = ["add_parser", "main", "run"]
 
@@ -210,18 +210,12 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    """``python -m tactile_gym.commands.train_policy --algo ppo ...``."""
-    from tactile_gym.cli import module_main
-
-    return module_main("tactile_gym.commands.train_policy", _add_arguments, argv, __doc__)
-
-
-add_parser = subcommand(
+add_parser, main = entry_points(
     "train-policy",
     "train an SB3 force-tracking policy and export it to ONNX (needs [train])",
     __doc__,
     _add_arguments,
+    "tactile_gym.commands.train_policy",
 )
 
 

@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from tactile_gym.commands.subcommand import recorded_command, subcommand
+from tactile_gym.commands.subcommand import entry_points, recorded_command
 from tactile_gym.errors import config_error
 from tactile_gym.reporting import command_line, sha256_file, utc_now
 
@@ -459,18 +459,12 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m tactile_gym.ffpm.ewrc_shift --model models/ffpm_t4.onnx``."""
-    from tactile_gym.cli import module_main
-
-    return module_main("tactile_gym.ffpm.ewrc_shift", _add_arguments, argv, __doc__)
-
-
-add_parser = subcommand(
+add_parser, main = entry_points(
     "ewrc-shift",
     "EWRC on other sensor units (skin stiffness shifted); writes docs/results/ewrc_shift.md",
     __doc__,
     _add_arguments,
+    "tactile_gym.ffpm.ewrc_shift",
 )
 
 

@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from tactile_gym.commands.subcommand import recorded_command, subcommand
+from tactile_gym.commands.subcommand import entry_points, recorded_command
 from tactile_gym.fileio import atomic_write_text, check_writable
 from tactile_gym.reporting import machine_info, package_versions
 
@@ -622,18 +622,12 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m tactile_gym.ffpm.train --data DIR --out models/NAME.onnx ...``."""
-    from tactile_gym.cli import module_main
-
-    return module_main("tactile_gym.ffpm.train", _add_arguments, argv, __doc__)
-
-
-add_parser = subcommand(
+add_parser, main = entry_points(
     "train-ffpm",
     "train FFPM (or a baseline) on a dataset and export ONNX + a JSON record",
     __doc__,
     _add_arguments,
+    "tactile_gym.ffpm.train",
 )
 
 
