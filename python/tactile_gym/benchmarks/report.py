@@ -182,11 +182,21 @@ def plot_band(results: Sequence[EpisodeResult], band: str, path: Path, fd: float
     nut = np.asarray(traced[0].trace["in_nut_region"], bool)  # type: ignore[index]
     t0 = np.asarray(traced[0].trace["time_s"])  # type: ignore[index]
     shade_nut_regions(ax, t0, nut)
+    # One colour per entrant, one line style per observation: 12 lines stay tellable apart.
+    names = list(dict.fromkeys(r.entrant for r in traced))
+    modes = list(dict.fromkeys(r.obs_mode for r in traced))
+    styles = ["-", "--", ":", "-."]
     for r in traced:
         tr = r.trace
         assert tr is not None
-        ax.plot(tr["time_s"], np.asarray(tr["force_true"])[:, 2], lw=1.0,
-                label=f"{r.entrant} ({r.obs_mode})")  # fmt: skip
+        ax.plot(
+            tr["time_s"],
+            np.asarray(tr["force_true"])[:, 2],
+            lw=1.0,
+            color=plt.get_cmap("tab10")(names.index(r.entrant) % 10),
+            ls=styles[modes.index(r.obs_mode) % len(styles)],
+            label=f"{r.entrant} ({r.obs_mode})",
+        )
     ax.axhline(fd, color="k", ls="--", lw=0.8, label="desired")
     ax.set(xlabel="time (s)", ylabel="true normal force (N)", title=f"Fig. 8 track, {band} %")
     ax.legend(loc="upper right", fontsize=7, ncol=2)
