@@ -228,3 +228,13 @@ def test_cli_writes_the_leaderboard(tmp_path: Path) -> None:
     md = (tmp_path / "benchmark.md").read_text()
     assert "`force-pi` | `oracle` | 15 | 1 |" in md
     assert "tactile-gym benchmark --controllers pid-va,force-pi" in md
+
+
+def test_all_means_the_laws_and_every_shipped_card() -> None:
+    from tactile_gym.benchmarks import LAWS, expand_controllers
+    from tactile_gym.rl.policies import list_policies
+
+    shipped = list(list_policies())
+    assert shipped, "the package ships policy cards"
+    assert expand_controllers(["all"]) == [*LAWS, *shipped]
+    assert expand_controllers(["pid-va", "laws"]) == list(LAWS)
