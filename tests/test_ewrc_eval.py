@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tactile_gym.commands.subcommand import keyword_args
 from tactile_gym.errors import ConfigError
 from tactile_gym.ffpm import ewrc_eval as E
 from tactile_gym.ffpm.synthetic import make_synthetic_dataset
@@ -141,6 +142,23 @@ def test_cli_parsers() -> None:
     assert a.func is E.run and a.speeds == [20.0, 150.0] and a.horizons == [0, 2]
     b = parser.parse_args(["report", "ewrc", "--data", "d", "--model", "m.onnx"])
     assert b.func is E.run and b.out == Path("docs/results/ewrc.md")
+    # Every keyword of build_report has an option behind it; the flags land on the right names.
+    line = ["report", "ewrc", "--data", "d", "--model", "m", "--seeds", "5"]
+    kw = keyword_args(E.build_report, parser.parse_args(line), command="x")
+    assert kw["n_seeds"] == 5 and kw["control"] and kw["progress"] and kw["command"] == "x"
+    kw = keyword_args(
+        E.build_report, parser.parse_args([*line, "--quiet", "--no-control"]), command="y"
+    )
+    assert not kw["control"] and not kw["progress"]
+
+
+def test_keyword_args_refuses_a_parameter_with_no_option() -> None:
+    def work(path: str, *, seed: int = 0, extra: int = 1) -> None: ...
+
+    args = argparse.Namespace(seed=3)
+    assert keyword_args(work, args, extra=2) == {"seed": 3, "extra": 2}
+    with pytest.raises(TypeError, match="extra"):
+        keyword_args(work, args)
 
 
 def _ceiling_episodes(

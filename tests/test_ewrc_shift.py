@@ -29,9 +29,9 @@ def test_skin_overrides_scale_normal_and_shear_stiffness() -> None:
 
 def test_bad_study_arguments_fail_before_recording(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="episodes"):
-        S.shift_study(TINY, tmp_path, [0.0], episodes=2)
+        S.shift_study(TINY, tmp_path, S.ShiftStudy([0.0], episodes=2))
     with pytest.raises(ConfigError, match="shift"):
-        S.shift_study(TINY, tmp_path, [0.0, 2.0])
+        S.shift_study(TINY, tmp_path, S.ShiftStudy([0.0, 2.0]))
     assert not any(tmp_path.iterdir())
 
 
@@ -55,11 +55,7 @@ def test_small_study_records_each_unit_and_writes_the_report(tmp_path: Path) -> 
         TINY,
         out,
         tmp_path / "units",
-        shifts=[0.0, 0.2],
-        episodes=3,
-        seed=4,
-        trajectories=("line",),
-        speeds_mm_s=(150.0,),
+        S.ShiftStudy([0.0, 0.2], episodes=3, seed=4, trajectories=("line",), speeds_mm_s=(150.0,)),
         progress=False,
         command="test",
     )

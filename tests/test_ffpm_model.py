@@ -132,16 +132,17 @@ def test_later_frames_do_not_change_earlier_outputs(arch):
         assert (y2[:, 0] - y[:, 0]).abs().max() > 1e-4
 
 
-@pytest.mark.parametrize(
-    "frames, flags",
-    [
-        (4, {}),
-        (3, {"use_extractor": False}),
-        (4, {"use_attention": False}),
-        (1, {}),
-        (4, {"cnn_width": 0.5}),
-    ],
-)
+#: Window lengths and ablations that change the streaming split's shapes (T = 1: no flow).
+STREAMING_VARIANTS = [
+    (4, {}),
+    (3, {"use_extractor": False}),
+    (4, {"use_attention": False}),
+    (1, {}),
+    (2, {"cnn_width": 0.5}),
+]
+
+
+@pytest.mark.parametrize("frames, flags", STREAMING_VARIANTS)
 def test_streaming_encoder_head_equals_full_model(frames, flags):
     torch.manual_seed(4)
     m = build_model("ffpm", frames, H, W, **flags)
@@ -165,16 +166,7 @@ def test_streaming_encoder_head_equals_full_model(frames, flags):
             assert torch.allclose(head, full, atol=1e-5), (start, (head - full).abs().max())
 
 
-@pytest.mark.parametrize(
-    "frames, flags",
-    [
-        (4, {}),
-        (3, {"use_extractor": False}),
-        (4, {"use_attention": False}),
-        (1, {}),
-        (2, {"cnn_width": 0.5}),
-    ],
-)
+@pytest.mark.parametrize("frames, flags", STREAMING_VARIANTS)
 def test_exported_streaming_head_equals_training_head(frames, flags):
     """The head file's re-parameterisation (weights composed, force scale folded) is the same
     function."""

@@ -24,6 +24,9 @@ from tactile_gym.ffpm.train_loop import cosine_lr
 
 torch.set_num_threads(1)  # torch's spinning worker threads stall on a shared 2-core machine
 
+#: One seeded epoch of a 4-frame model: the settings every run here trains with.
+FAST = {"frames": 4, "epochs": 1, "batch_size": 8, "seed": 0, "threads": 1, "progress": False}
+
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
@@ -32,9 +35,7 @@ def run(tmp_path_factory):
         root / "data", n_episodes=6, frames_per_episode=20, resolution=32, seed=1
     )
     out = root / "models" / "tiny.onnx"
-    record = train.train_ffpm(
-        root / "data", out, frames=4, epochs=1, batch_size=8, seed=0, threads=1, progress=False
-    )
+    record = train.train_ffpm(root / "data", out, **FAST)
     return root, out, record
 
 
@@ -261,12 +262,7 @@ def test_extra_train_adds_windows_but_keeps_val_and_test(run, tmp_path):
     rec = train.train_ffpm(
         root / "data",
         tmp_path / "more.onnx",
-        frames=4,
-        epochs=1,
-        batch_size=8,
-        seed=0,
-        threads=1,
-        progress=False,
+        **FAST,
         extra_train=[extra],
     )
     assert rec["dataset"]["train_windows"] == record["dataset"]["train_windows"] + 3 * (20 - 4 + 1)
@@ -303,12 +299,7 @@ def test_init_from_continues_the_checkpoint_and_keeps_its_provenance(run, tmp_pa
     rec = train.train_ffpm(
         root / "data",
         tmp_path / "tuned.onnx",
-        frames=4,
-        epochs=1,
-        batch_size=8,
-        seed=0,
-        threads=1,
-        progress=False,
+        **FAST,
         init_from=ckpt,
         lr=0.0,
         lr_min=0.0,
@@ -411,12 +402,7 @@ def test_same_seed_same_run(run):
     again = train.train_ffpm(
         root / "data",
         root / "models" / "again.onnx",
-        frames=4,
-        epochs=1,
-        batch_size=8,
-        seed=0,
-        threads=1,
-        progress=False,
+        **FAST,
     )
     assert again["history"][0]["train_loss_total"] == record["history"][0]["train_loss_total"]
     assert again["test_metrics"]["mae_n"] == record["test_metrics"]["mae_n"]

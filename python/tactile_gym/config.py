@@ -24,6 +24,8 @@ from tactile_gym import _core
 from tactile_gym.errors import config_error
 
 __all__ = [
+    "PAPER_SPEEDS_MM_S",
+    "PAPER_SPEEDS_PCT",
     "ROBOT_MAX_SPEED_MM_S",
     "SENSOR_PRESETS",
     "DomainRandomization",
@@ -43,6 +45,12 @@ ROBOT_MAX_SPEED_MM_S: float = float(_core.ROBOT_MAX_SPEED_MM_S)
 #: The sensor builds :func:`sensor_preset` knows; the first is the default.
 SENSOR_PRESETS: tuple[str, ...] = tuple(_core.SENSOR_PRESETS)
 SPEED_PCT_RANGE = (0.1, 30.0)
+#: The paper's four sliding speeds (Tables II and III): 20, 50, 100 and 150 mm/s, as % of
+#: :data:`ROBOT_MAX_SPEED_MM_S`; the default of every study that sweeps speed.
+PAPER_SPEEDS_PCT: tuple[float, ...] = (2.0, 5.0, 10.0, 15.0)
+PAPER_SPEEDS_MM_S: tuple[float, ...] = tuple(
+    v * ROBOT_MAX_SPEED_MM_S / 100 for v in PAPER_SPEEDS_PCT
+)
 SPEED_MM_S_RANGE = (1.0, 300.0)
 
 

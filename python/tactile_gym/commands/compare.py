@@ -24,9 +24,9 @@ from .options import (
     add_command,
     add_env_option,
     add_seed_option,
+    add_speeds_pct_option,
     comma_list,
     json_object,
-    positive_float,
     positive_int,
 )
 
@@ -36,7 +36,7 @@ HELP = "compare controllers and learned policies across speeds and observation s
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
-    from tactile_gym.rl.evaluate import DEFAULT_OBS, DEFAULT_SPEEDS
+    from tactile_gym.rl.evaluate import DEFAULT_OBS
 
     p = add_command(subparsers, "compare", HELP, __doc__)
     p.add_argument(
@@ -47,12 +47,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         "or 'all' (default all: pid-va, admittance, force-pi and every policy card found; a card "
         "runs on its own obs mode only)",
     )
-    p.add_argument(
-        "--speeds",
-        type=comma_list(positive_float),
-        default=list(DEFAULT_SPEEDS),
-        help="speeds in %% of 1000 mm/s (default 2,5,10,15)",
-    )
+    add_speeds_pct_option(p, "--speeds", "speeds")
     p.add_argument(
         "--obs",
         type=comma_list(str),

@@ -151,6 +151,27 @@ def add_seed_option(p: argparse.ArgumentParser, help: str = "seed, >= 0 (default
     p.add_argument("--seed", type=seed, default=0, help=help)
 
 
+def add_speeds_pct_option(
+    p: argparse.ArgumentParser, flag: str = "--speeds-pct", what: str = "sliding speeds"
+) -> None:
+    """A comma list of speeds in % of 1000 mm/s, the paper's four by default."""
+    from tactile_gym.config import PAPER_SPEEDS_PCT
+
+    p.add_argument(
+        flag,
+        type=comma_list(positive_float),
+        default=list(PAPER_SPEEDS_PCT),
+        help=f"{what}, %% of 1000 mm/s (default {','.join(f'{v:g}' for v in PAPER_SPEEDS_PCT)})",
+    )
+
+
+def add_quiet_option(p: argparse.ArgumentParser) -> None:
+    """``--quiet``, stored as ``progress`` (False when given), the name the work functions take."""
+    p.add_argument(
+        "--quiet", dest="progress", action="store_false", help="no progress bars or messages"
+    )
+
+
 def add_env_option(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--env",

@@ -4,11 +4,13 @@ and the command line it records in its report or training record."""
 from __future__ import annotations
 
 import argparse
+import inspect
 import shlex
 import sys
 from collections.abc import Callable, Sequence
+from typing import Any
 
-__all__ = ["add_subcommand", "entry_points", "recorded_command", "subcommand"]
+__all__ = ["add_subcommand", "entry_points", "keyword_args", "recorded_command", "subcommand"]
 
 
 def add_subcommand(
@@ -70,3 +72,21 @@ def recorded_command(args: argparse.Namespace) -> str:
     """The command line a report records: the ``python -m`` form ``cli.module_main`` set, else
     this process's own."""
     return getattr(args, "command_line", None) or shlex.join(sys.argv)
+
+
+def keyword_args(
+    func: Callable[..., Any], args: argparse.Namespace, **given: Any
+) -> dict[str, Any]:
+    """Every keyword-only argument of ``func``, from ``given`` or else from the option of the
+    same name in ``args``: a command forwards its options without writing each one twice, and
+    a parameter with no option behind it is a ``TypeError`` in that command's test, not a
+    silently kept default."""
+    names = [
+        name
+        for name, param in inspect.signature(func).parameters.items()
+        if param.kind is inspect.Parameter.KEYWORD_ONLY and name not in given
+    ]
+    missing = [name for name in names if not hasattr(args, name)]
+    if missing:
+        raise TypeError(f"{func.__qualname__}: no command-line option for {', '.join(missing)}")
+    return {name: getattr(args, name) for name in names} | given

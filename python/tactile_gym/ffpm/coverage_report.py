@@ -11,12 +11,16 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from tactile_gym.commands.options import add_seed_option, comma_list, positive_float, positive_int
+from tactile_gym.commands.options import (
+    add_seed_option,
+    add_speeds_pct_option,
+    comma_list,
+    positive_int,
+)
 from tactile_gym.commands.subcommand import entry_points, recorded_command
+from tactile_gym.reporting import produced_by
 
 from . import coverage as cov
-
-DEFAULT_SPEEDS_PCT = (2.0, 5.0, 10.0, 15.0)
 
 
 def benchmark_controllers() -> list[str]:
@@ -87,8 +91,7 @@ def format_report(r: Mapping[str, Any]) -> str:
     lines = [
         "# Dataset coverage: the states controllers visit vs the states a dataset holds",
         "",
-        f"Produced by `{h['command']}` (seed {h['seed']}) at commit {h['commit']} on "
-        f"{h['machine']}, {h['date']}, in {h['wall_s']:.0f} s. Controllers: "
+        f"{produced_by(h['command'], h, h['wall_s'])} Controllers: "
         f"{h['episodes']} episode(s) each on the {h['track']} track at "
         f"{', '.join(f'{v:g}' for v in h['speeds_pct'])} % of 1000 mm/s (reset seeds "
         f"{h['seed']} + i).",
@@ -132,9 +135,7 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
         help="controller specs (default: the benchmark's laws on oracle, ft and ffpm_ewrc, "
         "the shipped cards, p-law, random-velocity)",
     )
-    p.add_argument(
-        "--speeds-pct", type=comma_list(positive_float), default=list(DEFAULT_SPEEDS_PCT)
-    )
+    add_speeds_pct_option(p)
     p.add_argument("--track", choices=("line", "circle"), default="line")
     p.add_argument("--episodes", type=positive_int, default=1, help="per controller and speed")
     add_seed_option(p, "reset seed of episode i: seed + i")

@@ -66,7 +66,8 @@ from typing import Any
 
 import numpy as np
 
-from tactile_gym.commands.subcommand import add_subcommand, recorded_command
+from tactile_gym.commands.options import add_quiet_option
+from tactile_gym.commands.subcommand import add_subcommand, keyword_args, recorded_command
 from tactile_gym.reporting import command_line, machine_info, sha256_file, utc_now
 
 from .dataset import manifest_sha256
@@ -314,7 +315,9 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
         help="report (figures go to <stem>/)",
     )
     p.add_argument("--seed", type=int, default=0, help="base seed of the control-rate rollouts")
-    p.add_argument("--seeds", type=int, default=3, help="rollout seeds per speed (default 3)")
+    p.add_argument(
+        "--seeds", dest="n_seeds", type=int, default=3, help="rollout seeds per speed (default 3)"
+    )
     p.add_argument(
         "--speeds",
         type=_floats,
@@ -336,8 +339,10 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         help="test episode of Fig. 6/7 (default: first 50 mm/s line)",
     )
-    p.add_argument("--no-control", action="store_true", help="skip the control-rate rollouts")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument(
+        "--no-control", dest="control", action="store_false", help="skip the control-rate rollouts"
+    )
+    add_quiet_option(p)
     p.set_defaults(func=run)
 
 
@@ -360,21 +365,8 @@ def add_report_parser(subparsers: argparse._SubParsersAction) -> argparse.Argume
 
 
 def run(args: argparse.Namespace) -> int:
-    build_report(
-        args.data,
-        args.model,
-        args.out,
-        seed=args.seed,
-        n_seeds=args.seeds,
-        speeds=args.speeds,
-        threads=args.threads,
-        alphas=args.alphas,
-        horizons=args.horizons,
-        plot_episode=args.plot_episode,
-        control=not args.no_control,
-        command=recorded_command(args),
-        progress=not args.quiet,
-    )
+    options = keyword_args(build_report, args, command=recorded_command(args))
+    build_report(args.data, args.model, args.out, **options)
     return 0
 
 

@@ -26,13 +26,16 @@ import os
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from tactile_gym.commands.options import add_quiet_option
 from tactile_gym.commands.subcommand import entry_points, recorded_command
 from tactile_gym.errors import config_error
+from tactile_gym.fileio import atomic_write_text
 from tactile_gym.reporting import command_line, sha256_file, utc_now
 
 from . import ewrc_eval as E
@@ -126,41 +129,51 @@ def _row(shift: float, study: Mapping[str, Any], data_dir: Path) -> dict[str, An
     }
 
 
+@dataclass(frozen=True)
+class ShiftStudy:
+    """What one study records and scores: the units' skin shifts and each unit's dataset.
+    Checked when built, so a bad value fails before the first unit is recorded."""
+
+    shifts: Sequence[float] = DEFAULT_SHIFTS
+    episodes: int = 3
+    seed: int = 10
+    threads: int = 1
+    trajectories: Sequence[str] = TRAJECTORIES
+    speeds_mm_s: Sequence[float] = DEFAULT_SPEEDS_MM_S
+
+    def __post_init__(self) -> None:
+        episodes = self.episodes
+        if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 3:
+            raise config_error(
+                "episodes", f"{episodes!r}: need >= 3 (one val and one test episode per speed)"
+            )
+        for shift in self.shifts:
+            skin_overrides(shift)
+
+
 def shift_study(
     model_path: str | os.PathLike[str],
     work_dir: str | os.PathLike[str],
-    shifts: Sequence[float] = DEFAULT_SHIFTS,
+    study: ShiftStudy = ShiftStudy(),
     *,
-    episodes: int = 3,
-    seed: int = 10,
-    threads: int = 1,
-    trajectories: Sequence[str] = TRAJECTORIES,
-    speeds_mm_s: Sequence[float] = DEFAULT_SPEEDS_MM_S,
     say: Callable[[str], None] = lambda msg: None,
     progress: bool = False,
 ) -> list[dict[str, Any]]:
     """One row per shift (see the module docstring); datasets go to ``work_dir/unit_<shift>``."""
     from tqdm.auto import tqdm
 
-    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 3:
-        raise config_error(
-            "episodes", f"{episodes!r}: need >= 3 (one val and one test episode per speed)"
-        )
-    for shift in shifts:
-        skin_overrides(shift)  # every shift checked before the first unit is recorded
-
     rows = []
-    for shift in tqdm(list(shifts), desc="sensor units", unit="unit", disable=not progress):
+    for shift in tqdm(list(study.shifts), desc="sensor units", unit="unit", disable=not progress):
         data_dir = record_unit(
             Path(work_dir) / f"unit_{shift:+.3f}",
             shift,
-            episodes=episodes,
-            seed=seed,
-            trajectories=trajectories,
-            speeds_mm_s=speeds_mm_s,
+            episodes=study.episodes,
+            seed=study.seed,
+            trajectories=study.trajectories,
+            speeds_mm_s=study.speeds_mm_s,
         )
-        study = E.frame_rate_study(data_dir, model_path, threads=threads)
-        rows.append(_row(shift, study, data_dir))
+        scores = E.frame_rate_study(data_dir, model_path, threads=study.threads)
+        rows.append(_row(shift, scores, data_dir))
         r = rows[-1]
         say(
             f"shift {shift:+.2f}: raw MAE {'/'.join(f'{x:.3f}' for x in r['raw_mae_n'])} N, "
@@ -334,13 +347,8 @@ def build_report(
     model_path: str | os.PathLike[str],
     out: str | os.PathLike[str],
     work_dir: str | os.PathLike[str],
+    study: ShiftStudy = ShiftStudy(),
     *,
-    shifts: Sequence[float] = DEFAULT_SHIFTS,
-    episodes: int = 3,
-    seed: int = 10,
-    threads: int = 1,
-    trajectories: Sequence[str] = TRAJECTORIES,
-    speeds_mm_s: Sequence[float] = DEFAULT_SPEEDS_MM_S,
     command: str | None = None,
     progress: bool = True,
 ) -> dict[str, Any]:
@@ -353,29 +361,18 @@ def build_report(
     fig_dir.mkdir(parents=True, exist_ok=True)
     header = {
         "command": command or command_line(),
-        "seed": seed,
-        "episodes": episodes,
+        "seed": study.seed,
+        "episodes": study.episodes,
         "model": str(model_path),
         "model_sha256": sha256_file(model_path),
         "machine": E.machine_description(),
         "date": utc_now().isoformat(timespec="seconds"),
         "loadavg_start": list(os.getloadavg()),
-        "threads": threads,
-        "trajectories": list(trajectories),
-        "speeds_mm_s": [float(v) for v in speeds_mm_s],
+        "threads": study.threads,
+        "trajectories": list(study.trajectories),
+        "speeds_mm_s": [float(v) for v in study.speeds_mm_s],
     }
-    rows = shift_study(
-        model_path,
-        work_dir,
-        shifts,
-        episodes=episodes,
-        seed=seed,
-        threads=threads,
-        trajectories=trajectories,
-        speeds_mm_s=speeds_mm_s,
-        say=say,
-        progress=progress,
-    )
+    rows = shift_study(model_path, work_dir, study, say=say, progress=progress)
     _plot(rows, fig_dir / "ewrc_shift.png")
     result = {
         "header": header,
@@ -383,8 +380,10 @@ def build_report(
         "figure": f"{fig_dir.name}/ewrc_shift.png",
         "wall_s": time.perf_counter() - t0,
     }
-    out.write_text(format_report(result))
-    out.with_suffix(".json").write_text(json.dumps(result, indent=1, allow_nan=False) + "\n")
+    atomic_write_text(
+        out.with_suffix(".json"), json.dumps(result, indent=1, allow_nan=False) + "\n"
+    )
+    atomic_write_text(out, format_report(result))
     say(f"wrote {out} ({result['wall_s']:.0f} s)")
     return result
 
@@ -440,21 +439,15 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--threads", type=int, default=1, help="ONNX Runtime intra-op threads (default 1)"
     )
-    p.add_argument("--quiet", action="store_true")
+    add_quiet_option(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    study = ShiftStudy(args.shifts, args.episodes, args.seed, args.threads)
+    command = recorded_command(args)
     build_report(
-        args.model,
-        args.out,
-        args.work_dir,
-        shifts=args.shifts,
-        episodes=args.episodes,
-        seed=args.seed,
-        threads=args.threads,
-        command=recorded_command(args),
-        progress=not args.quiet,
+        args.model, args.out, args.work_dir, study, command=command, progress=args.progress
     )
     return 0
 

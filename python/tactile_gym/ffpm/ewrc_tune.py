@@ -28,8 +28,15 @@ from typing import Any
 
 import numpy as np
 
-from tactile_gym.commands.options import add_seed_option, comma_list, positive_float, positive_int
+from tactile_gym.commands.options import (
+    add_seed_option,
+    add_speeds_pct_option,
+    comma_list,
+    positive_float,
+    positive_int,
+)
 from tactile_gym.commands.subcommand import entry_points, recorded_command
+from tactile_gym.reporting import produced_by
 
 from . import loop_eval as le
 from .ewrc_common import (
@@ -234,8 +241,7 @@ def format_report(r: Mapping[str, Any]) -> str:
     lines = [
         "# EWRC tuned on validation, scored on test and in the loop",
         "",
-        f"Produced by `{r['command']}` (seed {h['seed']}) at commit {h['commit']} on "
-        f"{h['machine']}, {h['date']}, in {r['wall_s']:.0f} s. Model `{r['model']}`.",
+        f"{produced_by(r['command'], h, r['wall_s'])} Model `{r['model']}`.",
         "",
         *h.get("notes", []),
         "",
@@ -298,7 +304,7 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--betas", type=comma_list(float), default=list(BETA_GRID))
     p.add_argument("--prediction-steps", type=comma_list(int), default=list(PREDICTION_GRID))
     p.add_argument("--controllers", type=comma_list(str), default=None)
-    p.add_argument("--speeds-pct", type=comma_list(positive_float), default=[2.0, 5.0, 10.0, 15.0])
+    add_speeds_pct_option(p)
     p.add_argument("--tracks", type=comma_list(str, ("line", "circle")), default=["line"])
     p.add_argument("--val-episodes", type=positive_int, default=1, help="per cell, tuning")
     p.add_argument("--episodes", type=positive_int, default=2, help="per cell, scoring")

@@ -16,16 +16,15 @@ from typing import Any
 
 from tactile_gym.commands.options import (
     add_seed_option,
+    add_speeds_pct_option,
     comma_list,
     json_object,
-    positive_float,
     positive_int,
 )
 from tactile_gym.commands.subcommand import entry_points, recorded_command
+from tactile_gym.reporting import produced_by
 
 from . import loop_eval as le
-
-DEFAULT_SPEEDS_PCT = (2.0, 5.0, 10.0, 15.0)
 
 
 def _f(x: float | None, digits: int = 3) -> str:
@@ -71,8 +70,7 @@ def format_report(r: Mapping[str, Any]) -> str:
     lines = [
         "# FFPM in the loop: estimate accuracy under other controllers",
         "",
-        f"Produced by `{h['command']}` (seed {h['seed']}) at commit {h['commit']} on "
-        f"{h['machine']}, {h['date']}, in {h['wall_s']:.0f} s. Model: `{h['model']}` (sha256 "
+        f"{produced_by(h['command'], h, h['wall_s'])} Model: `{h['model']}` (sha256 "
         f"`{h['model_sha256'][:12]}`); EWRC settings: `{h['ewrc']}`.",
         "",
         *h.get("notes", []),
@@ -167,12 +165,7 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
         help="comma list of controller specs (default: every built-in law on the true force, "
         "every shipped policy, p-law, random-velocity; LAW@MODE reads MODE's force)",
     )
-    p.add_argument(
-        "--speeds-pct",
-        type=comma_list(positive_float),
-        default=list(DEFAULT_SPEEDS_PCT),
-        help="sliding speeds, %% of 1000 mm/s (default 2,5,10,15)",
-    )
+    add_speeds_pct_option(p)
     p.add_argument(
         "--tracks",
         type=comma_list(str, ("line", "circle")),

@@ -72,7 +72,7 @@ from tactile_gym.commands.options import (
     positive_float,
     positive_int,
 )
-from tactile_gym.config import deep_merge, default_config
+from tactile_gym.config import PAPER_SPEEDS_MM_S, deep_merge, default_config
 from tactile_gym.distributed.engine import add_engine_arguments, ray_engine_of
 
 from . import dataset as _dataset
@@ -89,7 +89,7 @@ __all__ = [
     "run",
 ]
 
-DEFAULT_SPEEDS_MM_S = (20.0, 50.0, 100.0, 150.0)
+DEFAULT_SPEEDS_MM_S = PAPER_SPEEDS_MM_S
 SEED_STRIDE = 1_000_003
 
 

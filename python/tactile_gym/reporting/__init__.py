@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from . import provenance
 from .machine import cpu_model, describe_cpuinfo
-from .markdown import table
+from .markdown import produced_by, table
 from .numbers import fixed, signed_pct
 from .provenance import (
     MachineInfo,
@@ -29,6 +29,7 @@ __all__ = [
     "git_commit",
     "machine_info",
     "package_versions",
+    "produced_by",
     "provenance",
     "sha256_file",
     "signed_pct",

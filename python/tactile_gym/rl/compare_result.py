@@ -5,7 +5,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-DEFAULT_SPEEDS: tuple[float, ...] = (2.0, 5.0, 10.0, 15.0)
+from tactile_gym.config import PAPER_SPEEDS_PCT
+
+DEFAULT_SPEEDS: tuple[float, ...] = PAPER_SPEEDS_PCT
 
 
 #: Best first: the Fig. 8-style plot uses the first of these that ran.

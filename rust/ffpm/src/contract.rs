@@ -2,7 +2,7 @@
 //! I/O contract, with messages that say what was expected and what the file holds.
 
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use ort::session::Session;
 use ort::value::{Outlet, PrimitiveTensorElementType, TensorElementType, TensorRef, ValueType};
@@ -75,11 +75,20 @@ impl Bound {
         self.get(name)
             .ok_or_else(|| FfpmError::model(path, format!("dimension {name} is not fixed")))
     }
+
+    /// [`require`](Self::require) for several symbols, in order.
+    pub fn require_all<const N: usize>(&self, path: &Path, names: [&str; N]) -> Result<[usize; N]> {
+        let mut values = [0; N];
+        for (value, name) in values.iter_mut().zip(names) {
+            *value = self.require(path, name)?;
+        }
+        Ok(values)
+    }
 }
 
 /// Opens `path`, checks it against the contract (see [`check_io`]) and, with
 /// `opts.batch_of_one`, opens it again with its batch dimension fixed to 1.
-pub(crate) fn open_checked(
+fn open_checked(
     path: &Path,
     opts: &ModelOptions,
     inputs: &[TensorSpec],
@@ -103,15 +112,95 @@ pub(crate) fn open_checked(
     }
 }
 
-/// A clear error for a batch other than 1 on a session opened with `batch_of_one`.
-pub(crate) fn check_batch(batch_of_one: bool, path: &Path, batch: usize) -> Result<()> {
-    if batch_of_one && batch != 1 {
-        return Err(FfpmError::shape(
-            format!("batch 1 (`{}` was loaded with batch_of_one)", path.display()),
-            format!("batch {batch}"),
-        ));
+/// What every loaded model file (the full model, the encoder, the head) tells about itself.
+pub trait LoadedModel {
+    /// The checked session behind the model.
+    fn session(&self) -> &CheckedSession;
+
+    /// The file this model was loaded from.
+    fn path(&self) -> &Path {
+        self.session().path()
     }
-    Ok(())
+
+    /// Whether the session was compiled for batch 1 ([`ModelOptions::batch_of_one`]).
+    fn batch_of_one(&self) -> bool {
+        self.session().batch_of_one()
+    }
+}
+
+/// Implements [`LoadedModel`] for types that keep their session in a `session` field.
+macro_rules! impl_loaded_model {
+    ($($model:ty),+) => {$(
+        impl $crate::contract::LoadedModel for $model {
+            fn session(&self) -> &$crate::contract::CheckedSession {
+                &self.session
+            }
+        }
+    )+};
+}
+pub(crate) use impl_loaded_model;
+
+/// A session checked against its contract, with what every model type needs to run it: one
+/// copy of the open, the batch check and the length checks for the full model, the encoder and
+/// the head.
+#[derive(Debug)]
+pub struct CheckedSession {
+    session: Session,
+    path: PathBuf,
+    batch_of_one: bool,
+}
+
+impl CheckedSession {
+    /// Opens `path` with [`open_checked`]; the [`Bound`] holds the file's fixed dimensions.
+    pub(crate) fn open(
+        path: &Path,
+        opts: &ModelOptions,
+        inputs: &[TensorSpec],
+        outputs: &[TensorSpec],
+    ) -> Result<(Self, Bound)> {
+        let (session, bound) = open_checked(path, opts, inputs, outputs)?;
+        let checked = Self { session, path: path.to_path_buf(), batch_of_one: opts.batch_of_one };
+        Ok((checked, bound))
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Whether the session was compiled for batch 1 ([`ModelOptions::batch_of_one`]).
+    pub fn batch_of_one(&self) -> bool {
+        self.batch_of_one
+    }
+
+    /// Runs the session on `data` of shape `shape` (batch first) into `out` of shape
+    /// `out_shape`, after checking both lengths (`what` names the input in the error) and the
+    /// batch against `batch_of_one`.
+    pub(crate) fn run<T>(
+        &mut self,
+        output: &str,
+        what: &str,
+        (shape, data): (&[usize], &[T]),
+        (out_shape, out): (&[usize], &mut [f32]),
+    ) -> Result<()>
+    where
+        T: PrimitiveTensorElementType + std::fmt::Debug + Clone + 'static,
+    {
+        let batch = shape.first().copied().unwrap_or(0);
+        let (want_in, want_out) = (shape.iter().product(), out_shape.iter().product());
+        if batch == 0 || data.len() != want_in || out.len() != want_out {
+            return Err(FfpmError::shape(
+                format!("{want_in} {what} and {want_out} outputs for batch {batch}"),
+                format!("{} {what} and {} outputs", data.len(), out.len()),
+            ));
+        }
+        if self.batch_of_one && batch != 1 {
+            return Err(FfpmError::shape(
+                format!("batch 1 (`{}` was loaded with batch_of_one)", self.path.display()),
+                format!("batch {batch}"),
+            ));
+        }
+        run_one(&mut self.session, &self.path, output, shape, data, out_shape, out)
+    }
 }
 
 /// Opens `path` as an ONNX Runtime session, with the dimension named `batch_symbol` fixed to
@@ -284,7 +373,7 @@ fn type_name(ty: TensorElementType) -> String {
 /// Runs a one-input, one-output session on `data` of shape `shape` and copies the float32
 /// output, which must have shape `out_shape`, into `out`. Besides what ONNX Runtime allocates
 /// for its output, nothing is allocated.
-pub(crate) fn run_one<T>(
+fn run_one<T>(
     session: &mut Session,
     path: &Path,
     output: &str,

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use crate::contract::ModelOptions;
+use crate::contract::{LoadedModel, ModelOptions};
 use crate::error::{FfpmError, Result};
 use crate::frame_stack::FrameStack;
 use crate::model::FfpmModel;

@@ -70,7 +70,7 @@ pub mod observer;
 pub mod runtime;
 pub mod streaming;
 
-pub use contract::ModelOptions;
+pub use contract::{LoadedModel, ModelOptions};
 pub use error::{FfpmError, Result};
 pub use estimator::{BatchEstimator, ForceEstimator};
 pub use ewrc::{correct_frames, observe_rows, ControlRateEwrc, Ewrc, EwrcConfig};

@@ -1,13 +1,12 @@
 //! The full-stack FFPM model: `frames` [batch, T, 3, H, W] uint8 in, `force_n` [batch, T, 3]
 //! float32 newtons out, checked against that contract when the file is loaded.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use ndarray::{Array3, ArrayView5};
-use ort::session::Session;
 use ort::value::TensorElementType;
 
-use crate::contract::{self, Dim, ModelOptions, TensorSpec};
+use crate::contract::{impl_loaded_model, CheckedSession, Dim, ModelOptions, TensorSpec};
 use crate::error::{FfpmError, Result};
 
 /// Input name of the full model.
@@ -29,9 +28,7 @@ const OUTPUT_SPEC: TensorSpec = TensorSpec {
 /// A loaded full-stack FFPM: one ONNX Runtime session.
 #[derive(Debug)]
 pub struct FfpmModel {
-    session: Session,
-    path: PathBuf,
-    batch_of_one: bool,
+    session: CheckedSession,
     frames: usize,
     height: usize,
     width: usize,
@@ -43,20 +40,9 @@ impl FfpmModel {
     /// one output `force_n` [batch, T, 3] float32.
     pub fn load(path: impl AsRef<Path>, opts: &ModelOptions) -> Result<Self> {
         let path = path.as_ref();
-        let (session, bound) = contract::open_checked(path, opts, &[INPUT_SPEC], &[OUTPUT_SPEC])?;
-        Ok(Self {
-            batch_of_one: opts.batch_of_one,
-            frames: bound.require(path, "T")?,
-            height: bound.require(path, "H")?,
-            width: bound.require(path, "W")?,
-            session,
-            path: path.to_path_buf(),
-        })
-    }
-
-    /// Whether the session was compiled for batch 1 ([`ModelOptions::batch_of_one`]).
-    pub fn batch_of_one(&self) -> bool {
-        self.batch_of_one
+        let (session, bound) = CheckedSession::open(path, opts, &[INPUT_SPEC], &[OUTPUT_SPEC])?;
+        let [frames, height, width] = bound.require_all(path, ["T", "H", "W"])?;
+        Ok(Self { session, frames, height, width })
     }
 
     /// T, the number of frames in one stack.
@@ -77,11 +63,6 @@ impl FfpmModel {
     /// Bytes in one CHW frame: 3 · H · W.
     pub fn frame_len(&self) -> usize {
         3 * self.height * self.width
-    }
-
-    /// The file this model was loaded from.
-    pub fn path(&self) -> &Path {
-        &self.path
     }
 
     /// Forces [batch, T, 3] in newtons for a batch of frame stacks [batch, T, 3, H, W].
@@ -108,27 +89,10 @@ impl FfpmModel {
     /// As [`run`](Self::run) on flat buffers: `frames` holds `batch` stacks of T CHW frames,
     /// oldest first; `out` receives `batch · T · 3` forces in newtons.
     pub fn run_into(&mut self, frames: &[u8], batch: usize, out: &mut [f32]) -> Result<()> {
-        let stack_len = self.frames * self.frame_len();
-        if batch == 0 || frames.len() != batch * stack_len || out.len() != batch * self.frames * 3 {
-            return Err(FfpmError::shape(
-                format!(
-                    "{} frame bytes and {} outputs for batch {batch}",
-                    batch * stack_len,
-                    batch * self.frames * 3
-                ),
-                format!("{} frame bytes and {} outputs", frames.len(), out.len()),
-            ));
-        }
-        contract::check_batch(self.batch_of_one, &self.path, batch)?;
         let shape = [batch, self.frames, 3, self.height, self.width];
-        contract::run_one(
-            &mut self.session,
-            &self.path,
-            FORCE_OUTPUT,
-            &shape,
-            frames,
-            &[batch, self.frames, 3],
-            out,
-        )
+        let out_shape = [batch, self.frames, 3];
+        self.session.run(FORCE_OUTPUT, "frame bytes", (&shape, frames), (&out_shape, out))
     }
 }
+
+impl_loaded_model!(FfpmModel);

@@ -16,10 +16,11 @@
 
 use std::path::{Path, PathBuf};
 
-use ort::session::Session;
 use ort::value::TensorElementType;
 
-use crate::contract::{self, Dim, ModelOptions, TensorSpec};
+use crate::contract::{
+    impl_loaded_model, CheckedSession, Dim, LoadedModel, ModelOptions, TensorSpec,
+};
 use crate::error::{FfpmError, Result};
 use crate::estimator::{check_env, keep_last_steps, to_f64, ForceEstimator, TickCheck};
 use crate::frame_stack::FrameStack;
@@ -81,9 +82,7 @@ impl StreamingPaths {
 /// `features` [batch, D] float32.
 #[derive(Debug)]
 pub struct FrameEncoder {
-    session: Session,
-    path: PathBuf,
-    batch_of_one: bool,
+    session: CheckedSession,
     height: usize,
     width: usize,
     features: usize,
@@ -94,20 +93,9 @@ impl FrameEncoder {
     pub fn load(path: impl AsRef<Path>, opts: &ModelOptions) -> Result<Self> {
         let path = path.as_ref();
         let (session, bound) =
-            contract::open_checked(path, opts, &[PAIR_SPEC], &[FEATURES_OUT_SPEC])?;
-        Ok(Self {
-            batch_of_one: opts.batch_of_one,
-            height: bound.require(path, "H")?,
-            width: bound.require(path, "W")?,
-            features: bound.require(path, "D")?,
-            session,
-            path: path.to_path_buf(),
-        })
-    }
-
-    /// Whether the session was compiled for batch 1 ([`ModelOptions::batch_of_one`]).
-    pub fn batch_of_one(&self) -> bool {
-        self.batch_of_one
+            CheckedSession::open(path, opts, &[PAIR_SPEC], &[FEATURES_OUT_SPEC])?;
+        let [height, width, features] = bound.require_all(path, ["H", "W", "D"])?;
+        Ok(Self { session, height, width, features })
     }
 
     pub fn height(&self) -> usize {
@@ -123,43 +111,18 @@ impl FrameEncoder {
         self.features
     }
 
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
-
     /// Encodes `batch` pairs (each: current CHW frame, then previous) into `out` [batch, D].
     pub fn run_into(&mut self, pairs: &[u8], batch: usize, out: &mut [f32]) -> Result<()> {
-        let pair_len = 2 * 3 * self.height * self.width;
-        if batch == 0 || pairs.len() != batch * pair_len || out.len() != batch * self.features {
-            return Err(FfpmError::shape(
-                format!(
-                    "{} pair bytes and {} features for batch {batch}",
-                    batch * pair_len,
-                    batch * self.features
-                ),
-                format!("{} bytes and {} features", pairs.len(), out.len()),
-            ));
-        }
-        contract::check_batch(self.batch_of_one, &self.path, batch)?;
         let shape = [batch, 2, 3, self.height, self.width];
-        contract::run_one(
-            &mut self.session,
-            &self.path,
-            FEATURES,
-            &shape,
-            pairs,
-            &[batch, self.features],
-            out,
-        )
+        let out_shape = [batch, self.features];
+        self.session.run(FEATURES, "pair bytes", (&shape, pairs), (&out_shape, out))
     }
 }
 
 /// The temporal head: `features` [batch, T, D] float32 → `force_n` [batch, T, 3] float32.
 #[derive(Debug)]
 pub struct TemporalHead {
-    session: Session,
-    path: PathBuf,
-    batch_of_one: bool,
+    session: CheckedSession,
     frames: usize,
     features: usize,
 }
@@ -168,19 +131,9 @@ impl TemporalHead {
     pub fn load(path: impl AsRef<Path>, opts: &ModelOptions) -> Result<Self> {
         let path = path.as_ref();
         let (session, bound) =
-            contract::open_checked(path, opts, &[FEATURES_IN_SPEC], &[FORCE_SPEC])?;
-        Ok(Self {
-            batch_of_one: opts.batch_of_one,
-            frames: bound.require(path, "T")?,
-            features: bound.require(path, "D")?,
-            session,
-            path: path.to_path_buf(),
-        })
-    }
-
-    /// Whether the session was compiled for batch 1 ([`ModelOptions::batch_of_one`]).
-    pub fn batch_of_one(&self) -> bool {
-        self.batch_of_one
+            CheckedSession::open(path, opts, &[FEATURES_IN_SPEC], &[FORCE_SPEC])?;
+        let [frames, features] = bound.require_all(path, ["T", "D"])?;
+        Ok(Self { session, frames, features })
     }
 
     /// T, the window length.
@@ -193,34 +146,11 @@ impl TemporalHead {
         self.features
     }
 
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
-
     /// Forces `out` [batch, T, 3] for `features` [batch, T, D], oldest frame first.
     pub fn run_into(&mut self, features: &[f32], batch: usize, out: &mut [f32]) -> Result<()> {
-        let window = self.frames * self.features;
-        if batch == 0 || features.len() != batch * window || out.len() != batch * self.frames * 3 {
-            return Err(FfpmError::shape(
-                format!(
-                    "{} features and {} outputs for batch {batch}",
-                    batch * window,
-                    batch * self.frames * 3
-                ),
-                format!("{} features and {} outputs", features.len(), out.len()),
-            ));
-        }
-        contract::check_batch(self.batch_of_one, &self.path, batch)?;
         let shape = [batch, self.frames, self.features];
-        contract::run_one(
-            &mut self.session,
-            &self.path,
-            FORCE_OUTPUT,
-            &shape,
-            features,
-            &[batch, self.frames, 3],
-            out,
-        )
+        let out_shape = [batch, self.frames, 3];
+        self.session.run(FORCE_OUTPUT, "features", (&shape, features), (&out_shape, out))
     }
 }
 
@@ -361,3 +291,5 @@ impl ForceEstimator for StreamingEstimator {
         Ok(())
     }
 }
+
+impl_loaded_model!(FrameEncoder, TemporalHead);

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use common::{fixture, max_abs_diff, Rng, FRAME_LEN, T};
 use ffpm::{
-    BatchEstimator, FfpmError, FfpmModel, ForceEstimator, FrameStack, ModelOptions,
+    BatchEstimator, FfpmError, FfpmModel, ForceEstimator, FrameStack, LoadedModel, ModelOptions,
     StreamingEstimator, StreamingPaths, TemporalHead,
 };
 use ndarray::ArrayView5;
