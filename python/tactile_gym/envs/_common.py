@@ -43,6 +43,7 @@ from tactile_gym.estimators import (
     has_custom_estimator,
     make_registered_estimator,
 )
+from tactile_gym.forwarding import Forwarded
 
 #: The state vector's entries (env_core's OBS_NAMES) and their bounds; observations are clipped
 #: to them (the F/T reading of a hard impact can exceed any physical bound a little).
@@ -248,22 +249,10 @@ class ParamsView:
     """What the single and the vector env tell about their arguments, from ``params``."""
 
     params: EnvParams
-
-    @property
-    def obs_mode(self) -> str:
-        return self.params.obs_mode
-
-    @property
-    def action_mode(self) -> str:
-        return self.params.action_mode
-
-    @property
-    def desired_force_n(self) -> float:
-        return self.params.desired_force_n
-
-    @property
-    def control_dt(self) -> float:
-        return self.params.control_dt
+    obs_mode = Forwarded[str]("params")
+    action_mode = Forwarded[str]("params")
+    desired_force_n = Forwarded[float]("params")
+    control_dt = Forwarded[float]("params")
 
     @property
     def obs_names(self) -> tuple[str, ...]:

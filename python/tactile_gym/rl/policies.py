@@ -33,6 +33,7 @@ from tactile_gym.benchmarks.entrants import (
     load_card,
 )
 from tactile_gym.errors import StateError, config_error
+from tactile_gym.forwarding import Forwarded
 from tactile_gym.shipped import shipped_models_dir
 
 __all__ = [
@@ -152,21 +153,10 @@ class PolicyController:
     def path(self) -> Path:
         return self.card.card_path
 
-    @property
-    def meta(self) -> dict[str, Any]:
-        return self.card.meta
-
-    @property
-    def obs_mode(self) -> str:
-        return self.entrant.obs_mode
-
-    @property
-    def action_mode(self) -> str:
-        return self.entrant.action_mode
-
-    @property
-    def frame_stack(self) -> int:
-        return self.entrant.frame_stack
+    obs_mode = Forwarded[str]("entrant")
+    action_mode = Forwarded[str]("entrant")
+    frame_stack = Forwarded[int]("entrant")
+    meta = Forwarded[dict[str, Any]]("card")
 
     @property
     def algo(self) -> str:
