@@ -16,6 +16,7 @@ import json
 from pathlib import Path
 
 from tactile_gym.commands.options import json_object, positive_int, seed
+from tactile_gym.envs.args import ACTION_MODES
 
 __all__ = ["add_parser", "run"]
 
@@ -35,7 +36,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         choices=["oracle", "ft", "ffpm", "ffpm_ewrc"],
         help="default oracle",
     )
-    p.add_argument("--action-mode", choices=["velocity", "residual"], default="residual")
+    p.add_argument("--action-mode", choices=ACTION_MODES, default="residual")
     p.add_argument("--frame-stack", type=positive_int, default=1, help="observations stacked (1)")
     p.add_argument("--timesteps", type=positive_int, default=200_000, help="env steps (200k)")
     p.add_argument("--n-envs", type=positive_int, default=8, help="parallel training envs (8)")

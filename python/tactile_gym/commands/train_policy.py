@@ -34,6 +34,7 @@ from pathlib import Path
 
 from tactile_gym.commands.options import non_negative_int, positive_int
 from tactile_gym.commands.subcommand import entry_points
+from tactile_gym.envs.args import ACTION_MODES
 
 __all__ = ["add_parser", "main", "run"]
 
@@ -106,28 +107,21 @@ def _add_task_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--action-mode",
-        choices=("velocity", "residual"),
+        choices=ACTION_MODES,
         default="velocity",
         help="velocity: a*0.1 m/s; residual: PID-VA + a*0.02 m/s (default velocity)",
     )
     p.add_argument(
-        "--timesteps",
-        type=int,
-        default=None,
-        help="env steps (default: n_timesteps of the hyperparams)",
+        "--timesteps", type=int, help="env steps (default: the hyperparams' n_timesteps)"
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
-        "--hyperparams",
-        type=Path,
-        default=None,
-        help="hyperparameter file (default hyperparams/<algo>.yml)",
+        "--hyperparams", type=Path, help="hyperparameter file (default hyperparams/<algo>.yml)"
     )
-    p.add_argument("--n-envs", type=int, default=None, help="override n_envs of the hyperparams")
+    p.add_argument("--n-envs", type=int, help="override n_envs of the hyperparams")
     p.add_argument(
         "--residual-velocity-m-s",
         type=float,
-        default=None,
         help="residual mode: the velocity of |a| = 1, m/s (default: the env's "
         "task.residual_velocity_m_s, 0.02); recorded with the policy and applied wherever it runs",
     )
@@ -190,7 +184,6 @@ def _add_selection_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--eval-obs",
-        default=None,
         help="observation mode(s) of the checkpoint evaluations, a comma list (default: --obs)",
     )
     p.add_argument(
