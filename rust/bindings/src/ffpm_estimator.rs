@@ -54,20 +54,12 @@ impl ExternalEstimator for Observer {
 /// 4096 (the vector env's maximum), `threads` (ONNX Runtime's, 0: one per core) at most 256.
 /// Calls from several threads are serialised (the estimator holds a lock while it runs).
 #[pyclass(module = "tactile_gym._core", name = "FfpmEstimator", frozen)]
+#[derive(Debug)]
 pub struct FfpmEstimator {
     pub observer: Mutex<Observer>,
     model_path: String,
     correction: Correction,
     num_envs: usize,
-}
-
-impl std::fmt::Debug for FfpmEstimator {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("FfpmEstimator")
-            .field("model_path", &self.model_path)
-            .field("correction", &self.correction)
-            .finish_non_exhaustive()
-    }
 }
 
 impl FfpmEstimator {

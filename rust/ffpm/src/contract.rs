@@ -151,16 +151,17 @@ pub struct CheckedSession {
 }
 
 impl CheckedSession {
-    /// Opens `path` with [`open_checked`]; the [`Bound`] holds the file's fixed dimensions.
-    pub(crate) fn open(
+    /// Opens `path` with [`open_checked`] and reads the fixed sizes `dims` names (e.g. `["T",
+    /// "H", "W"]`), in that order.
+    pub(crate) fn open<const N: usize>(
         path: &Path,
         opts: &ModelOptions,
-        inputs: &[TensorSpec],
-        outputs: &[TensorSpec],
-    ) -> Result<(Self, Bound)> {
+        (inputs, outputs): (&[TensorSpec], &[TensorSpec]),
+        dims: [&str; N],
+    ) -> Result<(Self, [usize; N])> {
         let (session, bound) = open_checked(path, opts, inputs, outputs)?;
-        let checked = Self { session, path: path.to_path_buf(), batch_of_one: opts.batch_of_one };
-        Ok((checked, bound))
+        let sizes = bound.require_all(path, dims)?;
+        Ok((Self { session, path: path.to_path_buf(), batch_of_one: opts.batch_of_one }, sizes))
     }
 
     pub fn path(&self) -> &Path {

@@ -39,9 +39,9 @@ impl FfpmModel {
     /// `frames` [batch, T, 3, H, W] uint8 with a dynamic batch and fixed T, H, W, and exactly
     /// one output `force_n` [batch, T, 3] float32.
     pub fn load(path: impl AsRef<Path>, opts: &ModelOptions) -> Result<Self> {
-        let path = path.as_ref();
-        let (session, bound) = CheckedSession::open(path, opts, &[INPUT_SPEC], &[OUTPUT_SPEC])?;
-        let [frames, height, width] = bound.require_all(path, ["T", "H", "W"])?;
+        let contract = (&[INPUT_SPEC][..], &[OUTPUT_SPEC][..]);
+        let (session, [frames, height, width]) =
+            CheckedSession::open(path.as_ref(), opts, contract, ["T", "H", "W"])?;
         Ok(Self { session, frames, height, width })
     }
 

@@ -91,10 +91,9 @@ pub struct FrameEncoder {
 impl FrameEncoder {
     /// Opens and checks an encoder file; see [`ModelOptions`] for `opts`.
     pub fn load(path: impl AsRef<Path>, opts: &ModelOptions) -> Result<Self> {
-        let path = path.as_ref();
-        let (session, bound) =
-            CheckedSession::open(path, opts, &[PAIR_SPEC], &[FEATURES_OUT_SPEC])?;
-        let [height, width, features] = bound.require_all(path, ["H", "W", "D"])?;
+        let contract = (&[PAIR_SPEC][..], &[FEATURES_OUT_SPEC][..]);
+        let (session, [height, width, features]) =
+            CheckedSession::open(path.as_ref(), opts, contract, ["H", "W", "D"])?;
         Ok(Self { session, height, width, features })
     }
 
@@ -129,10 +128,9 @@ pub struct TemporalHead {
 
 impl TemporalHead {
     pub fn load(path: impl AsRef<Path>, opts: &ModelOptions) -> Result<Self> {
-        let path = path.as_ref();
-        let (session, bound) =
-            CheckedSession::open(path, opts, &[FEATURES_IN_SPEC], &[FORCE_SPEC])?;
-        let [frames, features] = bound.require_all(path, ["T", "D"])?;
+        let contract = (&[FEATURES_IN_SPEC][..], &[FORCE_SPEC][..]);
+        let (session, [frames, features]) =
+            CheckedSession::open(path.as_ref(), opts, contract, ["T", "D"])?;
         Ok(Self { session, frames, features })
     }
 
