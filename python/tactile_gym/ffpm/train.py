@@ -41,7 +41,7 @@ import os
 import random
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -399,6 +399,15 @@ def _train(
     ).run(rng)
 
 
+def _recorded_args(given: Mapping[str, Any]) -> dict[str, Any]:
+    """The record's ``args``: :func:`train_ffpm`'s arguments as JSON values (paths as text)."""
+    args = {k: (str(v) if isinstance(v, os.PathLike) else v) for k, v in given.items()}
+    args = {k: v for k, v in args.items() if k in _ARG_NAMES}
+    args["model_flags"] = given["model_flags"] or {}
+    args["extra_train"] = [str(d) for d in given["extra_train"]]
+    return args
+
+
 def train_ffpm(
     data_dir: str | os.PathLike[str],
     out_onnx: str | os.PathLike[str],
@@ -426,10 +435,7 @@ def train_ffpm(
     """Trains ``arch`` on the dataset's train split, exports ``out_onnx`` (+ streaming parts
     for ffpm) and ``NAME.json``; returns the JSON record as a dict."""
     t_start = time.perf_counter()
-    args = {k: v for k, v in locals().items() if k in _ARG_NAMES}
-    args = {k: (str(v) if isinstance(v, os.PathLike) else v) for k, v in args.items()}
-    args["model_flags"] = model_flags or {}
-    args["extra_train"] = [str(d) for d in extra_train]
+    args = _recorded_args(locals())
     out_onnx = Path(out_onnx)
     _check_run_args(arch, epochs, batch_size, out_onnx)
     dev = _seeded_device(seed, threads, device)
