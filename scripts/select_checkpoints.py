@@ -11,13 +11,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import shutil
-from dataclasses import asdict
 from pathlib import Path
 
-from tactile_gym.benchmarks.training import _DEFAULTS, BaselineSpec, _card_body, _select
-from tactile_gym.config import deep_merge
-from tactile_gym.fileio import atomic_path, atomic_write_text
+from tactile_gym.benchmarks.training import BaselineSpec, ship_selected
 
 
 def main() -> None:
@@ -42,23 +38,11 @@ def main() -> None:
         config=a.config,
     )
     cards = sorted((int(c.stem.split("_")[1]), c) for c in a.run_dir.glob("ckpt_*.json"))
-    rows = _select(cards, spec, jobs=None)
-    best = min(rows, key=lambda r: r["val_rmse_track_n"])
-    training = {
-        "suite": spec.suite,
-        "trained_on": "train split",
-        "selected_on": f"validation split, first {spec.validation_tracks} tracks",
-        "spec": asdict(spec),
-        "hyperparams": deep_merge(_DEFAULTS[spec.algo], spec.hyperparams),
-        "stopped_early": f"stopped by hand at {cards[-1][0]} of {a.timesteps} steps (session "
-        "time); the checkpoints it had exported were scored on validation as usual",
-        "curve": None,
-        "validation": rows,
-        "selected": best,
-    }
-    with atomic_path(a.out.with_suffix(".onnx")) as tmp:
-        shutil.copyfile(a.run_dir / best["card"].replace(".json", ".onnx"), tmp)
-    atomic_write_text(a.out.with_suffix(".json"), json.dumps(_card_body(spec, training), indent=1))
+    stopped = (
+        f"stopped by hand at {cards[-1][0]} of {a.timesteps} steps (session time); the "
+        "checkpoints it had exported were scored on validation as usual"
+    )
+    best = ship_selected(spec, cards, a.run_dir, a.out, None, stopped_early=stopped, curve=None)
     print("selected", best)
 
 

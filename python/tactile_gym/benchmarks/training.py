@@ -14,7 +14,7 @@ import json
 import shutil
 import tempfile
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -29,7 +29,7 @@ from tactile_gym.config import deep_merge
 from tactile_gym.errors import config_error
 from tactile_gym.fileio import atomic_path, atomic_write_text, check_writable
 
-__all__ = ["BaselineSpec", "SuiteTrackEnv", "train_baseline"]
+__all__ = ["BaselineSpec", "SuiteTrackEnv", "ship_selected", "train_baseline"]
 
 
 class SuiteTrackEnv(gym.Env[Any, Any]):
@@ -202,7 +202,7 @@ class _Checkpoints:
         return card
 
 
-def _select(cards: list[tuple[int, Path]], spec: BaselineSpec, jobs: int | None) -> list[dict]:
+def _select(cards: Sequence[tuple[int, Path]], spec: BaselineSpec, jobs: int | None) -> list[dict]:
     """Each checkpoint's mean RMSE over the validation tracks (every band equally)."""
     suite = load_suite(spec.suite)
     per_band = max(1, spec.validation_tracks // len(suite.bands))
@@ -248,7 +248,23 @@ def train_baseline(spec: BaselineSpec, out: str | Path, *, jobs: int | None = No
     if not ckpt.cards or ckpt.cards[-1][0] < model.num_timesteps:
         ckpt.export(model, model.num_timesteps)
     train_s = time.perf_counter() - t0
-    rows = _select(ckpt.cards, spec, jobs)
+    ship_selected(spec, ckpt.cards, run_dir, out, jobs, wall_s=train_s, curve=ckpt.curve)
+    venv.close()
+    return out.with_suffix(".json")
+
+
+def ship_selected(
+    spec: BaselineSpec,
+    cards: Sequence[tuple[int, Path]],
+    run_dir: Path,
+    out: Path,
+    jobs: int | None,
+    **training_notes: Any,
+) -> dict[str, Any]:
+    """Scores the checkpoint ``cards`` (step, card path) on the suite's validation tracks,
+    ships the lowest mean track RMSE as ``out``'s ``.onnx`` and card (its ``training`` record
+    holds ``training_notes``, e.g. the wall time and the curve) and returns the selected row."""
+    rows = _select(cards, spec, jobs)
     best = min(rows, key=lambda r: r["val_rmse_track_n"])
     training = {
         "suite": spec.suite,
@@ -256,13 +272,11 @@ def train_baseline(spec: BaselineSpec, out: str | Path, *, jobs: int | None = No
         "selected_on": f"validation split, first {spec.validation_tracks} tracks",
         "spec": asdict(spec),
         "hyperparams": deep_merge(_DEFAULTS[spec.algo], spec.hyperparams),
-        "wall_s": train_s,
-        "curve": ckpt.curve,
+        **training_notes,
         "validation": rows,
         "selected": best,
     }
     with atomic_path(out.with_suffix(".onnx")) as tmp:
         shutil.copyfile(run_dir / best["card"].replace(".json", ".onnx"), tmp)
     atomic_write_text(out.with_suffix(".json"), json.dumps(_card_body(spec, training), indent=1))
-    venv.close()
-    return out.with_suffix(".json")
+    return best

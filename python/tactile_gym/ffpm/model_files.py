@@ -14,7 +14,6 @@ only after its parity checks (:func:`commit_parts`); the record is written last.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from collections.abc import Mapping
@@ -23,6 +22,7 @@ from typing import Any
 
 from tactile_gym.errors import ModelError
 from tactile_gym.fileio import atomic_write_text
+from tactile_gym.reporting import sha256_file
 
 __all__ = [
     "ROLES",
@@ -54,14 +54,6 @@ def part_paths(model_path: str | os.PathLike[str]) -> dict[str, Path]:
 def record_path(model_path: str | os.PathLike[str]) -> Path:
     """The run record ``NAME.json`` of the model ``NAME.onnx``."""
     return Path(model_path).with_suffix(".json")
-
-
-def sha256_file(path: str | os.PathLike[str]) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def read_record(path: Path) -> dict[str, Any] | None:
