@@ -65,7 +65,7 @@ def _assert_actor_is_rllibs_deterministic_policy(checkpoint: Path, onnx_path: Pa
         module = RLModule.from_checkpoint(
             str(checkpoint.resolve() / "learner_group/learner/rl_module/default_policy")
         )
-    state_file = checkpoint / "env_runner/env_to_module_connector/MeanStdFilter/state.pkl"
+    state_file = checkpoint / "env_runner/env_to_module_connector/BatchedMeanStdFilter/state.pkl"
     state = next(iter(pickle.loads(state_file.read_bytes()).values()))  # a file we wrote
     f = MeanStdFilter(state["shape"], clip=state["clip_by_value"])
     f.running_stats = tree.unflatten_as(
@@ -105,7 +105,7 @@ def test_rllib_ppo_on_two_env_runners_writes_a_card_the_benchmark_runs(tmp_path:
     assert train["env_config"]["randomization"]["speed_mm_s"] == [40.0, 150.0]
     exported = card["training"]["export"]
     assert exported["max_abs_diff"] <= 1e-5
-    # normalize.norm_obs: RLlib's MeanStdFilter ran, its statistics are in the actor.
+    # normalize.norm_obs: the (batched) MeanStdFilter ran, its statistics are in the actor.
     obs_filter = exported["obs_filter"]
     assert len(obs_filter["mean"]) == 8 and obs_filter["clip"] == 10.0
     assert all(s > 0 for s in obs_filter["std"]) and any(m != 0 for m in obs_filter["mean"])

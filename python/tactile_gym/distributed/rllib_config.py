@@ -52,8 +52,9 @@ class RllibPlan:
     num_envs_per_runner: int
     seed: int
     hyperparams: dict[str, Any] = field(default_factory=dict)
-    #: The entry's ``normalize: {norm_obs: True}``: RLlib's ``MeanStdFilter`` on the
-    #: observation (its statistics are folded into the exported actor; rewards are not scaled).
+    #: The entry's ``normalize: {norm_obs: True}``: RLlib's ``MeanStdFilter``, updated once per
+    #: vector step (``rllib_filter.BatchedMeanStdFilter``), on the observation (its statistics
+    #: are folded into the exported actor; rewards are not scaled).
     normalize_obs: bool = False
 
 
@@ -138,10 +139,11 @@ def plan_rllib(
 
 
 def _mean_std_filter(env: Any, spaces: Any, device: Any) -> Any:
-    """The env runners' observation filter (a module-level function: it is pickled)."""
-    from ray.rllib.connectors.env_to_module import MeanStdFilter
+    """The env runners' observation filter (a module-level function: it is pickled): RLlib's
+    ``MeanStdFilter`` with its statistics updated once per vector step."""
+    from tactile_gym.distributed.rllib_filter import BatchedMeanStdFilter
 
-    return MeanStdFilter()
+    return BatchedMeanStdFilter()
 
 
 class _NoNewStackNotice(logging.Filter):
@@ -177,8 +179,11 @@ def algorithm_config(plan: RllibPlan) -> Any:
     if plan.normalize_obs:
         runners["env_to_module_connector"] = _mean_std_filter
     activation = "tanh" if plan.algo == "ppo" else "relu"
+    # normalize_actions=False: the envs' action space is Box(-1, 1), where RLlib's unsquash is
+    # a clip, and the env clips every action to [-1, 1] itself (episode.rs); RLlib did it one
+    # action at a time in Python, a tenth of a runner's time at 8 envs.
     return (
-        config.environment(env=plan.env_name, env_config=plan.env_config)
+        config.environment(env=plan.env_name, env_config=plan.env_config, normalize_actions=False)
         .env_runners(
             num_env_runners=plan.num_env_runners,
             num_envs_per_env_runner=plan.num_envs_per_runner,

@@ -165,10 +165,21 @@ def _obs_filter(algo: Any, plan: RllibPlan) -> Any:
 
 def check_env_config(plan: RllibPlan) -> None:
     """Builds one env of the runners' kind here first, so a bad env setting is the project's
-    one-line error now instead of every env runner dying with a traceback later."""
+    one-line error now instead of every env runner dying with a traceback later; checks the
+    action space that ``algorithm_config``'s ``normalize_actions=False`` relies on."""
     from tactile_gym.distributed.rllib_env import make_env
 
-    make_env({**plan.env_config, "num_envs": 1}).close()
+    env = make_env({**plan.env_config, "num_envs": 1})
+    try:
+        space = env.single_action_space
+        if not (np.all(space.low == -1.0) and np.all(space.high == 1.0)):
+            raise config_error(
+                "action_space",
+                f"{space}: RLlib runs send actions unclipped (normalize_actions=False), "
+                "for envs whose action space is Box(-1, 1) and that clip actions themselves",
+            )
+    finally:
+        env.close()
 
 
 def _checked_config(plan: RllibPlan) -> Any:

@@ -1,0 +1,89 @@
+"""RLlib's ``MeanStdFilter`` connector with its running statistics updated once per vector step
+on the whole ``[num_envs, obs_dim]`` batch, and merged exactly over env runners.
+
+RLlib's connector pushes every env's observation through ``RunningStat.push`` (a dozen numpy
+calls each), which cost a third of an env runner's time on the native vector env. This
+subclass keeps RLlib's state (the same ``RunningStat`` fields), so RLlib's runner sync
+(``merge_states`` on the driver, ``set_state`` on every runner), checkpoints, ``--resume`` and
+the ONNX export read it as they read RLlib's own. What differs:
+
+- a batch is merged with Chan et al.'s parallel update (gymnasium's
+  ``update_mean_var_count_from_moments``): the mean and variance equal pushing the rows one by
+  one, up to float rounding;
+- the ``*_delta`` fields are the mean and sum of squares of the observations since the last
+  sync, which is what RLlib's merge (``RunningStat.update``) takes them for. RLlib 2.61's
+  ``push`` instead moves the delta mean by the change of the overall mean, so from the second
+  sync on its merged mean shrinks toward zero (about 1 / iterations) and its std grows; with
+  this filter the synced statistics are numpy's mean / variance of every runner's observations
+  (``tests/test_rllib_filter.py``);
+- every observation of a vector step is normalised with the statistics after the whole step
+  (RLlib's: after the observations before it and itself), the same for all envs of a step;
+- the filter's ``buffer`` (a second ``RunningStat`` that no ConnectorV2 state or merge reads)
+  is not updated.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium.wrappers.utils import update_mean_var_count_from_moments
+from ray.rllib.connectors.env_to_module import MeanStdFilter
+
+__all__ = ["BatchedMeanStdFilter", "push_batch"]
+
+
+def _merged(
+    mean: np.ndarray, m2: np.ndarray, n: int, batch_mean: np.ndarray, batch_m2: np.ndarray, k: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """(mean, sum of squared deviations) of ``n`` values merged with a batch of ``k``."""
+    var = m2 / n if n else 0.0
+    new_mean, new_var, count = update_mean_var_count_from_moments(
+        mean, var, n, batch_mean, batch_m2 / k, k
+    )
+    return new_mean, new_var * count
+
+
+def push_batch(stat: Any, rows: np.ndarray) -> None:
+    """Merges ``rows`` ([k, *shape]) into RLlib's ``RunningStat`` ``stat`` in one update: its
+    statistics of everything seen, and its delta statistics of what it saw since the last sync
+    (``num_pushes_delta`` values; zero after ``set_state`` from the driver's merged state)."""
+    k = int(rows.shape[0])
+    if k == 0:
+        return
+    rows = np.asarray(rows, np.float64)
+    batch_mean = rows.mean(axis=0)
+    batch_m2 = np.square(rows - batch_mean).sum(axis=0)
+    n, nd = int(stat.num_pushes), int(stat.num_pushes_delta)
+    stat.mean_array, stat.sum_sq_diff_array = _merged(
+        stat.mean_array, stat.sum_sq_diff_array, n, batch_mean, batch_m2, k
+    )
+    stat.mean_delta_array, stat.sum_sq_diff_delta_array = _merged(
+        stat.mean_delta_array, stat.sum_sq_diff_delta_array, nd, batch_mean, batch_m2, k
+    )
+    stat.num_pushes, stat.num_pushes_delta = n + k, nd + k
+
+
+class BatchedMeanStdFilter(MeanStdFilter):
+    """``MeanStdFilter`` for one agent and a Box observation, updated once per vector step;
+    anything else (multi-agent, nested spaces) takes RLlib's own per-observation path."""
+
+    def __call__(self, *, episodes: list[Any], **kwargs: Any) -> Any:
+        if self._filters is None:
+            self._init_new_filters()
+        f = None if self._multi_agent else (self._filters or {}).get(None)
+        if f is None or f.no_preprocessor:
+            return super().__call__(episodes=episodes, **kwargs)
+        eps = list(self.single_agent_episode_iterator(episodes))
+        if not eps:
+            return kwargs["batch"]
+        obs = np.stack([e.get_observations(indices=-1) for e in eps])
+        if self._update_stats:
+            push_batch(f.running_stats, obs)
+        normalised = f(obs, update=False)  # RLlib's own arithmetic, broadcast over the batch
+        space = self.observation_space
+        for e, row in zip(eps, normalised, strict=True):
+            e.set_observations(at_indices=-1, new_data=row)
+            if e.observation_space is not space:
+                e.observation_space = space
+        return kwargs["batch"]
