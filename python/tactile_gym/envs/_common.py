@@ -35,6 +35,7 @@ from tactile_gym.envs.args import (
     Unpack,
     resolve_kwargs,
 )
+from tactile_gym.envs.suite_tracks import SuiteTracks
 from tactile_gym.errors import ConfigError, config_error
 from tactile_gym.estimators import (
     ESTIMATOR_OBS_MODES,
@@ -83,6 +84,8 @@ class EnvParams:
     ffpm_model: str | None = None
     #: EWRC settings of ``ffpm_ewrc`` over the Rust defaults, as JSON (None: the defaults).
     ewrc_json: str | None = None
+    #: The benchmark split every reset draws its track from (``suite_split``), or None.
+    suite_tracks: SuiteTracks | None = None
 
     @property
     def image_obs(self) -> bool:
@@ -113,6 +116,13 @@ class EnvParams:
         layout = check.choice("tactile_layout", a["tactile_layout"], TACTILE_LAYOUTS)
         frames = check.whole("frames", a["frames"], 1, MAX_FRAMES)
         dr = check.randomization(a["domain_randomization"], a["randomization"])
+        suite = None
+        if a["suite_split"] is not None:
+            if dr is not None:
+                raise config_error(
+                    "suite_split", "not with domain_randomization: the suite's tracks vary"
+                )
+            suite = SuiteTracks.parse(a["suite_split"], a)
         ewrc = _ewrc_settings(a["ewrc"])
         full = _full_config(a)
         camera = full["camera"]
@@ -134,6 +144,7 @@ class EnvParams:
             ewrc_json=None
             if ewrc is None or obs_mode != "ffpm_ewrc"
             else json.dumps(ewrc, allow_nan=False),
+            suite_tracks=suite,
         )
 
     def state_space(self) -> spaces.Box:
@@ -160,6 +171,10 @@ class EnvParams:
         The draws are the same for the single and the vector env: randomisation first (when
         on), then the seed.
         """
+        if self.suite_tracks is not None:
+            kwargs, episode_rng = self.suite_tracks.draw(rng)
+            cfg = _full_config(kwargs)
+            return cfg, config_json(cfg), int(episode_rng.integers(0, SEED_BOUND))
         if self.domain_randomization is not None:
             cfg = randomized_config(self.config, self.domain_randomization, rng)
             text: str | None = config_json(cfg)

@@ -131,6 +131,16 @@ class EnvKwargs(TypedDict, total=False):
         ),
     ]
     track: Annotated[str, Arg("line", _alternatives(TRACKS))]
+    suite_split: Annotated[
+        str | None,
+        Arg(
+            None,
+            'Every reset plays a track of a benchmark split, ``"nut_track_v1:train"`` (path, '
+            "speed, nuts, plate and sensor unit as the suite defines them; ``config`` overrides "
+            "still apply over them); the speed, track, nut and randomisation arguments are then "
+            "not used. Not the test split",
+        ),
+    ]
     ffpm_model: Annotated[
         str | os.PathLike[str] | None,
         Arg(None, 'FFPM model of the ``"ffpm"`` modes (default ``models/ffpm_t4.onnx``)'),
