@@ -273,8 +273,12 @@ def test_train_policy_cli_writes_a_card(
     args = ["--algo", "sac", "--obs", "ft", "--timesteps", "64", "--hyperparams", str(hp)]
     args += ["--frame-stack", "2", "--eval-freq", "10000000", "--out", str(out)]
     args += ["--tensorboard-log", str(tmp_path / "tb"), "--no-progress"]
+    args += ["--suite-split", "nut_track_v1:train"]
     assert main(args) == 0, capsys.readouterr().err
     assert "frame stack 2" in capsys.readouterr().out
+    train_section = json.loads(out.with_suffix(".json").read_text())["training"]["train"]
+    assert train_section["trained_on"] == "the tracks of the benchmark split nut_track_v1:train"
+    assert train_section["env_kwargs"]["suite_split"] == "nut_track_v1:train"
     ctrl = load_controller(out.with_suffix(".json"))
     assert (ctrl.algo, ctrl.obs_mode, ctrl.action_mode, ctrl.frame_stack) == (
         "sac",

@@ -69,3 +69,19 @@ def test_bad_suite_split_is_a_config_error(value: str, kwargs: dict, match: str)
     with pytest.raises(ConfigError, match=match) as err:
         gym.make("tactile_gym/NutTrack-v0", suite_split=value, **kwargs)
     assert err.value.field == "suite_split"
+
+
+def test_train_policy_plans_both_engines_on_the_split() -> None:
+    import argparse
+
+    from tactile_gym.commands import train_policy, train_rllib
+
+    parser = argparse.ArgumentParser()
+    train_policy.add_parser(parser.add_subparsers(dest="cmd"))
+    line = ["train-policy", "--algo", "ppo", "--engine", "rllib", "--obs", "ft"]
+    args = parser.parse_args([*line, "--suite-split", SPLIT])
+    env_config = train_rllib._plan(args, "tactile_gym/NutTrack-v0").env_config
+    assert env_config["suite_split"] == SPLIT
+    assert "domain_randomization" not in env_config and "randomization" not in env_config
+    randomised = train_rllib._plan(parser.parse_args(line), "tactile_gym/NutTrack-v0").env_config
+    assert randomised["domain_randomization"] and "suite_split" not in randomised

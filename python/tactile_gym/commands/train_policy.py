@@ -132,6 +132,13 @@ def _add_task_arguments(p: argparse.ArgumentParser) -> None:
         help="observe the last K observations, stacked (FrameStackObservation order; default 1)",
     )
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    p.add_argument(
+        "--suite-split",
+        metavar="VERSION:SPLIT",
+        help="train on a benchmark split's tracks, e.g. nut_track_v1:train (both engines; the "
+        "hyperparams' speed strata and randomisation are then not used) (default: the env's "
+        "own randomised track)",
+    )
 
 
 def _add_output_arguments(p: argparse.ArgumentParser) -> None:
@@ -240,6 +247,7 @@ def run(args: argparse.Namespace) -> int:
             eval_obs_mode=args.eval_obs,
             select=args.select,
             select_obs=args.select_obs,
+            suite_split=args.suite_split,
             progress=not args.no_progress,
             torch_threads=args.threads,
             args=record_args,

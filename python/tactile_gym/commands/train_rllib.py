@@ -37,11 +37,11 @@ def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     modes = obs_modes_of(args.obs)
     if len(modes) != 1:
         raise ValueError("--engine rllib trains on one observation mode")
-    kwargs: dict[str, Any] = {
-        "obs_mode": modes[0],
-        "action_mode": args.action_mode,
-        "domain_randomization": True,
-    }
+    kwargs: dict[str, Any] = {"obs_mode": modes[0], "action_mode": args.action_mode}
+    if args.suite_split is not None:
+        kwargs["suite_split"] = args.suite_split  # the split's tracks vary the episodes
+    else:
+        kwargs["domain_randomization"] = True
     if args.residual_velocity_m_s is not None:
         if args.action_mode != "residual":
             raise ValueError("--residual-velocity-m-s applies to the residual action mode only")
@@ -62,7 +62,7 @@ def _plan(args: argparse.Namespace, env_id: str) -> Any:
     if config:
         kwargs["config"] = config
     strata = entry.get("speed_strata_mm_s")
-    if strata:
+    if strata and "suite_split" not in kwargs:
         lo, hi = min(s[0] for s in strata), max(s[1] for s in strata)
         kwargs["randomization"] = {
             **dict(entry.get("randomization") or {}),

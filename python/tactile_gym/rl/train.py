@@ -217,6 +217,19 @@ def _pkl(stem: Path) -> Path:
     return stem.with_name(f"{stem.name}_vecnormalize.pkl")
 
 
+def _trained_on(h: _Hyper) -> dict[str, Any]:
+    """What the record says the policy trained on."""
+    split = h.env_kwargs.get("suite_split")
+    if split is not None:
+        return {"trained_on": f"the tracks of the benchmark split {split}"}
+    return {
+        "trained_on": "the randomised nominal track of the env (train-policy's own "
+        "randomisation, not the suite's train split)",
+        "speed_strata_mm_s": [list(s) for s in h.strata],
+        "domain_randomization": True,
+    }
+
+
 def _train_section(
     h: _Hyper, seed: int, wall: float, eval_freq: int, torch_threads: int, init: Path | None
 ) -> dict[str, Any]:
@@ -226,10 +239,7 @@ def _train_section(
         "seed": seed,
         "wall_s": wall,
         "steps_per_s": h.total / wall,
-        "trained_on": "the randomised nominal track of the env (train-policy's own "
-        "randomisation, not the suite's train split)",
-        "speed_strata_mm_s": [list(s) for s in h.strata],
-        "domain_randomization": True,
+        **_trained_on(h),
         "env_kwargs": h.env_kwargs,
         "randomization": h.randomization,
         "overshoot_penalty": h.overshoot_penalty,
@@ -368,6 +378,7 @@ def train(
     eval_obs_mode: str | None = None,
     select: str = "mean",
     select_obs: str | None = None,
+    suite_split: str | None = None,
     progress: bool = True,
     torch_threads: int = 1,
     args: Mapping[str, Any] | None = None,
@@ -376,7 +387,9 @@ def train(
     policy card at ``out`` (``out`` + .json/.onnx, and the checkpoint files); returns the card.
 
     ``init_from`` (``runs/NAME/last``) continues a checkpoint from its ``_params.pt`` and
-    ``_vecnormalize.json``; its pickle-based SB3 files are loaded only with ``trust_pickle``."""
+    ``_vecnormalize.json``; its pickle-based SB3 files are loaded only with ``trust_pickle``.
+    ``suite_split`` (``"nut_track_v1:train"``) trains on that split's tracks instead of the
+    env's randomised track."""
     import torch
     from stable_baselines3 import PPO, SAC, TD3
 
@@ -387,6 +400,8 @@ def train(
     h = _resolve_hyperparams(
         algo, env_id, hyperparams, n_envs, timesteps, action_mode, residual_velocity_m_s
     )
+    if suite_split is not None:
+        h.env_kwargs["suite_split"] = suite_split
     sel = {
         "ship": ship,
         "eval_obs_mode": eval_obs_mode,

@@ -4,6 +4,7 @@ Checkpoints are evaluated on the suite's validation tracks (``tactile_gym.rl.sel
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -49,6 +50,17 @@ def obs_modes_of(obs_mode: str | Sequence[str]) -> list[str]:
     return modes
 
 
+def _randomised(lo: float, hi: float, randomization: Mapping[str, Any] | None) -> dict[str, Any]:
+    """The env arguments of one speed stratum: domain randomisation with the speed in
+    [lo, hi] mm/s; none for the NaN stratum of a suite split."""
+    from tactile_gym.config import DomainRandomization
+
+    if math.isnan(lo):
+        return {}
+    fields = {**dict(randomization or {}), "speed_mm_s": (float(lo), float(hi))}
+    return {"domain_randomization": True, "randomization": DomainRandomization(**fields)}
+
+
 def make_train_env(
     env_id: str,
     n_envs: int,
@@ -68,10 +80,13 @@ def make_train_env(
     > 0 adds the squared overshoot term of ``OvershootPenalty`` to the reward."""
     from stable_baselines3.common.vec_env import VecMonitor
 
-    from tactile_gym.config import DomainRandomization
     from tactile_gym.rl.vec import ConcatVecEnv, FrameStack, OvershootPenalty
 
     modes = obs_modes_of(obs_mode)
+    kwargs = {"action_mode": action_mode, **dict(env_kwargs or {})}
+    if kwargs.get("suite_split") is not None:
+        # The split's tracks set speed, nuts, plate and unit: no strata, no randomisation.
+        strata = [(math.nan, math.nan)]
     if n_envs % (len(strata) * len(modes)):
         raise ValueError(
             f"n_envs={n_envs} is not a multiple of the {len(strata)} speed strata x {len(modes)} "
@@ -80,16 +95,7 @@ def make_train_env(
     per = n_envs // (len(strata) * len(modes))
     parts = [
         _sb3_env(
-            env_id,
-            per,
-            threads,
-            obs_mode=mode,
-            action_mode=action_mode,
-            domain_randomization=True,
-            randomization=DomainRandomization(
-                **{**dict(randomization or {}), "speed_mm_s": (float(lo), float(hi))}
-            ),
-            **dict(env_kwargs or {}),
+            env_id, per, threads, obs_mode=mode, **kwargs, **_randomised(lo, hi, randomization)
         )
         for lo, hi in strata
         for mode in modes
