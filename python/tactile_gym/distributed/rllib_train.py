@@ -130,7 +130,9 @@ def _record_section(
         "env_config": plan.env_config,
         "rllib_training": plan.training,
         "fcnet_hiddens": plan.hidden,
-        "trained_on": "the randomised nominal track of the env (domain randomisation over the "
+        "trained_on": f"the tracks of the benchmark split {plan.env_config['suite_split']}"
+        if plan.env_config.get("suite_split")
+        else "the randomised nominal track of the env (domain randomisation over the "
         "whole speed range of the hyperparams' strata in one vector env per runner)",
         "last_iteration": rows[-1],
     }
