@@ -125,7 +125,7 @@ impl Nut {
         dir: [f64; 3],
         radius: f64,
     ) -> Option<Penetration> {
-        self.clip_ray(dir, radius, |(n, d)| {
+        self.clip_ray(dir, radius, |_, (n, d)| {
             d - (n[0] * centre[0] + n[1] * centre[1] + n[2] * centre[2])
         })
     }
@@ -149,45 +149,39 @@ impl Nut {
         dir: [f64; 3],
         radius: f64,
     ) -> Option<Penetration> {
-        let mut faces = offsets.iter();
-        self.clip_ray(dir, radius, |_| faces.next().copied().unwrap_or(f64::NEG_INFINITY))
+        debug_assert_eq!(offsets.len(), self.planes.len());
+        self.clip_ray(dir, radius, |k, _| offsets.get(k).copied().unwrap_or(f64::NEG_INFINITY))
     }
 
-    /// Clips the ray against every face plane, `offset(face)` giving the face's d − n · centre.
+    /// Clips the ray against every face plane, `offset(k, face)` giving face k's d − n · centre.
+    ///
+    /// Without branches: every face is clipped (t_in only grows and t_out only shrinks, so a
+    /// miss partway is still a miss at the end, and the entry face is the first with the
+    /// largest t either way); most rays miss after a face or two, at a place a branch
+    /// predictor cannot learn, and a mispredicted exit costs more than the faces it skips.
     #[inline(always)]
     fn clip_ray(
         &self,
         dir: [f64; 3],
         radius: f64,
-        mut offset: impl FnMut(&([f64; 3], f64)) -> f64,
+        offset: impl Fn(usize, &([f64; 3], f64)) -> f64,
     ) -> Option<Penetration> {
         let (mut t_in, mut t_out) = (f64::NEG_INFINITY, radius);
-        let mut normal = [0.0, 0.0, 1.0];
-        for face in &self.planes {
+        let (mut normal, mut parallel_miss) = ([0.0, 0.0, 1.0], false);
+        for (k, face) in self.planes.iter().enumerate() {
             let n = &face.0;
             let denom = n[0] * dir[0] + n[1] * dir[1] + n[2] * dir[2];
-            let num = offset(face);
-            if denom.abs() < 1e-15 {
-                if num < 0.0 {
-                    return None;
-                }
-            } else {
-                let t = num / denom;
-                if denom < 0.0 {
-                    if t > t_in {
-                        t_in = t;
-                        normal = *n;
-                    }
-                } else if t < t_out {
-                    t_out = t;
-                }
-                // t_in only grows and t_out only shrinks: a miss is final (most rays miss).
-                if t_in > t_out || t_in >= radius {
-                    return None;
-                }
-            }
+            let num = offset(k, face);
+            let parallel = denom.abs() < 1e-15;
+            parallel_miss |= parallel & (num < 0.0);
+            let t = num / denom; // not used where parallel (it may be infinite or NaN there)
+            let enters = !parallel & (denom < 0.0) & (t > t_in);
+            let leaves = !parallel & (denom >= 0.0) & (t < t_out);
+            t_in = if enters { t } else { t_in };
+            normal = if enters { *n } else { normal };
+            t_out = if leaves { t } else { t_out };
         }
-        if t_in > t_out || t_in >= radius {
+        if parallel_miss || t_in > t_out || t_in >= radius {
             return None;
         }
         Some(Penetration { depth_m: radius - t_in.max(0.0), normal })

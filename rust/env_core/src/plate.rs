@@ -5,7 +5,9 @@
 //! the collider is rotated +90° about x: local (x, y, z) = world (x, z, −y). The surface query
 //! below reads the collider's heights and triangulation directly (the same piecewise-linear
 //! surface a parry ray cast hits, tested against `cast_ray`), because a parry ray cast per
-//! contact point per physics tick costs ~90 ns and a triangle lookup ~10 ns.
+//! contact point per physics tick costs ~90 ns and a triangle lookup ~10 ns. Each triangle's
+//! normal length (a square root and a divide) is computed once, with the plate, into a table:
+//! a query is then a few loads and multiplies, with no branch on where it was last.
 //!
 //! A plate is read-only once built, so envs with the same plate config and surface seed share
 //! one heightfield (`Plate::shared`; 2.2 MB at the default 0.5 mm cells), and the rapier collider
@@ -44,6 +46,8 @@ struct Surface {
     /// (ti, tj) (along local z and x) at ti + tj · tiles[0]; 1/16 of the heights' memory.
     tile_max: Vec<f64>,
     tiles: [usize; 2],
+    /// Per triangle (by `Located::key`), 1 / |(−∂h/∂x, 1, −∂h/∂z)|: what makes its normal unit.
+    inv_normal_len: Vec<f64>,
 }
 
 impl Surface {
@@ -67,8 +71,48 @@ impl Surface {
                 tile_max[ti + tj * tiles[0]] = m;
             }
         }
-        Ok(Self { field: Arc::new(field), max_height_m, tile_max, tiles })
+        let cells_per_m = cells_per_m(&field);
+        let mut inv_normal_len =
+            memory::filled("the plate's triangle normals", 2 * nrows * ncols, 0.0)?;
+        for j in 0..ncols - 1 {
+            for i in 0..nrows - 1 {
+                for upper in [false, true] {
+                    let key = 2 * (i + j * nrows) + usize::from(upper);
+                    let (_, sx, sz) = plane(d, nrows, key);
+                    inv_normal_len[key] = inv_normal_len_of(sx, sz, cells_per_m);
+                }
+            }
+        }
+        Ok(Self { field: Arc::new(field), max_height_m, tile_max, tiles, inv_normal_len })
     }
+}
+
+/// Cells per metre along the heightfield's local x and z (parry's own quantisation).
+fn cells_per_m(field: &HeightField) -> [f64; 2] {
+    let h = field.heights();
+    [(h.ncols() - 1) as f64 / field.scale().x, (h.nrows() - 1) as f64 / field.scale().z]
+}
+
+/// The plane of triangle `key` (see `Plate::locate`) over its cell: height = base + u · sx + v · sz,
+/// from the column-major heights `d` with `nrows` rows. Lower triangle (p00, p10, p01):
+/// sx = y01 − y00, sz = y10 − y00, base = y00; upper (p10, p11, p01): sx = y11 − y10,
+/// sz = y11 − y01, base = y11 − sx − sz. Which heights to load is picked by index, not by a
+/// branch: which triangle a point is over is a coin flip a branch predictor cannot learn.
+#[inline(always)]
+fn plane(d: &[f64], nrows: usize, key: usize) -> (f64, f64, f64) {
+    let (k, up) = (key / 2, key % 2);
+    // i + 1 < nrows and j + 1 < ncols hold (`locate` clamps to the last cell).
+    let (a, b) = (d[k + nrows + up], d[k + up]); // y01, y00 (lower) or y11, y10 (upper)
+    let (c, e) = (d[k + up * nrows + 1], d[k + up * nrows]); // y10, y00 or y11, y01
+    let (sx, sz) = (a - b, c - e);
+    let base = if up == 1 { a - sx - sz } else { e };
+    (base, sx, sz)
+}
+
+/// 1 / |(−∂h/∂x, 1, −∂h/∂z)| for a plane with cell slopes `sx`, `sz`.
+fn inv_normal_len_of(sx: f64, sz: f64, cells_per_m: [f64; 2]) -> f64 {
+    let (nx, nz_local) = (-sx * cells_per_m[0], -sz * cells_per_m[1]);
+    1.0 / (nx * nx + 1.0 + nz_local * nz_local).sqrt()
 }
 
 /// The plate's geometry: its heightfield collider shape plus the pose mapping world to local.
@@ -130,7 +174,8 @@ impl Plate {
     /// Bytes a plate of `cfg` holds once built (heights, parry's cell flags, tile bounds).
     pub fn bytes(cfg: &PlateConfig) -> usize {
         let (nrows, ncols) = Self::vertices(cfg);
-        nrows * ncols * (size_of::<f64>() + 1) + nrows * ncols * size_of::<f64>() / 16
+        // Heights and flags, tile bounds (1/16), triangle normal lengths (2 per vertex).
+        nrows * ncols * (size_of::<f64>() + 1) + nrows * ncols * size_of::<f64>() * (1 + 32) / 16
     }
 
     /// Builds the heights (roughness + pores) from `rng` and the heightfield from them.
@@ -152,7 +197,11 @@ impl Plate {
         let field = surface.field.clone();
         let h = field.heights();
         let cells = [h.ncols() - 1, h.nrows() - 1];
-        let cells_per_m = [cells[0] as f64 / cfg.length_m, cells[1] as f64 / cfg.width_m];
+        let cells_per_m = cells_per_m(&field);
+        debug_assert_eq!(
+            cells_per_m,
+            [cells[0] as f64 / cfg.length_m, cells[1] as f64 / cfg.width_m]
+        );
         let half_extent_m = [0.5 * field.scale().x, 0.5 * field.scale().z];
         let cells_f = [cells[0] as f64, cells[1] as f64];
         Self { field, surface, half_extent_m, cells_per_m, cells, cells_f }
@@ -210,41 +259,60 @@ impl Plate {
     /// Surface height and normal below world point (x, y); `None` off the plate.
     #[inline(always)]
     pub fn surface_at(&self, x: f64, y: f64) -> Option<SurfaceSample> {
-        let at = self.locate(x, y)?;
-        let t = self.triangle(at.key);
-        Some(SurfaceSample { height_m: t.height(at.u, at.v), normal: t.normal })
+        let (on_plate, s) = self.surface_at_clamped(x, y);
+        on_plate.then_some(s)
     }
 
-    /// `surface_at`, bit for bit, reusing `cache` while the point stays over the same triangle:
-    /// then the four heights, the slopes and the normal's square root and divide are skipped (a
-    /// dome point crosses a 0.5 mm cell in 25 physics ticks at 20 mm/s). The cache holds no
-    /// reference to the plate: give each plate its own caches (`TriangleCache::EMPTY` to start).
+    /// Whether (x, y) is over the plate, and `surface_at` there, or off the plate that of the
+    /// nearest cell's edge (some valid sample): no branch, for loops over many points.
     #[inline(always)]
-    pub fn surface_at_cached(
-        &self,
-        x: f64,
-        y: f64,
-        cache: &mut TriangleCache,
-    ) -> Option<SurfaceSample> {
-        let at = self.locate(x, y)?;
-        if cache.key != at.key {
-            *cache = self.triangle(at.key);
+    pub fn surface_at_clamped(&self, x: f64, y: f64) -> (bool, SurfaceSample) {
+        let (on_plate, at) = self.locate(x, y);
+        let d = self.field.heights().data();
+        let (base, sx, sz) = plane(d, self.field.heights().nrows(), at.key);
+        let inv = self.surface.inv_normal_len[at.key];
+        // The normal (−∂h/∂x, 1, −∂h/∂z) in local axes, to the world's (x, −z_local, y_local).
+        let (dydx, dydz) = (sx * self.cells_per_m[0], sz * self.cells_per_m[1]);
+        let s = SurfaceSample {
+            height_m: base + at.u * sx + at.v * sz,
+            normal: [-dydx * inv, dydz * inv, inv],
+        };
+        (on_plate, s)
+    }
+
+    /// `surface_at` without the table of normal lengths, each computed where it is asked for
+    /// (the reference the table is tested against).
+    pub fn surface_at_direct(&self, x: f64, y: f64) -> Option<SurfaceSample> {
+        let (on_plate, at) = self.locate(x, y);
+        if !on_plate {
+            return None;
         }
-        Some(SurfaceSample { height_m: cache.height(at.u, at.v), normal: cache.normal })
+        let (base, sx, sz) =
+            plane(self.field.heights().data(), self.field.heights().nrows(), at.key);
+        // Slopes multiply by cells per metre instead of dividing by the cell size.
+        let (dydx, dydz) = (sx * self.cells_per_m[0], sz * self.cells_per_m[1]);
+        // Local normal (−dy/dx, 1, −dy/dz); world = (lx, lz_up → world z, −lz → world y).
+        let (nx, ny_local, nz_local) = (-dydx, 1.0, -dydz);
+        let inv = 1.0 / (nx * nx + ny_local * ny_local + nz_local * nz_local).sqrt();
+        Some(SurfaceSample {
+            height_m: base + at.u * sx + at.v * sz,
+            normal: [nx * inv, -nz_local * inv, ny_local * inv],
+        })
     }
 
-    /// The triangle below (x, y) and the point's cell coordinates in it; `None` off the plate.
+    /// Whether (x, y) is over the plate, and the triangle below it with the point's cell
+    /// coordinates in it (off the plate: of the point clamped onto its edge).
     #[inline(always)]
-    fn locate(&self, x: f64, y: f64) -> Option<Located> {
+    fn locate(&self, x: f64, y: f64) -> (bool, Located) {
         // Cell (i, j) as parry's `cell_at_point` finds it, with the divisions precomputed.
         let gx = (x + self.half_extent_m[0]) * self.cells_per_m[0];
         let gz = (-y + self.half_extent_m[1]) * self.cells_per_m[1];
-        if !(gx >= 0.0 && gz >= 0.0 && gx <= self.cells_f[0] && gz <= self.cells_f[1]) {
-            return None;
-        }
+        let on_plate = gx >= 0.0 && gz >= 0.0 && gx <= self.cells_f[0] && gz <= self.cells_f[1];
+        // On the plate the clamps change nothing; off it they keep the indices valid.
+        let (gx, gz) = (gx.clamp(0.0, self.cells_f[0]), gz.clamp(0.0, self.cells_f[1]));
         // gx, gz ≥ 0 here, so truncation is floor (and skips a libm call on baseline x86-64).
         // Conversions go through i64, one instruction each way (u64's need fix-ups); the cell
-        // indices are small, so the numbers are the same.
+        // indices are small, so the numbers are the same (NaN converts to 0).
         let j = (gx as i64).min(self.cells[0] as i64 - 1);
         let i = (gz as i64).min(self.cells[1] as i64 - 1);
         let u = (gx - j as f64).clamp(0.0, 1.0);
@@ -254,28 +322,7 @@ impl Plate {
         let upper = u + v > 1.0;
         // Column-major heights: (i, j) at i + j · nrows.
         let key = 2 * (i + j * self.field.heights().nrows()) + usize::from(upper);
-        Some(Located { key, u, v })
-    }
-
-    /// The plane and normal of triangle `key` (see `locate`).
-    #[inline(always)]
-    fn triangle(&self, key: usize) -> TriangleCache {
-        let (k, lower) = (key / 2, key.is_multiple_of(2));
-        // i + 1 < nrows and j + 1 < ncols hold (`locate` clamps to the last cell).
-        let h = self.field.heights();
-        let d = h.data();
-        let (y00, y10, y01, y11) = (d[k], d[k + 1], d[k + h.nrows()], d[k + h.nrows() + 1]);
-        // Both planes are written as base + u · sx + v · sz so the choice is a select, not a
-        // branch (it is a coin flip per point, which a branch predictor cannot learn).
-        let sx = if lower { y01 - y00 } else { y11 - y10 };
-        let sz = if lower { y10 - y00 } else { y11 - y01 };
-        let base = if lower { y00 } else { y11 - sx - sz };
-        // Slopes multiply by cells per metre instead of dividing by the cell size (no divide latency).
-        let (dydx, dydz) = (sx * self.cells_per_m[0], sz * self.cells_per_m[1]);
-        // Local normal (−dy/dx, 1, −dy/dz); world = (lx, lz_up → world z, −lz → world y).
-        let (nx, ny_local, nz_local) = (-dydx, 1.0, -dydz);
-        let inv = 1.0 / (nx * nx + ny_local * ny_local + nz_local * nz_local).sqrt();
-        TriangleCache { key, base, sx, sz, normal: [nx * inv, -nz_local * inv, ny_local * inv] }
+        (on_plate, Located { key, u, v })
     }
 }
 
@@ -285,27 +332,6 @@ struct Located {
     key: usize,
     u: f64,
     v: f64,
-}
-
-/// One plate triangle's plane (height = base + u · sx + v · sz over the cell) and upward unit
-/// normal, kept by a query point between calls of `Plate::surface_at_cached`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TriangleCache {
-    key: usize,
-    base: f64,
-    sx: f64,
-    sz: f64,
-    normal: [f64; 3],
-}
-
-impl TriangleCache {
-    /// Holds no triangle.
-    pub const EMPTY: Self = Self { key: usize::MAX, base: 0.0, sx: 0.0, sz: 0.0, normal: [0.0; 3] };
-
-    #[inline(always)]
-    fn height(&self, u: f64, v: f64) -> f64 {
-        self.base + u * self.sx + v * self.sz
-    }
 }
 
 /// Gaussian-filtered white noise scaled to the configured RMS.

@@ -78,8 +78,12 @@ pub struct VisibleSkin {
     /// Per tick blend towards the contact depth when loading and when recovering.
     load_blend: [f64; BRANCHES],
     unload_blend: [f64; BRANCHES],
-    /// Per point branch states, m.
-    branch: Vec<[f64; BRANCHES]>,
+    /// Branches in use: the fast one plus the configured slow ones (the rest stay zero and are
+    /// never visited; their share is zero, so the visible depth is the same without them).
+    used: usize,
+    /// Per branch, every point's state, m (struct of arrays, so a tick's update of a run of
+    /// points is one loop the compiler vectorises).
+    branch: [Vec<f64>; BRANCHES],
     /// Scratch: each point's visible depth as of now (the lazily decayed branches combined).
     now: Vec<f64>,
     // Shear: the lagged elastic shear and the creep on top, world xy, m.
@@ -126,7 +130,8 @@ impl VisibleSkin {
             share,
             load_blend,
             unload_blend,
-            branch: vec![[0.0; BRANCHES]; points],
+            used: 1 + mem.branches.len(),
+            branch: std::array::from_fn(|_| vec![0.0; points]),
             now: vec![0.0; points],
             shear_blend: blend(cfg.skin_lag_s),
             visible_shear_m: [0.0; 2],
@@ -168,32 +173,43 @@ impl VisibleSkin {
 
     /// Point `i` starts relaxed at contact depth `depth` (every branch settled there).
     pub fn settle_point(&mut self, i: usize, depth: f64) {
-        self.branch[i] = [depth.max(0.0); BRANCHES];
+        for x in &mut self.branch[..self.used] {
+            x[i] = depth.max(0.0);
+        }
     }
 
     /// One tick of point `i` in contact at depth `depth` (≤ 0: none): each branch moves towards
     /// it, faster when it is loading than when it recovers.
     #[inline(always)]
     pub fn follow(&mut self, i: usize, depth: f64) {
-        let d = depth.max(0.0);
         let rates = self.load_blend.iter().zip(&self.unload_blend);
-        for (x, (&load, &unload)) in self.branch[i].iter_mut().zip(rates) {
-            let b = if d > *x { load } else { unload };
-            let v = *x + b * (d - *x);
-            *x = if v > TINY { v } else { 0.0 };
+        for (x, (&load, &unload)) in self.branch[..self.used].iter_mut().zip(rates) {
+            x[i] = follow_one(x[i], depth, load, unload);
+        }
+    }
+
+    /// `follow` for the points `start..start + depth.len()` at once, each at its `depth`, where
+    /// `active` says so; the others are left as they are (they recover lazily, see `decay`).
+    #[inline]
+    pub fn follow_run(&mut self, start: usize, depth: &[f64], active: &[bool]) {
+        let rates = self.load_blend.iter().zip(&self.unload_blend);
+        for (x, (&load, &unload)) in self.branch[..self.used].iter_mut().zip(rates) {
+            let x = &mut x[start..start + depth.len()];
+            for ((x, &d), &a) in x.iter_mut().zip(depth).zip(active) {
+                let v = follow_one(*x, d, load, unload);
+                *x = if a { v } else { *x };
+            }
         }
     }
 
     /// `ticks` skipped ticks of recovery of an untouched point `i` (one power per branch).
     #[inline]
     pub fn decay(&mut self, i: usize, ticks: i32) {
-        let x = &mut self.branch[i];
-        if x.iter().all(|&v| v == 0.0) {
-            return;
-        }
-        for (x, &b) in x.iter_mut().zip(&self.unload_blend) {
-            let v = *x * (1.0 - b).powi(ticks);
-            *x = if v > TINY { v } else { 0.0 };
+        for (x, &b) in self.branch[..self.used].iter_mut().zip(&self.unload_blend) {
+            if x[i] != 0.0 {
+                let v = x[i] * (1.0 - b).powi(ticks);
+                x[i] = if v > TINY { v } else { 0.0 };
+            }
         }
     }
 
@@ -221,9 +237,10 @@ impl VisibleSkin {
             let skipped = now - stamp[i];
             let n = skipped.min(i32::MAX as u64) as i32;
             let mut v = 0.0;
-            for (&x, (&share, &b)) in
-                self.branch[i].iter().zip(self.share.iter().zip(&self.unload_blend))
+            for (x, (&share, &b)) in
+                self.branch[..self.used].iter().zip(self.share.iter().zip(&self.unload_blend))
             {
+                let x = x[i];
                 if x != 0.0 {
                     let keep = if skipped > 0 { (1.0 - b).powi(n) } else { 1.0 };
                     v += share * x * keep;
@@ -290,5 +307,19 @@ impl VisibleSkin {
     fn set_temperature(&mut self, t: f64) {
         self.drift =
             GelDrift { temperature_offset_k: t, visible_gain: 1.0 + self.drift_cfg.gain_per_k * t };
+    }
+}
+
+/// One tick of one branch state `x` towards contact depth `depth` (≤ 0: none), blending by `load`
+/// when it is loading and by `unload` when it recovers; flushed to zero below `TINY`.
+#[inline(always)]
+fn follow_one(x: f64, depth: f64, load: f64, unload: f64) -> f64 {
+    let d = depth.max(0.0);
+    let b = if d > x { load } else { unload };
+    let v = x + b * (d - x);
+    if v > TINY {
+        v
+    } else {
+        0.0
     }
 }

@@ -11,7 +11,7 @@ use crate::camera::pin_rest_positions;
 use crate::config::TactipConfig;
 use crate::memory::SharedCache;
 use crate::nuts::Nut;
-use crate::plate::{Plate, TriangleCache};
+use crate::plate::Plate;
 use crate::skin_memory::{GelDrift, VisibleSkin};
 
 /// Substeps of the skin patch's tangential dynamics per physics tick (its bristles are stiff).
@@ -104,24 +104,24 @@ pub struct Tactip {
     law_cubic: Vec<f64>,
     band: Vec<f64>,
     area: Vec<f64>,
-    /// Per tick scratch for the points that are touched or still hold state (`active`): signed
-    /// depth (−1 m where nothing is near), the obstacle's normal, the projected-area factor
-    /// max(−dir · n, 0) and the point's normal force. Untouched, relaxed skin is skipped.
-    active: Vec<u32>,
+    /// The runs of point indices visited this tick (whole rings, or the arcs of rings only a nut
+    /// reaches), in increasing order: the passes below run over each as one dense loop.
+    runs: Vec<(usize, usize)>,
+    /// Per point scratch of this tick, valid over `runs`: whether the point is touched or still
+    /// holds elastic load (`active`: untouched, relaxed skin is left alone), its signed depth
+    /// (−1 m where nothing is near), the obstacle's normal, the projected-area factor
+    /// max(−dir · n, 0) and the point's normal force.
+    active: Vec<bool>,
     /// Indices of the nuts within reach of the dome this tick (most ticks: none), and the range
     /// of rings that can touch each.
     near_nuts: Vec<usize>,
     /// Each near nut's `Nut::ray_offsets` from this tick's dome centre (reused buffers).
     nut_offsets: Vec<Vec<f64>>,
     nut_rings: Vec<(usize, usize)>,
-    scratch_depth: Vec<f64>,
-    scratch_normal: Vec<[f64; 3]>,
-    scratch_projected: Vec<f64>,
-    scratch_force: Vec<f64>,
-    /// Per point, the plate triangle it last stood over (see `Plate::surface_at_cached`), valid
-    /// for `cached_plate` (held, so that a new plate is never mistaken for it).
-    triangles: Vec<TriangleCache>,
-    cached_plate: Option<Plate>,
+    depth: Vec<f64>,
+    normal: Vec<[f64; 3]>,
+    projected: Vec<f64>,
+    force: Vec<f64>,
     /// This tick's bound on the plate's surface under the visited rings (`reach_rings`), m.
     plate_top: f64,
     // Skin patch (world xy): shear offset base − patch, patch velocity, LuGre bristle.
@@ -154,16 +154,15 @@ impl Tactip {
             law_cubic: vec![0.0; points.len()],
             band: points.iter().map(|p| p.band_m).collect(),
             area: points.iter().map(|p| p.area_m2).collect(),
-            active: Vec::with_capacity(points.len()),
+            runs: Vec::new(),
+            active: vec![false; points.len()],
             near_nuts: Vec::new(),
             nut_offsets: Vec::new(),
             nut_rings: Vec::new(),
-            scratch_depth: Vec::with_capacity(points.len()),
-            scratch_normal: Vec::with_capacity(points.len()),
-            scratch_projected: Vec::with_capacity(points.len()),
-            scratch_force: Vec::with_capacity(points.len()),
-            triangles: vec![TriangleCache::EMPTY; points.len()],
-            cached_plate: None,
+            depth: vec![0.0; points.len()],
+            normal: vec![[0.0; 3]; points.len()],
+            projected: vec![0.0; points.len()],
+            force: vec![0.0; points.len()],
             plate_top: 0.0,
             shear_m: [0.0; 2],
             patch_vel: [0.0; 2],
@@ -287,16 +286,15 @@ impl Tactip {
         nuts: &[Nut],
         near: &[usize],
     ) -> Option<(f64, [f64; 3])> {
-        let (top, mut cache) = (plate.max_height_m(), TriangleCache::EMPTY);
-        self.penetration_cached(i, apex, plate, top, nuts, near, &[], &mut cache)
+        self.penetration_within(i, apex, plate, plate.max_height_m(), nuts, near, &[])
     }
 
-    /// `penetration`, with point `i`'s plate triangle kept in `cache` (the same numbers) and
+    /// `penetration`, with
     /// `plate_top` a bound on the plate's surface under the point (`max_height_m` or tighter);
     /// `offsets`: the near nuts' `ray_offsets` from this apex's dome centre, or empty.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    fn penetration_cached(
+    fn penetration_within(
         &self,
         i: usize,
         apex: [f64; 3],
@@ -305,14 +303,13 @@ impl Tactip {
         nuts: &[Nut],
         near: &[usize],
         offsets: &[Vec<f64>],
-        cache: &mut TriangleCache,
     ) -> Option<(f64, [f64; 3])> {
         let pt = &self.points[i];
         let o = pt.offset;
         let p = [apex[0] + o[0], apex[1] + o[1], apex[2] + o[2]];
         let mut best: Option<(f64, [f64; 3])> = None;
         if p[2] < plate_top + pt.band_m {
-            if let Some(s) = plate.surface_at_cached(p[0], p[1], cache) {
+            if let Some(s) = plate.surface_at(p[0], p[1]) {
                 let depth = (s.height_m - p[2]) * s.normal[2];
                 if depth > -pt.band_m {
                     best = Some((depth, s.normal));
@@ -338,6 +335,75 @@ impl Tactip {
             }
         }
         best
+    }
+
+    /// The plate's contact with points `a..b` (a run) with the apex at `apex`, as `penetration`
+    /// finds it: into `active` (touched), `depth` (−1 m untouched) and `normal` (+z untouched).
+    /// Without branches but the one on the plate's bound (the same for a ring's points): the
+    /// contact's edge crosses every ring twice, where a branch would mispredict.
+    fn plate_contacts(&mut self, a: usize, b: usize, apex: [f64; 3], plate: &Plate) {
+        let top = self.plate_top;
+        let points = &self.points[a..b];
+        let (touched, depth, normal) =
+            (&mut self.active[a..b], &mut self.depth[a..b], &mut self.normal[a..b]);
+        for (k, pt) in points.iter().enumerate() {
+            let o = pt.offset;
+            let p = [apex[0] + o[0], apex[1] + o[1], apex[2] + o[2]];
+            if p[2] >= top + pt.band_m {
+                (touched[k], depth[k], normal[k]) = (false, -1.0, [0.0, 0.0, 1.0]);
+                continue;
+            }
+            let (on_plate, s) = plate.surface_at_clamped(p[0], p[1]);
+            let d = (s.height_m - p[2]) * s.normal[2];
+            let hit = on_plate & (p[2] < top + pt.band_m) & (d > -pt.band_m);
+            touched[k] = hit;
+            depth[k] = pick(hit, d, -1.0);
+            let n = s.normal;
+            normal[k] = [pick(hit, n[0], 0.0), pick(hit, n[1], 0.0), pick(hit, n[2], 1.0)];
+        }
+    }
+
+    /// The near nuts' contact with points `a..b`, on top of `plate_contacts`' (the deeper wins,
+    /// as in `penetration`).
+    fn nut_contacts(&mut self, a: usize, b: usize, apex: [f64; 3], nuts: &[Nut], near: &[usize]) {
+        let offsets = &self.nut_offsets[..near.len()];
+        let r = self.cfg.dome_radius_m;
+        let c = [apex[0], apex[1], apex[2] + r];
+        for i in a..b {
+            let pt = &self.points[i];
+            let o = pt.offset;
+            let p = [apex[0] + o[0], apex[1] + o[1], apex[2] + o[2]];
+            let mut best = self.active[i].then(|| (self.depth[i], self.normal[i]));
+            for (nut, offsets) in near.iter().map(|&k| &nuts[k]).zip(offsets) {
+                if !nut.segment_near(c, p) {
+                    continue;
+                }
+                if let Some(pen) = nut.radial_penetration_from(offsets, pt.dir, r) {
+                    if best.is_none_or(|(d, _)| pen.depth_m > d) {
+                        best = Some((pen.depth_m, pen.normal));
+                    }
+                }
+            }
+            if let Some((d, n)) = best {
+                (self.active[i], self.depth[i], self.normal[i]) = (true, d, n);
+            }
+        }
+    }
+
+    /// After the contact passes over `a..b`: a point is active if touched or still holding
+    /// elastic load (untouched, relaxed skin only decays: lazily, see `stamp`), and an active
+    /// point is first brought up to `prev_tick`; its projected-area factor for the law.
+    fn activate(&mut self, a: usize, b: usize, prev_tick: u64) {
+        for i in a..b {
+            let active = self.active[i] || self.elastic_prev[i] != 0.0;
+            if active && self.stamp[i] != prev_tick {
+                self.catch_up(i, prev_tick);
+            }
+            self.stamp[i] = if active { self.ticks } else { self.stamp[i] };
+            self.active[i] = active;
+            let (dir, n) = (self.points[i].dir, self.normal[i]);
+            self.projected[i] = (-(dir[0] * n[0] + dir[1] * n[1] + dir[2] * n[2])).max(0.0);
+        }
     }
 
     /// Which rings can touch anything with the apex at `apex`: those the plate can reach, plus
@@ -367,7 +433,7 @@ impl Tactip {
         let plate_rings = reach(plate.max_height_m());
         // The plate's highest point is far from most of it: bound the surface under the rings
         // that will be visited instead (`Plate::max_height_near`), which both skips the rings it
-        // cannot reach and lets `penetration_cached` skip points above it before any lookup.
+        // cannot reach and lets `penetration_within` skip points above it before any lookup.
         let visited =
             self.nut_rings.iter().fold(plate_rings.max(self.live_rings), |m, &(_, b)| m.max(b));
         self.plate_top = match visited {
@@ -431,6 +497,32 @@ impl Tactip {
         }
     }
 
+    /// The runs of points to visit this tick (`runs`): the rings in reach, whole where the plate
+    /// or a held load can reach them, else over the arc that can see the nut (`nut_arc`),
+    /// adjacent ranges merged, in increasing index order (so the sums keep their order).
+    fn collect_runs(&mut self, rings: usize, plate_rings: usize, apex: [f64; 3], nuts: &[Nut]) {
+        let mut runs = std::mem::take(&mut self.runs);
+        runs.clear();
+        for r in 0..rings {
+            if !self.ring_in_reach(r, plate_rings) {
+                continue;
+            }
+            let (start, end) = (self.ring_start[r], self.ring_start[r + 1]);
+            let [low, high] = if r < plate_rings.max(self.live_rings) {
+                [start..end, end..end]
+            } else {
+                self.nut_arc(r, apex, nuts)
+            };
+            for range in [low, high].into_iter().filter(|r| !r.is_empty()) {
+                match runs.last_mut() {
+                    Some(last) if last.1 == range.start => last.1 = range.end,
+                    _ => runs.push((range.start, range.end)),
+                }
+            }
+        }
+        self.runs = runs;
+    }
+
     /// Whether ring `r` must be visited this tick (see `reach_rings`).
     #[inline]
     fn ring_in_reach(&self, r: usize, plate_rings: usize) -> bool {
@@ -479,48 +571,20 @@ impl Tactip {
         let prev_tick = self.ticks - 1;
         let rings =
             self.nut_rings.iter().fold(plate_rings.max(self.live_rings), |m, &(_, b)| m.max(b));
-        self.active.clear();
-        self.scratch_depth.clear();
-        self.scratch_normal.clear();
-        self.scratch_projected.clear();
+        self.collect_runs(rings, plate_rings, apex, nuts);
+        let runs = std::mem::take(&mut self.runs);
         let near = std::mem::take(&mut self.near_nuts);
-        if !self.cached_plate.as_ref().is_some_and(|p| p.shares_heights_with(plate)) {
-            self.triangles.iter_mut().for_each(|t| *t = TriangleCache::EMPTY);
-            self.cached_plate = Some(plate.clone());
-        }
-        let mut triangles = std::mem::take(&mut self.triangles);
-        for r in 0..rings {
-            if !self.ring_in_reach(r, plate_rings) {
-                continue;
+        for &(a, b) in &runs {
+            self.plate_contacts(a, b, apex, plate);
+            if !near.is_empty() {
+                self.nut_contacts(a, b, apex, nuts, &near);
             }
-            let (start, end) = (self.ring_start[r], self.ring_start[r + 1]);
-            // A ring only a nut can reach is visited over the arc that can see the nut.
-            let [low, high] = if r < plate_rings.max(self.live_rings) {
-                [start..end, end..end]
-            } else {
-                self.nut_arc(r, apex, nuts)
-            };
-            for i in low.chain(high) {
-                let (top, offsets) = (self.plate_top, &self.nut_offsets[..near.len()]);
-                let tri = &mut triangles[i];
-                let hit = self.penetration_cached(i, apex, plate, top, nuts, &near, offsets, tri);
-                if hit.is_none() && self.elastic_prev[i] == 0.0 {
-                    continue; // untouched skin only decays: lazily, see `stamp`
-                }
-                self.catch_up(i, prev_tick);
-                let (depth, normal) = hit.unwrap_or((-1.0, [0.0, 0.0, 1.0]));
-                let dir = self.points[i].dir;
-                self.active.push(i as u32);
-                self.scratch_depth.push(depth);
-                self.scratch_normal.push(normal);
-                self.scratch_projected.push(
-                    (-(dir[0] * normal[0] + dir[1] * normal[1] + dir[2] * normal[2])).max(0.0),
-                );
-            }
+            self.activate(a, b, prev_tick);
         }
         self.near_nuts = near;
-        self.triangles = triangles;
-        self.tick_law();
+        for &(a, b) in &runs {
+            self.tick_law(a, b);
+        }
 
         let (mut force, mut moment) = ([0.0f64; 3], [0.0f64; 3]);
         let (mut load, mut nut_load, mut count) = (0.0, 0.0, 0u32);
@@ -528,12 +592,11 @@ impl Tactip {
         let mount_z = self.cfg.dome_radius_m + MOUNT_ABOVE_CENTRE_M;
         let top = plate.max_height_m();
         let mut live = 0;
-        for (k, &i) in self.active.iter().enumerate() {
-            let i = i as usize;
-            let f = self.scratch_force[k];
+        for i in runs.iter().flat_map(|&(a, b)| a..b) {
+            let f = self.force[i];
             if f > 0.0 {
                 // Pressure acts along the obstacle's normal on the skin area projected onto it.
-                let n = self.scratch_normal[k];
+                let n = self.normal[i];
                 let fv = [f * n[0], f * n[1], f * n[2]];
                 let o = self.points[i].offset;
                 let r = [o[0], o[1], o[2] - mount_z];
@@ -554,6 +617,7 @@ impl Tactip {
                 live = i;
             }
         }
+        self.runs = runs;
         self.live_rings =
             self.ring_start.partition_point(|&st| st <= live).min(self.ring_height.len());
 
@@ -578,28 +642,31 @@ impl Tactip {
         self.last
     }
 
-    /// The per point law over the active points: elastic pressure (`shape_law` with the stiffness
-    /// folded in), its Maxwell relaxation, the visible skin's memory and the normal force.
-    fn tick_law(&mut self) {
+    /// The per point law over the points `a..b` of a run, where they are active: elastic
+    /// pressure (`shape_law` with the stiffness folded in), its Maxwell relaxation, the normal
+    /// force and the visible skin's memory. One dense loop without branches, so it vectorises;
+    /// an inactive point has depth −1, so its elastic load is 0 as is its `elastic_prev`, and
+    /// only its Maxwell stress and visible skin need to be kept as they are.
+    fn tick_law(&mut self, a: usize, b: usize) {
         let (decay, gain, s) = (self.relax_decay, self.relax_gain, self.cfg.relax_share);
-        self.scratch_force.clear();
-        for (k, &i) in self.active.iter().enumerate() {
-            let (i, d) = (i as usize, self.scratch_depth[k]);
-            let elastic = elastic_law(d, self.band[i], self.law_lin[i], self.law_cubic[i]);
-            let q = self.maxwell[i] * decay + gain * (elastic - self.elastic_prev[i]);
+        let depth = &self.depth[a..b];
+        let active = &self.active[a..b];
+        let (band, lin, cubic) = (&self.band[a..b], &self.law_lin[a..b], &self.law_cubic[a..b]);
+        let (area, projected) = (&self.area[a..b], &self.projected[a..b]);
+        let maxwell = &mut self.maxwell[a..b];
+        let elastic_prev = &mut self.elastic_prev[a..b];
+        let force = &mut self.force[a..b];
+        for k in 0..depth.len() {
+            let elastic = elastic_law(depth[k], band[k], lin[k], cubic[k]);
+            let q = maxwell[k] * decay + gain * (elastic - elastic_prev[k]);
             // Flush decayed states to exact zeros so untouched skin stays exactly untouched.
-            self.maxwell[i] = if q.abs() > TINY { q } else { 0.0 };
-            self.elastic_prev[i] = elastic;
-            self.skin.follow(i, d);
+            let flushed = pick(q.abs() > TINY, q, 0.0);
+            maxwell[k] = pick(active[k], flushed, maxwell[k]);
+            elastic_prev[k] = elastic;
             let pressure = ((1.0 - s) * elastic + q).max(0.0);
-            let f = if elastic > 0.0 {
-                pressure * self.area[i] * self.scratch_projected[k]
-            } else {
-                0.0
-            };
-            self.scratch_force.push(f);
-            self.stamp[i] = self.ticks;
+            force[k] = pick(elastic > 0.0, pressure * area[k] * projected[k], 0.0);
         }
+        self.skin.follow_run(a, depth, active);
     }
 
     /// The skin patch between the rigid base and the surface, integrated in substeps:
@@ -691,6 +758,14 @@ fn elastic_law(depth: f64, band: f64, lin: f64, cubic: f64) -> f64 {
     let lo = (depth - band).max(0.0);
     let (a, b) = (hi * hi.sqrt(), lo * lo.sqrt());
     lin * (a - b) + cubic * (a * hi * hi - b * lo * lo)
+}
+
+/// `if c { a } else { b }` as bit masks, so that it compiles to no branch (a select the compiler
+/// may turn into one, which mispredicts at every edge of the contact).
+#[inline(always)]
+fn pick(c: bool, a: f64, b: f64) -> f64 {
+    let m = u64::from(c).wrapping_neg();
+    f64::from_bits((a.to_bits() & m) | (b.to_bits() & !m))
 }
 
 /// Rings of points over the dome, from the apex up to the configured polar angle.

@@ -41,30 +41,37 @@ fn test_plate() -> env_core::plate::Plate {
     env_core::plate::Plate::generate(&cfg, &mut ChaCha8Rng::seed_from_u64(3)).expect("plate")
 }
 
-/// The cached query returns `surface_at`'s numbers bit for bit, along slow and fast walks that
-/// stay on a triangle, cross cells and leave the plate.
+/// The query through the plate's table of normal lengths returns, bit for bit, what computing
+/// each normal where it is asked for gives, along slow and fast walks that stay on a triangle,
+/// cross cells and leave the plate; off the plate, the clamped query says so.
 #[test]
-fn cached_surface_query_equals_the_plain_one() {
+fn tabled_surface_query_equals_the_direct_one() {
     let plate = test_plate();
     let mut rng = ChaCha8Rng::seed_from_u64(11);
-    let mut cache = env_core::plate::TriangleCache::EMPTY;
     let (mut x, mut y) = (-0.149, 0.01);
+    let mut off = 0;
     for step in 0..20000 {
         let stride = if step % 3 == 0 { 2.0e-4 } else { 2.0e-5 };
         x += rng.random_range(-0.2..1.0) * stride;
         y += rng.random_range(-1.0..1.0) * stride;
-        if step % 5000 == 4999 {
-            (x, y) = (0.5, 0.5); // off the plate
-        } else if x > 0.15 {
+        if x > 0.15 {
             x = -0.149;
         }
-        let plain = plate.surface_at(x, y);
-        let cached = plate.surface_at_cached(x, y, &mut cache);
+        // Now and then a point off the plate, the walk going on where it was.
+        let (x, y) = if step % 5000 == 4999 { (0.5, 0.5) } else { (x, y.clamp(-0.05, 0.05)) };
         let bits = |s: Option<env_core::plate::SurfaceSample>| {
             s.map(|s| (s.height_m.to_bits(), s.normal.map(f64::to_bits)))
         };
-        assert_eq!(bits(plain), bits(cached), "step {step} at ({x}, {y})");
+        let direct = plate.surface_at_direct(x, y);
+        assert_eq!(bits(direct), bits(plate.surface_at(x, y)), "step {step} at ({x}, {y})");
+        let (on_plate, clamped) = plate.surface_at_clamped(x, y);
+        assert_eq!(on_plate, direct.is_some(), "step {step}");
+        off += usize::from(!on_plate);
+        if on_plate {
+            assert_eq!(bits(direct), bits(Some(clamped)), "step {step}");
+        }
     }
+    assert!((4..100).contains(&off), "{off} steps off the plate: the walk must stay on it");
 }
 
 /// `max_height_near` never lies below the surface anywhere in its square (so skipping points
