@@ -171,9 +171,12 @@ def _filters(algo: Any) -> list[Any]:
 def test_an_algorithm_checkpoint_keeps_the_filter_statistics_for_resume(tmp_path: Path) -> None:
     """Two training iterations on one remote runner (two syncs), RLlib's checkpoint, a new
     algorithm restored from it (as ``--resume`` does): driver and runner hold the same
-    statistics as before the checkpoint, and the runs used the batched filter."""
+    statistics as before the checkpoint, and the runs used the batched filter. The same
+    checkpoint in the layout of commits before the batched filter (its state under RLlib's
+    ``MeanStdFilter``) restores the same statistics through ``restore_checkpoint``."""
     from tactile_gym.distributed.cluster import ray_session
     from tactile_gym.distributed.rllib_config import algorithm_config, plan_rllib
+    from tactile_gym.distributed.rllib_train import restore_checkpoint
 
     (tmp_path / "hp.yml").write_text(_HYPERPARAMS)
     plan = plan_rllib(
@@ -199,6 +202,17 @@ def test_an_algorithm_checkpoint_keeps_the_filter_statistics_for_resume(tmp_path
             after = _filters(again)
         finally:
             again.stop()
+        state.rename(state.with_name("MeanStdFilter"))
+        legacy = algorithm_config(plan).build_algo()
+        try:
+            legacy.restore_from_path(str(tmp_path / "ckpt"))
+            skipped = _filters(legacy)
+            restore_checkpoint(legacy, tmp_path / "ckpt")
+            from_legacy = _filters(legacy)
+        finally:
+            legacy.stop()
     assert before[0] == before[1], "the runner holds the driver's merged statistics"
     assert any(m != 0 for m in before[0].mean) and all(s > 0 for s in before[0].std)
     assert after == before
+    assert skipped != before, "RLlib's own restore skips the old layout's filter"
+    assert from_legacy == before

@@ -8,6 +8,7 @@ unlike the SB3 path)."""
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import os
 import shutil
@@ -24,10 +25,14 @@ from tactile_gym.errors import config_error
 from tactile_gym.fileio import atomic_write_text
 from tactile_gym.rl.card import CardSpec
 
-__all__ = ["CHECKPOINT_DIR", "check_env_config", "train_rllib"]
+__all__ = ["CHECKPOINT_DIR", "check_env_config", "restore_checkpoint", "train_rllib"]
 
 #: The RLlib checkpoint's folder inside the run folder.
 CHECKPOINT_DIR = "rllib_checkpoint"
+
+#: The observation filter's state in checkpoints written before ``BatchedMeanStdFilter``
+#: (commit 0870e57): under RLlib's class name, which today's pipeline does not look for.
+_LEGACY_FILTER = Path("env_runner/env_to_module_connector/MeanStdFilter/state.pkl")
 
 
 def _save_checkpoint(algo: Any, run_dir: Path) -> Path:
@@ -43,6 +48,30 @@ def _save_checkpoint(algo: Any, run_dir: Path) -> Path:
     tmp.rename(dest)
     shutil.rmtree(old, ignore_errors=True)
     return dest
+
+
+def _set_filter_state(state: Mapping[str, Any], runner: Any) -> None:
+    """Inside an env runner: ``state`` onto its batched observation filter (a module-level
+    function, so Ray can send it to the runners)."""
+    from tactile_gym.distributed.rllib_filter import BatchedMeanStdFilter
+
+    for connector in getattr(getattr(runner, "_env_to_module", None), "connectors", []):
+        if isinstance(connector, BatchedMeanStdFilter):
+            connector.set_state(dict(state))
+
+
+def restore_checkpoint(algo: Any, checkpoint: Path) -> None:
+    """RLlib's restore of ``checkpoint``; one written before the batched filter also gets its
+    filter statistics onto the driver and every runner (RLlib's restore skips them)."""
+    import pickle
+
+    algo.restore_from_path(str(Path(checkpoint).resolve()))
+    legacy = Path(checkpoint) / _LEGACY_FILTER
+    if legacy.is_file() and not (legacy.parent.parent / "BatchedMeanStdFilter").exists():
+        state = pickle.loads(legacy.read_bytes())  # RLlib's restore unpickles the same folder
+        algo.env_runner_group.foreach_env_runner(
+            functools.partial(_set_filter_state, state), local_env_runner=True
+        )
 
 
 def _iteration_row(r: Mapping[str, Any]) -> dict[str, Any]:
@@ -229,7 +258,7 @@ def train_rllib(
         run_dir.mkdir(parents=True, exist_ok=True)  # once Ray and the config are fine
         try:
             if resume is not None:
-                algo.restore_from_path(str(Path(resume).resolve()))
+                restore_checkpoint(algo, Path(resume))
             t0 = time.perf_counter()
             rows, steps = _learn(algo, plan.timesteps, progress, checkpoint_every, run_dir)
             wall = time.perf_counter() - t0
