@@ -268,16 +268,28 @@ impl Plate {
     #[inline(always)]
     pub fn surface_at_clamped(&self, x: f64, y: f64) -> (bool, SurfaceSample) {
         let (on_plate, at) = self.locate(x, y);
+        (on_plate, self.sample(at))
+    }
+
+    /// The two halves of `surface_at_clamped`, for loops that run each over many points (short
+    /// loop bodies keep more points in flight): where (x, y) falls, then the sample there.
+    #[inline(always)]
+    pub fn locate_clamped(&self, x: f64, y: f64) -> (bool, Located) {
+        self.locate(x, y)
+    }
+
+    /// The surface at a point this plate's `locate_clamped` found.
+    #[inline(always)]
+    pub fn sample(&self, at: Located) -> SurfaceSample {
         let d = self.field.heights().data();
         let (base, sx, sz) = plane(d, self.field.heights().nrows(), at.key);
         let inv = self.surface.inv_normal_len[at.key];
         // The normal (−∂h/∂x, 1, −∂h/∂z) in local axes, to the world's (x, −z_local, y_local).
         let (dydx, dydz) = (sx * self.cells_per_m[0], sz * self.cells_per_m[1]);
-        let s = SurfaceSample {
+        SurfaceSample {
             height_m: base + at.u * sx + at.v * sz,
             normal: [-dydx * inv, dydz * inv, inv],
-        };
-        (on_plate, s)
+        }
     }
 
     /// `surface_at` without the table of normal lengths, each computed where it is asked for
@@ -327,8 +339,9 @@ impl Plate {
 }
 
 /// Where a point falls on the plate: its triangle (`2 · cell + upper`) and cell coordinates.
-#[derive(Debug, Clone, Copy)]
-struct Located {
+/// The default is the first triangle's corner (valid on every plate).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Located {
     key: usize,
     u: f64,
     v: f64,

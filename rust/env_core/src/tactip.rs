@@ -11,7 +11,7 @@ use crate::camera::pin_rest_positions;
 use crate::config::TactipConfig;
 use crate::memory::SharedCache;
 use crate::nuts::Nut;
-use crate::plate::Plate;
+use crate::plate::{Located, Plate};
 use crate::skin_memory::{GelDrift, VisibleSkin};
 
 /// Substeps of the skin patch's tangential dynamics per physics tick (its bristles are stiff).
@@ -119,6 +119,8 @@ pub struct Tactip {
     nut_offsets: Vec<Vec<f64>>,
     nut_rings: Vec<(usize, usize)>,
     depth: Vec<f64>,
+    /// Where each point falls on the plate (`plate_contacts`' first pass).
+    located: Vec<Located>,
     normal: Vec<[f64; 3]>,
     projected: Vec<f64>,
     force: Vec<f64>,
@@ -160,6 +162,7 @@ impl Tactip {
             nut_offsets: Vec::new(),
             nut_rings: Vec::new(),
             depth: vec![0.0; points.len()],
+            located: vec![Located::default(); points.len()],
             normal: vec![[0.0; 3]; points.len()],
             projected: vec![0.0; points.len()],
             force: vec![0.0; points.len()],
@@ -339,23 +342,31 @@ impl Tactip {
 
     /// The plate's contact with points `a..b` (a run) with the apex at `apex`, as `penetration`
     /// finds it: into `active` (touched), `depth` (−1 m untouched) and `normal` (+z untouched).
-    /// Without branches but the one on the plate's bound (the same for a ring's points): the
-    /// contact's edge crosses every ring twice, where a branch would mispredict.
+    /// In two passes with no branch but on the plate's bound, each short so that many points
+    /// are in flight (one long body is one long chain of latencies per point): where each point
+    /// falls on the plate, then the surface there. `active` holds, between them, which points
+    /// can touch at all (on the plate, below its bound: the same for a ring's points).
     fn plate_contacts(&mut self, a: usize, b: usize, apex: [f64; 3], plate: &Plate) {
         let top = self.plate_top;
         let points = &self.points[a..b];
         let (touched, depth, normal) =
             (&mut self.active[a..b], &mut self.depth[a..b], &mut self.normal[a..b]);
-        for (k, pt) in points.iter().enumerate() {
+        let located = &mut self.located[a..b];
+        for ((pt, at), can_touch) in points.iter().zip(located.iter_mut()).zip(touched.iter_mut()) {
             let o = pt.offset;
-            let p = [apex[0] + o[0], apex[1] + o[1], apex[2] + o[2]];
-            if p[2] >= top + pt.band_m {
-                (touched[k], depth[k], normal[k]) = (false, -1.0, [0.0, 0.0, 1.0]);
+            let (on_plate, here) = plate.locate_clamped(apex[0] + o[0], apex[1] + o[1]);
+            *at = here;
+            *can_touch = on_plate & (apex[2] + o[2] < top + pt.band_m);
+        }
+        for (k, pt) in points.iter().enumerate() {
+            if !touched[k] {
+                // Off the plate or above it: the same for a ring's points, so predictable.
+                (depth[k], normal[k]) = (-1.0, [0.0, 0.0, 1.0]);
                 continue;
             }
-            let (on_plate, s) = plate.surface_at_clamped(p[0], p[1]);
-            let d = (s.height_m - p[2]) * s.normal[2];
-            let hit = on_plate & (p[2] < top + pt.band_m) & (d > -pt.band_m);
+            let s = plate.sample(located[k]);
+            let d = (s.height_m - (apex[2] + pt.offset[2])) * s.normal[2];
+            let hit = touched[k] & (d > -pt.band_m);
             touched[k] = hit;
             depth[k] = pick(hit, d, -1.0);
             let n = s.normal;
