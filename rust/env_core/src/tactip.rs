@@ -354,9 +354,11 @@ impl Tactip {
         let located = &mut self.located[a..b];
         for ((pt, at), can_touch) in points.iter().zip(located.iter_mut()).zip(touched.iter_mut()) {
             let o = pt.offset;
-            let (on_plate, here) = plate.locate_clamped(apex[0] + o[0], apex[1] + o[1]);
-            *at = here;
-            *can_touch = on_plate & (apex[2] + o[2] < top + pt.band_m);
+            *can_touch = apex[2] + o[2] < top + pt.band_m;
+            if *can_touch {
+                let (on_plate, here) = plate.locate_clamped(apex[0] + o[0], apex[1] + o[1]);
+                (*at, *can_touch) = (here, on_plate);
+            }
         }
         for (k, pt) in points.iter().enumerate() {
             if !touched[k] {
@@ -667,8 +669,13 @@ impl Tactip {
         let maxwell = &mut self.maxwell[a..b];
         let elastic_prev = &mut self.elastic_prev[a..b];
         let force = &mut self.force[a..b];
+        // Two passes, each short, so that more points are in flight (see `plate_contacts`): the
+        // elastic law (its square roots) into `force`, then the rest.
         for k in 0..depth.len() {
-            let elastic = elastic_law(depth[k], band[k], lin[k], cubic[k]);
+            force[k] = elastic_law(depth[k], band[k], lin[k], cubic[k]);
+        }
+        for k in 0..depth.len() {
+            let elastic = force[k];
             let q = maxwell[k] * decay + gain * (elastic - elastic_prev[k]);
             // Flush decayed states to exact zeros so untouched skin stays exactly untouched.
             let flushed = pick(q.abs() > TINY, q, 0.0);
