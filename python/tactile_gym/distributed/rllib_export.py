@@ -5,8 +5,9 @@ output ``"action"`` float32 [batch, act_dim] in [-1, 1].
 The action is the mean of RLlib's action distribution: PPO's diagonal Gaussian takes its first
 ``act_dim`` inputs, clipped to the action space Box(-1, 1) (as the env runner clips it); SAC's
 squashed Gaussian takes their tanh. Where the runs filtered the observation (RLlib's
-``MeanStdFilter``, for an entry with ``normalize: {norm_obs: True}``) its statistics are folded
-in, so the actor reads the raw observation:
+``MeanStdFilter`` or the project's batched subclass, ``rllib_filter.BatchedMeanStdFilter``, for
+an entry with ``normalize: {norm_obs: True}``) its statistics are folded in, so the actor reads
+the raw observation:
 ``clip((obs - mean) / (std + 1e-6), -clip, clip)``.
 """
 
