@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
 import statistics
 import subprocess
@@ -78,6 +79,7 @@ def main() -> int:
     p.add_argument("--steps", type=int, default=3000, help="tactile-gym bench --steps")
     p.add_argument("--skip-python", action="store_true", help="criterion benches only")
     a = p.parse_args()
+    print("load average at start: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()), flush=True)
     crit: dict[str, list[dict[str, float]]] = {"base": [], "new": []}
     py: dict[str, list[dict[str, float]]] = {"base": [], "new": []}
     for k in range(a.rounds):
@@ -89,6 +91,7 @@ def main() -> int:
             print(f"round {k + 1}/{a.rounds}: tactile-gym bench", flush=True)
             py["base"].append(python_bench(a.base_venv, a.steps))
             py["new"].append(python_bench(a.venv, a.steps))
+    print("load average at end: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()), flush=True)
     base, new = medians(crit["base"]), medians(crit["new"])
     print("\n| criterion bench | baseline median | new median | speed-up |")
     print("|---|---:|---:|---:|")
