@@ -80,8 +80,11 @@ def test_train_policy_plans_both_engines_on_the_split() -> None:
     train_policy.add_parser(parser.add_subparsers(dest="cmd"))
     line = ["train-policy", "--algo", "ppo", "--engine", "rllib", "--obs", "ft"]
     args = parser.parse_args([*line, "--suite-split", SPLIT])
-    env_config = train_rllib._plan(args, "tactile_gym/NutTrack-v0").env_config
+    plan = train_rllib._plan(args, "tactile_gym/NutTrack-v0")
+    env_config = plan.env_config
     assert env_config["suite_split"] == SPLIT
+    # hyperparams/ppo.yml's lin_3e-4 decays to 0 over the run, as it does for SB3.
+    assert plan.training["lr"] == [[0, 3e-4], [plan.timesteps, 0.0]]
     assert "domain_randomization" not in env_config and "randomization" not in env_config
     randomised = train_rllib._plan(parser.parse_args(line), "tactile_gym/NutTrack-v0").env_config
     assert randomised["domain_randomization"] and "suite_split" not in randomised

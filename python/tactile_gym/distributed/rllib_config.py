@@ -58,10 +58,13 @@ class RllibPlan:
     normalize_obs: bool = False
 
 
-def _rate(value: Any) -> float:
-    """rl-zoo's ``lin_3e-4`` is a linear schedule from 3e-4; RLlib gets its start value."""
+def _rate(value: Any, total: int | None = None) -> float | list[list[float]]:
+    """rl-zoo's ``lin_3e-4`` decays linearly from 3e-4 to 0 over the run, as SB3 does: with
+    ``total`` env steps, RLlib's piecewise schedule ``[[0, 3e-4], [total, 0]]``; without (where
+    the setting takes no schedule), its start value."""
     if isinstance(value, str) and value.startswith("lin_"):
-        return float(value[4:])
+        start = float(value[4:])
+        return start if total is None else [[0, start], [int(total), 0.0]]
     return float(value)
 
 
@@ -79,13 +82,15 @@ def _hidden(policy_kwargs: Mapping[str, Any]) -> list[int]:
     return [int(n) for n in arch]
 
 
-def _training(algo: str, entry: Mapping[str, Any], batch: int) -> dict[str, Any]:
+def _training(algo: str, entry: Mapping[str, Any], batch: int, total: int) -> dict[str, Any]:
     keys = _PPO_KEYS if algo == "ppo" else _SAC_KEYS
     out: dict[str, Any] = {}
     for zoo, rllib in keys.items():
         if zoo in entry:
             value = entry[zoo]
-            out[rllib] = _rate(value) if zoo == "learning_rate" else value
+            if zoo == "learning_rate":
+                value = _rate(value, total if algo == "ppo" else None)
+            out[rllib] = value
     if algo == "ppo":
         out["train_batch_size_per_learner"] = batch
         out["minibatch_size"] = min(int(out.get("minibatch_size", 128)), batch)
@@ -127,7 +132,7 @@ def plan_rllib(
         algo,
         "tactile_gym-rllib-" + env_id.split("/")[-1],
         env_config,
-        _training(algo, entry, batch),
+        _training(algo, entry, batch, int(total)),
         _hidden(entry.get("policy_kwargs") or {}),
         int(total),
         num_env_runners,
