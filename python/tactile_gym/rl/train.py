@@ -388,20 +388,17 @@ def train(
 
     ``init_from`` (``runs/NAME/last``) continues a checkpoint from its ``_params.pt`` and
     ``_vecnormalize.json``; its pickle-based SB3 files are loaded only with ``trust_pickle``.
-    ``suite_split`` (``"nut_track_v1:train"``) trains on that split's tracks instead of the
-    env's randomised track."""
+    ``suite_split`` (``"nut_track_v1:train"``): train on that split's tracks."""
     import torch
     from stable_baselines3 import PPO, SAC, TD3
 
-    import tactile_gym  # noqa: F401
-
+    # (the env ids are registered: importing this module imported tactile_gym)
     env_id = env_id if "/" in env_id else f"tactile_gym/{env_id}"
     out = Path(out)
     h = _resolve_hyperparams(
         algo, env_id, hyperparams, n_envs, timesteps, action_mode, residual_velocity_m_s
     )
-    if suite_split is not None:
-        h.env_kwargs["suite_split"] = suite_split
+    h.env_kwargs.update({} if suite_split is None else {"suite_split": suite_split})
     sel = {
         "ship": ship,
         "eval_obs_mode": eval_obs_mode,
