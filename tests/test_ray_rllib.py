@@ -10,6 +10,7 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -29,7 +30,7 @@ tactile_gym/NutTrack-v0:
   n_epochs: 1
   normalize: "{'norm_obs': True, 'norm_reward': False}"
   learning_rate: lin_3e-4
-  policy_kwargs: "dict(net_arch=dict(pi=[32, 32], vf=[32, 32]))"
+  policy_kwargs: "dict(log_std_init=-1.0, net_arch=dict(pi=[32, 32], vf=[32, 32]))"
   env_kwargs:
     config: {task: {safety_penalty: 200.0}}
 train-policy:
@@ -45,7 +46,7 @@ def _train_policy(cwd: Path, *extra: str) -> subprocess.CompletedProcess[str]:
     )  # fmt: skip
 
 
-def _assert_actor_is_rllibs_deterministic_policy(checkpoint: Path, onnx_path: Path) -> None:
+def _assert_actor_is_rllibs_deterministic_policy(checkpoint: Path, onnx_path: Path) -> Any:
     """The ONNX actor against RLlib's own pieces from the checkpoint: its MeanStdFilter
     (without updating), its RLModule and its action distribution's deterministic action."""
     import pickle
@@ -87,6 +88,7 @@ def _assert_actor_is_rllibs_deterministic_policy(checkpoint: Path, onnx_path: Pa
     got = session.run(["action"], {"obs": raw})[0]
     np.testing.assert_allclose(got, expected, atol=1e-5)
     assert float(np.ptp(expected)) > 0, "the actions vary, so the comparison compared something"
+    return module
 
 
 @pytest.mark.timeout(300)
@@ -111,7 +113,14 @@ def test_rllib_ppo_on_two_env_runners_writes_a_card_the_benchmark_runs(tmp_path:
     assert all(s > 0 for s in obs_filter["std"]) and any(m != 0 for m in obs_filter["mean"])
     checkpoint = tmp_path / "runs" / "pol" / "rllib_checkpoint"
     assert checkpoint.is_dir()
-    _assert_actor_is_rllibs_deterministic_policy(checkpoint, tmp_path / "pol.onnx")
+    module = _assert_actor_is_rllibs_deterministic_policy(checkpoint, tmp_path / "pol.onnx")
+    # As SB3's MlpPolicy: its own value network, and the log-std starting at log_std_init (the
+    # head's log-std bias; 1,024 steps at lr <= 3e-4 move it a little).
+    assert module.encoder.critic_encoder is not None
+    import torch
+
+    last = [m for m in module.pi.modules() if isinstance(m, torch.nn.Linear)][-1]
+    assert abs(float(last.bias.detach()[1]) + 1.0) < 0.1
     policy = load_card(tmp_path / "pol.json")
     assert policy.env_kwargs["action_mode"] == "residual"
     tracks = select_tracks(load_suite("nut_track_v1"), "validation", 1, 0)[3:]

@@ -56,6 +56,9 @@ class RllibPlan:
     #: vector step (``rllib_filter.BatchedMeanStdFilter``), on the observation (its statistics
     #: are folded into the exported actor; rewards are not scaled).
     normalize_obs: bool = False
+    #: PPO: SB3's ``log_std_init`` (the log-std's start value), from the entry's
+    #: ``policy_kwargs``; set on a fresh run's module after it is built.
+    log_std_init: float | None = None
 
 
 def _rate(value: Any, total: int | None = None) -> float | list[list[float]]:
@@ -73,6 +76,18 @@ def _normalize_obs(entry: Mapping[str, Any]) -> bool:
 
     norm = _normalize_kwargs(entry.get("normalize", False), float(entry.get("gamma", 0.99)))
     return bool(norm and norm.get("norm_obs", True))
+
+
+def _log_std_init(algo: str, policy_kwargs: Mapping[str, Any]) -> float | None:
+    value = policy_kwargs.get("log_std_init")
+    return float(value) if algo == "ppo" and value is not None else None
+
+
+def _module_layout(algo: str) -> dict[str, Any]:
+    """PPO's module with separate policy and value networks, as SB3's ``MlpPolicy`` has them
+    (RLlib's default shares the hidden layers). The log-std stays an output of the policy head:
+    RLlib's free log-std head does not export to ONNX with a dynamic batch."""
+    return {"vf_share_layers": False} if algo == "ppo" else {}
 
 
 def _hidden(policy_kwargs: Mapping[str, Any]) -> list[int]:
@@ -140,6 +155,7 @@ def plan_rllib(
         seed,
         dict(entry),
         _normalize_obs(entry),
+        _log_std_init(algo, entry.get("policy_kwargs") or {}),
     )
 
 
@@ -199,7 +215,9 @@ def algorithm_config(plan: RllibPlan) -> Any:
         )
         .training(**plan.training)
         .rl_module(
-            model_config=DefaultModelConfig(fcnet_hiddens=plan.hidden, fcnet_activation=activation)
+            model_config=DefaultModelConfig(
+                fcnet_hiddens=plan.hidden, fcnet_activation=activation, **_module_layout(plan.algo)
+            )
         )
         .learners(num_learners=0)
         .debugging(seed=plan.seed)

@@ -25,7 +25,7 @@ from tactile_gym.errors import config_error
 from tactile_gym.fileio import atomic_write_text
 from tactile_gym.rl.card import CardSpec
 
-__all__ = ["CHECKPOINT_DIR", "check_env_config", "restore_checkpoint", "train_rllib"]
+__all__ = ["CHECKPOINT_DIR", "check_env_config", "restore_checkpoint", "set_log_std", "train_rllib"]
 
 #: The RLlib checkpoint's folder inside the run folder.
 CHECKPOINT_DIR = "rllib_checkpoint"
@@ -58,6 +58,23 @@ def _set_filter_state(state: Mapping[str, Any], runner: Any) -> None:
     for connector in getattr(getattr(runner, "_env_to_module", None), "connectors", []):
         if isinstance(connector, BatchedMeanStdFilter):
             connector.set_state(dict(state))
+
+
+def set_log_std(algo: Any, value: float) -> None:
+    """Starts the PPO module's log-std near ``value`` (SB3's ``log_std_init``), on the learner
+    and every env runner: the bias of the policy head's log-std outputs (the second half of its
+    last layer's outputs; the first half is the mean)."""
+    import torch
+    from ray.rllib.core import DEFAULT_MODULE_ID
+
+    def start(learner: Any) -> None:
+        head = learner.module[DEFAULT_MODULE_ID].pi
+        last = [m for m in head.modules() if isinstance(m, torch.nn.Linear)][-1]
+        with torch.no_grad():
+            last.bias[last.out_features // 2 :] = value
+
+    algo.learner_group.foreach_learner(start)
+    algo.env_runner_group.sync_weights(from_worker_or_learner_group=algo.learner_group)
 
 
 def restore_checkpoint(algo: Any, checkpoint: Path) -> None:
@@ -259,6 +276,8 @@ def train_rllib(
         try:
             if resume is not None:
                 restore_checkpoint(algo, Path(resume))
+            elif plan.log_std_init is not None:
+                set_log_std(algo, plan.log_std_init)
             t0 = time.perf_counter()
             rows, steps = _learn(algo, plan.timesteps, progress, checkpoint_every, run_dir)
             wall = time.perf_counter() - t0
