@@ -46,7 +46,7 @@ def test_vector_env_draws_per_env_tracks_like_the_single_env() -> None:
         single = gym.make("tactile_gym/NutTrack-v0", suite_split=SPLIT, **KW).unwrapped
         single_obs, _ = single.reset(seed=seed)
         assert venv.episode_configs[i] == single.episode_config
-        assert np.allclose(obs[i], single_obs, atol=0, rtol=0)
+        assert np.array_equal(obs[i], single_obs)
     speeds = {c["trajectory"]["speed_mm_s"] for c in venv.episode_configs}
     assert len(speeds) == 2
     again = TactileForceVectorEnv(2, suite_split=SPLIT, threads=1, **KW)

@@ -154,12 +154,14 @@ class ShiftStudy:
 def shift_study(
     model_path: str | os.PathLike[str],
     work_dir: str | os.PathLike[str],
-    study: ShiftStudy = ShiftStudy(),
+    study: ShiftStudy | None = None,
     *,
     say: Callable[[str], None] = lambda msg: None,
     progress: bool = False,
 ) -> list[dict[str, Any]]:
-    """One row per shift (see the module docstring); datasets go to ``work_dir/unit_<shift>``."""
+    """One row per shift (see the module docstring); datasets go to ``work_dir/unit_<shift>``;
+    ``study`` defaults to ``ShiftStudy()``."""
+    study = study or ShiftStudy()
     from tqdm.auto import tqdm
 
     rows = []
@@ -347,13 +349,14 @@ def build_report(
     model_path: str | os.PathLike[str],
     out: str | os.PathLike[str],
     work_dir: str | os.PathLike[str],
-    study: ShiftStudy = ShiftStudy(),
+    study: ShiftStudy | None = None,
     *,
     command: str | None = None,
     progress: bool = True,
 ) -> dict[str, Any]:
     """Runs :func:`shift_study` and writes ``out`` (markdown), ``out``'s ``.json`` and ``<out
     stem>/ewrc_shift.png``."""
+    study = study or ShiftStudy()
     t0 = time.perf_counter()
     say = (lambda msg: print(msg, file=sys.stderr, flush=True)) if progress else (lambda msg: None)
     out = Path(out)

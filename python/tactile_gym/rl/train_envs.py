@@ -4,7 +4,6 @@ Checkpoints are evaluated on the suite's validation tracks (``tactile_gym.rl.sel
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,15 +49,25 @@ def obs_modes_of(obs_mode: str | Sequence[str]) -> list[str]:
     return modes
 
 
-def _randomised(lo: float, hi: float, randomization: Mapping[str, Any] | None) -> dict[str, Any]:
-    """The env arguments of one speed stratum: domain randomisation with the speed in
-    [lo, hi] mm/s; none for the NaN stratum of a suite split."""
+def _strata_kwargs(
+    strata: list[tuple[float, float]], randomization: Mapping[str, Any] | None, suite: bool
+) -> list[dict[str, Any]]:
+    """The env arguments of each speed stratum: domain randomisation with the speed in
+    [lo, hi] mm/s; on a suite split one stratum and none of them (its tracks vary the
+    episodes)."""
     from tactile_gym.config import DomainRandomization
 
-    if math.isnan(lo):
-        return {}
-    fields = {**dict(randomization or {}), "speed_mm_s": (float(lo), float(hi))}
-    return {"domain_randomization": True, "randomization": DomainRandomization(**fields)}
+    if suite:
+        return [{}]
+    return [
+        {
+            "domain_randomization": True,
+            "randomization": DomainRandomization(
+                **{**dict(randomization or {}), "speed_mm_s": (float(lo), float(hi))}
+            ),
+        }
+        for lo, hi in strata
+    ]
 
 
 def make_train_env(
@@ -84,20 +93,16 @@ def make_train_env(
 
     modes = obs_modes_of(obs_mode)
     kwargs = {"action_mode": action_mode, **dict(env_kwargs or {})}
-    if kwargs.get("suite_split") is not None:
-        # The split's tracks set speed, nuts, plate and unit: no strata, no randomisation.
-        strata = [(math.nan, math.nan)]
-    if n_envs % (len(strata) * len(modes)):
+    per_stratum = _strata_kwargs(strata, randomization, kwargs.get("suite_split") is not None)
+    if n_envs % (len(per_stratum) * len(modes)):
         raise ValueError(
-            f"n_envs={n_envs} is not a multiple of the {len(strata)} speed strata x {len(modes)} "
-            "obs modes"
+            f"n_envs={n_envs} is not a multiple of the {len(per_stratum)} speed strata x "
+            f"{len(modes)} obs modes"
         )
-    per = n_envs // (len(strata) * len(modes))
+    per = n_envs // (len(per_stratum) * len(modes))
     parts = [
-        _sb3_env(
-            env_id, per, threads, obs_mode=mode, **kwargs, **_randomised(lo, hi, randomization)
-        )
-        for lo, hi in strata
+        _sb3_env(env_id, per, threads, obs_mode=mode, **kwargs, **stratum)
+        for stratum in per_stratum
         for mode in modes
     ]
     venv: Any = ConcatVecEnv(parts)
