@@ -51,12 +51,14 @@ def test_every_shipped_card_runs_in_a_plain_loop(card: Path) -> None:
     assert np.isfinite(info["force_true"]).all()
 
 
-def test_a_trained_baseline_card_runs_in_a_plain_loop(tmp_path: Path) -> None:
+@pytest.mark.parametrize("vector_env", ["native", "python"])
+def test_a_trained_baseline_card_runs_in_a_plain_loop(tmp_path: Path, vector_env: str) -> None:
     pytest.importorskip("stable_baselines3")
     from tactile_gym.benchmarks.training import BaselineSpec, train_baseline
 
     spec = BaselineSpec(
         name="tiny",
+        vector_env=vector_env,
         timesteps=256,
         n_envs=2,
         frame_stack=2,
@@ -75,3 +77,14 @@ def test_a_trained_baseline_card_runs_in_a_plain_loop(tmp_path: Path) -> None:
     )
     info = _run_card(card, steps=50)
     assert np.isfinite(info["force_true"]).all()
+
+
+def test_an_unknown_training_vector_env_is_a_config_error(tmp_path: Path) -> None:
+    pytest.importorskip("stable_baselines3")
+    from tactile_gym.benchmarks.training import BaselineSpec, train_baseline
+    from tactile_gym.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="vector_env") as err:
+        train_baseline(BaselineSpec(name="x", vector_env="subproc"), tmp_path / "x")
+    assert err.value.field == "vector_env"
+    assert not list(tmp_path.iterdir())

@@ -60,6 +60,7 @@ def test_vector_env_draws_per_env_tracks_like_the_single_env() -> None:
     [
         ("nut_track_v1", {}, "VERSION:SPLIT"),
         ("nut_track_v1:test", {}, "reporting only"),
+        ("nut_track_v1:validation", {}, "selection only"),
         ("nut_track_v1:holdout", {}, "is not one of"),
         ("no_such_suite:train", {}, "suite"),
         (SPLIT, {"domain_randomization": True}, "domain_randomization"),

@@ -26,6 +26,7 @@ from tactile_gym.benchmarks.entrants import card_entrant, load_card
 from tactile_gym.benchmarks.runner import run_episodes
 from tactile_gym.benchmarks.suite import load_suite
 from tactile_gym.config import deep_merge
+from tactile_gym.envs.args import VECTOR_ENVS
 from tactile_gym.errors import config_error
 from tactile_gym.fileio import atomic_path, atomic_write_text, check_writable
 
@@ -105,6 +106,10 @@ class BaselineSpec:
     #: Action scale and training-only reward shaping, merged into every track's config.
     config: dict[str, Any] = field(default_factory=dict)
     hyperparams: dict[str, Any] = field(default_factory=dict)
+    #: ``"native"``: the natively batched vector env on ``suite_split`` (the same episodes,
+    #: stepped in Rust threads); ``"python"``: one ``SuiteTrackEnv`` per env in SB3's
+    #: ``DummyVecEnv``, how the shipped cards were trained (a card's spec without this field).
+    vector_env: str = "native"
 
 
 _DEFAULTS: dict[str, dict[str, Any]] = {
@@ -218,13 +223,40 @@ def _select(cards: Sequence[tuple[int, Path]], spec: BaselineSpec, jobs: int | N
     return rows
 
 
+def _train_env(spec: BaselineSpec) -> Any:
+    """``spec.n_envs`` envs on the train split's tracks, with episode statistics and
+    ``spec.frame_stack`` observations stacked as ``FrameStackObservation`` and flattening give."""
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    if spec.vector_env == "native":
+        from tactile_gym.rl.train_envs import make_train_env
+
+        return make_train_env(
+            "tactile_gym/NutTrack-v0",
+            spec.n_envs,
+            spec.obs_mode,
+            spec.action_mode,
+            strata=[],
+            env_kwargs={"suite_split": f"{spec.suite}:train", "config": spec.config},
+            frame_stack=spec.frame_stack,
+        )
+    kw = _env_kwargs(spec)
+
+    def make() -> Any:
+        return Monitor(SuiteTrackEnv("train", spec.suite, spec.frame_stack, **kw))
+
+    return DummyVecEnv([make for _ in range(spec.n_envs)])
+
+
 def train_baseline(spec: BaselineSpec, out: str | Path, *, jobs: int | None = None) -> Path:
     """Trains ``spec`` on train tracks, selects a checkpoint on validation tracks, writes
     ``out.onnx`` and ``out.json`` (the card, with the budget, seed, curve and selection)."""
     import torch
-    from stable_baselines3.common.monitor import Monitor
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+    from stable_baselines3.common.vec_env import VecNormalize
 
+    if spec.vector_env not in VECTOR_ENVS:
+        raise config_error("vector_env", f"{spec.vector_env!r} is not one of {VECTOR_ENVS}")
     # Small MLPs: one thread is faster than two fighting over tiny matrix products.
     torch.set_num_threads(1)
 
@@ -235,11 +267,7 @@ def train_baseline(spec: BaselineSpec, out: str | Path, *, jobs: int | None = No
     # Checkpoints go to a new folder beside the output; it is kept (for inspection, resuming).
     run_dir = Path(tempfile.mkdtemp(prefix=f".{out.name}.run-", dir=out.parent))
 
-    def make(i: int) -> Any:
-        kw = _env_kwargs(spec)
-        return lambda: Monitor(SuiteTrackEnv("train", spec.suite, spec.frame_stack, **kw))
-
-    venv = VecNormalize(DummyVecEnv([make(i) for i in range(spec.n_envs)]), gamma=0.99)
+    venv = VecNormalize(_train_env(spec), gamma=0.99)
     venv.seed(spec.seed)
     model = _make_model(spec, venv)
     ckpt = _Checkpoints(spec, run_dir, max(1, spec.timesteps // spec.checkpoints))

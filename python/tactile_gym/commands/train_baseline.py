@@ -16,7 +16,7 @@ import json
 from pathlib import Path
 
 from tactile_gym.commands.options import json_object, positive_int, seed
-from tactile_gym.envs.args import ACTION_MODES
+from tactile_gym.envs.args import ACTION_MODES, VECTOR_ENVS
 
 __all__ = ["add_parser", "run"]
 
@@ -58,6 +58,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         default={},
         help="JSON over the defaults",
     )
+    p.add_argument(
+        "--vector-env",
+        choices=VECTOR_ENVS,
+        default="native",
+        help="native: the Rust-batched vector env on the train split (default); python: one "
+        "SuiteTrackEnv per env in a DummyVecEnv, as the shipped cards were trained",
+    )
     p.add_argument("--jobs", type=positive_int, default=None, help="validation workers (cores)")
     p.set_defaults(func=run)
     return p
@@ -79,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
         validation_tracks=args.validation_tracks,
         config=args.config,
         hyperparams=args.hyperparams,
+        vector_env=args.vector_env,
     )
     card = train_baseline(spec, args.out, jobs=args.jobs)
     selected = json.loads(card.read_text())["training"]["selected"]

@@ -32,6 +32,7 @@ __all__ = [
     "TACTILE_LAYOUTS",
     "TRACKS",
     "Unpack",
+    "VECTOR_ENVS",
     "VECTOR_RENDER_MODES",
     "VecEnvKwargs",
     "VectorKwargs",
@@ -43,6 +44,8 @@ __all__ = [
 
 OBS_MODES: tuple[str, ...] = ("oracle", "ft", "image", *ESTIMATOR_OBS_MODES)
 ACTION_MODES: tuple[str, ...] = ("velocity", "residual")
+#: How a trainer steps its envs: the Rust-batched vector env, or one Python env each.
+VECTOR_ENVS: tuple[str, ...] = ("native", "python")
 TRACKS: tuple[str, ...] = ("line", "circle")
 TACTILE_LAYOUTS: tuple[str, ...] = ("frames", "channels")
 #: The single env also opens a matplotlib window; the vector env draws pictures only.

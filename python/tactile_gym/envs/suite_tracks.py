@@ -47,9 +47,10 @@ class SuiteTracks:
         version, split = value.split(":")
         if split not in SPLITS:
             raise config_error("suite_split", f"split {split!r} is not one of {list(SPLITS)}")
-        if split == "test":
+        if split != "train":
+            use = "reporting" if split == "test" else "checkpoint and hyperparameter selection"
             raise config_error(
-                "suite_split", "the test split is for reporting only: train on 'train'"
+                "suite_split", f"the {split} split is for {use} only: train on 'train'"
             )
         try:
             suite = load_suite(version)

@@ -24,9 +24,9 @@ def _sb3_env(env_id: str, n: int, threads: int, **kwargs: Any) -> Any:
     return TactileForceSB3VecEnv(env_id, n, threads=threads, **kwargs)
 
 
-#: Observation modes a policy can be trained and evaluated on (``ffpm_ewrc`` runs the FFPM in
-#: Rust at 50 Hz: slower than ``ft``, but fast enough to train on beside the others).
-TRAIN_OBS_MODES = ("oracle", "ft", "ffpm_ewrc")
+#: Observation modes a policy can be trained and evaluated on (``ffpm``/``ffpm_ewrc`` run the FFPM
+#: in Rust at 50 Hz: slower than ``ft``, but fast enough to train on beside the others).
+TRAIN_OBS_MODES = ("oracle", "ft", "ffpm", "ffpm_ewrc")
 
 
 def obs_modes_of(obs_mode: str | Sequence[str]) -> list[str]:
