@@ -3,7 +3,6 @@
 #   make test      cargo test (pure cores), install the package with [train,dev,ray] into .venv, pytest
 #   make compare   install the package with runtime deps only (no torch), run a quick benchmark
 #   make develop   (re)build the extension into .venv, editable
-#   make ci-deps   install develop's dependencies with a low disk peak (used by .ci/run)
 #   make stubtest  check python/tactile_gym/_core.pyi against the built extension
 #   make bench     steps/s table (single env, vector envs, raw Rust)
 #   make lint      cargo fmt --check, clippy -D warnings, ruff check + format --check, mypy
@@ -13,7 +12,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 PIP := $(VENV)/bin/pip
 
-.PHONY: test test-rust test-python develop ci-deps compare stubtest bench lint clean
+.PHONY: test test-rust test-python develop compare stubtest bench lint clean
 
 test: test-rust test-python
 
@@ -26,13 +25,12 @@ $(PY):
 	$(PIP) install --upgrade pip
 
 # Editable: the Python sources are used in place, the extension is built by maturin (release).
+# The dependencies go in first with the large wheels one at a time (torch's CUDA libraries: a
+# disk peak of 7 GB rather than 11; see the script), then the package itself.
 DEV_INSTALL := -e ".[train,dev,ray]"
 develop: $(PY)
+	$(PY) scripts/pip_install_lean.py $(DEV_INSTALL)
 	$(PIP) install $(DEV_INSTALL)
-
-# What `develop` installs, but the large wheels one at a time (CI: a small disk; see the script).
-ci-deps: $(PY)
-	$(PY) .ci/pip_install_lean.py $(DEV_INSTALL)
 
 test-python: develop
 	$(PY) -m pytest

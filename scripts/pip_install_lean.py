@@ -8,7 +8,7 @@ peak near the installed size; ``pip install ARGS`` then finds every dependency s
 Measured on 2026-12-18 for ``-e ".[train,dev,ray]"`` into a new venv, pip's cache off: 10.7 GB
 of disk at the peak in one ``pip install``, 7.1 GB this way (6.8 GB installed).
 
-Usage: python .ci/pip_install_lean.py -e ".[train,dev,ray]"
+Usage (what ``make develop`` runs): python scripts/pip_install_lean.py -e ".[train,dev,ray]"
 """
 
 from __future__ import annotations
