@@ -33,10 +33,14 @@ def _run_card(card: Path, steps: int = 200) -> dict[str, Any]:
     if pol["frame_stack"] > 1:
         env = gym.wrappers.FrameStackObservation(env, pol["frame_stack"])
     sess = ort.InferenceSession(str(card.with_suffix(".onnx")), providers=["CPUExecutionProvider"])
-    name = sess.get_inputs()[0].name
+    names = [i.name for i in sess.get_inputs()]
     obs, info = env.reset(seed=0)
     for _ in range(steps):
-        action = sess.run(None, {name: np.asarray(obs, np.float32).reshape(1, -1)})[0][0]
+        # The card format: one float32 input per Dict key (named by it), else "obs"; flattened.
+        parts = obs if isinstance(obs, dict) else {"obs": obs}
+        assert sorted(parts) == sorted(names)
+        feeds = {k: np.asarray(parts[k], np.float32).reshape(1, -1) for k in names}
+        action = sess.run(None, feeds)[0][0]
         assert env.action_space.contains(np.clip(action, -1, 1).astype(np.float32))
         obs, _, terminated, truncated, info = env.step(action)
         if terminated or truncated:
@@ -51,24 +55,31 @@ def test_every_shipped_card_runs_in_a_plain_loop(card: Path) -> None:
     assert np.isfinite(info["force_true"]).all()
 
 
-@pytest.mark.parametrize("vector_env", ["native", "python"])
-def test_a_trained_baseline_card_runs_in_a_plain_loop(tmp_path: Path, vector_env: str) -> None:
+@pytest.mark.parametrize(
+    "vector_env, obs_mode, frame_stack",
+    [("native", "oracle", 2), ("python", "oracle", 2), ("native", "image", 1)],
+)
+def test_a_trained_baseline_card_runs_in_a_plain_loop(
+    tmp_path: Path, vector_env: str, obs_mode: str, frame_stack: int
+) -> None:
     pytest.importorskip("stable_baselines3")
     from tactile_gym.benchmarks.training import BaselineSpec, train_baseline
 
     spec = BaselineSpec(
         name="tiny",
         vector_env=vector_env,
+        obs_mode=obs_mode,
         timesteps=256,
         n_envs=2,
-        frame_stack=2,
+        frame_stack=frame_stack,
         checkpoints=2,
         validation_tracks=4,
         hyperparams={"n_steps": 64, "batch_size": 64, "n_epochs": 1},
     )
     card = train_baseline(spec, tmp_path / "tiny", jobs=1)
     meta = json.loads(card.read_text())
-    assert meta["policy"]["frame_stack"] == 2
+    assert meta["policy"]["frame_stack"] == frame_stack
+    assert meta["policy"]["env_kwargs"]["obs_mode"] == obs_mode
     assert meta["training"]["trained_on"] == "train split"
     rows = meta["training"]["validation"]
     assert len(rows) == 2 and meta["training"]["selected"] in rows
@@ -79,12 +90,19 @@ def test_a_trained_baseline_card_runs_in_a_plain_loop(tmp_path: Path, vector_env
     assert np.isfinite(info["force_true"]).all()
 
 
-def test_an_unknown_training_vector_env_is_a_config_error(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    "changes, field",
+    [
+        ({"vector_env": "subproc"}, "vector_env"),
+        ({"obs_mode": "image", "frame_stack": 4}, "frame_stack"),
+    ],
+)
+def test_a_bad_baseline_spec_is_a_config_error(tmp_path: Path, changes: dict, field: str) -> None:
     pytest.importorskip("stable_baselines3")
     from tactile_gym.benchmarks.training import BaselineSpec, train_baseline
     from tactile_gym.errors import ConfigError
 
-    with pytest.raises(ConfigError, match="vector_env") as err:
-        train_baseline(BaselineSpec(name="x", vector_env="subproc"), tmp_path / "x")
-    assert err.value.field == "vector_env"
+    with pytest.raises(ConfigError) as err:
+        train_baseline(BaselineSpec(name="x", **changes), tmp_path / "x")
+    assert err.value.field == field
     assert not list(tmp_path.iterdir())

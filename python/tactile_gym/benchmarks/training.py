@@ -138,7 +138,9 @@ _DEFAULTS: dict[str, dict[str, Any]] = {
 
 
 def _env_kwargs(spec: BaselineSpec) -> dict[str, Any]:
-    return {"obs_mode": spec.obs_mode, "action_mode": spec.action_mode, "config": spec.config}
+    kw = {"obs_mode": spec.obs_mode, "action_mode": spec.action_mode, "config": spec.config}
+    # The CNN takes the frames on the channel axis (the native vector env's default for SB3).
+    return {**kw, "tactile_layout": "channels"} if spec.obs_mode == "image" else kw
 
 
 def _make_model(spec: BaselineSpec, venv: Any) -> Any:
@@ -148,7 +150,15 @@ def _make_model(spec: BaselineSpec, venv: Any) -> Any:
         raise config_error("algo", f"{spec.algo!r} is not one of {sorted(_DEFAULTS)}")
     cls = {"ppo": sb3.PPO, "sac": sb3.SAC}[spec.algo]
     hp = deep_merge(_DEFAULTS[spec.algo], spec.hyperparams)
-    return cls("MlpPolicy", venv, seed=spec.seed, verbose=0, device="cpu", **hp)
+    if spec.obs_mode != "image":
+        return cls("MlpPolicy", venv, seed=spec.seed, verbose=0, device="cpu", **hp)
+    from tactile_gym.rl.tactile_cnn import TactileExtractor
+
+    hp["policy_kwargs"] = {
+        **hp.get("policy_kwargs", {}),
+        "features_extractor_class": TactileExtractor,
+    }
+    return cls("MultiInputPolicy", venv, seed=spec.seed, verbose=0, device="cpu", **hp)
 
 
 def _card_body(spec: BaselineSpec, training: Mapping[str, Any]) -> dict[str, Any]:
@@ -257,6 +267,10 @@ def train_baseline(spec: BaselineSpec, out: str | Path, *, jobs: int | None = No
 
     if spec.vector_env not in VECTOR_ENVS:
         raise config_error("vector_env", f"{spec.vector_env!r} is not one of {VECTOR_ENVS}")
+    if spec.obs_mode == "image" and spec.frame_stack != 1:
+        raise config_error(
+            "frame_stack", "the image observation holds its own frames (env argument 'frames')"
+        )
     # Small MLPs: one thread is faster than two fighting over tiny matrix products.
     torch.set_num_threads(1)
 
@@ -267,7 +281,9 @@ def train_baseline(spec: BaselineSpec, out: str | Path, *, jobs: int | None = No
     # Checkpoints go to a new folder beside the output; it is kept (for inspection, resuming).
     run_dir = Path(tempfile.mkdtemp(prefix=f".{out.name}.run-", dir=out.parent))
 
-    venv = VecNormalize(_train_env(spec), gamma=0.99)
+    # The tactile frames are pixels (SB3 scales them); only the state vector is normalised.
+    keys = ["state"] if spec.obs_mode == "image" else None
+    venv = VecNormalize(_train_env(spec), gamma=0.99, norm_obs_keys=keys)
     venv.seed(spec.seed)
     model = _make_model(spec, venv)
     ckpt = _Checkpoints(spec, run_dir, max(1, spec.timesteps // spec.checkpoints))

@@ -33,8 +33,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument(
         "--obs",
         default="oracle",
-        choices=["oracle", "ft", "ffpm", "ffpm_ewrc"],
-        help="default oracle",
+        choices=["oracle", "ft", "ffpm", "ffpm_ewrc", "image"],
+        help="default oracle; image: a CNN policy on the tactile frames beside the state vector",
     )
     p.add_argument("--action-mode", choices=ACTION_MODES, default="residual")
     p.add_argument("--frame-stack", type=positive_int, default=1, help="observations stacked (1)")

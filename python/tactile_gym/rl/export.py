@@ -8,9 +8,11 @@ deterministic=True)`` returns for the action space ``Box(-1, 1)``:
     SAC: tanh(mu(latent_pi(x)));  TD3 / DDPG: actor(x) (its last layer is tanh)
 
 Input ``"obs"`` float32 [batch, obs_dim] (a frame-stacked observation flattened, oldest frame
-first; statistics of one frame are repeated per frame), output ``"action"`` float32
-[batch, act_dim]. Needs
-the ``[train]`` extra (torch, onnx).
+first; statistics of one frame are repeated per frame); for a ``Dict`` observation (the
+``image`` mode) one input per key, named by the key, each flattened to float32 [batch, size],
+with SB3's preprocessing (image keys divided by 255) and the normalisation of the keys
+``VecNormalize`` normalises inside the graph. Output ``"action"`` float32 [batch, act_dim].
+Needs the ``[train]`` extra (torch, onnx).
 """
 
 from __future__ import annotations
@@ -36,35 +38,48 @@ class ExportParityError(RuntimeError):
 
 
 class OnnxActor(nn.Module):
-    """The deterministic actor of an SB3 model, on raw (unnormalised) observations."""
+    """The deterministic actor of an SB3 model, on raw (unnormalised) observations: one
+    flattened input per observation key (``"obs"`` for a Box observation)."""
 
     def __init__(self, model: Any, obs_rms: Any | None, clip_obs: float, epsilon: float) -> None:
         super().__init__()
+        from gymnasium import spaces
         from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
         self.policy = model.policy
         self.on_policy = isinstance(model, OnPolicyAlgorithm)
         self.algo = type(model).__name__
-        dim = int(np.prod(model.observation_space.shape))
-        mean = np.zeros(dim) if obs_rms is None else _stacked(obs_rms.mean, dim)
-        var = np.ones(dim) if obs_rms is None else _stacked(obs_rms.var, dim)
-        self.normalize = obs_rms is not None
-        self.mean: torch.Tensor
-        self.inv_std: torch.Tensor
-        self.register_buffer("mean", torch.as_tensor(mean, dtype=torch.float32))
-        # 1/sqrt(var + eps) is computed in float64 then rounded, as close as float32 gets to SB3.
-        self.register_buffer(
-            "inv_std", torch.as_tensor(1.0 / np.sqrt(var + epsilon), dtype=torch.float32)
-        )
+        space = model.observation_space
+        self.is_dict = isinstance(space, spaces.Dict)
+        subspaces = dict(space.spaces) if self.is_dict else {"obs": space}
+        rms: dict[str, Any] = obs_rms if isinstance(obs_rms, dict) else {"obs": obs_rms}
+        self.keys = list(subspaces)
+        self.shapes = {k: tuple(int(n) for n in subspaces[k].shape) for k in self.keys}
+        stats_of: dict[str, Any] = {k: rms[k] for k in self.keys if rms.get(k) is not None}
+        self.normalized = list(stats_of)
+        for k, stats in stats_of.items():
+            dim = int(np.prod(self.shapes[k]))
+            mean, var = _stacked(stats.mean, dim), _stacked(stats.var, dim)
+            self.register_buffer(f"mean_{k}", torch.as_tensor(mean, dtype=torch.float32))
+            # 1/sqrt(var + eps) in float64, then rounded: as close as float32 gets to SB3.
+            inv_std = torch.as_tensor(1.0 / np.sqrt(var + epsilon), dtype=torch.float32)
+            self.register_buffer(f"inv_std_{k}", inv_std)
         self.clip_obs = float(clip_obs)
         low, high = model.action_space.low, model.action_space.high
         if not (np.allclose(low, -1.0) and np.allclose(high, 1.0)):
             raise ValueError(f"the export assumes the action space Box(-1, 1), got [{low}, {high}]")
 
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        x = obs
-        if self.normalize:
-            x = torch.clamp((obs - self.mean) * self.inv_std, -self.clip_obs, self.clip_obs)
+    def _observation(self, inputs: tuple[torch.Tensor, ...]) -> Any:
+        obs = {}
+        for k, x in zip(self.keys, inputs, strict=True):
+            if k in self.normalized:
+                mean, inv_std = getattr(self, f"mean_{k}"), getattr(self, f"inv_std_{k}")
+                x = torch.clamp((x - mean) * inv_std, -self.clip_obs, self.clip_obs)
+            obs[k] = x.reshape(-1, *self.shapes[k]) if self.is_dict else x
+        return obs if self.is_dict else obs["obs"]
+
+    def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
+        x = self._observation(inputs)
         p = self.policy
         if self.on_policy:
             features = p.extract_features(x)
@@ -90,50 +105,69 @@ def _stacked(stat: Any, dim: int) -> np.ndarray:
     return np.tile(a, dim // a.size)
 
 
-def _sb3_actions(model: Any, vecnorm: Any | None, obs: np.ndarray) -> np.ndarray:
+Observations = np.ndarray | dict[str, np.ndarray]
+
+
+def _sb3_actions(model: Any, vecnorm: Any | None, obs: Observations) -> np.ndarray:
     x = vecnorm.normalize_obs(obs) if vecnorm is not None else obs
     actions, _ = model.predict(x, deterministic=True)
     return np.asarray(actions, dtype=np.float32)
 
 
-def onnx_actions(path: Path, obs: np.ndarray) -> np.ndarray:
-    """The exported actor's actions on ``obs``, run by onnxruntime on one thread (the parity
-    checks of every trainer's export)."""
+def _feeds(obs: Observations) -> dict[str, np.ndarray]:
+    """The actor's inputs: each key's batch flattened to float32 (``"obs"`` for an array)."""
+    named = obs if isinstance(obs, dict) else {"obs": obs}
+    return {
+        k: np.ascontiguousarray(np.asarray(v).reshape(len(v), -1), dtype=np.float32)
+        for k, v in named.items()
+    }
+
+
+def onnx_actions(path: Path, obs: Observations) -> np.ndarray:
+    """The exported actor's actions on ``obs`` (an array, or a dict of arrays by key), run by
+    onnxruntime on one thread (the parity checks of every trainer's export)."""
     import onnxruntime as ort
 
     so = ort.SessionOptions()
     so.intra_op_num_threads = 1
     sess = ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
-    (a,) = sess.run(["action"], {"obs": np.ascontiguousarray(obs, dtype=np.float32)})
+    (a,) = sess.run(["action"], _feeds(obs))
     return np.asarray(a)
 
 
 def check_parity(
-    model: Any, vecnorm: Any | None, path: str | Path, obs: np.ndarray, atol: float = ATOL
+    model: Any, vecnorm: Any | None, path: str | Path, obs: Observations, atol: float = ATOL
 ) -> float:
-    """Max |onnx - sb3| action difference on ``obs`` (N, obs_dim); raises above ``atol``."""
-    obs = np.asarray(obs, dtype=np.float32)
+    """Max |onnx - sb3| action difference on ``obs`` (N, obs_dim), or a dict of such batches
+    by key; raises above ``atol``."""
+    if not isinstance(obs, dict):
+        obs = np.asarray(obs, dtype=np.float32)
     diff = float(np.max(np.abs(onnx_actions(Path(path), obs) - _sb3_actions(model, vecnorm, obs))))
     if not diff <= atol:
         raise ExportParityError(f"{path}: ONNX actions differ from SB3's by {diff:.3g} > {atol:g}")
     return diff
 
 
-def write_actor_onnx(actor: nn.Module, dummy: torch.Tensor, path: Path, metadata: dict) -> None:
-    """Traces ``actor`` on ``dummy`` into an ONNX file at ``path``: input ``obs``, output
-    ``action``, a dynamic batch axis, ``metadata`` as model properties (JSON unless a string),
-    checked by onnx. One writer for every trainer's actor (SB3 and RLlib)."""
+def write_actor_onnx(
+    actor: nn.Module, dummy: torch.Tensor | dict[str, torch.Tensor], path: Path, metadata: dict
+) -> None:
+    """Traces ``actor`` on ``dummy`` into an ONNX file at ``path``: input ``obs`` (or one input
+    per key of a dict ``dummy``, in its order), output ``action``, a dynamic batch axis,
+    ``metadata`` as model properties (JSON unless a string), checked by onnx. One writer for
+    every trainer's actor (SB3 and RLlib)."""
     import onnx
 
+    named = dummy if isinstance(dummy, dict) else {"obs": dummy}
+    axes = {k: {0: "batch"} for k in named}
     with warnings.catch_warnings(), torch.no_grad():
         warnings.simplefilter("ignore")  # the legacy exporter warns about itself
         torch.onnx.export(
             actor,
-            (dummy,),
+            tuple(named.values()),
             str(path),
-            input_names=["obs"],
+            input_names=list(named),
             output_names=["action"],
-            dynamic_axes={"obs": {0: "batch"}, "action": {0: "batch"}},
+            dynamic_axes={**axes, "action": {0: "batch"}},
             opset_version=OPSET,
             do_constant_folding=True,
             dynamo=False,
@@ -146,12 +180,29 @@ def write_actor_onnx(actor: nn.Module, dummy: torch.Tensor, path: Path, metadata
     onnx.save(m, str(path))
 
 
+def _sample_observations(space: Any, n: int = 64) -> Observations:
+    """``n`` observations for the parity check: standard normal entries, and for image keys
+    (uint8) random pixel values."""
+    from gymnasium import spaces
+
+    rng = np.random.default_rng(0)
+
+    def draw(box: Any) -> np.ndarray:
+        if np.dtype(box.dtype) == np.uint8:
+            return rng.integers(0, 256, size=(n, *box.shape)).astype(np.float32)
+        return rng.normal(size=(n, *box.shape)).astype(np.float32)
+
+    if isinstance(space, spaces.Dict):
+        return {k: draw(sub) for k, sub in space.spaces.items()}
+    return draw(space).reshape(n, -1)
+
+
 def export_actor(
     model: Any,
     vecnorm: Any | None,
     path: str | Path,
     *,
-    sample_obs: np.ndarray | None = None,
+    sample_obs: Observations | None = None,
     metadata: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Writes the actor to ``path`` (ONNX) and checks it against SB3 on ``sample_obs``;
@@ -165,10 +216,9 @@ def export_actor(
     actor = OnnxActor(model, obs_rms, clip_obs, eps).to("cpu").eval()
     model.policy.to("cpu")
     model.policy.set_training_mode(False)
-    dim = int(np.prod(model.observation_space.shape))
-    write_actor_onnx(actor, torch.zeros(2, dim, dtype=torch.float32), path, metadata or {})
+    dummy = {k: torch.zeros(2, int(np.prod(shape))) for k, shape in actor.shapes.items()}
+    write_actor_onnx(actor, dummy if actor.is_dict else dummy["obs"], path, metadata or {})
     if sample_obs is None:
-        rng = np.random.default_rng(0)
-        sample_obs = rng.normal(size=(64, dim)).astype(np.float32)
+        sample_obs = _sample_observations(model.observation_space)
     diff = check_parity(model, vecnorm, path, sample_obs)
     return {"path": str(path), "bytes": path.stat().st_size, "max_abs_diff": diff}

@@ -29,8 +29,10 @@ def _sb3_env(env_id: str, n: int, threads: int, **kwargs: Any) -> Any:
 TRAIN_OBS_MODES = ("oracle", "ft", "ffpm", "ffpm_ewrc")
 
 
-def obs_modes_of(obs_mode: str | Sequence[str]) -> list[str]:
-    """``"ft"``, ``"oracle,ffpm_ewrc"`` or a sequence -> the list of observation modes (checked)."""
+def obs_modes_of(obs_mode: str | Sequence[str], *, image: bool = False) -> list[str]:
+    """``"ft"``, ``"oracle,ffpm_ewrc"`` or a sequence -> the list of observation modes (checked;
+    ``image``: ``"image"`` allowed too, for trainers with a CNN policy, ``train-baseline``)."""
+    allowed = (*TRAIN_OBS_MODES, "image") if image else TRAIN_OBS_MODES
     modes = [
         m.strip()
         for m in (obs_mode.split(",") if isinstance(obs_mode, str) else obs_mode)
@@ -39,10 +41,10 @@ def obs_modes_of(obs_mode: str | Sequence[str]) -> list[str]:
     if not modes:
         raise ValueError("no observation mode given")
     for m in modes:
-        if m not in TRAIN_OBS_MODES:
+        if m not in allowed:
             raise ValueError(
-                f"obs mode {m!r} is not one of {TRAIN_OBS_MODES} (the image modes are too slow to "
-                "train on)"
+                f"obs mode {m!r} is not one of {allowed} (an MLP policy cannot take the image "
+                "mode: train-baseline --obs image trains a CNN policy)"
             )
     if len(set(modes)) != len(modes):
         raise ValueError(f"obs modes repeat: {obs_mode!r}")
@@ -91,7 +93,7 @@ def make_train_env(
 
     from tactile_gym.rl.vec import ConcatVecEnv, FrameStack, OvershootPenalty
 
-    modes = obs_modes_of(obs_mode)
+    modes = obs_modes_of(obs_mode, image=True)
     kwargs = {"action_mode": action_mode, **dict(env_kwargs or {})}
     per_stratum = _strata_kwargs(strata, randomization, kwargs.get("suite_split") is not None)
     if n_envs % (len(per_stratum) * len(modes)):

@@ -22,6 +22,14 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 __all__ = ["ConcatVecEnv", "FrameStack", "OvershootPenalty"]
 
 
+def _concat(batches: Sequence[VecEnvObs]) -> VecEnvObs:
+    """The parts' observation batches as one: arrays, or dicts of arrays by key."""
+    if isinstance(batches[0], dict):
+        dicts = [b for b in batches if isinstance(b, dict)]
+        return {k: np.concatenate([b[k] for b in dicts], axis=0) for k in dicts[0]}
+    return np.concatenate([np.asarray(b) for b in batches], axis=0)
+
+
 class ConcatVecEnv(VecEnv):
     """SB3 vector envs with the same spaces side by side as one (env ``i`` of part ``k`` is
     global env ``offset_k + i``); seeding gives global env ``i`` the seed ``seed + i``, as a
@@ -80,7 +88,7 @@ class ConcatVecEnv(VecEnv):
     def reset(self) -> VecEnvObs:
         obs = [v.reset() for v in self.venvs]
         self.reset_infos = [info for v in self.venvs for info in v.reset_infos]
-        return np.concatenate([np.asarray(o) for o in obs], axis=0)
+        return _concat(obs)
 
     def step_async(self, actions: np.ndarray) -> None:
         for k, v in enumerate(self.venvs):
@@ -88,7 +96,7 @@ class ConcatVecEnv(VecEnv):
 
     def step_wait(self) -> VecEnvStepReturn:
         parts = [v.step_wait() for v in self.venvs]
-        obs = np.concatenate([p[0] for p in parts], axis=0)
+        obs = _concat([p[0] for p in parts])
         rewards = np.concatenate([p[1] for p in parts], axis=0)
         dones = np.concatenate([p[2] for p in parts], axis=0)
         infos = [info for p in parts for info in p[3]]
