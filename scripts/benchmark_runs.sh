@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The runs behind the shipped policy cards and docs/results/benchmark_v1.md, in order
-# (2-core AMD EPYC, about 15 min per 600k-step run; seed 0 each). Copy a card and its .onnx into
-# python/tactile_gym/models/policies/ under its shipped name to ship it.
+# (2-core AMD EPYC; seed 0 each; the first two about 15 min per 600k steps). Copy a card and
+# its .onnx into python/tactile_gym/models/policies/ under its shipped name to ship it.
 set -euo pipefail
 TG=${TG:-.venv/bin/tactile-gym}
 RESIDUAL='{"task": {"safety_penalty": 200.0, "residual_velocity_m_s": 0.1}}'
@@ -16,4 +16,19 @@ timeout 2h $TG train-baseline --obs ffpm_ewrc --action-mode residual --frame-sta
   --out runs/baselines/ppo-residual-ffpm_ewrc-fs4-long || true
 # If it was stopped: python scripts/select_checkpoints.py runs/baselines/.ppo-residual-ffpm_ewrc-fs4-long.run-* \
 #   --out runs/baselines/ppo-residual-ffpm_ewrc-fs4-long --obs ffpm_ewrc --timesteps 1200000 --config "$RESIDUAL"
-$TG benchmark --controllers all --obs oracle,ft,ffpm_ewrc --out docs/results --name benchmark_v1
+# Since 2026-12-18 train-baseline steps the native vector env on the train split (the lines
+# above, run today, need --vector-env python to retrain the cards shipped from them).
+# ffpm_ewrc again, 2M steps natively -> ppo-residual-fs4-ffpm_ewrc-2m:
+timeout 80m $TG train-baseline --obs ffpm_ewrc --action-mode residual --frame-stack 4 \
+  --timesteps 2000000 --checkpoints 8 --config "$RESIDUAL" --jobs 2 \
+  --out runs/baselines/ppo-residual-ffpm_ewrc-fs4-native
+# The end-to-end tactile policy (a CNN on the frames beside the state) -> ppo-residual-image:
+timeout 50m $TG train-baseline --obs image --action-mode residual --timesteps 400000 \
+  --checkpoints 5 --config "$RESIDUAL" --hyperparams '{"n_epochs": 5}' --jobs 2 \
+  --out runs/baselines/ppo-residual-image
+for obs in oracle ft ffpm_ewrc; do  # -> sac-residual-fs4-$obs
+  timeout 30m $TG train-baseline --algo sac --obs "$obs" --action-mode residual --frame-stack 4 \
+    --timesteps 300000 --checkpoints 5 --config "$RESIDUAL" --jobs 2 \
+    --out "runs/baselines/sac-residual-$obs-fs4"
+done
+$TG benchmark --controllers all --obs oracle,ft,ffpm_ewrc,image --out docs/results --name benchmark_v1

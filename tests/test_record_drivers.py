@@ -115,8 +115,9 @@ def test_parse_mix_presets_and_weights():
     cov = rd.parse_mix("coverage")
     assert set(rd.DRIVERS) <= set(cov) and abs(sum(cov.values()) - 1.0) < 1e-12
     assert {k for k in cov if k.startswith("policy:")} == {
-        f"policy:{n}" for n in rd.shipped_policy_cards()
+        f"policy:{n}" for n in rd.COVERAGE_POLICIES
     }
+    assert set(rd.COVERAGE_POLICIES) <= set(rd.shipped_policy_cards())
     assert rd.parse_mix("impact=3, p-high") == {"impact": 0.75, "p-high": 0.25}
     assert rd.parse_mix(rd.format_mix(cov)) == pytest.approx(cov)
 

@@ -104,9 +104,14 @@ def shipped_policy_cards() -> dict[str, Path]:
     return {p.stem: p for p in sorted(folder.glob("*.json")) if is_v2_card(p)}
 
 
+#: The policies of the ``coverage`` mix: the cards shipped when the preset was made, named so
+#: that a card shipped later does not change what the preset records.
+COVERAGE_POLICIES = ("ppo-residual-fs4-ffpm_ewrc", "ppo-residual-fs4-ft", "ppo-residual-fs4-oracle")
+
+
 def _coverage_preset() -> dict[str, float]:
     mix = {"pid-va-profile": 2.0, **{d: 1.0 for d in DRIVERS[1:]}}
-    mix.update({f"{POLICY_PREFIX}{name}": 0.5 for name in shipped_policy_cards()})
+    mix.update({f"{POLICY_PREFIX}{name}": 0.5 for name in COVERAGE_POLICIES})
     return mix
 
 
