@@ -238,3 +238,16 @@ def test_all_means_the_laws_and_every_shipped_card() -> None:
     assert shipped, "the package ships policy cards"
     assert expand_controllers(["all"]) == [*LAWS, *shipped]
     assert expand_controllers(["pid-va", "laws"]) == list(LAWS)
+
+
+def test_the_report_says_how_each_learned_entrant_was_trained(tmp_path: Path) -> None:
+    kw = {"obs_modes": ["oracle"], "episodes": 1, "fig8_episodes": 0, "jobs": 1, "progress": False}
+    run = run_benchmark(["pid-va", "ppo-residual-fs4-oracle"], **kw)
+    cards = run.provenance["cards"]
+    assert list(cards) == ["ppo-residual-fs4-oracle"]  # the law has no card
+    card = cards["ppo-residual-fs4-oracle"]
+    assert card["trained_on"] == "train split" and card["timesteps"] == 600_000
+    assert card["selected_timesteps"] <= card["timesteps"] + 8 * 512
+    md = write_outputs(run, tmp_path, 2.0)["md"].read_text()
+    assert "## Learned entrants" in md
+    assert "| `ppo-residual-fs4-oracle` | ppo | `oracle` | residual | 4 | 600,000 |" in md

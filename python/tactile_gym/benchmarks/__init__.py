@@ -15,7 +15,7 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-from tactile_gym.benchmarks.entrants import Entrant, callable_entrant, resolve_entrant
+from tactile_gym.benchmarks.entrants import Entrant, callable_entrant, load_card, resolve_entrant
 from tactile_gym.benchmarks.leaderboard import BASELINE, build_cells
 from tactile_gym.benchmarks.report import BenchmarkRun, write_outputs
 from tactile_gym.benchmarks.runner import run_episodes
@@ -71,6 +71,32 @@ def _entrants(controllers: Sequence[str | Entrant], obs_modes: Sequence[str]) ->
     have = {(e.name, e.obs_mode) for e in out}
     base = [resolve_entrant(BASELINE, o) for o in used if (BASELINE, o) not in have]
     return base + out
+
+
+def card_summaries(entrants: Sequence[Entrant]) -> dict[str, dict[str, Any]]:
+    """How each policy-card entrant was trained, from its card's ``training`` record: what the
+    report's "Learned entrants" table shows (budget, selection, wall time)."""
+    out: dict[str, dict[str, Any]] = {}
+    for e in entrants:
+        if e.law is not None or e.spec is None or not e.spec.endswith(".json"):
+            continue
+        training = load_card(e.spec).meta.get("training") or {}
+        spec, selected = training.get("spec") or {}, training.get("selected") or {}
+        out[e.name] = {
+            "algo": spec.get("algo"),
+            "obs_mode": e.obs_mode,
+            "action_mode": e.action_mode,
+            "frame_stack": e.frame_stack,
+            "trained_on": training.get("trained_on"),
+            "timesteps": spec.get("timesteps"),
+            "seed": spec.get("seed"),
+            "vector_env": spec.get("vector_env", "python" if spec else None),
+            "selected_timesteps": selected.get("timesteps"),
+            "val_rmse_track_n": selected.get("val_rmse_track_n"),
+            "wall_s": training.get("wall_s"),
+            "stopped_early": training.get("stopped_early"),
+        }
+    return out
 
 
 def select_tracks(suite: Suite, split: str, episodes: int | None, fig8: int) -> list[Track]:
@@ -137,5 +163,6 @@ def run_benchmark(
         "jobs": jobs,
         "engine": "local" if engine is None else engine.name,
         "suite_test_sha256": s.spec.get("test_sha256"),
+        "cards": card_summaries(entrants),
     }
     return BenchmarkRun(s.version, split, results, build_cells(results), provenance)

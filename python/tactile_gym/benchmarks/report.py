@@ -114,6 +114,37 @@ def headline_lines(cells: Sequence[Cell]) -> list[str]:
     return table(header, body, "ll" + "r" * len(bands))
 
 
+def card_lines(cards: Mapping[str, Mapping[str, Any]]) -> list[str]:
+    """How each learned entrant was trained (from its card): budget, seed, the checkpoint
+    selected on validation and its validation score, the training env and wall time."""
+
+    def text(v: Any, fmt: str = "{}") -> str:
+        return "–" if v is None else fmt.format(v)
+
+    body = [
+        [
+            f"`{name}`",
+            text(c.get("algo")),
+            f"`{c.get('obs_mode')}`",
+            text(c.get("action_mode")),
+            text(c.get("frame_stack")),
+            text(c.get("timesteps"), "{:,}"),
+            text(c.get("seed")),
+            text(c.get("selected_timesteps"), "{:,}"),
+            text(c.get("val_rmse_track_n"), "{:.3f}"),
+            text(c.get("vector_env")),
+            text(None if c.get("wall_s") is None else c["wall_s"] / 60, "{:.0f}"),
+        ]
+        for name, c in cards.items()
+    ]
+    header = [
+        "entrant", "algo", "obs", "action", "frame stack", "budget (steps)", "seed",
+        "selected at", "val RMSE (N)", "training env", "wall (min)",
+    ]  # fmt: skip
+    stops = [f"- `{n}`: {c['stopped_early']}." for n, c in cards.items() if c.get("stopped_early")]
+    return [*table(header, body, "llllrrrrrlr"), *([""] + stops if stops else [])]
+
+
 def markdown(run: BenchmarkRun, figures: Mapping[str, Path], out_dir: Path) -> str:
     p = run.provenance
     lines = [
@@ -138,6 +169,19 @@ def markdown(run: BenchmarkRun, figures: Mapping[str, Path], out_dir: Path) -> s
         "",
         *_leaderboard_lines(run.cells, "suite"),
     ]
+    if p.get("cards"):
+        lines += [
+            "",
+            "## Learned entrants: how they were trained",
+            "",
+            "From each policy card: trained on the train split, the checkpoint with the lowest "
+            "mean track RMSE on the validation tracks selected (no test track was used). "
+            "Training env `native`: the Rust-batched vector env on the train split; `python`: "
+            "one `SuiteTrackEnv` per env. Wall time on the machine that trained it (often "
+            "shared with other work).",
+            "",
+            *card_lines(p["cards"]),
+        ]
     if any(c.row == "fig8" for c in run.cells):
         lines += [
             "",
