@@ -18,17 +18,21 @@ timeout 2h $TG train-baseline --obs ffpm_ewrc --action-mode residual --frame-sta
 #   --out runs/baselines/ppo-residual-ffpm_ewrc-fs4-long --obs ffpm_ewrc --timesteps 1200000 --config "$RESIDUAL"
 # Since 2026-12-18 train-baseline steps the native vector env on the train split (the lines
 # above, run today, need --vector-env python to retrain the cards shipped from them).
-# ffpm_ewrc again, 2M steps natively -> ppo-residual-fs4-ffpm_ewrc-2m:
+# ffpm_ewrc again, 2M steps natively -> ppo-residual-fs4-ffpm_ewrc-v2:
 timeout 80m $TG train-baseline --obs ffpm_ewrc --action-mode residual --frame-stack 4 \
   --timesteps 2000000 --checkpoints 8 --config "$RESIDUAL" --jobs 2 \
   --out runs/baselines/ppo-residual-ffpm_ewrc-fs4-native
+.venv/bin/python scripts/ship_card.py runs/baselines/ppo-residual-ffpm_ewrc-fs4-native \
+  ppo-residual-fs4-ffpm_ewrc-v2
 # The end-to-end tactile policy (a CNN on the frames beside the state) -> ppo-residual-image:
 timeout 50m $TG train-baseline --obs image --action-mode residual --timesteps 400000 \
   --checkpoints 5 --config "$RESIDUAL" --hyperparams '{"n_epochs": 5}' --jobs 2 \
   --out runs/baselines/ppo-residual-image
+.venv/bin/python scripts/ship_card.py runs/baselines/ppo-residual-image ppo-residual-image
 for obs in oracle ft ffpm_ewrc; do  # -> sac-residual-fs4-$obs
   timeout 30m $TG train-baseline --algo sac --obs "$obs" --action-mode residual --frame-stack 4 \
     --timesteps 300000 --checkpoints 5 --config "$RESIDUAL" --jobs 2 \
     --out "runs/baselines/sac-residual-$obs-fs4"
+  .venv/bin/python scripts/ship_card.py "runs/baselines/sac-residual-$obs-fs4" "sac-residual-fs4-$obs"
 done
 $TG benchmark --controllers all --obs oracle,ft,ffpm_ewrc,image --out docs/results --name benchmark_v1
