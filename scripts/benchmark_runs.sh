@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The runs behind the shipped policy cards and docs/results/benchmark_v1.md, in order
-# (2-core AMD EPYC; seed 0 each; the first two about 15 min per 600k steps). Copy a card and
-# its .onnx into python/tactile_gym/models/policies/ under its shipped name to ship it.
+# (2-core AMD EPYC; seed 0 each; the first two about 15 min per 600k steps). scripts/ship_card.py
+# copies a run's card and actor into python/tactile_gym/models/policies/ under its shipped name.
 set -euo pipefail
 TG=${TG:-.venv/bin/tactile-gym}
 RESIDUAL='{"task": {"safety_penalty": 200.0, "residual_velocity_m_s": 0.1}}'
@@ -35,4 +35,19 @@ for obs in oracle ft ffpm_ewrc; do  # -> sac-residual-fs4-$obs
     --out "runs/baselines/sac-residual-$obs-fs4"
   .venv/bin/python scripts/ship_card.py "runs/baselines/sac-residual-$obs-fs4" "sac-residual-fs4-$obs"
 done
-$TG benchmark --controllers all --obs oracle,ft,ffpm_ewrc,image --out docs/results --name benchmark_v1
+# SAC in velocity mode (the policy's action is the normal velocity itself, no PID-VA under it):
+VELOCITY='{"task": {"safety_penalty": 200.0}}'
+for obs in oracle ffpm_ewrc ft; do  # -> sac-velocity-fs4-$obs
+  timeout 30m $TG train-baseline --algo sac --obs "$obs" --action-mode velocity --frame-stack 4 \
+    --timesteps 300000 --checkpoints 5 --config "$VELOCITY" --jobs 1 \
+    --out "runs/baselines/sac-velocity-$obs-fs4"
+  .venv/bin/python scripts/ship_card.py "runs/baselines/sac-velocity-$obs-fs4" "sac-velocity-fs4-$obs"
+done
+for obs in oracle ffpm_ewrc ft; do  # -> ppo-velocity-fs4-$obs
+  timeout 25m $TG train-baseline --obs "$obs" --action-mode velocity --frame-stack 4 \
+    --timesteps 600000 --checkpoints 5 --config "$VELOCITY" --jobs 1 \
+    --out "runs/baselines/ppo-velocity-$obs-fs4"
+  .venv/bin/python scripts/ship_card.py "runs/baselines/ppo-velocity-$obs-fs4" "ppo-velocity-fs4-$obs"
+done
+# The image card brings its own obs mode (PID-VA runs on it too, for the paired differences).
+$TG benchmark --controllers all --obs oracle,ft,ffpm_ewrc --out docs/results --name benchmark_v1
