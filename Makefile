@@ -35,11 +35,13 @@ develop: $(PY)
 test-python: develop
 	$(PY) -m pytest
 
-# A quick subset of the benchmark (6 test tracks per speed band, 3 Fig. 8 episodes per band);
-# the full leaderboard is docs/results/benchmark_v1.md (its command is in its header).
+# A quick subset of the benchmark: the built-in laws and, per observation mode, the shipped card
+# that scored best on validation (6 test tracks per speed band, 3 Fig. 8 episodes per band);
+# the full leaderboard of every card is docs/results/benchmark_v1.md (its command in its header).
 compare: $(PY)
 	$(PIP) install .
-	$(VENV)/bin/tactile-gym benchmark --episodes 6 --fig8-episodes 3 --out results/
+	$(VENV)/bin/tactile-gym benchmark --controllers laws,best --episodes 6 --fig8-episodes 3 \
+		--out results/
 
 stubtest: develop
 	$(PY) -m mypy.stubtest tactile_gym._core

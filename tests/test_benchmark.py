@@ -240,6 +240,37 @@ def test_all_means_the_laws_and_every_shipped_card() -> None:
     assert expand_controllers(["pid-va", "laws"]) == list(LAWS)
 
 
+def test_best_is_the_lowest_validation_score_per_observation_mode(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from tactile_gym.benchmarks import best_policies, expand_controllers
+    from tactile_gym.rl.policies import list_policies
+
+    shipped = list_policies()
+    src = shipped["ppo-residual-fs4-oracle"]
+    folder = tmp_path / "policies"
+    folder.mkdir()
+    # Two oracle cards and one ft card of this folder; the first folder wins over shipped names.
+    for name, obs, score in [("a-oracle", "oracle", 0.1), ("b-oracle", "oracle", 0.05),
+                             ("c-ft", "ft", 1.0), ("d-ft", "ft", None)]:  # fmt: skip
+        card = json.loads(src.read_text())
+        card["name"] = name
+        card["policy"]["env_kwargs"]["obs_mode"] = obs
+        card["training"]["selected"]["val_rmse_track_n"] = score
+        (folder / f"{name}.json").write_text(json.dumps(card))
+        (folder / f"{name}.onnx").write_bytes(src.with_suffix(".onnx").read_bytes())
+    monkeypatch.setenv("TACTILE_GYM_POLICY_DIR", str(folder))
+    best = best_policies()
+    assert "b-oracle" in best and "a-oracle" not in best
+    assert "c-ft" in best and "ppo-residual-fs4-ft" not in best  # 1.0 < the shipped 1.45
+    assert "d-ft" not in best  # no validation score: never chosen
+    modes = [
+        json.loads(list_policies()[b].read_text())["policy"]["env_kwargs"]["obs_mode"] for b in best
+    ]
+    assert len(modes) == len(set(modes))  # one card per observation mode
+    assert expand_controllers(["laws", "best"])[3:] == best
+
+
 def test_the_report_says_how_each_learned_entrant_was_trained(tmp_path: Path) -> None:
     kw = {"obs_modes": ["oracle"], "episodes": 1, "fig8_episodes": 0, "jobs": 1, "progress": False}
     run = run_benchmark(["pid-va", "ppo-residual-fs4-oracle"], **kw)

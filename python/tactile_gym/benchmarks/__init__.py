@@ -42,9 +42,30 @@ REPORT_SPLITS = ("validation", "test")
 LAWS = ("pid-va", "admittance", "force-pi")
 
 
+#: Controller keywords that stand for a set of entrants.
+KEYWORDS = ("all", "laws", "policies", "best")
+
+
+def best_policies() -> list[str]:
+    """Per observation mode, the shipped card with the lowest validation score (the mean track
+    RMSE its checkpoint was selected on): a choice made on validation, never on test. Cards
+    without a validation score are left out."""
+    from tactile_gym.rl.policies import list_policies
+
+    best: dict[str, tuple[float, str]] = {}
+    for name, path in list_policies().items():
+        card = load_card(path)
+        score = ((card.meta.get("training") or {}).get("selected") or {}).get("val_rmse_track_n")
+        obs = card.env_kwargs.get("obs_mode", "oracle")
+        if isinstance(score, (int, float)) and (obs not in best or score < best[obs][0]):
+            best[obs] = (float(score), name)
+    return sorted(name for _, name in best.values())
+
+
 def expand_controllers(controllers: Sequence[str | Entrant]) -> list[str | Entrant]:
     """``"all"``: the built-in laws and every shipped policy card; ``"laws"``, ``"policies"``:
-    one of the two; anything else as it is."""
+    one of the two; ``"best"``: the best shipped card per observation mode on validation
+    (``best_policies``); anything else as it is."""
     from tactile_gym.rl.policies import list_policies
 
     out: list[str | Entrant] = []
@@ -53,7 +74,9 @@ def expand_controllers(controllers: Sequence[str | Entrant]) -> list[str | Entra
             out += LAWS
         if c in ("all", "policies"):
             out += list(list_policies())
-        if not (isinstance(c, str) and c in ("all", "laws", "policies")):
+        if c == "best":
+            out += best_policies()
+        if not (isinstance(c, str) and c in KEYWORDS):
             out.append(c)
     return list(dict.fromkeys(out))
 

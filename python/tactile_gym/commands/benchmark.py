@@ -40,7 +40,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         type=comma_list(str),
         default=["all"],
         help="comma list of laws (pid-va, admittance, force-pi), policy cards (.json), ONNX "
-        "actors with a card beside them, shipped policy names, or 'laws', 'policies', 'all' "
+        "actors with a card beside them, shipped policy names, or 'laws', 'policies', 'all', "
+        "'best' (per observation mode, the shipped card with the lowest validation score) "
         "(default all: the laws and every shipped policy card)",
     )
     p.add_argument(
