@@ -68,7 +68,11 @@ def test_states_from_force_rates_and_shear():
 def test_benchmark_controllers_are_the_benchmarks_plus_two():
     names = coverage_report.benchmark_controllers()
     assert "pid-va@ffpm_ewrc" in names and "force-pi@ft" in names and "p-law" in names
-    assert len(names) == 9 + 3 + 2
+    from tactile_gym.ffpm.record_drivers import shipped_policy_cards
+
+    cards = list(shipped_policy_cards())
+    assert len(cards) >= 3 and names[9:-2] == cards
+    assert len(names) == 9 + len(cards) + 2
 
 
 def test_command_on_a_tiny_dataset(tmp_path):
