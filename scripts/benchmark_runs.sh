@@ -29,25 +29,20 @@ timeout 50m $TG train-baseline --obs image --action-mode residual --timesteps 40
   --checkpoints 5 --config "$RESIDUAL" --hyperparams '{"n_epochs": 5}' --jobs 2 \
   --out runs/baselines/ppo-residual-image
 .venv/bin/python scripts/ship_card.py runs/baselines/ppo-residual-image ppo-residual-image
-for obs in oracle ft ffpm_ewrc; do  # -> sac-residual-fs4-$obs
-  timeout 30m $TG train-baseline --algo sac --obs "$obs" --action-mode residual --frame-stack 4 \
-    --timesteps 300000 --checkpoints 5 --config "$RESIDUAL" --jobs 2 \
-    --out "runs/baselines/sac-residual-$obs-fs4"
-  .venv/bin/python scripts/ship_card.py "runs/baselines/sac-residual-$obs-fs4" "sac-residual-fs4-$obs"
-done
-# SAC in velocity mode (the policy's action is the normal velocity itself, no PID-VA under it):
+# The frame-stacked baselines of this stop: ALGO-MODE-fs4-OBS, trained on the train split and
+# shipped under that name. Velocity mode: the action is the normal velocity itself (no PID-VA).
 VELOCITY='{"task": {"safety_penalty": 200.0}}'
-for obs in oracle ffpm_ewrc ft; do  # -> sac-velocity-fs4-$obs
-  timeout 30m $TG train-baseline --algo sac --obs "$obs" --action-mode velocity --frame-stack 4 \
-    --timesteps 300000 --checkpoints 5 --config "$VELOCITY" --jobs 1 \
-    --out "runs/baselines/sac-velocity-$obs-fs4"
-  .venv/bin/python scripts/ship_card.py "runs/baselines/sac-velocity-$obs-fs4" "sac-velocity-fs4-$obs"
-done
-for obs in oracle ffpm_ewrc ft; do  # -> ppo-velocity-fs4-$obs
-  timeout 25m $TG train-baseline --obs "$obs" --action-mode velocity --frame-stack 4 \
-    --timesteps 600000 --checkpoints 5 --config "$VELOCITY" --jobs 1 \
-    --out "runs/baselines/ppo-velocity-$obs-fs4"
-  .venv/bin/python scripts/ship_card.py "runs/baselines/ppo-velocity-$obs-fs4" "ppo-velocity-fs4-$obs"
-done
+train_and_ship() {  # algo action-mode config timesteps obs...
+  local algo=$1 mode=$2 config=$3 steps=$4; shift 4
+  for obs in "$@"; do
+    timeout 30m $TG train-baseline --algo "$algo" --obs "$obs" --action-mode "$mode" \
+      --frame-stack 4 --timesteps "$steps" --checkpoints 5 --config "$config" --jobs 1 \
+      --out "runs/baselines/$algo-$mode-$obs-fs4"
+    .venv/bin/python scripts/ship_card.py "runs/baselines/$algo-$mode-$obs-fs4" "$algo-$mode-fs4-$obs"
+  done
+}
+train_and_ship sac residual "$RESIDUAL" 300000 oracle ft ffpm_ewrc
+train_and_ship sac velocity "$VELOCITY" 300000 oracle ffpm_ewrc ft
+train_and_ship ppo velocity "$VELOCITY" 600000 oracle ffpm_ewrc ft
 # The image card brings its own obs mode (PID-VA runs on it too, for the paired differences).
 $TG benchmark --controllers all --obs oracle,ft,ffpm_ewrc --out docs/results --name benchmark_v1
