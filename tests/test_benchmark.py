@@ -100,6 +100,10 @@ def test_bootstrap_intervals() -> None:
     d = paired_difference(x - 0.2 + rng.normal(0, 0.01, 40), x)
     assert d.excludes_zero and d.mean < 0
     assert not paired_difference(x + rng.normal(0, 0.1, 40), x).excludes_zero
+    # Too few tracks for a claim, however clear the difference: one track is a point, not a CI.
+    assert not paired_difference([1.0], [2.0]).excludes_zero
+    assert not paired_difference(x[:4] - 1.0, x[:4]).excludes_zero
+    assert paired_difference(x[:5] - 1.0 + rng.normal(0, 0.01, 5), x[:5]).excludes_zero
     with pytest.raises(ValueError, match="differ in length"):
         paired_difference([1.0], [1.0, 2.0])
 

@@ -20,6 +20,9 @@ __all__ = ["Estimate", "mean_ci", "paired_difference"]
 N_RESAMPLES = 4000
 CONFIDENCE = 0.95
 _SEED = 20261217
+#: Fewest values whose interval may support a claim ("beats"). Below it a percentile bootstrap
+#: is far too narrow (at n = 1 the "interval" is the point itself), so no claim is made.
+MIN_N_FOR_CLAIM = 5
 
 
 @dataclass(frozen=True)
@@ -33,7 +36,8 @@ class Estimate:
 
     @property
     def excludes_zero(self) -> bool:
-        return self.n > 0 and (self.high < 0.0 or self.low > 0.0)
+        """The interval lies on one side of zero, over enough values to say so."""
+        return self.n >= MIN_N_FOR_CLAIM and (self.high < 0.0 or self.low > 0.0)
 
     def to_json(self) -> dict[str, float | int]:
         return {"mean": self.mean, "ci_low": self.low, "ci_high": self.high, "n": self.n}
