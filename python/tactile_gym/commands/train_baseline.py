@@ -63,7 +63,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         choices=VECTOR_ENVS,
         default="native",
         help="native: the Rust-batched vector env on the train split (default); python: one "
-        "SuiteTrackEnv per env in a DummyVecEnv, as the shipped cards were trained",
+        "SuiteTrackEnv per env in a DummyVecEnv, as the first three shipped cards were trained",
     )
     p.add_argument("--jobs", type=positive_int, default=None, help="validation workers (cores)")
     p.set_defaults(func=run)
