@@ -108,7 +108,8 @@ class BaselineSpec:
     hyperparams: dict[str, Any] = field(default_factory=dict)
     #: ``"native"``: the natively batched vector env on ``suite_split`` (the same episodes,
     #: stepped in Rust threads); ``"python"``: one ``SuiteTrackEnv`` per env in SB3's
-    #: ``DummyVecEnv``, how the first three shipped cards were trained (a card's spec without this field).
+    #: ``DummyVecEnv``, how the first three shipped cards were trained (a card's spec
+    #: without this field).
     vector_env: str = "native"
 
 
