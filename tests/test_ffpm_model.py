@@ -104,7 +104,7 @@ def test_temporal_attention_is_causal():
     )
 
 
-@pytest.mark.parametrize("arch", ["ffpm", "cnn", "cnn-gru", "cnn-vit", "efficientvit"])
+@pytest.mark.parametrize("arch", ["ffpm", "cnn", "cnn-gru", "cnn-vit", "efficientvit", "mamba-sea"])
 def test_later_frames_do_not_change_earlier_outputs(arch):
     torch.manual_seed(3)
     m = _calibrated(build_model(arch, 4, H, W))
@@ -130,6 +130,33 @@ def test_later_frames_do_not_change_earlier_outputs(arch):
     if arch == "ffpm":
         # Eq. 1's t = 0 case: position 0's flow comes from frames 0 and 1, by the paper's design.
         assert (y2[:, 0] - y[:, 0]).abs().max() > 1e-4
+
+
+def test_mamba_sea_scans_agree_and_its_augmentation_is_training_only():
+    """The parallel scan (PyTorch) and the sequential one (what ONNX traces) give the same
+    forces; GLSA changes the tokens in training and is the identity in eval."""
+    from mambapy.mamba import MambaBlock
+
+    torch.manual_seed(4)
+    m = _calibrated(build_model("mamba-sea", 4, H, W))
+    blocks = [b for b in m.modules() if isinstance(b, MambaBlock)]
+    assert len(blocks) == 2 * m.config.mamba_layers  # a forward and a backward scan per layer
+    tokens = torch.randn(2, 4 * m.tokens_per_frame, m.config.mamba_dim)
+    with torch.no_grad():
+        m.mamba_config.pscan = True
+        parallel = m.layers(tokens)
+        m.mamba_config.pscan = False
+        sequential = m.layers(tokens)
+    assert torch.allclose(parallel, sequential, atol=1e-5)
+
+    torch.manual_seed(5)
+    tok = torch.randn(4, 16, 8) * torch.arange(1, 5).view(4, 1, 1)
+    mix = m.style_mix
+    assert torch.equal(mix.eval()(tok), tok)
+    mix.train()
+    mix.p = 1.0
+    mixed = mix(tok)
+    assert mixed.shape == tok.shape and not torch.allclose(mixed, tok)
 
 
 #: Window lengths and ablations that change the streaming split's shapes (T = 1: no flow).

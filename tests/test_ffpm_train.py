@@ -196,6 +196,17 @@ def test_train_cli_efficientvit_baseline(run):
         )
 
 
+def test_train_cli_mamba_sea_baseline(run):
+    """Table I's Mamba-Sea trains, exports (the sequential scan) and matches PyTorch in ONNX."""
+    root, _, _ = run
+    out = root / "models" / "mamba.onnx"
+    assert _train_cli(root, out, "--arch", "mamba-sea", "--frames", "4", "--epochs", "1") == 0
+    j = json.loads(out.with_suffix(".json").read_text())
+    assert j["model_config"]["arch"] == "mamba-sea" and j["model_config"]["mamba_dim"] == 64
+    assert max(j["export"]["max_abs_diff"].values()) < 1e-4 and j["test_metrics"]["n_samples"] > 0
+    assert "encoder" not in j["files"]
+
+
 def test_exported_head_has_no_run_time_shape_arithmetic(run):
     """The head file is the lean StreamingHead: the LSTM's zero state is implicit, no Shape ops."""
     import onnx

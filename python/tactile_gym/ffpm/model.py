@@ -73,6 +73,20 @@ Baselines
   choice on a 2-core CPU; the paper's 49.42 MB matches ``efficientvit_m5`` (12.1 M, 48 MB),
   selectable with ``ModelConfig.efficientvit``. The MSRA models fix their attention-bias
   tables to the input size, so they are built for H × W (square frames only).
+- ``mamba-sea``: Table I's Mamba-Sea, as read here (its reference code needs the CUDA-only
+  ``mamba-ssm`` kernels; this one runs the selective scan of the pure-PyTorch ``mambapy``). Each
+  frame is cut into tokens by a small conv stem (two 3×3 stride-2 CBR blocks, then a 4×4
+  stride-4 patch embedding: 16 tokens of width 64 per 64 × 64 frame) plus a learned position
+  embedding; the T frames' tokens form one frame-major sequence (oldest frame first). Each of
+  the 4 layers is a Vision-Mamba-style bidirectional block, x + M_fwd(n) + flip(M_bwd(flip(n)))
+  with n = RMSNorm(x), where ``flip`` reverses the tokens *inside* each frame and keeps the
+  frames in time order, so both scans are causal in time: frame t's force depends on frames ≤ t
+  only. Frame t's tokens are mean-pooled and an MLP gives its force. Mamba-Sea's global-to-local
+  sequence augmentation (GLSA) is applied in training only: with probability 1/2 per batch the
+  token sequence's per-channel mean and std are mixed with another sample's (λ ~ Beta(0.1,
+  0.1)), over the whole sequence (global) and over one random contiguous segment of a quarter
+  to a half of it (local). The scan runs in parallel (``pscan``) in PyTorch and sequentially in
+  the ONNX export (the tracer cannot follow the parallel scan's in-place updates).
 """
 
 from __future__ import annotations
@@ -85,7 +99,7 @@ import torch
 from torch import Tensor, nn
 from torchvision.models import mobilenet_v3_small
 
-ARCHS = ("ffpm", "cnn", "cnn-gru", "cnn-vit", "efficientvit")
+ARCHS = ("ffpm", "cnn", "cnn-gru", "cnn-vit", "efficientvit", "mamba-sea")
 #: What the streaming encoder's two frame slots hold (the Rust loader's contract).
 FRAME_PAIR_ORDER = ("current", "previous")
 CNN_DIM = 576  # MobileNetV3-Small's last feature channels
@@ -111,6 +125,9 @@ class ModelConfig:
     vit_layers: int = 2
     vit_heads: int = 4
     efficientvit: str = "efficientvit_m0"  # timm model name for arch="efficientvit"
+    mamba_dim: int = 64  # token width of arch="mamba-sea"
+    mamba_layers: int = 4
+    mamba_state: int = 16  # N, the selective scan's state size per channel
     extra: dict[str, Any] = field(default_factory=dict)
 
     def validate(self) -> None:
@@ -614,6 +631,121 @@ class CnnVit(CnnBaseline):
         return self.out(self.norm(self.blocks(x))), None
 
 
+class _StyleMix(nn.Module):
+    """Mamba-Sea's global-to-local sequence augmentation, as read here: in training, with
+    probability ``p`` per batch, the per-channel mean and std of the token sequence [B, L, D]
+    are mixed with another sample's, over the whole sequence and over one random segment.
+    The identity in eval."""
+
+    def __init__(self, p: float = 0.5, alpha: float = 0.1) -> None:
+        super().__init__()
+        self.p = p
+        self.beta = torch.distributions.Beta(alpha, alpha)
+
+    def _mix(self, x: Tensor) -> Tensor:
+        b = x.shape[0]
+        mu = x.mean(dim=1, keepdim=True)
+        sigma = (x.var(dim=1, keepdim=True) + 1e-6).sqrt()
+        lam = self.beta.sample((b, 1, 1)).to(x)
+        perm = torch.randperm(b, device=x.device)
+        mu_mix = lam * mu + (1 - lam) * mu[perm]
+        sigma_mix = lam * sigma + (1 - lam) * sigma[perm]
+        return (x - mu) / sigma * sigma_mix.detach() + mu_mix.detach()
+
+    def forward(self, x: Tensor) -> Tensor:
+        if not self.training or x.shape[0] < 2 or torch.rand(()) >= self.p:
+            return x
+        x = self._mix(x)  # global
+        n = x.shape[1]
+        length = int(torch.randint(max(2, n // 4), max(3, n // 2 + 1), ()))
+        start = int(torch.randint(0, n - length + 1, ()))
+        local = self._mix(x[:, start : start + length])
+        return torch.cat([x[:, :start], local, x[:, start + length :]], dim=1)
+
+
+class _BidirectionalMambaLayer(nn.Module):
+    """x + M_fwd(n) + flip(M_bwd(flip(n))), n = RMSNorm(x); ``flip`` reverses the tokens inside
+    each frame only, so both scans stay causal in time."""
+
+    def __init__(self, mamba_config: Any, frames: int) -> None:
+        super().__init__()
+        from mambapy.mamba import MambaBlock, RMSNorm  # training-only dependency
+
+        self.frames = frames
+        self.norm = RMSNorm(mamba_config.d_model, mamba_config.rms_norm_eps)
+        self.forward_scan = MambaBlock(mamba_config)
+        self.backward_scan = MambaBlock(mamba_config)
+
+    def _flip_in_frames(self, x: Tensor) -> Tensor:
+        b, n, d = x.shape
+        return x.view(b, self.frames, n // self.frames, d).flip(2).reshape(b, n, d)
+
+    def forward(self, x: Tensor) -> Tensor:
+        n = self.norm(x)
+        back = self._flip_in_frames(self.backward_scan(self._flip_in_frames(n)))
+        return x + self.forward_scan(n) + back
+
+
+class MambaSea(ForceModel):
+    """``mamba-sea``: conv-stem tokens of every frame → bidirectional (in space) causal (in time)
+    Mamba layers → per-frame mean pool → MLP (the module docstring says how it reads the paper)."""
+
+    def __init__(self, cfg: ModelConfig) -> None:
+        super().__init__()
+        from mambapy.mamba import MambaConfig  # training-only dependency
+
+        self.config = cfg
+        self.pixels = PixelNorm(cfg.crop_px)
+        self.force = ForceScale()
+        d = cfg.mamba_dim
+        self.stem = nn.Sequential(
+            nn.Conv2d(3, 24, 3, stride=2, padding=1, bias=False),
+            nn.BatchNorm2d(24),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(24, 48, 3, stride=2, padding=1, bias=False),
+            nn.BatchNorm2d(48),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(48, d, 4, stride=4),
+        )
+        h, w = cfg.height - 2 * cfg.crop_px, cfg.width - 2 * cfg.crop_px
+        self.tokens_per_frame = math.ceil(h / 16) * math.ceil(w / 16)
+        self.position = nn.Parameter(torch.zeros(self.tokens_per_frame, d))
+        nn.init.normal_(self.position, std=0.02)
+        self.style_mix = _StyleMix()
+        # One MambaConfig shared by every block: ``forward_train`` sets its scan mode for all.
+        self.mamba_config = MambaConfig(
+            d_model=d, n_layers=cfg.mamba_layers, d_state=cfg.mamba_state, pscan=True
+        )
+        self.layers = nn.Sequential(
+            *[
+                _BidirectionalMambaLayer(self.mamba_config, cfg.frames)
+                for _ in range(cfg.mamba_layers)
+            ]
+        )
+        self.norm = nn.LayerNorm(d)
+        self.out = _mlp_head(d)
+
+    @property
+    def pixel_norm(self) -> PixelNorm:
+        return self.pixels
+
+    @property
+    def force_norm(self) -> ForceScale:
+        return self.force
+
+    def forward_train(self, frames: Tensor) -> tuple[Tensor, Tensor | None]:
+        self._check(frames)
+        # The parallel scan everywhere but under the ONNX exporter's tracer, which gets the
+        # sequential one (plain ops; the same numbers to float rounding).
+        self.mamba_config.pscan = not torch.jit.is_tracing()
+        b, t = frames.shape[0], frames.shape[1]
+        x = self.pixels.normalise(self.pixels.unit(frames))
+        tok = self.stem(x.flatten(0, 1)).flatten(2).transpose(1, 2) + self.position  # [BT, L, d]
+        seq = self.style_mix(tok.reshape(b, t * self.tokens_per_frame, -1))
+        y = self.norm(self.layers(seq)).view(b, t, self.tokens_per_frame, -1).mean(dim=2)
+        return self.out(y), None
+
+
 def build_model(
     arch: str = "ffpm", frames: int = 4, height: int = 64, width: int = 64, **flags: Any
 ) -> ForceModel:
@@ -634,6 +766,7 @@ def build_from_config(cfg: ModelConfig) -> ForceModel:
         "cnn-gru": CnnGru,
         "cnn-vit": CnnVit,
         "efficientvit": CnnBaseline,
+        "mamba-sea": MambaSea,
     }[cfg.arch]
     return cls(cfg)
 

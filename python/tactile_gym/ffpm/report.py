@@ -514,12 +514,16 @@ def _add_ffpm_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
-    """Adds ``report`` (with its one report, ``ffpm``) to ``subparsers``; imports no torch."""
+    """Adds ``report`` (with its reports, ``ffpm`` and ``equal-budget``) to ``subparsers``;
+    imports no torch."""
+    from .equal_budget import add_equal_budget_parser
+
     p = subparsers.add_parser(
-        "report", help="build a results report (ffpm)", description="Results reports."
+        "report", help="build a results report (ffpm, equal-budget)", description="Results reports."
     )
-    reports = p.add_subparsers(dest="report", required=True, metavar="{ffpm}")
+    reports = p.add_subparsers(dest="report", required=True, metavar="{ffpm,equal-budget}")
     add_ffpm_parser(reports)
+    add_equal_budget_parser(reports)
     return p
 
 

@@ -64,7 +64,7 @@ from .dataset import (
 from .metrics import json_safe
 from .train_loop import LoopResult, TrainLoop
 
-ARCH_CHOICES = ("ffpm", "cnn", "cnn-gru", "cnn-vit", "efficientvit")
+ARCH_CHOICES = ("ffpm", "cnn", "cnn-gru", "cnn-vit", "efficientvit", "mamba-sea")
 LR_MIN = 1e-7
 #: The command line's default wall-clock cap: the default run (the default dataset, 200
 #: epochs requested) fits a 2-core CPU in about this time, the schedule ending at LR_MIN.

@@ -1,0 +1,305 @@
+"""``tactile-gym report equal-budget``: Table I with every model trained on the same windows for
+the same time, scored on the same test split, with paired confidence intervals.
+
+``report ffpm`` reports the models as they were trained over the project's history (different
+budgets, data and widths). This report is the controlled comparison the force-model issue asks
+for: every model under ``--models`` in :data:`ROWS` (``NAME.onnx`` + ``NAME.json`` from
+``train-ffpm``; ``scripts/ffpm_v2_runs.sh`` trains them) is run through onnxruntime on every
+T-window of ``--data``'s test split and scored on each window's last frame, exactly as ``report
+ffpm`` scores (:func:`tactile_gym.ffpm.report._score`). A model whose record names another
+dataset is not scored. The budget each row got (training seconds, windows, epochs, threads) is
+read from its record and printed beside its scores, so an unequal row shows.
+
+**Paired comparison.** FFPM against each other row, per test episode: the MAE over the frames
+both models scored (a T-frame model scores each episode's frames from the T-th on), then the
+mean of the per-episode differences with its 95 % paired-bootstrap interval over episodes
+(:func:`tactile_gym.benchmarks.stats.paired_difference`). "FFPM beats" a row when that interval
+lies wholly below zero.
+
+``--reference`` adds one row that was *not* trained on this data (by default the shipped FFPM,
+trained on the tactip-v1 sensor): what a model costs when the sensor's images change under it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tactile_gym.benchmarks.stats import Estimate, paired_difference
+from tactile_gym.commands.subcommand import recorded_command, subcommand
+from tactile_gym.reporting import git_commit, machine_info, produced_by, table, utc_now
+
+from .evaluate import model_window_shape, open_session, predict_last_frames
+from .metrics import force_metrics
+from .report import Scored, _Data, _score
+
+__all__ = ["ROWS", "add_equal_budget_parser", "build_equal_budget_report", "paired_episode_mae"]
+
+#: (file stem under --models, label), FFPM first: the order of the table.
+ROWS = (
+    ("ffpm_t4", "FFPM (T=4)"),
+    ("mamba_sea", "Mamba-Sea (T=4, mambapy scan)"),
+    ("cnn_gru", "CNN-GRU (T=4)"),
+    ("cnn_vit", "CNN-ViT (T=4)"),
+    ("cnn", "CNN, single frame"),
+    ("efficientvit", "EfficientViT-M0, single frame"),
+)
+#: The paper's Table I figures for FFPM, the targets of the force-model issue.
+TARGETS = {"mae_n": 0.08, "mape_pct": 12.54, "r2": 0.99}
+
+
+def paired_episode_mae(data: _Data, a: Scored, b: Scored) -> Estimate:
+    """Mean over test episodes of MAE(a) − MAE(b), each on the frames both scored, with its CI."""
+    assert a.pred is not None and b.pred is not None
+    true = data.test.force_true
+    both = np.isfinite(a.pred[:, 0]) & np.isfinite(b.pred[:, 0])
+    da: list[float | None] = []
+    db: list[float | None] = []
+    for k in range(len(data.test.episode_ids)):
+        lo, hi = int(data.test.offsets[k]), int(data.test.offsets[k + 1])
+        sel = np.arange(lo, hi)[both[lo:hi]]
+        if sel.size == 0:
+            da.append(None)
+            db.append(None)
+            continue
+        da.append(float(np.abs(a.pred[sel] - true[sel]).mean()))
+        db.append(float(np.abs(b.pred[sel] - true[sel]).mean()))
+    return paired_difference(da, db)
+
+
+def _ffpm_beats(d: Estimate) -> bool:
+    return d.excludes_zero and d.mean < 0
+
+
+def _versus(data: _Data, head: Scored, s: Scored) -> str:
+    """FFPM − row on paired per-episode MAE, with its interval and what it says."""
+    if not head.ok or head.pred is None or s.pred is None:
+        return "n/a"
+    d = paired_episode_mae(data, head, s)
+    verdict = "FFPM better" if _ffpm_beats(d) else ("row better" if d.excludes_zero else "tie")
+    return f"{d.mean:+.4f} [{d.low:+.4f}, {d.high:+.4f}] {verdict}"
+
+
+def _reference(path: Path, data: _Data, threads: int) -> dict[str, Any]:
+    """Test metrics of a model trained elsewhere (no dataset check: that is the point)."""
+    session = open_session(path, threads)
+    t, _, _ = model_window_shape(session)
+    pred, last = predict_last_frames(session, data.test, t)
+    return force_metrics(pred, data.test.force_true[last])
+
+
+def _budget_cells(s: Scored) -> list[str]:
+    """Training minutes, torch threads, windows seen and epochs (windows / train windows)."""
+    r = s.record
+    seen = int(r.get("windows_seen", 0))
+    train_windows = int(r.get("dataset", {}).get("train_windows") or 0)
+    return [
+        f"{float(r.get('train_time_s', float('nan'))) / 60:.1f}",
+        str(r.get("args", {}).get("threads", "?")),
+        f"{seen:,}",
+        f"{seen / train_windows:.2f}" if train_windows else "?",
+    ]
+
+
+def _metric_cells(m: dict[str, Any]) -> list[str]:
+    per_axis = m.get("per_axis") or {}
+    axes = [per_axis.get(a, {}).get("mae_n", float("nan")) for a in ("x", "y", "z")]
+    return [
+        f"{m['mae_n']:.4f}",
+        " / ".join(f"{v:.3f}" for v in axes),
+        f"{m['mse_n2']:.4f}",
+        f"{m['mape_pct']:.2f}",
+        f"{m['r2']:.4f}",
+    ]
+
+
+def _plot(rows: Sequence[Scored], data: _Data, path: Path) -> None:
+    """Test MAE per sliding speed, one line per model."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    speeds = sorted(set(data.test.speed_mm_s.tolist()))
+    for s in rows:
+        if s.pred is None:
+            continue
+        ok = np.isfinite(s.pred[:, 0])
+        err = np.abs(s.pred - data.test.force_true)
+        mae = [float(err[ok & (data.speed == v)].mean()) for v in speeds]
+        ax.plot(speeds, mae, marker="o", label=s.label)
+    ax.set_xlabel("sliding speed (mm/s)")
+    ax.set_ylabel("test MAE, 3 axes (N)")
+    ax.set_yscale("log")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def build_equal_budget_report(
+    models_dir: str | Path,
+    data_dir: str | Path,
+    out_md: str | Path,
+    *,
+    reference: str | Path | None = None,
+    threads: int = 1,
+    latency_runs: int = 200,
+    command: str | None = None,
+    note: str = "",
+    progress: bool = True,
+) -> Path:
+    """Scores every row of :data:`ROWS` found under ``models_dir`` and writes the report."""
+    t0 = time.perf_counter()
+    models, out_md = Path(models_dir), Path(out_md)
+    data = _Data(Path(data_dir))
+    rows: list[Scored] = []
+    for key, label in ROWS:
+        if progress:
+            print(f"scoring {key}", file=sys.stderr)
+        rows.append(_score(key, label, models, data, threads=threads, runs=latency_runs))
+    ref = _reference(Path(reference), data, threads) if reference else None
+    plots = out_md.with_suffix("")
+    _plot([s for s in rows if s.ok], data, plots / "per_speed_mae.png")
+
+    head = rows[0]
+    m = machine_info()
+    header = {
+        "seed": 0,
+        "commit": git_commit(),
+        "machine": f"{m.cpu}, {m.logical_cores} logical cores",
+        "date": utc_now().strftime("%Y-%m-%d %H:%M UTC"),
+    }
+    cmd = command or "tactile-gym report equal-budget"
+    L = ["# Table I at an equal budget", ""]
+    L += [
+        f"{produced_by(cmd, header, time.perf_counter() - t0)} Test split of `{data.path}` "
+        f"({len(data.test.episode_ids)} episodes, {len(data.test)} frames; episodes, seeds and "
+        "plates that no model trained or was selected on); every row trained with seed 0. "
+        "The module docstring of `tactile_gym.ffpm.equal_budget` has the definitions.",
+        "",
+    ]
+    if note:
+        L += [note, ""]
+    header_cells = [
+        "model", "train min", "threads", "windows seen", "epochs", "params", "ONNX MB",
+        "latency ms (window)", "MAE (N)", "MAE x / y / z", "MSE", "MAPE %", "R²",
+        "FFPM − row, per-episode MAE (95 % CI)",
+    ]  # fmt: skip
+    cells: list[list[str]] = []
+    for s in rows:
+        if not s.ok:
+            cells.append([s.label, str(s.error), *["–"] * (len(header_cells) - 2)])
+            continue
+        cmp = "—" if s is head else _versus(data, head, s)
+        cells.append(
+            [
+                s.label,
+                *_budget_cells(s),
+                f"{s.record.get('parameters', 0):,}",
+                f"{s.size_mb:.2f}",
+                f"{s.latency_ms:.2f}",
+                *_metric_cells(s.metrics),
+                cmp,
+            ]
+        )
+    if ref is not None:
+        cells.append(
+            [f"reference: `{reference}` (not trained on these frames)", *["–"] * 7]
+            + _metric_cells(ref)
+            + ["–"]
+        )
+    L += table(header_cells, cells)
+    L += ["", f"![test MAE per speed]({plots.name}/per_speed_mae.png)", "", "## Targets", ""]
+    if head.ok:
+        hm = head.metrics
+        met = {
+            "mae_n": hm["mae_n"] <= TARGETS["mae_n"],
+            "mape_pct": hm["mape_pct"] < TARGETS["mape_pct"],
+            "r2": hm["r2"] >= TARGETS["r2"],
+        }
+
+        def said(key: str) -> str:
+            return "met" if met[key] else "missed"
+
+        L += [
+            f"- FFPM test MAE {hm['mae_n']:.4f} N (the paper's 0.08): {said('mae_n')}.",
+            f"- MAPE {hm['mape_pct']:.2f} % (the paper's < 12.54 %): {said('mape_pct')}.",
+            f"- R² {hm['r2']:.4f} (the paper's ≥ 0.99): {said('r2')}.",
+        ]
+        others = [s for s in rows[1:] if s.ok and s.pred is not None and head.pred is not None]
+        beaten = [s for s in others if _ffpm_beats(paired_episode_mae(data, head, s))]
+        L.append(
+            f"- FFPM beats {len(beaten)} of the {len(others)} other rows scored here on paired "
+            f"per-episode MAE ({', '.join(s.label for s in beaten) or 'none'})."
+        )
+    L.append("")
+    out_md.parent.mkdir(parents=True, exist_ok=True)
+    staged = out_md.with_name(out_md.name + ".partial")
+    staged.write_text("\n".join(L))
+    staged.replace(out_md)
+    out_json = out_md.with_suffix(".json")
+    payload = {
+        "data": str(data.path),
+        "manifest_sha256": data.sha,
+        "rows": [
+            {"key": s.key, "label": s.label, "error": s.error, "metrics": s.metrics,
+             "latency_ms": s.latency_ms, "size_mb": s.size_mb,
+             "train_time_s": s.record.get("train_time_s"),
+             "windows_seen": s.record.get("windows_seen")}
+            for s in rows
+        ],
+        "reference": {"path": str(reference), "metrics": ref} if ref is not None else None,
+    }  # fmt: skip
+    staged_json = out_json.with_name(out_json.name + ".partial")
+    staged_json.write_text(json.dumps(payload, indent=1, default=float))
+    staged_json.replace(out_json)
+    return out_md
+
+
+def _add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--models", type=Path, required=True, help="folder of the ROWS' NAME.onnx/.json")
+    p.add_argument("--data", type=Path, required=True, help="dataset whose test split scores them")
+    p.add_argument("--out", type=Path, required=True, help="report file (.md; .json beside it)")
+    p.add_argument(
+        "--reference",
+        type=Path,
+        default=None,
+        help="a model trained elsewhere to score on the same split (e.g. models/ffpm_t4.onnx)",
+    )
+    p.add_argument("--note", default="", help="a paragraph to put under the provenance line")
+    p.add_argument("--threads", type=int, default=1, help="onnxruntime intra-op threads")
+    p.add_argument("--latency-runs", type=int, default=200, help="runs per latency median")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    path = build_equal_budget_report(
+        args.models,
+        args.data,
+        args.out,
+        reference=args.reference,
+        threads=args.threads,
+        latency_runs=args.latency_runs,
+        command=recorded_command(args),
+        note=args.note,
+        progress=not args.quiet,
+    )
+    print(f"wrote {path}")
+    return 0
+
+
+add_equal_budget_parser = subcommand(
+    "equal-budget", "Table I with every model at one training budget", __doc__, _add_arguments
+)

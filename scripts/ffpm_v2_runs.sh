@@ -1,0 +1,84 @@
+#!/usr/bin/env bash
+# Force model v2 (issue 17, item 2): every Table I model retrained on the tactip-v2 sensor, on
+# the same data, at the same budget (15 min of training on one CPU thread each), behind
+# docs/results/ffpm_v2.md.
+#
+#   scripts/ffpm_v2_runs.sh [STEP ...]     STEP: datasets table1 report (default: all three)
+#
+# Sized for a shared 2-core CPU machine with no GPU: two trainings side by side, one torch thread
+# each, so every row gets the same compute. Every row sees the same windows (the coverage
+# driver mix of `dataset record --drivers coverage` on tactip-v2, line and circle at 20-150
+# mm/s: data/v2/sim64's train split plus data/v2/sim64_extra) and is scored on data/v2/sim64's
+# test split. The MobileNetV3-Small rows (FFPM, CNN, CNN-GRU, CNN-ViT) all use width 0.5, the
+# shipped FFPM's. --epochs 40 is never reached: the 15 min cap binds for every row and the
+# cosine schedule follows it. Wall times: datasets 33 s + 80 s; table1 three pairs of ~17 min
+# (15 min of training, then the last validation and the export). Each command's output goes to
+# data/logs/NAME.log and its wall time to data/logs/walltimes.tsv.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+PY=${PY:-.venv/bin/python}
+TG=${TG:-.venv/bin/tactile-gym}
+LOGS=data/logs
+OUT=models/v2
+DATA=data/v2
+mkdir -p "$LOGS" "$OUT" "$DATA"
+
+# step NAME CMD...: runs CMD, logs its output to $LOGS/NAME.log and its wall time to walltimes.tsv.
+step() {
+    local name=$1
+    shift
+    echo "== $name: $*" >&2
+    local t0 t1
+    t0=$(date +%s.%N)
+    "$@" >"$LOGS/$name.log" 2>&1
+    t1=$(date +%s.%N)
+    printf '%s\t%.1f\t%s\n' "$name" "$(echo "$t1 - $t0" | bc)" "$*" >>"$LOGS/walltimes.tsv"
+}
+
+datasets() {
+    "$PY" -c "import json; from tactile_gym.config import sensor_preset; \
+json.dump(sensor_preset('tactip-v2'), open('$DATA/tactip_v2.json', 'w'), indent=1)"
+    # 128 episodes, 24.4k frames, with train / val / test splits (episodes, hence plates, apart).
+    step v2_sim64 "$TG" dataset record --out "$DATA/sim64" --trajectory line,circle \
+        --speed-mm-s 20,50,100,150 --episodes 4 --seed 0 --frames-per-second 50 --resolution 64 \
+        --drivers coverage --config "$DATA/tactip_v2.json" --quiet
+    # 192 more episodes with their own master seed, all in the train split.
+    step v2_sim64_extra "$TG" dataset record --out "$DATA/sim64_extra" --trajectory line,circle \
+        --speed-mm-s 20,50,100,150 --episodes 6 --seed 1 --frames-per-second 50 --resolution 64 \
+        --drivers coverage --config "$DATA/tactip_v2.json" --val-frac 0 --test-frac 0 --quiet
+}
+
+# train NAME ARGS...: one Table I row at the shared budget.
+train() {
+    local name=$1
+    shift
+    step "v2_$name" "$TG" train-ffpm --data "$DATA/sim64" --extra-train "$DATA/sim64_extra" \
+        --out "$OUT/$name.onnx" --epochs 40 --seed 0 --threads 1 --max-minutes 15 --quiet "$@"
+}
+
+table1() {
+    train ffpm_t4 --arch ffpm --frames 4 --cnn-width 0.5 &
+    train mamba_sea --arch mamba-sea --frames 4 &
+    wait
+    train cnn_gru --arch cnn-gru --frames 4 --cnn-width 0.5 &
+    train cnn_vit --arch cnn-vit --frames 4 --cnn-width 0.5 &
+    wait
+    train cnn --arch cnn --frames 1 --cnn-width 0.5 &
+    train efficientvit --arch efficientvit --frames 1 &
+    wait
+}
+
+report() {
+    step v2_report "$TG" report equal-budget --models "$OUT" --data "$DATA/sim64" \
+        --reference models/ffpm_t4.onnx --out docs/results/ffpm_v2.md --threads 1 --quiet
+}
+
+steps=("$@")
+[ ${#steps[@]} -eq 0 ] && steps=(datasets table1 report)
+for s in "${steps[@]}"; do
+    case $s in
+        datasets | table1 | report) "$s" ;;
+        *) echo "unknown step $s" >&2; exit 2 ;;
+    esac
+done

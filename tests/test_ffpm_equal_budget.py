@@ -1,0 +1,74 @@
+"""``report equal-budget``: rows scored on one test split, their budgets, paired intervals."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from tactile_gym.ffpm import train
+from tactile_gym.ffpm.equal_budget import ROWS, build_equal_budget_report, paired_episode_mae
+from tactile_gym.ffpm.report import Scored, _Data
+from tactile_gym.ffpm.synthetic import make_synthetic_dataset
+
+torch.set_num_threads(1)  # torch's spinning worker threads stall on a shared 2-core machine
+
+FAST = {"epochs": 1, "batch_size": 8, "seed": 0, "threads": 1, "progress": False}
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    root = tmp_path_factory.mktemp("equal_budget")
+    make_synthetic_dataset(
+        root / "data", n_episodes=6, frames_per_episode=20, resolution=32, seed=1
+    )
+    make_synthetic_dataset(
+        root / "other", n_episodes=6, frames_per_episode=20, resolution=32, seed=2
+    )
+    models = root / "models"
+    train.train_ffpm(root / "data", models / "ffpm_t4.onnx", frames=4, **FAST)
+    train.train_ffpm(root / "data", models / "cnn.onnx", frames=1, arch="cnn", **FAST)
+    # A row trained on another dataset: refused, not scored on this one.
+    train.train_ffpm(root / "other", models / "cnn_gru.onnx", frames=4, arch="cnn-gru", **FAST)
+    return root, models
+
+
+def test_the_report_scores_the_rows_here_and_names_the_rest(trained):
+    root, models = trained
+    out = root / "docs" / "table1.md"
+    build_equal_budget_report(
+        models, root / "data", out, reference=models / "cnn_gru.onnx", latency_runs=3,
+        command="tactile-gym report equal-budget (test)", progress=False,
+    )  # fmt: skip
+    text = out.read_text()
+    assert "Produced by `tactile-gym report equal-budget (test)` (seed 0)" in text
+    lines = {ln.split(" | ")[0].lstrip("| "): ln for ln in text.splitlines() if ln.startswith("| ")}
+    assert "not run (no record)" in lines["Mamba-Sea (T=4, mambapy scan)"]
+    assert "dataset hash differs" in lines["CNN-GRU (T=4)"]
+    cnn = lines["CNN, single frame"]
+    assert cnn.rstrip(" |").endswith(("FFPM better", "row better", "tie"))
+    assert "reference: `" in text and (out.parent / "table1" / "per_speed_mae.png").exists()
+    j = json.loads(out.with_suffix(".json").read_text())
+    assert [r["key"] for r in j["rows"]] == [k for k, _ in ROWS]
+    scored = {r["key"]: r for r in j["rows"] if r["error"] is None}
+    assert set(scored) == {"ffpm_t4", "cnn"}
+    assert scored["cnn"]["metrics"]["mae_n"] > 0 and scored["ffpm_t4"]["windows_seen"] > 0
+    assert j["reference"]["metrics"]["n_samples"] > 0
+    assert not list(out.parent.glob("*.partial"))  # written beside, then renamed into place
+
+
+def test_paired_episode_mae_is_per_episode_on_common_frames(trained):
+    root, _ = trained
+    data = _Data(root / "data")
+    n = len(data.test)
+    true = data.test.force_true
+    a_pred = true + 0.1  # MAE 0.1 on every frame
+    b_pred = true + 0.3
+    b_pred[: n // 2] = np.nan  # b scored only the second half: a is judged on the same frames
+    a = Scored("a", "a", root, {}, pred=a_pred.astype(np.float32))
+    b = Scored("b", "b", root, {}, pred=b_pred.astype(np.float32))
+    d = paired_episode_mae(data, a, b)
+    assert d.mean == pytest.approx(-0.2, abs=1e-5) and d.high < 0
+    assert d.n == len(np.unique(data.ep_of_sample[n // 2 :]))  # episodes with common frames
