@@ -3,7 +3,7 @@
 # the same data, at the same budget (15 min of training on one CPU thread each), behind
 # docs/results/ffpm_v2.md.
 #
-#   scripts/ffpm_v2_runs.sh [STEP ...]     STEP: datasets table1 report (default: all three)
+#   scripts/ffpm_v2_runs.sh [STEP ...]     STEP: datasets table1 ablations report (default: all)
 #
 # Sized for a shared 2-core CPU machine with no GPU: two trainings side by side, one torch thread
 # each, so every row gets the same compute. Every row sees the same windows (the coverage
@@ -11,8 +11,11 @@
 # mm/s: data/v2/sim64's train split plus data/v2/sim64_extra) and is scored on data/v2/sim64's
 # test split. The MobileNetV3-Small rows (FFPM, CNN, CNN-GRU, CNN-ViT) all use width 0.5, the
 # shipped FFPM's. --epochs 40 is never reached: the 15 min cap binds for every row and the
-# cosine schedule follows it. Wall times: datasets 33 s + 80 s; table1 three pairs of ~17 min
-# (15 min of training, then the last validation and the export). Each command's output goes to
+# cosine schedule follows it. Tables II (T = 1, 2, 4, 8, 16) and III (flow extractor x
+# attention) are FFPM runs at the same budget; their T = 4 / "both" row is Table I's FFPM, and
+# a second seed of it pairs with the last ablation (it says how far two seeds of one recipe
+# differ). Wall times: datasets 33 s + ~80 s; table1 three pairs and ablations four pairs of
+# ~17 min each (15 min of training, then the last validation and the export). Each command's output goes to
 # data/logs/NAME.log and its wall time to data/logs/walltimes.tsv.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -69,16 +72,33 @@ table1() {
     wait
 }
 
+ablations() {
+    train ffpm_t1 --arch ffpm --frames 1 --cnn-width 0.5 &
+    train ffpm_t2 --arch ffpm --frames 2 --cnn-width 0.5 &
+    wait
+    train ffpm_t8 --arch ffpm --frames 8 --cnn-width 0.5 &
+    train ffpm_t16 --arch ffpm --frames 16 --cnn-width 0.5 &
+    wait
+    train ffpm_no_extractor --arch ffpm --frames 4 --cnn-width 0.5 --no-extractor &
+    train ffpm_no_attention --arch ffpm --frames 4 --cnn-width 0.5 --no-attention &
+    wait
+    train ffpm_neither --arch ffpm --frames 4 --cnn-width 0.5 --no-extractor --no-attention &
+    step v2_ffpm_t4_seed1 "$TG" train-ffpm --data "$DATA/sim64" --extra-train "$DATA/sim64_extra" \
+        --out "$OUT/ffpm_t4_seed1.onnx" --epochs 40 --seed 1 --threads 1 --max-minutes 15 --quiet \
+        --arch ffpm --frames 4 --cnn-width 0.5 &
+    wait
+}
+
 report() {
     step v2_report "$TG" report equal-budget --models "$OUT" --data "$DATA/sim64" \
         --reference models/ffpm_t4.onnx --out docs/results/ffpm_v2.md --threads 1 --quiet
 }
 
 steps=("$@")
-[ ${#steps[@]} -eq 0 ] && steps=(datasets table1 report)
+[ ${#steps[@]} -eq 0 ] && steps=(datasets table1 ablations report)
 for s in "${steps[@]}"; do
     case $s in
-        datasets | table1 | report) "$s" ;;
+        datasets | table1 | ablations | report) "$s" ;;
         *) echo "unknown step $s" >&2; exit 2 ;;
     esac
 done

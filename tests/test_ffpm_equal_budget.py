@@ -9,7 +9,12 @@ import pytest
 import torch
 
 from tactile_gym.ffpm import train
-from tactile_gym.ffpm.equal_budget import ROWS, build_equal_budget_report, paired_episode_mae
+from tactile_gym.ffpm.equal_budget import (
+    ROWS,
+    TABLE2,
+    build_equal_budget_report,
+    paired_episode_mae,
+)
 from tactile_gym.ffpm.report import Scored, _Data
 from tactile_gym.ffpm.synthetic import make_synthetic_dataset
 
@@ -49,10 +54,16 @@ def test_the_report_scores_the_rows_here_and_names_the_rest(trained):
     assert "dataset hash differs" in lines["CNN-GRU (T=4)"]
     cnn = lines["CNN, single frame"]
     assert cnn.rstrip(" |").endswith(("FFPM better", "row better", "tie"))
+    t2 = text.split("## Table II")[1].split("## Table III")[0]
+    assert "| 4 | " in t2 and "| 1 | not run (no record)" in t2  # T = 4 is Table I's FFPM
+    t3 = text.split("## Table III")[1]
+    assert "| yes | yes | " in t3 and "| no | no | not run (no record)" in t3
+    assert "FFPM beats 0 of the 1 baselines" in text or "FFPM beats 1 of the 1 baselines" in text
     assert "reference: `" in text and (out.parent / "table1" / "per_speed_mae.png").exists()
     j = json.loads(out.with_suffix(".json").read_text())
-    assert [r["key"] for r in j["rows"]] == [k for k, _ in ROWS]
-    scored = {r["key"]: r for r in j["rows"] if r["error"] is None}
+    keys = [r["key"] for r in j["models"]]
+    assert keys[: len(ROWS)] == [k for k, _ in ROWS] and set(TABLE2.values()) <= set(keys)
+    scored = {r["key"]: r for r in j["models"] if r["error"] is None}
     assert set(scored) == {"ffpm_t4", "cnn"}
     assert scored["cnn"]["metrics"]["mae_n"] > 0 and scored["ffpm_t4"]["windows_seen"] > 0
     assert j["reference"]["metrics"]["n_samples"] > 0

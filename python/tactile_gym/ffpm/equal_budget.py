@@ -40,16 +40,36 @@ from .evaluate import model_window_shape, open_session, predict_last_frames
 from .metrics import force_metrics
 from .report import Scored, _Data, _score
 
-__all__ = ["ROWS", "add_equal_budget_parser", "build_equal_budget_report", "paired_episode_mae"]
+__all__ = [
+    "ROWS",
+    "TABLE2",
+    "TABLE3",
+    "add_equal_budget_parser",
+    "build_equal_budget_report",
+    "paired_episode_mae",
+]
 
-#: (file stem under --models, label), FFPM first: the order of the table.
+HEAD = "ffpm_t4"
+#: Table I: (file stem under --models, label), FFPM first. The seed-1 row is FFPM's own recipe
+#: again: how far two seeds differ, so it is not a baseline FFPM must beat.
 ROWS = (
-    ("ffpm_t4", "FFPM (T=4)"),
+    (HEAD, "FFPM (T=4)"),
+    ("ffpm_t4_seed1", "FFPM (T=4), seed 1"),
     ("mamba_sea", "Mamba-Sea (T=4, mambapy scan)"),
     ("cnn_gru", "CNN-GRU (T=4)"),
     ("cnn_vit", "CNN-ViT (T=4)"),
     ("cnn", "CNN, single frame"),
     ("efficientvit", "EfficientViT-M0, single frame"),
+)
+SAME_RECIPE = ("ffpm_t4_seed1",)
+#: Table II: T → file stem (T = 4 is Table I's FFPM).
+TABLE2 = {1: "ffpm_t1", 2: "ffpm_t2", 4: HEAD, 8: "ffpm_t8", 16: "ffpm_t16"}
+#: Table III: (file stem, flow extractor, temporal attention); "both" is Table I's FFPM.
+TABLE3 = (
+    (HEAD, True, True),
+    ("ffpm_no_attention", True, False),
+    ("ffpm_no_extractor", False, True),
+    ("ffpm_neither", False, False),
 )
 #: The paper's Table I figures for FFPM, the targets of the force-model issue.
 TARGETS = {"mae_n": 0.08, "mape_pct": 12.54, "r2": 0.99}
@@ -78,12 +98,14 @@ def _ffpm_beats(d: Estimate) -> bool:
     return d.excludes_zero and d.mean < 0
 
 
-def _versus(data: _Data, head: Scored, s: Scored) -> str:
-    """FFPM − row on paired per-episode MAE, with its interval and what it says."""
+def _versus(data: _Data, head: Scored, s: Scored, name: str = "FFPM") -> str:
+    """``head`` − row on paired per-episode MAE, with its interval and what it says."""
+    if s is head:
+        return "—"
     if not head.ok or head.pred is None or s.pred is None:
         return "n/a"
     d = paired_episode_mae(data, head, s)
-    verdict = "FFPM better" if _ffpm_beats(d) else ("row better" if d.excludes_zero else "tie")
+    verdict = f"{name} better" if _ffpm_beats(d) else ("row better" if d.excludes_zero else "tie")
     return f"{d.mean:+.4f} [{d.low:+.4f}, {d.high:+.4f}] {verdict}"
 
 
@@ -147,6 +169,126 @@ def _plot(rows: Sequence[Scored], data: _Data, path: Path) -> None:
     plt.close(fig)
 
 
+def _table1(
+    rows: Sequence[Scored], data: _Data, ref: dict[str, Any] | None, reference: Any
+) -> list[str]:
+    head = rows[0]
+    header = [
+        "model", "train min", "threads", "windows seen", "epochs", "params", "ONNX MB",
+        "latency ms (window)", "MAE (N)", "MAE x / y / z", "MSE", "MAPE %", "R²",
+        "FFPM − row, per-episode MAE (95 % CI)",
+    ]  # fmt: skip
+    cells: list[list[str]] = []
+    for s in rows:
+        if not s.ok:
+            cells.append([s.label, str(s.error), *["–"] * (len(header) - 2)])
+            continue
+        cells.append(
+            [
+                s.label,
+                *_budget_cells(s),
+                f"{s.record.get('parameters', 0):,}",
+                f"{s.size_mb:.2f}",
+                f"{s.latency_ms:.2f}",
+                *_metric_cells(s.metrics),
+                _versus(data, head, s),
+            ]
+        )
+    if ref is not None:
+        cells.append(
+            [f"reference: `{reference}` (not trained on these frames)", *["–"] * 7]
+            + _metric_cells(ref)
+            + ["–"]
+        )
+    return table(header, cells)
+
+
+def _table2(by_key: dict[str, Scored], data: _Data) -> list[str]:
+    """The paper's Table II columns: MAE, inference time, FPS, test loss; plus the budget."""
+    head = by_key[HEAD]
+    header = [
+        "T", "windows seen", "epochs", "MAE (N)", "latency ms (window)", "FPS",
+        "stream ms per frame", "test loss", "T=4 − row, per-episode MAE (95 % CI)",
+    ]  # fmt: skip
+    cells: list[list[str]] = []
+    for t, key in TABLE2.items():
+        s = by_key[key]
+        if not s.ok:
+            cells.append([str(t), str(s.error), *["–"] * (len(header) - 2)])
+            continue
+        stream = f"{s.stream_latency_ms:.2f}" if s.stream_latency_ms is not None else "–"
+        cells.append(
+            [
+                str(t),
+                *_budget_cells(s)[2:],
+                f"{s.metrics['mae_n']:.4f}",
+                f"{s.latency_ms:.2f}",
+                f"{1000.0 / s.latency_ms:.0f}",
+                stream,
+                f"{s.test_loss:.4f}",
+                _versus(data, head, s, "T=4"),
+            ]
+        )
+    return table(header, cells)
+
+
+def _table3(by_key: dict[str, Scored], data: _Data) -> list[str]:
+    head = by_key[HEAD]
+    header = [
+        "flow extractor (Eq. 1)", "temporal attention (Eq. 5–6)", "windows seen", "MAE (N)",
+        "MSE", "R²", "test loss", "both − row, per-episode MAE (95 % CI)",
+    ]  # fmt: skip
+    cells: list[list[str]] = []
+    for key, extractor, attention in TABLE3:
+        s = by_key[key]
+        flags = ["yes" if extractor else "no", "yes" if attention else "no"]
+        if not s.ok:
+            cells.append([*flags, str(s.error), *["–"] * (len(header) - 3)])
+            continue
+        m = s.metrics
+        cells.append(
+            [
+                *flags,
+                _budget_cells(s)[2],
+                f"{m['mae_n']:.4f}",
+                f"{m['mse_n2']:.4f}",
+                f"{m['r2']:.4f}",
+                f"{s.test_loss:.4f}",
+                _versus(data, head, s, "both"),
+            ]
+        )
+    return table(header, cells)
+
+
+def _targets(rows: Sequence[Scored], data: _Data) -> list[str]:
+    head = rows[0]
+    if not head.ok:
+        return [f"- FFPM: {head.error}."]
+    hm = head.metrics
+    met = {
+        "mae_n": hm["mae_n"] <= TARGETS["mae_n"],
+        "mape_pct": hm["mape_pct"] < TARGETS["mape_pct"],
+        "r2": hm["r2"] >= TARGETS["r2"],
+    }
+
+    def said(key: str) -> str:
+        return "met" if met[key] else "missed"
+
+    others = [
+        s
+        for s in rows[1:]
+        if s.key not in SAME_RECIPE and s.ok and s.pred is not None and head.pred is not None
+    ]
+    beaten = [s for s in others if _ffpm_beats(paired_episode_mae(data, head, s))]
+    return [
+        f"- FFPM test MAE {hm['mae_n']:.4f} N (the paper's 0.08): {said('mae_n')}.",
+        f"- MAPE {hm['mape_pct']:.2f} % (the paper's < 12.54 %): {said('mape_pct')}.",
+        f"- R² {hm['r2']:.4f} (the paper's ≥ 0.99): {said('r2')}.",
+        f"- FFPM beats {len(beaten)} of the {len(others)} baselines scored here on paired "
+        f"per-episode MAE ({', '.join(s.label for s in beaten) or 'none'}).",
+    ]
+
+
 def build_equal_budget_report(
     models_dir: str | Path,
     data_dir: str | Path,
@@ -159,20 +301,24 @@ def build_equal_budget_report(
     note: str = "",
     progress: bool = True,
 ) -> Path:
-    """Scores every row of :data:`ROWS` found under ``models_dir`` and writes the report."""
+    """Scores every model of Tables I–III found under ``models_dir`` and writes the report (and
+    its JSON and plot beside it, each written whole and then renamed into place)."""
     t0 = time.perf_counter()
     models, out_md = Path(models_dir), Path(out_md)
     data = _Data(Path(data_dir))
-    rows: list[Scored] = []
-    for key, label in ROWS:
+    labels = dict(ROWS)
+    labels.update({key: f"FFPM T={t}" for t, key in TABLE2.items() if key not in labels})
+    labels.update({key: key for key, _, _ in TABLE3 if key not in labels})
+    by_key: dict[str, Scored] = {}
+    for key, label in labels.items():
         if progress:
             print(f"scoring {key}", file=sys.stderr)
-        rows.append(_score(key, label, models, data, threads=threads, runs=latency_runs))
+        by_key[key] = _score(key, label, models, data, threads=threads, runs=latency_runs)
+    rows = [by_key[k] for k, _ in ROWS]
     ref = _reference(Path(reference), data, threads) if reference else None
     plots = out_md.with_suffix("")
     _plot([s for s in rows if s.ok], data, plots / "per_speed_mae.png")
 
-    head = rows[0]
     m = machine_info()
     header = {
         "seed": 0,
@@ -181,69 +327,23 @@ def build_equal_budget_report(
         "date": utc_now().strftime("%Y-%m-%d %H:%M UTC"),
     }
     cmd = command or "tactile-gym report equal-budget"
-    L = ["# Table I at an equal budget", ""]
+    L = ["# Tables I–III at an equal budget", ""]
     L += [
         f"{produced_by(cmd, header, time.perf_counter() - t0)} Test split of `{data.path}` "
         f"({len(data.test.episode_ids)} episodes, {len(data.test)} frames; episodes, seeds and "
-        "plates that no model trained or was selected on); every row trained with seed 0. "
-        "The module docstring of `tactile_gym.ffpm.equal_budget` has the definitions.",
+        "plates that no model trained or was selected on); every row trained with seed 0 but the "
+        "one that says otherwise. The module docstring of `tactile_gym.ffpm.equal_budget` has "
+        "the definitions.",
         "",
     ]
     if note:
         L += [note, ""]
-    header_cells = [
-        "model", "train min", "threads", "windows seen", "epochs", "params", "ONNX MB",
-        "latency ms (window)", "MAE (N)", "MAE x / y / z", "MSE", "MAPE %", "R²",
-        "FFPM − row, per-episode MAE (95 % CI)",
-    ]  # fmt: skip
-    cells: list[list[str]] = []
-    for s in rows:
-        if not s.ok:
-            cells.append([s.label, str(s.error), *["–"] * (len(header_cells) - 2)])
-            continue
-        cmp = "—" if s is head else _versus(data, head, s)
-        cells.append(
-            [
-                s.label,
-                *_budget_cells(s),
-                f"{s.record.get('parameters', 0):,}",
-                f"{s.size_mb:.2f}",
-                f"{s.latency_ms:.2f}",
-                *_metric_cells(s.metrics),
-                cmp,
-            ]
-        )
-    if ref is not None:
-        cells.append(
-            [f"reference: `{reference}` (not trained on these frames)", *["–"] * 7]
-            + _metric_cells(ref)
-            + ["–"]
-        )
-    L += table(header_cells, cells)
-    L += ["", f"![test MAE per speed]({plots.name}/per_speed_mae.png)", "", "## Targets", ""]
-    if head.ok:
-        hm = head.metrics
-        met = {
-            "mae_n": hm["mae_n"] <= TARGETS["mae_n"],
-            "mape_pct": hm["mape_pct"] < TARGETS["mape_pct"],
-            "r2": hm["r2"] >= TARGETS["r2"],
-        }
-
-        def said(key: str) -> str:
-            return "met" if met[key] else "missed"
-
-        L += [
-            f"- FFPM test MAE {hm['mae_n']:.4f} N (the paper's 0.08): {said('mae_n')}.",
-            f"- MAPE {hm['mape_pct']:.2f} % (the paper's < 12.54 %): {said('mape_pct')}.",
-            f"- R² {hm['r2']:.4f} (the paper's ≥ 0.99): {said('r2')}.",
-        ]
-        others = [s for s in rows[1:] if s.ok and s.pred is not None and head.pred is not None]
-        beaten = [s for s in others if _ffpm_beats(paired_episode_mae(data, head, s))]
-        L.append(
-            f"- FFPM beats {len(beaten)} of the {len(others)} other rows scored here on paired "
-            f"per-episode MAE ({', '.join(s.label for s in beaten) or 'none'})."
-        )
-    L.append("")
+    L += ["## Table I", "", *_table1(rows, data, ref, reference), ""]
+    L += [f"![test MAE per speed]({plots.name}/per_speed_mae.png)", ""]
+    L += ["## Table II: frames per window", "", *_table2(by_key, data), ""]
+    L += ["## Table III: flow extractor × temporal attention (T = 4)", ""]
+    L += [*_table3(by_key, data), ""]
+    L += ["## Targets", "", *_targets(rows, data), ""]
     out_md.parent.mkdir(parents=True, exist_ok=True)
     staged = out_md.with_name(out_md.name + ".partial")
     staged.write_text("\n".join(L))
@@ -252,12 +352,13 @@ def build_equal_budget_report(
     payload = {
         "data": str(data.path),
         "manifest_sha256": data.sha,
-        "rows": [
+        "models": [
             {"key": s.key, "label": s.label, "error": s.error, "metrics": s.metrics,
-             "latency_ms": s.latency_ms, "size_mb": s.size_mb,
+             "latency_ms": s.latency_ms, "stream_latency_ms": s.stream_latency_ms,
+             "size_mb": s.size_mb, "test_loss": s.test_loss,
              "train_time_s": s.record.get("train_time_s"),
              "windows_seen": s.record.get("windows_seen")}
-            for s in rows
+            for s in by_key.values()
         ],
         "reference": {"path": str(reference), "metrics": ref} if ref is not None else None,
     }  # fmt: skip
