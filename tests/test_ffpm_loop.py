@@ -139,3 +139,16 @@ def test_committed_report_is_its_json_formatted():
     assert in_report <= set(lc.default_controllers())
     assert set(lc.default_controllers()) - in_report <= set(rd.shipped_policy_cards())
     assert (root / r["figure"]).is_file()
+
+
+def test_the_sensor_build_changes_the_images_and_nothing_else():
+    v1 = lc.rollout("p-law", "line", 10, seed=3, max_steps=40)
+    v2 = lc.rollout("p-law", "line", 10, seed=3, max_steps=40, sensor="tactip-v2")
+    assert np.array_equal(v1.rows["force_true"], v2.rows["force_true"])
+    assert np.array_equal(v1.rows["wrench_measured"], v2.rows["wrench_measured"])
+    assert v1.frames.shape == v2.frames.shape and not np.array_equal(v1.frames, v2.frames)
+
+
+def test_an_unknown_sensor_build_is_refused_before_any_episode():
+    with pytest.raises(ConfigError, match="tactip-v9"):
+        le.run_cells(["p-law"], [10], episodes=1, sensor="tactip-v9", progress=False)

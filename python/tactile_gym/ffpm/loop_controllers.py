@@ -99,18 +99,30 @@ def default_controllers() -> list[str]:
     return [*CONTROLLER_NAMES, *rd.shipped_policy_cards(), "p-law", "p-law:0.02", "random-velocity"]
 
 
-def _make_env(c: ControllerSpec, track: str, speed_pct: float) -> tuple[Any, int]:
+def _make_env(
+    c: ControllerSpec, track: str, speed_pct: float, sensor: str | None = None
+) -> tuple[Any, int]:
+    """The controller's env; ``sensor`` (a :func:`tactile_gym.config.sensor_preset` name) is
+    merged into its config, so only the images change."""
     import gymnasium as gym
 
     import tactile_gym  # noqa: F401  (registers the ids)
     from tactile_gym.benchmarks.entrants import load_card
+    from tactile_gym.config import deep_merge, sensor_preset
 
+    extra = sensor_preset(sensor) if sensor is not None else {}
     if c.kind == "policy":
         card = load_card(rd.shipped_policy_cards()[c.name])
         kw = {**card.env_kwargs, "track": track, "speed_pct": float(speed_pct)}
+        if extra:
+            kw["config"] = deep_merge(kw.get("config") or {}, extra)
         return gym.make(card.env_id, **kw), card.frame_stack
     env = gym.make(
-        ENV_IDS[track], obs_mode=c.obs_mode, action_mode="velocity", speed_pct=float(speed_pct)
+        ENV_IDS[track],
+        obs_mode=c.obs_mode,
+        action_mode="velocity",
+        speed_pct=float(speed_pct),
+        config=extra or None,
     )
     return env, 1
 
@@ -148,9 +160,11 @@ def rollout(
     seed: int = 0,
     *,
     max_steps: int | None = None,
+    sensor: str | None = None,
 ) -> rd.Rollout:
     """One episode of ``spec`` on ``track`` at ``speed_pct`` % of the robot's top speed, reset
-    with ``seed``; every control row and camera frame (``desired_n`` is the task's 2 N)."""
+    with ``seed``, on sensor build ``sensor`` (default the env's); every control row and camera
+    frame (``desired_n`` is the task's 2 N)."""
     import gymnasium as gym
 
     from tactile_gym.benchmarks.entrants import OnnxActor, load_card
@@ -158,7 +172,7 @@ def rollout(
     c = parse_controller(spec) if isinstance(spec, str) else spec
     if track not in ENV_IDS:
         raise config_error("track", f"{track!r} is not one of {list(ENV_IDS)}")
-    env, stack = _make_env(c, track, speed_pct)
+    env, stack = _make_env(c, track, speed_pct, sensor)
     base: Any = env.unwrapped
     base.core.set_render_camera(True)
     if stack > 1:

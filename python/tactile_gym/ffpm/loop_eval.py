@@ -133,10 +133,12 @@ def run_cells(
     model_path: str | os.PathLike[str] | None = None,
     ewrc: Mapping[str, Any] | None = None,
     max_steps: int | None = None,
+    sensor: str | None = None,
     progress: bool = True,
 ) -> list[dict[str, Any]]:
     """Every (controller, track, speed) cell: ``episodes`` rollouts reset with ``seed + i`` (the
-    same for every controller), scored; one dict per cell, controller-major."""
+    same for every controller) on sensor build ``sensor`` (default the env's), scored; one dict
+    per cell, controller-major."""
     from tqdm.auto import tqdm
 
     from . import loop_controllers as lc
@@ -144,10 +146,17 @@ def run_cells(
     specs = [lc.parse_controller(c) for c in controllers]
     raw = study_estimator(model_path or _default_model(), "raw")
     ewrc_config(**(ewrc or {}))  # unknown EWRC fields refused before any episode runs
+    if sensor is not None:
+        from tactile_gym.config import sensor_preset
+
+        sensor_preset(sensor)  # so is an unknown sensor build
     jobs = [(c, t, float(v)) for c in specs for t in tracks for v in speeds_pct]
     cells = []
     for c, track, v in tqdm(jobs, desc="ffpm-loop cells", unit="cell", disable=not progress):
-        rolls = [lc.rollout(c, track, v, seed + i, max_steps=max_steps) for i in range(episodes)]
+        rolls = [
+            lc.rollout(c, track, v, seed + i, max_steps=max_steps, sensor=sensor)
+            for i in range(episodes)
+        ]
         ests = [estimates(r, raw, ewrc) for r in rolls]
         cell = {"controller": c.spec, "obs_mode": _observed(c), "track": track, "speed_pct": v}
         cell.update(cell_scores(rolls, ests))

@@ -71,7 +71,8 @@ def format_report(r: Mapping[str, Any]) -> str:
         "# FFPM in the loop: estimate accuracy under other controllers",
         "",
         f"{produced_by(h['command'], h, h['wall_s'])} Model: `{h['model']}` (sha256 "
-        f"`{h['model_sha256'][:12]}`); EWRC settings: `{h['ewrc']}`.",
+        f"`{h['model_sha256'][:12]}`); sensor build `{h.get('sensor', 'tactip-v1')}`; EWRC "
+        f"settings: `{h['ewrc']}`.",
         "",
         *h.get("notes", []),
         "",
@@ -176,6 +177,12 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     add_seed_option(p, "reset seed of episode i: seed + i, the same for every controller")
     p.add_argument("--model", type=Path, default=None, help="FFPM NAME.onnx (default shipped)")
     p.add_argument(
+        "--sensor",
+        default=None,
+        help="sensor build every env runs (tactip-v1, tactip-v2; default the env's, tactip-v1): "
+        "score a model trained on another build's frames",
+    )
+    p.add_argument(
         "--ewrc", type=json_object("--ewrc"), default=None, help="EWRC settings over the defaults"
     )
     p.add_argument("--max-steps", type=positive_int, default=None, help="cap per episode")
@@ -204,6 +211,7 @@ def build(args: argparse.Namespace) -> dict[str, Any]:
         model_path=model,
         ewrc=args.ewrc,
         max_steps=args.max_steps,
+        sensor=args.sensor,
         progress=not args.quiet,
     )
     diffs = [c["replica_max_abs_diff_n"] for c in cells if c["replica_max_abs_diff_n"] is not None]
@@ -217,6 +225,7 @@ def build(args: argparse.Namespace) -> dict[str, Any]:
         "wall_s": time.perf_counter() - t0,
         "model": str(model),
         "model_sha256": sha256_file(model),
+        "sensor": args.sensor or "tactip-v1",
         "ewrc": ewrc_config(**(args.ewrc or {})),
         "replica_max_abs_diff_n": max(diffs) if diffs else None,
         "notes": list(args.note),
