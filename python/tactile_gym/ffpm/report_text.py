@@ -641,12 +641,11 @@ def _not_run_lines(st: FfpmStudy) -> list[str]:
             if small
             else "."
         ),
-        "- Mamba-Sea (Table I's fourth baseline): left out. Its reference code builds on the "
-        "`mamba-ssm` CUDA "
-        "selective-scan kernels, which have no CPU build; a CPU re-implementation of its "
-        "architecture (pure-PyTorch "
-        "scans exist) would be our guess at the model rather than the paper's baseline, and was "
-        "not attempted.",
+        "- Mamba-Sea (Table I's fourth baseline): not in this report's history. Its reference "
+        "code builds on the CUDA-only `mamba-ssm` kernels; `train-ffpm --arch mamba-sea` is our "
+        "reading of it on the pure-PyTorch `mambapy` scan (`tactile_gym.ffpm.model`), scored "
+        "beside every other Table I model at one budget by `report equal-budget` "
+        "(docs/results/ffpm_v2.md).",
         "- EfficientViT at the paper's size: the row above is `efficientvit_m0` (2.2 M "
         "parameters), sized for the "
         "CPU budget; the paper's 49.42 MB matches `efficientvit_m5` (`train-ffpm --arch "
