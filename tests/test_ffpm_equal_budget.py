@@ -58,6 +58,8 @@ def test_the_report_scores_the_rows_here_and_names_the_rest(trained):
     assert "| 4 | " in t2 and "| 1 | not run (no record)" in t2  # T = 4 is Table I's FFPM
     t3 = text.split("## Table III")[1]
     assert "| yes | yes | " in t3 and "| no | no | not run (no record)" in t3
+    fig1c = text.split("## Fig. 1c")[1].split("## Targets")[0]
+    assert "| all | " in fig1c and "CNN F_z SSIM at" in fig1c
     assert "FFPM beats 0 of the 1 baselines" in text or "FFPM beats 1 of the 1 baselines" in text
     assert "reference: `" in text and (out.parent / "table1" / "per_speed_mae.png").exists()
     j = json.loads(out.with_suffix(".json").read_text())

@@ -38,7 +38,7 @@ from tactile_gym.reporting import git_commit, machine_info, produced_by, table, 
 
 from .evaluate import model_window_shape, open_session, predict_last_frames
 from .metrics import force_metrics
-from .report import Scored, _Data, _score
+from .report import Scored, _Data, _per_speed_compare, _score
 
 __all__ = [
     "ROWS",
@@ -260,6 +260,60 @@ def _table3(by_key: dict[str, Scored], data: _Data) -> list[str]:
     return table(header, cells)
 
 
+def _fig1c(by_key: dict[str, Scored], data: _Data) -> list[str]:
+    """Fig. 1c on these frames: the single-frame CNN against FFPM per sliding speed, on the
+    frames both scored, and the sensor issue's acceptance checks on them."""
+    cnn, head = by_key["cnn"], by_key[HEAD]
+    if not (cnn.ok and head.ok and cnn.pred is not None and head.pred is not None):
+        return ["Not drawn: the single-frame CNN or FFPM was not scored."]
+    cmp = _per_speed_compare(data, cnn, head)
+    speeds = [k for k in cmp if k != "all"]
+    header = [
+        "speed (mm/s)", "frames", "CNN MAE", "FFPM MAE", "CNN − FFPM", "CNN SSIM F_z",
+        "FFPM SSIM F_z", "CNN SSIM \\|F_xy\\|", "FFPM SSIM \\|F_xy\\|",
+    ]  # fmt: skip
+    cells = []
+    for v in [*speeds, "all"]:
+        r = cmp[v]
+        a, b = r["a"], r["b"]
+        cells.append(
+            [
+                v,
+                str(r["n_frames"]),
+                f"{a['mae_n']:.4f}",
+                f"{b['mae_n']:.4f}",
+                f"{a['mae_n'] - b['mae_n']:+.4f}",
+                f"{a['ssim_fz']:.3f}",
+                f"{b['ssim_fz']:.3f}",
+                f"{a['ssim_fxy']:.3f}",
+                f"{b['ssim_fxy']:.3f}",
+            ]
+        )
+    slow, fast = cmp[speeds[0]]["a"], cmp[speeds[-1]]["a"]
+    cnn_mae = [cmp[v]["a"]["mae_n"] for v in speeds]
+    gap = [cmp[v]["a"]["mae_n"] - cmp[v]["b"]["mae_n"] for v in speeds]
+
+    def said(ok: bool) -> str:
+        return "met" if ok else "missed"
+
+    rising = all(x < y for x, y in zip(cnn_mae, cnn_mae[1:], strict=False))
+    growing = all(x < y for x, y in zip(gap, gap[1:], strict=False))
+    return [
+        *table(header, cells),
+        "",
+        "The sensor issue's Fig. 1c checks on these frames (SSIM: the per-episode mean of "
+        "`report ffpm`'s 1-D SSIM of the F_z trace, on the frames both models scored):",
+        "",
+        f"- CNN F_z SSIM at {speeds[0]} mm/s {slow['ssim_fz']:.3f} (≥ 0.9): "
+        f"{said(slow['ssim_fz'] >= 0.9)}.",
+        f"- CNN F_z SSIM at {speeds[-1]} mm/s {fast['ssim_fz']:.3f} (≤ 0.75): "
+        f"{said(fast['ssim_fz'] <= 0.75)}.",
+        f"- CNN MAE rising with speed ({' → '.join(f'{x:.3f}' for x in cnn_mae)}): {said(rising)}.",
+        f"- FFPM's advantage growing with speed ({' → '.join(f'{x:+.3f}' for x in gap)}): "
+        f"{said(growing)}.",
+    ]
+
+
 def _targets(rows: Sequence[Scored], data: _Data) -> list[str]:
     head = rows[0]
     if not head.ok:
@@ -343,6 +397,8 @@ def build_equal_budget_report(
     L += ["## Table II: frames per window", "", *_table2(by_key, data), ""]
     L += ["## Table III: flow extractor × temporal attention (T = 4)", ""]
     L += [*_table3(by_key, data), ""]
+    L += ["## Fig. 1c: one frame against a frame stack, per speed", ""]
+    L += [*_fig1c(by_key, data), ""]
     L += ["## Targets", "", *_targets(rows, data), ""]
     out_md.parent.mkdir(parents=True, exist_ok=True)
     staged = out_md.with_name(out_md.name + ".partial")
