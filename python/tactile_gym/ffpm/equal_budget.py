@@ -7,8 +7,10 @@ for: every model under ``--models`` in :data:`ROWS` (``NAME.onnx`` + ``NAME.json
 ``train-ffpm``; ``scripts/ffpm_v2_runs.sh`` trains them) is run through onnxruntime on every
 T-window of ``--data``'s test split and scored on each window's last frame, exactly as ``report
 ffpm`` scores (:func:`tactile_gym.ffpm.report._score`). A model whose record names another
-dataset is not scored. The budget each row got (training seconds, windows, epochs, threads) is
-read from its record and printed beside its scores, so an unequal row shows.
+dataset is not scored. The budget each row got is read from its record and printed beside its
+scores, so an unequal row shows: the wall-clock cap (``--max-minutes``; it includes the
+per-epoch validations, and the last validation runs after it), the minutes spent in optimiser
+steps, torch threads, windows seen and epochs.
 
 **Paired comparison.** FFPM against each other row, per test episode: the MAE over the frames
 both models scored (a T-frame model scores each episode's frames from the T-th on), then the
@@ -118,12 +120,15 @@ def _reference(path: Path, data: _Data, threads: int) -> dict[str, Any]:
 
 
 def _budget_cells(s: Scored) -> list[str]:
-    """Training minutes, torch threads, windows seen and epochs (windows / train windows)."""
+    """The wall-clock cap (minutes), the minutes spent in optimiser steps within it, torch
+    threads, windows seen and epochs (windows seen / train windows)."""
     r = s.record
     seen = int(r.get("windows_seen", 0))
     train_windows = int(r.get("dataset", {}).get("train_windows") or 0)
+    cap = r.get("args", {}).get("max_minutes")
     return [
-        f"{float(r.get('train_time_s', float('nan'))) / 60:.1f}",
+        f"{float(cap):g}" if cap else "none",
+        f"{float(r.get('step_time_s', float('nan'))) / 60:.1f}",
         str(r.get("args", {}).get("threads", "?")),
         f"{seen:,}",
         f"{seen / train_windows:.2f}" if train_windows else "?",
@@ -174,7 +179,7 @@ def _table1(
 ) -> list[str]:
     head = rows[0]
     header = [
-        "model", "train min", "threads", "windows seen", "epochs", "params", "ONNX MB",
+        "model", "cap min", "step min", "threads", "windows seen", "epochs", "params", "ONNX MB",
         "latency ms (window)", "MAE (N)", "MAE x / y / z", "MSE", "MAPE %", "R²",
         "FFPM − row, per-episode MAE (95 % CI)",
     ]  # fmt: skip
@@ -196,7 +201,7 @@ def _table1(
         )
     if ref is not None:
         cells.append(
-            [f"reference: `{reference}` (not trained on these frames)", *["–"] * 7]
+            [f"reference: `{reference}` (not trained on these frames)", *["–"] * 8]
             + _metric_cells(ref)
             + ["–"]
         )
@@ -220,7 +225,7 @@ def _table2(by_key: dict[str, Scored], data: _Data) -> list[str]:
         cells.append(
             [
                 str(t),
-                *_budget_cells(s)[2:],
+                *_budget_cells(s)[3:],
                 f"{s.metrics['mae_n']:.4f}",
                 f"{s.latency_ms:.2f}",
                 f"{1000.0 / s.latency_ms:.0f}",
@@ -249,7 +254,7 @@ def _table3(by_key: dict[str, Scored], data: _Data) -> list[str]:
         cells.append(
             [
                 *flags,
-                _budget_cells(s)[2],
+                _budget_cells(s)[3],
                 f"{m['mae_n']:.4f}",
                 f"{m['mse_n2']:.4f}",
                 f"{m['r2']:.4f}",
