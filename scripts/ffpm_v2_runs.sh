@@ -3,7 +3,8 @@
 # the same data, at the same budget (15 min of training on one CPU thread each), behind
 # docs/results/ffpm_v2.md.
 #
-#   scripts/ffpm_v2_runs.sh [STEP ...]     STEP: datasets table1 ablations report (default: all)
+#   scripts/ffpm_v2_runs.sh [STEP ...]     STEP: datasets table1 ablations report loop
+#                                           (default: all, in that order)
 #
 # Sized for a shared 2-core CPU machine with no GPU: two trainings side by side, one torch thread
 # each, so every row gets the same compute. Every row sees the same windows (the coverage
@@ -94,11 +95,21 @@ report() {
         --reference models/ffpm_t4.onnx --out docs/results/ffpm_v2.md --threads 1 --quiet
 }
 
+loop() {
+    # Table I's FFPM in the loop on tactip-v2 (docs/results/ffpm_loop_v2.md): the built-in laws,
+    # the P law and random velocity on the true force, and the shipped policies whose
+    # observation needs no force model (oracle, ft), at 2 / 5 / 10 / 15 %.
+    step v2_loop "$PY" -m tactile_gym.ffpm.loop_report --model "$OUT/ffpm_t4.onnx" --sensor tactip-v2 \
+        --controllers pid-va,admittance,force-pi,ppo-residual-fs4-oracle,ppo-residual-fs4-ft,sac-residual-fs4-oracle,ppo-velocity-fs4-oracle,p-law,p-law:0.02,random-velocity \
+        --episodes 2 --seed 0 --json docs/results/ffpm_loop_v2.json --report docs/results/ffpm_loop_v2.md --quiet \
+        --note "FFPM trained for 15 min on tactip-v2 frames (models/v2/ffpm_t4, scripts/ffpm_v2_runs.sh), on the tactip-v2 sensor."
+}
+
 steps=("$@")
-[ ${#steps[@]} -eq 0 ] && steps=(datasets table1 ablations report)
+[ ${#steps[@]} -eq 0 ] && steps=(datasets table1 ablations report loop)
 for s in "${steps[@]}"; do
     case $s in
-        datasets | table1 | ablations | report) "$s" ;;
+        datasets | table1 | ablations | report | loop) "$s" ;;
         *) echo "unknown step $s" >&2; exit 2 ;;
     esac
 done
