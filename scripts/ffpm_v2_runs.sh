@@ -92,7 +92,8 @@ ablations() {
 
 report() {
     step v2_report "$TG" report equal-budget --models "$OUT" --data "$DATA/sim64" \
-        --reference models/ffpm_t4.onnx --out docs/results/ffpm_v2.md --threads 1 --quiet
+        --reference models/ffpm_t4.onnx --out docs/results/ffpm_v2.md --threads 1 --quiet \
+        --note "Every row trained on 1 torch thread beside one other process on the other core (its pair, or for the FFPM row the pytest suite): the first FFPM run shared its core with other work of this session and saw 30 % fewer windows (69,683, test MAE 0.340 N; its record is models/v2/attempts/ffpm_t4_contended.json), so it was rerun and the rerun is the row here."
 }
 
 loop() {

@@ -85,3 +85,19 @@ def test_paired_episode_mae_is_per_episode_on_common_frames(trained):
     d = paired_episode_mae(data, a, b)
     assert d.mean == pytest.approx(-0.2, abs=1e-5) and d.high < 0
     assert d.n == len(np.unique(data.ep_of_sample[n // 2 :]))  # episodes with common frames
+
+
+def test_the_committed_v2_report_agrees_with_the_training_records():
+    """docs/results/ffpm_v2.json's test scores (onnxruntime, by the report) are the ones each
+    model's train-ffpm record measured on the same test split right after export."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    report = json.loads((root / "docs" / "results" / "ffpm_v2.json").read_text())
+    scored = [m for m in report["models"] if m["error"] is None]
+    assert {k for k, _ in ROWS} <= {m["key"] for m in scored}  # every Table I row was run
+    for m in scored:
+        record = json.loads((root / "models" / "v2" / f"{m['key']}.json").read_text())
+        assert record["dataset"]["manifest_sha256"] == report["manifest_sha256"], m["key"]
+        assert m["metrics"]["mae_n"] == pytest.approx(record["test_metrics"]["mae_n"], abs=1e-4)
+        assert record["args"]["max_minutes"] == 15 and record["args"]["threads"] == 1

@@ -152,3 +152,12 @@ def test_the_sensor_build_changes_the_images_and_nothing_else():
 def test_an_unknown_sensor_build_is_refused_before_any_episode():
     with pytest.raises(ConfigError, match="tactip-v9"):
         le.run_cells(["p-law"], [10], episodes=1, sensor="tactip-v9", progress=False)
+
+
+def test_committed_v2_loop_report_is_its_json_formatted():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "docs" / "results"
+    r = json.loads((root / "ffpm_loop_v2.json").read_text(encoding="utf-8"))
+    assert r["header"]["sensor"] == "tactip-v2"
+    assert loop_report.format_report(r) == (root / "ffpm_loop_v2.md").read_text(encoding="utf-8")
