@@ -159,6 +159,14 @@ def test_mamba_sea_scans_agree_and_its_augmentation_is_training_only():
     assert mixed.shape == tok.shape and not torch.allclose(mixed, tok)
 
 
+def test_mamba_sea_without_mambapy_names_the_package(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "mambapy.mamba", None)  # as if it were not installed
+    with pytest.raises(ImportError, match="mambapy"):
+        build_model("mamba-sea", 4, H, W)
+
+
 #: Window lengths and ablations that change the streaming split's shapes (T = 1: no flow).
 STREAMING_VARIANTS = [
     (4, {}),

@@ -692,7 +692,13 @@ class MambaSea(ForceModel):
 
     def __init__(self, cfg: ModelConfig) -> None:
         super().__init__()
-        from mambapy.mamba import MambaConfig  # training-only dependency
+        try:
+            from mambapy.mamba import MambaConfig  # training-only dependency
+        except ImportError as exc:
+            raise ImportError(
+                "arch='mamba-sea' needs the mambapy package (its CPU selective scan): "
+                "pip install 'tactile_gym[train]'"
+            ) from exc
 
         self.config = cfg
         self.pixels = PixelNorm(cfg.crop_px)
