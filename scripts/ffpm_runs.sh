@@ -21,17 +21,8 @@ TG=${TG:-.venv/bin/tactile-gym}
 LOGS=data/logs
 mkdir -p "$LOGS" models/baselines models/table2 models/table3
 
-# step NAME CMD...: runs CMD, logs its output to $LOGS/NAME.log and its wall time to walltimes.tsv.
-step() {
-    local name=$1
-    shift
-    echo "== $name: $*" >&2
-    local t0 t1
-    t0=$(date +%s.%N)
-    "$@" >"$LOGS/$name.log" 2>&1
-    t1=$(date +%s.%N)
-    printf '%s\t%.1f\t%s\n' "$name" "$(echo "$t1 - $t0" | bc)" "$*" >>"$LOGS/walltimes.tsv"
-}
+# shellcheck source=scripts/step.sh
+source scripts/step.sh
 
 datasets() {
     # 64x64: line + circle, 4 speeds, 4 episodes per trajectory at 20 mm/s and proportionally

@@ -28,17 +28,8 @@ OUT=models/v2
 DATA=data/v2
 mkdir -p "$LOGS" "$OUT" "$DATA"
 
-# step NAME CMD...: runs CMD, logs its output to $LOGS/NAME.log and its wall time to walltimes.tsv.
-step() {
-    local name=$1
-    shift
-    echo "== $name: $*" >&2
-    local t0 t1
-    t0=$(date +%s.%N)
-    "$@" >"$LOGS/$name.log" 2>&1
-    t1=$(date +%s.%N)
-    printf '%s\t%.1f\t%s\n' "$name" "$(echo "$t1 - $t0" | bc)" "$*" >>"$LOGS/walltimes.tsv"
-}
+# shellcheck source=scripts/step.sh
+source scripts/step.sh
 
 datasets() {
     "$PY" -c "import json; from tactile_gym.config import sensor_preset; \

@@ -1,0 +1,12 @@
+# Sourced by the run scripts (scripts/ffpm_runs.sh, scripts/ffpm_v2_runs.sh); needs $LOGS.
+# step NAME CMD...: runs CMD, logs its output to $LOGS/NAME.log and its wall time to walltimes.tsv.
+step() {
+    local name=$1
+    shift
+    echo "== $name: $*" >&2
+    local t0 t1
+    t0=$(date +%s.%N)
+    "$@" >"$LOGS/$name.log" 2>&1
+    t1=$(date +%s.%N)
+    printf '%s\t%.1f\t%s\n' "$name" "$(echo "$t1 - $t0" | bc)" "$*" >>"$LOGS/walltimes.tsv"
+}
