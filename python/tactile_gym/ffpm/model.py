@@ -534,15 +534,30 @@ class FFPM(ForceModel):
         enc.flow.train(was)
 
 
-class CnnBaseline(ForceModel):
-    """``cnn`` (and ``efficientvit``): one frame → one force, each frame independently (static
-    calibration)."""
+class _OneBodyModel(ForceModel):
+    """A model with one body (no streaming split): its normalisation buffers are its own."""
 
     def __init__(self, cfg: ModelConfig) -> None:
         super().__init__()
         self.config = cfg
         self.pixels = PixelNorm(cfg.crop_px)
         self.force = ForceScale()
+
+    @property
+    def pixel_norm(self) -> PixelNorm:
+        return self.pixels
+
+    @property
+    def force_norm(self) -> ForceScale:
+        return self.force
+
+
+class CnnBaseline(_OneBodyModel):
+    """``cnn`` (and ``efficientvit``): one frame → one force, each frame independently (static
+    calibration)."""
+
+    def __init__(self, cfg: ModelConfig) -> None:
+        super().__init__(cfg)
         self.cnn: CnnBranch | EfficientVitBranch = (
             EfficientVitBranch(cfg.efficientvit, cfg.height - 2 * cfg.crop_px)
             if cfg.arch == "efficientvit"
@@ -553,14 +568,6 @@ class CnnBaseline(ForceModel):
             nn.ReLU(inplace=True),
             _mlp_head(cfg.hidden_dim),
         )
-
-    @property
-    def pixel_norm(self) -> PixelNorm:
-        return self.pixels
-
-    @property
-    def force_norm(self) -> ForceScale:
-        return self.force
 
     def cnn_features(self, frames: Tensor) -> Tensor:
         self._check(frames)
@@ -686,12 +693,12 @@ class _BidirectionalMambaLayer(nn.Module):
         return x + self.forward_scan(n) + back
 
 
-class MambaSea(ForceModel):
+class MambaSea(_OneBodyModel):
     """``mamba-sea``: conv-stem tokens of every frame → bidirectional (in space) causal (in time)
     Mamba layers → per-frame mean pool → MLP (the module docstring says how it reads the paper)."""
 
     def __init__(self, cfg: ModelConfig) -> None:
-        super().__init__()
+        super().__init__(cfg)
         try:
             from mambapy.mamba import MambaConfig  # training-only dependency
         except ImportError as exc:
@@ -700,9 +707,6 @@ class MambaSea(ForceModel):
                 "pip install 'tactile_gym[train]'"
             ) from exc
 
-        self.config = cfg
-        self.pixels = PixelNorm(cfg.crop_px)
-        self.force = ForceScale()
         d = cfg.mamba_dim
         self.stem = nn.Sequential(
             nn.Conv2d(3, 24, 3, stride=2, padding=1, bias=False),
@@ -730,14 +734,6 @@ class MambaSea(ForceModel):
         )
         self.norm = nn.LayerNorm(d)
         self.out = _mlp_head(d)
-
-    @property
-    def pixel_norm(self) -> PixelNorm:
-        return self.pixels
-
-    @property
-    def force_norm(self) -> ForceScale:
-        return self.force
 
     def forward_train(self, frames: Tensor) -> tuple[Tensor, Tensor | None]:
         self._check(frames)
