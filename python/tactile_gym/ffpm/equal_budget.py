@@ -40,6 +40,7 @@ from tactile_gym.reporting import git_commit, machine_info, produced_by, table, 
 
 from .evaluate import model_window_shape, open_session, predict_last_frames
 from .metrics import force_metrics
+from .model_files import verify_model_files
 from .report import Scored, _Data, _per_speed_compare, _score
 
 __all__ = [
@@ -112,7 +113,9 @@ def _versus(data: _Data, head: Scored, s: Scored, name: str = "FFPM") -> str:
 
 
 def _reference(path: Path, data: _Data, threads: int) -> dict[str, Any]:
-    """Test metrics of a model trained elsewhere (no dataset check: that is the point)."""
+    """Test metrics of a model trained elsewhere (no dataset check: that is the point; its
+    files' hashes are checked, as every scored model's are)."""
+    verify_model_files(path)
     session = open_session(path, threads)
     t, _, _ = model_window_shape(session)
     pred, last = predict_last_frames(session, data.test, t)
