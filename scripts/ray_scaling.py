@@ -65,22 +65,41 @@ def raw_vector_env(num_envs: int, steps: int, action_std: float) -> tuple[float,
 def _runner_sample(steps: int) -> Any:
     """What each env runner does: sample ``steps`` env steps with the policy, timed inside
     (wall time and the runner process's CPU time: the machine is shared, so CPU seconds are
-    the steadier measure of "per core")."""
+    the steadier measure of "per core"), and the CPU time spent inside the vector env's own
+    ``step`` (autoresets included): the same env work without RLlib around it."""
 
-    def sample(runner: Any) -> tuple[int, float, float]:
-        runner.sample(num_timesteps=256, explore=True)  # warm-up (resets, first forward)
-        t0, c0 = time.perf_counter(), time.process_time()
-        episodes = runner.sample(num_timesteps=steps, explore=True)
-        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-        return sum(len(e) for e in episodes), wall, cpu
+    def sample(runner: Any) -> tuple[int, float, float, float]:
+        base = getattr(runner.env, "env", runner.env)  # inside RLlib's DictInfoToList
+        env_cpu = [0.0]
+        step = base.step
+
+        def timed_step(actions: Any) -> Any:
+            c = time.process_time()
+            try:
+                return step(actions)
+            finally:
+                env_cpu[0] += time.process_time() - c
+
+        base.step = timed_step
+        try:
+            runner.sample(num_timesteps=256, explore=True)  # warm-up (resets, first forward)
+            env_cpu[0] = 0.0
+            t0, c0 = time.perf_counter(), time.process_time()
+            episodes = runner.sample(num_timesteps=steps, explore=True)
+            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        finally:
+            del base.step
+        return sum(len(e) for e in episodes), wall, cpu, env_cpu[0]
 
     return sample
 
 
-#: The observation filters compared: none; RLlib's ``MeanStdFilter`` (one observation at a
-#: time) with RLlib's per-action clipping, as the project ran before; the project's config
-#: (``BatchedMeanStdFilter``, the env clips actions), which ``train-policy`` uses.
-FILTERS = ("none", "rllib", "batched")
+#: The sampling setups compared, the first three on RLlib's own ``SingleAgentEnvRunner``:
+#: no observation filter; RLlib's ``MeanStdFilter`` (one observation at a time) with RLlib's
+#: per-action clipping, as the project ran before; ``BatchedMeanStdFilter`` (the env clips
+#: actions). ``arrays``: the batched filter on ``rllib_runner.ArrayEnvRunner``, which
+#: ``train-policy`` uses.
+FILTERS = ("none", "rllib", "batched", "arrays")
 
 
 def _rllib_mean_std_filter(env: Any, spaces: Any, device: Any) -> Any:
@@ -98,7 +117,11 @@ def _algo(runners: int, envs: int, obs_filter: str = "batched") -> Any:
         "ppo", "tactile_gym/NutTrack-v0", ENV_KW, timesteps=0, num_env_runners=runners,
         num_envs_per_runner=envs, seed=0,
     )  # fmt: skip
+    from ray.rllib.env.single_agent_env_runner import SingleAgentEnvRunner
+
     config = algorithm_config(dataclasses.replace(plan, normalize_obs=obs_filter != "none"))
+    if obs_filter != "arrays":
+        config.env_runners(env_runner_cls=SingleAgentEnvRunner)
     if obs_filter == "rllib":
         config.environment(normalize_actions=True)
         config.env_runners(env_to_module_connector=_rllib_mean_std_filter)
@@ -133,18 +156,25 @@ def rllib_sampling(
 
 
 def _sampling_row(
-    obs_filter: str, runners: int, envs: int, rounds: list[list[tuple[int, float, float]]]
+    obs_filter: str, runners: int, envs: int, rounds: list[list[tuple[int, float, float, float]]]
 ) -> dict[str, Any]:
-    wall = [n / w for r in rounds for n, w, _ in r]
-    cpu = [n / c for r in rounds for n, _, c in r]
-    total = [sum(n for n, _, _ in r) / max(w for _, w, _ in r) for r in rounds]
+    wall = [n / w for r in rounds for n, w, _, _ in r]
+    cpu = [n / c for r in rounds for n, _, c, _ in r]
+    env_share = [e / c for r in rounds for _, _, c, e in r]
+    total = [sum(x[0] for x in r) / max(x[1] for x in r) for r in rounds]
     return {
         "obs_filter": obs_filter,
         "env_runners": runners,
         "envs_per_runner": envs,
-        "rounds": [[{"steps": n, "wall_s": w, "cpu_s": c} for n, w, c in r] for r in rounds],
+        "rounds": [
+            [{"steps": n, "wall_s": w, "cpu_s": c, "env_cpu_s": e} for n, w, c, e in r]
+            for r in rounds
+        ],
         "per_runner_steps_per_s": float(np.median(wall)),
         "per_runner_steps_per_cpu_s": float(np.median(cpu)),
+        #: the vector env's own CPU time over the runner's: the share of the raw env's rate
+        #: per core that sampling keeps, on exactly the env work the runner did
+        "env_share_of_cpu": float(np.median(env_share)),
         "total_steps_per_s": float(np.median(total)),
     }
 
@@ -225,11 +255,13 @@ def _bench_row(name: str, engine: Any, entrants: list, tracks: list) -> dict[str
 
 def _tables(r: dict[str, Any]) -> str:
     """Rates per runner: wall time, and CPU seconds against the raw env on zero actions (the
-    earlier runs' reference) and on N(0, 1) actions (the same env work as the runner's)."""
+    earlier runs' reference) and on N(0, 1) actions, and against the env's own CPU time inside
+    the runner (exactly the runner's env work: its policy ends episodes at its own rate)."""
     lines = [
-        "| obs filter | env runners | envs / runner | env steps/s | / raw, zero actions | "
-        "env steps per CPU s | / raw, zero actions | / raw, N(0, 1) actions | total env steps/s |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| setup | env runners | envs / runner | env steps/s | / raw, zero actions | "
+        "env steps per CPU s | / raw, zero actions | / raw, N(0, 1) actions | "
+        "/ raw, same env work | total env steps/s |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for s in r["sampling"]:
         e = str(s["envs_per_runner"])
@@ -237,13 +269,14 @@ def _tables(r: dict[str, Any]) -> str:
         lines.append(
             f"| {s['obs_filter']} | {s['env_runners']} | {e} | {wall:,.0f} | "
             f"{wall / r['raw'][e]:.0%} | {cpu:,.0f} | {cpu / r['raw_per_cpu_s'][e]:.0%} | "
-            f"{cpu / r['raw_gauss_per_cpu_s'][e]:.0%} | {s['total_steps_per_s']:,.0f} |"
+            f"{cpu / r['raw_gauss_per_cpu_s'][e]:.0%} | {s['env_share_of_cpu']:.0%} | "
+            f"{s['total_steps_per_s']:,.0f} |"
         )
     for e in ("8", "64"):
         for name, k in (("zero actions", "raw"), ("N(0, 1) actions", "raw_gauss")):
             lines.append(
                 f"| raw vector env, {name} | - | {e} | {r[k][e]:,.0f} | - | "
-                f"{r[k + '_per_cpu_s'][e]:,.0f} | - | - | - |"
+                f"{r[k + '_per_cpu_s'][e]:,.0f} | - | - | - | - |"
             )
     lines.append(
         f"\nload average (1 min) at start / end: {r['load_avg_start']} / {r['load_avg_end']}"

@@ -185,12 +185,15 @@ def _quiet_new_stack_notice() -> None:
 def algorithm_config(plan: RllibPlan) -> Any:
     """The RLlib ``AlgorithmConfig`` of ``plan`` (new API stack): ``num_env_runners`` runners
     of one CPU, each stepping one native vector env of ``num_envs_per_runner`` envs
-    (``gym_env_vectorize_mode="vector_entry_point"``); learning in the driver."""
+    (``gym_env_vectorize_mode="vector_entry_point"``) and sampling it on whole arrays
+    (``rllib_runner.ArrayEnvRunner``: the episodes RLlib's own runner makes, without its
+    per-env loops); learning in the driver."""
     from ray.rllib.algorithms.ppo import PPOConfig
     from ray.rllib.algorithms.sac import SACConfig
     from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
 
     from tactile_gym.distributed.rllib_env import register
+    from tactile_gym.distributed.rllib_runner import ArrayEnvRunner
 
     config: Any = PPOConfig() if plan.algo == "ppo" else SACConfig()
     register(plan.env_name)
@@ -211,6 +214,7 @@ def algorithm_config(plan: RllibPlan) -> Any:
             gym_env_vectorize_mode="vector_entry_point",
             rollout_fragment_length=fragment,
             num_cpus_per_env_runner=1,
+            env_runner_cls=ArrayEnvRunner,
             **runners,
         )
         .training(**plan.training)

@@ -68,19 +68,31 @@ class BatchedMeanStdFilter(MeanStdFilter):
     """``MeanStdFilter`` for one agent and a Box observation, updated once per vector step;
     anything else (multi-agent, nested spaces) takes RLlib's own per-observation path."""
 
-    def __call__(self, *, episodes: list[Any], **kwargs: Any) -> Any:
+    def single_agent_filter(self) -> Any:
+        """RLlib's filter of the one agent's Box observation, or None where this connector
+        takes RLlib's per-observation path (multi-agent, nested spaces)."""
         if self._filters is None:
             self._init_new_filters()
         f = None if self._multi_agent else (self._filters or {}).get(None)
-        if f is None or f.no_preprocessor:
+        return None if f is None or f.no_preprocessor else f
+
+    def normalise_batch(self, obs: np.ndarray) -> np.ndarray:
+        """``obs`` ([num_envs, obs_dim], the newest observation of every env) merged into the
+        statistics (when they are being updated) and normalised with them."""
+        f = self.single_agent_filter()
+        if f is None:
+            raise TypeError("BatchedMeanStdFilter.normalise_batch needs one agent's Box obs")
+        if self._update_stats:
+            push_batch(f.running_stats, obs)
+        return np.asarray(f(obs, update=False))  # RLlib's own arithmetic, over the batch
+
+    def __call__(self, *, episodes: list[Any], **kwargs: Any) -> Any:
+        if self.single_agent_filter() is None:
             return super().__call__(episodes=episodes, **kwargs)
         eps = list(self.single_agent_episode_iterator(episodes))
         if not eps:
             return kwargs["batch"]
-        obs = np.stack([e.get_observations(indices=-1) for e in eps])
-        if self._update_stats:
-            push_batch(f.running_stats, obs)
-        normalised = f(obs, update=False)  # RLlib's own arithmetic, broadcast over the batch
+        normalised = self.normalise_batch(np.stack([e.get_observations(indices=-1) for e in eps]))
         space = self.observation_space
         for e, row in zip(eps, normalised, strict=True):
             e.set_observations(at_indices=-1, new_data=row)
