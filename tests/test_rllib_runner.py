@@ -114,6 +114,15 @@ def test_a_cut_episode_continues_under_its_id_and_whole_episodes_are_sampled() -
     assert all(e.t_started == 0 for e in after)
 
 
+def test_random_actions_are_sampled_by_rllibs_path_between_array_calls() -> None:
+    runner = ArrayEnvRunner(config=_config(num_envs=2))
+    runner.sample(num_timesteps=20, explore=True)
+    randomly = runner.sample(num_timesteps=20, random_actions=True)
+    assert sum(len(e) for e in randomly) >= 20
+    again = runner.sample(num_timesteps=20, explore=True)
+    assert sum(len(e) for e in again) >= 20 and all(e.t_started == 0 for e in again)
+
+
 class _StepCounter(RLlibCallback):
     def on_episode_step(self, **kwargs: Any) -> None:
         pass

@@ -197,7 +197,11 @@ class ArrayEnvRunner(SingleAgentEnvRunner):
         force_reset: bool = False,
     ) -> list[SingleAgentEpisode]:
         if not self.uses_array_path or random_actions:
-            self._array_state = None  # RLlib's path moves the envs on
+            if self._array_state is not None:
+                # RLlib's path keeps its own episodes: start them from fresh resets (unseeded,
+                # as RLlib's runner resets after an env failure)
+                self._array_state = None
+                self._reset_envs_and_episodes(explore)
             return super()._sample(
                 num_timesteps=num_timesteps,
                 num_episodes=num_episodes,
