@@ -43,7 +43,9 @@ from tactile_gym.reporting import machine_info
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGET_STREAM_MS = 0.5
-TARGET_VEC_64 = 5000.0
+#: env steps/s at 64 envs in ``ffpm_ewrc`` on 2 cores: issue 17's target (the first one was 5,000)
+TARGET_VEC_64 = 15000.0
+FIRST_TARGET_VEC_64 = 5000.0
 PAPER_MS = 4.17  # the paper's FFPM latency on an RTX 3090
 
 
@@ -572,9 +574,10 @@ def _vector_lines(r: BenchRun) -> list[str]:
         "ticked "
         "(every 4th control step).",
         "",
-        f"- Target ≥ {TARGET_VEC_64:,.0f} env steps/s at 64 envs in `ffpm_ewrc`: "
+        f"- Target ≥ {TARGET_VEC_64:,.0f} env steps/s at 64 envs in `ffpm_ewrc` on 2 cores: "
         f"**{'met' if v64 >= TARGET_VEC_64 else 'missed'}** ({v64:,.0f}; `ft` mode on the same "
-        f"run: {vec[('ft', 64)][0]:,.0f}).",
+        f"run: {vec[('ft', 64)][0]:,.0f}; the first target, {FIRST_TARGET_VEC_64:,.0f}: "
+        f"{'met' if v64 >= FIRST_TARGET_VEC_64 else 'missed'}).",
         f"- CPU time per `ffpm_ewrc` env step at 64 envs: {cpu64:.1f} µs (all threads of this "
         f"process). With every one of the {cores} cores free and perfectly parallel work that "
         f"would allow at most {1e6 * (cores or 1) / cpu64:,.0f} env steps/s, on one free core "
