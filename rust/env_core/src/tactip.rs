@@ -346,6 +346,7 @@ impl Tactip {
     /// are in flight (one long body is one long chain of latencies per point): where each point
     /// falls on the plate, then the surface there. `active` holds, between them, which points
     /// can touch at all (on the plate, below its bound: the same for a ring's points).
+    #[inline(always)] // into `tick_body`'s AVX2 build (see `tick`)
     fn plate_contacts(&mut self, a: usize, b: usize, apex: [f64; 3], plate: &Plate) {
         let top = self.plate_top;
         let points = &self.points[a..b];
@@ -378,6 +379,7 @@ impl Tactip {
 
     /// The near nuts' contact with points `a..b`, on top of `plate_contacts`' (the deeper wins,
     /// as in `penetration`).
+    #[inline(always)] // into `tick_body`'s AVX2 build (see `tick`)
     fn nut_contacts(&mut self, a: usize, b: usize, apex: [f64; 3], nuts: &[Nut], near: &[usize]) {
         let offsets = &self.nut_offsets[..near.len()];
         let r = self.cfg.dome_radius_m;
@@ -406,6 +408,7 @@ impl Tactip {
     /// After the contact passes over `a..b`: a point is active if touched or still holding
     /// elastic load (untouched, relaxed skin only decays: lazily, see `stamp`), and an active
     /// point is first brought up to `prev_tick`; its projected-area factor for the law.
+    #[inline(always)] // into `tick_body`'s AVX2 build (see `tick`)
     fn activate(&mut self, a: usize, b: usize, prev_tick: u64) {
         for i in a..b {
             let active = self.active[i] || self.elastic_prev[i] != 0.0;
@@ -423,6 +426,7 @@ impl Tactip {
     /// for each nut in reach the rings wide enough to get to its footprint and low enough to
     /// get under its top (`nut_rings`, ring ranges; their nuts go to `near_nuts`). Returns the
     /// end of the plate's rings; `plate_top` bounds the surface under every ring visited.
+    #[inline(always)] // into `tick_body`'s AVX2 build (see `tick`)
     fn reach_rings(&mut self, apex: [f64; 3], plate: &Plate, nuts: &[Nut]) -> usize {
         let band = self.max_band_m;
         self.near_nuts.clear();
@@ -513,6 +517,7 @@ impl Tactip {
     /// The runs of points to visit this tick (`runs`): the rings in reach, whole where the plate
     /// or a held load can reach them, else over the arc that can see the nut (`nut_arc`),
     /// adjacent ranges merged, in increasing index order (so the sums keep their order).
+    #[inline(always)] // into `tick_body`'s AVX2 build (see `tick`)
     fn collect_runs(&mut self, rings: usize, plate_rings: usize, apex: [f64; 3], nuts: &[Nut]) {
         let mut runs = std::mem::take(&mut self.runs);
         runs.clear();
@@ -571,7 +576,56 @@ impl Tactip {
     /// Three passes: the geometric queries over the rings that can touch, which also collect the
     /// active points (touched, or still relaxing); the viscoelastic law over those; the sums in
     /// point order.
+    ///
+    /// On an x86-64 CPU with AVX2 and FMA the same code runs compiled for them (found at run
+    /// time; the passes are inlined into it). It gives the same bits: Rust never fuses a
+    /// multiply and an add on its own, and the library calls are the same
+    /// (`cargo run --release -p env_core --example tick_split` prints a fingerprint of every
+    /// wrench and pin bit, the same for both builds).
     pub fn tick(
+        &mut self,
+        apex: [f64; 3],
+        base_vel: [f64; 3],
+        plate: &Plate,
+        nuts: &[Nut],
+    ) -> ContactState {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the CPU has the features `tick_avx2` is compiled for (checked above).
+            #[allow(unsafe_code)]
+            return unsafe { self.tick_avx2(apex, base_vel, plate, nuts) };
+        }
+        self.tick_body(apex, base_vel, plate, nuts)
+    }
+
+    /// `tick` in the baseline x86-64 build, whatever the CPU: what a CPU without AVX2 runs, so
+    /// that a test can check both builds give the same bits.
+    pub fn tick_portable(
+        &mut self,
+        apex: [f64; 3],
+        base_vel: [f64; 3],
+        plate: &Plate,
+        nuts: &[Nut],
+    ) -> ContactState {
+        self.tick_body(apex, base_vel, plate, nuts)
+    }
+
+    /// `tick_body` compiled for AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn tick_avx2(
+        &mut self,
+        apex: [f64; 3],
+        base_vel: [f64; 3],
+        plate: &Plate,
+        nuts: &[Nut],
+    ) -> ContactState {
+        self.tick_body(apex, base_vel, plate, nuts)
+    }
+
+    #[inline(always)]
+    fn tick_body(
         &mut self,
         apex: [f64; 3],
         base_vel: [f64; 3],
@@ -660,6 +714,7 @@ impl Tactip {
     /// force and the visible skin's memory. One dense loop without branches, so it vectorises;
     /// an inactive point has depth −1, so its elastic load is 0 as is its `elastic_prev`, and
     /// only its Maxwell stress and visible skin need to be kept as they are.
+    #[inline(always)] // into `tick_body`'s AVX2 build (see `tick`)
     fn tick_law(&mut self, a: usize, b: usize) {
         let (decay, gain, s) = (self.relax_decay, self.relax_gain, self.cfg.relax_share);
         let depth = &self.depth[a..b];
@@ -690,6 +745,7 @@ impl Tactip {
     /// The skin patch between the rigid base and the surface, integrated in substeps:
     /// m v̇ = F_skin − F_friction, F_skin = k_s u + c_s u̇, LuGre friction with normal load N.
     /// Returns the skin's shear force on the patch (= minus its force on the base), N.
+    #[inline(always)] // into `tick_body`'s AVX2 build (see `tick`)
     fn tick_patch(&mut self, load: f64, base_vel: [f64; 2]) -> [f64; 2] {
         let fr = &self.cfg.friction;
         let ks = self.cfg.shear_stiffness_n_m * (load / self.cfg.calib_force_n).cbrt().max(0.25);

@@ -96,3 +96,53 @@ fn local_height_bound_holds_and_is_tighter() {
     }
     assert!(tighter > 250, "the local bound is rarely tighter ({tighter} of 300)");
 }
+
+/// `Tactip::tick` (AVX2 and FMA where the CPU has them) gives the bits of the baseline build
+/// (`tick_portable`), wrench, contact and pins, on the flat and over the nuts, for both sensors.
+#[test]
+fn tick_builds_give_the_same_bits() {
+    use env_core::config::SceneConfig;
+    use env_core::nuts::build_nuts;
+    use env_core::plate::Plate;
+    use env_core::tactip::Tactip;
+    use env_core::trajectory::Trajectory;
+
+    for sensor in ["tactip-v1", "tactip-v2"] {
+        let mut cfg = SceneConfig::default().with_sensor(sensor).expect("sensor");
+        cfg.trajectory.speed_mm_s = 100.0;
+        let dt = cfg.rates.physics_dt();
+        let track = Trajectory::new(&cfg.trajectory);
+        let plate = Plate::shared(&cfg.plate, 0).expect("plate");
+        let nuts = build_nuts(&cfg.nuts);
+        let mut fast = Tactip::new(&cfg.tactip, dt);
+        let z = -fast.static_flat_depth(3.0);
+        let mut prev = track.point_at(0.0);
+        fast.reset([prev[0], prev[1], z], &plate, &nuts, 0);
+        let mut portable = fast.clone();
+        let (mut pins_a, mut pins_b) =
+            (vec![[0.0; 3]; fast.num_pins()], vec![[0.0; 3]; fast.num_pins()]);
+        let ticks = (track.duration_s() / dt) as usize;
+        let mut on_nuts = 0;
+        for k in 1..ticks {
+            let [x, y] = track.point_at(k as f64 * dt);
+            let v = [(x - prev[0]) / dt, (y - prev[1]) / dt, 0.0];
+            prev = [x, y];
+            // a little up and down, so the skin loads and unloads
+            let apex = [x, y, z + 4.0e-4 * (k as f64 * 0.01).sin()];
+            let a = fast.tick(apex, v, &plate, &nuts);
+            let b = portable.tick_portable(apex, v, &plate, &nuts);
+            assert_eq!(a.wrench.map(f64::to_bits), b.wrench.map(f64::to_bits), "{sensor} tick {k}");
+            assert_eq!(a.points_in_contact, b.points_in_contact, "{sensor} tick {k}");
+            assert_eq!(a.nut_share.to_bits(), b.nut_share.to_bits(), "{sensor} tick {k}");
+            on_nuts += usize::from(a.nut_share > 0.0);
+            if k % 50 == 0 {
+                fast.pin_positions(&mut pins_a);
+                portable.pin_positions(&mut pins_b);
+                let bits =
+                    |p: &[[f64; 3]]| p.iter().flatten().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&pins_a), bits(&pins_b), "{sensor} pins at tick {k}");
+            }
+        }
+        assert!(on_nuts > 100, "{sensor}: the track must cross the nuts ({on_nuts} ticks)");
+    }
+}
