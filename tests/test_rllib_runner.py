@@ -112,6 +112,7 @@ def test_a_cut_episode_continues_under_its_id_and_whole_episodes_are_sampled() -
     assert len(whole) >= 2 and all(e.is_done and e.t_started == 0 for e in whole)
     after = runner.sample(num_timesteps=10, explore=True)  # a fresh start after whole episodes
     assert all(e.t_started == 0 for e in after)
+    assert runner.sample(num_timesteps=0, explore=True) == []
 
 
 def test_random_actions_are_sampled_by_rllibs_path_between_array_calls() -> None:

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import logging
 import time
+import uuid
 from typing import Any
 
 import numpy as np
@@ -74,6 +75,11 @@ def _has_episode_callbacks(config: Any) -> bool:
         if any(getattr(cls, hook) is not getattr(RLlibCallback, hook) for hook in _CALLBACK_HOOKS):
             return True
     return any(getattr(config, f"callbacks_{hook}", None) for hook in _CALLBACK_HOOKS)
+
+
+def _new_id() -> str:
+    """A new episode id, made as RLlib makes them."""
+    return uuid.uuid4().hex
 
 
 def _connectors(runner: Any) -> list[Any]:
@@ -306,7 +312,7 @@ class ArrayEnvRunner(SingleAgentEnvRunner):
             "obs": self._normalised(obs),
             "time": time.perf_counter(),
             "fresh": np.zeros(n, bool),
-            "ids": [SingleAgentEpisode().id_ for _ in range(n)],
+            "ids": [_new_id() for _ in range(n)],
             "t": np.zeros(n, np.int64),
         }
 
@@ -350,6 +356,8 @@ class ArrayEnvRunner(SingleAgentEnvRunner):
         its running one, continued by the next call under the same id."""
         state = self._array_state
         assert state is not None
+        if not chunk.actions:  # no step asked for
+            return [], []
         data = chunk.stacked()
         rows = data["actions"].shape[0]
         done_rows = (data["terminated"] | data["truncated"]) & ~data["reset"]
@@ -365,14 +373,14 @@ class ArrayEnvRunner(SingleAgentEnvRunner):
             events = np.flatnonzero(done_rows[:, i] | data["reset"][:, i])
             for k in events:
                 if data["reset"][k, i]:
-                    start, ep_id, t0 = int(k) + 1, SingleAgentEpisode().id_, 0
+                    start, ep_id, t0 = int(k) + 1, _new_id(), 0
                     continue
                 assert start is not None
                 done_eps.append(self._episode(data, extras, seq, i, start, int(k), ep_id, t0))
                 start = None
             last = rows - 1
             if start is None:
-                state["ids"][i], state["t"][i] = SingleAgentEpisode().id_, 0
+                state["ids"][i], state["t"][i] = _new_id(), 0
                 continue
             steps = last - start + 1
             if keep_ongoing and steps > 0:
