@@ -84,3 +84,11 @@ def test_committed_report_is_its_json_formatted():
     root = Path(__file__).resolve().parents[1] / "docs" / "results"
     r = json.loads((root / "ewrc_tune.json").read_text(encoding="utf-8"))
     assert format_report(r) == (root / "ewrc_tune.md").read_text(encoding="utf-8")
+
+
+def test_an_unknown_sensor_build_is_refused_before_any_work(tmp_path, capsys):
+    code = ewrc_tune.main(["--data", str(tmp_path / "none"), "--sensor", "tactip-v9"])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "tactip-v9" in err and "tactip-v2" in err
+    assert not any(tmp_path.iterdir())

@@ -99,15 +99,17 @@ def _rollouts(
     episodes: int,
     seed: int,
     raw: Any,
+    sensor: str | None = None,
 ) -> list[dict[str, Any]]:
-    """Loop rollouts with their raw held estimates, one dict per (controller, track, speed)."""
+    """Loop rollouts with their raw held estimates, one dict per (controller, track, speed), on
+    sensor build ``sensor`` (default the env's)."""
     from . import loop_controllers as lc
 
     out = []
     for c in controllers:
         for t in tracks:
             for v in speeds:
-                rolls = [lc.rollout(c, t, v, seed + i) for i in range(episodes)]
+                rolls = [lc.rollout(c, t, v, seed + i, sensor=sensor) for i in range(episodes)]
                 ests = [le.estimates(r, raw) for r in rolls]
                 out.append(
                     {"controller": c, "track": t, "speed_pct": float(v), "rolls": rolls,
@@ -175,19 +177,25 @@ def tune(args: argparse.Namespace) -> dict[str, Any]:
     controllers = args.controllers or lc.default_controllers()
     for c in controllers:
         lc.parse_controller(c)
+    if args.sensor is not None:
+        from tactile_gym.config import sensor_preset
+
+        sensor_preset(args.sensor)  # an unknown build is refused before any work
     frame = frame_rate_tuning(args.data, model, args.alphas, args.horizons)
     base = {"alpha": frame["best"]["alpha"], "horizon": frame["best"]["horizon"]}
     raw = study_estimator(model, "raw")
     val_cells = _rollouts(
         controllers, args.speeds_pct, args.tracks, args.val_episodes,
-        args.seed + VALIDATION_SEED_OFFSET, raw,
+        args.seed + VALIDATION_SEED_OFFSET, raw, args.sensor,
     )  # fmt: skip
     control = control_rate_tuning(val_cells, base, args.betas, args.prediction_steps)
     del val_cells
     best = control["best"]
     tuned = ewrc_config(**base, beta=best["beta"], prediction_steps=best["prediction_steps"])
     test_frame = _test_frame_rate(args.data, model, tuned)
-    test_cells = _rollouts(controllers, args.speeds_pct, args.tracks, args.episodes, args.seed, raw)
+    test_cells = _rollouts(
+        controllers, args.speeds_pct, args.tracks, args.episodes, args.seed, raw, args.sensor
+    )
     configs = {"ffpm": None, "ewrc_default": ewrc_config(), "ewrc_tuned": tuned}
     loop = loop_scores(test_cells, configs)
     pooled = {
@@ -203,6 +211,7 @@ def tune(args: argparse.Namespace) -> dict[str, Any]:
         "loop_pooled_per_axis_mae_n": pooled,
         "wall_s": time.perf_counter() - t0,
         "model": str(model),
+        "sensor": args.sensor or "tactip-v1",
         "command": recorded_command(args),
     }
 
@@ -241,7 +250,8 @@ def format_report(r: Mapping[str, Any]) -> str:
     lines = [
         "# EWRC tuned on validation, scored on test and in the loop",
         "",
-        f"{produced_by(r['command'], h, r['wall_s'])} Model `{r['model']}`.",
+        f"{produced_by(r['command'], h, r['wall_s'])} Model `{r['model']}`; loop rollouts on "
+        f"sensor build `{r.get('sensor', 'tactip-v1')}`.",
         "",
         *h.get("notes", []),
         "",
@@ -304,6 +314,12 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--betas", type=comma_list(float), default=list(BETA_GRID))
     p.add_argument("--prediction-steps", type=comma_list(int), default=list(PREDICTION_GRID))
     p.add_argument("--controllers", type=comma_list(str), default=None)
+    p.add_argument(
+        "--sensor",
+        default=None,
+        help="sensor build of the loop rollouts (tactip-v1, tactip-v2; default the env's, "
+        "tactip-v1): the build the model and the dataset are of",
+    )
     add_speeds_pct_option(p)
     p.add_argument("--tracks", type=comma_list(str, ("line", "circle")), default=["line"])
     p.add_argument("--val-episodes", type=positive_int, default=1, help="per cell, tuning")
