@@ -3,7 +3,7 @@
 # the same data, at the same budget (15 min of training on one CPU thread each), behind
 # docs/results/ffpm_v2.md.
 #
-#   scripts/ffpm_v2_runs.sh [STEP ...]     STEP: datasets table1 ablations report loop
+#   scripts/ffpm_v2_runs.sh [STEP ...]     STEP: datasets table1 ablations seeds report loop
 #                                           (default: all, in that order)
 #
 # Sized for a shared 2-core CPU machine with no GPU: two trainings side by side, one torch thread
@@ -81,6 +81,17 @@ ablations() {
     wait
 }
 
+seeds() {
+    # Another seed of FFPM and of its closest baseline (CNN-GRU), side by side: whether FFPM's
+    # lead over CNN-GRU is larger than the spread between seeds.
+    step v2_ffpm_t4_seed2 "$TG" train-ffpm --data "$DATA/sim64" --extra-train "$DATA/sim64_extra" \
+        --out "$OUT/ffpm_t4_seed2.onnx" --epochs 40 --seed 2 --threads 1 --max-minutes 15 --quiet \
+        --arch ffpm --frames 4 --cnn-width 0.5 &
+    step v2_cnn_gru_seed1 "$TG" train-ffpm --data "$DATA/sim64" --extra-train "$DATA/sim64_extra" \
+        --out "$OUT/cnn_gru_seed1.onnx" --epochs 40 --seed 1 --threads 1 --max-minutes 15 --quiet \
+        --arch cnn-gru --frames 4 --cnn-width 0.5 &
+    wait
+}
 report() {
     step v2_report "$TG" report equal-budget --models "$OUT" --data "$DATA/sim64" \
         --reference models/ffpm_t4.onnx --out docs/results/ffpm_v2.md --threads 1 --quiet \
@@ -98,10 +109,10 @@ loop() {
 }
 
 steps=("$@")
-[ ${#steps[@]} -eq 0 ] && steps=(datasets table1 ablations report loop)
+[ ${#steps[@]} -eq 0 ] && steps=(datasets table1 ablations seeds report loop)
 for s in "${steps[@]}"; do
     case $s in
-        datasets | table1 | ablations | report | loop) "$s" ;;
+        datasets | table1 | ablations | seeds | report | loop) "$s" ;;
         *) echo "unknown step $s" >&2; exit 2 ;;
     esac
 done

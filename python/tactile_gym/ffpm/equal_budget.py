@@ -53,18 +53,23 @@ __all__ = [
 ]
 
 HEAD = "ffpm_t4"
-#: Table I: (file stem under --models, label), FFPM first. The seed-1 row is FFPM's own recipe
-#: again: how far two seeds differ, so it is not a baseline FFPM must beat.
+#: Table I: (file stem under --models, label), FFPM first. FFPM's seed rows are its own recipe
+#: again (how far seeds differ), so they are not baselines FFPM must beat; CNN-GRU, its closest
+#: baseline, has a second seed too.
 ROWS = (
     (HEAD, "FFPM (T=4)"),
     ("ffpm_t4_seed1", "FFPM (T=4), seed 1"),
+    ("ffpm_t4_seed2", "FFPM (T=4), seed 2"),
     ("mamba_sea", "Mamba-Sea (T=4, mambapy scan)"),
     ("cnn_gru", "CNN-GRU (T=4)"),
+    ("cnn_gru_seed1", "CNN-GRU (T=4), seed 1"),
     ("cnn_vit", "CNN-ViT (T=4)"),
     ("cnn", "CNN, single frame"),
     ("efficientvit", "EfficientViT-M0, single frame"),
 )
-SAME_RECIPE = ("ffpm_t4_seed1",)
+SAME_RECIPE = ("ffpm_t4_seed1", "ffpm_t4_seed2")
+#: CNN-GRU's seeds, each compared with every FFPM seed.
+CNN_GRU_SEEDS = ("cnn_gru", "cnn_gru_seed1")
 #: Table II: T → file stem (T = 4 is Table I's FFPM).
 TABLE2 = {1: "ffpm_t1", 2: "ffpm_t2", 4: HEAD, 8: "ffpm_t8", 16: "ffpm_t16"}
 #: Table III: (file stem, flow extractor, temporal attention); "both" is Table I's FFPM.
@@ -348,7 +353,36 @@ def _targets(rows: Sequence[Scored], data: _Data) -> list[str]:
         f"- R² {hm['r2']:.4f} (the paper's ≥ 0.99): {said('r2')}.",
         f"- FFPM beats {len(beaten)} of the {len(others)} baselines scored here on paired "
         f"per-episode MAE ({', '.join(s.label for s in beaten) or 'none'}).",
+        *_seed_lines(rows, data),
     ]
+
+
+def _seed_lines(rows: Sequence[Scored], data: _Data) -> list[str]:
+    """Every FFPM seed against every CNN-GRU seed (the closest baseline), and FFPM's seeds
+    against each other, on paired per-episode MAE: is the lead larger than the seed spread?"""
+    by_key = {s.key: s for s in rows if s.ok and s.pred is not None}
+    ffpm = [by_key[k] for k in (HEAD, *SAME_RECIPE) if k in by_key]
+    gru = [by_key[k] for k in CNN_GRU_SEEDS if k in by_key]
+    if len(ffpm) < 2 and len(gru) < 2:
+        return []
+
+    def pair(a: Scored, b: Scored) -> str:
+        d = paired_episode_mae(data, a, b)
+        return f"{a.label} − {b.label} {d.mean:+.4f} [{d.low:+.4f}, {d.high:+.4f}]"
+
+    cross = [(a, b) for a in ffpm for b in gru]
+    wins = sum(_ffpm_beats(paired_episode_mae(data, a, b)) for a, b in cross)
+    lines = [
+        f"- Over seeds, FFPM beats CNN-GRU in {wins} of the {len(cross)} seed pairs: "
+        + "; ".join(pair(a, b) for a, b in cross)
+        + "."
+    ]
+    within = [(a, b) for i, a in enumerate(ffpm) for b in ffpm[i + 1 :]]
+    if within:
+        lines.append(
+            "- FFPM's seeds against each other: " + "; ".join(pair(a, b) for a, b in within) + "."
+        )
+    return lines
 
 
 def build_equal_budget_report(
@@ -393,8 +427,8 @@ def build_equal_budget_report(
     L += [
         f"{produced_by(cmd, header, time.perf_counter() - t0)} Test split of `{data.path}` "
         f"({len(data.test.episode_ids)} episodes, {len(data.test)} frames; episodes, seeds and "
-        "plates that no model trained or was selected on); every row trained with seed 0 but the "
-        "one that says otherwise. The module docstring of `tactile_gym.ffpm.equal_budget` has "
+        "plates that no model trained or was selected on); every row trained with seed 0 but those "
+        "that say otherwise. The module docstring of `tactile_gym.ffpm.equal_budget` has "
         "the definitions.",
         "",
     ]
