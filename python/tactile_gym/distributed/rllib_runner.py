@@ -387,7 +387,7 @@ class ArrayEnvRunner(SingleAgentEnvRunner):
                 episode = self._episode(data, extras, seq, i, start, last, ep_id, t0)
                 self._ongoing_episodes_for_metrics[ep_id].append(episode)
                 ongoing.append(episode)
-            state["ids"][i], state["t"][i] = ep_id, t0 + max(steps, 0)
+            state["ids"][i], state["t"][i] = ep_id, t0 + steps
         state["obs"], state["time"], state["fresh"] = data["obs"][-1], data["times"][-1], fresh
         return done_eps, ongoing
 

@@ -366,22 +366,20 @@ def _seed_lines(rows: Sequence[Scored], data: _Data) -> list[str]:
     if len(ffpm) < 2 and len(gru) < 2:
         return []
 
-    def pair(a: Scored, b: Scored) -> str:
-        d = paired_episode_mae(data, a, b)
-        return f"{a.label} − {b.label} {d.mean:+.4f} [{d.low:+.4f}, {d.high:+.4f}]"
+    def pairs(rows: list[tuple[Scored, Scored]]) -> tuple[list[Estimate], str]:
+        ds = [paired_episode_mae(data, a, b) for a, b in rows]
+        text = "; ".join(
+            f"{a.label} − {b.label} {d.mean:+.4f} [{d.low:+.4f}, {d.high:+.4f}]"
+            for (a, b), d in zip(rows, ds, strict=True)
+        )
+        return ds, text
 
-    cross = [(a, b) for a in ffpm for b in gru]
-    wins = sum(_ffpm_beats(paired_episode_mae(data, a, b)) for a, b in cross)
-    lines = [
-        f"- Over seeds, FFPM beats CNN-GRU in {wins} of the {len(cross)} seed pairs: "
-        + "; ".join(pair(a, b) for a, b in cross)
-        + "."
-    ]
+    cross, text = pairs([(a, b) for a in ffpm for b in gru])
+    wins = sum(_ffpm_beats(d) for d in cross)
+    lines = [f"- Over seeds, FFPM beats CNN-GRU in {wins} of the {len(cross)} seed pairs: {text}."]
     within = [(a, b) for i, a in enumerate(ffpm) for b in ffpm[i + 1 :]]
     if within:
-        lines.append(
-            "- FFPM's seeds against each other: " + "; ".join(pair(a, b) for a, b in within) + "."
-        )
+        lines.append(f"- FFPM's seeds against each other: {pairs(within)[1]}.")
     return lines
 
 

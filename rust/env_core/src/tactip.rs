@@ -346,7 +346,7 @@ impl Tactip {
     /// are in flight (one long body is one long chain of latencies per point): where each point
     /// falls on the plate, then the surface there. `active` holds, between them, which points
     /// can touch at all (on the plate, below its bound: the same for a ring's points).
-    #[inline(always)] // into `tick_body`'s AVX2 build (see `tick`)
+    #[inline(always)] // into `tick_portable`'s AVX2 build (see `tick`)
     fn plate_contacts(&mut self, a: usize, b: usize, apex: [f64; 3], plate: &Plate) {
         let top = self.plate_top;
         let points = &self.points[a..b];
@@ -379,7 +379,7 @@ impl Tactip {
 
     /// The near nuts' contact with points `a..b`, on top of `plate_contacts`' (the deeper wins,
     /// as in `penetration`).
-    #[inline(always)] // into `tick_body`'s AVX2 build (see `tick`)
+    #[inline(always)] // into `tick_portable`'s AVX2 build (see `tick`)
     fn nut_contacts(&mut self, a: usize, b: usize, apex: [f64; 3], nuts: &[Nut], near: &[usize]) {
         let offsets = &self.nut_offsets[..near.len()];
         let r = self.cfg.dome_radius_m;
@@ -408,7 +408,7 @@ impl Tactip {
     /// After the contact passes over `a..b`: a point is active if touched or still holding
     /// elastic load (untouched, relaxed skin only decays: lazily, see `stamp`), and an active
     /// point is first brought up to `prev_tick`; its projected-area factor for the law.
-    #[inline(always)] // into `tick_body`'s AVX2 build (see `tick`)
+    #[inline(always)] // into `tick_portable`'s AVX2 build (see `tick`)
     fn activate(&mut self, a: usize, b: usize, prev_tick: u64) {
         for i in a..b {
             let active = self.active[i] || self.elastic_prev[i] != 0.0;
@@ -426,7 +426,7 @@ impl Tactip {
     /// for each nut in reach the rings wide enough to get to its footprint and low enough to
     /// get under its top (`nut_rings`, ring ranges; their nuts go to `near_nuts`). Returns the
     /// end of the plate's rings; `plate_top` bounds the surface under every ring visited.
-    #[inline(always)] // into `tick_body`'s AVX2 build (see `tick`)
+    #[inline(always)] // into `tick_portable`'s AVX2 build (see `tick`)
     fn reach_rings(&mut self, apex: [f64; 3], plate: &Plate, nuts: &[Nut]) -> usize {
         let band = self.max_band_m;
         self.near_nuts.clear();
@@ -517,7 +517,7 @@ impl Tactip {
     /// The runs of points to visit this tick (`runs`): the rings in reach, whole where the plate
     /// or a held load can reach them, else over the arc that can see the nut (`nut_arc`),
     /// adjacent ranges merged, in increasing index order (so the sums keep their order).
-    #[inline(always)] // into `tick_body`'s AVX2 build (see `tick`)
+    #[inline(always)] // into `tick_portable`'s AVX2 build (see `tick`)
     fn collect_runs(&mut self, rings: usize, plate_rings: usize, apex: [f64; 3], nuts: &[Nut]) {
         let mut runs = std::mem::take(&mut self.runs);
         runs.clear();
@@ -596,22 +596,10 @@ impl Tactip {
             #[allow(unsafe_code)]
             return unsafe { self.tick_avx2(apex, base_vel, plate, nuts) };
         }
-        self.tick_body(apex, base_vel, plate, nuts)
+        self.tick_portable(apex, base_vel, plate, nuts)
     }
 
-    /// `tick` in the baseline x86-64 build, whatever the CPU: what a CPU without AVX2 runs, so
-    /// that a test can check both builds give the same bits.
-    pub fn tick_portable(
-        &mut self,
-        apex: [f64; 3],
-        base_vel: [f64; 3],
-        plate: &Plate,
-        nuts: &[Nut],
-    ) -> ContactState {
-        self.tick_body(apex, base_vel, plate, nuts)
-    }
-
-    /// `tick_body` compiled for AVX2 and FMA.
+    /// `tick_portable` compiled for AVX2 and FMA.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     fn tick_avx2(
@@ -621,11 +609,13 @@ impl Tactip {
         plate: &Plate,
         nuts: &[Nut],
     ) -> ContactState {
-        self.tick_body(apex, base_vel, plate, nuts)
+        self.tick_portable(apex, base_vel, plate, nuts)
     }
 
+    /// `tick` in the baseline x86-64 build, whatever the CPU: what a CPU without AVX2 runs, so
+    /// that a test can check both builds give the same bits.
     #[inline(always)]
-    fn tick_body(
+    pub fn tick_portable(
         &mut self,
         apex: [f64; 3],
         base_vel: [f64; 3],
@@ -714,7 +704,7 @@ impl Tactip {
     /// force and the visible skin's memory. One dense loop without branches, so it vectorises;
     /// an inactive point has depth −1, so its elastic load is 0 as is its `elastic_prev`, and
     /// only its Maxwell stress and visible skin need to be kept as they are.
-    #[inline(always)] // into `tick_body`'s AVX2 build (see `tick`)
+    #[inline(always)] // into `tick_portable`'s AVX2 build (see `tick`)
     fn tick_law(&mut self, a: usize, b: usize) {
         let (decay, gain, s) = (self.relax_decay, self.relax_gain, self.cfg.relax_share);
         let depth = &self.depth[a..b];
@@ -745,7 +735,7 @@ impl Tactip {
     /// The skin patch between the rigid base and the surface, integrated in substeps:
     /// m v̇ = F_skin − F_friction, F_skin = k_s u + c_s u̇, LuGre friction with normal load N.
     /// Returns the skin's shear force on the patch (= minus its force on the base), N.
-    #[inline(always)] // into `tick_body`'s AVX2 build (see `tick`)
+    #[inline(always)] // into `tick_portable`'s AVX2 build (see `tick`)
     fn tick_patch(&mut self, load: f64, base_vel: [f64; 2]) -> [f64; 2] {
         let fr = &self.cfg.friction;
         let ks = self.cfg.shear_stiffness_n_m * (load / self.cfg.calib_force_n).cbrt().max(0.25);
