@@ -1,7 +1,10 @@
 """What one vector step of RLlib sampling costs besides the env, part by part: the parts of
 ``ArrayEnvRunner``'s step on one batch of ``--envs`` observations, timed in a loop (CPU time,
 median of ``--rounds`` rounds of ``--repeats`` calls), and one env's reset (a new plate and
-track), the figures behind docs/benchmarks.md's "Ray" section.
+track), the figures behind docs/benchmarks.md's "Ray" section. RLlib's own calls (the module's
+forward pass, the action distribution) beside the plain actor's (``rllib_actor.PlainActor``,
+what the runner calls for PPO's default module); timed alone, so without the cache misses
+an env step between them causes in the runner's loop.
 
     .venv/bin/python scripts/rllib_step_cost.py --out docs/results/rllib_step_cost.json
 
@@ -63,9 +66,11 @@ def measure(envs: int, repeats: int, rounds: int) -> dict[str, float]:
             dist = dist_cls.from_logits(inputs)
             dist.logp(dist.sample())
 
+        actor: Any = runner._actor
         out = {
             "forward_us": _cpu_us(lambda: module._forward_exploration(batch, t=0), repeats, rounds),
             "distribution_us": _cpu_us(distribution, repeats, rounds),
+            "plain_explore_us": _cpu_us(lambda: actor.explore(batch[Columns.OBS]), repeats, rounds),
         }
     out["filter_us"] = _cpu_us(lambda: runner._normalised(obs), repeats, rounds)
     out["act_us"] = _cpu_us(lambda: runner._act(obs, True, 0), repeats, rounds)

@@ -1,12 +1,15 @@
 """RLlib's env runner on arrays (``distributed.rllib_runner.ArrayEnvRunner``): it returns the
 episodes RLlib's own ``SingleAgentEnvRunner`` returns for the same env, weights and torch seed
 (observations, actions, rewards, extra model outputs, completion, ``t_started``) and the same
-sampling metrics; an episode cut by the end of a ``sample()`` call continues under its id; and
+sampling metrics (PPO's default module through the plain actor, SAC through its own module, and
+at 8 envs with the batched observation filter); an episode cut by the end of a ``sample()``
+call continues under its id; and
 where it cannot reproduce RLlib's runner (here: episode callbacks) it says why and leaves the
 sampling to RLlib."""
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import warnings
 from typing import Any
@@ -23,6 +26,7 @@ with warnings.catch_warnings():
     warnings.simplefilter("ignore")  # RLlib's own deprecation notices at import
     from ray.rllib.callbacks.callbacks import RLlibCallback
     from ray.rllib.env.single_agent_env_runner import SingleAgentEnvRunner
+    from ray.rllib.utils.metrics import ENV_STEP_TIMER, RLMODULE_INFERENCE_TIMER
 
 from tactile_gym.distributed.rllib_config import algorithm_config, plan_rllib  # noqa: E402
 from tactile_gym.distributed.rllib_runner import ArrayEnvRunner  # noqa: E402
@@ -37,12 +41,12 @@ pytestmark = [
 ENV = {"obs_mode": "ft", "action_mode": "residual", "speed_pct": 15.0}
 
 
-def _config(algo: str = "ppo", num_envs: int = 2) -> Any:
+def _config(algo: str = "ppo", num_envs: int = 2, normalize_obs: bool = False) -> Any:
     plan = plan_rllib(
         algo, "tactile_gym/NutTrack-v0", ENV, timesteps=1000, num_env_runners=0,
         num_envs_per_runner=num_envs, seed=0,
     )  # fmt: skip
-    return algorithm_config(plan)
+    return algorithm_config(dataclasses.replace(plan, normalize_obs=normalize_obs))
 
 
 def _key(e: Any) -> tuple[int, float]:
@@ -68,24 +72,33 @@ def _assert_same(a: list[Any], b: list[Any]) -> None:
             )
 
 
-@pytest.mark.parametrize("algo", ["ppo", "sac"])
-def test_the_array_runner_returns_rllibs_episodes_and_metrics(algo: str) -> None:
-    config = _config(algo)
+@pytest.mark.parametrize(
+    ("algo", "num_envs", "normalize_obs"),
+    [("ppo", 2, False), ("sac", 2, False), ("ppo", 8, True)],
+)
+def test_the_array_runner_returns_rllibs_episodes_and_metrics(
+    algo: str, num_envs: int, normalize_obs: bool
+) -> None:
+    config = _config(algo, num_envs, normalize_obs)
     ours, theirs = ArrayEnvRunner(config=config), SingleAgentEnvRunner(config=config)
     assert ours.uses_array_path, ours._array_refusal
     ours.set_state(theirs.get_state())  # the same module weights and filter
     done = 0
     for call in range(3):
         torch.manual_seed(call)
-        a = theirs.sample(num_timesteps=300, explore=True)
+        a = theirs.sample(num_timesteps=150 * num_envs, explore=True)
         torch.manual_seed(call)
-        b = ours.sample(num_timesteps=300, explore=True)
+        b = ours.sample(num_timesteps=150 * num_envs, explore=True)
         _assert_same(a, b)
         done += sum(e.is_done for e in b)
+        # PPO's default module takes the plain actor (rllib_actor.PlainActor); SAC its own
+        assert (ours._actor is not None) == (algo == "ppo")
     assert done >= 4  # episodes ended inside calls, and the runners reset them alike
     m_theirs, m_ours = theirs.get_metrics(), ours.get_metrics()
     for key in ("num_env_steps_sampled", "num_episodes", "episode_return_mean", "episode_len_mean"):
         assert float(m_ours[key]) == pytest.approx(float(m_theirs[key])), key
+    for timer in (ENV_STEP_TIMER, RLMODULE_INFERENCE_TIMER):  # sampled, not left out
+        assert float(m_ours[timer]) > 0, timer
 
 
 def test_inference_mode_returns_rllibs_episodes() -> None:

@@ -7,9 +7,9 @@ subclass keeps RLlib's state (the same ``RunningStat`` fields), so RLlib's runne
 (``merge_states`` on the driver, ``set_state`` on every runner), checkpoints, ``--resume`` and
 the ONNX export read it as they read RLlib's own. What differs:
 
-- a batch is merged with Chan et al.'s parallel update (gymnasium's
-  ``update_mean_var_count_from_moments``): the mean and variance equal pushing the rows one by
-  one, up to float rounding;
+- a batch is merged with Chan et al.'s parallel update (the formula of RLlib's own
+  ``RunningStat.update``, in place): the mean and variance equal pushing the rows one by one,
+  up to float rounding;
 - the ``*_delta`` fields are the mean and sum of squares of the observations since the last
   sync, which is what RLlib's merge (``RunningStat.update``) takes them for. RLlib 2.61's
   ``push`` instead moves the delta mean by the change of the overall mean, so from the second
@@ -27,21 +27,24 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from gymnasium.wrappers.utils import update_mean_var_count_from_moments
 from ray.rllib.connectors.env_to_module import MeanStdFilter
 
 __all__ = ["BatchedMeanStdFilter", "push_batch"]
 
 
-def _merged(
-    mean: np.ndarray, m2: np.ndarray, n: int, batch_mean: np.ndarray, batch_m2: np.ndarray, k: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """(mean, sum of squared deviations) of ``n`` values merged with a batch of ``k``."""
-    var = m2 / n if n else 0.0
-    new_mean, new_var, count = update_mean_var_count_from_moments(
-        mean, var, n, batch_mean, batch_m2 / k, k
-    )
-    return new_mean, new_var * count
+def _merge(
+    mean: np.ndarray, m2: np.ndarray, n: int, bm: np.ndarray, bm2: np.ndarray, k: int
+) -> None:
+    """Merges a batch of ``k`` values (mean ``bm``, sum of squared deviations ``bm2``) into the
+    statistics of ``n`` values (``mean``, ``m2``), in place. The formula is RLlib's own merge
+    (``RunningStat.update``, Chan et al.'s parallel update); that method takes a second
+    ``RunningStat``, one more object per vector step on the sampling path."""
+    if n == 0:
+        mean[...], m2[...] = bm, bm2
+        return
+    delta = bm - mean
+    mean += delta * (k / (n + k))
+    m2 += bm2 + delta * delta * (n * k / (n + k))
 
 
 def push_batch(stat: Any, rows: np.ndarray) -> None:
@@ -53,14 +56,11 @@ def push_batch(stat: Any, rows: np.ndarray) -> None:
         return
     rows = np.asarray(rows, np.float64)
     batch_mean = rows.mean(axis=0)
-    batch_m2 = np.square(rows - batch_mean).sum(axis=0)
+    dev = rows - batch_mean
+    batch_m2 = (dev * dev).sum(axis=0)
     n, nd = int(stat.num_pushes), int(stat.num_pushes_delta)
-    stat.mean_array, stat.sum_sq_diff_array = _merged(
-        stat.mean_array, stat.sum_sq_diff_array, n, batch_mean, batch_m2, k
-    )
-    stat.mean_delta_array, stat.sum_sq_diff_delta_array = _merged(
-        stat.mean_delta_array, stat.sum_sq_diff_delta_array, nd, batch_mean, batch_m2, k
-    )
+    _merge(stat.mean_array, stat.sum_sq_diff_array, n, batch_mean, batch_m2, k)
+    _merge(stat.mean_delta_array, stat.sum_sq_diff_delta_array, nd, batch_mean, batch_m2, k)
     stat.num_pushes, stat.num_pushes_delta = n + k, nd + k
 
 

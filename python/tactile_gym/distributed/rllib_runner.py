@@ -12,6 +12,12 @@ arrays and builds the ``SingleAgentEpisode`` chunks once, at the end of ``sample
 ids, ``t_started``, rewards, actions, extra model outputs and completion flags RLlib's runner
 gives them, so the learner, the metrics and the replay buffers read them unchanged.
 
+For RLlib's default PPO module the forward pass and the draw are ``rllib_actor.PlainActor``'s
+plain torch calls (the same bits without the module wrappers), and the log-probabilities of a
+call's steps are computed in one pass at its end. RLlib's step timers are fed every
+``TIMER_EVERY``-th step and its counter of env steps once per call: at 8 envs each of these
+costs a few percent of the env's own time.
+
 It takes this path only where it does what RLlib's runner does: one agent, Box spaces, a
 stateless module, the default connector pipelines (optionally with the batched filter), no
 action normalisation or clipping in RLlib, no episode callbacks, gymnasium's next-step
@@ -21,6 +27,7 @@ episodes' ``infos`` are empty dicts: nothing in PPO or SAC reads them.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import time
 import uuid
@@ -41,6 +48,7 @@ from ray.rllib.env.single_agent_env_runner import SingleAgentEnvRunner
 from ray.rllib.env.single_agent_episode import SingleAgentEpisode
 from ray.rllib.utils.metrics import ENV_STEP_TIMER, RLMODULE_INFERENCE_TIMER, WEIGHTS_SEQ_NO
 
+from tactile_gym.distributed.rllib_actor import PlainActor
 from tactile_gym.distributed.rllib_filter import BatchedMeanStdFilter
 
 __all__ = ["ArrayEnvRunner", "array_path_refusal"]
@@ -57,6 +65,15 @@ _DEFAULT_ENV_TO_MODULE = (
     BatchIndividualItems,
     NumpyToTensor,
 )
+
+#: RLlib's step timers (an EMA of step durations) are fed every this many vector steps: one
+#: timing costs about 28 µs, as much as 4 % of an 8-env step, and a sampled EMA estimates
+#: the same mean duration.
+TIMER_EVERY = 16
+
+#: A plain actor's two halves of the action-distribution inputs, kept apart step by step and
+#: joined once per ``sample()`` (``_Chunk.stacked``): one torch call fewer per step.
+_MEANS, _LOG_STDS = "_plain_means", "_plain_log_stds"
 
 _CALLBACK_HOOKS = (
     "on_episode_created",
@@ -131,7 +148,11 @@ class _Chunk:
     came back. ``reset[k, i]``: env i's row k was its autoreset (a new episode's first
     observation, no step)."""
 
-    def __init__(self, obs0: np.ndarray, t0: float) -> None:
+    def __init__(self, obs0: np.ndarray, t0: float, *, plain: bool = False) -> None:
+        #: the steps come from a ``PlainActor`` exploring: the extras hold the distribution
+        #: inputs' halves, and ``stacked`` joins them and computes the log-probabilities
+        #: (``PlainActor.logp``), once for all steps
+        self.plain = plain
         self.obs = [obs0]
         self.times = [t0]
         self.actions: list[np.ndarray] = []
@@ -162,6 +183,14 @@ class _Chunk:
         }
         for key, rows in self.extras.items():
             out["extra:" + key] = np.stack(rows)
+        if self.plain:
+            import torch
+
+            halves = out.pop("extra:" + _MEANS), out.pop("extra:" + _LOG_STDS)
+            out["extra:" + Columns.ACTION_DIST_INPUTS] = np.concatenate(halves, axis=-1)
+            inputs = torch.from_numpy(out["extra:" + Columns.ACTION_DIST_INPUTS])
+            logp = PlainActor.logp(inputs, torch.from_numpy(out["actions"]))
+            out["extra:" + Columns.ACTION_LOGP] = logp.numpy()
         return out
 
 
@@ -177,6 +206,7 @@ class ArrayEnvRunner(SingleAgentEnvRunner):
             None,
         )
         self._array_state: dict[str, Any] | None = None
+        self._actor: PlainActor | None = None
 
     @property
     def uses_array_path(self) -> bool:
@@ -228,11 +258,15 @@ class ArrayEnvRunner(SingleAgentEnvRunner):
         import torch
 
         module: Any = self.module
+        self._actor = PlainActor.of(module, module.get_exploration_action_dist_cls())
         training, validate = module.training, torch.distributions.Distribution._validate_args
         module.eval()
         torch.distributions.Distribution.set_default_validate_args(False)
-        try:
-            chunk, fresh, ts, eps = self._run(chunk, fresh, num_timesteps, num_episodes, explore)
+        try:  # one inference-mode block for the call (entering it costs as much as a layer)
+            with torch.inference_mode():
+                chunk, fresh, ts, eps = self._run(
+                    chunk, fresh, num_timesteps, num_episodes, explore
+                )
         finally:
             torch.distributions.Distribution.set_default_validate_args(validate)
             if training:
@@ -258,26 +292,36 @@ class ArrayEnvRunner(SingleAgentEnvRunner):
     ) -> tuple[_Chunk, np.ndarray, int, int]:
         """Steps the envs until ``num_timesteps`` steps or ``num_episodes`` episodes are done;
         the chunk, which envs are between episodes, and the counts."""
-        ts = eps = 0
-        while (ts < num_timesteps) if num_timesteps is not None else (eps < (num_episodes or 0)):
-            obs = chunk.obs[-1]
-            actions, extras = self._act(obs, explore, ts)
-            results = self._step(actions)
-            if results is ENV_STEP_FAILURE:  # the env was rebuilt: start over, as RLlib does
-                self._array_reset()
-                state = self._array_state
-                assert state is not None
-                chunk, fresh, ts = _Chunk(state["obs"], state["time"]), state["fresh"], 0
-                continue
-            new_obs, rewards, terminated, truncated, _ = results
-            stepped = ~fresh
-            done = (np.asarray(terminated) | np.asarray(truncated)) & stepped
-            chunk.add(self._normalised(new_obs), actions, rewards, terminated, truncated, fresh)
-            for key, value in extras.items():
-                chunk.extras.setdefault(key, []).append(value)
-            ts += int(stepped.sum())
-            eps += int(done.sum())
-            fresh = done
+        ts = eps = k = 0
+        plain = chunk.plain = self._actor is not None and explore
+        try:
+            while (
+                (ts < num_timesteps) if num_timesteps is not None else (eps < (num_episodes or 0))
+            ):
+                obs = chunk.obs[-1]
+                timed = k % TIMER_EVERY == 0
+                actions, extras = self._act(obs, explore, ts, timed=timed)
+                results = self._step(actions, timed=timed)
+                if results is ENV_STEP_FAILURE:  # the env was rebuilt: start over, as RLlib does
+                    self._array_reset()
+                    state = self._array_state
+                    assert state is not None
+                    chunk = _Chunk(state["obs"], state["time"], plain=plain)
+                    fresh, ts = state["fresh"], 0
+                    continue
+                k += 1
+                new_obs, rewards, terminated, truncated, _ = results
+                done = np.logical_or(terminated, truncated)
+                done &= ~fresh
+                chunk.add(self._normalised(new_obs), actions, rewards, terminated, truncated, fresh)
+                for key, value in extras.items():
+                    chunk.extras.setdefault(key, []).append(value)
+                ts += len(fresh) - int(np.count_nonzero(fresh))
+                eps += int(np.count_nonzero(done))
+                fresh = done
+        finally:  # RLlib's Prometheus counter of env.step calls, once per call, not per step
+            if k:
+                self._log_env_steps(metric=self._metrics_num_try_env_step, num_steps=k)
         return chunk, fresh, ts, eps
 
     def _normalised(self, obs: Any) -> np.ndarray:
@@ -287,12 +331,17 @@ class ArrayEnvRunner(SingleAgentEnvRunner):
             obs = self._filter.normalise_batch(obs)
         return np.asarray(obs, dtype=dtype)
 
-    def _step(self, actions: np.ndarray) -> Any:
+    def _timer(self, key: str, timed: bool) -> Any:
+        """RLlib's timer ``key`` around a block, or nothing (``TIMER_EVERY``)."""
+        return self.metrics.log_time(key) if timed else contextlib.nullcontext()
+
+    def _step(self, actions: np.ndarray, *, timed: bool = True) -> Any:
         """RLlib's ``_try_env_step`` on the vector env inside RLlib's ``DictInfoToList``
-        wrapper, which would turn the info dict into one dict per env for nothing."""
+        wrapper, which would turn the info dict into one dict per env for nothing (its
+        counter of steps is fed by ``_run``)."""
         base: Any = getattr(self.env, "env", self.env)
         try:
-            with self.metrics.log_time(ENV_STEP_TIMER):
+            with self._timer(ENV_STEP_TIMER, timed):
                 results = base.step(actions)
         except Exception:
             if not self.config.restart_failed_sub_environments:
@@ -300,7 +349,6 @@ class ArrayEnvRunner(SingleAgentEnvRunner):
             logger.exception("env step failed: the env is rebuilt and reset")
             self.make_env()
             return ENV_STEP_FAILURE
-        self._log_env_steps(metric=self._metrics_num_try_env_step, num_steps=1)
         return results
 
     def _array_reset(self) -> None:
@@ -316,22 +364,40 @@ class ArrayEnvRunner(SingleAgentEnvRunner):
             "t": np.zeros(n, np.int64),
         }
 
-    def _act(self, obs: np.ndarray, explore: bool, ts: int) -> tuple[np.ndarray, dict[str, Any]]:
+    def _act(
+        self, obs: np.ndarray, explore: bool, ts: int, *, timed: bool = True
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         """The module's actions on the batch and the extra outputs RLlib's ``GetActions``
-        connector keeps (action-distribution inputs and log-probabilities, as numpy)."""
+        connector keeps (action-distribution inputs and log-probabilities, as numpy; with a
+        plain actor exploring, the distribution inputs' halves, joined with the
+        log-probabilities in ``_Chunk.stacked``)."""
         import torch
 
-        batch = {Columns.OBS: torch.from_numpy(obs).to(self._device)}
+        obs_t = torch.from_numpy(obs).to(self._device)
+        actor = self._actor
+        if actor is not None and explore:
+            with torch.inference_mode(), self._timer(RLMODULE_INFERENCE_TIMER, timed):
+                means, log_stds, actions = actor.explore(obs_t)
+            return actions.cpu().numpy(), {
+                _MEANS: means.cpu().numpy(),
+                _LOG_STDS: log_stds.cpu().numpy(),
+            }
+        batch = {Columns.OBS: obs_t}
         module: Any = self.module
-        with torch.inference_mode(), self.metrics.log_time(RLMODULE_INFERENCE_TIMER):
-            if explore:
+        with torch.inference_mode(), self._timer(RLMODULE_INFERENCE_TIMER, timed):
+            dist_cls = (
+                module.get_exploration_action_dist_cls()
+                if explore
+                else module.get_inference_action_dist_cls()
+            )
+            if actor is not None:
+                out = {Columns.ACTION_DIST_INPUTS: actor.dist_inputs(obs_t)}
+            elif explore:
                 runners = self.config.num_env_runners or 1
                 t = (self.num_env_steps_sampled_lifetime // runners + ts) * runners
                 out = module._forward_exploration(batch, t=t)
-                dist_cls = module.get_exploration_action_dist_cls()
             else:
                 out = module._forward_inference(batch)
-                dist_cls = module.get_inference_action_dist_cls()
             out = dict(out)
             if Columns.ACTIONS not in out:
                 dist = dist_cls.from_logits(out[Columns.ACTION_DIST_INPUTS])
@@ -402,17 +468,24 @@ class ArrayEnvRunner(SingleAgentEnvRunner):
         ep_id: str,
         t0: int,
     ) -> SingleAgentEpisode:
-        """Env ``i``'s episode (chunk) from observation row ``start`` through step row ``end``."""
+        """Env ``i``'s episode (chunk) from observation row ``start`` through step row ``end``.
+        With ``episodes_to_numpy`` (RLlib's default) its buffers are handed numpy arrays, as
+        ``to_numpy`` would stack them; otherwise lists, as RLlib's runner keeps them."""
         steps = slice(start, end + 1)
-        outputs = {k[len("extra:") :]: list(data[k][steps, i]) for k in extras}
-        outputs[WEIGHTS_SEQ_NO] = list(seq[steps])
+        if self.episodes_to_numpy:
+            rows: Any = np.ascontiguousarray
+        else:
+            rows = list
+        outputs = {k[len("extra:") :]: rows(data[k][steps, i]) for k in extras}
+        outputs[WEIGHTS_SEQ_NO] = rows(seq[steps])
         episode = SingleAgentEpisode(
             ep_id,
-            observations=list(data["obs"][start : end + 2, i]),
+            observations=rows(data["obs"][start : end + 2, i]),
             observation_space=self._spaces[0],
-            actions=list(data["actions"][steps, i]),
+            infos=[{} for _ in range(end + 2 - start)],
+            actions=rows(data["actions"][steps, i]),
             action_space=self._spaces[1],
-            rewards=list(data["rewards"][steps, i]),
+            rewards=rows(data["rewards"][steps, i]),
             terminated=bool(data["terminated"][end, i]),
             truncated=bool(data["truncated"][end, i]),
             extra_model_outputs=outputs,
