@@ -181,8 +181,9 @@ def _sampling_row(
 
 def learner_throughput(runners: int, envs: int, iterations: int) -> dict[str, Any]:
     """PPO ``algo.train()`` on hyperparams/ppo.yml's settings: the learner's env steps/s
-    (one batch of ``n_steps`` per env, 10 epochs of 256-step minibatches) and the iteration's."""
-    algo = _algo(runners, envs)
+    (one batch of ``n_steps`` per env, 10 epochs of 256-step minibatches) and the iteration's,
+    on today's config (the array runner, as ``train-policy --engine rllib`` runs it)."""
+    algo = _algo(runners, envs, "arrays")
     try:
         rows = [algo.train() for _ in range(iterations)]
     finally:
