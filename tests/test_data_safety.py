@@ -201,3 +201,20 @@ def test_import_names_a_corrupt_frame_and_a_bad_csv(tmp_path: Path) -> None:
         dsmod.import_recording(frames, csv_path, tmp_path / "out", fps=20.0, resolution=16)
     with pytest.raises(DatasetError, match="missing.csv"):
         dsmod.import_recording(frames, tmp_path / "missing.csv", tmp_path / "out", fps=20.0)
+
+
+def test_a_new_run_folder_never_holds_an_earlier_runs_files(tmp_path: Path) -> None:
+    from tactile_gym.fileio import free_run_dir
+
+    base = tmp_path / "runs" / "pol"
+    first = free_run_dir(base)
+    assert first == base and not (tmp_path / "runs").exists()  # nothing created
+    first.mkdir(parents=True)
+    assert free_run_dir(base) == base  # still empty: used again
+    (first / "last_model.zip").write_bytes(b"first run")
+    second = free_run_dir(base)
+    assert second == tmp_path / "runs" / "pol-2"
+    second.mkdir()
+    (second / "record.json").write_text("{}")
+    assert free_run_dir(base) == tmp_path / "runs" / "pol-3"
+    assert (first / "last_model.zip").read_bytes() == b"first run"

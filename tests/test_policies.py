@@ -275,7 +275,19 @@ def test_train_policy_cli_writes_a_card(
     args += ["--tensorboard-log", str(tmp_path / "tb"), "--no-progress"]
     args += ["--suite-split", "nut_track_v1:train"]
     assert main(args) == 0, capsys.readouterr().err
-    assert "frame stack 2" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "frame stack 2" in printed and "checkpoints in runs/tiny-sac/" in printed
+    train_section = json.loads(out.with_suffix(".json").read_text())["training"]["train"]
+    assert train_section["run_dir"] == "runs/tiny-sac"
+    first = (tmp_path / "runs" / "tiny-sac" / "last_model.zip").read_bytes()
+    # the same name again: a new folder, the first run's checkpoint kept as it was
+    assert main(args) == 0, capsys.readouterr().err
+    assert "checkpoints in runs/tiny-sac-2/" in capsys.readouterr().out
+    assert json.loads(out.with_suffix(".json").read_text())["training"]["train"]["run_dir"] == (
+        "runs/tiny-sac-2"
+    )
+    assert (tmp_path / "runs" / "tiny-sac" / "last_model.zip").read_bytes() == first
+    assert (tmp_path / "runs" / "tiny-sac-2" / "last_model.zip").is_file()
     train_section = json.loads(out.with_suffix(".json").read_text())["training"]["train"]
     assert train_section["trained_on"] == "the tracks of the benchmark split nut_track_v1:train"
     assert train_section["env_kwargs"]["suite_split"] == "nut_track_v1:train"

@@ -112,7 +112,8 @@ def test_rllib_ppo_on_two_env_runners_writes_a_card_the_benchmark_runs(tmp_path:
     assert len(obs_filter["mean"]) == 8 and obs_filter["clip"] == 10.0
     assert all(s > 0 for s in obs_filter["std"]) and any(m != 0 for m in obs_filter["mean"])
     checkpoint = tmp_path / "runs" / "pol" / "rllib_checkpoint"
-    assert checkpoint.is_dir()
+    assert checkpoint.is_dir() and exported["rllib_checkpoint"] == "runs/pol/rllib_checkpoint"
+    assert "RLlib checkpoint in runs/pol/rllib_checkpoint/" in proc.stdout
     module = _assert_actor_is_rllibs_deterministic_policy(checkpoint, tmp_path / "pol.onnx")
     # As SB3's MlpPolicy: its own value network, and the log-std starting at log_std_init (the
     # head's log-std bias; 1,024 steps at lr <= 3e-4 move it a little).

@@ -23,6 +23,7 @@ __all__ = [
     "atomic_write_bytes",
     "atomic_write_text",
     "check_writable",
+    "free_run_dir",
     "path_inside",
 ]
 
@@ -108,6 +109,19 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return Path(path)
+
+
+def free_run_dir(base: str | os.PathLike[str]) -> Path:
+    """The folder for a new run's checkpoints: ``base`` if it is absent or empty, else the first
+    of ``base-2``, ``base-3``, ... that is. A second run under the same name so never writes
+    over the first one's checkpoints, which the first one's card names for resuming. Creates
+    nothing: a run refused before it starts leaves no folder behind."""
+    base = Path(base)
+    for k in range(1, 10_000):
+        folder = base if k == 1 else base.with_name(f"{base.name}-{k}")
+        if not folder.exists() or (folder.is_dir() and not any(folder.iterdir())):
+            return folder
+    raise OutputError(f"no free run folder beside `{base}` (`{base.name}-2` ... are all taken)")
 
 
 def path_inside(base: str | os.PathLike[str], relative: str, what: str = "path") -> Path:

@@ -24,6 +24,10 @@ or the cluster of ``--address`` / ``RAY_ADDRESS``; it writes the same ``OUT.onnx
 card, keeps RLlib's checkpoint in ``runs/NAME/rllib_checkpoint`` (``--resume`` continues it) and
 ships the last policy (``--eval-*``, ``--select*``, ``--frame-stack`` and ``--init-from`` are
 SB3-only).
+
+Either engine's checkpoints go to ``runs/NAME/``; a run never writes over an earlier run's: when
+``runs/NAME/`` holds files, it uses ``runs/NAME-2/`` (and so on), records it in the card
+(``training.train.run_dir``, RLlib's ``training.export.rllib_checkpoint``) and prints it.
 """
 
 from __future__ import annotations
@@ -263,7 +267,7 @@ def run(args: argparse.Namespace) -> int:
         f"(ranked on validation tracks); ONNX {exp['bytes'] / 1024:.0f} KiB, max |onnx - sb3| "
         f"{exp['max_abs_diff']:.2g}"
     )
-    print(f"  {out}.onnx, {out}.json (policy card)")
+    print(f"  {out}.onnx, {out}.json (policy card); checkpoints in {t['run_dir']}/")
     return 0
 
 

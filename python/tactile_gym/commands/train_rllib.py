@@ -84,7 +84,7 @@ def run_rllib(args: argparse.Namespace) -> int:
     """Trains with RLlib; prints where the card went."""
     from tactile_gym.distributed.cluster import check_reachable, require_ray, resolve_address
     from tactile_gym.distributed.rllib_train import train_rllib
-    from tactile_gym.fileio import check_writable
+    from tactile_gym.fileio import check_writable, free_run_dir
     from tactile_gym.rl.card import CardSpec, action_config
 
     require_ray()
@@ -118,7 +118,7 @@ def run_rllib(args: argparse.Namespace) -> int:
         plan,
         card,
         out,
-        run_dir=Path("runs") / out.name,
+        run_dir=free_run_dir(Path("runs") / out.name),  # an earlier run's checkpoint is kept
         address=args.address,
         resume=args.resume,
         checkpoint_every=args.checkpoint_every,
@@ -133,5 +133,6 @@ def run_rllib(args: argparse.Namespace) -> int:
         f"{plan.num_envs_per_runner} envs; max |onnx - rllib| "
         f"{rec['training']['export']['max_abs_diff']:.2g}"
     )
-    print(f"  {out}.onnx, {out}.json (policy card); RLlib checkpoint in runs/{out.name}/")
+    checkpoint = rec["training"]["export"]["rllib_checkpoint"]
+    print(f"  {out}.onnx, {out}.json (policy card); RLlib checkpoint in {checkpoint}/")
     return 0

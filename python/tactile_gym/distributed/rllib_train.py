@@ -1,9 +1,10 @@
 """``train-policy --engine rllib``: PPO or SAC on RLlib's new API stack, every env runner
 stepping one native Rust vector env, ending in the same policy card + ONNX actor as SB3
 training (``OUT.json``, ``OUT.onnx``), so ``run``, ``benchmark`` and users' loops take the
-policy unchanged. RLlib's own checkpoint is kept in ``runs/NAME/rllib_checkpoint`` for
-``--resume``. The shipped policy is the last one (no checkpoint ranking on validation tracks,
-unlike the SB3 path)."""
+policy unchanged. RLlib's own checkpoint is kept in ``runs/NAME/rllib_checkpoint`` (or
+``runs/NAME-2/...`` when an earlier run's files are in ``runs/NAME``) for ``--resume``. The
+shipped policy is the last one (no checkpoint ranking on validation tracks, unlike the SB3
+path)."""
 
 from __future__ import annotations
 

@@ -33,7 +33,8 @@ policy card (``tactile_gym.rl.card``: how the policy observes and acts, and unde
 validation), ``NAME_params.pt`` and ``NAME_vecnormalize.json`` (weights and normalisation in
 the project's pickle-free formats, :mod:`tactile_gym.rl.checkpoint`) and SB3's own ``NAME.zip``
 and ``NAME_vecnormalize.pkl``; TensorBoard logs go to ``runs/tb/``, the ``best`` and ``last``
-checkpoints (the same four files each) to ``runs/NAME/``.
+checkpoints (the same four files each) to ``runs/NAME/`` (``runs/NAME-2/`` and so on when an
+earlier run's files are there).
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from tactile_gym.fileio import atomic_write_text
+from tactile_gym.fileio import atomic_write_text, free_run_dir
 from tactile_gym.reporting import git_commit, machine_info, package_versions
 from tactile_gym.rl.card import CardSpec, action_config
 from tactile_gym.rl.checkpoint import (
@@ -409,7 +410,9 @@ def train(
     }
     v = _setup(algo, env_id, obs_mode, action_mode, out, h, frame_stack, sel)
     torch.set_num_threads(torch_threads)
-    run_dir = Path(run_dir) if run_dir is not None else Path("runs") / out.name
+    if run_dir is None:  # an earlier run's checkpoints under the same name are kept
+        run_dir = free_run_dir(Path("runs") / out.name)
+    run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     out.parent.mkdir(parents=True, exist_ok=True)
     init = Path(init_from) if init_from is not None else None
@@ -423,7 +426,10 @@ def train(
     shipped, vecnorm = _ship(model, eval_cb.history, run_dir, out, h, ship)
     exported = _export(model, vecnorm, out, v.card, suite)
     training = {
-        "train": _train_section(h, seed, wall, eval_freq, torch_threads, init),
+        "train": {
+            **_train_section(h, seed, wall, eval_freq, torch_threads, init),
+            "run_dir": str(run_dir),
+        },
         "evaluations": _evaluations(eval_cb.history, v),
         "export": {**exported, "shipped_checkpoint": shipped},
         **_provenance(h, args),
