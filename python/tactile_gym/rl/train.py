@@ -232,7 +232,13 @@ def _trained_on(h: _Hyper) -> dict[str, Any]:
 
 
 def _train_section(
-    h: _Hyper, seed: int, wall: float, eval_freq: int, torch_threads: int, init: Path | None
+    h: _Hyper,
+    seed: int,
+    wall: float,
+    eval_freq: int,
+    torch_threads: int,
+    init: Path | None,
+    run_dir: Path,
 ) -> dict[str, Any]:
     return {
         "timesteps": h.total,
@@ -248,7 +254,16 @@ def _train_section(
         "eval_freq": eval_freq,
         "torch_threads": torch_threads,
         "init_from": None if init is None else str(init),
+        "run_dir": str(run_dir),
     }
+
+
+def _run_folder(run_dir: str | Path | None, out: Path) -> Path:
+    """``run_dir``, or ``runs/NAME`` (``runs/NAME-2`` and so on when an earlier run's
+    checkpoints are there, so they are kept), created."""
+    folder = Path(run_dir) if run_dir is not None else free_run_dir(Path("runs") / out.name)
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
 
 
 def _learn(model: Any, total: int, callbacks: list[Any], name: str) -> float:
@@ -410,10 +425,7 @@ def train(
     }
     v = _setup(algo, env_id, obs_mode, action_mode, out, h, frame_stack, sel)
     torch.set_num_threads(torch_threads)
-    if run_dir is None:  # an earlier run's checkpoints under the same name are kept
-        run_dir = free_run_dir(Path("runs") / out.name)
-    run_dir = Path(run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
+    run_dir = _run_folder(run_dir, out)
     out.parent.mkdir(parents=True, exist_ok=True)
     init = Path(init_from) if init_from is not None else None
     venv = _train_env(env_id, h, v, init, trust_pickle)
@@ -426,10 +438,7 @@ def train(
     shipped, vecnorm = _ship(model, eval_cb.history, run_dir, out, h, ship)
     exported = _export(model, vecnorm, out, v.card, suite)
     training = {
-        "train": {
-            **_train_section(h, seed, wall, eval_freq, torch_threads, init),
-            "run_dir": str(run_dir),
-        },
+        "train": _train_section(h, seed, wall, eval_freq, torch_threads, init, run_dir),
         "evaluations": _evaluations(eval_cb.history, v),
         "export": {**exported, "shipped_checkpoint": shipped},
         **_provenance(h, args),
