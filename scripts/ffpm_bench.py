@@ -582,8 +582,8 @@ def _vector_lines(r: BenchRun) -> list[str]:
         f"process). With every one of the {cores} cores free and perfectly parallel work that "
         f"would allow at most {1e6 * (cores or 1) / cpu64:,.0f} env steps/s, on one free core "
         f"{1e6 / cpu64:,.0f} (upper bounds from CPU time, not measurements; the batched FFPM call "
-        "inside the step runs on the vector env's `threads` ONNX Runtime threads, by default ONNX "
-        "Runtime's own choice, one per physical core).",
+        "inside the step is split over the vector env's `threads` lanes, one ONNX Runtime thread "
+        "each, by default one lane per core).",
         "",
     ]
     return L

@@ -67,9 +67,11 @@ def make_ffpm_estimator(
     threads: int = 1,
     ewrc_json: str | None = None,
 ) -> _core.FfpmEstimator:
-    """The Rust FFPM estimator for ``num_envs`` envs in ``obs_mode`` ("ffpm" or "ffpm_ewrc"), on
-    ``threads`` ONNX Runtime threads (0: one per core); ``ewrc_json``: EWRC settings over the
-    Rust defaults (bad ones raise ``ConfigError`` naming the field)."""
+    """The Rust FFPM estimator for ``num_envs`` envs in ``obs_mode`` ("ffpm" or "ffpm_ewrc") on
+    ``threads`` (0: one per core): the streaming form splits a batch over that many lanes of one
+    ONNX Runtime thread each, the full model runs on that many ONNX Runtime threads.
+    ``ewrc_json``: EWRC settings over the Rust defaults (bad ones raise ``ConfigError`` naming
+    the field)."""
     path = Path(model_path) if model_path is not None else default_model_path()
     if not path.exists():
         raise ModelError(

@@ -189,8 +189,8 @@ class EnvParams:
         return make_registered_estimator(EstimatorContext(self.obs_mode, self.config, self.frames))
 
     def rust_estimator(self, num_envs: int, threads: int = 1) -> _core.FfpmEstimator | None:
-        """The built-in Rust FFPM (+ EWRC) estimator, when this mode uses it, on ``threads``
-        ONNX Runtime threads."""
+        """The built-in Rust FFPM (+ EWRC) estimator, when this mode uses it, its batches split
+        over ``threads`` lanes of one ONNX Runtime thread each."""
         if not self.uses_estimator or has_custom_estimator(self.obs_mode):
             return None
         from tactile_gym.ffpm_runtime import make_ffpm_estimator

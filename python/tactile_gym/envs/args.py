@@ -166,8 +166,9 @@ class VectorKwargs(TypedDict, total=False):
         int,
         Arg(
             0,
-            "Worker threads of the Rust pool (0: one per core), also the ONNX Runtime threads of "
-            'the batched FFPM call in the ``"ffpm"`` modes; the pool is rebuilt after a ``fork``',
+            "Worker threads of the Rust pool (0: one per core), also the lanes the batched FFPM "
+            'call of the ``"ffpm"`` modes is split over (one ONNX Runtime thread each); the pool '
+            "is rebuilt after a ``fork``",
         ),
     ]
     autoreset_mode: Annotated[

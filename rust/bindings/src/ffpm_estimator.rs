@@ -43,6 +43,17 @@ impl ExternalEstimator for Observer {
     }
 }
 
+/// The streaming estimator's options for `threads` (0: one per core): that many lanes, each
+/// on one ONNX Runtime thread. Splitting the batch costs far less than ONNX Runtime's thread
+/// pool on the encoder's small kernels (docs/results/ffpm_bench.md) and gives the same bits.
+fn lanes_of(threads: usize) -> ModelOptions {
+    let lanes = match threads {
+        0 => std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get),
+        n => n,
+    };
+    ModelOptions { intra_threads: 1, lanes, ..ModelOptions::default() }
+}
+
 /// FFPM force estimation for `num_envs` envs, optionally corrected by EWRC.
 ///
 /// `model_path`: the full model `X.onnx`; with `streaming=True` its parts `X.encoder.onnx` and
@@ -51,7 +62,9 @@ impl ExternalEstimator for Observer {
 /// `correction`: "raw" (FFPM held between frames) or "ewrc". `ewrc_json`: EWRC parameters
 /// (alpha, beta, delay_frames, horizon, prediction_steps, printed_form). A missing, corrupt or
 /// mis-shaped model raises `ModelError` naming the file and the reason. `num_envs` is at most
-/// 4096 (the vector env's maximum), `threads` (ONNX Runtime's, 0: one per core) at most 256.
+/// 4096 (the vector env's maximum), `threads` at most 256 (0: one per core): the streaming
+/// form splits a batch over that many lanes of one ONNX Runtime thread each, the full model
+/// runs on that many ONNX Runtime threads.
 /// Calls from several threads are serialised (the estimator holds a lock while it runs).
 #[pyclass(module = "tactile_gym._core", name = "FfpmEstimator", frozen)]
 #[derive(Debug)]
@@ -131,8 +144,8 @@ impl FfpmEstimator {
             )
             .py_err()?;
             let estimator: Box<dyn ForceEstimator + Send> = if streaming {
-                let parts =
-                    StreamingEstimator::load(model_path, num_envs, &opts).map_err(model_error)?;
+                let parts = StreamingEstimator::load(model_path, num_envs, &lanes_of(threads))
+                    .map_err(model_error)?;
                 if parts.frames() != full.frames() {
                     return Err(Kind::Model.err(format!(
                         "`{model_path}` takes T = {} frames but its streaming head takes T = {}",

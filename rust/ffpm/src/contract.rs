@@ -25,18 +25,30 @@ pub struct ModelOptions {
     /// exporter's `onnx_layout` rewrite, MobileNetV3's squeeze-excitation multiplies too. Such
     /// a session refuses every other batch size; the estimators set it for a single env.
     pub batch_of_one: bool,
+    /// Lanes the streaming estimator splits a batch of frames over, each with its own encoder
+    /// and head sessions, run side by side on scoped threads. `1` (the default) runs the
+    /// batch on the calling thread. With one ONNX Runtime thread per lane this parallelises
+    /// the batch with far less overhead than ONNX Runtime's own thread pool on these small
+    /// kernels; ONNX Runtime's outputs do not depend on the batch size, so the estimates are
+    /// the same bits (`tests/estimators.rs`).
+    pub lanes: usize,
 }
 
 impl Default for ModelOptions {
     fn default() -> Self {
-        Self { intra_threads: 1, batch_of_one: false }
+        Self { intra_threads: 1, batch_of_one: false, lanes: 1 }
     }
 }
 
 impl ModelOptions {
-    /// These options for an estimator of `n_envs` envs: `batch_of_one` is turned on for one env.
+    /// These options for an estimator of `n_envs` envs: `batch_of_one` is turned on for one
+    /// env, and there are at most `n_envs` lanes.
     pub fn for_envs(&self, n_envs: usize) -> Self {
-        Self { batch_of_one: self.batch_of_one || n_envs == 1, ..*self }
+        Self {
+            batch_of_one: self.batch_of_one || n_envs == 1,
+            lanes: self.lanes.clamp(1, n_envs.max(1)),
+            ..*self
+        }
     }
 }
 

@@ -152,11 +152,18 @@ impl TemporalHead {
     }
 }
 
-/// N envs' cached feature windows, one encoder and one head session.
+/// One encoder and one head session; a batch is split over several of them (`lanes`).
 #[derive(Debug)]
-pub struct StreamingEstimator {
+struct Lane {
     encoder: FrameEncoder,
     head: TemporalHead,
+}
+
+/// N envs' cached feature windows and the sessions that run them: lane 0's encoder and head,
+/// and as many more pairs as [`ModelOptions::lanes`] asks for.
+#[derive(Debug)]
+pub struct StreamingEstimator {
+    lanes: Vec<Lane>,
     /// Each env's last frame, the partner of its next frame.
     prev: Vec<FrameStack<u8>>,
     rings: Vec<FrameStack<f32>>,
@@ -187,7 +194,18 @@ impl StreamingEstimator {
             return Err(FfpmError::config("n_envs", "needs at least 1 env"));
         }
         let opts = opts.for_envs(n_envs);
-        Self::new(FrameEncoder::load(encoder, &opts)?, TemporalHead::load(head, &opts)?, n_envs)
+        let mut est = Self::new(
+            FrameEncoder::load(encoder, &opts)?,
+            TemporalHead::load(head, &opts)?,
+            n_envs,
+        )?;
+        for _ in 1..opts.lanes {
+            est.lanes.push(Lane {
+                encoder: FrameEncoder::load(encoder, &opts)?,
+                head: TemporalHead::load(head, &opts)?,
+            });
+        }
+        Ok(est)
     }
 
     /// Joins a loaded encoder and head; their feature widths D must agree.
@@ -223,23 +241,62 @@ impl StreamingEstimator {
             feats: vec![0.0; n_envs * d],
             window: vec![0.0; n_envs * t * d],
             output: vec![0.0; n_envs * t * 3],
-            encoder,
-            head,
+            lanes: vec![Lane { encoder, head }],
         })
     }
 
     pub fn encoder(&self) -> &FrameEncoder {
-        &self.encoder
+        &self.lanes[0].encoder
     }
 
     pub fn head(&self) -> &TemporalHead {
-        &self.head
+        &self.lanes[0].head
     }
 
     /// T, the window length.
     pub fn frames(&self) -> usize {
-        self.head.frames()
+        self.head().frames()
     }
+
+    /// How many lanes a batch is split over.
+    pub fn lanes(&self) -> usize {
+        self.lanes.len()
+    }
+}
+
+/// Runs `run(lane, input, batch, output)` on consecutive slices of `n` items, one slice per
+/// lane (`in_len` / `out_len` values per item): lane 0 on this thread, the others on scoped
+/// threads (none is kept between calls, so nothing breaks across a `fork`). The first error
+/// is returned.
+fn on_lanes<I: Sync, O: Send>(
+    lanes: &mut [Lane],
+    n: usize,
+    (input, in_len): (&[I], usize),
+    (output, out_len): (&mut [O], usize),
+    run: impl Fn(&mut Lane, &[I], usize, &mut [O]) -> Result<()> + Sync,
+) -> Result<()> {
+    let per_lane = n.div_ceil(lanes.len()).max(1);
+    let mut work = lanes
+        .iter_mut()
+        .zip(input[..n * in_len].chunks(per_lane * in_len))
+        .zip(output[..n * out_len].chunks_mut(per_lane * out_len));
+    let Some(((first, first_in), first_out)) = work.next() else {
+        return Ok(());
+    };
+    let run = &run;
+    std::thread::scope(|scope| {
+        let others: Vec<_> = work
+            .map(|((lane, i), o)| scope.spawn(move || run(lane, i, i.len() / in_len, o)))
+            .collect();
+        let mut result = run(first, first_in, first_in.len() / in_len, first_out);
+        for handle in others {
+            let lane_result = handle
+                .join()
+                .unwrap_or_else(|_| Err(FfpmError::config("lanes", "an FFPM lane panicked")));
+            result = result.and(lane_result);
+        }
+        result
+    })
 }
 
 impl ForceEstimator for StreamingEstimator {
@@ -248,7 +305,7 @@ impl ForceEstimator for StreamingEstimator {
     }
 
     fn frame_len(&self) -> usize {
-        3 * self.encoder.height() * self.encoder.width()
+        3 * self.encoder().height() * self.encoder().width()
     }
 
     fn on_frames(&mut self, env_ids: &[usize], frames: &[u8]) -> Result<()> {
@@ -258,7 +315,7 @@ impl ForceEstimator for StreamingEstimator {
             return Ok(());
         }
         let n = env_ids.len();
-        let (t, d) = (self.head.frames(), self.head.features());
+        let (t, d) = (self.head().frames(), self.head().features());
         for (j, (&env, frame)) in env_ids.iter().zip(frames.chunks_exact(frame_len)).enumerate() {
             let pair = &mut self.pairs[j * 2 * frame_len..(j + 1) * 2 * frame_len];
             let (cur, prev) = pair.split_at_mut(frame_len);
@@ -266,13 +323,25 @@ impl ForceEstimator for StreamingEstimator {
             prev.copy_from_slice(self.prev[env].latest().unwrap_or(frame));
             self.prev[env].push(frame)?;
         }
-        self.encoder.run_into(&self.pairs[..n * 2 * frame_len], n, &mut self.feats[..n * d])?;
+        on_lanes(
+            &mut self.lanes,
+            n,
+            (&self.pairs, 2 * frame_len),
+            (&mut self.feats, d),
+            |lane, pairs, batch, feats| lane.encoder.run_into(pairs, batch, feats),
+        )?;
         for (j, &env) in env_ids.iter().enumerate() {
             let ring = &mut self.rings[env];
             ring.push(&self.feats[j * d..(j + 1) * d])?;
             ring.stack_into(&mut self.window[j * t * d..(j + 1) * t * d])?;
         }
-        self.head.run_into(&self.window[..n * t * d], n, &mut self.output[..n * t * 3])?;
+        on_lanes(
+            &mut self.lanes,
+            n,
+            (&self.window, t * d),
+            (&mut self.output, t * 3),
+            |lane, window, batch, out| lane.head.run_into(window, batch, out),
+        )?;
         keep_last_steps(&mut self.estimates, env_ids, &self.output, t);
         Ok(())
     }

@@ -239,3 +239,31 @@ fn single_env_sessions_are_compiled_for_batch_one_and_agree_with_batched_ones() 
         .expect_err("2 envs, batch_of_one");
     assert!(err.to_string().contains("batch_of_one"), "{err}");
 }
+
+#[test]
+fn lanes_split_the_batch_and_give_the_same_bits() {
+    if !common::runtime() {
+        return;
+    }
+    let n = 7;
+    let opts = |lanes| ModelOptions { lanes, ..ModelOptions::default() };
+    let mut one = StreamingEstimator::load(fixture("ffpm_t4.onnx"), n, &opts(1)).expect("1 lane");
+    let mut three =
+        StreamingEstimator::load(fixture("ffpm_t4.onnx"), n, &opts(3)).expect("3 lanes");
+    assert_eq!((one.lanes(), three.lanes()), (1, 3));
+    let few = StreamingEstimator::load(fixture("ffpm_t4.onnx"), 2, &opts(8)).expect("2 envs");
+    assert_eq!(few.lanes(), 2, "no more lanes than envs");
+    let mut rng = Rng::new(5);
+    // every env, then uneven subsets (fewer envs than lanes too), then nothing
+    let ticks: [&[usize]; 6] =
+        [&[0, 1, 2, 3, 4, 5, 6], &[1, 3, 4, 6], &[2], &[0, 5], &[], &[6, 0, 3, 1, 2]];
+    for ids in ticks {
+        let frames: Vec<u8> = ids.iter().flat_map(|_| rng.frame()).collect();
+        one.on_frames(ids, &frames).expect("1 lane tick");
+        three.on_frames(ids, &frames).expect("3 lanes tick");
+        for env in 0..n {
+            assert_eq!(one.estimate(env), three.estimate(env), "env {env} after {ids:?}");
+        }
+    }
+    assert!((0..n).all(|env| three.estimate(env).is_some()));
+}
