@@ -61,6 +61,8 @@ def main() -> None:
                 f"{mode:10s} threads={threads}: {r['steps_per_s']:8,.0f} env steps/s, "
                 f"{r['cpu_us_per_step']:6.1f} CPU µs / env step, {r['cores_busy']:.2f} cores busy"
             )
+    import tactile_gym
+
     m = machine_info()
     result = {
         "command": "python scripts/ffpm_vec_threads.py "
@@ -77,6 +79,8 @@ def main() -> None:
             ]
         ),  # fmt: skip
         "git_commit": git_commit(short=False),
+        # the package that ran: another tree's (PYTHONPATH) when its commit is compared
+        "package": str(Path(tactile_gym.__file__).parent),
         "machine": f"{m.cpu}, {m.logical_cores} logical cores",
         "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "envs": args.envs,
