@@ -264,6 +264,9 @@ impl StreamingEstimator {
     }
 }
 
+/// What a lane's thread that panicked (inside ONNX Runtime) reports.
+const PANICKED: &str = "an FFPM inference thread panicked (threads = 1 runs on the calling thread)";
+
 /// Runs `run(lane, input, batch, output)` on consecutive slices of `n` items, one slice per
 /// lane (`in_len` / `out_len` values per item): lane 0 on this thread, the others on scoped
 /// threads (none is kept between calls, so nothing breaks across a `fork`). The first error
@@ -290,9 +293,8 @@ fn on_lanes<I: Sync, O: Send>(
             .collect();
         let mut result = run(first, first_in, first_in.len() / in_len, first_out);
         for handle in others {
-            let lane_result = handle
-                .join()
-                .unwrap_or_else(|_| Err(FfpmError::config("lanes", "an FFPM lane panicked")));
+            let lane_result =
+                handle.join().unwrap_or_else(|_| Err(FfpmError::config("lanes", PANICKED)));
             result = result.and(lane_result);
         }
         result
