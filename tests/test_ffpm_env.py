@@ -54,6 +54,25 @@ def test_vector_rows_equal_single_envs_in_ffpm_ewrc() -> None:
         np.testing.assert_array_equal(vo, np.stack(so), err_msg=f"step {k}")
 
 
+def test_the_ffpm_lanes_give_the_vector_env_the_same_bits() -> None:
+    """``threads`` splits the batched FFPM call over that many lanes (one ONNX Runtime thread
+    each): the shipped model's estimates, so the observations, are the same at any count."""
+    runs = []
+    for threads in (1, 3):
+        env = TactileForceVectorEnv(
+            7, obs_mode="ffpm_ewrc", action_mode="residual", threads=threads
+        )
+        obs, _ = env.reset(seed=4)
+        rng = np.random.default_rng(0)
+        rows = [obs]
+        for _ in range(24):  # six camera frames: batches of 7 split 3 / 3 / 1
+            rows.append(env.step(rng.uniform(-1, 1, (7, 1)).astype(np.float32))[0])
+        env.close()
+        runs.append(np.stack(rows))
+    np.testing.assert_array_equal(runs[0], runs[1])
+    assert np.ptp(runs[0][:, :, :3]) > 0, "the estimate moved, so the comparison compared it"
+
+
 def test_missing_and_corrupt_models_raise_model_error(tmp_path: Path) -> None:
     with pytest.raises(ModelError, match="nope.onnx"):
         TactileForceEnv(obs_mode="ffpm", ffpm_model=str(tmp_path / "nope.onnx"))
