@@ -62,7 +62,7 @@ def python_bench(venv: Path, steps: int) -> dict[str, float]:
     out = subprocess.run(cmd, cwd="/tmp", capture_output=True, text=True, check=True).stdout
     result = json.loads(out.strip().splitlines()[-1])
     rows = result["results"]
-    return {f"{r['target']} | {r['obs']} | {r['envs']}": r["steps_per_s"] for r in rows}
+    return {f"{r['target']}, {r['obs']}, {r['envs']}": r["steps_per_s"] for r in rows}
 
 
 def medians(runs: list[dict[str, float]]) -> dict[str, float]:
