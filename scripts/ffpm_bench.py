@@ -291,12 +291,15 @@ def bench_torch(model: Path, frames: np.ndarray, repeats: int) -> dict[str, floa
     return {"torch_eager": med, "torch_vs_onnx_max_abs_n": float(np.max(np.abs(a - b)))}
 
 
-def bench_vector(n_envs: int, mode: str, steps: int, repeats: int) -> tuple[float, float]:
-    """(median env steps/s, median process CPU µs per env step, all threads)."""
+def bench_vector(
+    n_envs: int, mode: str, steps: int, repeats: int, threads: int = 0
+) -> tuple[float, float]:
+    """(median env steps/s, median process CPU µs per env step, all threads) on ``threads``
+    (0, the env's default: one per core)."""
     from tactile_gym.vector import TactileForceVectorEnv
 
     # Residual mode with a zero residual: PID-VA on the estimate holds contact along the track.
-    env = TactileForceVectorEnv(n_envs, obs_mode=mode, action_mode="residual")
+    env = TactileForceVectorEnv(n_envs, obs_mode=mode, action_mode="residual", threads=threads)
     env.reset(seed=0)
     a = np.zeros((n_envs, 1), np.float32)
     for _ in range(20):

@@ -4,45 +4,24 @@ observation mode: how well the physics and the FFPM split over the cores.
 
     .venv/bin/python scripts/ffpm_vec_threads.py --out docs/results/ffpm_vec_threads.json
 
-PID-VA on the estimate (residual mode, zero residual), reset with seed 0, 20 warm-up steps,
-then the median of ``--repeats`` runs of ``--steps`` vector steps.
+Each row is ``scripts/ffpm_bench.py``'s vector-env measurement (PID-VA on the estimate,
+residual mode with a zero residual, seed 0, 20 warm-up steps, the median of ``--repeats`` runs
+of ``--steps`` vector steps) at one ``threads`` value.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import statistics
-import time
 from pathlib import Path
 
-import numpy as np
-
-
-def bench(n_envs: int, mode: str, threads: int, steps: int, repeats: int) -> dict[str, float]:
-    """Median env steps/s and CPU µs per env step (all threads of this process)."""
-    from tactile_gym.vector import TactileForceVectorEnv
-
-    env = TactileForceVectorEnv(n_envs, obs_mode=mode, action_mode="residual", threads=threads)
-    env.reset(seed=0)
-    a = np.zeros((n_envs, 1), np.float32)
-    for _ in range(20):
-        env.step(a)
-    rates, cpu = [], []
-    for _ in range(repeats):
-        c0, t0 = time.process_time(), time.perf_counter()
-        for _ in range(steps):
-            env.step(a)
-        rates.append(n_envs * steps / (time.perf_counter() - t0))
-        cpu.append((time.process_time() - c0) * 1e6 / (n_envs * steps))
-    env.close()
-    rate, cpu_us = statistics.median(rates), statistics.median(cpu)
-    return {"steps_per_s": rate, "cpu_us_per_step": cpu_us, "cores_busy": rate * cpu_us / 1e6}
+from ffpm_bench import bench_vector
 
 
 def main() -> None:
+    import tactile_gym
     from tactile_gym.fileio import atomic_write_text
-    from tactile_gym.reporting import git_commit, machine_info
+    from tactile_gym.reporting import run_header
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--out", type=Path, default=Path("docs/results/ffpm_vec_threads.json"))
@@ -55,34 +34,23 @@ def main() -> None:
     rows = []
     for mode in args.modes:
         for threads in args.threads:
-            r = bench(args.envs, mode, threads, args.steps, args.repeats)
-            rows.append({"obs_mode": mode, "threads": threads, **r})
+            rate, cpu_us = bench_vector(args.envs, mode, args.steps, args.repeats, threads)
+            busy = rate * cpu_us / 1e6
+            rows.append(
+                {"obs_mode": mode, "threads": threads, "steps_per_s": rate,
+                 "cpu_us_per_step": cpu_us, "cores_busy": busy}
+            )  # fmt: skip
             print(
-                f"{mode:10s} threads={threads}: {r['steps_per_s']:8,.0f} env steps/s, "
-                f"{r['cpu_us_per_step']:6.1f} CPU µs / env step, {r['cores_busy']:.2f} cores busy"
+                f"{mode:10s} threads={threads}: {rate:8,.0f} env steps/s, "
+                f"{cpu_us:6.1f} CPU µs / env step, {busy:.2f} cores busy"
             )
-    import tactile_gym
-
-    m = machine_info()
+    flags = [f"--out {args.out}", f"--envs {args.envs}", "--modes", *args.modes]
+    flags += ["--threads", *map(str, args.threads), f"--steps {args.steps}"]
+    flags += [f"--repeats {args.repeats}"]
     result = {
-        "command": "python scripts/ffpm_vec_threads.py "
-        + " ".join(
-            [
-                f"--out {args.out}",
-                f"--envs {args.envs}",
-                "--modes",
-                *args.modes,
-                "--threads",
-                *map(str, args.threads),
-                f"--steps {args.steps}",
-                f"--repeats {args.repeats}",
-            ]
-        ),  # fmt: skip
-        "git_commit": git_commit(short=False),
+        **run_header("python scripts/ffpm_vec_threads.py " + " ".join(flags)),
         # the package that ran: another tree's (PYTHONPATH) when its commit is compared
         "package": str(Path(tactile_gym.__file__).parent),
-        "machine": f"{m.cpu}, {m.logical_cores} logical cores",
-        "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "envs": args.envs,
         "rows": rows,
     }

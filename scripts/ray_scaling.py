@@ -376,7 +376,7 @@ def main() -> None:
     import os
 
     from tactile_gym.fileio import atomic_write_text
-    from tactile_gym.reporting import git_commit, machine_info
+    from tactile_gym.reporting import run_header
 
     args = _args()
     load_start = os.getloadavg()[0]
@@ -385,12 +385,8 @@ def main() -> None:
     bench = None if args.no_benchmark else benchmark_engines(args.tracks_per_band)
     bar.update(2)
     bar.close()
-    m = machine_info()
     result = {
-        "command": _command(args),
-        "git_commit": git_commit(short=False),
-        "machine": f"{m.cpu}, {m.logical_cores} logical cores",
-        "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        **run_header(_command(args)),
         "load_avg_start": round(load_start, 2),
         "load_avg_end": round(os.getloadavg()[0], 2),
         "env": ENV_KW,

@@ -84,7 +84,7 @@ def main() -> None:
     import os
 
     from tactile_gym.fileio import atomic_write_text
-    from tactile_gym.reporting import git_commit, machine_info
+    from tactile_gym.reporting import run_header
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--out", type=Path, default=Path("docs/results/sb3_sampling.json"))
@@ -93,13 +93,11 @@ def main() -> None:
     args = p.parse_args()
     load = os.getloadavg()[0]
     rows = [collect(n, args.rounds) for n in args.envs]
-    m = machine_info()
     result = {
-        "command": f"python scripts/sb3_sampling.py --out {args.out} --rounds {args.rounds} "
-        f"--envs {' '.join(map(str, args.envs))}",
-        "git_commit": git_commit(short=False),
-        "machine": f"{m.cpu}, {m.logical_cores} logical cores",
-        "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        **run_header(
+            f"python scripts/sb3_sampling.py --out {args.out} --rounds {args.rounds} "
+            f"--envs {' '.join(map(str, args.envs))}"
+        ),
         "load_avg_start": round(load, 2),
         "load_avg_end": round(os.getloadavg()[0], 2),
         "env": ENV_KW,

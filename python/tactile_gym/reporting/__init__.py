@@ -16,6 +16,7 @@ from .provenance import (
     git_commit,
     machine_info,
     package_versions,
+    run_header,
     sha256_file,
     utc_now,
 )
@@ -31,6 +32,7 @@ __all__ = [
     "package_versions",
     "produced_by",
     "provenance",
+    "run_header",
     "sha256_file",
     "signed_pct",
     "table",

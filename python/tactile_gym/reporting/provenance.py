@@ -23,6 +23,7 @@ __all__ = [
     "git_commit",
     "machine_info",
     "package_versions",
+    "run_header",
     "sha256_file",
     "utc_now",
 ]
@@ -111,3 +112,15 @@ def command_line(argv: Sequence[str] | None = None) -> str:
 
 def utc_now() -> _dt.datetime:
     return _dt.datetime.now(_dt.timezone.utc)
+
+
+def run_header(command: str) -> dict[str, str]:
+    """The fields a benchmark script's JSON starts with: the command that reruns it, the full
+    git commit (``-dirty`` when the tree had changes), the machine and the UTC time."""
+    m = machine_info()
+    return {
+        "command": command,
+        "git_commit": git_commit(short=False),
+        "machine": f"{m.cpu}, {m.logical_cores} logical cores",
+        "date": utc_now().strftime("%Y-%m-%dT%H:%M:%SZ"),
+    }
