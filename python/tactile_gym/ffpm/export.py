@@ -94,7 +94,10 @@ def _implicit_lstm_state(path: Path, input_name: str, output_name: str) -> None:
         if node.op_type == "LSTM":
             del node.input[4:]  # sequence_lens, initial_h, initial_c
     onnx.save(m, str(path))
-    onnx.utils.extract_model(str(path), str(path), [input_name], [output_name])
+    # onnx >= 1.24 refuses to extract a model onto its own path: through a file beside it.
+    pruned = path.with_name(path.name + ".pruned")
+    onnx.utils.extract_model(str(path), str(pruned), [input_name], [output_name])
+    pruned.replace(path)
 
 
 def _add_metadata(path: Path, props: dict[str, Any]) -> None:
