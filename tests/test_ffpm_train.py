@@ -15,7 +15,7 @@ import torch
 
 import tactile_gym.ffpm
 from tactile_gym.cli import main as cli_main
-from tactile_gym.ffpm import evaluate, train
+from tactile_gym.ffpm import evaluate, metrics, train
 from tactile_gym.ffpm.dataset import DatasetError, concat_splits, load_dataset, manifest_sha256
 from tactile_gym.ffpm.export import onnx_io, streaming_paths
 from tactile_gym.ffpm.model import ModelConfig, build_from_config
@@ -144,6 +144,21 @@ def test_eval_ffpm_json_last_line(run, capsys):
     assert direct["split"] == "val" and direct["mae_n"] == pytest.approx(
         record["val_metrics"]["mae_n"], rel=1e-6
     )
+
+
+def test_predict_every_frame_leaves_each_episodes_first_frames_unscored(run):
+    root, out, record = run
+    arrays = load_dataset(root / "data").load_split("test")
+    pred = evaluate.predict_every_frame(out, arrays, threads=1)
+    assert pred.shape == (len(arrays), 3)
+    t = FAST["frames"]
+    unscored = np.zeros(len(arrays), bool)
+    for lo in arrays.offsets[:-1]:
+        unscored[lo : lo + t - 1] = True
+    assert np.array_equal(np.isnan(pred[:, 0]), unscored)
+    scored = ~unscored
+    m = metrics.force_metrics(pred[scored], arrays.force_true[scored])
+    assert m["mae_n"] == pytest.approx(record["test_metrics"]["mae_n"], rel=1e-6)
 
 
 def _train_cli(root: Path, out: Path, *extra: str) -> int:

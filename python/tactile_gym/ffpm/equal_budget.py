@@ -38,9 +38,9 @@ from tactile_gym.benchmarks.stats import Estimate, paired_difference
 from tactile_gym.commands.subcommand import recorded_command, subcommand
 from tactile_gym.reporting import git_commit, machine_info, produced_by, table, utc_now
 
-from .evaluate import model_window_shape, open_session, predict_last_frames
+from .dataset import SplitArrays
+from .evaluate import predict_every_frame
 from .metrics import force_metrics
-from .model_files import verify_model_files
 from .report import Scored, _Data, _per_speed_compare, _score
 
 __all__ = [
@@ -49,6 +49,7 @@ __all__ = [
     "TABLE3",
     "add_equal_budget_parser",
     "build_equal_budget_report",
+    "episode_mae_difference",
     "paired_episode_mae",
 ]
 
@@ -86,19 +87,24 @@ TARGETS = {"mae_n": 0.08, "mape_pct": 12.54, "r2": 0.99}
 def paired_episode_mae(data: _Data, a: Scored, b: Scored) -> Estimate:
     """Mean over test episodes of MAE(a) − MAE(b), each on the frames both scored, with its CI."""
     assert a.pred is not None and b.pred is not None
-    true = data.test.force_true
-    both = np.isfinite(a.pred[:, 0]) & np.isfinite(b.pred[:, 0])
+    return episode_mae_difference(data.test, a.pred, b.pred)
+
+
+def episode_mae_difference(test: SplitArrays, pred_a: np.ndarray, pred_b: np.ndarray) -> Estimate:
+    """``paired_episode_mae`` for two [N, 3] estimates over ``test``'s frames (NaN: unscored)."""
+    true = test.force_true
+    both = np.isfinite(pred_a[:, 0]) & np.isfinite(pred_b[:, 0])
     da: list[float | None] = []
     db: list[float | None] = []
-    for k in range(len(data.test.episode_ids)):
-        lo, hi = int(data.test.offsets[k]), int(data.test.offsets[k + 1])
+    for k in range(len(test.episode_ids)):
+        lo, hi = int(test.offsets[k]), int(test.offsets[k + 1])
         sel = np.arange(lo, hi)[both[lo:hi]]
         if sel.size == 0:
             da.append(None)
             db.append(None)
             continue
-        da.append(float(np.abs(a.pred[sel] - true[sel]).mean()))
-        db.append(float(np.abs(b.pred[sel] - true[sel]).mean()))
+        da.append(float(np.abs(pred_a[sel] - true[sel]).mean()))
+        db.append(float(np.abs(pred_b[sel] - true[sel]).mean()))
     return paired_difference(da, db)
 
 
@@ -120,11 +126,9 @@ def _versus(data: _Data, head: Scored, s: Scored, name: str = "FFPM") -> str:
 def _reference(path: Path, data: _Data, threads: int) -> dict[str, Any]:
     """Test metrics of a model trained elsewhere (no dataset check: that is the point; its
     files' hashes are checked, as every scored model's are)."""
-    verify_model_files(path)
-    session = open_session(path, threads)
-    t, _, _ = model_window_shape(session)
-    pred, last = predict_last_frames(session, data.test, t)
-    return force_metrics(pred, data.test.force_true[last])
+    pred = predict_every_frame(path, data.test, threads)
+    scored = np.isfinite(pred[:, 0])
+    return force_metrics(pred[scored], data.test.force_true[scored])
 
 
 def _budget_cells(s: Scored) -> list[str]:

@@ -80,6 +80,20 @@ def predict_last_frames(
     return preds, index.last_indices()
 
 
+def predict_every_frame(
+    model_path: str | os.PathLike[str], arrays: SplitArrays, threads: int | None = 1
+) -> np.ndarray:
+    """``model_path``'s causal estimate of every frame of ``arrays`` ([N, 3] float32), NaN on
+    each episode's first T − 1 frames, which no window ends on; its files' hashes are checked."""
+    verify_model_files(model_path)
+    session = open_session(model_path, threads)
+    t_frames, _, _ = model_window_shape(session)
+    pred, last = predict_last_frames(session, arrays, t_frames)
+    out = np.full((len(arrays), 3), np.nan, np.float32)
+    out[last] = pred
+    return out
+
+
 def eval_ffpm(
     data_dir: str | os.PathLike[str],
     model_path: str | os.PathLike[str],

@@ -4,7 +4,7 @@ F_z MAE and F_z trace SSIM on the test split, on the frames both score.
 Why a separate check: ``ffpm.report`` builds the whole Table I report from ``models/``; the skin
 memory study (docs/results/sensor_memory.md) needs the Fig. 1c numbers of two freshly trained
 models on a fresh dataset, in seconds. Each model runs through onnxruntime on every T-window of
-the test split (``evaluate.predict_last_frames``: the causal estimate of each window's last
+the test split (``evaluate.predict_every_frame``: the causal estimate of each window's last
 frame); frames that both models score are kept (a T = 4 model scores an episode from its 4th
 frame on); SSIM is ``report.ssim_1d`` per test episode, averaged per speed.
 """
@@ -21,27 +21,17 @@ import numpy as np
 __all__ = ["fig1c", "main"]
 
 
-def _predict(data_dir: str, model: str, threads: int) -> tuple[np.ndarray, np.ndarray]:
-    """(prediction [N, 3] with NaN where the model scores nothing, true force [N, 3])."""
-    from tactile_gym.ffpm.dataset import load_dataset
-    from tactile_gym.ffpm.evaluate import model_window_shape, open_session, predict_last_frames
-
-    arrays = load_dataset(data_dir).load_split("test")
-    session = open_session(model, threads)
-    t_frames, _, _ = model_window_shape(session)
-    pred, last = predict_last_frames(session, arrays, t_frames)
-    out = np.full((len(arrays.force_true), 3), np.nan)
-    out[last] = pred
-    return out, np.asarray(arrays.force_true, np.float64)
-
-
 def fig1c(data_dir: str, models: dict[str, str], threads: int = 1) -> dict[str, Any]:
     """Per speed and model: F_z MAE and mean per-episode F_z trace SSIM (module docstring)."""
     from tactile_gym.ffpm.dataset import load_dataset
+    from tactile_gym.ffpm.evaluate import predict_every_frame
     from tactile_gym.ffpm.report import ssim_1d
 
     arrays = load_dataset(data_dir).load_split("test")
-    preds = {name: _predict(data_dir, path, threads)[0] for name, path in models.items()}
+    preds = {
+        name: predict_every_frame(path, arrays, threads).astype(np.float64)
+        for name, path in models.items()
+    }
     true = np.asarray(arrays.force_true, np.float64)
     both = np.all([~np.isnan(p[:, 2]) for p in preds.values()], axis=0)
     out: dict[str, Any] = {}
