@@ -1,0 +1,99 @@
+#!/usr/bin/env bash
+# Issue 16's Fig. 1c check on PID-VA-only data, and the model-free check of where a single frame
+# loses the force on tactip-v2, behind the "Fig. 1c on PID-VA-only data" section of
+# docs/results/sensor_memory.md.
+#
+#   scripts/fig1c_runs.sh [STEP ...]     STEP: datasets train check memory
+#                                         (default: all, in that order)
+#
+# Why PID-VA only: docs/results/ffpm_v2.md's Fig. 1c rows come from the coverage driver mix
+# (P / PI laws with too much gain, impacts, random velocity), whose fast force changes happen at
+# every sliding speed; the paper's Fig. 1c slides under one force controller. So this records the
+# v2 equal-budget recipe (scripts/ffpm_v2_runs.sh datasets) with `--drivers legacy` (PID-VA on a
+# random force profile, the shipped model's recorder), trains the single-frame CNN and FFPM
+# (T = 4) at that recipe's budget (15 min, one torch thread each, side by side on 2 cores) and
+# scores both per speed with `ffpm.fig1c_check`. Wall times on the 2-core Zen 3: datasets 50 s,
+# train 16 min, check 12 s, memory 90 s. Outputs: models/fig1c/*.json (training records; the
+# ONNX files are not committed), docs/results/sensor_memory/fig1c_pidva.json and
+# docs/results/sensor_memory/v{1,2}_slow_*.json; logs in data/logs.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+PY=${PY:-.venv/bin/python}
+TG=${TG:-.venv/bin/tactile-gym}
+LOGS=data/logs
+DATA=data/fig1c
+OUT=models/fig1c
+RES=docs/results/sensor_memory
+mkdir -p "$LOGS" "$OUT" "$DATA" "$RES"
+
+# shellcheck source=scripts/step.sh
+source scripts/step.sh
+
+# v2_config FILE [OVERRIDES_JSON]: the tactip-v2 preset, with overrides merged in, as a file.
+v2_config() {
+    "$PY" -c "import json, sys; from tactile_gym.config import deep_merge, sensor_preset; \
+json.dump(deep_merge(sensor_preset('tactip-v2'), json.loads(sys.argv[2])), open(sys.argv[1], 'w'), indent=1)" \
+        "$1" "${2:-{\}}"
+}
+
+datasets() {
+    v2_config "$DATA/tactip_v2.json"
+    step fig1c_v2_pidva "$TG" dataset record --out "$DATA/v2_pidva" --trajectory line,circle \
+        --speed-mm-s 20,50,100,150 --episodes 4 --seed 0 --frames-per-second 50 --resolution 64 \
+        --drivers legacy --config "$DATA/tactip_v2.json" --quiet
+    step fig1c_v2_pidva_extra "$TG" dataset record --out "$DATA/v2_pidva_extra" --trajectory line,circle \
+        --speed-mm-s 20,50,100,150 --episodes 6 --seed 1 --frames-per-second 50 --resolution 64 \
+        --drivers legacy --config "$DATA/tactip_v2.json" --val-frac 0 --test-frac 0 --quiet
+}
+
+# train NAME ARGS...: one row at the v2 equal-budget rows' budget.
+train_row() {
+    local name=$1
+    shift
+    step "fig1c_$name" "$TG" train-ffpm --data "$DATA/v2_pidva" --extra-train "$DATA/v2_pidva_extra" \
+        --out "$OUT/$name.onnx" --cnn-width 0.5 --epochs 40 --seed 0 --threads 1 --max-minutes 15 \
+        --quiet "$@"
+}
+
+train() {
+    train_row cnn --arch cnn --frames 1 &
+    train_row ffpm_t4 --arch ffpm --frames 4 &
+    wait
+}
+
+check() {
+    "$PY" -m tactile_gym.ffpm.fig1c_check --data "$DATA/v2_pidva" --model "cnn=$OUT/cnn.onnx" \
+        --model "ffpm_t4=$OUT/ffpm_t4.onnx" >"$RES/fig1c_pidva.json"
+}
+
+# The model-free check (ffpm.frame_memory: ridge on principal components, 16 episodes per speed)
+# on tactip-v2 with the target force changing every 12, 60 or 300 mm of sliding, and at 300 mm
+# without the camera noise, then without the drifts too, and on tactip-v1 (the default sensor)
+# at 300 mm: what a single frame misses at 20 mm/s, and what the windowed SSIM makes of it.
+memory() {
+    local quiet='{"camera": {"noise_std": 0.0}}'
+    local still='{"camera": {"noise_std": 0.0, "lighting_drift": {"gain_std": 0.0, "tint_std": 0.0}},
+                  "tactip": {"drift": {"temperature_std_k": 0.0}}}'
+    v2_config "$DATA/v2_noiseless.json" "$quiet"
+    v2_config "$DATA/v2_still.json" "$still"
+    local run=("$PY" -m tactile_gym.ffpm.frame_memory --episodes 16 --equal-episodes --seed 0)
+    for mm in 12 60 300; do
+        step "fig1c_memory_${mm}mm" "${run[@]}" --segment-mm "$mm" --config "$(cat "$DATA/tactip_v2.json")" \
+            --json "$RES/v2_slow_${mm}mm.json"
+    done
+    step fig1c_memory_noiseless "${run[@]}" --segment-mm 300 --config "$(cat "$DATA/v2_noiseless.json")" \
+        --json "$RES/v2_slow_300mm_noiseless.json"
+    step fig1c_memory_still "${run[@]}" --segment-mm 300 --config "$(cat "$DATA/v2_still.json")" \
+        --json "$RES/v2_slow_300mm_still.json"
+    step fig1c_memory_v1 "${run[@]}" --segment-mm 300 --json "$RES/v1_slow_300mm.json"
+}
+
+steps=("$@")
+[ ${#steps[@]} -eq 0 ] && steps=(datasets train check memory)
+for s in "${steps[@]}"; do
+    case $s in
+        datasets | train | check | memory) "$s" ;;
+        *) echo "unknown step $s" >&2; exit 2 ;;
+    esac
+done
