@@ -69,7 +69,8 @@ check() {
 
 # The model-free check (ffpm.frame_memory: ridge on principal components, 16 episodes per speed)
 # on tactip-v2 with the target force changing every 12, 60 or 300 mm of sliding, and at 300 mm
-# without the camera noise, then without the drifts too, and on tactip-v1 (the default sensor)
+# without the camera noise, then without the drifts too (then also without the shear creep, or
+# without the 2 s Prony branch), and on tactip-v1 (the default sensor)
 # at 300 mm: what a single frame misses at 20 mm/s, and what the windowed SSIM makes of it.
 memory() {
     local quiet='{"camera": {"noise_std": 0.0}}'
@@ -77,6 +78,13 @@ memory() {
                   "tactip": {"drift": {"temperature_std_k": 0.0}}}'
     v2_config "$DATA/v2_noiseless.json" "$quiet"
     v2_config "$DATA/v2_still.json" "$still"
+    local no_creep='{"camera": {"noise_std": 0.0, "lighting_drift": {"gain_std": 0.0, "tint_std": 0.0}},
+                     "tactip": {"drift": {"temperature_std_k": 0.0}, "skin_memory": {"shear_creep_share": 0.0}}}'
+    local no_slow='{"camera": {"noise_std": 0.0, "lighting_drift": {"gain_std": 0.0, "tint_std": 0.0}},
+                    "tactip": {"drift": {"temperature_std_k": 0.0}, "skin_memory": {"branches":
+                    [{"share": 0.3, "time_s": 0.05}, {"share": 0.15, "time_s": 0.2}]}}}'
+    v2_config "$DATA/v2_still_no_creep.json" "$no_creep"
+    v2_config "$DATA/v2_still_no_2s.json" "$no_slow"
     local run=("$PY" -m tactile_gym.ffpm.frame_memory --episodes 16 --equal-episodes --seed 0)
     for mm in 12 60 300; do
         step "fig1c_memory_${mm}mm" "${run[@]}" --segment-mm "$mm" --config "$(cat "$DATA/tactip_v2.json")" \
@@ -86,6 +94,10 @@ memory() {
         --json "$RES/v2_slow_300mm_noiseless.json"
     step fig1c_memory_still "${run[@]}" --segment-mm 300 --config "$(cat "$DATA/v2_still.json")" \
         --json "$RES/v2_slow_300mm_still.json"
+    step fig1c_memory_no_creep "${run[@]}" --segment-mm 300 --config "$(cat "$DATA/v2_still_no_creep.json")" \
+        --json "$RES/v2_slow_300mm_still_no_creep.json"
+    step fig1c_memory_no_2s "${run[@]}" --segment-mm 300 --config "$(cat "$DATA/v2_still_no_2s.json")" \
+        --json "$RES/v2_slow_300mm_still_no_2s.json"
     step fig1c_memory_v1 "${run[@]}" --segment-mm 300 --json "$RES/v1_slow_300mm.json"
 }
 
