@@ -12,7 +12,7 @@
 # v2 equal-budget recipe (scripts/ffpm_v2_runs.sh datasets) with `--drivers legacy` (PID-VA on a
 # random force profile, the shipped model's recorder), trains the single-frame CNN and FFPM
 # (T = 4) at that recipe's budget (15 min, one torch thread each, side by side on 2 cores) and
-# scores both per speed with `ffpm.fig1c_check`. Wall times on the 2-core Zen 3: datasets 50 s,
+# scores both per speed with `ffpm.fig1c_check`. Wall times on a 2-core Zen 5 EPYC: datasets 50 s,
 # train 16 min, check 12 s, memory 90 s. Outputs: models/fig1c/*.json (training records; the
 # ONNX files are not committed), docs/results/sensor_memory/fig1c_pidva.json and
 # docs/results/sensor_memory/v{1,2}_slow_*.json; logs in data/logs.
