@@ -3,7 +3,7 @@
 # loses the force on tactip-v2, behind the "Fig. 1c on PID-VA-only data" section of
 # docs/results/sensor_memory.md.
 #
-#   scripts/fig1c_runs.sh [STEP ...]     STEP: datasets train check memory
+#   scripts/fig1c_runs.sh [STEP ...]     STEP: datasets train check memory rivals report
 #                                         (default: all, in that order)
 #
 # Why PID-VA only: docs/results/ffpm_v2.md's Fig. 1c rows come from the coverage driver mix
@@ -12,9 +12,11 @@
 # v2 equal-budget recipe (scripts/ffpm_v2_runs.sh datasets) with `--drivers legacy` (PID-VA on a
 # random force profile, the shipped model's recorder), trains the single-frame CNN and FFPM
 # (T = 4) at that recipe's budget (15 min, one torch thread each, side by side on 2 cores) and
-# scores both per speed with `ffpm.fig1c_check`. Wall times on a 2-core Zen 5 EPYC: datasets 50 s,
-# train 16 min, check 12 s, memory 90 s. Outputs: models/fig1c/*.json (training records; the
-# ONNX files are not committed), docs/results/sensor_memory/fig1c_pidva.json and
+# scores both per speed with `ffpm.fig1c_check`; then CNN-GRU and a second FFPM seed the same
+# way (`rivals`) and `report equal-budget` on all four. Wall times on a 2-core Zen 5 EPYC:
+# datasets 50 s, train 16 min, check 12 s, memory 90 s, rivals 16 min, report about 2 min. Outputs: models/fig1c/*.json (training records; the
+# ONNX files are not committed), docs/results/sensor_memory/fig1c_pidva.json,
+# docs/results/ffpm_v2_pidva.md (.json) and
 # docs/results/sensor_memory/v{1,2}_slow_*.json; logs in data/logs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -47,7 +49,8 @@ datasets() {
         --drivers legacy --config "$DATA/tactip_v2.json" --val-frac 0 --test-frac 0 --quiet
 }
 
-# train NAME ARGS...: one row at the v2 equal-budget rows' budget.
+# train_row NAME ARGS...: one row at the v2 equal-budget rows' budget (seed 0 unless ARGS has a
+# --seed: argparse keeps the last).
 train_row() {
     local name=$1
     shift
@@ -59,6 +62,14 @@ train_row() {
 train() {
     train_row cnn --arch cnn --frames 1 &
     train_row ffpm_t4 --arch ffpm --frames 4 &
+    wait
+}
+
+# FFPM's closest baseline on the v2 coverage data (CNN-GRU) and a second FFPM seed, on these
+# data, at the same budget: whether FFPM's lead over CNN-GRU exceeds the spread between seeds.
+rivals() {
+    train_row cnn_gru --arch cnn-gru --frames 4 &
+    train_row ffpm_t4_seed1 --arch ffpm --frames 4 --seed 1 &
     wait
 }
 
@@ -101,11 +112,18 @@ memory() {
     step fig1c_memory_v1 "${run[@]}" --segment-mm 300 --json "$RES/v1_slow_300mm.json"
 }
 
+# Every model of this script in `report equal-budget`'s Table I and Fig. 1c, with paired CIs.
+report() {
+    step fig1c_report "$TG" report equal-budget --models "$OUT" --data "$DATA/v2_pidva" \
+        --reference models/ffpm_t4.onnx --out docs/results/ffpm_v2_pidva.md --threads 1 --quiet \
+        --note "On PID-VA-only tactip-v2 data (scripts/fig1c_runs.sh: the v2 equal-budget recipe with --drivers legacy). Every row trained on 1 torch thread beside one other training on the other core: FFPM beside the CNN (with a niced pytest file beside both for 9 of their 15 min), FFPM seed 1 beside CNN-GRU; windows seen differ by up to 16 % between FFPM seeds. The rows not trained here (Mamba-Sea, CNN-ViT, EfficientViT, the ablations) are in ffpm_v2.md, on the coverage driver mix."
+}
+
 steps=("$@")
-[ ${#steps[@]} -eq 0 ] && steps=(datasets train check memory)
+[ ${#steps[@]} -eq 0 ] && steps=(datasets train check memory rivals report)
 for s in "${steps[@]}"; do
     case $s in
-        datasets | train | check | memory) "$s" ;;
+        datasets | train | check | memory | rivals | report) "$s" ;;
         *) echo "unknown step $s" >&2; exit 2 ;;
     esac
 done
