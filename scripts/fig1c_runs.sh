@@ -14,7 +14,7 @@
 # (T = 4) at that recipe's budget (15 min, one torch thread each, side by side on 2 cores) and
 # scores both per speed with `ffpm.fig1c_check`; then CNN-GRU and a second FFPM seed the same
 # way (`rivals`) and `report equal-budget` on all four. Wall times on a 2-core Zen 5 EPYC:
-# datasets 50 s, train 16 min, check 12 s, memory 90 s, rivals 16 min, report about 2 min. Outputs: models/fig1c/*.json (training records; the
+# datasets 50 s, train 16 min, check 12 s, memory 90 s, rivals 32 min, report 30 s. Outputs: models/fig1c/*.json (training records; the
 # ONNX files are not committed), docs/results/sensor_memory/fig1c_pidva.json,
 # docs/results/ffpm_v2_pidva.md (.json) and
 # docs/results/sensor_memory/v{1,2}_slow_*.json; logs in data/logs.
@@ -71,6 +71,10 @@ rivals() {
     train_row cnn_gru --arch cnn-gru --frames 4 &
     train_row ffpm_t4_seed1 --arch ffpm --frames 4 --seed 1 &
     wait
+    # A third FFPM seed and a second CNN-GRU seed, as docs/results/ffpm_v2.md has them.
+    train_row cnn_gru_seed1 --arch cnn-gru --frames 4 --seed 1 &
+    train_row ffpm_t4_seed2 --arch ffpm --frames 4 --seed 2 &
+    wait
 }
 
 check() {
@@ -116,7 +120,7 @@ memory() {
 report() {
     step fig1c_report "$TG" report equal-budget --models "$OUT" --data "$DATA/v2_pidva" \
         --reference models/ffpm_t4.onnx --out docs/results/ffpm_v2_pidva.md --threads 1 --quiet \
-        --note "On PID-VA-only tactip-v2 data (scripts/fig1c_runs.sh: the v2 equal-budget recipe with --drivers legacy). Every row trained on 1 torch thread beside one other training on the other core: FFPM beside the CNN (with a niced pytest file beside both for 9 of their 15 min), FFPM seed 1 beside CNN-GRU; windows seen differ by up to 16 % between FFPM seeds. The rows not trained here (Mamba-Sea, CNN-ViT, EfficientViT, the ablations) are in ffpm_v2.md, on the coverage driver mix."
+        --note "On PID-VA-only tactip-v2 data (scripts/fig1c_runs.sh: the v2 equal-budget recipe with --drivers legacy). Every row trained on 1 torch thread beside one other training on the other core: FFPM beside the CNN (with a niced pytest file beside both for 9 of their 15 min), FFPM seed 1 beside CNN-GRU, FFPM seed 2 beside CNN-GRU seed 1. The rows not trained here (Mamba-Sea, CNN-ViT, EfficientViT, the ablations) are in ffpm_v2.md, on the coverage driver mix."
 }
 
 steps=("$@")
