@@ -12,12 +12,12 @@
 # v2 equal-budget recipe (scripts/ffpm_v2_runs.sh datasets) with `--drivers legacy` (PID-VA on a
 # random force profile, the shipped model's recorder), trains the single-frame CNN and FFPM
 # (T = 4) at that recipe's budget (15 min, one torch thread each, side by side on 2 cores) and
-# scores both per speed with `ffpm.fig1c_check`; then CNN-GRU and a second FFPM seed the same
-# way (`rivals`) and `report equal-budget` on all four. Wall times on a 2-core Zen 5 EPYC:
-# datasets 50 s, train 16 min, check 12 s, memory 90 s, rivals 32 min, report 30 s. Outputs: models/fig1c/*.json (training records; the
-# ONNX files are not committed), docs/results/sensor_memory/fig1c_pidva.json,
-# docs/results/ffpm_v2_pidva.md (.json) and
-# docs/results/sensor_memory/v{1,2}_slow_*.json; logs in data/logs.
+# scores both per speed with `ffpm.fig1c_check`; then two CNN-GRU seeds and two more FFPM seeds
+# the same way (`rivals`) and `report equal-budget` on all six. Wall times on a 2-core Zen 5
+# EPYC: datasets 50 s, train 16 min, check 12 s, memory 90 s, rivals 32 min, report 30 s.
+# Outputs: models/fig1c/*.json (training records; the ONNX files are not committed),
+# docs/results/sensor_memory/fig1c_pidva.json and v{1,2}_slow_*.json,
+# docs/results/ffpm_v2_pidva.md (.json); logs in data/logs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -32,11 +32,12 @@ mkdir -p "$LOGS" "$OUT" "$DATA" "$RES"
 # shellcheck source=scripts/step.sh
 source scripts/step.sh
 
-# v2_config FILE [OVERRIDES_JSON]: the tactip-v2 preset, with overrides merged in, as a file.
+# v2_config FILE [OVERRIDES_JSON ...]: the tactip-v2 preset with each override merged in, in
+# order, as a file.
 v2_config() {
-    "$PY" -c "import json, sys; from tactile_gym.config import deep_merge, sensor_preset; \
-json.dump(deep_merge(sensor_preset('tactip-v2'), json.loads(sys.argv[2])), open(sys.argv[1], 'w'), indent=1)" \
-        "$1" "${2:-{\}}"
+    "$PY" -c "import functools, json, sys; from tactile_gym.config import deep_merge, sensor_preset; \
+cfg = functools.reduce(deep_merge, map(json.loads, sys.argv[2:]), sensor_preset('tactip-v2')); \
+json.dump(cfg, open(sys.argv[1], 'w'), indent=1)" "$@"
 }
 
 datasets() {
@@ -65,8 +66,8 @@ train() {
     wait
 }
 
-# FFPM's closest baseline on the v2 coverage data (CNN-GRU) and a second FFPM seed, on these
-# data, at the same budget: whether FFPM's lead over CNN-GRU exceeds the spread between seeds.
+# FFPM's closest baseline on the v2 coverage data (CNN-GRU, two seeds) and two more FFPM seeds,
+# on these data, at the same budget: whether FFPM's lead over CNN-GRU exceeds the seeds' spread.
 rivals() {
     train_row cnn_gru --arch cnn-gru --frames 4 &
     train_row ffpm_t4_seed1 --arch ffpm --frames 4 --seed 1 &
@@ -89,17 +90,15 @@ check() {
 # at 300 mm: what a single frame misses at 20 mm/s, and what the windowed SSIM makes of it.
 memory() {
     local quiet='{"camera": {"noise_std": 0.0}}'
-    local still='{"camera": {"noise_std": 0.0, "lighting_drift": {"gain_std": 0.0, "tint_std": 0.0}},
-                  "tactip": {"drift": {"temperature_std_k": 0.0}}}'
+    local no_drift='{"camera": {"lighting_drift": {"gain_std": 0.0, "tint_std": 0.0}},
+                     "tactip": {"drift": {"temperature_std_k": 0.0}}}'
+    local no_creep='{"tactip": {"skin_memory": {"shear_creep_share": 0.0}}}'
+    local no_2s='{"tactip": {"skin_memory": {"branches":
+                  [{"share": 0.3, "time_s": 0.05}, {"share": 0.15, "time_s": 0.2}]}}}'
     v2_config "$DATA/v2_noiseless.json" "$quiet"
-    v2_config "$DATA/v2_still.json" "$still"
-    local no_creep='{"camera": {"noise_std": 0.0, "lighting_drift": {"gain_std": 0.0, "tint_std": 0.0}},
-                     "tactip": {"drift": {"temperature_std_k": 0.0}, "skin_memory": {"shear_creep_share": 0.0}}}'
-    local no_slow='{"camera": {"noise_std": 0.0, "lighting_drift": {"gain_std": 0.0, "tint_std": 0.0}},
-                    "tactip": {"drift": {"temperature_std_k": 0.0}, "skin_memory": {"branches":
-                    [{"share": 0.3, "time_s": 0.05}, {"share": 0.15, "time_s": 0.2}]}}}'
-    v2_config "$DATA/v2_still_no_creep.json" "$no_creep"
-    v2_config "$DATA/v2_still_no_2s.json" "$no_slow"
+    v2_config "$DATA/v2_still.json" "$quiet" "$no_drift"
+    v2_config "$DATA/v2_still_no_creep.json" "$quiet" "$no_drift" "$no_creep"
+    v2_config "$DATA/v2_still_no_2s.json" "$quiet" "$no_drift" "$no_2s"
     local run=("$PY" -m tactile_gym.ffpm.frame_memory --episodes 16 --equal-episodes --seed 0)
     for mm in 12 60 300; do
         step "fig1c_memory_${mm}mm" "${run[@]}" --segment-mm "$mm" --config "$(cat "$DATA/tactip_v2.json")" \
