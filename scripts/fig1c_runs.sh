@@ -3,7 +3,7 @@
 # loses the force on tactip-v2, behind the "Fig. 1c on PID-VA-only data" section of
 # docs/results/sensor_memory.md.
 #
-#   scripts/fig1c_runs.sh [STEP ...]     STEP: datasets train check memory rivals report
+#   scripts/fig1c_runs.sh [STEP ...]     STEP: datasets train check memory rivals baselines report
 #                                         (default: all, in that order)
 #
 # Why PID-VA only: docs/results/ffpm_v2.md's Fig. 1c rows come from the coverage driver mix
@@ -50,14 +50,16 @@ datasets() {
         --drivers legacy --config "$DATA/tactip_v2.json" --val-frac 0 --test-frac 0 --quiet
 }
 
-# train_row NAME ARGS...: one row at the v2 equal-budget rows' budget (seed 0 unless ARGS has a
-# --seed: argparse keeps the last).
-train_row() {
+# train_any NAME ARGS...: one row at the v2 equal-budget rows' budget (seed 0 unless ARGS has a
+# --seed: argparse keeps the last); train_row: a MobileNetV3 row, at the shipped width 0.5.
+train_any() {
     local name=$1
     shift
     step "fig1c_$name" "$TG" train-ffpm --data "$DATA/v2_pidva" --extra-train "$DATA/v2_pidva_extra" \
-        --out "$OUT/$name.onnx" --cnn-width 0.5 --epochs 40 --seed 0 --threads 1 --max-minutes 15 \
-        --quiet "$@"
+        --out "$OUT/$name.onnx" --epochs 40 --seed 0 --threads 1 --max-minutes 15 --quiet "$@"
+}
+train_row() {
+    train_any "$1" --cnn-width 0.5 "${@:2}"
 }
 
 train() {
@@ -75,6 +77,18 @@ rivals() {
     # A third FFPM seed and a second CNN-GRU seed, as docs/results/ffpm_v2.md has them.
     train_row cnn_gru_seed1 --arch cnn-gru --frames 4 --seed 1 &
     train_row ffpm_t4_seed2 --arch ffpm --frames 4 --seed 2 &
+    wait
+}
+
+# The rest of Table I on these data, as ffpm_v2_runs.sh's table1 step trains them (Mamba-Sea and
+# EfficientViT at their own widths), and a second single-frame CNN seed: how far the CNN's Fig. 1c
+# numbers move between seeds.
+baselines() {
+    train_row cnn_vit --arch cnn-vit --frames 4 &
+    train_any efficientvit --arch efficientvit --frames 1 &
+    wait
+    train_any mamba_sea --arch mamba-sea --frames 4 &
+    train_row cnn_seed1 --arch cnn --frames 1 --seed 1 &
     wait
 }
 
@@ -123,10 +137,10 @@ report() {
 }
 
 steps=("$@")
-[ ${#steps[@]} -eq 0 ] && steps=(datasets train check memory rivals report)
+[ ${#steps[@]} -eq 0 ] && steps=(datasets train check memory rivals baselines report)
 for s in "${steps[@]}"; do
     case $s in
-        datasets | train | check | memory | rivals | report) "$s" ;;
+        datasets | train | check | memory | rivals | baselines | report) "$s" ;;
         *) echo "unknown step $s" >&2; exit 2 ;;
     esac
 done
