@@ -4,6 +4,7 @@
 # docs/results/sensor_memory.md.
 #
 #   scripts/fig1c_runs.sh [STEP ...]     STEP: datasets train check memory rivals baselines report
+#                                         rough_data rough_cnn rough_ffpm rough_check
 #                                         (default: all, in that order)
 #
 # Why PID-VA only: docs/results/ffpm_v2.md's Fig. 1c rows come from the coverage driver mix
@@ -129,6 +130,59 @@ memory() {
     step fig1c_memory_v1 "${run[@]}" --segment-mm 300 --json "$RES/v1_slow_300mm.json"
 }
 
+# Fig. 1c as the paper sets it up: the sensor slides over a rough plate (no nuts: their impacts
+# at speed are Fig. 8's, and they dwarf the plate's force content), PID-VA holding a target
+# that changes every ROUGH_MM of sliding, so the force's structure comes with the plate and its
+# bandwidth grows with speed. The same recipe and budget as `datasets` and `train` otherwise; the
+# check reports the SSIM over windows fixed in time and fixed in sliding distance
+# (ffpm.fig1c_check's docstring). rough_data, rough_cnn (the single-frame CNN on each spacing, side
+# by side), rough_ffpm (FFPM T = 4 on the first spacing), rough_check.
+ROUGH_MM=(${ROUGH_MM:-30 60})
+ROUGH_OUT=models/fig1c_rough
+no_nuts='{"nuts": {"nuts": []}}'
+
+rough_data() {
+    v2_config "$DATA/v2_no_nuts.json" "$no_nuts"
+    for mm in "${ROUGH_MM[@]}"; do
+        local common=(--trajectory line,circle --speed-mm-s 20,50,100,150 --frames-per-second 50
+            --resolution 64 --drivers legacy --segment-mm "$mm" --config "$DATA/v2_no_nuts.json" --quiet)
+        step "fig1c_rough${mm}" "$TG" dataset record --out "$DATA/v2_rough${mm}" --episodes 4 --seed 0 \
+            "${common[@]}"
+        step "fig1c_rough${mm}_extra" "$TG" dataset record --out "$DATA/v2_rough${mm}_extra" --episodes 6 \
+            --seed 1 --val-frac 0 --test-frac 0 "${common[@]}"
+    done
+}
+
+# rough_row MM NAME ARGS...: train_row's budget on the rough recipe of spacing MM.
+rough_row() {
+    local mm=$1 name=$2
+    shift 2
+    mkdir -p "$ROUGH_OUT"
+    step "fig1c_rough${mm}_$name" "$TG" train-ffpm --data "$DATA/v2_rough${mm}" \
+        --extra-train "$DATA/v2_rough${mm}_extra" --out "$ROUGH_OUT/${name}_${mm}mm.onnx" --epochs 40 \
+        --seed 0 --threads 1 --max-minutes 15 --quiet --cnn-width 0.5 "$@"
+}
+
+rough_cnn() {
+    for mm in "${ROUGH_MM[@]}"; do
+        rough_row "$mm" cnn --arch cnn --frames 1 &
+    done
+    wait
+}
+
+rough_ffpm() {
+    rough_row "${ROUGH_MM[0]}" ffpm_t4 --arch ffpm --frames 4
+}
+
+rough_check() {
+    for mm in "${ROUGH_MM[@]}"; do
+        local models=(--model "cnn=$ROUGH_OUT/cnn_${mm}mm.onnx")
+        [ -f "$ROUGH_OUT/ffpm_t4_${mm}mm.onnx" ] && models+=(--model "ffpm_t4=$ROUGH_OUT/ffpm_t4_${mm}mm.onnx")
+        "$PY" -m tactile_gym.ffpm.fig1c_check --data "$DATA/v2_rough${mm}" "${models[@]}" \
+            >"$RES/fig1c_rough${mm}.json"
+    done
+}
+
 # Every model of this script in `report equal-budget`'s Table I and Fig. 1c, with paired CIs.
 report() {
     step fig1c_report "$TG" report equal-budget --models "$OUT" --data "$DATA/v2_pidva" \
@@ -137,10 +191,11 @@ report() {
 }
 
 steps=("$@")
-[ ${#steps[@]} -eq 0 ] && steps=(datasets train check memory rivals baselines report)
+[ ${#steps[@]} -eq 0 ] && steps=(datasets train check memory rivals baselines report rough_data rough_cnn rough_ffpm rough_check)
 for s in "${steps[@]}"; do
     case $s in
         datasets | train | check | memory | rivals | baselines | report) "$s" ;;
+        rough_data | rough_cnn | rough_ffpm | rough_check) "$s" ;;
         *) echo "unknown step $s" >&2; exit 2 ;;
     esac
 done

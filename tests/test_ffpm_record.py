@@ -331,3 +331,56 @@ def test_report_follows_a_fine_tuned_models_lineage():
     # less does not.
     cnn = rec("cnn B", "base", ["x2"], 3, 100, rec("cnn A", "base", ["x1"], 7, 300))
     assert report._training_data_key(cnn) == report._training_data_key(child)
+
+
+def test_segment_mm_spaces_the_profile_in_sliding_distance(tmp_path):
+    """A profile in distance is, at each speed, the profile in time of segment_mm / speed: the
+    same recording bit for bit; the manifest says which spacing each speed got."""
+
+    def rec(out, **profile):
+        record.record_dataset(
+            out, ("line",), (150,), episodes=1, seed=3, resolution=32, config=SHORT,
+            command="t", progress=False, **profile,
+        )  # fmt: skip
+        return load_dataset(out)
+
+    by_mm, by_s = rec(tmp_path / "mm", segment_mm=30.0), rec(tmp_path / "s", segment_s=0.2)
+    a, b = by_mm.load_split("train"), by_s.load_split("train")
+    assert np.array_equal(a.force_true, b.force_true) and np.array_equal(a.frames, b.frames)
+    kept = by_mm.manifest["extra"]["recorder"]["record_episode"]
+    assert kept["segment_mm"] == 30.0 and kept["segment_s_by_speed"] == {"150": 0.2}
+    assert "segment_s" not in kept
+    assert by_s.manifest["extra"]["recorder"]["record_episode"] == {
+        "min_force_n": 0.5, "max_force_n": 6.0, "segment_s": 0.2,
+    }  # fmt: skip
+    by_time = {"segment_s": 0.6}
+    assert record.episode_profile(by_time, 30.0, 2.0) == {"segment_s": 15.0}
+    assert record.episode_profile(by_time, None, 2.0) == by_time
+    assert record.segment_s_for(1.0, 150.0) == 0.05  # the recorder's shortest spacing
+
+
+@pytest.mark.parametrize("mm", [0.0, -5.0, float("nan")])
+def test_a_bad_segment_mm_is_refused_before_anything_is_written(tmp_path, mm):
+    with pytest.raises(DatasetError, match="segment_mm"):
+        record.record_dataset(
+            tmp_path / "d", ("line",), (150,), episodes=1, resolution=32, config=SHORT,
+            segment_mm=mm, progress=False,
+        )  # fmt: skip
+    assert not (tmp_path / "d").exists()
+
+
+def test_a_segment_mm_too_long_for_the_slowest_speed_names_the_recorder_option(tmp_path):
+    with pytest.raises(_core.ConfigError, match="record.segment_s"):
+        record.record_dataset(
+            tmp_path / "d", ("line",), (1.0, 150.0), episodes=1, resolution=32, config=SHORT,
+            segment_mm=500.0, progress=False,
+        )  # fmt: skip
+    assert not (tmp_path / "d").exists()
+
+
+def test_fig1c_distance_window_spans_the_same_plate_length_at_every_speed():
+    from tactile_gym.ffpm.fig1c_check import WINDOW_MM, distance_window
+
+    assert distance_window(WINDOW_MM, 150.0, 50.0) == 25  # the report's window at 150 mm/s
+    assert distance_window(WINDOW_MM, 20.0, 50.0) == 188
+    assert distance_window(1.0, 150.0, 50.0) == 2

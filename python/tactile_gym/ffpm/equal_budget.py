@@ -56,7 +56,7 @@ __all__ = [
 HEAD = "ffpm_t4"
 #: Table I: (file stem under --models, label), FFPM first. FFPM's seed rows are its own recipe
 #: again (how far seeds differ), so they are not baselines FFPM must beat; CNN-GRU, its closest
-#: baseline, has a second seed too.
+#: baseline, has a second seed too, and so has the single-frame CNN of Fig. 1c.
 ROWS = (
     (HEAD, "FFPM (T=4)"),
     ("ffpm_t4_seed1", "FFPM (T=4), seed 1"),
@@ -66,6 +66,7 @@ ROWS = (
     ("cnn_gru_seed1", "CNN-GRU (T=4), seed 1"),
     ("cnn_vit", "CNN-ViT (T=4)"),
     ("cnn", "CNN, single frame"),
+    ("cnn_seed1", "CNN, single frame, seed 1"),
     ("efficientvit", "EfficientViT-M0, single frame"),
 )
 SAME_RECIPE = ("ffpm_t4_seed1", "ffpm_t4_seed2")

@@ -70,8 +70,9 @@ def record_speed(
     recorder's target force changes every 0.6 s, or, with ``segment_mm``, every ``segment_mm``
     of sliding (so its bandwidth grows with speed, as a surface's features would make it)."""
     from tactile_gym import _core
+    from tactile_gym.ffpm.record import segment_s_for
 
-    timing = {} if segment_mm is None else {"segment_s": max(0.05, segment_mm / speed_mm_s)}
+    timing = {} if segment_mm is None else {"segment_s": segment_s_for(segment_mm, speed_mm_s)}
 
     frames, fz = [], []
     for k in range(first_index, first_index + episodes):

@@ -195,6 +195,25 @@ class RecordingPlan:
     resolution: int
     #: The recorder's force profile: min_force_n, max_force_n, segment_s.
     profile: dict[str, float]
+    #: The knot spacing in sliding distance that replaces segment_s (`episode_profile`), mm.
+    segment_mm: float | None = None
+
+
+def segment_s_for(segment_mm: float, speed_mm_s: float) -> float:
+    """The knot spacing in time of a profile whose knots are ``segment_mm`` of sliding apart at
+    ``speed_mm_s``, kept at the recorder's shortest 0.05 s."""
+    return max(0.05, segment_mm / speed_mm_s)
+
+
+def episode_profile(
+    profile: Mapping[str, float], segment_mm: float | None, speed_mm_s: float
+) -> dict[str, float]:
+    """The recorder's profile options for one episode at ``speed_mm_s``: with ``segment_mm``, the
+    target changes every that many mm of sliding, so its bandwidth grows with speed as a
+    surface's features would make it; else every ``profile["segment_s"]``."""
+    if segment_mm is None:
+        return dict(profile)
+    return {**profile, "segment_s": segment_s_for(segment_mm, speed_mm_s)}
 
 
 def plan_recording(
@@ -211,6 +230,7 @@ def plan_recording(
     test_frac: float,
     mix: str | Mapping[str, float] = "legacy",
     profile: Mapping[str, float] | None = None,
+    segment_mm: float | None = None,
 ) -> RecordingPlan:
     """Checks every option (the Rust side names bad config fields) and draws the split and the
     driver of each episode; nothing is written."""
@@ -238,8 +258,11 @@ def plan_recording(
     weights = _drivers.parse_mix(mix)
     _drivers.check_drivers(weights, cfg)
     prof = {"min_force_n": 0.5, "max_force_n": 6.0, "segment_s": 0.6, **(profile or {})}
-    # The Rust recorder's one check, for the Python-driven episodes' profiles too.
-    _core.validate_record_options(**prof)
+    if segment_mm is not None and not (np.isfinite(segment_mm) and segment_mm > 0):
+        raise DatasetError(f"segment_mm={segment_mm}: must be > 0 mm")
+    # The Rust recorder's one check, for the Python-driven episodes' profiles too, at every speed.
+    for v in speeds:
+        _core.validate_record_options(**episode_profile(prof, segment_mm, v))
     rng = np.random.default_rng(seed)
     plan: list[tuple[str, float, str]] = []
     for traj in trajectories:
@@ -250,15 +273,36 @@ def plan_recording(
     # A stream of its own, so the splits are those of the recorder before driver mixes.
     drivers = _drivers.plan_drivers(weights, plan, np.random.default_rng([seed, 1]))
     return RecordingPlan(
-        trajectories, speeds, counts, cfg, plan, drivers, weights, int(seed), resolution, prof
+        trajectories,
+        speeds,
+        counts,
+        cfg,
+        plan,
+        drivers,
+        weights,
+        int(seed),
+        resolution,
+        prof,
+        segment_mm,
     )
+
+
+def _profile_record(plan: RecordingPlan) -> dict[str, Any]:
+    """The profile options as the manifest keeps them: ``segment_s`` alone (as before
+    ``segment_mm`` existed), or ``segment_mm`` with the spacing in time it gives at each speed."""
+    prof: dict[str, Any] = dict(plan.profile)
+    if plan.segment_mm is None:
+        return prof
+    del prof["segment_s"]
+    per_speed = {f"{v:g}": segment_s_for(plan.segment_mm, v) for v in plan.speeds}
+    return {**prof, "segment_mm": plan.segment_mm, "segment_s_by_speed": per_speed}
 
 
 def _recorder_record(plan: RecordingPlan, episodes: int, balance: bool) -> dict[str, Any]:
     """The manifest's ``extra["recorder"]``: how the dataset was recorded."""
     return {
         "recorder": "tactile_gym.ffpm.record.record_dataset",
-        "record_episode": dict(plan.profile),
+        "record_episode": _profile_record(plan),
         **_drivers.mix_record(plan.mix, plan.drivers),
         "trajectories": plan.trajectories,
         "speeds_mm_s": plan.speeds,
@@ -287,7 +331,8 @@ def episode_record(plan: RecordingPlan, k: int) -> dict[str, Any]:
     traj, v, split = plan.episodes[k]
     ep_seed, driver, resolution = episode_seed(plan.seed, k), plan.drivers[k], plan.resolution
     over = {"trajectory": {"kind": traj, "speed_mm_s": v}, "plate": {"surface_seed": ep_seed}}
-    d = _drivers.drive_episode(deep_merge(plan.config, over), driver, ep_seed, plan.profile)
+    profile = episode_profile(plan.profile, plan.segment_mm, v)
+    d = _drivers.drive_episode(deep_merge(plan.config, over), driver, ep_seed, profile)
     frames = np.asarray(d["frames"])
     if frames.shape[2:] != (resolution, resolution):
         raise DatasetError(
@@ -339,6 +384,7 @@ def record_dataset(
     min_force_n: float = 0.5,
     max_force_n: float = 6.0,
     segment_s: float = 0.6,
+    segment_mm: float | None = None,
     val_frac: float = 0.15,
     test_frac: float = 0.15,
     drivers: str | Mapping[str, float] = "legacy",
@@ -354,7 +400,8 @@ def record_dataset(
     proportionally more with ``balance`` (module docstring). ``config`` holds Rust config
     overrides (any section; unknown keys are the Rust config's errors). ``resolution`` (px,
     square) and ``fps`` set ``camera.width_px/height_px`` and ``rates.camera_hz``.
-    ``min_force_n``, ``max_force_n`` and ``segment_s`` shape the random target-force profile.
+    ``min_force_n``, ``max_force_n`` and ``segment_s`` shape the random target-force profile;
+    ``segment_mm``, if given, spaces its knots in sliding distance instead (`episode_profile`).
     ``drivers`` is the driver mix (:func:`record_drivers.parse_mix`: a preset or
     ``"name=weight,..."``; ``"legacy"``, the default, is the recorder before driver mixes).
     A dataset already in ``out_dir`` (replaced only with ``overwrite``) stays as it was unless
@@ -366,7 +413,7 @@ def record_dataset(
     plan = plan_recording(
         trajectories, speeds_mm_s, episodes, seed, resolution, fps,
         balance=balance, config=config, val_frac=val_frac, test_frac=test_frac, mix=drivers,
-        profile=profile,
+        profile=profile, segment_mm=segment_mm,
     )  # fmt: skip
     with DatasetWriter(
         out_dir,
@@ -459,6 +506,13 @@ def _add_record_arguments(p: argparse.ArgumentParser, *, top_level: bool) -> Non
         help="time between target-force knots, s (default 0.6)",
     )
     p.add_argument(
+        "--segment-mm",
+        type=positive_float,
+        default=None,
+        help="sliding distance between target-force knots, mm, instead of --segment-s: the "
+        "target then changes faster in time at higher speeds, as a surface's features would",
+    )
+    p.add_argument(
         "--drivers",
         default="legacy",
         help="driver mix: a preset (legacy: PID-VA on a force profile, the old recorder; "
@@ -499,7 +553,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 #: ``record_dataset`` keywords taken from the options of the same names.
 _RECORD_OPTIONS = (
     "episodes", "seed", "resolution", "config", "min_force_n", "max_force_n", "segment_s",
-    "val_frac", "test_frac", "episodes_per_shard", "overwrite", "drivers",
+    "segment_mm", "val_frac", "test_frac", "episodes_per_shard", "overwrite", "drivers",
 )  # fmt: skip
 
 
