@@ -187,7 +187,7 @@ rough_check() {
 report() {
     step fig1c_report "$TG" report equal-budget --models "$OUT" --data "$DATA/v2_pidva" \
         --reference models/ffpm_t4.onnx --out docs/results/ffpm_v2_pidva.md --threads 1 --quiet \
-        --note "On PID-VA-only tactip-v2 data (scripts/fig1c_runs.sh: the v2 equal-budget recipe with --drivers legacy). Every row trained on 1 torch thread beside one other training on the other core: FFPM beside the CNN (with a niced pytest file beside both for 9 of their 15 min), FFPM seed 1 beside CNN-GRU, FFPM seed 2 beside CNN-GRU seed 1. The rows not trained here (Mamba-Sea, CNN-ViT, EfficientViT, the ablations) are in ffpm_v2.md, on the coverage driver mix."
+        --note "On PID-VA-only tactip-v2 data (scripts/fig1c_runs.sh: the v2 equal-budget recipe with --drivers legacy). Every row trained on 1 torch thread beside one other training on the other core: FFPM beside the CNN (with a niced pytest file beside both for 9 of their 15 min), FFPM seed 1 beside CNN-GRU, FFPM seed 2 beside CNN-GRU seed 1, CNN-ViT beside EfficientViT, Mamba-Sea beside CNN seed 1 (a niced pytest run of 5 s of CPU beside the CNN-ViT pair). The ablations (Tables II and III) were not trained on these data; they are in ffpm_v2.md, on the coverage driver mix."
 }
 
 steps=("$@")
