@@ -4,7 +4,7 @@
 # docs/results/sensor_memory.md.
 #
 #   scripts/fig1c_runs.sh [STEP ...]     STEP: datasets train check memory rivals baselines report
-#                                         rough_data rough_cnn rough_ffpm rough_check
+#                                         rough_data rough_cnn rough_ffpm rough_control rough_check
 #                                         (default: all, in that order)
 #
 # Why PID-VA only: docs/results/ffpm_v2.md's Fig. 1c rows come from the coverage driver mix
@@ -136,7 +136,7 @@ memory() {
 # bandwidth grows with speed. The same recipe and budget as `datasets` and `train` otherwise; the
 # check reports the SSIM over windows fixed in time and fixed in sliding distance
 # (ffpm.fig1c_check's docstring). rough_data, rough_cnn (the single-frame CNN on each spacing, side
-# by side), rough_ffpm (FFPM T = 4 on the first spacing), rough_check.
+# by side), rough_ffpm (FFPM T = 4 on the first spacing) beside rough_control, rough_check.
 ROUGH_MM=(${ROUGH_MM:-30 60})
 ROUGH_OUT=models/fig1c_rough
 no_nuts='{"nuts": {"nuts": []}}'
@@ -174,7 +174,30 @@ rough_ffpm() {
     rough_row "${ROUGH_MM[0]}" ffpm_t4 --arch ffpm --frames 4
 }
 
+# The control: the first spacing's recipe on tactip-v1 (the default sensor: one 30 ms skin lag,
+# no Prony branches, creep or drift) and its single-frame CNN, so the check tells what the
+# speed does with and without the skin's memory.
+rough_control() {
+    local mm=${ROUGH_MM[0]}
+    "$PY" -c "import json; json.dump({'nuts': {'nuts': []}}, open('$DATA/v1_no_nuts.json', 'w'))"
+    local common=(--trajectory line,circle --speed-mm-s 20,50,100,150 --frames-per-second 50
+        --resolution 64 --drivers legacy --segment-mm "$mm" --config "$DATA/v1_no_nuts.json" --quiet)
+    step "fig1c_v1_rough${mm}" "$TG" dataset record --out "$DATA/v1_rough${mm}" --episodes 4 --seed 0 \
+        "${common[@]}"
+    step "fig1c_v1_rough${mm}_extra" "$TG" dataset record --out "$DATA/v1_rough${mm}_extra" --episodes 6 \
+        --seed 1 --val-frac 0 --test-frac 0 "${common[@]}"
+    mkdir -p "$ROUGH_OUT"
+    step "fig1c_v1_rough${mm}_cnn" "$TG" train-ffpm --data "$DATA/v1_rough${mm}" \
+        --extra-train "$DATA/v1_rough${mm}_extra" --out "$ROUGH_OUT/cnn_v1_${mm}mm.onnx" --epochs 40 \
+        --seed 0 --threads 1 --max-minutes 15 --quiet --cnn-width 0.5 --arch cnn --frames 1
+}
+
 rough_check() {
+    local mm=${ROUGH_MM[0]}
+    if [ -f "$ROUGH_OUT/cnn_v1_${mm}mm.onnx" ]; then
+        "$PY" -m tactile_gym.ffpm.fig1c_check --data "$DATA/v1_rough${mm}" \
+            --model "cnn=$ROUGH_OUT/cnn_v1_${mm}mm.onnx" >"$RES/fig1c_v1_rough${mm}.json"
+    fi
     for mm in "${ROUGH_MM[@]}"; do
         local models=(--model "cnn=$ROUGH_OUT/cnn_${mm}mm.onnx")
         [ -f "$ROUGH_OUT/ffpm_t4_${mm}mm.onnx" ] && models+=(--model "ffpm_t4=$ROUGH_OUT/ffpm_t4_${mm}mm.onnx")
@@ -191,11 +214,11 @@ report() {
 }
 
 steps=("$@")
-[ ${#steps[@]} -eq 0 ] && steps=(datasets train check memory rivals baselines report rough_data rough_cnn rough_ffpm rough_check)
+[ ${#steps[@]} -eq 0 ] && steps=(datasets train check memory rivals baselines report rough_data rough_cnn rough_ffpm rough_control rough_check)
 for s in "${steps[@]}"; do
     case $s in
         datasets | train | check | memory | rivals | baselines | report) "$s" ;;
-        rough_data | rough_cnn | rough_ffpm | rough_check) "$s" ;;
+        rough_data | rough_cnn | rough_ffpm | rough_control | rough_check) "$s" ;;
         *) echo "unknown step $s" >&2; exit 2 ;;
     esac
 done

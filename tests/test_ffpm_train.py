@@ -487,3 +487,31 @@ def test_environment_modules_import_no_torch():
         [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60
     )
     assert res.returncode == 0 and res.stdout.strip() == "ok", res.stderr
+
+
+def test_fig1c_check_scores_a_time_window_and_a_distance_window(run):
+    """`fig1c_check` per speed: the SSIM over `report`'s 25-frame window and over the frames
+    that span 75 mm of sliding at that speed, each the mean of `ssim_1d` over test episodes."""
+    from tactile_gym.ffpm.fig1c_check import WINDOW_MM, distance_window, fig1c
+    from tactile_gym.ffpm.report import ssim_1d
+
+    root, out, _ = run
+    res = fig1c(str(root / "data"), {"m": str(out)})
+    ds = load_dataset(root / "data")
+    arrays = ds.load_split("test")
+    pred = evaluate.predict_every_frame(out, arrays, threads=1)
+    assert ds.fps is not None and set(res) == {f"{v:g}" for v in arrays.speed_mm_s}
+    for v, row in res.items():
+        window = distance_window(WINDOW_MM, float(v), ds.fps)
+        assert row["m"]["distance_window_frames"] == window
+        sims, far = [], []
+        for k in np.flatnonzero(arrays.speed_mm_s == float(v)):
+            lo, hi = int(arrays.offsets[k]), int(arrays.offsets[k + 1])
+            p, t = (
+                pred[lo + FAST["frames"] - 1 : hi, 2],
+                arrays.force_true[lo + FAST["frames"] - 1 : hi, 2],
+            )
+            sims.append(ssim_1d(p, t))
+            far.append(ssim_1d(p, t, window=window))
+        assert row["m"]["ssim_fz"] == pytest.approx(np.mean(sims))
+        assert row["m"]["ssim_fz_distance"] == pytest.approx(np.mean(far))
