@@ -87,17 +87,27 @@ def test_paired_episode_mae_is_per_episode_on_common_frames(trained):
     assert d.n == len(np.unique(data.ep_of_sample[n // 2 :]))  # episodes with common frames
 
 
-def test_the_committed_v2_report_agrees_with_the_training_records():
-    """docs/results/ffpm_v2.json's test scores (onnxruntime, by the report) are the ones each
-    model's train-ffpm record measured on the same test split right after export."""
+@pytest.mark.parametrize(
+    ("report_name", "models", "later"),
+    [
+        # The CNN's second seed is a row added to ROWS after ffpm_v2.md was made.
+        ("ffpm_v2.json", "v2", {"cnn_seed1"}),
+        ("ffpm_v2_pidva.json", "fig1c", set()),
+    ],
+)
+def test_the_committed_equal_budget_reports_agree_with_the_training_records(
+    report_name, models, later
+):
+    """A committed report's test scores (onnxruntime, by the report) are the ones each model's
+    train-ffpm record measured on the same test split right after export."""
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
-    report = json.loads((root / "docs" / "results" / "ffpm_v2.json").read_text())
+    report = json.loads((root / "docs" / "results" / report_name).read_text())
     scored = [m for m in report["models"] if m["error"] is None]
-    assert {k for k, _ in ROWS} <= {m["key"] for m in scored}  # every Table I row was run
+    assert {k for k, _ in ROWS} - later <= {m["key"] for m in scored}  # every Table I row ran
     for m in scored:
-        record = json.loads((root / "models" / "v2" / f"{m['key']}.json").read_text())
+        record = json.loads((root / "models" / models / f"{m['key']}.json").read_text())
         assert record["dataset"]["manifest_sha256"] == report["manifest_sha256"], m["key"]
         assert m["metrics"]["mae_n"] == pytest.approx(record["test_metrics"]["mae_n"], abs=1e-4)
         assert record["args"]["max_minutes"] == 15 and record["args"]["threads"] == 1
