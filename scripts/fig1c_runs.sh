@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Issue 16's Fig. 1c check on PID-VA-only data, and the model-free check of where a single frame
-# loses the force on tactip-v2, behind the "Fig. 1c on PID-VA-only data" section of
-# docs/results/sensor_memory.md.
+# loses the force on tactip-v2, behind the "Fig. 1c on PID-VA-only data" and "Fig. 1c on a rough
+# plate" sections of docs/results/sensor_memory.md.
 #
 #   scripts/fig1c_runs.sh [STEP ...]     STEP: datasets train check memory rivals baselines report
 #                                         rough_data rough_cnn rough_ffpm rough_control rough_check
+#                                         rough_slow
 #                                         (default: all, in that order)
 #
 # Why PID-VA only: docs/results/ffpm_v2.md's Fig. 1c rows come from the coverage driver mix
@@ -14,10 +15,13 @@
 # random force profile, the shipped model's recorder), trains the single-frame CNN and FFPM
 # (T = 4) at that recipe's budget (15 min, one torch thread each, side by side on 2 cores) and
 # scores both per speed with `ffpm.fig1c_check`; then two CNN-GRU seeds and two more FFPM seeds
-# the same way (`rivals`) and `report equal-budget` on all six. Wall times on a 2-core Zen 5
-# EPYC: datasets 50 s, train 16 min, check 12 s, memory 90 s, rivals 32 min, report 30 s.
-# Outputs: models/fig1c/*.json (training records; the ONNX files are not committed),
-# docs/results/sensor_memory/fig1c_pidva.json and v{1,2}_slow_*.json,
+# the same way (`rivals`), the rest of Table I (`baselines`) and `report equal-budget` on all.
+# The rough_* steps are Fig. 1c's own experiment (a rough plate, no nuts; see rough_data). Wall
+# times on a 2-core Zen 5 EPYC: datasets 50 s, train 16 min, check 12 s, memory 90 s, rivals
+# 32 min, baselines 34 min, report 90 s, rough_data 2 min, rough_cnn, rough_ffpm (beside
+# rough_control) and rough_slow 16-17 min each, rough_check 20 s.
+# Outputs: models/fig1c/*.json and models/fig1c_rough/*.json (training records; the ONNX files
+# are not committed), docs/results/sensor_memory/fig1c_*.json and v{1,2}_slow_*.json,
 # docs/results/ffpm_v2_pidva.md (.json); logs in data/logs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -136,7 +140,7 @@ memory() {
 # bandwidth grows with speed. The same recipe and budget as `datasets` and `train` otherwise; the
 # check reports the SSIM over windows fixed in time and fixed in sliding distance
 # (ffpm.fig1c_check's docstring). rough_data, rough_cnn (the single-frame CNN on each spacing, side
-# by side), rough_ffpm (FFPM T = 4 on the first spacing) beside rough_control, rough_check.
+# by side), rough_ffpm (FFPM T = 4 on the first spacing, beside rough_control), rough_check.
 ROUGH_MM=(${ROUGH_MM:-30 60})
 ROUGH_OUT=models/fig1c_rough
 no_nuts='{"nuts": {"nuts": []}}'
@@ -171,7 +175,9 @@ rough_cnn() {
 }
 
 rough_ffpm() {
-    rough_row "${ROUGH_MM[0]}" ffpm_t4 --arch ffpm --frames 4
+    rough_row "${ROUGH_MM[0]}" ffpm_t4 --arch ffpm --frames 4 &
+    rough_control &
+    wait
 }
 
 # The control: the first spacing's recipe on tactip-v1 (the default sensor: one 30 ms skin lag,
@@ -190,6 +196,35 @@ rough_control() {
     step "fig1c_v1_rough${mm}_cnn" "$TG" train-ffpm --data "$DATA/v1_rough${mm}" \
         --extra-train "$DATA/v1_rough${mm}_extra" --out "$ROUGH_OUT/cnn_v1_${mm}mm.onnx" --epochs 40 \
         --seed 0 --threads 1 --max-minutes 15 --quiet --cnn-width 0.5 --arch cnn --frames 1
+}
+
+# A variant of tactip-v2 whose Prony branches relax at 0.1 / 0.5 / 2 s instead of 0.05 / 0.2 / 2 s
+# (the same shares; docs/skin_memory.md cites 0.1-10 s for published gel fits, which v2's 50 ms
+# branch is below), on the first spacing's rough recipe, with its CNN and FFPM side by side:
+# whether slower visible memory is what the 150 mm/s target needs.
+slow_branches='{"tactip": {"skin_memory": {"branches":
+    [{"share": 0.3, "time_s": 0.1}, {"share": 0.15, "time_s": 0.5}, {"share": 0.03, "time_s": 2.0}]}}}'
+
+rough_slow() {
+    local mm=${ROUGH_MM[0]}
+    v2_config "$DATA/v2slow_no_nuts.json" "$no_nuts" "$slow_branches"
+    local common=(--trajectory line,circle --speed-mm-s 20,50,100,150 --frames-per-second 50
+        --resolution 64 --drivers legacy --segment-mm "$mm" --config "$DATA/v2slow_no_nuts.json" --quiet)
+    step "fig1c_v2slow_rough${mm}" "$TG" dataset record --out "$DATA/v2slow_rough${mm}" --episodes 4 \
+        --seed 0 "${common[@]}"
+    step "fig1c_v2slow_rough${mm}_extra" "$TG" dataset record --out "$DATA/v2slow_rough${mm}_extra" \
+        --episodes 6 --seed 1 --val-frac 0 --test-frac 0 "${common[@]}"
+    mkdir -p "$ROUGH_OUT"
+    local row=(train-ffpm --data "$DATA/v2slow_rough${mm}" --extra-train "$DATA/v2slow_rough${mm}_extra"
+        --epochs 40 --seed 0 --threads 1 --max-minutes 15 --quiet --cnn-width 0.5)
+    step "fig1c_v2slow_rough${mm}_cnn" "$TG" "${row[@]}" --out "$ROUGH_OUT/cnn_v2slow_${mm}mm.onnx" \
+        --arch cnn --frames 1 &
+    step "fig1c_v2slow_rough${mm}_ffpm_t4" "$TG" "${row[@]}" --out "$ROUGH_OUT/ffpm_t4_v2slow_${mm}mm.onnx" \
+        --arch ffpm --frames 4 &
+    wait
+    "$PY" -m tactile_gym.ffpm.fig1c_check --data "$DATA/v2slow_rough${mm}" \
+        --model "cnn=$ROUGH_OUT/cnn_v2slow_${mm}mm.onnx" --model "ffpm_t4=$ROUGH_OUT/ffpm_t4_v2slow_${mm}mm.onnx" \
+        >"$RES/fig1c_v2slow_rough${mm}.json"
 }
 
 rough_check() {
@@ -214,11 +249,11 @@ report() {
 }
 
 steps=("$@")
-[ ${#steps[@]} -eq 0 ] && steps=(datasets train check memory rivals baselines report rough_data rough_cnn rough_ffpm rough_control rough_check)
+[ ${#steps[@]} -eq 0 ] && steps=(datasets train check memory rivals baselines report rough_data rough_cnn rough_ffpm rough_check rough_slow)
 for s in "${steps[@]}"; do
     case $s in
         datasets | train | check | memory | rivals | baselines | report) "$s" ;;
-        rough_data | rough_cnn | rough_ffpm | rough_control | rough_check) "$s" ;;
+        rough_data | rough_cnn | rough_ffpm | rough_control | rough_check | rough_slow) "$s" ;;
         *) echo "unknown step $s" >&2; exit 2 ;;
     esac
 done
