@@ -444,6 +444,29 @@ def record_dataset(
 # CLI: `tactile-gym dataset [record] --out DIR ...` and `tactile-gym dataset import-recording ...`
 
 
+def _add_profile_arguments(p: argparse.ArgumentParser) -> None:
+    """The target-force profile's options (PID-VA's random target, ``episode_profile``)."""
+    p.add_argument(
+        "--min-force-n", type=finite_float, default=0.5, help="lowest target force, N (default 0.5)"
+    )
+    p.add_argument(
+        "--max-force-n", type=finite_float, default=6.0, help="highest target force, N (default 6)"
+    )
+    p.add_argument(
+        "--segment-s",
+        type=finite_float,
+        default=0.6,
+        help="time between target-force knots, s (default 0.6)",
+    )
+    p.add_argument(
+        "--segment-mm",
+        type=positive_float,
+        default=None,
+        help="sliding distance between target-force knots, mm, instead of --segment-s: the "
+        "target then changes faster in time at higher speeds, as a surface's features would",
+    )
+
+
 def _add_record_arguments(p: argparse.ArgumentParser, *, top_level: bool) -> None:
     # At the `dataset` level --out is optional to argparse (so that `dataset import-recording`
     # parses); `run` insists on it.
@@ -493,25 +516,7 @@ def _add_record_arguments(p: argparse.ArgumentParser, *, top_level: bool) -> Non
         default=None,
         help="Rust config overrides: a JSON object or a .json file",
     )
-    p.add_argument(
-        "--min-force-n", type=finite_float, default=0.5, help="lowest target force, N (default 0.5)"
-    )
-    p.add_argument(
-        "--max-force-n", type=finite_float, default=6.0, help="highest target force, N (default 6)"
-    )
-    p.add_argument(
-        "--segment-s",
-        type=finite_float,
-        default=0.6,
-        help="time between target-force knots, s (default 0.6)",
-    )
-    p.add_argument(
-        "--segment-mm",
-        type=positive_float,
-        default=None,
-        help="sliding distance between target-force knots, mm, instead of --segment-s: the "
-        "target then changes faster in time at higher speeds, as a surface's features would",
-    )
+    _add_profile_arguments(p)
     p.add_argument(
         "--drivers",
         default="legacy",
