@@ -145,15 +145,21 @@ ROUGH_MM=(${ROUGH_MM:-30 60})
 ROUGH_OUT=models/fig1c_rough
 no_nuts='{"nuts": {"nuts": []}}'
 
+# rough_record NAME CONFIG MM: the rough recipe of spacing MM on sensor config CONFIG, as
+# $DATA/NAME (train / val / test, seed 0) and $DATA/NAME_extra (train only, seed 1).
+rough_record() {
+    local name=$1 config=$2 mm=$3
+    local common=(--trajectory line,circle --speed-mm-s 20,50,100,150 --frames-per-second 50
+        --resolution 64 --drivers legacy --segment-mm "$mm" --config "$config" --quiet)
+    step "fig1c_$name" "$TG" dataset record --out "$DATA/$name" --episodes 4 --seed 0 "${common[@]}"
+    step "fig1c_${name}_extra" "$TG" dataset record --out "$DATA/${name}_extra" --episodes 6 \
+        --seed 1 --val-frac 0 --test-frac 0 "${common[@]}"
+}
+
 rough_data() {
     v2_config "$DATA/v2_no_nuts.json" "$no_nuts"
     for mm in "${ROUGH_MM[@]}"; do
-        local common=(--trajectory line,circle --speed-mm-s 20,50,100,150 --frames-per-second 50
-            --resolution 64 --drivers legacy --segment-mm "$mm" --config "$DATA/v2_no_nuts.json" --quiet)
-        step "fig1c_rough${mm}" "$TG" dataset record --out "$DATA/v2_rough${mm}" --episodes 4 --seed 0 \
-            "${common[@]}"
-        step "fig1c_rough${mm}_extra" "$TG" dataset record --out "$DATA/v2_rough${mm}_extra" --episodes 6 \
-            --seed 1 --val-frac 0 --test-frac 0 "${common[@]}"
+        rough_record "v2_rough${mm}" "$DATA/v2_no_nuts.json" "$mm"
     done
 }
 
@@ -186,12 +192,7 @@ rough_ffpm() {
 rough_control() {
     local mm=${ROUGH_MM[0]}
     "$PY" -c "import json; json.dump({'nuts': {'nuts': []}}, open('$DATA/v1_no_nuts.json', 'w'))"
-    local common=(--trajectory line,circle --speed-mm-s 20,50,100,150 --frames-per-second 50
-        --resolution 64 --drivers legacy --segment-mm "$mm" --config "$DATA/v1_no_nuts.json" --quiet)
-    step "fig1c_v1_rough${mm}" "$TG" dataset record --out "$DATA/v1_rough${mm}" --episodes 4 --seed 0 \
-        "${common[@]}"
-    step "fig1c_v1_rough${mm}_extra" "$TG" dataset record --out "$DATA/v1_rough${mm}_extra" --episodes 6 \
-        --seed 1 --val-frac 0 --test-frac 0 "${common[@]}"
+    rough_record "v1_rough${mm}" "$DATA/v1_no_nuts.json" "$mm"
     mkdir -p "$ROUGH_OUT"
     step "fig1c_v1_rough${mm}_cnn" "$TG" train-ffpm --data "$DATA/v1_rough${mm}" \
         --extra-train "$DATA/v1_rough${mm}_extra" --out "$ROUGH_OUT/cnn_v1_${mm}mm.onnx" --epochs 40 \
@@ -208,12 +209,7 @@ slow_branches='{"tactip": {"skin_memory": {"branches":
 rough_slow() {
     local mm=${ROUGH_MM[0]}
     v2_config "$DATA/v2slow_no_nuts.json" "$no_nuts" "$slow_branches"
-    local common=(--trajectory line,circle --speed-mm-s 20,50,100,150 --frames-per-second 50
-        --resolution 64 --drivers legacy --segment-mm "$mm" --config "$DATA/v2slow_no_nuts.json" --quiet)
-    step "fig1c_v2slow_rough${mm}" "$TG" dataset record --out "$DATA/v2slow_rough${mm}" --episodes 4 \
-        --seed 0 "${common[@]}"
-    step "fig1c_v2slow_rough${mm}_extra" "$TG" dataset record --out "$DATA/v2slow_rough${mm}_extra" \
-        --episodes 6 --seed 1 --val-frac 0 --test-frac 0 "${common[@]}"
+    rough_record "v2slow_rough${mm}" "$DATA/v2slow_no_nuts.json" "$mm"
     mkdir -p "$ROUGH_OUT"
     local row=(train-ffpm --data "$DATA/v2slow_rough${mm}" --extra-train "$DATA/v2slow_rough${mm}_extra"
         --epochs 40 --seed 0 --threads 1 --max-minutes 15 --quiet --cnn-width 0.5)
