@@ -26,6 +26,8 @@ from typing import Any
 
 import numpy as np
 
+from tactile_gym.commands.options import positive_float
+
 __all__ = ["fig1c", "main"]
 
 
@@ -36,6 +38,21 @@ WINDOW_MM = 75.0
 def distance_window(window_mm: float, speed_mm_s: float, fps: float) -> int:
     """Frames that span ``window_mm`` of sliding at ``speed_mm_s`` (at least 2)."""
     return max(2, round(window_mm / speed_mm_s * fps))
+
+
+def _trace_content(arrays: Any, fz: np.ndarray, speed: float, fps: float) -> dict[str, float]:
+    """What the true F_z traces at ``speed`` hold, as per-episode means: standard deviation (N),
+    span (N) and mean |dF_z/dt| (N/s), so a report can say whether speeds differ in content or
+    only in rate."""
+    eps = [
+        fz[int(arrays.offsets[k]) : int(arrays.offsets[k + 1])]
+        for k in np.flatnonzero(arrays.speed_mm_s == speed)
+    ]
+    return {
+        "std_n": float(np.mean([e.std() for e in eps])),
+        "span_n": float(np.mean([np.ptp(e) for e in eps])),
+        "rate_n_s": float(np.mean([np.abs(np.diff(e)).mean() * fps for e in eps])),
+    }
 
 
 def fig1c(
@@ -61,6 +78,7 @@ def fig1c(
     for v in sorted(set(arrays.speed_mm_s.tolist())):
         row: dict[str, Any] = {}
         window = distance_window(window_mm, v, ds.fps)
+        row["true_fz"] = _trace_content(arrays, true[:, 2], v, ds.fps)
         for name, p in preds.items():
             sims, far, errs = [], [], []
             for k in np.flatnonzero(arrays.speed_mm_s == v):
@@ -87,7 +105,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     p.add_argument("--threads", type=int, default=1)
     p.add_argument(
         "--window-mm",
-        type=float,
+        type=positive_float,
         default=WINDOW_MM,
         help=f"ssim_fz_distance's window, mm of sliding (default {WINDOW_MM:g})",
     )
