@@ -39,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from tactile_gym.reporting import machine_info
+from tactile_gym.reporting import git_commit, machine_info
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGET_STREAM_MS = 0.5
@@ -440,10 +440,10 @@ def _header_lines(r: BenchRun) -> list[str]:
         "",
         f"- Command: `{r.command}`",
         f"- Machine: {info.cpu}, {info.logical_cores} logical cores, {info.platform}",
-        f"- Date (UTC): {r.date}",
+        f"- Commit: `{git_commit()}`; date (UTC): {r.date}",
         f"- Load average at start: {', '.join(f'{x:.2f}' for x in load0)} (1, 5, 15 min); at the "
-        f"end: {', '.join(f'{x:.2f}' for x in load1)}. The machine is shared (other jobs were "
-        "running), so absolute times are upper bounds; compare rows of this one run.",
+        f"end: {', '.join(f'{x:.2f}' for x in load1)}. On a shared machine other jobs can only "
+        "slow a run down, so absolute times are upper bounds; compare rows of this one run.",
         f"- Model: `{r.model}`, frames: {r.n_frames} real 64 × 64 frames of test episode "
         f"{r.test_id} (`{r.data_name}`), PyTorch on the first {min(r.torch_frames, r.n_frames)}; "
         f"one thread everywhere; median of {r.repeats} runs.",
