@@ -5,7 +5,7 @@
 #
 #   scripts/fig1c_runs.sh [STEP ...]     STEP: datasets train check memory rivals baselines report
 #                                         rough_data rough_cnn rough_ffpm rough_control rough_check
-#                                         rough_slow
+#                                         rough_slow rough_memory rough_lag rough_lag_ffpm
 #                                         (default: all, in that order)
 #
 # Why PID-VA only: docs/results/ffpm_v2.md's Fig. 1c rows come from the coverage driver mix
@@ -19,10 +19,11 @@
 # The rough_* steps are Fig. 1c's own experiment (a rough plate, no nuts; see rough_data). Wall
 # times on a 2-core Zen 5 EPYC: datasets 50 s, train 16 min, check 12 s, memory 90 s, rivals
 # 32 min, baselines 34 min, report 90 s, rough_data 2 min, rough_cnn, rough_ffpm (beside
-# rough_control) and rough_slow 16-17 min each, rough_check 20 s.
+# rough_control) and rough_slow 16-17 min each, rough_check 20 s, rough_memory 5 min, rough_lag 17 min,
+# rough_lag_ffpm 16 min.
 # Outputs: models/fig1c/*.json and models/fig1c_rough/*.json (training records; the ONNX files
 # are not committed), docs/results/sensor_memory/fig1c_*.json and v{1,2}_slow_*.json,
-# docs/results/ffpm_v2_pidva.md (.json); logs in data/logs.
+# docs/results/sensor_memory/rough_memory_*.json, docs/results/ffpm_v2_pidva.md (.json); logs in data/logs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -223,6 +224,83 @@ rough_slow() {
         >"$RES/fig1c_v2slow_rough${mm}.json"
 }
 
+# tactip-v2 with its fast visible term (`tactip.skin_lag_s`, share 0.52) at ROUGH_LAGS ms instead
+# of 30 ms, the rest of v2 kept, on the first spacing's rough recipe: the model-free check
+# (ffpm.frame_memory --segment-mm 30 --window-mm 75) found that one dominant first-order lag of
+# ~0.1 s costs a single frame most of the force's structure at 150 mm/s while a 4-frame stack
+# keeps it (the stack sees the lag's rate, so it can undo it). rough_lag: the recordings and a
+# single-frame CNN on each, side by side; rough_lag_ffpm: FFPM (T = 4) on ROUGH_LAG_FFPM beside
+# a second CNN seed there (how far the CNN's Fig. 1c numbers move between seeds).
+ROUGH_LAGS=(${ROUGH_LAGS:-100 150})
+ROUGH_LAG_FFPM=${ROUGH_LAG_FFPM:-${ROUGH_LAGS[0]}}
+
+# lag_row LAG NAME ARGS...: train_row's budget on the LAG ms variant's rough recipe.
+lag_row() {
+    local lag=$1 name=$2 mm=${ROUGH_MM[0]}
+    shift 2
+    mkdir -p "$ROUGH_OUT"
+    step "fig1c_v2lag${lag}_rough${mm}_$name" "$TG" train-ffpm --data "$DATA/v2lag${lag}_rough${mm}" \
+        --extra-train "$DATA/v2lag${lag}_rough${mm}_extra" --out "$ROUGH_OUT/${name}_v2lag${lag}_${mm}mm.onnx" \
+        --epochs 40 --seed 0 --threads 1 --max-minutes 15 --quiet --cnn-width 0.5 "$@"
+}
+
+# lag_check LAG: fig1c_check on the LAG variant's test split with every model trained on it.
+lag_check() {
+    local lag=$1 mm=${ROUGH_MM[0]} models=()
+    for name in cnn cnn_seed1 ffpm_t4; do
+        local f="$ROUGH_OUT/${name}_v2lag${lag}_${mm}mm.onnx"
+        [ -f "$f" ] && models+=(--model "$name=$f")
+    done
+    "$PY" -m tactile_gym.ffpm.fig1c_check --data "$DATA/v2lag${lag}_rough${mm}" "${models[@]}" \
+        >"$RES/fig1c_v2lag${lag}_rough${mm}.json"
+}
+
+rough_lag() {
+    local mm=${ROUGH_MM[0]}
+    for lag in "${ROUGH_LAGS[@]}"; do
+        local lag_s
+        lag_s=$("$PY" -c "print($lag / 1000)")
+        v2_config "$DATA/v2lag${lag}_no_nuts.json" "$no_nuts" "{\"tactip\": {\"skin_lag_s\": $lag_s}}"
+        rough_record "v2lag${lag}_rough${mm}" "$DATA/v2lag${lag}_no_nuts.json" "$mm"
+    done
+    for lag in "${ROUGH_LAGS[@]}"; do
+        lag_row "$lag" cnn --arch cnn --frames 1 &
+    done
+    wait
+    for lag in "${ROUGH_LAGS[@]}"; do
+        lag_check "$lag"
+    done
+}
+
+rough_lag_ffpm() {
+    lag_row "$ROUGH_LAG_FFPM" ffpm_t4 --arch ffpm --frames 4 &
+    lag_row "$ROUGH_LAG_FFPM" cnn_seed1 --arch cnn --frames 1 --seed 1 &
+    wait
+    lag_check "$ROUGH_LAG_FFPM"
+}
+
+# The model-free check on the rough recipe's design (no nuts, the target every 30 mm of sliding,
+# 8 line episodes per speed, 64 px, SSIM also over 75 mm windows) for tactip-v1, v2, the slow
+# branches above and each ROUGH_LAGS variant: what pointed rough_lag at one dominant lag.
+rough_memory() {
+    local run=("$PY" -m tactile_gym.ffpm.frame_memory --episodes 8 --equal-episodes --seed 0
+        --segment-mm 30 --window-mm 75 --resolution 64)
+    "$PY" -c "import json; json.dump({'nuts': {'nuts': []}}, open('$DATA/v1_no_nuts.json', 'w'))"
+    v2_config "$DATA/v2_no_nuts.json" "$no_nuts"
+    v2_config "$DATA/v2slow_no_nuts.json" "$no_nuts" "$slow_branches"
+    local names=(v1 v2 v2slow)
+    for lag in "${ROUGH_LAGS[@]}"; do
+        local lag_s
+        lag_s=$("$PY" -c "print($lag / 1000)")
+        v2_config "$DATA/v2lag${lag}_no_nuts.json" "$no_nuts" "{\"tactip\": {\"skin_lag_s\": $lag_s}}"
+        names+=("v2lag${lag}")
+    done
+    for name in "${names[@]}"; do
+        step "fig1c_rough_memory_$name" "${run[@]}" --config "$(cat "$DATA/${name}_no_nuts.json")" \
+            --json "$RES/rough_memory_${name}.json"
+    done
+}
+
 rough_check() {
     local mm=${ROUGH_MM[0]}
     if [ -f "$ROUGH_OUT/cnn_v1_${mm}mm.onnx" ]; then
@@ -245,11 +323,13 @@ report() {
 }
 
 steps=("$@")
-[ ${#steps[@]} -eq 0 ] && steps=(datasets train check memory rivals baselines report rough_data rough_cnn rough_ffpm rough_check rough_slow)
+[ ${#steps[@]} -eq 0 ] && steps=(datasets train check memory rivals baselines report rough_data rough_cnn rough_ffpm rough_check rough_slow
+    rough_memory rough_lag rough_lag_ffpm)
 for s in "${steps[@]}"; do
     case $s in
         datasets | train | check | memory | rivals | baselines | report) "$s" ;;
         rough_data | rough_cnn | rough_ffpm | rough_control | rough_check | rough_slow) "$s" ;;
+        rough_memory | rough_lag | rough_lag_ffpm) "$s" ;;
         *) echo "unknown step $s" >&2; exit 2 ;;
     esac
 done

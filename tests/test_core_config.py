@@ -143,6 +143,16 @@ def test_bad_skin_memory_and_drift_name_the_field(cfg: dict, field: str, match: 
     assert err.value.field == field  # type: ignore[attr-defined]
 
 
+def test_tactip_v3_is_v2_with_a_slower_fast_visible_term() -> None:
+    from tactile_gym.config import SENSOR_PRESETS, deep_merge
+
+    v2, v3 = sensor_preset("tactip-v2"), sensor_preset("tactip-v3")
+    assert (v2["tactip"]["skin_lag_s"], v3["tactip"]["skin_lag_s"]) == (0.03, 0.1)
+    assert deep_merge(v2, {"tactip": {"skin_lag_s": 0.1}}) == v3
+    assert SENSOR_PRESETS == ("tactip-v1", "tactip-v2", "tactip-v3")
+    assert validate_config(v3)["tactip"]["skin_lag_s"] == 0.1
+
+
 def test_skin_memory_and_drift_defaults_and_overrides_round_trip() -> None:
     tactip = validate_config(sensor_preset("tactip-v2"))["tactip"]
     assert tactip["skin_lag_s"] == 0.03

@@ -54,14 +54,15 @@ def test_default_sensor_renders_the_v1_frames() -> None:
         assert diff.max() <= 1 and (diff > 0).mean() <= 1e-5, f"{name}: {diff.max()}, {diff.mean()}"
 
 
-def test_the_v2_sensor_changes_the_frames_and_not_the_force() -> None:
+@pytest.mark.parametrize("build", ["tactip-v2", "tactip-v3"])
+def test_the_memory_sensors_change_the_frames_and_not_the_force(build: str) -> None:
     from tactile_gym.benchmarks.suite import load_suite
     from tactile_gym.config import deep_merge, sensor_preset
     from tactile_gym.controllers import run_controller
 
     track = next(t for t in load_suite().tracks("test") if "NutTrack" in t.env_id)
     v1 = dict(track.env_kwargs)
-    v2 = {**v1, "config": deep_merge(v1.get("config", {}), sensor_preset("tactip-v2"))}
+    v2 = {**v1, "config": deep_merge(v1.get("config", {}), sensor_preset(build))}
     a, b = (
         run_controller(track.env_id, "pid-va", seed=track.episode_seed, obs_mode="ft", **kw)
         for kw in (v1, v2)

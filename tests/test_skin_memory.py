@@ -9,6 +9,7 @@ import re
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from tactile_gym import _core
 from tactile_gym.config import deep_merge, default_config, sensor_preset
@@ -74,6 +75,10 @@ def test_the_key_table_in_the_docs_quotes_the_v2_build() -> None:
             ]
         else:
             assert float(re.findall(r"[\d.]+", default)[0]) == value, key
+        # Where v3 differs from v2 the cell quotes it too.
+        v3 = re.search(r"`tactip-v3`: ([\d.]+)", default)
+        if v3 is not None:
+            assert float(v3.group(1)) == sensor_preset("tactip-v3")["tactip"][key], key
         checked += 1
     assert checked == 12
 
@@ -114,3 +119,38 @@ def test_frame_memory_segments_by_distance() -> None:
     # 12 mm at 150 mm/s is a new target every 0.08 s instead of 0.6 s: a busier force.
     rough = [float(np.abs(np.diff(r.fz[0])).mean()) for r in (by_time, by_distance)]
     assert rough[1] > 1.15 * rough[0], rough
+
+
+def test_frame_memory_scores_ssim_over_equal_sliding_distance() -> None:
+    # With window_mm, each speed's SSIM window spans the same sliding (75 mm: 188 frames at 20
+    # mm/s, 25 at 150 mm/s at 50 fps); without it, no such score. At 150 mm/s 75 mm is the
+    # fixed window's 0.5 s, so the two scores agree there and only there.
+    from tactile_gym.ffpm.fig1c_check import distance_window
+    from tactile_gym.ffpm.frame_memory import Recording, score_speeds
+    from tactile_gym.ffpm.report import SSIM_WINDOW
+
+    rng = np.random.default_rng(1)
+    basis = rng.normal(size=16)
+    recs = []
+    for speed in (20.0, 150.0):
+        t = np.arange(400) * speed / 2000.0
+        fz = [np.sin(t) + 0.1 * rng.normal(size=400) for _ in range(4)]
+        frames = [np.outer(f, basis) + 0.3 * rng.normal(size=(400, 16)) for f in fz]
+        recs.append(Recording(speed, frames, fz))
+    plain = score_speeds(recs, components=2)
+    assert all(s.ssim_fz_distance is None for s in plain)
+    scores = score_speeds(recs, components=2, window_mm=75.0, fps=50.0)
+    assert [distance_window(75.0, v, 50.0) for v in (20.0, 150.0)] == [188, SSIM_WINDOW]
+    for s, p in zip(scores, plain, strict=True):
+        assert (s.r2, s.mae_n, s.ssim_fz) == (p.r2, p.mae_n, p.ssim_fz)
+        assert s.ssim_fz_distance is not None and -1.0 <= s.ssim_fz_distance <= 1.0
+        same_window = s.speed_mm_s == 150.0
+        assert (s.ssim_fz_distance == s.ssim_fz) == same_window, (s.speed_mm_s, s)
+
+
+def test_frame_memory_refuses_a_window_that_is_not_positive() -> None:
+    from tactile_gym.ffpm.frame_memory import main
+
+    for bad in ("0", "-5", "nan"):
+        with pytest.raises(SystemExit):
+            main(["--window-mm", bad])

@@ -66,9 +66,11 @@ def default_config() -> dict[str, Any]:
 
 def sensor_preset(name: str) -> dict[str, Any]:
     """The config sections of sensor build ``name``, to pass as (or merge into) ``config``:
-    ``"tactip-v1"``, the default (the skin and camera the shipped FFPM was trained on), or
-    ``"tactip-v2"`` (skin memory, gel-temperature and LED drift: docs/skin_memory.md). Only the
-    images change; the force and the F/T never do. An unknown name raises ``ConfigError``.
+    ``"tactip-v1"``, the default (the skin and camera the shipped FFPM was trained on),
+    ``"tactip-v2"`` (skin memory, gel-temperature and LED drift: docs/skin_memory.md) or
+    ``"tactip-v3"`` (v2 with its fast visible term at 0.1 s instead of 0.03 s: the build on which
+    a single frame loses the force at speed, as in the paper's Fig. 1c). Only the images
+    change; the force and the F/T never do. An unknown name raises ``ConfigError``.
 
     >>> env = gymnasium.make("tactile_gym/NutTrack-v0", obs_mode="image",
     ...                      config=sensor_preset("tactip-v2"))  # doctest: +SKIP

@@ -317,8 +317,8 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--sensor",
         default=None,
-        help="sensor build of the loop rollouts (tactip-v1, tactip-v2; default the env's, "
-        "tactip-v1): the build the model and the dataset are of",
+        help="sensor build of the loop rollouts (tactip-v1, tactip-v2, tactip-v3; default the "
+        "env's, tactip-v1): the build the model and the dataset are of",
     )
     add_speeds_pct_option(p)
     p.add_argument("--tracks", type=comma_list(str, ("line", "circle")), default=["line"])

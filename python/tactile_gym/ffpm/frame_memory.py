@@ -56,6 +56,8 @@ class SpeedScore:
     #: Autocorrelation of the error at 4 frames (80 ms at 50 fps, the F/T delay EWRC works
     #: across), mean over test episodes: a slow error part is what a delayed residual can remove.
     error_acf4: float
+    #: F_z trace SSIM over windows of ``window_mm`` of sliding (``score_speeds``), else None.
+    ssim_fz_distance: float | None = None
 
 
 def record_speed(
@@ -125,9 +127,14 @@ def score_speeds(
     components: int = 32,
     model: str = "ridge",
     ridge: float = 1e-3,
+    window_mm: float | None = None,
+    fps: float = 50.0,
 ) -> list[SpeedScore]:
     """Fits one estimator per stack length on every speed's training episodes and scores it on
-    each speed's test episodes (module docstring)."""
+    each speed's test episodes (module docstring). With ``window_mm``, also the SSIM over windows
+    of that much sliding at ``fps`` frames per second (``fig1c_check.distance_window``), so
+    that every speed's window holds the same stretch of a distance-spaced force profile."""
+    from tactile_gym.ffpm.fig1c_check import distance_window
     from tactile_gym.ffpm.report import ssim_1d
 
     deepest = max(stacks)
@@ -166,7 +173,12 @@ def score_speeds(
             mae = float(np.abs(p - y).mean())
             acf = float(np.mean([_acf(q - t, 4) for q, (_, t) in zip(preds, eps, strict=True)]))
             sim = float(np.mean(sims))
-            scores.append(SpeedScore(r.speed_mm_s, stack, ss, mae, sim, len(y), acf))
+            by_distance = None
+            if window_mm is not None:
+                w = distance_window(window_mm, r.speed_mm_s, fps)
+                pairs = zip(preds, eps, strict=True)
+                by_distance = float(np.mean([ssim_1d(q, t, window=w) for q, (_, t) in pairs]))
+            scores.append(SpeedScore(r.speed_mm_s, stack, ss, mae, sim, len(y), acf, by_distance))
     return scores
 
 
@@ -175,19 +187,29 @@ def _acf(e: np.ndarray, lag: int) -> float:
     return float((e[lag:] * e[:-lag]).sum() / max((e * e).sum(), 1e-12))
 
 
+def _positive_mm(text: str) -> float:
+    value = float(text)
+    if not value > 0.0:
+        raise argparse.ArgumentTypeError(f"must be a positive length in mm, got {text}")
+    return value
+
+
 def _table(scores: Sequence[SpeedScore]) -> str:
+    by_distance = any(s.ssim_fz_distance is not None for s in scores)
+    extra = " SSIM F_z by distance (1) | SSIM F_z by distance (stack) |" if by_distance else ""
     rows = [
         "| speed mm/s | frames | R² (1) | R² (stack) | MAE N (1) | MAE N (stack) "
-        "| SSIM F_z (1) | SSIM F_z (stack) | error ACF(4) (1) | error ACF(4) (stack) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| SSIM F_z (1) | SSIM F_z (stack) | error ACF(4) (1) | error ACF(4) (stack) |" + extra,
+        "|---|---|---|---|---|---|---|---|---|---|" + "---|---|" * by_distance,
     ]
     for v in sorted({s.speed_mm_s for s in scores}):
         one = next(s for s in scores if s.speed_mm_s == v and s.stack == 1)
         st = next(s for s in scores if s.speed_mm_s == v and s.stack > 1)
+        cells = f" {one.ssim_fz_distance:.3f} | {st.ssim_fz_distance:.3f} |" if by_distance else ""
         rows.append(
             f"| {v:g} | {one.frames} | {one.r2:.3f} | {st.r2:.3f} | {one.mae_n:.3f} | "
             f"{st.mae_n:.3f} | {one.ssim_fz:.3f} | {st.ssim_fz:.3f} | "
-            f"{one.error_acf4:.2f} | {st.error_acf4:.2f} |"
+            f"{one.error_acf4:.2f} | {st.error_acf4:.2f} |" + cells
         )
     return "\n".join(rows)
 
@@ -216,6 +238,12 @@ def main(argv: Sequence[str] | None = None) -> None:
     p.add_argument("--components", type=int, default=32, help="principal components per frame")
     p.add_argument("--model", choices=("ridge", "knn"), default="ridge")
     p.add_argument("--config", default="{}", help="JSON config overrides (e.g. tactip.skin_memory)")
+    p.add_argument(
+        "--window-mm",
+        type=_positive_mm,
+        default=None,
+        help="also score the F_z SSIM over windows of this many mm of sliding (with --segment-mm)",
+    )
     p.add_argument("--json", default=None, help="write the scores here as JSON")
     a = p.parse_args(argv)
     speeds = [float(s) for s in a.speed_mm_s.split(",")]
@@ -228,7 +256,15 @@ def main(argv: Sequence[str] | None = None) -> None:
         n = a.episodes if a.equal_episodes else int(round(a.episodes * v / min(speeds)))
         recs.append(record_speed(cfg, v, n, a.seed, index, a.segment_mm))
         index += n
-    scores = score_speeds(recs, stacks=(1, a.stack), components=a.components, model=a.model)
+    fps = float(cfg["rates"]["camera_hz"])
+    scores = score_speeds(
+        recs,
+        stacks=(1, a.stack),
+        components=a.components,
+        model=a.model,
+        window_mm=a.window_mm,
+        fps=fps,
+    )
     print(_table(scores))
     print(f"({time.perf_counter() - t0:.1f} s)")
     if a.json:

@@ -179,8 +179,8 @@ def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--sensor",
         default=None,
-        help="sensor build every env runs (tactip-v1, tactip-v2; default the env's, tactip-v1): "
-        "score a model trained on another build's frames",
+        help="sensor build every env runs (tactip-v1, tactip-v2, tactip-v3; default the env's, "
+        "tactip-v1): score a model trained on another build's frames",
     )
     p.add_argument(
         "--ewrc", type=json_object("--ewrc"), default=None, help="EWRC settings over the defaults"

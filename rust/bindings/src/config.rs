@@ -78,14 +78,18 @@ pub fn default_config_json() -> String {
     EnvConfig::default_json()
 }
 
-/// The config sections that sensor build `name` sets (`tactip.skin_memory`, `tactip.drift`,
-/// `camera.lighting_drift`), as compact JSON to merge over a config; an unknown name raises
-/// `ConfigError` naming the builds there are.
+/// The config sections that sensor build `name` sets (`tactip.skin_lag_s`, `tactip.skin_memory`,
+/// `tactip.drift`, `camera.lighting_drift`), as compact JSON to merge over a config; an unknown
+/// name raises `ConfigError` naming the builds there are.
 #[pyfunction]
 pub fn sensor_preset_json(name: &str) -> PyResult<String> {
     let cfg = SceneConfig::default().with_sensor(name).py_err()?;
     let overlay = serde_json::json!({
-        "tactip": { "skin_memory": cfg.tactip.skin_memory, "drift": cfg.tactip.drift },
+        "tactip": {
+            "skin_lag_s": cfg.tactip.skin_lag_s,
+            "skin_memory": cfg.tactip.skin_memory,
+            "drift": cfg.tactip.drift,
+        },
         "camera": { "lighting_drift": cfg.camera.lighting_drift },
     });
     Ok(overlay.to_string())

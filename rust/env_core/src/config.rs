@@ -365,7 +365,7 @@ impl Default for TactipConfig {
             stiffening_depth_m: 0.0025,
             relax_share: 0.3,
             relax_time_s: 0.08,
-            skin_lag_s: 0.03,
+            skin_lag_s: FAST_SKIN_LAG_S,
             shear_stiffness_n_m: 800.0,
             shear_damping_n_s_m: 3.0,
             patch_mass_kg: 0.002,
@@ -922,16 +922,26 @@ pub struct SceneConfig {
 }
 
 /// The named sensor builds [`SceneConfig::with_sensor`] knows.
-pub const SENSOR_PRESETS: [&str; 2] = ["tactip-v1", "tactip-v2"];
+pub const SENSOR_PRESETS: [&str; 3] = ["tactip-v1", "tactip-v2", "tactip-v3"];
+
+/// The fast visible term of the `tactip-v1` and `tactip-v2` skins, s (`TactipConfig::skin_lag_s`).
+const FAST_SKIN_LAG_S: f64 = 0.03;
+/// The `tactip-v3` skin's fast visible term, s: `tactip-v2` with its dominant Prony term (share
+/// 0.52) at the low end of published silicone-gel relaxation times (0.1–10 s,
+/// docs/skin_memory.md) instead of below it; the build on which a single frame loses the force
+/// at speed and a short stack does not (docs/results/sensor_memory.md).
+const TACTIP_V3_SKIN_LAG_S: f64 = 0.1;
 
 impl SceneConfig {
     /// This config with the visible side of sensor build `name`: `tactip-v1` (the default, the
-    /// skin and camera the shipped FFPM was trained on) or `tactip-v2` (skin memory, gel and
-    /// LED drift on). Only what the camera sees changes; the force and the F/T never do.
+    /// skin and camera the shipped FFPM was trained on), `tactip-v2` (skin memory, gel and LED
+    /// drift on) or `tactip-v3` (v2 with a slower fast visible term). Only what the camera
+    /// sees changes; the force and the F/T never do.
     pub fn with_sensor(mut self, name: &str) -> Result<Self, ConfigError> {
-        let v2 = match name {
-            "tactip-v1" => false,
-            "tactip-v2" => true,
+        let (memory, lag) = match name {
+            "tactip-v1" => (false, FAST_SKIN_LAG_S),
+            "tactip-v2" => (true, FAST_SKIN_LAG_S),
+            "tactip-v3" => (true, TACTIP_V3_SKIN_LAG_S),
             _ => {
                 return Err(ConfigError::new(
                     "sensor",
@@ -940,7 +950,8 @@ impl SceneConfig {
             }
         };
         let tactip = &mut self.tactip;
-        (tactip.skin_memory, tactip.drift, self.camera.lighting_drift) = if v2 {
+        tactip.skin_lag_s = lag;
+        (tactip.skin_memory, tactip.drift, self.camera.lighting_drift) = if memory {
             (
                 SkinMemoryConfig::tactip_v2(),
                 GelDriftConfig::tactip_v2(),

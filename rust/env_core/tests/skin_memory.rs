@@ -238,10 +238,12 @@ fn no_visible_setting_changes_the_force_side() {
     };
     let mut off = SceneConfig::default();
     off.trajectory.speed_mm_s = 150.0;
-    let base = off.clone().with_sensor("tactip-v2").expect("preset");
-    let (a, b) = (run(base), run(off));
-    assert_eq!(a.0, b.0, "the skin's memory moved the force or the F/T");
-    assert_ne!(a.1, b.1, "the skin's memory did not change the images");
+    let reference = run(off.clone());
+    for build in ["tactip-v2", "tactip-v3"] {
+        let a = run(off.clone().with_sensor(build).expect("preset"));
+        assert_eq!(a.0, reference.0, "{build}: the skin's memory moved the force or the F/T");
+        assert_ne!(a.1, reference.1, "{build}: the skin's memory did not change the images");
+    }
 }
 
 #[test]
@@ -251,6 +253,15 @@ fn the_default_sensor_is_tactip_v1_and_presets_are_checked() {
     let v2 = SceneConfig::default().with_sensor("tactip-v2").expect("preset");
     assert!(v2.validate().is_ok());
     assert_ne!(v2.tactip.skin_memory, v1.tactip.skin_memory);
-    let err = SceneConfig::default().with_sensor("tactip-v3").expect_err("unknown build");
+    // v3 is v2 with a slower fast visible term, and nothing else.
+    let mut v3 = SceneConfig::default().with_sensor("tactip-v3").expect("preset");
+    assert!(v3.validate().is_ok());
+    assert_eq!((v2.tactip.skin_lag_s, v3.tactip.skin_lag_s), (0.03, 0.1));
+    v3.tactip.skin_lag_s = v2.tactip.skin_lag_s;
+    assert_eq!(v3, v2);
+    // A preset sets the whole visible side: v1 after v3 is v1 again.
+    let back = v3.with_sensor("tactip-v3").and_then(|c| c.with_sensor("tactip-v1"));
+    assert_eq!(back.expect("preset"), v1);
+    let err = SceneConfig::default().with_sensor("tactip-v9").expect_err("unknown build");
     assert_eq!(err.field, "sensor");
 }
