@@ -6,6 +6,7 @@
 #   scripts/fig1c_runs.sh [STEP ...]     STEP: datasets train check memory rivals baselines report
 #                                         rough_data rough_cnn rough_ffpm rough_control rough_check
 #                                         rough_slow rough_memory rough_lag rough_lag_ffpm
+#                                         rough_plot
 #                                         (default: all, in that order)
 #
 # Why PID-VA only: docs/results/ffpm_v2.md's Fig. 1c rows come from the coverage driver mix
@@ -20,7 +21,7 @@
 # times on a 2-core Zen 5 EPYC: datasets 50 s, train 16 min, check 12 s, memory 90 s, rivals
 # 32 min, baselines 34 min, report 90 s, rough_data 2 min, rough_cnn, rough_ffpm (beside
 # rough_control) and rough_slow 16-17 min each, rough_check 20 s, rough_memory 5 min, rough_lag 17 min,
-# rough_lag_ffpm 16 min.
+# rough_lag_ffpm 16 min, rough_plot 3 s.
 # Outputs: models/fig1c/*.json and models/fig1c_rough/*.json (training records; the ONNX files
 # are not committed), docs/results/sensor_memory/fig1c_*.json and v{1,2}_slow_*.json,
 # docs/results/sensor_memory/rough_memory_*.json, docs/results/ffpm_v2_pidva.md (.json); logs in data/logs.
@@ -301,6 +302,18 @@ rough_memory() {
     done
 }
 
+# docs/images/fig1c_rough.png: Fig. 1c's panels (F_z SSIM over 75 mm windows, F_z MAE, per speed)
+# from the rough recipe's check JSONs: the v3 (100 ms) CNNs and FFPM, v2's, the v1 control.
+rough_plot() {
+    local mm=${ROUGH_MM[0]} lag=$ROUGH_LAG_FFPM
+    local v3="$RES/fig1c_v2lag${lag}_rough${mm}.json" v2="$RES/fig1c_rough${mm}.json"
+    "$PY" -m tactile_gym.ffpm.fig1c_plot --out docs/images/fig1c_rough.png --overwrite \
+        --title "Fig. 1c on a rough plate (target every ${mm} mm), 75 mm SSIM windows" \
+        --series "tactip-v3 CNN=$v3:cnn" --series "tactip-v3 CNN seed 1=$v3:cnn_seed1" \
+        --series "tactip-v3 FFPM=$v3:ffpm_t4" --series "tactip-v2 CNN=$v2:cnn" \
+        --series "tactip-v2 FFPM=$v2:ffpm_t4" --series "tactip-v1 CNN=$RES/fig1c_v1_rough${mm}.json:cnn"
+}
+
 rough_check() {
     local mm=${ROUGH_MM[0]}
     if [ -f "$ROUGH_OUT/cnn_v1_${mm}mm.onnx" ]; then
@@ -324,12 +337,12 @@ report() {
 
 steps=("$@")
 [ ${#steps[@]} -eq 0 ] && steps=(datasets train check memory rivals baselines report rough_data rough_cnn rough_ffpm rough_check rough_slow
-    rough_memory rough_lag rough_lag_ffpm)
+    rough_memory rough_lag rough_lag_ffpm rough_plot)
 for s in "${steps[@]}"; do
     case $s in
         datasets | train | check | memory | rivals | baselines | report) "$s" ;;
         rough_data | rough_cnn | rough_ffpm | rough_control | rough_check | rough_slow) "$s" ;;
-        rough_memory | rough_lag | rough_lag_ffpm) "$s" ;;
+        rough_memory | rough_lag | rough_lag_ffpm | rough_plot) "$s" ;;
         *) echo "unknown step $s" >&2; exit 2 ;;
     esac
 done

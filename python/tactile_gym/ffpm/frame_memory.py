@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from tactile_gym.commands.options import positive_float
 from tactile_gym.config import deep_merge, default_config
 
 __all__ = ["Recording", "SpeedScore", "record_speed", "score_speeds", "main"]
@@ -187,13 +188,6 @@ def _acf(e: np.ndarray, lag: int) -> float:
     return float((e[lag:] * e[:-lag]).sum() / max((e * e).sum(), 1e-12))
 
 
-def _positive_mm(text: str) -> float:
-    value = float(text)
-    if not value > 0.0:
-        raise argparse.ArgumentTypeError(f"must be a positive length in mm, got {text}")
-    return value
-
-
 def _table(scores: Sequence[SpeedScore]) -> str:
     by_distance = any(s.ssim_fz_distance is not None for s in scores)
     extra = " SSIM F_z by distance (1) | SSIM F_z by distance (stack) |" if by_distance else ""
@@ -240,7 +234,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     p.add_argument("--config", default="{}", help="JSON config overrides (e.g. tactip.skin_memory)")
     p.add_argument(
         "--window-mm",
-        type=_positive_mm,
+        type=positive_float,
         default=None,
         help="also score the F_z SSIM over windows of this many mm of sliding (with --segment-mm)",
     )
