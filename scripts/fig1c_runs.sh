@@ -6,7 +6,7 @@
 #   scripts/fig1c_runs.sh [STEP ...]     STEP: datasets train check memory rivals baselines report
 #                                         rough_data rough_cnn rough_ffpm rough_control rough_check
 #                                         rough_slow rough_memory rough_lag rough_lag_ffpm
-#                                         rough_plot
+#                                         rough_plot v3_table1 v3_report v3_ewrc
 #                                         (default: all, in that order)
 #
 # Why PID-VA only: docs/results/ffpm_v2.md's Fig. 1c rows come from the coverage driver mix
@@ -21,8 +21,9 @@
 # times on a 2-core Zen 5 EPYC: datasets 50 s, train 16 min, check 12 s, memory 90 s, rivals
 # 32 min, baselines 34 min, report 90 s, rough_data 2 min, rough_cnn, rough_ffpm (beside
 # rough_control) and rough_slow 16-17 min each, rough_check 20 s, rough_memory 5 min, rough_lag 17 min,
-# rough_lag_ffpm 16 min, rough_plot 3 s.
-# Outputs: models/fig1c/*.json and models/fig1c_rough/*.json (training records; the ONNX files
+# rough_lag_ffpm 16 min, rough_plot 3 s, v3_table1 35 min, v3_ewrc 90 s.
+# Outputs: models/fig1c/*.json, models/fig1c_rough/*.json and models/fig1c_v3/*.json (training
+# records; the ONNX files
 # are not committed), docs/results/sensor_memory/fig1c_*.json and v{1,2}_slow_*.json,
 # docs/results/sensor_memory/rough_memory_*.json, docs/results/ffpm_v2_pidva.md (.json); logs in data/logs.
 set -euo pipefail
@@ -314,6 +315,61 @@ rough_plot() {
         --series "tactip-v2 FFPM=$v2:ffpm_t4" --series "tactip-v1 CNN=$RES/fig1c_v1_rough${mm}.json:cnn"
 }
 
+# Table I on the v3 (ROUGH_LAG_FFPM ms) rough recipe, every row at the equal-budget recipe (15 min,
+# one torch thread, two side by side; Mamba-Sea and EfficientViT at their own widths, as
+# `baselines` trains them): rough_lag_ffpm's FFPM and CNNs, linked under Table I's names in
+# models/fig1c_v3, plus CNN-GRU, CNN-ViT, EfficientViT and Mamba-Sea trained into it, then
+# `report equal-budget` on the recipe's test split (docs/results/ffpm_v3_rough.md).
+V3_OUT=models/fig1c_v3
+
+# v3_row NAME ARGS...: one Table I row on the v3 rough recipe into $V3_OUT/NAME.onnx.
+v3_row() {
+    local name=$1 lag=$ROUGH_LAG_FFPM mm=${ROUGH_MM[0]}
+    shift
+    step "fig1c_v3_rough${mm}_$name" "$TG" train-ffpm --data "$DATA/v2lag${lag}_rough${mm}" \
+        --extra-train "$DATA/v2lag${lag}_rough${mm}_extra" --out "$V3_OUT/$name.onnx" --epochs 40 \
+        --seed 0 --threads 1 --max-minutes 15 --quiet "$@"
+}
+
+v3_table1() {
+    local lag=$ROUGH_LAG_FFPM mm=${ROUGH_MM[0]}
+    mkdir -p "$V3_OUT"
+    for name in ffpm_t4 cnn cnn_seed1; do
+        for ext in onnx encoder.onnx head.onnx json; do
+            if [ -e "$ROUGH_OUT/${name}_v2lag${lag}_${mm}mm.$ext" ]; then
+                ln -sfn "../fig1c_rough/${name}_v2lag${lag}_${mm}mm.$ext" "$V3_OUT/$name.$ext"
+            fi
+        done
+    done
+    v3_row cnn_gru --arch cnn-gru --frames 4 --cnn-width 0.5 &
+    v3_row cnn_vit --arch cnn-vit --frames 4 --cnn-width 0.5 &
+    wait
+    v3_row efficientvit --arch efficientvit --frames 1 &
+    v3_row mamba_sea --arch mamba-sea --frames 4 &
+    wait
+    v3_report
+}
+
+# The report of v3_table1's models (a step of its own, to rerun it alone).
+v3_report() {
+    local lag=$ROUGH_LAG_FFPM mm=${ROUGH_MM[0]}
+    step fig1c_v3_report "$TG" report equal-budget --models "$V3_OUT" --data "$DATA/v2lag${lag}_rough${mm}" \
+        --reference models/ffpm_t4.onnx --out docs/results/ffpm_v3_rough.md --threads 1 --quiet \
+        --note "On the tactip-v3 rough recipe (scripts/fig1c_runs.sh rough_lag, v3_table1: tactip-v2 with skin_lag_s ${lag} ms, the rough plate without nuts, PID-VA on a target with knots every ${mm} mm). Every row trained on 1 torch thread beside one other on the other core: FFPM beside CNN seed 1, the CNN beside the 150 ms variant's CNN (rough_lag), CNN-GRU beside CNN-ViT, EfficientViT beside Mamba-Sea (v3_table1)."
+}
+
+# EWRC tuned for the v3 FFPM (ffpm.ewrc_tune: alpha and K on the recipe's val split, beta and the
+# prediction steps on loop rollouts on tactip-v3) and scored on its test split and in the loop
+# (the default nut track, which the model never saw): docs/results/ewrc_tune_v3.md.
+v3_ewrc() {
+    local lag=$ROUGH_LAG_FFPM mm=${ROUGH_MM[0]}
+    step fig1c_v3_ewrc "$TG" ewrc-tune --data "$DATA/v2lag${lag}_rough${mm}" \
+        --model "$ROUGH_OUT/ffpm_t4_v2lag${lag}_${mm}mm.onnx" --sensor tactip-v3 --tracks line \
+        --episodes 2 --val-episodes 1 --seed 0 --json docs/results/ewrc_tune_v3.json \
+        --report docs/results/ewrc_tune_v3.md \
+        --note "FFPM trained for 15 min on the tactip-v3 rough recipe (models/fig1c_rough/ffpm_t4_v2lag100_30mm, scripts/fig1c_runs.sh rough_lag_ffpm; its ONNX file is not committed); dataset data/fig1c/v2lag100_rough30 (its val and test splits: the rough plate, no nuts), loop rollouts on tactip-v3 on the default nut track, which the model never saw."
+}
+
 rough_check() {
     local mm=${ROUGH_MM[0]}
     if [ -f "$ROUGH_OUT/cnn_v1_${mm}mm.onnx" ]; then
@@ -337,12 +393,12 @@ report() {
 
 steps=("$@")
 [ ${#steps[@]} -eq 0 ] && steps=(datasets train check memory rivals baselines report rough_data rough_cnn rough_ffpm rough_check rough_slow
-    rough_memory rough_lag rough_lag_ffpm rough_plot)
+    rough_memory rough_lag rough_lag_ffpm rough_plot v3_table1 v3_ewrc)
 for s in "${steps[@]}"; do
     case $s in
         datasets | train | check | memory | rivals | baselines | report) "$s" ;;
         rough_data | rough_cnn | rough_ffpm | rough_control | rough_check | rough_slow) "$s" ;;
-        rough_memory | rough_lag | rough_lag_ffpm | rough_plot) "$s" ;;
+        rough_memory | rough_lag | rough_lag_ffpm | rough_plot | v3_table1 | v3_report | v3_ewrc) "$s" ;;
         *) echo "unknown step $s" >&2; exit 2 ;;
     esac
 done

@@ -93,6 +93,8 @@ def test_paired_episode_mae_is_per_episode_on_common_frames(trained):
         # The CNN's second seed is a row added to ROWS after ffpm_v2.md was made.
         ("ffpm_v2.json", "v2", {"cnn_seed1"}),
         ("ffpm_v2_pidva.json", "fig1c", set()),
+        # Table I on the tactip-v3 rough recipe: one seed per row but the single-frame CNN.
+        ("ffpm_v3_rough.json", "fig1c_v3", {"ffpm_t4_seed1", "ffpm_t4_seed2", "cnn_gru_seed1"}),
     ],
 )
 def test_the_committed_equal_budget_reports_agree_with_the_training_records(
