@@ -369,6 +369,15 @@ def test_a_bad_segment_mm_is_refused_before_anything_is_written(tmp_path, mm):
     assert not (tmp_path / "d").exists()
 
 
+def test_segment_s_and_segment_mm_together_are_refused(tmp_path, capsys):
+    out = tmp_path / "d"
+    args = ["--out", str(out), "--trajectory", "line", "--speed-mm-s", "150", "--episodes", "1"]
+    with pytest.raises(SystemExit) as err:
+        record.main([*args, "--segment-s", "1.0", "--segment-mm", "30", "--quiet"])
+    assert err.value.code == 2 and "not allowed with argument" in capsys.readouterr().err
+    assert not out.exists()
+
+
 def test_a_segment_mm_too_long_for_the_slowest_speed_names_the_recorder_option(tmp_path):
     with pytest.raises(_core.ConfigError, match="record.segment_s"):
         record.record_dataset(

@@ -452,13 +452,15 @@ def _add_profile_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--max-force-n", type=finite_float, default=6.0, help="highest target force, N (default 6)"
     )
-    p.add_argument(
+    # One spacing or the other: a --segment-s beside --segment-mm would be silently ignored.
+    spacing = p.add_mutually_exclusive_group()
+    spacing.add_argument(
         "--segment-s",
         type=finite_float,
         default=0.6,
         help="time between target-force knots, s (default 0.6)",
     )
-    p.add_argument(
+    spacing.add_argument(
         "--segment-mm",
         type=positive_float,
         default=None,
