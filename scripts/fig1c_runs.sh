@@ -48,6 +48,19 @@ cfg = functools.reduce(deep_merge, map(json.loads, sys.argv[2:]), sensor_preset(
 json.dump(cfg, open(sys.argv[1], 'w'), indent=1)" "$@"
 }
 
+# into FILE CMD...: CMD's standard output into FILE, renamed into place only when CMD succeeds,
+# so a failed run leaves the old FILE whole.
+into() {
+    local file=$1 rc=0
+    shift
+    "$@" >"$file.tmp" || rc=$?
+    if [ "$rc" -ne 0 ]; then
+        rm -f "$file.tmp"
+        return "$rc"
+    fi
+    mv "$file.tmp" "$file"
+}
+
 datasets() {
     v2_config "$DATA/tactip_v2.json"
     step fig1c_v2_pidva "$TG" dataset record --out "$DATA/v2_pidva" --trajectory line,circle \
@@ -101,8 +114,8 @@ baselines() {
 }
 
 check() {
-    "$PY" -m tactile_gym.ffpm.fig1c_check --data "$DATA/v2_pidva" --model "cnn=$OUT/cnn.onnx" \
-        --model "ffpm_t4=$OUT/ffpm_t4.onnx" >"$RES/fig1c_pidva.json"
+    into "$RES/fig1c_pidva.json" "$PY" -m tactile_gym.ffpm.fig1c_check --data "$DATA/v2_pidva" \
+        --model "cnn=$OUT/cnn.onnx" --model "ffpm_t4=$OUT/ffpm_t4.onnx"
 }
 
 # The model-free check (ffpm.frame_memory: ridge on principal components, 16 episodes per speed)
@@ -159,6 +172,11 @@ rough_record() {
         --seed 1 --val-frac 0 --test-frac 0 "${common[@]}"
 }
 
+# v1_no_nuts: $DATA/v1_no_nuts.json, the default sensor (tactip-v1) without nuts.
+v1_no_nuts() {
+    printf '%s\n' "$no_nuts" >"$DATA/v1_no_nuts.json"
+}
+
 rough_data() {
     v2_config "$DATA/v2_no_nuts.json" "$no_nuts"
     for mm in "${ROUGH_MM[@]}"; do
@@ -194,7 +212,7 @@ rough_ffpm() {
 # speed does with and without the skin's memory.
 rough_control() {
     local mm=${ROUGH_MM[0]}
-    "$PY" -c "import json; json.dump({'nuts': {'nuts': []}}, open('$DATA/v1_no_nuts.json', 'w'))"
+    v1_no_nuts
     rough_record "v1_rough${mm}" "$DATA/v1_no_nuts.json" "$mm"
     mkdir -p "$ROUGH_OUT"
     step "fig1c_v1_rough${mm}_cnn" "$TG" train-ffpm --data "$DATA/v1_rough${mm}" \
@@ -221,9 +239,9 @@ rough_slow() {
     step "fig1c_v2slow_rough${mm}_ffpm_t4" "$TG" "${row[@]}" --out "$ROUGH_OUT/ffpm_t4_v2slow_${mm}mm.onnx" \
         --arch ffpm --frames 4 &
     wait
-    "$PY" -m tactile_gym.ffpm.fig1c_check --data "$DATA/v2slow_rough${mm}" \
-        --model "cnn=$ROUGH_OUT/cnn_v2slow_${mm}mm.onnx" --model "ffpm_t4=$ROUGH_OUT/ffpm_t4_v2slow_${mm}mm.onnx" \
-        >"$RES/fig1c_v2slow_rough${mm}.json"
+    into "$RES/fig1c_v2slow_rough${mm}.json" "$PY" -m tactile_gym.ffpm.fig1c_check \
+        --data "$DATA/v2slow_rough${mm}" --model "cnn=$ROUGH_OUT/cnn_v2slow_${mm}mm.onnx" \
+        --model "ffpm_t4=$ROUGH_OUT/ffpm_t4_v2slow_${mm}mm.onnx"
 }
 
 # tactip-v2 with its fast visible term (`tactip.skin_lag_s`, share 0.52) at ROUGH_LAGS ms instead
@@ -235,6 +253,13 @@ rough_slow() {
 # a second CNN seed there (how far the CNN's Fig. 1c numbers move between seeds).
 ROUGH_LAGS=(${ROUGH_LAGS:-100 150})
 ROUGH_LAG_FFPM=${ROUGH_LAG_FFPM:-${ROUGH_LAGS[0]}}
+
+# lag_config LAG: $DATA/v2lagLAG_no_nuts.json, tactip-v2 without nuts and skin_lag_s LAG ms.
+lag_config() {
+    local lag_s
+    lag_s=$("$PY" -c "print($1 / 1000)")
+    v2_config "$DATA/v2lag$1_no_nuts.json" "$no_nuts" "{\"tactip\": {\"skin_lag_s\": $lag_s}}"
+}
 
 # lag_row LAG NAME ARGS...: train_row's budget on the LAG ms variant's rough recipe.
 lag_row() {
@@ -253,16 +278,14 @@ lag_check() {
         local f="$ROUGH_OUT/${name}_v2lag${lag}_${mm}mm.onnx"
         [ -f "$f" ] && models+=(--model "$name=$f")
     done
-    "$PY" -m tactile_gym.ffpm.fig1c_check --data "$DATA/v2lag${lag}_rough${mm}" "${models[@]}" \
-        >"$RES/fig1c_v2lag${lag}_rough${mm}.json"
+    into "$RES/fig1c_v2lag${lag}_rough${mm}.json" "$PY" -m tactile_gym.ffpm.fig1c_check \
+        --data "$DATA/v2lag${lag}_rough${mm}" "${models[@]}"
 }
 
 rough_lag() {
     local mm=${ROUGH_MM[0]}
     for lag in "${ROUGH_LAGS[@]}"; do
-        local lag_s
-        lag_s=$("$PY" -c "print($lag / 1000)")
-        v2_config "$DATA/v2lag${lag}_no_nuts.json" "$no_nuts" "{\"tactip\": {\"skin_lag_s\": $lag_s}}"
+        lag_config "$lag"
         rough_record "v2lag${lag}_rough${mm}" "$DATA/v2lag${lag}_no_nuts.json" "$mm"
     done
     for lag in "${ROUGH_LAGS[@]}"; do
@@ -287,14 +310,12 @@ rough_lag_ffpm() {
 rough_memory() {
     local run=("$PY" -m tactile_gym.ffpm.frame_memory --episodes 8 --equal-episodes --seed 0
         --segment-mm 30 --window-mm 75 --resolution 64)
-    "$PY" -c "import json; json.dump({'nuts': {'nuts': []}}, open('$DATA/v1_no_nuts.json', 'w'))"
+    v1_no_nuts
     v2_config "$DATA/v2_no_nuts.json" "$no_nuts"
     v2_config "$DATA/v2slow_no_nuts.json" "$no_nuts" "$slow_branches"
     local names=(v1 v2 v2slow)
     for lag in "${ROUGH_LAGS[@]}"; do
-        local lag_s
-        lag_s=$("$PY" -c "print($lag / 1000)")
-        v2_config "$DATA/v2lag${lag}_no_nuts.json" "$no_nuts" "{\"tactip\": {\"skin_lag_s\": $lag_s}}"
+        lag_config "$lag"
         names+=("v2lag${lag}")
     done
     for name in "${names[@]}"; do
@@ -373,14 +394,14 @@ v3_ewrc() {
 rough_check() {
     local mm=${ROUGH_MM[0]}
     if [ -f "$ROUGH_OUT/cnn_v1_${mm}mm.onnx" ]; then
-        "$PY" -m tactile_gym.ffpm.fig1c_check --data "$DATA/v1_rough${mm}" \
-            --model "cnn=$ROUGH_OUT/cnn_v1_${mm}mm.onnx" >"$RES/fig1c_v1_rough${mm}.json"
+        into "$RES/fig1c_v1_rough${mm}.json" "$PY" -m tactile_gym.ffpm.fig1c_check \
+            --data "$DATA/v1_rough${mm}" --model "cnn=$ROUGH_OUT/cnn_v1_${mm}mm.onnx"
     fi
     for mm in "${ROUGH_MM[@]}"; do
         local models=(--model "cnn=$ROUGH_OUT/cnn_${mm}mm.onnx")
         [ -f "$ROUGH_OUT/ffpm_t4_${mm}mm.onnx" ] && models+=(--model "ffpm_t4=$ROUGH_OUT/ffpm_t4_${mm}mm.onnx")
-        "$PY" -m tactile_gym.ffpm.fig1c_check --data "$DATA/v2_rough${mm}" "${models[@]}" \
-            >"$RES/fig1c_rough${mm}.json"
+        into "$RES/fig1c_rough${mm}.json" "$PY" -m tactile_gym.ffpm.fig1c_check \
+            --data "$DATA/v2_rough${mm}" "${models[@]}"
     done
 }
 

@@ -64,6 +64,7 @@ def test_the_key_table_in_the_docs_quotes_the_v2_build() -> None:
     doc = (Path(__file__).parents[1] / "docs" / "skin_memory.md").read_text()
     tactip = deep_merge(default_config(), sensor_preset("tactip-v2"))["tactip"]
     checked = 0
+    v3_quoted: list[str] = []
     for key, default in re.findall(r"^\| `tactip\.([\w.]+)` \| ([^|]+) \|", doc, re.M):
         value = tactip
         for part in key.split("."):
@@ -79,8 +80,10 @@ def test_the_key_table_in_the_docs_quotes_the_v2_build() -> None:
         v3 = re.search(r"`tactip-v3`: ([\d.]+)", default)
         if v3 is not None:
             assert float(v3.group(1)) == sensor_preset("tactip-v3")["tactip"][key], key
+            v3_quoted.append(key)
         checked += 1
     assert checked == 12
+    assert v3_quoted == ["skin_lag_s"]  # the one key v3 changes
 
 
 def test_frame_memory_check_sees_a_force_that_only_a_stack_shows() -> None:

@@ -10,7 +10,7 @@ import numpy as np
 
 from tactile_gym.fileio import OutputError, atomic_path, check_writable
 
-__all__ = ["check_plot_path", "plot_force_trace", "plot_formats"]
+__all__ = ["check_plot_path", "plot_force_trace", "plot_formats", "save_figure"]
 
 
 def plot_formats() -> list[str]:
@@ -85,6 +85,14 @@ def plot_force_trace(
     if title:
         ax.set_title(title)
     fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def save_figure(fig: Any, path: str | Path) -> Path:
+    """Writes matplotlib figure ``fig`` to ``path`` atomically (the old file stays whole until
+    the new one is complete), in the format of ``path``'s suffix, and closes the figure."""
+    import matplotlib.pyplot as plt
+
     out = Path(path)
     try:
         with atomic_path(out) as tmp:  # the format comes from out's suffix, not tmp's

@@ -77,7 +77,7 @@ def plot_fig1c(series: Sequence[Series], out: str | Path, *, title: str | None =
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from tactile_gym.fileio import atomic_path
+    from tactile_gym.plotting import save_figure
 
     fig, (ax_s, ax_m) = plt.subplots(1, 2, figsize=(9, 3.6), dpi=120)
     for s in series:
@@ -98,13 +98,7 @@ def plot_fig1c(series: Sequence[Series], out: str | Path, *, title: str | None =
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    path = Path(out)
-    try:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, format=path.suffix.lower().lstrip(".") or None)
-    finally:
-        plt.close(fig)
-    return path
+    return save_figure(fig, out)
 
 
 def main(argv: Sequence[str] | None = None) -> None:

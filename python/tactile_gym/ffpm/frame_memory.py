@@ -262,8 +262,10 @@ def main(argv: Sequence[str] | None = None) -> None:
     print(_table(scores))
     print(f"({time.perf_counter() - t0:.1f} s)")
     if a.json:
-        with open(a.json, "w") as fh:
-            json.dump({"args": vars(a), "scores": [asdict(s) for s in scores]}, fh, indent=1)
+        from tactile_gym.fileio import atomic_write_text
+
+        doc = {"args": vars(a), "scores": [asdict(s) for s in scores]}
+        atomic_write_text(a.json, json.dumps(doc, indent=1))
 
 
 if __name__ == "__main__":
