@@ -38,9 +38,8 @@ def test_the_figure_is_written_and_not_overwritten(tmp_path: Path) -> None:
     main(["--out", str(out), "--series", f"CNN={src}:cnn", "--series", f"FFPM={src}:ffpm_t4"])
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     before = out.read_bytes()
-    with pytest.raises(SystemExit) as err:
-        main(["--out", str(out), "--series", f"CNN={src}:cnn"])
-    assert err.value.code == 2 and out.read_bytes() == before
+    assert main(["--out", str(out), "--series", f"CNN={src}:cnn"]) == 2
+    assert out.read_bytes() == before
 
 
 @pytest.mark.parametrize(
@@ -52,12 +51,17 @@ def test_the_figure_is_written_and_not_overwritten(tmp_path: Path) -> None:
         ("CNN={src}:mamba", "no model 'mamba'"),
     ],
 )
-def test_bad_series_name_the_problem(tmp_path: Path, spec: str, match: str) -> None:
+def test_bad_series_name_the_problem(
+    tmp_path: Path, spec: str, match: str, capsys: pytest.CaptureFixture[str]
+) -> None:
     src = _check_json(tmp_path)
     with pytest.raises(ConfigError, match=match) as err:
         load_series(spec.format(src=src))
     assert err.value.field == "series"  # type: ignore[attr-defined]
     out = tmp_path / "never.png"
-    with pytest.raises(SystemExit):
-        main(["--out", str(out), "--series", spec.format(src=src)])
+    capsys.readouterr()
+    assert main(["--out", str(out), "--series", spec.format(src=src)]) == 2
+    # One line naming the problem, no traceback.
+    [line] = capsys.readouterr().err.strip().splitlines()
+    assert line.startswith("python -m tactile_gym.ffpm.fig1c_plot: error: ") and match in line
     assert not out.exists()

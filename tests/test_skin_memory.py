@@ -157,3 +157,30 @@ def test_frame_memory_refuses_a_window_that_is_not_positive() -> None:
     for bad in ("0", "-5", "nan"):
         with pytest.raises(SystemExit):
             main(["--window-mm", bad])
+
+
+@pytest.mark.parametrize(
+    "args",
+    [["--config", "{not json"], ["--config", "[1]"], ["--episodes", "0"], ["--speed-mm-s", "20,x"]],
+)
+def test_frame_memory_refuses_bad_options_before_recording(args: list[str]) -> None:
+    from tactile_gym.ffpm.frame_memory import main
+
+    with pytest.raises(SystemExit) as err:
+        main(args)
+    assert err.value.code == 2
+
+
+def test_frame_memory_names_a_bad_config_value_in_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # A value only the env's config check can refuse: one `error:` line naming the field, exit
+    # status 2, no traceback, and no JSON written.
+    from tactile_gym.ffpm.frame_memory import main
+
+    out = tmp_path / "scores.json"
+    assert main(["--resolution", "3", "--episodes", "1", "--json", str(out)]) == 2
+    [line] = capsys.readouterr().err.strip().splitlines()
+    assert line.startswith("python -m tactile_gym.ffpm.frame_memory: error: ")
+    assert "width_px" in line, line
+    assert not out.exists()

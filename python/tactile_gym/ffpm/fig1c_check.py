@@ -98,8 +98,7 @@ def fig1c(
     return out
 
 
-def main(argv: Sequence[str] | None = None) -> None:
-    p = argparse.ArgumentParser(prog="python -m tactile_gym.ffpm.fig1c_check")
+def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data", required=True, help="dataset folder (test split scored)")
     p.add_argument("--model", action="append", required=True, help="NAME=path.onnx (repeat)")
     p.add_argument("--threads", type=int, default=1)
@@ -109,10 +108,21 @@ def main(argv: Sequence[str] | None = None) -> None:
         default=WINDOW_MM,
         help=f"ssim_fz_distance's window, mm of sliding (default {WINDOW_MM:g})",
     )
-    a = p.parse_args(argv)
+    p.set_defaults(func=_run)
+
+
+def _run(a: argparse.Namespace) -> int:
     models = dict(m.split("=", 1) for m in a.model)
     print(json.dumps(fig1c(a.data, models, a.threads, a.window_mm), indent=1))
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m tactile_gym.ffpm.fig1c_check ...``: a bad input is one ``error:`` line."""
+    from tactile_gym.cli import module_main
+
+    return module_main("tactile_gym.ffpm.fig1c_check", _add_arguments, argv, None)
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

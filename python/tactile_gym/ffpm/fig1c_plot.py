@@ -22,7 +22,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from tactile_gym.errors import TactileGymError, config_error
+from tactile_gym.errors import config_error
 
 __all__ = ["Series", "load_series", "main", "plot_fig1c"]
 
@@ -101,12 +101,7 @@ def plot_fig1c(series: Sequence[Series], out: str | Path, *, title: str | None =
     return save_figure(fig, out)
 
 
-def main(argv: Sequence[str] | None = None) -> None:
-    from tactile_gym.plotting import check_plot_path
-
-    p = argparse.ArgumentParser(
-        prog="python -m tactile_gym.ffpm.fig1c_plot", description=__doc__.split("\n\n")[0]
-    )
+def _add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--series", action="append", required=True, help="LABEL=PATH:MODEL (repeatable)")
     p.add_argument("--out", required=True, help="the figure (.png, .pdf, ...)")
     p.add_argument("--title", default=None)
@@ -114,14 +109,26 @@ def main(argv: Sequence[str] | None = None) -> None:
         "--time-window", action="store_true", help="SSIM over 0.5 s windows (ssim_fz) instead"
     )
     p.add_argument("--overwrite", action="store_true", help="replace an existing figure")
-    a = p.parse_args(argv)
-    try:
-        out = check_plot_path(a.out, overwrite=a.overwrite)
-        series = [load_series(s, time_window=a.time_window) for s in a.series]
-        print(f"wrote {plot_fig1c(series, out, title=a.title)}")
-    except TactileGymError as e:
-        p.error(str(e))
+    p.set_defaults(func=_run)
+
+
+def _run(a: argparse.Namespace) -> int:
+    from tactile_gym.plotting import check_plot_path
+
+    out = check_plot_path(a.out, overwrite=a.overwrite)
+    series = [load_series(s, time_window=a.time_window) for s in a.series]
+    print(f"wrote {plot_fig1c(series, out, title=a.title)}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m tactile_gym.ffpm.fig1c_plot ...``: a bad input is one ``error:`` line."""
+    from tactile_gym.cli import module_main
+
+    return module_main(
+        "tactile_gym.ffpm.fig1c_plot", _add_arguments, argv, __doc__.split("\n\n")[0]
+    )
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

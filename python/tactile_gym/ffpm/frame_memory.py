@@ -29,7 +29,13 @@ from typing import Any
 
 import numpy as np
 
-from tactile_gym.commands.options import positive_float
+from tactile_gym.commands.options import (
+    comma_list,
+    json_object,
+    positive_float,
+    positive_int,
+)
+from tactile_gym.commands.options import seed as seed_option
 from tactile_gym.config import deep_merge, default_config
 
 __all__ = ["Recording", "SpeedScore", "record_speed", "score_speeds", "main"]
@@ -208,12 +214,14 @@ def _table(scores: Sequence[SpeedScore]) -> str:
     return "\n".join(rows)
 
 
-def main(argv: Sequence[str] | None = None) -> None:
-    p = argparse.ArgumentParser(
-        prog="python -m tactile_gym.ffpm.frame_memory", description=__doc__.split("\n\n")[0]
+def _add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--speed-mm-s",
+        type=comma_list(positive_float),
+        default=[20.0, 150.0],
+        help="comma-separated sliding speeds (default 20,150)",
     )
-    p.add_argument("--speed-mm-s", default="20,150", help="comma-separated sliding speeds")
-    p.add_argument("--episodes", type=int, default=5, help="episodes at the slowest speed")
+    p.add_argument("--episodes", type=positive_int, default=5, help="episodes at the slowest speed")
     p.add_argument(
         "--equal-episodes",
         action="store_true",
@@ -222,16 +230,23 @@ def main(argv: Sequence[str] | None = None) -> None:
     )
     p.add_argument(
         "--segment-mm",
-        type=float,
+        type=positive_float,
         default=None,
         help="change the target force every this many mm of sliding (default: every 0.6 s)",
     )
-    p.add_argument("--seed", type=int, default=0, help="master seed")
+    p.add_argument("--seed", type=seed_option, default=0, help="master seed")
     p.add_argument("--resolution", type=int, default=32, help="camera width = height, px")
-    p.add_argument("--stack", type=int, default=4, help="frames in the stack")
-    p.add_argument("--components", type=int, default=32, help="principal components per frame")
+    p.add_argument("--stack", type=positive_int, default=4, help="frames in the stack")
+    p.add_argument(
+        "--components", type=positive_int, default=32, help="principal components per frame"
+    )
     p.add_argument("--model", choices=("ridge", "knn"), default="ridge")
-    p.add_argument("--config", default="{}", help="JSON config overrides (e.g. tactip.skin_memory)")
+    p.add_argument(
+        "--config",
+        type=json_object("--config"),
+        default={},
+        help="JSON config overrides, inline or a .json file (e.g. tactip.skin_memory)",
+    )
     p.add_argument(
         "--window-mm",
         type=positive_float,
@@ -239,10 +254,12 @@ def main(argv: Sequence[str] | None = None) -> None:
         help="also score the F_z SSIM over windows of this many mm of sliding (with --segment-mm)",
     )
     p.add_argument("--json", default=None, help="write the scores here as JSON")
-    a = p.parse_args(argv)
-    speeds = [float(s) for s in a.speed_mm_s.split(",")]
-    overrides = json.loads(a.config)
-    cfg = deep_merge(default_config(), overrides)
+    p.set_defaults(func=_run)
+
+
+def _run(a: argparse.Namespace) -> int:
+    speeds = a.speed_mm_s
+    cfg = deep_merge(default_config(), a.config)
     cfg = deep_merge(cfg, {"camera": {"width_px": a.resolution, "height_px": a.resolution}})
     t0 = time.perf_counter()
     recs, index = [], 0
@@ -264,9 +281,20 @@ def main(argv: Sequence[str] | None = None) -> None:
     if a.json:
         from tactile_gym.fileio import atomic_write_text
 
-        doc = {"args": vars(a), "scores": [asdict(s) for s in scores]}
+        args = {k: v for k, v in vars(a).items() if k not in ("func", "command_line")}
+        doc = {"args": args, "scores": [asdict(s) for s in scores]}
         atomic_write_text(a.json, json.dumps(doc, indent=1))
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m tactile_gym.ffpm.frame_memory ...``: a bad input is one ``error:`` line."""
+    from tactile_gym.cli import module_main
+
+    return module_main(
+        "tactile_gym.ffpm.frame_memory", _add_arguments, argv, __doc__.split("\n\n")[0]
+    )
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())
