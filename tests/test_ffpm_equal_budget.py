@@ -60,6 +60,10 @@ def test_the_report_scores_the_rows_here_and_names_the_rest(trained):
     assert "| yes | yes | " in t3 and "| no | no | not run (no record)" in t3
     fig1c = text.split("## Fig. 1c")[1].split("## Targets")[0]
     assert "| all | " in fig1c and "CNN F_z SSIM at" in fig1c
+    # Both of fig1c_check's SSIM windows: 25 frames, and 75 mm of sliding (a frame rate known).
+    assert "CNN SSIM F_z, 75 mm" in fig1c and fig1c.count("over 75 mm windows, ") == 2
+    all_row = next(ln for ln in fig1c.splitlines() if ln.startswith("| all | "))
+    assert "nan" not in all_row
     assert "FFPM beats 0 of the 1 baselines" in text or "FFPM beats 1 of the 1 baselines" in text
     assert "reference: `" in text and (out.parent / "table1" / "per_speed_mae.png").exists()
     j = json.loads(out.with_suffix(".json").read_text())

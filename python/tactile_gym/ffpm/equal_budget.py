@@ -28,7 +28,7 @@ import argparse
 import json
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -40,6 +40,7 @@ from tactile_gym.reporting import git_commit, machine_info, produced_by, table, 
 
 from .dataset import SplitArrays
 from .evaluate import predict_every_frame
+from .fig1c_check import WINDOW_MM
 from .metrics import force_metrics
 from .report import Scored, _Data, _per_speed_compare, _score
 
@@ -280,15 +281,18 @@ def _table3(by_key: dict[str, Scored], data: _Data) -> list[str]:
 
 def _fig1c(by_key: dict[str, Scored], data: _Data) -> list[str]:
     """Fig. 1c on these frames: the single-frame CNN against FFPM per sliding speed, on the
-    frames both scored, and the sensor issue's acceptance checks on them."""
+    frames both scored, and the sensor issue's acceptance checks on them, with the F_z SSIM
+    over 0.5 s windows and over windows of equal sliding (``fig1c_check``)."""
     cnn, head = by_key["cnn"], by_key[HEAD]
     if not (cnn.ok and head.ok and cnn.pred is not None and head.pred is not None):
         return ["Not drawn: the single-frame CNN or FFPM was not scored."]
     cmp = _per_speed_compare(data, cnn, head)
     speeds = [k for k in cmp if k != "all"]
+    mm = f"{WINDOW_MM:g} mm"
     header = [
         "speed (mm/s)", "frames", "CNN MAE", "FFPM MAE", "CNN − FFPM", "CNN SSIM F_z",
-        "FFPM SSIM F_z", "CNN SSIM \\|F_xy\\|", "FFPM SSIM \\|F_xy\\|",
+        "FFPM SSIM F_z", f"CNN SSIM F_z, {mm}", f"FFPM SSIM F_z, {mm}", "CNN SSIM \\|F_xy\\|",
+        "FFPM SSIM \\|F_xy\\|",
     ]  # fmt: skip
     cells = []
     for v in [*speeds, "all"]:
@@ -301,8 +305,7 @@ def _fig1c(by_key: dict[str, Scored], data: _Data) -> list[str]:
                 f"{a['mae_n']:.4f}",
                 f"{b['mae_n']:.4f}",
                 f"{a['mae_n'] - b['mae_n']:+.4f}",
-                f"{a['ssim_fz']:.3f}",
-                f"{b['ssim_fz']:.3f}",
+                *(f"{m[k]:.3f}" for k in ("ssim_fz", "ssim_fz_distance") for m in (a, b)),
                 f"{a['ssim_fxy']:.3f}",
                 f"{b['ssim_fxy']:.3f}",
             ]
@@ -314,18 +317,24 @@ def _fig1c(by_key: dict[str, Scored], data: _Data) -> list[str]:
     def said(ok: bool) -> str:
         return "met" if ok else "missed"
 
+    def ssim_check(row: dict[str, float], bound: str, ok: Callable[[float], bool]) -> str:
+        time_w, dist_w = row["ssim_fz"], row["ssim_fz_distance"]
+        text = f"{time_w:.3f} over 0.5 s windows, {said(ok(time_w))}"
+        if np.isfinite(dist_w):
+            text += f"; {dist_w:.3f} over {mm} windows, {said(ok(dist_w))}"
+        return f"({bound}): {text}."
+
     rising = all(x < y for x, y in zip(cnn_mae, cnn_mae[1:], strict=False))
     growing = all(x < y for x, y in zip(gap, gap[1:], strict=False))
     return [
         *table(header, cells),
         "",
         "The sensor issue's Fig. 1c checks on these frames (SSIM: the per-episode mean of "
-        "`report ffpm`'s 1-D SSIM of the F_z trace, on the frames both models scored):",
+        "`report ffpm`'s 1-D SSIM of the F_z trace, on the frames both models scored, over "
+        f"windows of 25 frames and of {mm} of sliding, `fig1c_check`'s two windows):",
         "",
-        f"- CNN F_z SSIM at {speeds[0]} mm/s {slow['ssim_fz']:.3f} (≥ 0.9): "
-        f"{said(slow['ssim_fz'] >= 0.9)}.",
-        f"- CNN F_z SSIM at {speeds[-1]} mm/s {fast['ssim_fz']:.3f} (≤ 0.75): "
-        f"{said(fast['ssim_fz'] <= 0.75)}.",
+        f"- CNN F_z SSIM at {speeds[0]} mm/s {ssim_check(slow, '≥ 0.9', lambda x: x >= 0.9)}",
+        f"- CNN F_z SSIM at {speeds[-1]} mm/s {ssim_check(fast, '≤ 0.75', lambda x: x <= 0.75)}",
         f"- CNN MAE rising with speed ({' → '.join(f'{x:.3f}' for x in cnn_mae)}): {said(rising)}.",
         f"- FFPM's advantage growing with speed ({' → '.join(f'{x:+.3f}' for x in gap)}): "
         f"{said(growing)}.",

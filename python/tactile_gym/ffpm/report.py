@@ -66,6 +66,7 @@ from .dataset import (
     same_dataset,
 )
 from .evaluate import model_window_shape, open_session, predict_last_frames
+from .fig1c_check import WINDOW_MM, distance_window
 from .metrics import force_metrics, per_speed_metrics
 from .model_files import streaming_paths, verify_model_files
 from .report_plots import _plot_per_speed, _plot_traces
@@ -285,7 +286,8 @@ def _nanmean(x: Sequence[float]) -> float:
 
 def _per_speed_compare(data: _Data, a: Scored, b: Scored) -> dict[str, dict[str, Any]]:
     """Per speed (and ``"all"``), for models a and b on the frames both scored: metrics and trace
-    similarity."""
+    similarity; ``ssim_fz_distance`` over windows of ``fig1c_check.WINDOW_MM`` of sliding
+    (NaN for a dataset with no frame rate)."""
     assert a.pred is not None and b.pred is not None
     both = ~np.isnan(a.pred[:, 0]) & ~np.isnan(b.pred[:, 0])
     out: dict[str, dict[str, Any]] = {}
@@ -303,6 +305,7 @@ def _per_speed_compare(data: _Data, a: Scored, b: Scored) -> dict[str, dict[str,
             fm = force_metrics(m.pred[sel], true[sel])
             sim: dict[str, list[float]] = {
                 "ssim_fz": [],
+                "ssim_fz_distance": [],
                 "ssim_fxy": [],
                 "pearson_fz": [],
                 "pearson_fxy": [],
@@ -315,6 +318,9 @@ def _per_speed_compare(data: _Data, a: Scored, b: Scored) -> dict[str, dict[str,
                 p, t = m.pred[idx].astype(np.float64), true[idx].astype(np.float64)
                 pxy, txy = np.hypot(p[:, 0], p[:, 1]), np.hypot(t[:, 0], t[:, 1])
                 sim["ssim_fz"].append(ssim_1d(p[:, 2], t[:, 2]))
+                if data.ds.fps is not None:
+                    w = distance_window(WINDOW_MM, float(data.test.speed_mm_s[k]), data.ds.fps)
+                    sim["ssim_fz_distance"].append(ssim_1d(p[:, 2], t[:, 2], window=w))
                 sim["ssim_fxy"].append(ssim_1d(pxy, txy))
                 sim["pearson_fz"].append(_pearson(p[:, 2], t[:, 2]))
                 sim["pearson_fxy"].append(_pearson(pxy, txy))
