@@ -141,10 +141,13 @@ report() {
 ewrc() {
     # EWRC tuned for Table I's FFPM on validation (alpha and K on the val split, beta and the
     # prediction steps on loop rollouts with validation seeds), scored on the test split and in
-    # the loop: docs/results/ewrc_tune_TAG.md.
+    # the loop: docs/results/ewrc_tune_v2.md, ewrc_tune_v3_coverage.md (ewrc_tune_v3.md is the
+    # v3 rough recipe's, scripts/fig1c_runs.sh v3_ewrc).
+    local name=ewrc_tune_$TAG
+    [ "$TAG" = v2 ] || name=${name}_coverage
     step "${TAG}_ewrc" "$TG" ewrc-tune --data "$DATA/sim64" --model "$OUT/ffpm_t4.onnx" \
         --sensor "$SENSOR" --tracks line --episodes 2 --val-episodes 1 --seed 0 \
-        --json "docs/results/ewrc_tune_$TAG.json" --report "docs/results/ewrc_tune_$TAG.md" \
+        --json "docs/results/$name.json" --report "docs/results/$name.md" \
         --note "FFPM trained for 15 min on $SENSOR frames ($OUT/ffpm_t4, scripts/ffpm_v2_runs.sh; its ONNX file is not committed: rerun that script's table1 step to make it); dataset $DATA/sim64 (its val and test splits), loop rollouts on $SENSOR."
 }
 
