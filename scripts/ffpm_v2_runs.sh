@@ -131,7 +131,7 @@ report() {
     local note
     case $TAG in
         v2) note="Every row trained on 1 torch thread beside one other process on the other core (its pair, or for the FFPM row the pytest suite): the first FFPM run shared its core with other work of this session and saw 30 % fewer windows (69,683, test MAE 0.340 N; its record is models/v2/attempts/ffpm_t4_contended.json), so it was rerun and the rerun is the row here." ;;
-        *) note="On $SENSOR frames (SENSOR=$SENSOR scripts/ffpm_v2_runs.sh). Every row trained on 1 torch thread beside its pair of the same step on the other core (table1, seeds, table2), with no other training or test run beside it." ;;
+        *) note="On $SENSOR frames (SENSOR=$SENSOR scripts/ffpm_v2_runs.sh). Every row trained on 1 torch thread beside its pair of the same step on the other core, with no other training or test run beside it." ;;
     esac
     step "${TAG}_report" "$TG" report equal-budget --models "$OUT" --data "$DATA/sim64" \
         --reference models/ffpm_t4.onnx --out "docs/results/ffpm_$TAG.md" --threads 1 --quiet \

@@ -99,8 +99,8 @@ def test_paired_episode_mae_is_per_episode_on_common_frames(trained):
         ("ffpm_v2_pidva.json", "fig1c", set()),
         # Table I on the tactip-v3 rough recipe: one seed per row but the single-frame CNN.
         ("ffpm_v3_rough.json", "fig1c_v3", {"ffpm_t4_seed1", "ffpm_t4_seed2", "cnn_gru_seed1"}),
-        # The v2 recipe on tactip-v3 frames: the seeds step ran, not Table III's seed 1.
-        ("ffpm_v3.json", "v3", {"ffpm_t4_seed1", "cnn_seed1"}),
+        # The v2 recipe on tactip-v3 frames: every row but the CNN's second seed.
+        ("ffpm_v3.json", "v3", {"cnn_seed1"}),
     ],
 )
 def test_the_committed_equal_budget_reports_agree_with_the_training_records(
