@@ -5,8 +5,9 @@
 #
 #   [SENSOR=tactip-v3] scripts/ffpm_v2_runs.sh [STEP ...]
 #       STEP: datasets table1 ablations (= table2 table3) seeds report ewrc loop heldout
-#       (default: all but ewrc and heldout, in that order). SENSOR (default tactip-v2) picks the build; its tag (v2, v3) names the data
-#       (data/TAG), the models (models/TAG), the logs (TAG_*) and the reports.
+#       (default: all but ewrc and heldout, in that order). SENSOR (default tactip-v2) picks
+#       the build; its tag (v2, v3) names the data (data/TAG), the models (models/TAG), the
+#       logs (TAG_*) and the reports.
 #
 # Sized for a shared 2-core CPU machine with no GPU: two trainings side by side, one torch thread
 # each, so every row gets the same compute. Every row sees the same windows (the coverage
@@ -117,13 +118,12 @@ heldout() {
     step "${TAG}_heldout" "$TG" dataset record --out "$DATA/heldout" --trajectory line,circle \
         --speed-mm-s 35,120 --episodes 2 --seed 7 --frames-per-second 50 --resolution 64 \
         --drivers coverage --config "$DATA/tactip_$TAG.json" --val-frac 0 --test-frac 0 --quiet
-    local model json
+    local model
     for model in ffpm_t4 cnn_gru; do
         step "${TAG}_heldout_$model" "$TG" eval-ffpm --data "$DATA/heldout" --split train \
             --model "$OUT/$model.onnx" --threads 1 --json
-        json=docs/results/ffpm_${TAG}_heldout_$model.json
-        tail -n 1 "$LOGS/${TAG}_heldout_$model.log" >"$json.partial"
-        mv "$json.partial" "$json"
+        # --json prints the result as the log's last line.
+        into "docs/results/ffpm_${TAG}_heldout_$model.json" tail -n 1 "$LOGS/${TAG}_heldout_$model.log"
     done
 }
 

@@ -48,19 +48,6 @@ cfg = functools.reduce(deep_merge, map(json.loads, sys.argv[2:]), sensor_preset(
 json.dump(cfg, open(sys.argv[1], 'w'), indent=1)" "$@"
 }
 
-# into FILE CMD...: CMD's standard output into FILE, renamed into place only when CMD succeeds,
-# so a failed run leaves the old FILE whole.
-into() {
-    local file=$1 rc=0
-    shift
-    "$@" >"$file.tmp" || rc=$?
-    if [ "$rc" -ne 0 ]; then
-        rm -f "$file.tmp"
-        return "$rc"
-    fi
-    mv "$file.tmp" "$file"
-}
-
 datasets() {
     v2_config "$DATA/tactip_v2.json"
     step fig1c_v2_pidva "$TG" dataset record --out "$DATA/v2_pidva" --trajectory line,circle \
