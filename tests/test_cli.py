@@ -208,3 +208,14 @@ def test_module_main_records_the_command_and_maps_errors(
         capsys.readouterr().err.strip()
         == "python -m pkg.mod: error: invalid config field `n`: negative"
     )
+
+
+def test_recorded_args_is_json_ready_without_dispatch_entries() -> None:
+    from tactile_gym.commands.options import recorded_args
+
+    ns = argparse.Namespace(
+        out=Path("runs/x"), seed=3, func=print, command_line="python -m m", speeds=[20.0]
+    )
+    record = recorded_args(ns)
+    assert record == {"out": "runs/x", "seed": 3, "speeds": [20.0]}
+    json.dumps(record)  # every value serialises

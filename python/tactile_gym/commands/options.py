@@ -22,6 +22,7 @@ __all__ = [
     "non_negative_int",
     "positive_float",
     "positive_int",
+    "recorded_args",
     "seed",
 ]
 
@@ -178,3 +179,13 @@ def add_env_option(p: argparse.ArgumentParser) -> None:
         default="NutTrack-v0",
         help="env id, with or without 'tactile_gym/' (default NutTrack-v0)",
     )
+
+
+def recorded_args(args: argparse.Namespace) -> dict[str, Any]:
+    """The parsed options as a JSON-ready record of how a result was made: paths as strings,
+    without the dispatch function and the command line that ``cli`` adds beside them."""
+    return {
+        k: (str(v) if isinstance(v, Path) else v)
+        for k, v in vars(args).items()
+        if k not in ("func", "command_line")
+    }

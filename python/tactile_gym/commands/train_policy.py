@@ -36,7 +36,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from tactile_gym.commands.options import non_negative_int, positive_int
+from tactile_gym.commands.options import non_negative_int, positive_int, recorded_args
 from tactile_gym.commands.subcommand import entry_points
 from tactile_gym.envs.args import ACTION_MODES
 
@@ -226,9 +226,7 @@ def run(args: argparse.Namespace) -> int:
     out = args.out or Path("models/policies") / (
         args.algo + ("-residual" if args.action_mode == "residual" else "")
     )
-    record_args = {
-        k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items() if k != "func"
-    }
+    record_args = recorded_args(args)
     try:
         rec = train(
             args.algo,

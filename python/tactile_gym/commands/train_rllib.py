@@ -8,6 +8,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from tactile_gym.commands.options import recorded_args
+
 __all__ = ["run_rllib"]
 
 #: SB3-only options and their defaults: given otherwise with ``--engine rllib``, refused.
@@ -111,9 +113,7 @@ def run_rllib(args: argparse.Namespace) -> int:
         1,
         action_config(cfg.get("config")),
     )
-    record_args = {
-        k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items() if k != "func"
-    }
+    record_args = recorded_args(args)
     rec = train_rllib(
         plan,
         card,

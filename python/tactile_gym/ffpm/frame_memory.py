@@ -34,6 +34,7 @@ from tactile_gym.commands.options import (
     json_object,
     positive_float,
     positive_int,
+    recorded_args,
 )
 from tactile_gym.commands.options import seed as seed_option
 from tactile_gym.config import deep_merge, default_config
@@ -281,8 +282,7 @@ def _run(a: argparse.Namespace) -> int:
     if a.json:
         from tactile_gym.fileio import atomic_write_text
 
-        args = {k: v for k, v in vars(a).items() if k not in ("func", "command_line")}
-        doc = {"args": args, "scores": [asdict(s) for s in scores]}
+        doc = {"args": recorded_args(a), "scores": [asdict(s) for s in scores]}
         atomic_write_text(a.json, json.dumps(doc, indent=1))
     return 0
 
