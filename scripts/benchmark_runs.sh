@@ -44,5 +44,21 @@ train_and_ship() {  # algo action-mode config timesteps obs...
 train_and_ship sac residual "$RESIDUAL" 300000 oracle ft ffpm_ewrc
 train_and_ship sac velocity "$VELOCITY" 300000 oracle ffpm_ewrc ft
 train_and_ship ppo velocity "$VELOCITY" 600000 oracle ffpm_ewrc ft
+# SAC residual on ffpm_ewrc again at 4x the budget, with 4 and with 16 stacked observations (16 =
+# 80 ms at 200 Hz: four camera frames of the estimate, the F/T delay), side by side on the 2-core
+# Zen 5 (2026-12-25); both against the shipped ffpm_ewrc cards per speed band on the validation
+# split (selection only; runs/val/val_sac_long.md), then the fs16 run shipped (its validation
+# score 0.935 N against the shipped SAC card's 1.169; the PPO card's 0.814 stays the best):
+for fs in 4 16; do
+  timeout 80m $TG train-baseline --algo sac --obs ffpm_ewrc --action-mode residual \
+    --frame-stack "$fs" --timesteps 1200000 --checkpoints 6 --config "$RESIDUAL" --jobs 1 \
+    --out "runs/baselines/sac-residual-ffpm_ewrc-fs$fs-long" &
+done
+wait
+$TG benchmark --split validation --obs ffpm_ewrc --episodes 24 --fig8-episodes 0 --jobs 1 \
+  --controllers pid-va,ppo-residual-fs4-ffpm_ewrc-v2,sac-residual-fs4-ffpm_ewrc,runs/baselines/sac-residual-ffpm_ewrc-fs16-long.json,runs/baselines/sac-residual-ffpm_ewrc-fs4-long.json \
+  --out runs/val --name val_sac_long --no-progress
+.venv/bin/python scripts/ship_card.py runs/baselines/sac-residual-ffpm_ewrc-fs16-long \
+  sac-residual-fs16-ffpm_ewrc
 # The image card brings its own obs mode (PID-VA runs on it too, for the paired differences).
 $TG benchmark --controllers all --obs oracle,ft,ffpm_ewrc --out docs/results --name benchmark_v1

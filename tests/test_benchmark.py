@@ -198,9 +198,19 @@ def test_benchmark_outputs_and_determinism(tmp_path: Path) -> None:
     paths = write_outputs(a, tmp_path, 2.0)
     md = paths["md"].read_text()
     assert "Δ vs PID-VA" in md and "Fig. 8 track" in md
+    assert "## Generated test tracks" in md and "generated test tracks" in md
     assert len(paths["csv"].read_text().splitlines()) == 1 + len(a.results)
     assert json.loads(paths["json"].read_text())["suite"] == "nut_track_v1"
     assert (tmp_path / "benchmark" / "force_2.png").stat().st_size > 10_000
+
+
+def test_a_validation_run_says_validation_in_its_report(tmp_path: Path) -> None:
+    run = run_benchmark(
+        ["pid-va"], split="validation", episodes=1, fig8_episodes=0, jobs=1, progress=False
+    )
+    md = write_outputs(run, tmp_path, 2.0)["md"].read_text()
+    assert "validation split" in md and "## Generated validation tracks" in md
+    assert "test tracks" not in md
 
 
 def test_training_split_is_never_reported() -> None:

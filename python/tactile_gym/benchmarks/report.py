@@ -159,13 +159,13 @@ def markdown(run: BenchmarkRun, figures: Mapping[str, Path], out_dir: Path) -> s
         "zero. RMSE track counts an early stop as lost contact for the rest of the track; the "
         "nut columns cover tracks with nuts only. Entrants act on the env's observation alone.",
         "",
-        "## Headline: RMSE over the track (N), generated test tracks",
+        f"## Headline: RMSE over the track (N), generated {run.split} tracks",
         "",
         "Bold: the paired 95 % CI against PID-VA on the same observation lies below zero.",
         "",
         *headline_lines(run.cells),
         "",
-        "## Generated test tracks",
+        f"## Generated {run.split} tracks",
         "",
         *_leaderboard_lines(run.cells, "suite"),
     ]
