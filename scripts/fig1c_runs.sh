@@ -3,7 +3,8 @@
 # loses the force on tactip-v2, behind the "Fig. 1c on PID-VA-only data" and "Fig. 1c on a rough
 # plate" sections of docs/results/sensor_memory.md.
 #
-#   scripts/fig1c_runs.sh [STEP ...]     STEP: datasets train check memory rivals baselines report
+#   scripts/fig1c_runs.sh [STEP ...]     STEP: datasets train check memory rivals baselines table2
+#                                         table3 report
 #                                         rough_data rough_cnn rough_ffpm rough_control rough_check
 #                                         rough_slow rough_memory rough_lag rough_lag_ffpm
 #                                         rough_plot v3_table1 v3_report v3_ewrc
@@ -98,6 +99,26 @@ baselines() {
     train_any mamba_sea --arch mamba-sea --frames 4 &
     train_row cnn_seed1 --arch cnn --frames 1 --seed 1 &
     wait
+}
+
+# Tables II (the frame count T) and III (flow extractor x attention) on these data, at the same
+# budget: whether the coverage mix's ablations (docs/results/ffpm_v2.md) hold under one force
+# controller. The last row trained while the other core ran a one-worker validation benchmark of
+# policy cards (scripts/benchmark_runs.sh), not another row.
+table2() {
+    train_row ffpm_t1 --arch ffpm --frames 1 &
+    train_row ffpm_t2 --arch ffpm --frames 2 &
+    wait
+    train_row ffpm_t8 --arch ffpm --frames 8 &
+    train_row ffpm_t16 --arch ffpm --frames 16 &
+    wait
+}
+
+table3() {
+    train_row ffpm_no_extractor --arch ffpm --frames 4 --no-extractor &
+    train_row ffpm_no_attention --arch ffpm --frames 4 --no-attention &
+    wait
+    train_row ffpm_neither --arch ffpm --frames 4 --no-extractor --no-attention
 }
 
 check() {
@@ -396,15 +417,15 @@ rough_check() {
 report() {
     step fig1c_report "$TG" report equal-budget --models "$OUT" --data "$DATA/v2_pidva" \
         --reference models/ffpm_t4.onnx --out docs/results/ffpm_v2_pidva.md --threads 1 --quiet \
-        --note "On PID-VA-only tactip-v2 data (scripts/fig1c_runs.sh: the v2 equal-budget recipe with --drivers legacy). Every row trained on 1 torch thread beside one other training on the other core: FFPM beside the CNN (with a niced pytest file beside both for 9 of their 15 min), FFPM seed 1 beside CNN-GRU, FFPM seed 2 beside CNN-GRU seed 1, CNN-ViT beside EfficientViT, Mamba-Sea beside CNN seed 1 (a niced pytest run of 5 s of CPU beside the CNN-ViT pair). The ablations (Tables II and III) were not trained on these data; they are in ffpm_v2.md, on the coverage driver mix."
+        --note "On PID-VA-only tactip-v2 data (scripts/fig1c_runs.sh: the v2 equal-budget recipe with --drivers legacy). Every row trained on 1 torch thread beside one other training on the other core: FFPM beside the CNN (with a niced pytest file beside both for 9 of their 15 min), FFPM seed 1 beside CNN-GRU, FFPM seed 2 beside CNN-GRU seed 1, CNN-ViT beside EfficientViT, Mamba-Sea beside CNN seed 1 (a niced pytest run of 5 s of CPU beside the CNN-ViT pair). Tables II and III (steps table2 and table3, 2026-12-25, on a 2-core Zen 5 EPYC): T = 1 beside T = 2, T = 8 beside T = 16, no flow extractor beside no attention, and neither beside a one-worker benchmark of policy cards on the validation split."
 }
 
 steps=("$@")
-[ ${#steps[@]} -eq 0 ] && steps=(datasets train check memory rivals baselines report rough_data rough_cnn rough_ffpm rough_check rough_slow
+[ ${#steps[@]} -eq 0 ] && steps=(datasets train check memory rivals baselines table2 table3 report rough_data rough_cnn rough_ffpm rough_check rough_slow
     rough_memory rough_lag rough_lag_ffpm rough_plot v3_table1 v3_ewrc)
 for s in "${steps[@]}"; do
     case $s in
-        datasets | train | check | memory | rivals | baselines | report) "$s" ;;
+        datasets | train | check | memory | rivals | baselines | table2 | table3 | report) "$s" ;;
         rough_data | rough_cnn | rough_ffpm | rough_control | rough_check | rough_slow) "$s" ;;
         rough_memory | rough_lag | rough_lag_ffpm | rough_plot | v3_table1 | v3_report | v3_ewrc) "$s" ;;
         *) echo "unknown step $s" >&2; exit 2 ;;
