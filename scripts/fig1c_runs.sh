@@ -103,8 +103,8 @@ baselines() {
 
 # Tables II (the frame count T) and III (flow extractor x attention) on these data, at the same
 # budget: whether the coverage mix's ablations (docs/results/ffpm_v2.md) hold under one force
-# controller. The last row trained while the other core ran a one-worker validation benchmark of
-# policy cards (scripts/benchmark_runs.sh), not another row.
+# controller. The last row had no other row beside it (its first 3 min: a one-worker validation
+# benchmark of policy cards, scripts/benchmark_runs.sh).
 table2() {
     train_row ffpm_t1 --arch ffpm --frames 1 &
     train_row ffpm_t2 --arch ffpm --frames 2 &
@@ -417,7 +417,7 @@ rough_check() {
 report() {
     step fig1c_report "$TG" report equal-budget --models "$OUT" --data "$DATA/v2_pidva" \
         --reference models/ffpm_t4.onnx --out docs/results/ffpm_v2_pidva.md --threads 1 --quiet \
-        --note "On PID-VA-only tactip-v2 data (scripts/fig1c_runs.sh: the v2 equal-budget recipe with --drivers legacy). Every row trained on 1 torch thread beside one other training on the other core: FFPM beside the CNN (with a niced pytest file beside both for 9 of their 15 min), FFPM seed 1 beside CNN-GRU, FFPM seed 2 beside CNN-GRU seed 1, CNN-ViT beside EfficientViT, Mamba-Sea beside CNN seed 1 (a niced pytest run of 5 s of CPU beside the CNN-ViT pair). Tables II and III (steps table2 and table3, 2026-12-25, on a 2-core Zen 5 EPYC): T = 1 beside T = 2, T = 8 beside T = 16, no flow extractor beside no attention, and neither beside a one-worker benchmark of policy cards on the validation split."
+        --note "On PID-VA-only tactip-v2 data (scripts/fig1c_runs.sh: the v2 equal-budget recipe with --drivers legacy). Every row trained on 1 torch thread beside one other training on the other core: FFPM beside the CNN (with a niced pytest file beside both for 9 of their 15 min), FFPM seed 1 beside CNN-GRU, FFPM seed 2 beside CNN-GRU seed 1, CNN-ViT beside EfficientViT, Mamba-Sea beside CNN seed 1 (a niced pytest run of 5 s of CPU beside the CNN-ViT pair). Tables II and III (steps table2 and table3, 2026-12-25, on a 2-core Zen 5 EPYC): T = 1 beside T = 2, T = 8 beside T = 16, no flow extractor beside no attention, and neither with the other core idle but for its first 3 min (a one-worker benchmark of policy cards on the validation split) and 20 s of tests."
 }
 
 steps=("$@")
