@@ -20,9 +20,10 @@
 # the same way (`rivals`), the rest of Table I (`baselines`) and `report equal-budget` on all.
 # The rough_* steps are Fig. 1c's own experiment (a rough plate, no nuts; see rough_data). Wall
 # times on a 2-core Zen 5 EPYC: datasets 50 s, train 16 min, check 12 s, memory 90 s, rivals
-# 32 min, baselines 34 min, report 90 s, rough_data 2 min, rough_cnn, rough_ffpm (beside
-# rough_control) and rough_slow 16-17 min each, rough_check 20 s, rough_memory 5 min, rough_lag 17 min,
-# rough_lag_ffpm 16 min, rough_plot 3 s, v3_table1 35 min, v3_ewrc 90 s.
+# 32 min, baselines 34 min, table2 33 min, table3 32 min, report 2 min, rough_data 2 min,
+# rough_cnn, rough_ffpm (beside rough_control) and rough_slow 16-17 min each, rough_check 20 s,
+# rough_memory 5 min, rough_lag 17 min, rough_lag_ffpm 16 min, rough_plot 3 s, v3_table1 35 min,
+# v3_ewrc 90 s.
 # Outputs: models/fig1c/*.json, models/fig1c_rough/*.json and models/fig1c_v3/*.json (training
 # records; the ONNX files
 # are not committed), docs/results/sensor_memory/fig1c_*.json and v{1,2}_slow_*.json,
