@@ -95,6 +95,7 @@ def test_a_trained_baseline_card_runs_in_a_plain_loop(
     [
         ({"vector_env": "subproc"}, "vector_env"),
         ({"obs_mode": "image", "frame_stack": 4}, "frame_stack"),
+        ({"band_weights": {"2": 1.0, "15": 1.0}}, "band_weights"),
     ],
 )
 def test_a_bad_baseline_spec_is_a_config_error(tmp_path: Path, changes: dict, field: str) -> None:

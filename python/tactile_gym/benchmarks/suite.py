@@ -14,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from functools import cache
 from pathlib import Path
@@ -82,6 +83,42 @@ class Suite:
             raise config_error("split", f"{split!r} is not one of {list(SPLITS)}")
         s = self.spec["splits"][split]
         return range(int(s["first_seed"]), int(s["first_seed"]) + int(s["count"]))
+
+    def band_weights(self, value: object, name: str = "band_weights") -> list[float] | None:
+        """``value`` (a mapping of this suite's band names to relative chances, or None) checked
+        and normalised to one probability per band in ``bands`` order; None stays None. A bad
+        value raises ``ConfigError`` under ``name``."""
+        if value is None:
+            return None
+        if not isinstance(value, Mapping) or set(value) != set(self.bands):
+            raise config_error(name, f"{value!r}: expected a weight for each band {self.bands}")
+        weights = []
+        for band in self.bands:
+            w = value[band]
+            if isinstance(w, bool) or not isinstance(w, int | float) or not 0 <= w < math.inf:
+                raise config_error(name, f"band {band!r}: {w!r} is not a finite weight >= 0")
+            weights.append(float(w))
+        total = sum(weights)
+        if total <= 0.0:
+            raise config_error(name, "the weights sum to 0: no band could be drawn")
+        return [w / total for w in weights]
+
+    def draw_seed(
+        self, split: str, rng: np.random.Generator, band_p: Sequence[float] | None = None
+    ) -> int:
+        """A track seed of ``split`` drawn with ``rng``: uniformly over the split (so every band
+        equally often), or a band by the probabilities ``band_p`` (``band_weights``' output)
+        first, then uniformly over that band's seeds. Training uses the weights because a band's
+        episodes last in inverse proportion to its speed: drawn equally often, the 15 % band
+        gets about 8 % of the env steps and the 2 % band 57 %."""
+        seeds = self.seeds(split)
+        if band_p is None:
+            return int(seeds[int(rng.integers(len(seeds)))])
+        n = len(self.bands)
+        k = int(rng.choice(n, p=np.asarray(band_p)))
+        # A seed's band is bands[seed % n] (`_draw_track`).
+        of_band = range(seeds.start + (k - seeds.start) % n, seeds.stop, n)
+        return int(of_band[int(rng.integers(len(of_band)))])
 
     def track(self, seed: int, split: str | None = None) -> Track:
         """The track drawn from ``seed`` (its split is the one whose range holds it)."""

@@ -39,7 +39,8 @@ class SuiteTrackEnv(gym.Env[Any, Any]):
 
     ``env_kwargs`` hold what the learner observes and how it acts (``obs_mode``,
     ``action_mode``, ``ewrc``, ...) and may add ``config`` entries (e.g. reward shaping) that
-    are merged over each track's config."""
+    are merged over each track's config. ``band_weights``: each speed band's relative chance
+    at a reset, as the env's ``suite_band_weights`` (default every track equally often)."""
 
     metadata = {"render_modes": []}
 
@@ -48,11 +49,13 @@ class SuiteTrackEnv(gym.Env[Any, Any]):
         split: str = "train",
         suite: str = "nut_track_v1",
         frame_stack: int = 1,
+        band_weights: Mapping[str, float] | None = None,
         **env_kwargs: Any,
     ) -> None:
         self.suite = load_suite(suite)
         self.split = split
         self.seeds = self.suite.seeds(split)
+        self.band_p = self.suite.band_weights(band_weights, "band_weights")
         self.frame_stack = int(frame_stack)
         self.env_kwargs = env_kwargs
         self.inner = self._make(self.seeds[0])
@@ -76,7 +79,7 @@ class SuiteTrackEnv(gym.Env[Any, Any]):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
         super().reset(seed=seed)
-        self.track_seed = int(self.seeds[int(self.np_random.integers(len(self.seeds)))])
+        self.track_seed = self.suite.draw_seed(self.split, self.np_random, self.band_p)
         self.inner.close()
         self.inner = self._make(self.track_seed)
         return self.inner.reset(seed=self.track_seed)
@@ -106,6 +109,9 @@ class BaselineSpec:
     #: Action scale and training-only reward shaping, merged into every track's config.
     config: dict[str, Any] = field(default_factory=dict)
     hyperparams: dict[str, Any] = field(default_factory=dict)
+    #: Each speed band's relative chance at a training reset (``suite_band_weights``); None:
+    #: every train track equally often (every card trained before this field).
+    band_weights: dict[str, float] | None = None
     #: ``"native"``: the natively batched vector env on ``suite_split`` (the same episodes,
     #: stepped in Rust threads); ``"python"``: one ``SuiteTrackEnv`` per env in SB3's
     #: ``DummyVecEnv``, how the first three shipped cards were trained (a card's spec
@@ -249,13 +255,19 @@ def _train_env(spec: BaselineSpec) -> Any:
             spec.obs_mode,
             spec.action_mode,
             strata=[],
-            env_kwargs={"suite_split": f"{spec.suite}:train", "config": spec.config},
+            env_kwargs={
+                "suite_split": f"{spec.suite}:train",
+                "suite_band_weights": spec.band_weights,
+                "config": spec.config,
+            },
             frame_stack=spec.frame_stack,
         )
     kw = _env_kwargs(spec)
 
     def make() -> Any:
-        return Monitor(SuiteTrackEnv("train", spec.suite, spec.frame_stack, **kw))
+        return Monitor(
+            SuiteTrackEnv("train", spec.suite, spec.frame_stack, spec.band_weights, **kw)
+        )
 
     return DummyVecEnv([make for _ in range(spec.n_envs)])
 
@@ -268,6 +280,7 @@ def train_baseline(spec: BaselineSpec, out: str | Path, *, jobs: int | None = No
 
     if spec.vector_env not in VECTOR_ENVS:
         raise config_error("vector_env", f"{spec.vector_env!r} is not one of {VECTOR_ENVS}")
+    load_suite(spec.suite).band_weights(spec.band_weights, "band_weights")  # before any file
     if spec.obs_mode == "image" and spec.frame_stack != 1:
         raise config_error(
             "frame_stack", "the image observation holds its own frames (env argument 'frames')"

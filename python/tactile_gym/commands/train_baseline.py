@@ -59,6 +59,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         help="JSON over the defaults",
     )
     p.add_argument(
+        "--band-weights",
+        type=json_object("--band-weights"),
+        default=None,
+        help="JSON: each speed band's relative chance at a training reset, e.g. '{\"2\": 2, "
+        '"5": 5, "10": 10, "15": 15}\' for about equal env steps per band (default: every '
+        "train track equally often, so the slow bands get most steps)",
+    )
+    p.add_argument(
         "--vector-env",
         choices=VECTOR_ENVS,
         default="native",
@@ -86,6 +94,7 @@ def run(args: argparse.Namespace) -> int:
         validation_tracks=args.validation_tracks,
         config=args.config,
         hyperparams=args.hyperparams,
+        band_weights=args.band_weights,
         vector_env=args.vector_env,
     )
     card = train_baseline(spec, args.out, jobs=args.jobs)

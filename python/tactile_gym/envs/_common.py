@@ -123,6 +123,8 @@ class EnvParams:
                     "suite_split", "not with domain_randomization: the suite's tracks vary"
                 )
             suite = SuiteTracks.parse(a["suite_split"], a)
+        elif a["suite_band_weights"] is not None:
+            raise config_error("suite_band_weights", "only with suite_split (the bands are its)")
         ewrc = _ewrc_settings(a["ewrc"])
         full = _full_config(a)
         camera = full["camera"]

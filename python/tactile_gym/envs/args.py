@@ -144,6 +144,16 @@ class EnvKwargs(TypedDict, total=False):
             "not used. Not the test split",
         ),
     ]
+    suite_band_weights: Annotated[
+        Mapping[str, float] | None,
+        Arg(
+            None,
+            "With ``suite_split``: each speed band's relative chance at a reset, e.g. "
+            '``{"2": 2, "5": 5, "10": 10, "15": 15}``, about the same env steps per band (a '
+            "band's episodes last in inverse proportion to its speed); default every track "
+            "of the split equally often",
+        ),
+    ]
     ffpm_model: Annotated[
         str | os.PathLike[str] | None,
         Arg(None, 'FFPM model of the ``"ffpm"`` modes (default ``models/ffpm_t4.onnx``)'),

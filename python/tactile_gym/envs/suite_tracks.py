@@ -34,6 +34,9 @@ class SuiteTracks:
     #: The env's resolved keyword arguments.
     base: Mapping[str, Any] = field(repr=False)
     suite: Any = field(repr=False, compare=False, default=None)
+    #: Each speed band's chance at a reset (``suite_band_weights``, normalised), or None for
+    #: every track of the split equally often.
+    band_p: tuple[float, ...] | None = None
 
     @classmethod
     def parse(cls, value: object, base: Mapping[str, Any]) -> SuiteTracks:
@@ -56,15 +59,15 @@ class SuiteTracks:
             suite = load_suite(version)
         except ConfigError as err:
             raise config_error("suite_split", str(err)) from None
-        return cls(version, split, dict(base), suite)
+        band_p = suite.band_weights(base.get("suite_band_weights"), "suite_band_weights")
+        return cls(version, split, dict(base), suite, None if band_p is None else tuple(band_p))
 
     def draw(self, rng: np.random.Generator) -> tuple[dict[str, Any], np.random.Generator]:
         """One reset: the env's keyword arguments for a track drawn with ``rng``, and the
         generator of its episode (the env draws the Rust seed from it). Both are what
         ``SuiteTrackEnv`` gives for the same draw: a track index from ``rng``, then the env's
         reset with the track's episode seed."""
-        seeds = self.suite.seeds(self.split)
-        track = self.suite.track(int(seeds[int(rng.integers(len(seeds)))]), self.split)
+        track = self.suite.track(self.suite.draw_seed(self.split, rng, self.band_p), self.split)
         own = dict(track.env_kwargs)
         kwargs = {
             **self.base,
