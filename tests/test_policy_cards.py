@@ -75,9 +75,15 @@ def test_a_trained_baseline_card_runs_in_a_plain_loop(
         checkpoints=2,
         validation_tracks=4,
         hyperparams={"n_steps": 64, "batch_size": 64, "n_epochs": 1},
+        # Training-only draws and shaping: recorded in the card, not in what the policy sees.
+        band_weights=None if obs_mode == "image" else {"2": 2, "5": 5, "10": 10, "15": 15},
+        overshoot_penalty=0.0 if obs_mode == "image" else 0.5,
     )
     card = train_baseline(spec, tmp_path / "tiny", jobs=1)
     meta = json.loads(card.read_text())
+    assert meta["training"]["spec"]["band_weights"] == spec.band_weights
+    assert meta["training"]["spec"]["overshoot_penalty"] == spec.overshoot_penalty
+    assert "suite_band_weights" not in meta["policy"]["env_kwargs"]
     assert meta["policy"]["frame_stack"] == frame_stack
     assert meta["policy"]["env_kwargs"]["obs_mode"] == obs_mode
     assert meta["training"]["trained_on"] == "train split"
@@ -90,12 +96,35 @@ def test_a_trained_baseline_card_runs_in_a_plain_loop(
     assert np.isfinite(info["force_true"]).all()
 
 
+@pytest.mark.parametrize("vector_env", ["native", "python"])
+def test_the_overshoot_penalty_shapes_the_training_reward(vector_env: str) -> None:
+    pytest.importorskip("stable_baselines3")
+    from tactile_gym.benchmarks.training import BaselineSpec, _train_env
+    from tactile_gym.rl.vec import OvershootPenalty
+
+    def chain(env: object) -> list[object]:
+        out = [env]
+        while hasattr(out[-1], "venv"):
+            out.append(out[-1].venv)  # type: ignore[attr-defined]
+        return out
+
+    for weight, wrapped in ((0.0, False), (0.5, True)):
+        spec = BaselineSpec(name="x", vector_env=vector_env, n_envs=2, overshoot_penalty=weight)
+        venv = _train_env(spec)
+        shaping = [e for e in chain(venv) if isinstance(e, OvershootPenalty)]
+        assert bool(shaping) == wrapped
+        assert all(e.weight == weight for e in shaping)
+        venv.close()
+
+
 @pytest.mark.parametrize(
     "changes, field",
     [
         ({"vector_env": "subproc"}, "vector_env"),
         ({"obs_mode": "image", "frame_stack": 4}, "frame_stack"),
         ({"band_weights": {"2": 1.0, "15": 1.0}}, "band_weights"),
+        ({"overshoot_penalty": -1.0}, "overshoot_penalty"),
+        ({"overshoot_penalty": float("nan")}, "overshoot_penalty"),
     ],
 )
 def test_a_bad_baseline_spec_is_a_config_error(tmp_path: Path, changes: dict, field: str) -> None:

@@ -112,6 +112,9 @@ class BaselineSpec:
     #: Each speed band's relative chance at a training reset (``suite_band_weights``); None:
     #: every train track equally often (every card trained before this field).
     band_weights: dict[str, float] | None = None
+    #: Training-only reward shaping on nut spikes, ``rl.vec.OvershootPenalty``'s weight: the
+    #: env's tracking reward is linear in the error, the benchmark's RMSE squares it. 0: off.
+    overshoot_penalty: float = 0.0
     #: ``"native"``: the natively batched vector env on ``suite_split`` (the same episodes,
     #: stepped in Rust threads); ``"python"``: one ``SuiteTrackEnv`` per env in SB3's
     #: ``DummyVecEnv``, how the first three shipped cards were trained (a card's spec
@@ -261,7 +264,10 @@ def _train_env(spec: BaselineSpec) -> Any:
                 "config": spec.config,
             },
             frame_stack=spec.frame_stack,
+            overshoot_penalty=spec.overshoot_penalty,
         )
+    from tactile_gym.rl.vec import OvershootPenalty
+
     kw = _env_kwargs(spec)
 
     def make() -> Any:
@@ -269,7 +275,11 @@ def _train_env(spec: BaselineSpec) -> Any:
             SuiteTrackEnv("train", spec.suite, spec.frame_stack, spec.band_weights, **kw)
         )
 
-    return DummyVecEnv([make for _ in range(spec.n_envs)])
+    venv = DummyVecEnv([make for _ in range(spec.n_envs)])
+    if spec.overshoot_penalty > 0:
+        desired = load_suite(spec.suite).desired_force_n
+        return OvershootPenalty(venv, spec.overshoot_penalty, desired)
+    return venv
 
 
 def train_baseline(spec: BaselineSpec, out: str | Path, *, jobs: int | None = None) -> Path:
@@ -281,6 +291,8 @@ def train_baseline(spec: BaselineSpec, out: str | Path, *, jobs: int | None = No
     if spec.vector_env not in VECTOR_ENVS:
         raise config_error("vector_env", f"{spec.vector_env!r} is not one of {VECTOR_ENVS}")
     load_suite(spec.suite).band_weights(spec.band_weights, "band_weights")  # before any file
+    if not 0.0 <= spec.overshoot_penalty < float("inf"):
+        raise config_error("overshoot_penalty", f"{spec.overshoot_penalty!r} is not a finite >= 0")
     if spec.obs_mode == "image" and spec.frame_stack != 1:
         raise config_error(
             "frame_stack", "the image observation holds its own frames (env argument 'frames')"

@@ -67,6 +67,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         "train track equally often, so the slow bands get most steps)",
     )
     p.add_argument(
+        "--overshoot-penalty",
+        type=float,
+        default=0.0,
+        help="weight w of a training-only reward term -w ((Fz - F_d)+ / F_d)^2 on the true "
+        "force, so a nut spike costs what it costs the RMSE (default 0: off)",
+    )
+    p.add_argument(
         "--vector-env",
         choices=VECTOR_ENVS,
         default="native",
@@ -95,6 +102,7 @@ def run(args: argparse.Namespace) -> int:
         config=args.config,
         hyperparams=args.hyperparams,
         band_weights=args.band_weights,
+        overshoot_penalty=args.overshoot_penalty,
         vector_env=args.vector_env,
     )
     card = train_baseline(spec, args.out, jobs=args.jobs)
