@@ -60,5 +60,29 @@ $TG benchmark --split validation --obs ffpm_ewrc --episodes 24 --fig8-episodes 0
   --out runs/val --name val_sac_long --no-progress
 .venv/bin/python scripts/ship_card.py runs/baselines/sac-residual-ffpm_ewrc-fs16-long \
   sac-residual-fs16-ffpm_ewrc
+# Training draws and shaping (2026-12-25, Zen 5, seed 0; validation per band in
+# runs/val/val_bandsteps.md and val_s4.md, selection only). A band's episodes last in inverse
+# proportion to its speed, so drawn equally often the 15 % band gets 8 % of the env steps;
+# --band-weights 2:5:10:15 gives each band about a quarter. PPO with those weights (1.2M):
+# validation 1.019 N, worse than the PPO card in every band (not shipped); PPO with the
+# squared-overshoot term instead (--overshoot-penalty 0.5, 1.2M): 0.944 N (not shipped); SAC fs16
+# with the weights (1.2M, side by side with the PPO runs): 0.835 N, the best of all at 10 and 15 %
+# and worse than PID-VA at 2 % -> sac-residual-fs16-ffpm_ewrc-bandsteps.
+STEPS='{"2": 2, "5": 5, "10": 10, "15": 15}'
+timeout 70m $TG train-baseline --obs ffpm_ewrc --action-mode residual --frame-stack 4 \
+  --timesteps 1200000 --checkpoints 6 --config "$RESIDUAL" --band-weights "$STEPS" --jobs 1 \
+  --out runs/baselines/ppo-residual-ffpm_ewrc-fs4-bandsteps &
+timeout 70m $TG train-baseline --algo sac --obs ffpm_ewrc --action-mode residual --frame-stack 16 \
+  --timesteps 1200000 --checkpoints 6 --config "$RESIDUAL" --band-weights "$STEPS" --jobs 1 \
+  --out runs/baselines/sac-residual-ffpm_ewrc-fs16-bandsteps &
+wait
+timeout 70m $TG train-baseline --obs ffpm_ewrc --action-mode residual --frame-stack 4 \
+  --timesteps 1200000 --checkpoints 6 --config "$RESIDUAL" --overshoot-penalty 0.5 --jobs 1 \
+  --out runs/baselines/ppo-residual-ffpm_ewrc-fs4-os05
+$TG benchmark --split validation --obs ffpm_ewrc --episodes 24 --fig8-episodes 0 --jobs 1 \
+  --controllers pid-va,ppo-residual-fs4-ffpm_ewrc-v2,sac-residual-fs16-ffpm_ewrc,runs/baselines/sac-residual-ffpm_ewrc-fs16-bandsteps.json,runs/baselines/ppo-residual-ffpm_ewrc-fs4-os05.json \
+  --out runs/val --name val_s4 --no-progress
+.venv/bin/python scripts/ship_card.py runs/baselines/sac-residual-ffpm_ewrc-fs16-bandsteps \
+  sac-residual-fs16-ffpm_ewrc-bandsteps
 # The image card brings its own obs mode (PID-VA runs on it too, for the paired differences).
 $TG benchmark --controllers all --obs oracle,ft,ffpm_ewrc --out docs/results --name benchmark_v1
