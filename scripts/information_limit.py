@@ -85,10 +85,14 @@ def wrap(env: gym.Env[Any, Any], arm: str, period: int, delay: int) -> gym.Env[A
 
 
 def train(args: argparse.Namespace) -> None:
+    import torch
     from stable_baselines3 import SAC
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    # Small MLPs: one thread each (as train-baseline), or two arms side by side fight over cores.
+    torch.set_num_threads(1)
 
     def make() -> gym.Env[Any, Any]:
         inner = SuiteTrackEnv("train", obs_mode="oracle", action_mode="residual", config=RESIDUAL)
