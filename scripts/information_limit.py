@@ -126,7 +126,13 @@ def train(args: argparse.Namespace) -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     name = _arm_name(args.arm, args.delay)
-    record = {"arm": name, "args": _args(args), "train_s": train_s, "episodes": rows}
+    record = {
+        "arm": name,
+        "args": _args(args),
+        "torch_threads": torch.get_num_threads(),
+        "train_s": train_s,
+        "episodes": rows,
+    }
     (out / f"{name}.json").write_text(json.dumps(record, indent=1))
 
 
@@ -214,8 +220,8 @@ def report(args: argparse.Namespace) -> None:
         f"{arms['oracle']['args']['timesteps']:,} steps, the final model, no checkpoint "
         f"selection) on the suite's train tracks; scored on the first {n} validation tracks "
         "(every band alike). A diagnostic: the `stale` wrapper is no env observation mode, so "
-        "neither arm is a leaderboard entrant. Train wall time: "
-        + ", ".join(f"{a} {arms[a]['train_s'] / 60:.0f} min" for a in arms)
+        "neither arm is a leaderboard entrant. Train wall time and torch threads: "
+        + ", ".join(f"{a} {arms[a]['train_s'] / 60:.0f} min, {_threads(arms[a])}" for a in arms)
         + ".",
         "",
         "`stale-dN` sees the true force only every "
@@ -252,6 +258,13 @@ def report(args: argparse.Namespace) -> None:
     print(f"wrote {args.md}")
 
 
+def _threads(arm: dict[str, Any]) -> str:
+    """An arm's torch threads; records made before the one-thread line ran torch's default,
+    which is the core count (2 here): the same algorithm, only slower beside another arm."""
+    n = arm.get("torch_threads")
+    return f"{n} thread" + ("s" if n != 1 else "") if n else "torch's default threads (2)"
+
+
 def _commit() -> str:
     return subprocess.run(
         ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=False
@@ -259,10 +272,13 @@ def _commit() -> str:
 
 
 def _cpu() -> str:
+    info: dict[str, str] = {}
     for line in Path("/proc/cpuinfo").read_text().splitlines():
-        if line.startswith("model name"):
-            return line.split(":", 1)[1].strip()
-    return platform.processor()
+        key, _, value = line.partition(":")
+        info.setdefault(key.strip(), value.strip())
+    if "model name" not in info:
+        return platform.processor()
+    return f"{info['model name']} (family {info.get('cpu family')} model {info.get('model')})"
 
 
 def main() -> None:
