@@ -70,11 +70,16 @@ class StaleForce(gym.ObservationWrapper[Any, Any, Any]):
 
     def observation(self, observation: Any) -> Any:
         self.history.append(np.array(observation[:FORCE_ENTRIES]))
-        now = len(self.history) - 1
-        sample = max(0, (now - self.delay) // self.period * self.period)
+        sample = sample_index(len(self.history) - 1, self.period, self.delay)
         out = np.array(observation)
         out[:FORCE_ENTRIES] = self.history[sample]
         return out
+
+
+def sample_index(now: Any, period: int, delay: int) -> Any:
+    """The step whose force a ``StaleForce`` observation at step ``now`` (or an array of
+    steps) carries: the latest sample, every ``period`` steps, that is ``delay`` steps old."""
+    return np.maximum(0, (np.asarray(now) - delay) // period * period)
 
 
 def wrap(env: gym.Env[Any, Any], arm: str, period: int, delay: int) -> gym.Env[Any, Any]:
@@ -168,16 +173,47 @@ def _play(track: Track, act: Callable[[np.ndarray], np.ndarray], args: argparse.
     return {k: s.get(k) for k in ("rmse_track_n", "rmse_nut_n", "terminated")}
 
 
-def _lag_steps(track: Track, max_lag: int = 12) -> int:
-    """Control steps by which PID-VA's ``ffpm_ewrc`` F_z estimate lags the true F_z on
-    ``track`` (the cross-correlation peak)."""
+def _lag(true: np.ndarray, seen: np.ndarray, max_lag: int = 12) -> int:
+    """Control steps by which ``seen`` lags ``true`` (the cross-correlation peak)."""
+    n = len(true)
+    corr = [np.corrcoef(true[: n - k], seen[k:])[0, 1] for k in range(max_lag + 1)]
+    return int(np.argmax(corr))
+
+
+def _signals(track: Track, period: int, delays: list[int]) -> dict[str, tuple[int, float]]:
+    """On PID-VA's ``ffpm_ewrc`` episode of ``track``: the lag (steps) and F_z MAE (N) behind
+    the true F_z of the ``ffpm_ewrc`` estimate and of each stale arm's view of the true F_z."""
     t = run_controller(
         track.env_id, "pid-va", seed=track.episode_seed, obs_mode="ffpm_ewrc", **track.env_kwargs
     )
-    true, est = np.asarray(t["force_true"])[:, 2], np.asarray(t["force_estimate"])[:, 2]
-    n = len(true)
-    corr = [np.corrcoef(true[: n - k], est[k:])[0, 1] for k in range(max_lag + 1)]
-    return int(np.argmax(corr))
+    true = np.asarray(t["force_true"])[:, 2]
+    seen = {"ffpm_ewrc": np.asarray(t["force_estimate"])[:, 2]}
+    steps = np.arange(len(true))
+    seen.update({f"stale-d{d}": true[sample_index(steps, period, d)] for d in delays})
+    return {k: (_lag(true, v), float(np.mean(np.abs(v - true)))) for k, v in seen.items()}
+
+
+def _signal_lines(tracks: list[Track], period: int, delays: list[int]) -> list[str]:
+    per_track = [_signals(t, period, delays) for t in tqdm(tracks, desc="ffpm_ewrc lag")]
+    bands = load_suite().bands
+    lines = [
+        "What each arm's force looks like next to the `ffpm_ewrc` estimate, on PID-VA's "
+        "`ffpm_ewrc` episodes of the same tracks: the lag behind the true F_z (the "
+        "cross-correlation peak, control steps of 5 ms; median over the band's tracks) and "
+        "the F_z MAE (N, mean):",
+        "",
+        "| force seen | " + " | ".join(f"{b} % lag, MAE" for b in bands) + " |",
+        "|---|" + "---:|" * len(bands),
+    ]
+    for name in per_track[0]:
+        cells = []
+        for b in bands:
+            vals = [s[name] for s, t in zip(per_track, tracks, strict=True) if t.band == b]
+            cells.append(
+                f"{np.median([v[0] for v in vals]):g}, {np.mean([v[1] for v in vals]):.3f}"
+            )
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return lines
 
 
 def _args(args: argparse.Namespace) -> dict[str, Any]:
@@ -204,7 +240,8 @@ def report(args: argparse.Namespace) -> None:
     for t in tqdm(tracks, desc="pid-va"):
         r = run_episode(pid["oracle"], t)
         pid_rows.append({"band": t.band, "nut_count": t.nut_count, **r.scores})
-    lags = [_lag_steps(t) for t in tqdm(tracks, desc="ffpm_ewrc lag")]
+    period = int(arms[files[-1].stem]["args"]["period"])
+    delays = [int(arms[f.stem]["args"]["delay"]) for f in files[1:]]
     rows = {"PID-VA on `oracle`": pid_rows, **{f"SAC `{a}`": arms[a]["episodes"] for a in arms}}
     bands = load_suite().bands
     lines = [
@@ -224,15 +261,10 @@ def report(args: argparse.Namespace) -> None:
         + ", ".join(f"{a} {arms[a]['train_s'] / 60:.0f} min, {_threads(arms[a])}" for a in arms)
         + ".",
         "",
-        "`stale-dN` sees the true force only every "
-        f"{arms[files[-1].stem]['args']['period']} control steps (the camera's 50 Hz) and N "
-        "steps late. The `ffpm_ewrc` estimate's lag behind the true F_z on the same tracks "
-        "(PID-VA, the cross-correlation peak), in control steps of 5 ms, median per band: "
-        + ", ".join(
-            f"{b} % {np.median([g for g, t in zip(lags, tracks, strict=True) if t.band == b]):g}"
-            for b in load_suite().bands
-        )
-        + f" (range {min(lags)}–{max(lags)}).",
+        f"`stale-dN` sees the true force only every {period} control steps (the camera's "
+        "50 Hz) and N steps late.",
+        "",
+        *_signal_lines(tracks, period, delays),
         "",
         "Mean over the band's tracks with its 95 % bootstrap CI; RMSE over the track counts an "
         "early stop as lost contact; the nut column covers the tracks with nuts.",
