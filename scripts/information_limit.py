@@ -46,6 +46,7 @@ from tactile_gym.benchmarks.suite import Track, load_suite
 from tactile_gym.benchmarks.training import _DEFAULTS, SuiteTrackEnv
 from tactile_gym.config import deep_merge
 from tactile_gym.controllers import TraceRecorder, run_controller
+from tactile_gym.fileio import atomic_write_text
 from tactile_gym.rl.evaluate import score_trace
 
 #: The shipped residual cards' action scale and training-only safety penalty.
@@ -138,7 +139,7 @@ def train(args: argparse.Namespace) -> None:
         "train_s": train_s,
         "episodes": rows,
     }
-    (out / f"{name}.json").write_text(json.dumps(record, indent=1))
+    atomic_write_text(out / f"{name}.json", json.dumps(record, indent=1))
 
 
 def _arm_name(arm: str, delay: int) -> str:
@@ -235,11 +236,10 @@ def report(args: argparse.Namespace) -> None:
     arms = {f.stem: json.loads(f.read_text()) for f in files}
     n = len(arms["oracle"]["episodes"])
     tracks = load_suite().tracks("validation", n)
-    pid = {"oracle": resolve_entrant("pid-va", "oracle")}
+    pid = resolve_entrant("pid-va", "oracle")
     pid_rows = []
     for t in tqdm(tracks, desc="pid-va"):
-        r = run_episode(pid["oracle"], t)
-        pid_rows.append({"band": t.band, "nut_count": t.nut_count, **r.scores})
+        pid_rows.append({"band": t.band, **run_episode(pid, t).scores})
     period = int(arms[files[-1].stem]["args"]["period"])
     delays = [int(arms[f.stem]["args"]["delay"]) for f in files[1:]]
     rows = {"PID-VA on `oracle`": pid_rows, **{f"SAC `{a}`": arms[a]["episodes"] for a in arms}}
@@ -286,7 +286,7 @@ def report(args: argparse.Namespace) -> None:
                 f"| {name} | {band} | {len(cell)} | {_cell([e['rmse_track_n'] for e in cell])} "
                 f"| {_cell(nuts)} | {d} | {sum(bool(e['terminated']) for e in cell)} |"
             )
-    Path(args.md).write_text("\n".join(lines) + "\n", encoding="utf-8")
+    atomic_write_text(args.md, "\n".join(lines) + "\n")
     print(f"wrote {args.md}")
 
 

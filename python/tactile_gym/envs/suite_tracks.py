@@ -65,8 +65,8 @@ class SuiteTracks:
     def draw(self, rng: np.random.Generator) -> tuple[dict[str, Any], np.random.Generator]:
         """One reset: the env's keyword arguments for a track drawn with ``rng``, and the
         generator of its episode (the env draws the Rust seed from it). Both are what
-        ``SuiteTrackEnv`` gives for the same draw: a track index from ``rng``, then the env's
-        reset with the track's episode seed."""
+        ``SuiteTrackEnv`` gives for the same draw: a track from ``rng`` (``Suite.draw_seed``,
+        with the band weights if any), then the env's reset with the track's episode seed."""
         track = self.suite.track(self.suite.draw_seed(self.split, rng, self.band_p), self.split)
         own = dict(track.env_kwargs)
         kwargs = {
